@@ -1,0 +1,12 @@
+"""Depth controllers. Every one is built by :func:`make_controller` and speaks
+``reset()`` / ``step(t, x, r) -> u_c`` (see :mod:`drifter.controllers.base`)."""
+
+from drifter.controllers import pid  # noqa: F401  (registers "pid")
+from drifter.controllers.base import (
+    Controller,
+    controller_names,
+    make_controller,
+    register_controller,
+)
+
+__all__ = ["Controller", "controller_names", "make_controller", "register_controller"]

@@ -1,0 +1,1 @@
+"""Studies composed from the parts: reproductions, tables, sweeps, limits."""

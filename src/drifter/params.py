@@ -1,0 +1,127 @@
+"""Physical parameters of a drifter: the paper's identified values as defaults.
+
+One typed, validated place for the numbers of eq. (1)-(8), identified in Sec. IV-A
+and printed in eq. (25)-(26). Load your own drifter with
+:meth:`DrifterParams.from_toml`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+__all__ = ["DrifterParams", "ParameterError"]
+
+
+class ParameterError(ValueError):
+    """A parameter set is unknown, non-finite or physically impossible."""
+
+
+# Keys that must be strictly positive for the model to be physical.
+_POSITIVE = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp")
+
+
+@dataclass(frozen=True)
+class DrifterParams:
+    """Parameters of the drifter plant (paper eq. 1-8, values of eq. 25-26).
+
+    Attributes
+    ----------
+    m : float
+        Mass including added mass [kg]. Paper: 20.
+    k : float
+        Quadratic drag coefficient [kg/m]: drag force ``k v |v|`` [N]. Paper: 30.
+    k_uF : float
+        Buoyancy per actuator unit [N/unit]: net downward force ``k_uF * u``. Paper: 0.0084.
+    k_p : float
+        Pump flow rate [unit/s]: while pumping, ``du/dt = -k_p``. Paper: 8.23.
+    k_pq : float
+        Valve pressure-flow coefficient [unit/s/sqrt(MPa)]. Paper: 7.72.
+    k_dp : float
+        Depth-pressure conversion [MPa/m] (sea water, about rho g). Paper: 0.0098066.
+    dp0 : float
+        Valve pressure offset ``p_atmos - p_in`` [MPa]: the pressure across the valve at
+        the surface. Paper: 0.0213. The valve rate is
+        ``f(d) = k_pq * sqrt(max(0, k_dp * d + dp0))`` [unit/s]; a negative offset means the
+        valve passes no oil until the drifter is deeper than ``-dp0 / k_dp``.
+    u_min, u_max : float
+        Actuator end stops [unit]. Paper: -460, 460.
+    """
+
+    m: float = 20.0
+    k: float = 30.0
+    k_uF: float = 0.0084
+    k_p: float = 8.23
+    k_pq: float = 7.72
+    k_dp: float = 0.0098066
+    dp0: float = 0.0213
+    u_min: float = -460.0
+    u_max: float = 460.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"parameter {f.name!r} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ParameterError(f"parameter {f.name!r} must be finite, got {value!r}")
+            object.__setattr__(self, f.name, float(value))
+        for name in _POSITIVE:
+            if getattr(self, name) <= 0.0:
+                raise ParameterError(
+                    f"parameter {name!r} must be > 0 to be physical, got {getattr(self, name)!r}"
+                )
+        if self.u_min >= self.u_max:
+            raise ParameterError(
+                f"parameters 'u_min' ({self.u_min}) must be < 'u_max' ({self.u_max})"
+            )
+
+    # -- derived quantities -------------------------------------------------------------
+
+    def valve_rate(self, depth: float) -> float:
+        """Valve flow rate ``f(d)`` [unit/s] at ``depth`` [m] (eq. 6)."""
+        return self.k_pq * math.sqrt(max(0.0, self.k_dp * depth + self.dp0))
+
+    def terminal_velocity(self, u: float) -> float:
+        """Signed terminal velocity [m/s] for a constant actuator output ``u``."""
+        return math.copysign(math.sqrt(abs(self.k_uF * u) / self.k), u)
+
+    # -- (de)serialisation -------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> DrifterParams:
+        """Build from a mapping; an unknown key is refused with its name."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter key(s) {unknown}; known keys: {sorted(known)}"
+            )
+        return cls(**data)
+
+    def replace(self, **changes: float) -> DrifterParams:
+        """A copy with some values changed (validated like any other)."""
+        return self.from_dict({**self.to_dict(), **changes})
+
+    def to_toml(self, path: str | Path) -> None:
+        """Write a ``[drifter]`` table with every parameter."""
+        Path(path).write_text(tomli_w.dumps({"drifter": self.to_dict()}))
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> DrifterParams:
+        """Read a TOML file with a ``[drifter]`` table (missing keys take the paper's value)."""
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+        extra = sorted(set(data) - {"drifter"})
+        if extra:
+            raise ParameterError(f"{path}: unknown top-level key(s) {extra}; expected [drifter]")
+        return cls.from_dict(data.get("drifter", {}))
