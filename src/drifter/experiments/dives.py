@@ -1,0 +1,115 @@
+"""The paper's validation protocol: dives from rest at the surface to r, at 1 Hz.
+
+One function runs a dive; one runs the table of dives over controllers and setpoints
+(both cores, deterministic); one adds the paper's numbers beside ours.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+from drifter.controllers import make_controller
+from drifter.metrics import summarize
+from drifter.params import DrifterParams
+from drifter.simulate import Result, simulate
+
+__all__ = ["DiveProtocol", "dive", "dive_table", "with_paper"]
+
+
+@dataclass(frozen=True)
+class DiveProtocol:
+    """How a validation dive is run and scored.
+
+    Attributes
+    ----------
+    duration : float
+        Simulated time [s] from rest at the surface (x0 = [0, 0, 0]).
+    dt : float
+        Sample time [s] (paper: 1 Hz).
+    window : float
+        Steady-state window [s] at the end of the run for RMSE and peak-to-peak.
+    plant : str
+        Plant variant the dive runs on.
+    """
+
+    duration: float = 1000.0
+    dt: float = 1.0
+    window: float = 200.0
+    plant: str = "exact"
+
+
+def dive(
+    controller: str,
+    r: float,
+    params: DrifterParams | None = None,
+    protocol: DiveProtocol = DiveProtocol(),
+    options: dict[str, Any] | None = None,
+) -> tuple[Result, dict[str, float]]:
+    """One dive of ``controller`` (a registered name) to ``r`` [m]: the run and its metrics."""
+    params = params or DrifterParams()
+    ctrl = make_controller(controller, params, dt=protocol.dt, **(options or {}))
+    result = simulate(ctrl, r, protocol.duration, params=params, dt=protocol.dt, plant=protocol.plant)
+    return result, summarize(result, r, window=protocol.window)
+
+
+def _dive_row(job: tuple[str, float, DrifterParams, DiveProtocol, dict | None]) -> dict[str, Any]:
+    controller, r, params, protocol, options = job
+    _, metrics = dive(controller, r, params, protocol, options)
+    return {"controller": controller, "r_m": r, **metrics}
+
+
+def dive_table(
+    controllers: Sequence[str],
+    setpoints: Sequence[float],
+    params: DrifterParams | None = None,
+    protocol: DiveProtocol = DiveProtocol(),
+    options: dict[str, dict[str, Any]] | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Metrics of every (controller, setpoint) dive, in input order, run on all cores."""
+    params = params or DrifterParams()
+    options = options or {}
+    jobs = [(c, float(r), params, protocol, options.get(c)) for c in controllers for r in setpoints]
+    workers = workers or min(len(jobs), os.cpu_count() or 1)
+    rows: list[dict[str, Any]] = []
+    if workers <= 1:
+        iterator = map(_dive_row, jobs)
+        return _collect(iterator, len(jobs), progress, rows)
+    with ProcessPoolExecutor(workers) as pool:
+        return _collect(pool.map(_dive_row, jobs), len(jobs), progress, rows)
+
+
+def _collect(iterator: Any, total: int, progress: bool, rows: list) -> list[dict[str, Any]]:
+    for row in iterator:
+        rows.append(row)
+        if progress:
+            print(
+                f"\r  dives {len(rows)}/{total} ({row['controller']}, r = {row['r_m']:g} m)   ",
+                end="", file=sys.stderr, flush=True,
+            )
+    if progress:
+        print(file=sys.stderr)
+    return rows
+
+
+def with_paper(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Add the paper's Table 1 RMSE and settling time (and our/paper ratios) where it has them."""
+    from drifter.experiments.paper import PAPER_RMSE, PAPER_SETTLING
+
+    out = []
+    for row in rows:
+        r, name = int(row["r_m"]), row["controller"]
+        row = dict(row)
+        if float(row["r_m"]) == r and name in PAPER_SETTLING.get(r, {}):
+            row["paper_settling_s"] = PAPER_SETTLING[r][name]
+            row["paper_rmse_m"] = PAPER_RMSE[r][name]
+            row["settling_ratio"] = row["settling_2pct_s"] / PAPER_SETTLING[r][name]
+            row["rmse_ratio"] = row["steady_rmse_m"] / PAPER_RMSE[r][name]
+        out.append(row)
+    return out
