@@ -224,7 +224,11 @@ def simulate(
         "duration": n * dt,
         "x0": x0 if x0 is None else [float(v) for v in x0],
         "plant": {"name": plant.name, "params": plant.params.to_dict()},
-        "controller": {"name": controller.name, "params": controller.params.to_dict()},
+        "controller": {
+            "name": controller.name,
+            "options": dict(getattr(controller, "options", {})),
+            "params": controller.params.to_dict(),
+        },
     }
     return Result(out, meta)
 

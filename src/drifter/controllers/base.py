@@ -37,6 +37,7 @@ class Controller(ABC):
     """
 
     name: str = "controller"
+    options: dict[str, Any] = {}
 
     def __init__(self, params: DrifterParams, dt: float = 1.0) -> None:
         if not (math.isfinite(dt) and dt > 0):
@@ -114,7 +115,9 @@ def make_controller(name: str, params: DrifterParams | None = None, **options: A
         raise ValueError(
             f"unknown controller {name!r}; available: {', '.join(sorted(_REGISTRY))}"
         ) from None
-    return factory(params if params is not None else DrifterParams(), **options)
+    controller = factory(params if params is not None else DrifterParams(), **options)
+    controller.options = dict(options)  # recorded with every Result for reproducibility
+    return controller
 
 
 def _load_builtin() -> None:

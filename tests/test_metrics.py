@@ -1,0 +1,64 @@
+import math
+
+import numpy as np
+import pytest
+
+from drifter import metrics
+
+
+def test_settling_first_entry_for_good():
+    t = np.arange(10.0)
+    y = np.array([0, 5, 9, 10.5, 9.9, 10.1, 10.0, 10.0, 10.05, 10.0])
+    # 2 % of a 10 m step = 0.2 m: last outside at t=3 (10.5), so settled from t=4
+    assert metrics.settling_time(t, y, 10.0) == 4.0
+    # 5 % = 0.5 m: 10.5 is on the band's edge (inside), last outside is t=2 (9)
+    assert metrics.settling_time(t, y, 10.0, band=0.05) == 3.0
+    assert metrics.settling_time(t, y, 10.0, absolute=0.04) == 9.0
+
+
+def test_settling_never_and_always():
+    t = np.arange(5.0)
+    assert metrics.settling_time(t, [0, 1, 2, 3, 4], 10.0) == math.inf
+    assert metrics.settling_time(t, [10, 10, 10, 10, 10], 10.0, y0=0.0) == 0.0
+
+
+def test_settling_zero_band_refused():
+    with pytest.raises(ValueError, match="band"):
+        metrics.settling_time([0, 1], [3, 3], 3.0)
+
+
+def test_first_order_response_settling_known():
+    # y = r (1 - exp(-t/tau)): 2 % settling at tau ln 50
+    tau, r = 10.0, 5.0
+    t = np.linspace(0, 200, 200001)
+    y = r * (1 - np.exp(-t / tau))
+    assert metrics.settling_time(t, y, r) == pytest.approx(tau * math.log(50), abs=1e-3)
+    assert metrics.rise_time(t, y, r) == pytest.approx(tau * math.log(9), abs=1e-3)
+    assert metrics.overshoot(y, r) == 0.0
+
+
+def test_overshoot_both_directions():
+    assert metrics.overshoot([0, 4, 11, 10], 10.0) == pytest.approx(10.0)
+    # an ascent 10 -> 2 that goes to 1.2 m: 0.8 m beyond over an 8 m step
+    assert metrics.overshoot([10, 5, 1.2, 2], 2.0) == pytest.approx(10.0)
+
+
+def test_steady_rmse_and_p2p_sine():
+    t = np.arange(0.0, 1000.0, 0.01)
+    y = 3.0 + 0.02 * np.sin(2 * np.pi * t / 10.0)
+    assert metrics.steady_rmse(t, y, 3.0, window=200.0) == pytest.approx(0.02 / math.sqrt(2), rel=1e-3)
+    assert metrics.steady_peak_to_peak(t, y, window=200.0) == pytest.approx(0.04, rel=1e-3)
+
+
+def test_window_excludes_transient():
+    t = np.arange(0.0, 100.0)
+    y = np.where(t < 50, 0.0, 3.0)
+    assert metrics.steady_rmse(t, y, 3.0, window=40.0) == 0.0
+    assert metrics.steady_rmse(t, y, 3.0, window=100.0) > 0.0
+
+
+def test_bad_arrays():
+    with pytest.raises(ValueError, match="finite"):
+        metrics.settling_time([0, 1], [0, float("nan")], 1.0)
+    with pytest.raises(ValueError, match="equal"):
+        metrics.steady_rmse([0, 1, 2], [0, 1], 1.0)
