@@ -81,7 +81,9 @@ def settling_time(
     return math.inf if last == len(t) - 1 else float(t[last + 1])
 
 
-def rise_time(t: Any, y: Any, r: float, y0: float | None = None, low: float = 0.1, high: float = 0.9) -> float:
+def rise_time(
+    t: Any, y: Any, r: float, y0: float | None = None, low: float = 0.1, high: float = 0.9
+) -> float:
     """Rise time [s]: first time the response covers ``high`` minus first time ``low`` of the step.
 
     ``inf`` if it never reaches ``high``.
@@ -140,7 +142,9 @@ def actuator_travel(result: Any) -> float:
     return float(np.nansum(result.travel))
 
 
-def summarize(result: Any, r: float | None = None, window: float = 200.0, y0: float | None = None) -> dict[str, float]:
+def summarize(
+    result: Any, r: float | None = None, window: float = 200.0, y0: float | None = None
+) -> dict[str, float]:
     """All metrics of a single-setpoint run, as a flat dict (units: s, %, m, count, unit)."""
     t, y = result.t, result.depth
     r = float(result.setpoint[-1]) if r is None else r

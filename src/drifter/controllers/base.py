@@ -46,7 +46,7 @@ class Controller(ABC):
         self.dt = float(dt)
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 - a stateless controller need not override it
         """Forget all internal state (integrators, warm starts, previous inputs)."""
 
     def step(self, t: float, x: Any, r: float) -> float:

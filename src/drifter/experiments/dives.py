@@ -18,7 +18,7 @@ from drifter.metrics import summarize
 from drifter.params import DrifterParams
 from drifter.simulate import Result, simulate
 
-__all__ = ["DiveProtocol", "dive", "dive_table", "with_paper"]
+__all__ = ["DiveProtocol", "dive", "dive_table", "run_dives", "with_paper"]
 
 
 @dataclass(frozen=True)
@@ -57,13 +57,13 @@ def dive(
     return result, summarize(result, r, window=protocol.window)
 
 
-def _dive_row(job: tuple[str, float, DrifterParams, DiveProtocol, dict | None]) -> dict[str, Any]:
+def _dive_job(job: tuple[str, float, DrifterParams, DiveProtocol, dict | None]) -> tuple[dict, Result]:
     controller, r, params, protocol, options = job
-    _, metrics = dive(controller, r, params, protocol, options)
-    return {"controller": controller, "r_m": r, **metrics}
+    result, metrics = dive(controller, r, params, protocol, options)
+    return {"controller": controller, "r_m": r, **metrics}, result
 
 
-def dive_table(
+def run_dives(
     controllers: Sequence[str],
     setpoints: Sequence[float],
     params: DrifterParams | None = None,
@@ -71,31 +71,38 @@ def dive_table(
     options: dict[str, dict[str, Any]] | None = None,
     workers: int | None = None,
     progress: bool = True,
-) -> list[dict[str, Any]]:
-    """Metrics of every (controller, setpoint) dive, in input order, run on all cores."""
+) -> list[tuple[dict[str, Any], Result]]:
+    """Every (controller, setpoint) dive in input order, on all cores: (metrics row, Result) pairs.
+
+    ``options`` maps a controller name to its ``make_controller`` options.
+    """
     params = params or DrifterParams()
     options = options or {}
     jobs = [(c, float(r), params, protocol, options.get(c)) for c in controllers for r in setpoints]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
-    rows: list[dict[str, Any]] = []
     if workers <= 1:
-        iterator = map(_dive_row, jobs)
-        return _collect(iterator, len(jobs), progress, rows)
+        return _collect(map(_dive_job, jobs), len(jobs), progress)
     with ProcessPoolExecutor(workers) as pool:
-        return _collect(pool.map(_dive_row, jobs), len(jobs), progress, rows)
+        return _collect(pool.map(_dive_job, jobs), len(jobs), progress)
 
 
-def _collect(iterator: Any, total: int, progress: bool, rows: list) -> list[dict[str, Any]]:
-    for row in iterator:
-        rows.append(row)
+def dive_table(*args: Any, **kwargs: Any) -> list[dict[str, Any]]:
+    """Metrics rows of :func:`run_dives` (same arguments), without the time series."""
+    return [row for row, _ in run_dives(*args, **kwargs)]
+
+
+def _collect(iterator: Any, total: int, progress: bool) -> list[tuple[dict[str, Any], Result]]:
+    done = []
+    for row, result in iterator:
+        done.append((row, result))
         if progress:
             print(
-                f"\r  dives {len(rows)}/{total} ({row['controller']}, r = {row['r_m']:g} m)   ",
+                f"\r  dives {len(done)}/{total} ({row['controller']}, r = {row['r_m']:g} m)   ",
                 end="", file=sys.stderr, flush=True,
             )
     if progress:
         print(file=sys.stderr)
-    return rows
+    return done
 
 
 def with_paper(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
