@@ -5,29 +5,21 @@ velocity in m/s, positive down; actuator output ``u`` in the bladder's own
 dimensionless units, positive ``u`` makes the drifter sink; time in s; pressure in MPa.
 """
 
-from __future__ import annotations
-
-import importlib
-from typing import Any
-
 __version__ = "0.1.0"
 
-# Public names and the modules that define them, imported on first use so that
-# ``import drifter`` stays light and the submodules can import ``__version__``.
-_EXPORTS = {
-    "DrifterParams": "drifter.params",
-    "Plant": "drifter.plant",
-    "make_plant": "drifter.plant",
-    "make_controller": "drifter.controllers",
-    "controller_names": "drifter.controllers",
-    "simulate": "drifter.simulate",
-    "Result": "drifter.simulate",
-}
+# After __version__: the submodules import it.
+from drifter.controllers import controller_names, make_controller  # noqa: E402
+from drifter.params import DrifterParams  # noqa: E402
+from drifter.plant import Plant, make_plant  # noqa: E402
+from drifter.simulate import Result, simulate  # noqa: E402
 
-__all__ = ["__version__", *_EXPORTS]
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'drifter' has no attribute {name!r}")
+__all__ = [
+    "DrifterParams",
+    "Plant",
+    "Result",
+    "__version__",
+    "controller_names",
+    "make_controller",
+    "make_plant",
+    "simulate",
+]

@@ -1,0 +1,115 @@
+"""The closed loop's bookkeeping, on a hand-checkable toy plant and on the real one."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from drifter.controllers.base import Controller
+from drifter.params import DrifterParams
+from drifter.simulate import Result, as_setpoint, simulate
+
+
+@dataclass
+class _Report:
+    x: np.ndarray
+    pump_time: float
+    valve_time: float
+    travel: float
+    switches: int
+    first_mode: int
+    last_mode: int
+
+
+class _ToyPlant:
+    """Actuator jumps to u_c; depth integrates u. Enough to check the loop's arithmetic."""
+
+    name = "toy"
+    params = DrifterParams()
+
+    def advance(self, x, u_c, dt):
+        mode = int(np.sign(u_c - x[2]))
+        moved = abs(u_c - x[2])
+        x = np.array([x[0] + u_c * dt, 0.0, u_c])
+        return _Report(x, dt * (mode < 0), dt * (mode > 0), moved, 0, mode, mode)
+
+
+class _Sequence(Controller):
+    """Plays back a fixed list of u_c and records what it was shown."""
+
+    name = "sequence"
+
+    def __init__(self, params, values, dt=1.0):
+        self.values = list(values)
+        self.seen = []
+        super().__init__(params, dt)
+
+    def reset(self):
+        self.k = 0
+        self.seen = []
+
+    def _step(self, t, x, r):
+        self.seen.append((t, x.copy(), r))
+        self.k += 1
+        return self.values[self.k - 1]
+
+
+def test_zero_order_hold_and_bookkeeping():
+    ctrl = _Sequence(DrifterParams(), [1.0, 2.0, -1.0, -1.0, 3.0])
+    res = simulate(ctrl, [(0.0, 1.0), (2.0, 4.0)], 5.0, plant=_ToyPlant())
+    assert np.array_equal(res.t, [0, 1, 2, 3, 4, 5])
+    assert np.array_equal(res.setpoint, [1, 1, 4, 4, 4, 4])
+    assert np.array_equal(res.depth, [0, 1, 3, 2, 1, 4])
+    assert np.array_equal(res.u_c[:-1], [1, 2, -1, -1, 3]) and np.isnan(res.u_c[-1])
+    # valve, valve, pump (reversal), idle, valve (reversal after the idle sample)
+    assert np.array_equal(res.switches[:-1], [0, 0, 1, 0, 1])
+    assert res.travel[:-1].sum() == pytest.approx(1 + 1 + 3 + 0 + 4)
+    # the controller saw the state at each sample time and the setpoint then
+    assert [s[0] for s in ctrl.seen] == [0, 1, 2, 3, 4]
+    assert [s[2] for s in ctrl.seen] == [1, 1, 4, 4, 4]
+
+
+def test_save_load_roundtrip(tmp_path):
+    ctrl = _Sequence(DrifterParams(), [1.0, 2.0, 3.0])
+    res = simulate(ctrl, 2.0, 3.0, plant=_ToyPlant())
+    res.save(tmp_path / "run")
+    back = Result.load(tmp_path / "run.csv")
+    for name in res.series:
+        np.testing.assert_array_equal(back.series[name], res.series[name])
+    assert back.meta["controller"]["name"] == "sequence"
+    assert back.meta["plant"]["params"]["k_p"] == DrifterParams().k_p
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"dt": 0.0}, "dt"),
+        ({"dt": float("nan")}, "dt"),
+        ({"duration": 0.5}, "duration"),
+        ({"x0": [-1.0, 0.0, 0.0]}, "x0"),
+        ({"x0": [0.0, float("nan"), 0.0]}, "x0"),
+        ({"setpoint": -2.0}, "setpoint"),
+    ],
+)
+def test_bad_arguments(kwargs, match):
+    args = {"setpoint": 1.0, "duration": 3.0, "plant": _ToyPlant(), **kwargs}
+    with pytest.raises(ValueError, match=match):
+        simulate(_Sequence(DrifterParams(), [0.0] * 5), **args)
+
+
+def test_profile_validation():
+    with pytest.raises(ValueError, match="t=0"):
+        as_setpoint([(5.0, 1.0)])
+    with pytest.raises(ValueError, match="increasing"):
+        as_setpoint([(0.0, 1.0), (0.0, 2.0)])
+    with pytest.raises(ValueError, match=">= 0"):
+        as_setpoint([(0.0, 1.0), (3.0, -2.0)])
+    profile = as_setpoint([(0.0, 1.0), (10.0, 5.0)])
+    assert profile(9.99) == 1.0 and profile(10.0) == 5.0
+
+
+def test_bad_setpoint_from_callable_mid_run():
+    with pytest.raises(ValueError, match="setpoint"):
+        simulate(_Sequence(DrifterParams(), [0.0] * 5), lambda t: 3.0 if t < 2 else float("nan"),
+                 4.0, plant=_ToyPlant())
