@@ -9,7 +9,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["format_value", "markdown_table", "save_result_plot", "write_json", "write_rows_csv"]
+import numpy as np
+
+__all__ = ["format_value", "markdown_table", "save_result_plot", "tomlable", "write_json", "write_rows_csv"]
 
 
 def format_value(value: Any, digits: int = 4) -> str:
@@ -87,3 +89,16 @@ def save_result_plot(result: Any, path: str | Path, title: str = "") -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def tomlable(value: Any) -> Any:
+    """A nested value TOML can hold: ``None`` dropped (TOML has no null), arrays as lists."""
+    if isinstance(value, Mapping):
+        return {str(k): tomlable(v) for k, v in value.items() if v is not None}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [tomlable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

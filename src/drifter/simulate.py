@@ -23,6 +23,7 @@ from drifter import __version__
 from drifter.controllers.base import Controller
 from drifter.params import DrifterParams
 from drifter.plant import Plant, make_plant
+from drifter.report import tomlable
 
 __all__ = ["Result", "Setpoint", "as_setpoint", "simulate"]
 
@@ -101,7 +102,7 @@ class Result:
         columns = STATE_COLUMNS + INTERVAL_COLUMNS
         rows = np.column_stack([self.series[c] for c in columns])
         _atomic_write(base.with_suffix(".csv"), _csv_text(columns, rows))
-        _atomic_write(base.with_suffix(".toml"), tomli_w.dumps(_tomlable(self.meta)))
+        _atomic_write(base.with_suffix(".toml"), tomli_w.dumps(tomlable(self.meta)))
         return base.with_suffix(".csv")
 
     @classmethod
@@ -247,14 +248,3 @@ def _atomic_write(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     tmp.replace(path)
-
-
-def _tomlable(value: Any) -> Any:
-    """Drop ``None`` (TOML has no null) and turn arrays into lists."""
-    if isinstance(value, dict):
-        return {str(k): _tomlable(v) for k, v in value.items() if v is not None}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_tomlable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value

@@ -1,0 +1,497 @@
+"""``drifter reproduce``: the paper's Sec. IV in one command, beside the paper and the physical limit.
+
+Writes a report folder: ``report.md`` (tables, figures, a verdict per claim), every
+number as CSV/JSON, the parameters and options as TOML, the software versions. The
+work is deterministic; the dives run on all cores; compute times are measured last,
+alone, so that nothing else loads the machine while they are timed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from drifter import __version__
+from drifter.experiments.dives import DiveProtocol, run_dives, with_paper
+from drifter.experiments.paper import PAPER_CONTROLLERS
+from drifter.metrics import DEFINITIONS
+from drifter.params import DrifterParams
+from drifter.report import markdown_table, tomlable, write_json, write_rows_csv
+from drifter.simulate import Result
+
+__all__ = ["ReproduceConfig", "add_cli", "reproduce"]
+
+# Controllers beyond the paper, shown as extra columns.
+EXTRA_CONTROLLERS = ("rate-mpc",)
+
+
+@dataclass(frozen=True)
+class ReproduceConfig:
+    """What ``drifter reproduce`` runs.
+
+    Attributes
+    ----------
+    setpoints : tuple of float
+        Dive depths [m]; the paper: 1..10; ``--quick``: 3 and 10.
+    figure_setpoints : tuple of float
+        Depths whose responses are plotted (paper Figs. 8-16: 3 m and 10 m).
+    protocol : DiveProtocol
+        Dive length, sample time, steady window, plant.
+    workers : int or None
+        Processes for the dives (default: all cores).
+    """
+
+    setpoints: tuple[float, ...] = tuple(float(r) for r in range(1, 11))
+    figure_setpoints: tuple[float, ...] = (3.0, 10.0)
+    protocol: DiveProtocol = field(default_factory=DiveProtocol)
+    workers: int | None = None
+
+    @classmethod
+    def quick(cls) -> ReproduceConfig:
+        return cls(setpoints=(3.0, 10.0))
+
+
+class _Progress:
+    """One line per stage on stderr, with the elapsed wall time."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.start = time.perf_counter()
+
+    def __call__(self, message: str) -> None:
+        if self.enabled:
+            print(f"[{time.perf_counter() - self.start:6.1f} s] {message}", file=sys.stderr, flush=True)
+
+
+def reproduce(
+    out: str | Path,
+    config: ReproduceConfig | None = None,
+    params: DrifterParams | None = None,
+    progress: bool = True,
+) -> Path:
+    """Run the validation and write the report folder; return the path of ``report.md``."""
+    config = config or ReproduceConfig()
+    params = params or DrifterParams()
+    out = Path(out)
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    say = _Progress(progress)
+
+    controllers = (*PAPER_CONTROLLERS, *EXTRA_CONTROLLERS)
+    say(f"dives: {len(controllers)} controllers x {len(config.setpoints)} setpoints")
+    dives = run_dives(controllers, config.setpoints, params, config.protocol,
+                      workers=config.workers, progress=progress)
+    rows = with_paper([row for row, _ in dives])
+    results = {(row["controller"], row["r_m"]): result for row, result in dives}
+
+    say("physical limit T*(r)")
+    limit_rows = _limits(config.setpoints, params)
+    say("figures")
+    figure_files = _figures(figures, results, config, params)
+    say("compute time per step (measured alone)")
+    compute = _compute_times(figures, params)
+
+    tables = _tables(rows, limit_rows, config)
+    verdicts = _verdicts(rows, limit_rows, compute)
+    wall = time.perf_counter() - say.start
+    _write_data(out, rows, limit_rows, compute, verdicts, config, params, wall)
+    report = _write_markdown(out, tables, verdicts, figure_files, compute, config, wall)
+    say(f"done: {report} (wall time {wall:.1f} s)")
+    return report
+
+
+# -- stages ---------------------------------------------------------------------------------
+
+
+def _limits(setpoints: Sequence[float], params: DrifterParams) -> list[dict[str, Any]]:
+    from drifter.limits import limit_table
+
+    return limit_table(setpoints, params)
+
+
+def _figures(
+    folder: Path, results: dict[tuple[str, float], Result], config: ReproduceConfig, params: DrifterParams
+) -> dict[str, list[Path]]:
+    from drifter.experiments.model_figures import make_model_figures
+    from drifter.experiments.tuning import make_tuning_figure
+
+    files = {"Fig. 4-5: sgn vs sigmoid": make_model_figures(folder)}
+    files["Fig. 7: MCCMPC tuning at r = 3 m"] = [make_tuning_figure(folder / "fig7_tuning.png", params)]
+    files["Figs. 8-15: responses"] = _response_figures(folder, results, config)
+    files["Fig. 16: error curves"] = [_error_figure(folder, results, config)]
+    return files
+
+
+def _response_figures(
+    folder: Path, results: dict[tuple[str, float], Result], config: ReproduceConfig
+) -> list[Path]:
+    from drifter.report import save_result_plot
+
+    paths = []
+    for r in config.figure_setpoints:
+        for name in (*PAPER_CONTROLLERS, *EXTRA_CONTROLLERS):
+            if (name, r) in results:
+                path = folder / f"response_{name}_r{r:g}.png"
+                paths.append(save_result_plot(results[name, r], path, f"{name}, r = {r:g} m"))
+    return paths
+
+
+def _error_figure(folder: Path, results: dict[tuple[str, float], Result], config: ReproduceConfig) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    shown = [r for r in config.figure_setpoints if any((c, r) in results for c in PAPER_CONTROLLERS)]
+    fig, axes = plt.subplots(len(shown), 1, figsize=(8, 3.2 * len(shown)), squeeze=False)
+    for ax, r in zip(axes[:, 0], shown, strict=True):
+        for name in (*PAPER_CONTROLLERS, *EXTRA_CONTROLLERS):
+            if (name, r) in results:
+                res = results[name, r]
+                ax.plot(res.t, res.depth - r, label=name, lw=1)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_ylim(-0.3 * r, 0.3 * r)
+        ax.set_ylabel(f"d - r [m], r = {r:g} m")
+        ax.legend(fontsize="small", ncol=3)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.tight_layout()
+    path = folder / "fig16_errors.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _compute_times(folder: Path, params: DrifterParams) -> dict[str, Any]:
+    from drifter.controllers.nlp import compute_time_comparison
+
+    return compute_time_comparison(params=params, figure=folder / "fig17_compute_time.png")
+
+
+# -- tables ---------------------------------------------------------------------------------
+
+
+def _by(rows: Sequence[dict[str, Any]]) -> dict[tuple[str, float], dict[str, Any]]:
+    return {(row["controller"], row["r_m"]): row for row in rows}
+
+
+def _tables(
+    rows: Sequence[dict[str, Any]], limit_rows: Sequence[dict[str, Any]], config: ReproduceConfig
+) -> dict[str, list[dict[str, Any]]]:
+    """Table 1 in three parts (RMSE, settling with the limit, the rest), one row per setpoint."""
+    by = _by(rows)
+    limits = {row["r_m"]: row for row in limit_rows}
+    names = (*PAPER_CONTROLLERS, *EXTRA_CONTROLLERS)
+    rmse, settling, other = [], [], []
+    for r in config.setpoints:
+        a: dict[str, Any] = {"r [m]": r}
+        b: dict[str, Any] = {"r [m]": r, "T* 2%": limits[r]["T_2pct_s"], "T* 5%": limits[r]["T_5pct_s"],
+                             "T* rest": limits[r]["T_rest_s"]}
+        c: dict[str, Any] = {"r [m]": r}
+        for name in names:
+            row = by[name, r]
+            a[f"{name}"] = row["steady_rmse_m"]
+            b[f"{name} 2%"] = row["settling_2pct_s"]
+            b[f"{name} 5%"] = row["settling_5pct_s"]
+            if "paper_rmse_m" in row:
+                a[f"{name} paper"] = row["paper_rmse_m"]
+                a[f"{name} ratio"] = row["rmse_ratio"]
+                b[f"{name} paper"] = row["paper_settling_s"]
+            c[f"{name} OS%"] = row["overshoot_pct"]
+            c[f"{name} p2p"] = row["steady_p2p_m"]
+            c[f"{name} sw"] = row["switches"]
+            c[f"{name} travel"] = row["travel_unit"]
+        rmse.append(a)
+        settling.append(b)
+        other.append(c)
+    return {"rmse": rmse, "settling": settling, "other": other}
+
+
+# -- verdicts ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """One claim of the paper, judged on our numbers."""
+
+    claim: str
+    verdict: str  # "reproduced", "not reproduced" or "contradicted"
+    evidence: str
+    rule: str
+
+
+def _ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else float("inf")
+
+
+def _fmt(values: Sequence[float], digits: int = 3) -> str:
+    return ", ".join(f"{v:.{digits}g}" for v in values)
+
+
+def _verdicts(
+    rows: Sequence[dict[str, Any]], limit_rows: Sequence[dict[str, Any]], compute: dict[str, Any]
+) -> list[Verdict]:
+    by = _by(rows)
+    setpoints = sorted({row["r_m"] for row in rows})
+    paper = [r for r in setpoints if "paper_settling_s" in by["mccmpc", r]]
+    checks: list[Callable[[], Verdict]] = [
+        lambda: _claim_mccmpc_settling(by, paper),
+        lambda: _claim_below_limit(by, paper, limit_rows),
+        lambda: _claim_factors(by, paper),
+        lambda: _claim_best_rmse(by, paper),
+        lambda: _claim_fluctuation(by, setpoints),
+        lambda: _claim_overshoot(by, setpoints),
+        lambda: _claim_pid_deeper_faster(by, setpoints),
+        lambda: _claim_compute(compute),
+    ]
+    return [check() for check in checks]
+
+
+def _claim_mccmpc_settling(by: dict, setpoints: Sequence[float]) -> Verdict:
+    ours = [by["mccmpc", r]["settling_2pct_s"] for r in setpoints]
+    ours5 = [by["mccmpc", r]["settling_5pct_s"] for r in setpoints]
+    theirs = [by["mccmpc", r]["paper_settling_s"] for r in setpoints]
+    close = [abs(o / t - 1) <= 0.25 or abs(o5 / t - 1) <= 0.25 for o, o5, t in zip(ours, ours5, theirs,
+                                                                                    strict=True)]
+    slower = all(min(o, o5) > 1.25 * t for o, o5, t in zip(ours, ours5, theirs, strict=True))
+    verdict = "reproduced" if all(close) else ("contradicted" if slower else "not reproduced")
+    return Verdict(
+        "MCCMPC settles in 45-65 s for r = 1..10 m (Table 1)", verdict,
+        f"r = {_fmt(setpoints)} m: ours {_fmt(ours)} s (2 %), {_fmt(ours5)} s (5 %); paper {_fmt(theirs)} s",
+        "reproduced: within 25 % of the paper at every r in the 2 % or the 5 % band; contradicted: "
+        "more than 25 % slower at every r in both bands",
+    )
+
+
+def _claim_below_limit(by: dict, setpoints: Sequence[float], limit_rows: Sequence[dict]) -> Verdict:
+    limit5 = {row["r_m"]: row["T_5pct_s"] for row in limit_rows}
+    theirs = {r: by["mccmpc", r]["paper_settling_s"] for r in setpoints}
+    below = [r for r in setpoints if theirs[r] < limit5[r]]
+    verdict = "contradicted" if below else "reproduced"
+    detail = "; ".join(f"r = {r:g}: paper {theirs[r]:g} s < T*5% {limit5[r]:.1f} s" for r in below)
+    return Verdict(
+        "The paper's MCCMPC settling times are achievable by its own printed model", verdict,
+        detail or "every paper settling time is at or above the 5 %-band limit T*",
+        "contradicted if any paper settling time lies below the minimum time to enter and stay in the "
+        "5 % band (the most lenient band) under the actuator's rate limits",
+    )
+
+
+def _claim_factors(by: dict, setpoints: Sequence[float]) -> Verdict:
+    claimed = {"pid": 10.0, "dobc": 4.0, "mpc": 2.0}
+    parts, worst = [], "reproduced"
+    order = {"reproduced": 0, "not reproduced": 1, "contradicted": 2}
+    for name, factor in claimed.items():
+        ts = float(np.mean([_ratio(by[name, r]["settling_2pct_s"], by["mccmpc", r]["settling_2pct_s"])
+                            for r in setpoints]))
+        rm = float(np.mean([_ratio(by[name, r]["steady_rmse_m"], by["mccmpc", r]["steady_rmse_m"])
+                            for r in setpoints]))
+        best = max(ts, rm)
+        this = "reproduced" if best >= 0.8 * factor else ("contradicted" if best < 1.0 else "not reproduced")
+        worst = max(worst, this, key=order.__getitem__)
+        parts.append(f"{name}/mccmpc: settling x{ts:.3g}, RMSE x{rm:.3g} (claimed {factor:g}x)")
+    return Verdict(
+        "The key metrics are 10x, 4x and 2x better than PID, DOBC and MPC", worst, "; ".join(parts),
+        "mean over r of other/MCCMPC for 2 %-settling time and steady RMSE; reproduced if the better "
+        "of the two reaches 80 % of the claimed factor, contradicted if both are below 1 (MCCMPC worse)",
+    )
+
+
+def _claim_best_rmse(by: dict, setpoints: Sequence[float]) -> Verdict:
+    losses = [
+        f"r = {r:g}: {name} {by[name, r]['steady_rmse_m']:.3g} m "
+        f"< mccmpc {by['mccmpc', r]['steady_rmse_m']:.3g} m"
+        for r in setpoints for name in PAPER_CONTROLLERS[1:]
+        if by[name, r]["steady_rmse_m"] < by["mccmpc", r]["steady_rmse_m"]
+    ]
+    mean = {n: float(np.mean([by[n, r]["steady_rmse_m"] for r in setpoints])) for n in PAPER_CONTROLLERS}
+    verdict = "reproduced" if not losses else (
+        "contradicted" if len(losses) > len(setpoints) else "not reproduced")
+    return Verdict(
+        "MCCMPC has the smallest steady-state RMSE (Table 1; the paper's own MPC/DOBC are lower at 5, 8 m)",
+        verdict, "mean RMSE " + ", ".join(f"{n} {v:.3g} m" for n, v in mean.items())
+        + (f"; exceptions: {'; '.join(losses[:6])}" if losses else ""),
+        "reproduced if MCCMPC has the lowest RMSE at every r; contradicted if it loses in more "
+        "comparisons than there are setpoints",
+    )
+
+
+def _claim_fluctuation(by: dict, setpoints: Sequence[float]) -> Verdict:
+    stated = {("mccmpc", 3.0): 0.02, ("mccmpc", 10.0): 0.025, ("pid", 3.0): 0.15, ("pid", 10.0): 0.2}
+    have = [(key, amp) for key, amp in stated.items() if key in by]
+    if not have:
+        return Verdict("Steady fluctuation: MCCMPC +-0.02 m, PID +-0.15 m (3 m)", "not reproduced",
+                       "r = 3 m and 10 m not run", "")
+    parts, ok = [], True
+    for (name, r), amp in have:
+        half = by[name, r]["steady_p2p_m"] / 2
+        ok &= half <= 2 * amp and (name != "mccmpc" or half <= by["pid", r]["steady_p2p_m"] / 2)
+        parts.append(f"{name} at {r:g} m: +-{half:.3g} m (paper +-{amp:g})")
+    return Verdict(
+        "Steady fluctuation: MCCMPC +-0.02/0.025 m, PID +-0.15/0.2 m at 3/10 m (Sec. IV-C)",
+        "reproduced" if ok else "not reproduced", "; ".join(parts),
+        "reproduced if every half peak-to-peak over the steady window is at most twice the stated "
+        "amplitude and MCCMPC fluctuates no more than PID",
+    )
+
+
+def _claim_overshoot(by: dict, setpoints: Sequence[float]) -> Verdict:
+    from drifter.experiments.paper import PAPER_OVERSHOOT_PCT
+
+    parts, ok = [], True
+    for r, stated in PAPER_OVERSHOOT_PCT.items():
+        for name, pct in stated.items():
+            if (name, float(r)) not in by:
+                continue
+            ours = by[name, float(r)]["overshoot_pct"]
+            ok &= abs(ours - pct) <= 5.0
+            parts.append(f"{name} {r} m: {ours:.3g} % (paper {pct:g} %)")
+    return Verdict(
+        "Overshoot: MCCMPC none, MPC ~10 %, DOBC 14-20 %, PID ~15 % at 10 m (Sec. IV-C)",
+        "reproduced" if ok and parts else "not reproduced", "; ".join(parts) or "3 m / 10 m not run",
+        "reproduced if every stated overshoot is matched within 5 percentage points",
+    )
+
+
+def _claim_pid_deeper_faster(by: dict, setpoints: Sequence[float]) -> Verdict:
+    if ("pid", 3.0) not in by or ("pid", 10.0) not in by:
+        return Verdict("PID settles faster at 10 m than at 3 m", "not reproduced", "not run", "")
+    t3, t10 = by["pid", 3.0]["settling_5pct_s"], by["pid", 10.0]["settling_5pct_s"]
+    return Verdict(
+        "PID settles faster at 10 m than at 3 m (598 s vs 301 s)",
+        "reproduced" if t10 < t3 else "contradicted",
+        f"PID 5 %-settling: {t3:.4g} s at 3 m, {t10:.4g} s at 10 m",
+        "reproduced if the 5 %-band settling time at 10 m is below that at 3 m",
+    )
+
+
+def _claim_compute(compute: dict[str, Any]) -> Verdict:
+    ratio = compute["ratio_median"]
+    return Verdict(
+        "Three QPs per step are more than 10x faster than a generic NLP solver (Fig. 17)",
+        "reproduced" if ratio > 10 else ("contradicted" if ratio < 1 else "not reproduced"),
+        f"MCCMPC median {compute['mccmpc_median_ms']:.3g} ms (p99 {compute['mccmpc_p99_ms']:.3g} ms), "
+        f"NLP median {compute['nlp_median_ms']:.3g} ms: ratio {ratio:.3g}x on the same states "
+        "(paper: 0.02 s per MCCMPC step in MATLAB on an i5-4200U)",
+        "reproduced if NLP / three-QP median compute time per step exceeds 10",
+    )
+
+
+# -- output ---------------------------------------------------------------------------------
+
+
+def _versions() -> dict[str, str]:
+    import importlib.metadata as md
+
+    versions = {"drifter": __version__, "python": platform.python_version(), "machine": platform.platform()}
+    for name in ("numpy", "scipy", "matplotlib", "daqp", "casadi"):
+        try:
+            versions[name] = md.version(name)
+        except md.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def _write_data(
+    out: Path, rows: Sequence[dict[str, Any]], limit_rows: Sequence[dict[str, Any]], compute: dict[str, Any],
+    verdicts: Sequence[Verdict], config: ReproduceConfig, params: DrifterParams, wall: float,
+) -> None:
+    write_rows_csv(out / "table1.csv", rows)
+    write_json(out / "table1.json", {"rows": list(rows), "definitions": DEFINITIONS})
+    write_rows_csv(out / "limits.csv", limit_rows)
+    write_json(out / "compute_time.json", {k: v for k, v in compute.items() if not k.startswith("_")})
+    write_json(out / "verdicts.json", [asdict(v) for v in verdicts])
+    write_json(out / "versions.json", {**_versions(), "wall_time_s": wall})
+    options = {"drifter": params.to_dict(), "reproduce": tomlable(asdict(config))}
+    tmp = out / "options.toml.tmp"
+    tmp.write_text(tomli_w.dumps(options))
+    tmp.replace(out / "options.toml")
+
+
+def _write_markdown(
+    out: Path, tables: dict[str, list[dict[str, Any]]], verdicts: Sequence[Verdict],
+    figure_files: dict[str, list[Path]], compute: dict[str, Any], config: ReproduceConfig, wall: float,
+) -> Path:
+    p = config.protocol
+    lines = [
+        "# drifter reproduce: the paper's validation (Sec. IV)",
+        "",
+        f"Made by `drifter reproduce` (drifter {__version__}) in {wall:.1f} s wall time. "
+        f"Dives from rest at the surface, {p.duration:g} s at dt = {p.dt:g} s on the `{p.plant}` plant, "
+        "the paper's parameters (`options.toml`). Every number here is also in `table1.csv`/`.json`, "
+        "`limits.csv`, `compute_time.json`, `verdicts.json`.",
+        "",
+        "## Verdicts",
+        "",
+        "| claim | verdict | evidence |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {v.claim} | **{v.verdict}** | {v.evidence} |" for v in verdicts]
+    lines += ["", "Rules: " + " ".join(f"({i + 1}) {v.rule}." for i, v in enumerate(verdicts) if v.rule), ""]
+    lines += [
+        "## Metric definitions",
+        "",
+        *[f"- **{k}**: {v}" for k, v in DEFINITIONS.items()],
+        f"- steady window W = {p.window:g} s (the last {p.window:g} s of each dive).",
+        "- T*: minimum time under the actuator's rate limits (`drifter limits`): to enter and stay in "
+        "the 2 % / 5 % band, and to come to rest at r.",
+        "",
+        "## Table 1a: steady-state RMSE [m], ours beside the paper's (ratio = ours / paper)",
+        "",
+        markdown_table(tables["rmse"]),
+        "",
+        "## Table 1b: settling time [s] (2 % and 5 % bands) beside the paper's and the physical limit T*",
+        "",
+        markdown_table(tables["settling"]),
+        "",
+        "## Table 1c: overshoot [%], steady peak-to-peak [m], pump/valve switches, actuator travel [unit]",
+        "",
+        markdown_table(tables["other"]),
+        "",
+        "## Compute time per step (Fig. 17)",
+        "",
+        f"MCCMPC (three QPs): median {compute['mccmpc_median_ms']:.3g} ms, "
+        f"p99 {compute['mccmpc_p99_ms']:.3g} ms; "
+        f"generic NLP: median {compute['nlp_median_ms']:.3g} ms; ratio {compute['ratio_median']:.3g}x, "
+        "measured on the same states of the same run.",
+        "",
+        "## Figures",
+        "",
+    ]
+    for title, paths in figure_files.items():
+        lines += [f"### {title}", ""]
+        lines += [f"![{path.stem}]({path.relative_to(out).as_posix()})" for path in paths]
+        lines.append("")
+    report = out / "report.md"
+    tmp = out / "report.md.tmp"
+    tmp.write_text("\n".join(lines))
+    tmp.replace(report)
+    return report
+
+
+# -- command line ---------------------------------------------------------------------------
+
+
+def add_cli(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("reproduce", help="the paper's validation: Table 1, figures, verdicts")
+    p.add_argument("--out", type=Path, default=Path("report"), help="report folder (default: report/)")
+    p.add_argument("--quick", action="store_true", help="3 m and 10 m only")
+    p.add_argument("--workers", type=int, help="processes for the dives (default: all cores)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    config = ReproduceConfig.quick() if args.quick else ReproduceConfig()
+    if args.workers:
+        config = ReproduceConfig(config.setpoints, config.figure_setpoints, config.protocol, args.workers)
+    report = reproduce(args.out, config)
+    print(f"report: {report}")
+    return 0
