@@ -1,0 +1,48 @@
+import json
+
+import numpy as np
+import pytest
+
+from drifter import __version__
+from drifter.cli import main
+from drifter.simulate import Result
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert __version__ in capsys.readouterr().out
+
+
+def test_simulate_writes_series_metrics_plot(tmp_path, capsys):
+    assert main(["simulate", "--controller", "pid", "--setpoint", "3", "--duration", "200",
+                 "--out", str(tmp_path)]) == 0
+    result = Result.load(tmp_path / "pid_r3.csv")
+    assert len(result.t) == 201 and result.t[-1] == 200.0
+    assert np.all(result.depth >= 0)
+    metrics = json.loads((tmp_path / "pid_r3.metrics.json").read_text())["metrics"]
+    # the printed overshoot is the one computed from the saved series
+    assert metrics["overshoot_pct"] == pytest.approx(max(0.0, result.depth.max() - 3) / 3 * 100)
+    assert (tmp_path / "pid_r3.png").stat().st_size > 10_000
+    assert "overshoot_pct" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["simulate", "--controller", "nope", "--setpoint", "3"], "unknown controller"),
+        (["simulate", "--setpoint", "-3"], "setpoint"),
+        (["simulate", "--setpoint", "3", "--dt", "0"], "dt"),
+    ],
+)
+def test_bad_input_exits_with_message(tmp_path, capsys, argv, message):
+    assert main([*argv, "--out", str(tmp_path)]) == 1
+    assert message in capsys.readouterr().err
+
+
+def test_unknown_params_key(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[drifter]\nk_q = 1.0\n")
+    assert main(["simulate", "--setpoint", "3", "--params", str(bad), "--out", str(tmp_path)]) == 1
+    assert "k_q" in capsys.readouterr().err
