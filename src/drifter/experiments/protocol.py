@@ -1,0 +1,243 @@
+"""Identification experiments (paper Sec. IV-A, Fig. 6) on the simulated plant.
+
+The paper identified its drifter from responses to five constant actuator outputs
+(Fig. 6) and from flow experiments for the pump and the valve. This module runs the
+same protocol on :class:`drifter.plant.Plant` and writes the records in the CSV log
+format of :mod:`drifter.logs`, so that ``identify(run_protocol(p))`` can be checked
+against ``p``, and a user can run the same schedule on hardware.
+
+Protocol (all at sample time ``dt``, open loop, the actuator target held per sample)
+-----------------------------------------------------------------------------------
+``fig6_uNNN`` (one log per level ``U`` in ``levels``)
+    From rest at the surface with ``u = 0``: hold ``u_c = U`` (the valve opens, the
+    drifter sinks at the terminal velocity of ``U``) until the depth reaches
+    ``max_depth`` or ``dive_time`` has passed; then ``u_c = -U`` (the pump reverses
+    the buoyancy, the drifter rises) until it is back at the surface, plus
+    ``surface_time``. The reversal is a fast transient that separates drag from
+    buoyancy; the five levels give five terminal velocities.
+``flow``
+    Pump test at the surface (``u_c = pump_to``), valve test at the surface
+    (``u_c = 0``: the drifter floats while ``u <= 0``, so the valve rate at zero
+    depth is measured for minutes), then a dive at ``u_c = flow_level`` with a valve
+    burst of ``burst`` units at each depth of ``valve_depths`` (pumped back after each
+    burst), then the ascent. Valve openings at well-separated depths separate ``k_pq``
+    from the offset ``dp0``.
+
+Deviation: the paper does not give its levels, depths or durations; these defaults
+are ours (levels 40..200 of the +-460 range, dives to 20 m). Measurement noise is
+Gaussian, white, on depth (``noise`` [m]) and optionally on the actuator
+(``actuator_noise`` [unit]); the pump/valve columns are the plant's truth (device ran
+in the interval).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from drifter.logs import DrifterLog, write_log
+from drifter.params import DrifterParams
+from drifter.plant import Plant
+
+__all__ = ["run_protocol", "run_schedule", "add_cli"]
+
+# A phase: target u_c given (t since phase start [s], state x), and "phase done" test.
+Phase = tuple[Callable[[float, np.ndarray], float], Callable[[float, np.ndarray], bool]]
+
+
+def run_schedule(
+    plant: Plant,
+    phases: Sequence[Phase],
+    dt: float = 1.0,
+    x0: Sequence[float] = (0.0, 0.0, 0.0),
+    max_time: float = 7200.0,
+) -> dict[str, np.ndarray]:
+    """Run open-loop phases on ``plant``; returns true series ``t, depth, velocity,
+    actuator, pump, valve`` (flags: the device ran in the interval starting there).
+    """
+    x = np.array(x0, dtype=float)
+    rows = {c: [] for c in ("t", "depth", "velocity", "actuator", "pump", "valve")}
+    t = 0.0
+    for target, done in phases:
+        t_start = t
+        while not done(t - t_start, x) and t < max_time:
+            report = plant.advance(x, target(t - t_start, x), dt)
+            _append(rows, t, x, report.pump_time > 0, report.valve_time > 0)
+            x, t = report.x, t + dt
+    _append(rows, t, x, False, False)
+    return {c: np.array(v, dtype=float) for c, v in rows.items()}
+
+
+def _append(rows: dict, t: float, x: np.ndarray, pump: bool, valve: bool) -> None:
+    rows["t"].append(t)
+    rows["depth"].append(x[0])
+    rows["velocity"].append(x[1])
+    rows["actuator"].append(x[2])
+    rows["pump"].append(float(pump))
+    rows["valve"].append(float(valve))
+
+
+def _hold(u_c: float) -> Callable[[float, np.ndarray], float]:
+    return lambda t, x: u_c
+
+
+def _dive_phases(level: float, max_depth: float, dive_time: float, surface_time: float,
+                 dt: float) -> list[Phase]:
+    # Rising to the surface ends with d == 0 exactly (the plant stops a rising drifter
+    # there); the small tolerance only guards against a plant that stops just below.
+    def surfaced(t: float, x: np.ndarray) -> bool:
+        return x[0] <= 1e-9 and t > dt
+
+    return [
+        (_hold(level), lambda t, x: x[0] >= max_depth or t >= dive_time),
+        (_hold(-level), surfaced),
+        (_hold(-level), lambda t, x: t >= surface_time),
+    ]
+
+
+def _flow_phases(p: DrifterParams, pump_to: float, flow_level: float,
+                 valve_depths: Sequence[float], burst: float, surface_time: float,
+                 dt: float) -> list[Phase]:
+    phases: list[Phase] = [
+        (_hold(pump_to), lambda t, x: abs(x[2] - pump_to) < 1e-9 or t > 2 * abs(pump_to) / p.k_p),
+        (_hold(0.0), lambda t, x: x[2] >= -1e-9),
+        (_hold(flow_level), lambda t, x: abs(x[2] - flow_level) < 1e-9),
+    ]
+    for depth in valve_depths:
+        phases.append((_hold(flow_level), lambda t, x, d=depth: x[0] >= d))
+        phases.append((_hold(min(flow_level + burst, p.u_max)),
+                       lambda t, x: x[2] >= min(flow_level + burst, p.u_max) - 1e-9))
+        phases.append((_hold(flow_level), lambda t, x: x[2] <= flow_level + 1e-9))
+    phases.append((_hold(-flow_level), lambda t, x: x[0] <= 1e-9 and t > dt))
+    phases.append((_hold(-flow_level), lambda t, x: t >= surface_time))
+    return phases
+
+
+def run_protocol(
+    params: DrifterParams | None = None,
+    noise: float = 0.01,
+    seed: int = 0,
+    *,
+    levels: Sequence[float] = (40.0, 80.0, 120.0, 160.0, 200.0),
+    max_depth: float = 20.0,
+    dive_time: float = 600.0,
+    surface_time: float = 20.0,
+    flow_test: bool = True,
+    pump_to: float = -300.0,
+    flow_level: float = 100.0,
+    valve_depths: Sequence[float] = (8.0, 16.0),
+    burst: float = 80.0,
+    actuator_noise: float = 0.0,
+    include_velocity: bool = False,
+    dt: float = 1.0,
+    progress: bool = False,
+) -> list[DrifterLog]:
+    """Run the identification protocol on the exact plant; return the (noisy) logs.
+
+    Parameters
+    ----------
+    params : DrifterParams, optional
+        The simulated drifter's truth (paper values by default).
+    noise : float
+        Standard deviation of white depth noise [m] (pressure sensor).
+    seed : int
+        Seed of the noise generator (results are deterministic given it).
+    levels : sequence of float
+        Constant actuator outputs of the Fig. 6 dives [unit]; each must be > 0.
+    max_depth : float
+        Depth [m] at which a dive is reversed.
+    dive_time : float
+        Longest dive [s] before the reversal.
+    surface_time : float
+        Time [s] logged at the surface after each ascent.
+    flow_test : bool
+        Add the ``flow`` log (pump, surface valve, valve bursts at depth).
+    pump_to, flow_level, valve_depths, burst : float
+        Flow test: pump target at the surface [unit], dive level [unit], depths [m] of
+        the valve bursts and the burst size [unit].
+    actuator_noise : float
+        Standard deviation of white actuator (flow sensor) noise [unit].
+    include_velocity : bool
+        Also log the true velocity [m/s] (a real drifter does not measure it).
+    dt : float
+        Sample time [s].
+    progress : bool
+        Print one line per log to stderr.
+
+    Returns
+    -------
+    list of DrifterLog
+        Named ``fig6_u040`` ... and ``flow``; ``meta['params']`` holds the truth.
+    """
+    p = params if params is not None else DrifterParams()
+    if noise < 0 or actuator_noise < 0:
+        raise ValueError(f"noise levels must be >= 0, got depth {noise}, actuator {actuator_noise}")
+    if any(not (0 < u <= p.u_max) for u in levels):
+        raise ValueError(f"levels must lie in (0, u_max = {p.u_max}], got {list(levels)}")
+    rng = np.random.default_rng(seed)
+    plan: list[tuple[str, list[Phase]]] = [
+        (f"fig6_u{int(round(u)):03d}", _dive_phases(u, max_depth, dive_time, surface_time, dt))
+        for u in levels
+    ]
+    if flow_test:
+        plan.append(("flow", _flow_phases(p, max(pump_to, p.u_min), flow_level, valve_depths,
+                                          burst, surface_time, dt)))
+    logs = []
+    for name, phases in plan:
+        series = run_schedule(Plant(p), phases, dt=dt)
+        n = series["t"].size
+        log = DrifterLog(
+            t=series["t"],
+            depth=series["depth"] + noise * rng.standard_normal(n),
+            actuator=series["actuator"] + actuator_noise * rng.standard_normal(n),
+            pump=series["pump"],
+            valve=series["valve"],
+            velocity=series["velocity"] if include_velocity else None,
+            name=name,
+            meta={"params": p.to_dict(), "noise": noise, "seed": seed},
+        )
+        logs.append(log)
+        if progress:
+            print(f"  {name}: {n} samples, max depth {series['depth'].max():.1f} m",
+                  file=sys.stderr)
+    return logs
+
+
+# -- command line ---------------------------------------------------------------------------
+
+
+def add_cli(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "experiment",
+        help="run the identification protocol (Fig. 6 dives + flow test) and write CSV logs",
+        description=__doc__.split("\n\n")[0],
+    )
+    parser.add_argument("--out", required=True, type=Path, help="directory for the CSV logs")
+    parser.add_argument("--params", type=Path, help="TOML of the simulated drifter ([drifter])")
+    parser.add_argument("--noise", type=float, default=0.01, help="depth noise std [m] (0.01)")
+    parser.add_argument("--actuator-noise", type=float, default=0.0,
+                        help="actuator noise std [unit] (0)")
+    parser.add_argument("--seed", type=int, default=0, help="noise seed (0)")
+    parser.add_argument("--levels", type=float, nargs="+", default=[40, 80, 120, 160, 200],
+                        help="constant actuator outputs of the dives [unit]")
+    parser.add_argument("--max-depth", type=float, default=20.0, help="dive reversal depth [m]")
+    parser.add_argument("--no-flow", action="store_true", help="skip the flow test log")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    params = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
+    logs = run_protocol(params, noise=args.noise, seed=args.seed, levels=args.levels,
+                        max_depth=args.max_depth, flow_test=not args.no_flow,
+                        actuator_noise=args.actuator_noise, progress=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    for log in logs:
+        path = write_log(log, args.out / f"{log.name}.csv")
+        print(f"{path}  ({len(log)} samples)")
+    params.to_toml(args.out / "truth.toml")
+    print(f"{args.out / 'truth.toml'}  (the simulated drifter's parameters)")
+    return 0

@@ -1,0 +1,839 @@
+"""Identify a drifter's parameters from its logs (paper Sec. IV-A, Fig. 6).
+
+Only the CSV columns ``t``, ``depth`` and ``actuator`` are needed (see
+:mod:`drifter.logs`); ``pump``/``valve`` flags, when present, only confirm what the
+sign of the actuator slope says.
+
+What the logs determine
+-----------------------
+Pump rate ``k_p`` [unit/s]
+    While the pump runs ``du/dt = -k_p``: a pooled straight-line fit of ``u(t)`` over
+    every pump run (common slope, one intercept per run), with the first and last
+    interval of each run left out because the device may start or stop inside them.
+Valve ``k_pq`` and offset ``dp0``
+    While the valve is open ``du/dt = k_pq sqrt(k_dp d + dp0)``. The squared interval
+    rates are linear in depth, ``(du/dt)^2 = k_pq^2 k_dp d + k_pq^2 dp0``; that fit starts
+    a nonlinear least-squares fit of the integrated form ``u(t) = c_run + k_pq int
+    sqrt(k_dp d + dp0) dt`` over every valve run. ``k_dp`` (sea-water depth-pressure
+    conversion) is taken from the base parameters: the data fix only ``k_pq^2 k_dp`` and
+    ``k_pq^2 dp0``, never ``k_dp`` on its own. Separating ``k_pq`` from ``dp0`` needs the
+    valve open over a range of depths (at least ``min_valve_span`` m): otherwise ``dp0``
+    is kept from the base parameters, ``k_pq`` is fitted alone, and a warning says so.
+Drag ``k`` and buoyancy gain ``k_uF``
+    ``m v' = k_uF u - k v|v|`` is homogeneous in ``(m, k, k_uF)``: scaling all three by
+    the same factor gives the same depth record. Depth and actuator logs therefore fix
+    only ``k_uF/m`` and ``k/m``; **m is always taken from the base parameters** and
+    ``k = m (k/m)``, ``k_uF = m (k_uF/m)``. (Every controller in drifter depends on
+    these two ratios only, so a wrong ``m`` in the config costs nothing in control.)
+    The ratios are fitted by output error: the force balance is simulated with the
+    measured actuator as input (piecewise linear between samples, with a stop inside the
+    sample where a pump or valve run ends), and the simulated depth is fitted to the
+    measured one by :func:`scipy.optimize.least_squares`, together with each log's
+    initial depth and velocity (unless the log starts at rest at the surface). The
+    surface is modelled as in the plant: the drifter rests at ``d = 0`` while
+    ``k_uF u <= 0`` and a rising drifter stops there.
+
+    On a constant actuator level at terminal velocity the depth record shows only
+    ``v = sqrt(k_uF u / k)``: the ratio ``k_uF/k``. The two are separated by transients
+    (the actuator changing, the drifter accelerating), which is what the experiment
+    protocol provides (:mod:`drifter.experiments.protocol`). When the fit cannot separate
+    them (correlation of the two estimates near 1 or wide intervals) a warning says so.
+
+Confidence intervals are 95 % intervals from the linearised least-squares covariance
+``s^2 (J'J)^-1`` (``s^2`` the residual variance), mapped to each parameter.
+
+Deviations from the paper
+-------------------------
+The paper calibrated ``k_uF`` separately (bladder volume change per unit) and fitted only
+``k`` to the Fig. 6 curves; here both come from the depth record, given ``m``. The paper
+gives no estimator or uncertainty: those here are ours.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares, minimize_scalar
+
+from drifter.logs import DrifterLog, read_log
+from drifter.params import DrifterParams
+
+__all__ = [
+    "DragFit",
+    "Identification",
+    "IdentificationWarning",
+    "RateFit",
+    "ValveFit",
+    "actuator_levels",
+    "actuator_modes",
+    "actuator_noise",
+    "fit_drag",
+    "fit_pump",
+    "fit_valve",
+    "identify",
+    "simulate_depth",
+]
+
+Z95 = 1.959963984540054  # two-sided 95 % normal quantile
+# Shortest constant-actuator stretch [s] that counts as a level, and the relative
+# difference [-] between two levels' magnitudes for them to count as distinct.
+MIN_LEVEL_TIME = 20.0
+LEVEL_TOL = 0.05
+# Relative 95 % half-width above which an estimate counts as poorly determined.
+MAX_REL_CI = 0.10
+# Largest integrator sub-step of the drag fit's RK4 [s] (drag rate 2 (k/m) |v| ~ 1 /s).
+MAX_SUBSTEP = 0.5
+
+
+class IdentificationWarning(UserWarning):
+    """The logs do not determine some parameter well (kept from the base, or loose)."""
+
+
+# -- actuator modes ------------------------------------------------------------------------
+
+
+def actuator_noise(log: DrifterLog) -> float:
+    """Robust estimate of white actuator (flow sensor) noise [unit std].
+
+    Each sample is compared with the straight line through its two neighbours: exact for
+    the piecewise-linear actuator except at the few kinks, so the median absolute
+    deviation measures the noise (variance 1.5 sigma^2 at uniform sampling).
+    """
+    t, u = log.t, log.actuator
+    if u.size < 3:
+        return 0.0
+    w = (t[1:-1] - t[:-2]) / (t[2:] - t[:-2])
+    e = u[1:-1] - ((1.0 - w) * u[:-2] + w * u[2:])
+    return float(1.4826 * np.median(np.abs(e - np.median(e))) / math.sqrt(1.5))
+
+
+def _change_tol(log: DrifterLog, rel_tol: float = 1e-9) -> float:
+    """Smallest actuator change [unit] per interval that counts as the device moving."""
+    scale = max(1.0, float(np.ptp(log.actuator)))
+    return max(rel_tol * scale, 5.0 * math.sqrt(2.0) * actuator_noise(log))
+
+
+def actuator_modes(log: DrifterLog) -> np.ndarray:
+    """Which device ran in each interval: +1 valve, -1 pump, 0 idle.
+
+    From the sign of the actuator change beyond the noise (5 sigma of a difference, see
+    :func:`actuator_noise`). Where the log has a ``pump``/``valve`` flag saying a device
+    ran, the flag decides unless the actuator clearly moved the other way (then the
+    interval counts as idle); flags help when the flow sensor is noisy but are never
+    required.
+
+    Returns
+    -------
+    ndarray of int, shape (N - 1,)
+    """
+    du = np.diff(log.actuator)
+    tol = _change_tol(log)
+    mode = np.where(du > tol, 1, np.where(du < -tol, -1, 0))
+    for flags, sign in ((log.valve, 1), (log.pump, -1)):
+        if flags is not None:
+            on = flags[:-1] == 1.0
+            mode[on & (sign * du >= -tol)] = sign
+            mode[on & (sign * du < -tol)] = 0
+    return mode
+
+
+def actuator_levels(logs: Sequence[DrifterLog], surface_tol: float = 0.1) -> list[float]:
+    """Distinct magnitudes [unit] of constant actuator outputs held while submerged.
+
+    A level is a stretch of idle intervals of at least ``MIN_LEVEL_TIME`` s with the
+    drifter deeper than ``surface_tol`` m and ``u != 0``; magnitudes within ``LEVEL_TOL``
+    (relative) of each other count once. Terminal speed ``~ sqrt(|u|)`` is checked only
+    across distinct magnitudes.
+    """
+    found: list[float] = []
+    for log in logs:
+        mode = actuator_modes(log)
+        idle = (mode == 0) & (log.depth[:-1] > surface_tol) & (log.depth[1:] > surface_tol)
+        for _, first, last in _runs(idle.astype(int)):
+            if log.t[last + 1] - log.t[first] < MIN_LEVEL_TIME:
+                continue
+            level = float(np.median(np.abs(log.actuator[first : last + 2])))
+            if level > 0 and all(abs(level - f) > LEVEL_TOL * max(level, f) for f in found):
+                found.append(level)
+    return sorted(found)
+
+
+def _runs(mode: np.ndarray) -> list[tuple[int, int, int]]:
+    """Maximal runs of one nonzero mode: ``(sign, first interval, last interval)``."""
+    runs = []
+    k = 0
+    n = mode.size
+    while k < n:
+        if mode[k] == 0:
+            k += 1
+            continue
+        j = k
+        while j + 1 < n and mode[j + 1] == mode[k]:
+            j += 1
+        runs.append((int(mode[k]), k, j))
+        k = j + 1
+    return runs
+
+
+def _partial(log: DrifterLog, mode: np.ndarray, frac: float = 0.9) -> np.ndarray:
+    """Intervals of a run that moved clearly less than a neighbour of the same run.
+
+    There the device stopped (reached its target) or started inside the interval, e.g. a
+    pump that reached ``u_c`` and was restarted at the next sample. "Clearly": by more
+    than ``1 - frac`` of the neighbour's rate and more than the noise allows.
+    """
+    dt = np.diff(log.t)
+    rate = np.abs(np.diff(log.actuator)) / dt
+    same_prev = np.r_[False, mode[1:] == mode[:-1]] & (mode != 0)
+    same_next = np.r_[mode[:-1] == mode[1:], False] & (mode != 0)
+    ref = np.maximum(np.where(same_prev, np.r_[0.0, rate[:-1]], 0.0),
+                     np.where(same_next, np.r_[rate[1:], 0.0], 0.0))
+    margin = np.maximum((1.0 - frac) * ref, _change_tol(log) / dt)
+    return (mode != 0) & (rate < ref - margin)
+
+
+def _steady_runs(log: DrifterLog, sign: int) -> list[np.ndarray]:
+    """Sample indices of each stretch in which the device ``sign`` ran all the time.
+
+    The first and last interval of every run, and any partial interval inside one
+    (see :func:`_partial`), are left out: the device may start or stop inside them.
+    Every stretch returned has at least one whole interval (two samples).
+    """
+    mode = actuator_modes(log)
+    steady = mode == sign
+    steady &= np.r_[False, mode[:-1] == sign] & np.r_[mode[1:] == sign, False]
+    steady &= ~_partial(log, mode)
+    out = []
+    for _, first, last in _runs(steady.astype(int)):
+        out.append(np.arange(first, last + 2))  # samples first .. last + 1
+    return out
+
+
+# -- pump ----------------------------------------------------------------------------------
+
+
+@dataclass
+class RateFit:
+    """A fitted rate with its 95 % interval, residual RMS [unit] and sample count."""
+
+    value: float
+    ci: tuple[float, float]
+    rms: float
+    n: int
+
+
+def fit_pump(logs: Sequence[DrifterLog]) -> RateFit | None:
+    """Pump rate ``k_p`` [unit/s]: common slope of ``u(t)`` over all pump runs.
+
+    Returns None when the logs hold no pump run of at least 3 intervals.
+    """
+    tc, uc = [], []
+    for log in logs:
+        for idx in _steady_runs(log, -1):
+            t, u = log.t[idx], log.actuator[idx]
+            tc.append(t - t.mean())
+            uc.append(u - u.mean())
+    if not tc:
+        return None
+    n_runs = len(tc)
+    tcat, ucat = np.concatenate(tc), np.concatenate(uc)
+    sxx = float(tcat @ tcat)
+    slope = float(tcat @ ucat) / sxx
+    resid = ucat - slope * tcat
+    dof = max(1, tcat.size - n_runs - 1)
+    s2 = float(resid @ resid) / dof
+    half = Z95 * math.sqrt(s2 / sxx)
+    k_p = -slope
+    return RateFit(k_p, (k_p - half, k_p + half), math.sqrt(float(resid @ resid) / tcat.size),
+                   int(tcat.size))
+
+
+# -- valve ---------------------------------------------------------------------------------
+
+
+@dataclass
+class ValveFit:
+    """Fitted valve ``k_pq`` [unit/s/sqrt(MPa)] and ``dp0`` [MPa] with 95 % intervals."""
+
+    k_pq: float
+    dp0: float
+    ci: dict[str, tuple[float, float]]
+    rms: float
+    n: int
+    depth_span: float
+    dp0_fitted: bool
+    correlation: float
+
+
+def fit_valve(
+    logs: Sequence[DrifterLog],
+    k_dp: float,
+    dp0_base: float,
+    min_span: float = 2.0,
+) -> ValveFit | None:
+    """Valve coefficient and pressure offset from every valve run.
+
+    Parameters
+    ----------
+    logs : sequence of DrifterLog
+    k_dp : float
+        Depth-pressure conversion [MPa/m], known (sea water).
+    dp0_base : float
+        Offset [MPa] used when the valve runs cover less than ``min_span`` m of depth.
+    min_span : float
+        Depth range [m] the valve runs must cover to fit ``dp0`` too.
+
+    Returns None when the logs hold no valve run of at least 3 intervals.
+    """
+    runs = [(log.t[i], log.depth[i], log.actuator[i]) for log in logs
+            for i in _steady_runs(log, 1)]
+    if not runs:
+        return None
+    depths = np.concatenate([d for _, d, _ in runs])
+    span = float(np.ptp(depths))
+    fit_dp0 = span >= min_span
+    # The valve moved at every sample used, so k_dp d + dp0 > 0 there: dp0 > dp_low.
+    dp_low = -k_dp * float(depths.min())
+    dp0_start = _profile_dp0(runs, k_dp, dp_low) if fit_dp0 else dp0_base
+    k_pq0, offsets0 = _valve_linear(runs, k_dp, dp0_start)
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        dp0 = z[1] if fit_dp0 else dp0_base
+        k_pq, offsets = z[0], z[2:] if fit_dp0 else z[1:]
+        return np.concatenate([
+            c + k_pq * _valve_integral(t, d, k_dp, dp0) - u
+            for (t, d, u), c in zip(runs, offsets, strict=True)
+        ])
+
+    head = [k_pq0, dp0_start] if fit_dp0 else [k_pq0]
+    z0 = np.array(head + list(offsets0))
+    lower = np.full(z0.size, -np.inf)
+    if fit_dp0:
+        lower[1] = dp_low
+    sol = least_squares(residual, z0, bounds=(lower, np.inf), x_scale="jac")
+    cov = _covariance(sol.jac, sol.fun, depths.size)
+    k_pq = float(sol.x[0])
+    dp0 = float(sol.x[1]) if fit_dp0 else dp0_base
+    ci = {"k_pq": _sym_ci(k_pq, cov[0, 0])}
+    corr = math.nan
+    if fit_dp0:
+        ci["dp0"] = _sym_ci(dp0, cov[1, 1])
+        corr = _corr(cov, 0, 1)
+    rms = math.sqrt(float(np.mean(sol.fun**2)))
+    return ValveFit(k_pq, dp0, ci, rms, int(depths.size), span, fit_dp0, corr)
+
+
+def _valve_integral(t: np.ndarray, d: np.ndarray, k_dp: float, dp0: float) -> np.ndarray:
+    """``int_{t_0}^{t_j} sqrt(k_dp d + dp0) dt`` by the trapezoid rule, shape like ``t``."""
+    root = np.sqrt(np.maximum(0.0, k_dp * d + dp0))
+    return np.concatenate([[0.0], np.cumsum(0.5 * (root[1:] + root[:-1]) * np.diff(t))])
+
+
+def _valve_linear(runs: list, k_dp: float, dp0: float) -> tuple[float, list[float]]:
+    """For a fixed ``dp0``: least-squares ``k_pq`` and per-run offsets (closed form)."""
+    ints = [_valve_integral(t, d, k_dp, dp0) for t, d, _ in runs]
+    num = sum(float((i - i.mean()) @ (u - u.mean())) for i, (_, _, u) in zip(ints, runs, strict=True))
+    den = sum(float((i - i.mean()) @ (i - i.mean())) for i in ints)
+    k_pq = num / den if den > 0 else 0.0
+    offsets = [float(u.mean() - k_pq * i.mean()) for i, (_, _, u) in zip(ints, runs, strict=True)]
+    return k_pq, offsets
+
+
+def _profile_dp0(runs: list, k_dp: float, dp_low: float) -> float:
+    """Start value of ``dp0``: minimise the residual over ``dp0`` with ``k_pq`` and the
+    offsets eliminated (variable projection), on a log grid of ``dp0 - dp_low``.
+
+    (A straight-line fit of squared rates against depth would be simpler but is biased
+    by flow-sensor noise, which adds its variance to every squared rate.)
+    """
+    def ssr(dp0: float) -> float:
+        k_pq, offsets = _valve_linear(runs, k_dp, dp0)
+        return sum(float(np.sum((c + k_pq * _valve_integral(t, d, k_dp, dp0) - u) ** 2))
+                   for (t, d, u), c in zip(runs, offsets, strict=True))
+
+    excess = np.geomspace(1e-6, 10.0, 57)
+    costs = [ssr(dp_low + e) for e in excess]
+    j = int(np.argmin(costs))
+    lo, hi = excess[max(j - 1, 0)], excess[min(j + 1, excess.size - 1)]
+    best = minimize_scalar(lambda e: ssr(dp_low + e), bounds=(lo, hi), method="bounded")
+    return dp_low + float(best.x)
+
+
+# -- drag and buoyancy: output error ----------------------------------------------------------
+
+
+@dataclass
+class _LogGrid:
+    """One log prepared for simulation: interval lengths and actuator at RK4 stages."""
+
+    h: np.ndarray  # (K,) sub-step length [s]
+    u_stage: np.ndarray  # (K, ns, 3) actuator at sub-step start, middle, end [unit]
+    d_meas: np.ndarray  # (K + 1,)
+    free_start: bool  # initial depth and velocity fitted (else at rest at the surface)
+    d0: float
+    v0: float
+
+
+def _actuator_fractions(log: DrifterLog, theta: np.ndarray) -> np.ndarray:
+    """Actuator ``u(t_k + theta dt_k)`` for every interval k and fraction ``theta``.
+
+    Linear between samples, except in an interval that ends (or starts) a pump/valve run
+    with less change than the run's rate would give: there the device ran at the
+    neighbouring interval's rate and stood still for the rest of the interval.
+
+    Returns
+    -------
+    ndarray, shape (K, theta.size)
+    """
+    u, dt = log.actuator, np.diff(log.t)
+    du = np.diff(u)
+    mode = actuator_modes(log)
+    g = np.broadcast_to(theta, (du.size, theta.size)).copy()
+    rate = np.abs(du) / dt
+    for k in np.flatnonzero(_partial(log, mode, frac=0.95)):
+        prev_same = k > 0 and mode[k - 1] == mode[k]
+        ref = rate[k - 1] if prev_same else rate[k + 1]
+        phi = rate[k] / ref
+        if prev_same:  # the run stops here: moved first, then stood still
+            g[k] = np.minimum(theta / phi, 1.0)
+        else:  # the run starts here: stood still first, then moved
+            g[k] = np.maximum(0.0, (theta - (1.0 - phi)) / phi)
+    return u[:-1, None] + du[:, None] * g
+
+
+def _prepare(log: DrifterLog, ns: int, surface_tol: float) -> _LogGrid:
+    theta = (np.arange(ns)[:, None] + np.array([0.0, 0.5, 1.0])[None, :]).ravel() / ns
+    u_stage = _actuator_fractions(log, theta).reshape(-1, ns, 3)
+    h = np.diff(log.t) / ns
+    at_rest = log.depth[0] < surface_tol and log.actuator[0] <= 0.0
+    v0 = 0.0
+    if not at_rest:
+        if log.velocity is not None and np.isfinite(log.velocity[0]):
+            v0 = float(log.velocity[0])
+        else:
+            m = min(6, len(log))
+            v0 = float(np.polyfit(log.t[:m] - log.t[0], log.depth[:m], 1)[0])
+    d0 = 0.0 if at_rest else float(max(log.depth[0], 0.0))
+    return _LogGrid(h, u_stage, log.depth.copy(), not at_rest, d0, v0)
+
+
+def _simulate_batch(
+    grids: Sequence[_LogGrid],
+    which: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    d0: np.ndarray,
+    v0: np.ndarray,
+) -> list[np.ndarray]:
+    """Simulate many (log, parameter) pairs at once; returns each one's depth samples.
+
+    ``which[j]`` is the log index of batch member j, ``a = k_uF/m`` [N/unit/kg],
+    ``b = k/m`` [1/m]; ``d0``, ``v0`` initial depth [m] and velocity [m/s]. Fixed-step
+    RK4 with the surface as a constraint (``d < 0`` -> ``d = 0, v = 0``). Logs are
+    padded to a common length with zero-length steps, so one loop serves all.
+    """
+    lengths = np.array([g.h.size for g in grids])
+    kmax, ns = int(lengths.max()), grids[0].u_stage.shape[1]
+    nb = which.size
+    h = np.zeros((kmax, nb))
+    au = np.zeros((kmax, ns, 3, nb))
+    for j, i in enumerate(which):
+        n = lengths[i]
+        h[:n, j] = grids[i].h
+        au[:n, :, :, j] = a[j] * grids[i].u_stage
+    d, v = d0.astype(float).copy(), v0.astype(float).copy()
+    out = np.empty((kmax + 1, nb))
+    out[0] = d
+    for k in range(kmax):
+        hk = h[k]
+        for s in range(ns):
+            a0, a1, a2 = au[k, s]
+            k1 = a0 - b * v * np.abs(v)
+            v2 = v + 0.5 * hk * k1
+            k2 = a1 - b * v2 * np.abs(v2)
+            v3 = v + 0.5 * hk * k2
+            k3 = a1 - b * v3 * np.abs(v3)
+            v4 = v + hk * k3
+            k4 = a2 - b * v4 * np.abs(v4)
+            d = d + hk / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            v = v + hk / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            above = d < 0.0
+            d = np.where(above, 0.0, d)
+            v = np.where(above, 0.0, v)
+        out[k + 1] = d
+    return [out[: lengths[i] + 1, j] for j, i in enumerate(which)]
+
+
+class _DragProblem:
+    """Output-error least squares in ``z = [ln a, ln b, (d0, v0) per free log]``."""
+
+    def __init__(self, logs: Sequence[DrifterLog], surface_tol: float) -> None:
+        max_dt = max(float(np.max(np.diff(log.t))) for log in logs)
+        self.ns = max(1, math.ceil(max_dt / MAX_SUBSTEP - 1e-9))
+        self.grids = [_prepare(log, self.ns, surface_tol) for log in logs]
+        self.free = [i for i, g in enumerate(self.grids) if g.free_start]
+        self.n_obs = sum(g.d_meas.size for g in self.grids)
+        self._cache: tuple[bytes, np.ndarray, np.ndarray] | None = None
+
+    def start(self, a: float, b: float) -> np.ndarray:
+        nuis = [x for i in self.free for x in (self.grids[i].d0, self.grids[i].v0)]
+        return np.array([math.log(a), math.log(b), *nuis])
+
+    def _unpack(self, z: np.ndarray) -> tuple[float, float, np.ndarray, np.ndarray]:
+        d0 = np.array([g.d0 for g in self.grids])
+        v0 = np.array([g.v0 for g in self.grids])
+        for j, i in enumerate(self.free):
+            d0[i], v0[i] = z[2 + 2 * j], z[3 + 2 * j]
+        return math.exp(z[0]), math.exp(z[1]), d0, v0
+
+    def depths(self, z: np.ndarray) -> list[np.ndarray]:
+        """Simulated depth of every log at parameters ``z``."""
+        a, b, d0, v0 = self._unpack(z)
+        n = len(self.grids)
+        which = np.arange(n)
+        return _simulate_batch(self.grids, which, np.full(n, a), np.full(n, b), d0, v0)
+
+    def residual(self, z: np.ndarray) -> np.ndarray:
+        sims = self.depths(z)
+        return np.concatenate([s - g.d_meas for s, g in zip(sims, self.grids, strict=True)])
+
+    def jacobian(self, z: np.ndarray) -> np.ndarray:
+        """Forward differences, all perturbations in one batched simulation.
+
+        A log's initial state moves only that log's depths, so perturbing every log's
+        ``d0`` at once (and then every ``v0``) yields all nuisance columns.
+        """
+        a, b, d0, v0 = self._unpack(z)
+        n = len(self.grids)
+        eps = np.array([1e-6, 1e-6, 1e-6, 1e-6])
+        which = np.tile(np.arange(n), 5)
+        aa = np.concatenate([np.full(n, a), np.full(n, a * math.exp(eps[0])), np.full(n, a),
+                             np.full(n, a), np.full(n, a)])
+        bb = np.concatenate([np.full(n, b), np.full(n, b), np.full(n, b * math.exp(eps[1])),
+                             np.full(n, b), np.full(n, b)])
+        dd = np.concatenate([d0, d0, d0, d0 + eps[2], d0])
+        vv = np.concatenate([v0, v0, v0, v0, v0 + eps[3]])
+        sims = _simulate_batch(self.grids, which, aa, bb, dd, vv)
+        base = sims[:n]
+        jac = np.zeros((self.n_obs, z.size))
+        offsets = np.cumsum([0] + [g.d_meas.size for g in self.grids])
+        for i in range(n):
+            rows = slice(offsets[i], offsets[i + 1])
+            for col in (0, 1):
+                jac[rows, col] = (sims[(col + 1) * n + i] - base[i]) / eps[col]
+        for j, i in enumerate(self.free):
+            rows = slice(offsets[i], offsets[i + 1])
+            jac[rows, 2 + 2 * j] = (sims[3 * n + i] - base[i]) / eps[2]
+            jac[rows, 3 + 2 * j] = (sims[4 * n + i] - base[i]) / eps[3]
+        return jac
+
+    def grid_start(self, a: float, b: float, factor: float = 4.0, n: int = 7) -> tuple[float, float]:
+        """Best ``(a, b)`` on a log-spaced grid around ``(a, b)``, nuisances at their guesses."""
+        grid = np.exp(np.linspace(-math.log(factor), math.log(factor), n))
+        pairs = [(a * fa, b * fb) for fa in grid for fb in grid]
+        nlog = len(self.grids)
+        which = np.tile(np.arange(nlog), len(pairs))
+        aa = np.repeat([p[0] for p in pairs], nlog)
+        bb = np.repeat([p[1] for p in pairs], nlog)
+        d0 = np.tile([g.d0 for g in self.grids], len(pairs))
+        v0 = np.tile([g.v0 for g in self.grids], len(pairs))
+        sims = _simulate_batch(self.grids, which, aa, bb, d0, v0)
+        costs = [
+            sum(float(np.sum((sims[p * nlog + i] - g.d_meas) ** 2)) for i, g in enumerate(self.grids))
+            for p in range(len(pairs))
+        ]
+        return pairs[int(np.argmin(costs))]
+
+
+@dataclass
+class DragFit:
+    """Fitted ``a = k_uF/m`` and ``b = k/m`` with the covariance of ``(ln a, ln b)``."""
+
+    a: float
+    b: float
+    cov_log: np.ndarray  # (2, 2)
+    correlation: float
+    rms: float
+    rms_per_log: list[float]
+    simulated: list[np.ndarray]
+    n: int
+    cost_evaluations: int
+
+
+def fit_drag(
+    logs: Sequence[DrifterLog],
+    base: DrifterParams,
+    surface_tol: float = 0.1,
+    progress: bool = False,
+) -> DragFit:
+    """Output-error fit of ``k_uF/m`` and ``k/m`` to the depth records.
+
+    Parameters
+    ----------
+    logs : sequence of DrifterLog
+    base : DrifterParams
+        Start values (``base.k_uF / base.m``, ``base.k / base.m``) for a coarse grid
+        search (factors 1/4 .. 4) that precedes the least-squares fit.
+    surface_tol : float
+        A log whose first depth [m] is below this and whose actuator is <= 0 starts at
+        rest at the surface; other logs get their initial depth and velocity fitted.
+    progress : bool
+        Print stages to stderr.
+    """
+    problem = _DragProblem(logs, surface_tol)
+    if progress:
+        print(f"  drag fit: {len(logs)} log(s), {problem.n_obs} samples", file=sys.stderr)
+    a0, b0 = problem.grid_start(base.k_uF / base.m, base.k / base.m)
+    sol = least_squares(problem.residual, problem.start(a0, b0), jac=problem.jacobian,
+                        method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10)
+    cov = _covariance(problem.jacobian(sol.x), sol.fun, problem.n_obs)
+    sims = problem.depths(sol.x)
+    per_log = [math.sqrt(float(np.mean((s - g.d_meas) ** 2)))
+               for s, g in zip(sims, problem.grids, strict=True)]
+    if progress:
+        print(f"  drag fit: done after {sol.nfev} evaluations", file=sys.stderr)
+    return DragFit(
+        a=math.exp(sol.x[0]),
+        b=math.exp(sol.x[1]),
+        cov_log=cov[:2, :2],
+        correlation=_corr(cov, 0, 1),
+        rms=math.sqrt(float(np.mean(sol.fun**2))),
+        rms_per_log=per_log,
+        simulated=sims,
+        n=problem.n_obs,
+        cost_evaluations=int(sol.nfev),
+    )
+
+
+def simulate_depth(
+    log: DrifterLog, params: DrifterParams, d0: float | None = None, v0: float | None = None
+) -> np.ndarray:
+    """Depth [m] at the log's samples, simulated with the log's actuator as input.
+
+    ``d0``/``v0`` default to the log's first depth (0 at the surface) and a velocity
+    estimated from its first samples (0 at rest at the surface).
+    """
+    grid = _prepare(log, max(1, math.ceil(float(np.max(np.diff(log.t))) / MAX_SUBSTEP)), 0.1)
+    d = np.array([grid.d0 if d0 is None else d0])
+    v = np.array([grid.v0 if v0 is None else v0])
+    a, b = np.array([params.k_uF / params.m]), np.array([params.k / params.m])
+    return _simulate_batch([grid], np.array([0]), a, b, d, v)[0]
+
+
+# -- statistics helpers ------------------------------------------------------------------------
+
+
+def _covariance(jac: np.ndarray, resid: np.ndarray, n_obs: int) -> np.ndarray:
+    """``s^2 (J'J)^+`` with ``s^2 = SSR / (n - p)``; pseudo-inverse for flat directions."""
+    p = jac.shape[1]
+    s2 = float(resid @ resid) / max(1, n_obs - p)
+    return s2 * np.linalg.pinv(jac.T @ jac)
+
+
+def _corr(cov: np.ndarray, i: int, j: int) -> float:
+    denom = math.sqrt(max(cov[i, i] * cov[j, j], 0.0))
+    return float(cov[i, j] / denom) if denom > 0 else math.nan
+
+
+def _sym_ci(value: float, var: float) -> tuple[float, float]:
+    half = Z95 * math.sqrt(max(var, 0.0))
+    return (value - half, value + half)
+
+
+# -- the whole identification ------------------------------------------------------------------
+
+
+@dataclass
+class Identification:
+    """Result of :func:`identify`.
+
+    Attributes
+    ----------
+    params : DrifterParams
+        Base parameters with every identified value replaced.
+    ci : dict[str, tuple[float, float]]
+        95 % confidence interval of each identified parameter.
+    residuals : dict[str, float]
+        RMS residuals: ``depth`` [m] overall and ``depth:<log name>`` per log, ``pump``
+        and ``valve`` [unit] of the actuator fits.
+    warnings : list[str]
+        What the logs could not determine well (also issued as IdentificationWarning).
+    method : dict[str, str]
+        How each parameter was obtained.
+    logs : list[DrifterLog]
+    simulated : list[ndarray]
+        Fitted depth of each log [m] (empty if the drag fit was skipped).
+    correlation : dict[str, float]
+        Correlation of paired estimates (``k,k_uF`` and ``k_pq,dp0``).
+    """
+
+    params: DrifterParams
+    ci: dict[str, tuple[float, float]]
+    residuals: dict[str, float]
+    warnings: list[str]
+    method: dict[str, str]
+    logs: list[DrifterLog] = field(repr=False, default_factory=list)
+    simulated: list[np.ndarray] = field(repr=False, default_factory=list)
+    correlation: dict[str, float] = field(default_factory=dict)
+
+    def summary(self, base: DrifterParams | None = None) -> str:
+        """A plain-text table: estimate, 95 % interval, base value, method."""
+        lines = [f"{'param':6s} {'estimate':>12s} {'95% CI':>27s} {'base':>10s}  method"]
+        for name in ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "dp0"):
+            value = getattr(self.params, name)
+            lo_hi = self.ci.get(name)
+            ci = f"[{lo_hi[0]:.5g}, {lo_hi[1]:.5g}]" if lo_hi else "-"
+            ref = f"{getattr(base, name):.5g}" if base is not None else ""
+            lines.append(f"{name:6s} {value:12.5g} {ci:>27s} {ref:>10s}  {self.method.get(name, '')}")
+        lines.append("residual RMS: " + ", ".join(
+            f"{k} {v:.4g}" + (" m" if k.startswith("depth") else " unit")
+            for k, v in self.residuals.items()))
+        for key, value in self.correlation.items():
+            lines.append(f"correlation of estimates {key}: {value:+.4f}")
+        lines.extend(f"warning: {w}" for w in self.warnings)
+        return "\n".join(lines)
+
+    def plot(self, path: str | Path) -> Path:
+        """Measured vs simulated depth (and the actuator) of every log, saved as PNG."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        n = len(self.logs)
+        fig, axes = plt.subplots(n, 1, figsize=(9, 2.6 * n + 0.6), squeeze=False)
+        for ax, log, sim in zip(axes[:, 0], self.logs, self.simulated or [None] * n, strict=True):
+            ax.plot(log.t, log.depth, ".", ms=2, color="0.4", label="measured depth")
+            if sim is not None:
+                ax.plot(log.t, sim, "-", lw=1.2, color="C0", label="simulated (identified)")
+            ax.invert_yaxis()
+            ax.set_ylabel("depth [m]")
+            ax.set_title(log.name, fontsize="small")
+            twin = ax.twinx()
+            twin.plot(log.t, log.actuator, "-", lw=0.8, color="C1", label="actuator u")
+            twin.set_ylabel("actuator [unit]", color="C1")
+            ax.legend(loc="lower left", fontsize="x-small")
+        axes[-1, 0].set_xlabel("time [s]")
+        fig.tight_layout()
+        path = Path(path)
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return path
+
+
+def identify(
+    logs: Sequence[DrifterLog | str | Path],
+    base_params: DrifterParams | None = None,
+    *,
+    min_valve_span: float = 2.0,
+    surface_tol: float = 0.1,
+    progress: bool = False,
+) -> Identification:
+    """Estimate ``k``, ``k_uF``, ``k_p``, ``k_pq`` and ``dp0`` from drifter logs.
+
+    Parameters
+    ----------
+    logs : sequence of DrifterLog or CSV paths
+    base_params : DrifterParams, optional
+        Supplies ``m``, ``k_dp``, the actuator limits, start values, and every value the
+        logs cannot determine (paper values by default).
+    min_valve_span : float
+        Depth range [m] valve runs must cover to fit the offset ``dp0``.
+    surface_tol : float
+        See :func:`fit_drag`.
+    progress : bool
+        Print stages to stderr.
+
+    Returns
+    -------
+    Identification
+    """
+    base = base_params if base_params is not None else DrifterParams()
+    logs = [log if isinstance(log, DrifterLog) else read_log(log) for log in logs]
+    if not logs:
+        raise ValueError("identify needs at least one log")
+    notes: list[str] = []
+    values: dict[str, float] = {}
+    ci: dict[str, tuple[float, float]] = {}
+    method = {
+        "m": "from base config (not identifiable: m v' = k_uF u - k v|v| is homogeneous)",
+        "k_dp": "from base config (only k_pq^2 k_dp is identifiable)",
+    }
+    residuals: dict[str, float] = {}
+    correlation: dict[str, float] = {}
+
+    drag = fit_drag(logs, base, surface_tol=surface_tol, progress=progress)
+    values["k"], values["k_uF"] = drag.b * base.m, drag.a * base.m
+    sb, sa = math.sqrt(max(drag.cov_log[1, 1], 0)), math.sqrt(max(drag.cov_log[0, 0], 0))
+    ci["k"] = (values["k"] * math.exp(-Z95 * sb), values["k"] * math.exp(Z95 * sb))
+    ci["k_uF"] = (values["k_uF"] * math.exp(-Z95 * sa), values["k_uF"] * math.exp(Z95 * sa))
+    method["k"] = method["k_uF"] = "output-error fit of depth (k/m, k_uF/m), times m from config"
+    residuals["depth"] = drag.rms
+    for log, rms in zip(logs, drag.rms_per_log, strict=True):
+        residuals[f"depth:{log.name}"] = rms
+    correlation["k,k_uF"] = drag.correlation
+    if not max(sa, sb) * Z95 <= MAX_REL_CI:
+        notes.append(
+            "the logs cannot separate the drag k from the buoyancy gain k_uF: 95% relative "
+            f"half-widths k {Z95 * sb:.1%}, k_uF {Z95 * sa:.1%} (correlation "
+            f"{drag.correlation:+.5f}). Only the terminal-velocity ratio k_uF/k is "
+            "determined; log transients (dives from rest, pump reversals), e.g. "
+            "`drifter experiment`."
+        )
+    levels = actuator_levels(logs, surface_tol)
+    if len(levels) < 2:
+        notes.append(
+            f"the submerged logs hold {len(levels)} constant actuator level(s) "
+            f"{[round(u, 3) for u in levels]}: k and k_uF are separated by the acceleration "
+            "transients alone and the quadratic drag law (terminal speed ~ sqrt(|u|)) is not "
+            "checked across levels; log several levels (`drifter experiment` uses five)"
+        )
+
+    pump = fit_pump(logs)
+    if pump is None:
+        values["k_p"] = base.k_p
+        method["k_p"] = "from base config: no pump run of >= 3 intervals in the logs"
+        notes.append("k_p not identified (no pump run in the logs); kept the base value")
+    else:
+        values["k_p"], ci["k_p"] = pump.value, pump.ci
+        method["k_p"] = f"slope of actuator over pump runs ({pump.n} samples)"
+        residuals["pump"] = pump.rms
+
+    valve = fit_valve(logs, base.k_dp, base.dp0, min_span=min_valve_span)
+    if valve is None:
+        values["k_pq"], values["dp0"] = base.k_pq, base.dp0
+        method["k_pq"] = method["dp0"] = "from base config: no valve run of >= 3 intervals"
+        notes.append("k_pq and dp0 not identified (no valve run in the logs); kept the base values")
+    else:
+        values["k_pq"], values["dp0"] = valve.k_pq, valve.dp0
+        ci.update(valve.ci)
+        residuals["valve"] = valve.rms
+        method["k_pq"] = f"valve runs, u' = k_pq sqrt(k_dp d + dp0) ({valve.n} samples)"
+        if valve.dp0_fitted:
+            method["dp0"] = method["k_pq"]
+            correlation["k_pq,dp0"] = valve.correlation
+            rel = (ci["dp0"][1] - ci["dp0"][0]) / 2 / max(abs(valve.dp0), 1e-12)
+            if rel > MAX_REL_CI:
+                notes.append(
+                    f"valve runs cover {valve.depth_span:.3g} m of depth: k_pq and dp0 are "
+                    f"poorly separated (dp0 95% relative half-width {rel:.1%}); open the "
+                    "valve at several well-separated depths"
+                )
+        else:
+            method["dp0"] = "from base config: valve runs at a single depth"
+            notes.append(
+                f"valve runs cover only {valve.depth_span:.3g} m of depth (< {min_valve_span} m): "
+                "k_pq cannot be separated from the offset dp0, which was kept from the base "
+                "config; open the valve at >= 2 well-separated depths"
+            )
+    for note in notes:
+        warnings.warn(note, IdentificationWarning, stacklevel=2)
+    params = base.replace(**values)
+    return Identification(params, ci, residuals, notes, method, list(logs), drag.simulated,
+                          correlation)
