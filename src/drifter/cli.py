@@ -17,6 +17,8 @@ from drifter import __version__
 COMMAND_MODULES = [
     "drifter.experiments.single",
     "drifter.experiments.pid_table",
+    "drifter.experiments.protocol",
+    "drifter.identify",
 ]
 
 

@@ -57,6 +57,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
@@ -837,3 +838,52 @@ def identify(
     params = base.replace(**values)
     return Identification(params, ci, residuals, notes, method, list(logs), drag.simulated,
                           correlation)
+
+
+# -- command line ---------------------------------------------------------------------------
+
+
+def add_cli(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "identify",
+        help="estimate k, k_uF, k_p, k_pq, dp0 from drifter CSV logs; write a params TOML",
+        description="Identify a drifter from CSV logs (columns t [s], depth [m], actuator "
+        "[unit]; optional pump, valve, velocity). m and k_dp come from --params.",
+    )
+    parser.add_argument("logs", nargs="+", type=Path, help="CSV log file(s)")
+    parser.add_argument("--params", type=Path,
+                        help="base TOML ([drifter]): m, k_dp, limits, start values (paper values)")
+    parser.add_argument("-o", "--output", type=Path, required=True,
+                        help="TOML to write; the plot goes next to it as .png")
+    parser.add_argument("--truth", type=Path,
+                        help="TOML of the true parameters (simulated logs): print the errors")
+    parser.add_argument("--min-valve-span", type=float, default=2.0,
+                        help="depth range [m] of valve runs needed to fit dp0 (2)")
+    parser.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    parser.set_defaults(func=run)
+
+
+def run(args: Any) -> int:
+    base = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
+    logs = [read_log(path) for path in args.logs]
+    for log in logs:
+        note = f", {log.dropped_rows} NaN rows dropped" if log.dropped_rows else ""
+        print(f"{log.name}: {len(log)} samples, {log.t[-1] - log.t[0]:.0f} s{note}",
+              file=sys.stderr)
+    with warnings.catch_warnings():
+        # The warnings are part of the printed summary; do not print them twice.
+        warnings.simplefilter("ignore", IdentificationWarning)
+        result = identify(logs, base, min_valve_span=args.min_valve_span, progress=True)
+    print(result.summary(base))
+    if args.truth:
+        truth = DrifterParams.from_toml(args.truth)
+        print("relative error vs truth: " + ", ".join(
+            f"{n} {getattr(result.params, n) / getattr(truth, n) - 1:+.3%}"
+            for n in ("k", "k_uF", "k_p", "k_pq", "dp0")))
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    result.params.to_toml(args.output)
+    print(f"wrote {args.output}")
+    if not args.no_plot:
+        png = result.plot(args.output.with_suffix(".png"))
+        print(f"wrote {png}")
+    return 0
