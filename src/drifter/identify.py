@@ -86,6 +86,9 @@ Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 # difference [-] between two levels' magnitudes for them to count as distinct.
 MIN_LEVEL_TIME = 20.0
 LEVEL_TOL = 0.05
+# The drag fit needs the drifter to dive: this many samples deeper than this [m].
+MIN_DIVE_SAMPLES = 10
+MIN_DIVE_DEPTH = 0.5
 # Relative 95 % half-width above which an estimate counts as poorly determined.
 MAX_REL_CI = 0.10
 # Largest integrator sub-step of the drag fit's RK4 [s] (drag rate 2 (k/m) |v| ~ 1 /s).
@@ -592,7 +595,7 @@ def fit_drag(
         print(f"  drag fit: {len(logs)} log(s), {problem.n_obs} samples", file=sys.stderr)
     a0, b0 = problem.grid_start(base.k_uF / base.m, base.k / base.m)
     sol = least_squares(problem.residual, problem.start(a0, b0), jac=problem.jacobian,
-                        method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10)
+                        method="trf", x_scale="jac", xtol=1e-8, ftol=1e-6)
     cov = _covariance(problem.jacobian(sol.x), sol.fun, problem.n_obs)
     sims = problem.depths(sol.x)
     per_log = [math.sqrt(float(np.mean((s - g.d_meas) ** 2)))
@@ -728,6 +731,44 @@ class Identification:
         return path
 
 
+def _log_ci(value: float, sigma_log: float) -> tuple[float, float]:
+    """95 % interval of a positive estimate whose logarithm has std ``sigma_log``."""
+    half = min(Z95 * sigma_log, 700.0)  # exp overflows beyond ~709: the interval is (0, inf)
+    return (value * math.exp(-half), value * math.exp(half))
+
+
+def _drag_results(drag: DragFit, logs: Sequence[DrifterLog], base: DrifterParams,
+                  surface_tol: float, values: dict, ci: dict, method: dict, residuals: dict,
+                  correlation: dict) -> list[str]:
+    """Map the fitted ratios to ``k``, ``k_uF`` (times the given m); return warnings."""
+    notes = []
+    values["k"], values["k_uF"] = drag.b * base.m, drag.a * base.m
+    sb, sa = math.sqrt(max(drag.cov_log[1, 1], 0)), math.sqrt(max(drag.cov_log[0, 0], 0))
+    ci["k"], ci["k_uF"] = _log_ci(values["k"], sb), _log_ci(values["k_uF"], sa)
+    method["k"] = method["k_uF"] = "output-error fit of depth (k/m, k_uF/m), times m from config"
+    residuals["depth"] = drag.rms
+    for log, rms in zip(logs, drag.rms_per_log, strict=True):
+        residuals[f"depth:{log.name}"] = rms
+    correlation["k,k_uF"] = drag.correlation
+    if not max(sa, sb) * Z95 <= MAX_REL_CI:
+        notes.append(
+            "the logs cannot separate the drag k from the buoyancy gain k_uF: 95% relative "
+            f"half-widths k {Z95 * sb:.1%}, k_uF {Z95 * sa:.1%} (correlation "
+            f"{drag.correlation:+.5f}). Only the terminal-velocity ratio k_uF/k is "
+            "determined; log transients (dives from rest, pump reversals), e.g. "
+            "`drifter experiment`."
+        )
+    levels = actuator_levels(logs, surface_tol)
+    if len(levels) < 2:
+        notes.append(
+            f"the submerged logs hold {len(levels)} constant actuator level(s) "
+            f"{[round(u, 3) for u in levels]}: k and k_uF are separated by the acceleration "
+            "transients alone and the quadratic drag law (terminal speed ~ sqrt(|u|)) is not "
+            "checked across levels; log several levels (`drifter experiment` uses five)"
+        )
+    return notes
+
+
 def identify(
     logs: Sequence[DrifterLog | str | Path],
     base_params: DrifterParams | None = None,
@@ -769,32 +810,16 @@ def identify(
     residuals: dict[str, float] = {}
     correlation: dict[str, float] = {}
 
-    drag = fit_drag(logs, base, surface_tol=surface_tol, progress=progress)
-    values["k"], values["k_uF"] = drag.b * base.m, drag.a * base.m
-    sb, sa = math.sqrt(max(drag.cov_log[1, 1], 0)), math.sqrt(max(drag.cov_log[0, 0], 0))
-    ci["k"] = (values["k"] * math.exp(-Z95 * sb), values["k"] * math.exp(Z95 * sb))
-    ci["k_uF"] = (values["k_uF"] * math.exp(-Z95 * sa), values["k_uF"] * math.exp(Z95 * sa))
-    method["k"] = method["k_uF"] = "output-error fit of depth (k/m, k_uF/m), times m from config"
-    residuals["depth"] = drag.rms
-    for log, rms in zip(logs, drag.rms_per_log, strict=True):
-        residuals[f"depth:{log.name}"] = rms
-    correlation["k,k_uF"] = drag.correlation
-    if not max(sa, sb) * Z95 <= MAX_REL_CI:
-        notes.append(
-            "the logs cannot separate the drag k from the buoyancy gain k_uF: 95% relative "
-            f"half-widths k {Z95 * sb:.1%}, k_uF {Z95 * sa:.1%} (correlation "
-            f"{drag.correlation:+.5f}). Only the terminal-velocity ratio k_uF/k is "
-            "determined; log transients (dives from rest, pump reversals), e.g. "
-            "`drifter experiment`."
-        )
-    levels = actuator_levels(logs, surface_tol)
-    if len(levels) < 2:
-        notes.append(
-            f"the submerged logs hold {len(levels)} constant actuator level(s) "
-            f"{[round(u, 3) for u in levels]}: k and k_uF are separated by the acceleration "
-            "transients alone and the quadratic drag law (terminal speed ~ sqrt(|u|)) is not "
-            "checked across levels; log several levels (`drifter experiment` uses five)"
-        )
+    if sum(int(np.sum(log.depth > MIN_DIVE_DEPTH)) for log in logs) < MIN_DIVE_SAMPLES:
+        drag = None
+        values["k"], values["k_uF"] = base.k, base.k_uF
+        method["k"] = method["k_uF"] = "from base config: the drifter never dives in the logs"
+        notes.append(f"k and k_uF not identified (fewer than {MIN_DIVE_SAMPLES} samples deeper "
+                     f"than {MIN_DIVE_DEPTH} m); kept the base values")
+    else:
+        drag = fit_drag(logs, base, surface_tol=surface_tol, progress=progress)
+        notes.extend(_drag_results(drag, logs, base, surface_tol, values, ci, method,
+                                   residuals, correlation))
 
     pump = fit_pump(logs)
     if pump is None:
@@ -836,7 +861,8 @@ def identify(
     for note in notes:
         warnings.warn(note, IdentificationWarning, stacklevel=2)
     params = base.replace(**values)
-    return Identification(params, ci, residuals, notes, method, list(logs), drag.simulated,
+    simulated = drag.simulated if drag is not None else []
+    return Identification(params, ci, residuals, notes, method, list(logs), simulated,
                           correlation)
 
 

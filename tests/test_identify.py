@@ -1,0 +1,195 @@
+"""Identification from logs of the simulated protocol: accuracy, warnings, errors.
+
+The logs come from :func:`run_protocol` on the exact plant with parameters 10-30 % off
+the paper's and 1 cm white depth noise (fixed seeds); the estimator starts from the
+paper's values and knows only the CSV columns.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drifter.cli import main
+from drifter.experiments.protocol import run_protocol
+from drifter.identify import (
+    IdentificationWarning,
+    actuator_modes,
+    identify,
+    simulate_depth,
+)
+from drifter.logs import DrifterLog, LogError, write_log
+from drifter.params import DrifterParams
+
+BASE = DrifterParams()
+NAMES = ("k", "k_uF", "k_p", "k_pq", "dp0")
+# Factors on the paper's values: the simulated drifters the estimator must recover.
+TRUTHS = {
+    "all+20%": dict.fromkeys(NAMES, 1.2),
+    "mixed": dict(zip(NAMES, (0.75, 1.3, 0.8, 1.15, 0.7), strict=True)),
+    "mixed2": dict(zip(NAMES, (1.3, 0.8, 1.25, 0.7, 1.3), strict=True)),
+    "all-10%": dict.fromkeys(NAMES, 0.9),
+}
+
+
+def _truth(name: str) -> DrifterParams:
+    return BASE.replace(**{n: getattr(BASE, n) * f for n, f in TRUTHS[name].items()})
+
+
+def _identify_quiet(logs, base=BASE, **kw):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = identify(logs, base, **kw)
+    return result, [str(w.message) for w in caught if w.category is IdentificationWarning]
+
+
+def _rel_err(result, truth, name):
+    return getattr(result.params, name) / getattr(truth, name) - 1.0
+
+
+@pytest.mark.parametrize("case", sorted(TRUTHS))
+def test_recovers_parameters_within_5_percent(case: str) -> None:
+    truth = _truth(case)
+    logs = run_protocol(truth, noise=0.01, seed=11)
+    result, notes = _identify_quiet(logs)
+    for name in NAMES:
+        assert abs(_rel_err(result, truth, name)) < 0.05, (name, result.summary(truth))
+    assert notes == []
+    # The fit explains the depth record down to the sensor noise (1 cm), no further.
+    assert 0.009 < result.residuals["depth"] < 0.011
+    # The 95 % interval is consistent with the actual error (3 half-widths: a fixed seed).
+    for name in ("k", "k_uF"):
+        lo, hi = result.ci[name]
+        assert abs(getattr(result.params, name) - getattr(truth, name)) < 1.5 * (hi - lo)
+    # The written parameters are what the rest of drifter loads.
+    assert result.params.m == BASE.m and result.params.k_dp == BASE.k_dp
+
+
+def test_without_flag_columns_and_with_flow_sensor_noise() -> None:
+    """Only t, depth, actuator (noisy): pump/valve inferred from the actuator slope."""
+    truth = _truth("mixed")
+    logs = run_protocol(truth, noise=0.01, seed=5, actuator_noise=0.1)
+    logs = [dataclasses.replace(log, pump=None, valve=None) for log in logs]
+    result, _ = _identify_quiet(logs)
+    for name in NAMES:
+        assert abs(_rel_err(result, truth, name)) < 0.05, (name, result.summary(truth))
+
+
+def test_mass_is_not_identifiable_only_ratios_are() -> None:
+    """m v' = k_uF u - k v|v| is homogeneous: doubling the assumed m doubles k, k_uF."""
+    truth = _truth("all+20%")
+    logs = run_protocol(truth, noise=0.01, seed=2)
+    one, _ = _identify_quiet(logs)
+    two, _ = _identify_quiet(logs, BASE.replace(m=2 * BASE.m))
+    assert two.params.k / two.params.m == pytest.approx(one.params.k / one.params.m, rel=1e-4)
+    assert two.params.k_uF / two.params.m == pytest.approx(one.params.k_uF / one.params.m,
+                                                           rel=1e-4)
+    assert "not identifiable" in one.method["m"]
+
+
+def test_terminal_velocity_only_cannot_separate_drag_from_buoyancy() -> None:
+    """A constant level held at terminal velocity shows only sqrt(k_uF u / k)."""
+    truth = _truth("mixed")
+    dive = run_protocol(truth, noise=0.01, seed=3, levels=(120.0,), flow_test=False,
+                        max_depth=60.0)[0]
+    mode = actuator_modes(dive)
+    moving = np.flatnonzero(mode != 0)
+    plateau_start = moving[moving < np.argmax(mode == -1)][-1] + 30  # 30 s after valve stop
+    plateau_end = np.argmax(mode == -1)
+    piece = slice(plateau_start, plateau_end)
+    log = DrifterLog(dive.t[piece], dive.depth[piece], dive.actuator[piece], name="terminal")
+    assert np.ptp(log.actuator) == 0.0 and len(log) > 100
+    result, notes = _identify_quiet([log])
+    assert any("cannot separate the drag k from the buoyancy gain k_uF" in n for n in notes)
+    assert any("1 constant actuator level" in n for n in notes)
+    # What it does determine, the terminal velocity, is right.
+    assert result.params.terminal_velocity(120.0) == pytest.approx(
+        truth.terminal_velocity(120.0), rel=0.01)
+
+
+def test_single_level_dive_is_flagged() -> None:
+    truth = _truth("all-10%")
+    logs = run_protocol(truth, noise=0.01, seed=4, levels=(100.0,), flow_test=False)
+    _, notes = _identify_quiet(logs)
+    assert any("1 constant actuator level" in n for n in notes)
+
+
+def test_valve_at_a_single_depth_keeps_offset_and_warns() -> None:
+    """Pump and valve run at the surface only: f(0) = k_pq sqrt(dp0) is all there is."""
+    truth = _truth("mixed")
+    flow = run_protocol(truth, noise=0.01, seed=6, levels=(), flow_test=True)[0]
+    surface = flow.depth < 0.1
+    end = np.argmin(surface)  # first sample below the surface: the dive starts
+    log = DrifterLog(flow.t[:end], flow.depth[:end], flow.actuator[:end], name="surface")
+    result, notes = _identify_quiet([log])
+    assert any("k_pq cannot be separated from the offset dp0" in n for n in notes)
+    assert result.params.dp0 == BASE.dp0 and "base" in result.method["dp0"]
+    assert result.params.valve_rate(0.0) == pytest.approx(truth.valve_rate(0.0), rel=0.01)
+    assert abs(_rel_err(result, truth, "k_p")) < 0.01
+
+
+def test_no_pump_run_keeps_base_and_warns() -> None:
+    truth = _truth("all+20%")
+    dive = run_protocol(truth, noise=0.01, seed=7, levels=(150.0,), flow_test=False)[0]
+    first_pump = int(np.argmax(actuator_modes(dive) == -1))
+    log = DrifterLog(dive.t[:first_pump], dive.depth[:first_pump], dive.actuator[:first_pump],
+                     name="down")
+    result, notes = _identify_quiet([log])
+    assert result.params.k_p == BASE.k_p
+    assert any("k_p not identified" in n for n in notes)
+
+
+def test_simulation_matches_exact_plant() -> None:
+    """Cross-check of two solvers: the fit's RK4 with the logged actuator as input vs
+    the exact hybrid plant that made the (noise-free) log."""
+    truth = _truth("mixed2")
+    for log in run_protocol(truth, noise=0.0, levels=(60.0, 200.0)):
+        assert np.max(np.abs(simulate_depth(log, truth) - log.depth)) < 1e-3
+
+
+def test_modes_inferred_from_slope_match_plant_flags() -> None:
+    for log in run_protocol(_truth("all-10%"), noise=0.01, levels=(80.0,)):
+        truth_mode = np.where(log.valve[:-1] == 1, 1, np.where(log.pump[:-1] == 1, -1, 0))
+        bare = dataclasses.replace(log, pump=None, valve=None)
+        np.testing.assert_array_equal(actuator_modes(bare), truth_mode)
+
+
+def test_bad_inputs_raise_naming_the_problem(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="at least one log"):
+        identify([])
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,depth\n0,0\n1,0\n2,0\n3,0\n4,0\n5,0\n")
+    with pytest.raises(LogError, match="missing column.*'actuator'"):
+        identify([bad])
+
+
+def test_cli_round_trip_writes_loadable_params_and_plot(tmp_path: Path, capsys) -> None:
+    truth = _truth("mixed")
+    truth_path = tmp_path / "truth.toml"
+    truth.to_toml(truth_path)
+    assert main(["experiment", "--out", str(tmp_path / "logs"), "--params", str(truth_path),
+                 "--seed", "1", "--levels", "60", "140", "220"]) == 0
+    logs = sorted((tmp_path / "logs").glob("*.csv"))
+    assert len(logs) == 4
+    out = tmp_path / "id" / "mine.toml"
+    assert main(["identify", *map(str, logs), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "95% CI" in printed and "residual RMS" in printed
+    loaded = DrifterParams.from_toml(out)
+    for name in NAMES:
+        assert math.isclose(getattr(loaded, name), getattr(truth, name), rel_tol=0.05), name
+    assert out.with_suffix(".png").stat().st_size > 10_000
+
+
+def test_written_logs_are_identified_like_in_memory_ones(tmp_path: Path) -> None:
+    logs = run_protocol(_truth("all+20%"), noise=0.01, seed=9, levels=(70.0, 170.0))
+    paths = [write_log(log, tmp_path / f"{log.name}.csv") for log in logs]
+    a, _ = _identify_quiet(logs)
+    b, _ = _identify_quiet(paths)
+    for name in NAMES:
+        assert getattr(a.params, name) == pytest.approx(getattr(b.params, name), rel=1e-9)
