@@ -1,0 +1,206 @@
+"""The incremental MPC machinery shared by MCCMPC and conventional MPC (eq. 18-21).
+
+Model (eq. 18 in its standard form, the printed one is garbled)::
+
+    xi(k) = [dx(k); y(k)],  dx(k) = x(k) - x(k-1),  y = Cd x = depth
+    xi(k+1) = A xi(k) + B du(k),   A = [[Ad, 0], [Cd Ad, 1]],  B = [[Bd], [Cd Bd]]
+    y(k) = C xi(k),                C = [0 ... 0 1]
+
+Prediction over ``Np`` samples with ``Nc`` free moves (``du = 0`` after ``Nc``), eq. (19)::
+
+    Y = F xi(k) + Phi dU,  F = [CA; ...; CA^Np],  Phi[i, j] = C A^(i-j) B  (i >= j)
+
+Cost (eq. 20-21) ``J = |Rs - Y|^2 + R |dU|^2`` in the condensed form a QP solver takes:
+``J = 0.5 z'Hz + f'z + c`` with ``H = 2 (Phi'Phi + R I)``, ``f = -2 Phi' e``,
+``c = e'e``, ``e = Rs - F xi``.
+
+Everything here is small dense numpy: the powers ``C A^i`` are built by doubling
+(``log2 Np`` matrix products, no Python loop over ``Np``), ``Phi`` by one fancy-index of
+the impulse response into a cached Toeplitz pattern. :func:`solve_box_rows` calls DAQP
+directly (no wrapper allocations) because it runs twice per MCCMPC step;
+:func:`drifter.controllers.qp.solve_qp` gives the same answer and is used in the tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import daqp
+import numpy as np
+
+from drifter.params import DrifterParams
+
+__all__ = [
+    "CondensedCost",
+    "augment",
+    "cumulative_matrix",
+    "move_scale",
+    "output_rows",
+    "prediction_matrices",
+    "single_input_phi",
+    "solve_box_rows",
+]
+
+
+def augment(Ad: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Incremental, output-augmented model of eq. (18) with output ``y = x[0]`` (depth).
+
+    Parameters
+    ----------
+    Ad : ndarray, shape (n, n)
+    Bd : ndarray, shape (n, m) or (n,)
+
+    Returns
+    -------
+    A : ndarray, shape (n + 1, n + 1)
+    B : ndarray, shape (n + 1, m)
+    """
+    Bd = Bd.reshape(Ad.shape[0], -1)
+    n, m = Bd.shape
+    A = np.zeros((n + 1, n + 1))
+    A[:n, :n] = Ad
+    A[n, :n] = Ad[0]
+    A[n, n] = 1.0
+    B = np.empty((n + 1, m))
+    B[:n] = Bd
+    B[n] = Bd[0]
+    return A, B
+
+
+def output_rows(A: np.ndarray, Np: int) -> np.ndarray:
+    """Rows ``C A^i`` for ``i = 0..Np`` with ``C = [0 ... 0 1]``, by doubling.
+
+    Parameters
+    ----------
+    A : ndarray, shape (..., s, s)
+        One augmented matrix or a stack of them.
+    Np : int
+
+    Returns
+    -------
+    ndarray, shape (..., Np + 1, s)
+    """
+    s = A.shape[-1]
+    K = np.zeros(A.shape[:-2] + (1, s))
+    K[..., 0, s - 1] = 1.0
+    P = A
+    while K.shape[-2] < Np + 1:
+        K = np.concatenate([K, K @ P], axis=-2)
+        P = P @ P
+    return K[..., : Np + 1, :]
+
+
+@lru_cache(maxsize=64)
+def _toeplitz(Np: int, Nc: int) -> tuple[np.ndarray, np.ndarray]:
+    i = np.arange(Np)[:, None]
+    j = np.arange(Nc)[None, :]
+    lag = i - j
+    return np.where(lag >= 0, lag, 0), lag >= 0
+
+
+def single_input_phi(h: np.ndarray, Nc: int) -> np.ndarray:
+    """``Phi`` (Np, Nc) of one input from its impulse response ``h[i] = C A^i B``, i < Np."""
+    idx, mask = _toeplitz(len(h), Nc)
+    return h[idx] * mask
+
+
+def prediction_matrices(
+    A: np.ndarray, B: np.ndarray, Np: int, Nc: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``F`` and ``Phi`` of eq. (19).
+
+    Parameters
+    ----------
+    A : ndarray, shape (s, s)
+    B : ndarray, shape (s, m)
+    Np, Nc : int
+        Prediction and control horizons, ``1 <= Nc <= Np``.
+
+    Returns
+    -------
+    F : ndarray, shape (Np, s)
+    Phi : ndarray, shape (Np, Nc * m)
+        Columns in the paper's order ``[du(k) (m inputs), du(k+1), ...]``.
+    """
+    if not 1 <= Nc <= Np:
+        raise ValueError(f"horizons must satisfy 1 <= Nc <= Np, got Np={Np}, Nc={Nc}")
+    K = output_rows(A, Np)
+    h = K[:-1] @ B  # (Np, m)
+    m = B.shape[1]
+    Phi = np.stack([single_input_phi(h[:, j], Nc) for j in range(m)], axis=2)
+    return K[1:], Phi.reshape(Np, Nc * m)
+
+
+def move_scale(params: DrifterParams, dt: float) -> float:
+    """Unit of the moves in the cost's ``R`` term: one sample of pumping, ``k_p dt`` [unit].
+
+    The weight ``R`` of eq. (20) multiplies ``(du / move_scale)^2``: the paper's range
+    ``R in [0.2, 1]`` then means a move of one pump-sample costs as much as 0.2-1 m of
+    depth error in one predicted sample. (In raw units, ``R`` per unit^2, that range
+    suppresses braking and every controller overshoots by 30-100 %.)
+    """
+    return params.k_p * dt
+
+
+@lru_cache(maxsize=64)
+def cumulative_matrix(Nc: int) -> np.ndarray:
+    """Lower-triangular ones (Nc, Nc): ``u(k+i) = u(k-1) + (L dU)_i``."""
+    return np.tril(np.ones((Nc, Nc)))
+
+
+@dataclass(frozen=True)
+class CondensedCost:
+    """``J(z) = |e - Phi z|^2 + R |z|^2 + c_extra`` as ``0.5 z'Hz + f'z + const``.
+
+    Attributes
+    ----------
+    H : ndarray, shape (n, n)
+    f : ndarray, shape (n,)
+    const : float
+        ``e'e + c_extra``.
+    """
+
+    H: np.ndarray
+    f: np.ndarray
+    const: float
+
+    @classmethod
+    def build(cls, Phi: np.ndarray, e: np.ndarray, R: float, c_extra: float = 0.0) -> CondensedCost:
+        n = Phi.shape[1]
+        H = 2.0 * (Phi.T @ Phi)
+        H.flat[:: n + 1] += 2.0 * R
+        return cls(H, -2.0 * (Phi.T @ e), float(e @ e) + c_extra)
+
+    def cost(self, z: np.ndarray) -> float:
+        return float(0.5 * z @ self.H @ z + self.f @ z + self.const)
+
+
+def solve_box_rows(
+    H: np.ndarray,
+    f: np.ndarray,
+    box_lo: np.ndarray,
+    box_hi: np.ndarray,
+    rows: np.ndarray,
+    rows_lo: np.ndarray,
+    rows_hi: np.ndarray,
+) -> tuple[np.ndarray | None, int]:
+    """DAQP on ``min 0.5 z'Hz + f'z`` s.t. ``box_lo <= z <= box_hi``, ``rows_lo <= rows z <= rows_hi``.
+
+    Returns
+    -------
+    z : ndarray or None
+        ``None`` unless DAQP reports an optimum (exit flag 1 or 2) with a finite point.
+    flag : int
+        DAQP's exit flag (1 optimal, 2 soft optimal, -1 infeasible, ...).
+    """
+    if np.any(box_lo > box_hi) or np.any(rows_lo > rows_hi):
+        return None, -1
+    upper = np.concatenate([box_hi, rows_hi])
+    lower = np.concatenate([box_lo, rows_lo])
+    sense = np.zeros(upper.shape[0], dtype=np.int32)
+    z, _, flag, _ = daqp.solve(H, f, rows, upper, lower, sense)
+    z = np.asarray(z)
+    if flag not in (1, 2) or not np.all(np.isfinite(z)):
+        return None, int(flag)
+    return z, int(flag)

@@ -1,0 +1,343 @@
+"""MCCMPC (Sec. III-B, Algorithm 1): MPC with the complementarity handled by three QPs.
+
+Each step: linearize the two-input smooth model of eq. (15) at the measured state,
+discretize it by exact ZOH (eq. 16-17), form the incremental output-augmented model
+(eq. 18), its prediction ``Y = F xi + Phi_v dU_v + Phi_p dU_p`` (eq. 19), and minimize
+``J = |Rs - Y|^2 + R |dU|^2`` (eq. 20-21) three times (eq. 22):
+
+    a) valve idle ``u_v = x3``, pump free ``u_min <= u_p <= x3``
+    b) pump idle ``u_p = x3``, valve free ``x3 <= u_v <= u_max``
+    c) both idle.
+
+The case of least cost wins and is mapped to ``u_c`` by eq. (23). The bounds of (22)
+hold at every one of the ``Nc`` moves with ``x3`` the measured actuator output. Cases
+a and b are QPs solved by DAQP; case c has no free variable (its cost is evaluated).
+
+Deviations from the paper (``literal=False``, the default) and why
+-------------------------------------------------------------------
+The printed reading (``literal=True``) linearizes the full eq. (15) with ``ks = 100``
+at the previous two-input command ``u(k-1)``. That linearization is degenerate: the
+sigmoid slope ``S'`` is ``ks/2 = 50`` at 0 and ~1e-41 one unit away, so
+
+- the device that moved last step (its target now about 1 unit or more from ``x3``,
+  or reached) has its gain either at the maximum or collapsed to zero: the model
+  alternately says "the pump/valve does nothing" and "the actuator jumps";
+- at an idle actuator both slopes are maximal, and the idle input, pinned at
+  ``x3(k)``, acts as a spring: the linear model lets ``x3`` jump to
+  ``(f u_v + k_p u_p) / (f + k_p)`` within one sample, about 0.12-0.25 of a valve
+  command and 0.75-0.88 of a pump command, instead of moving to the command;
+- nothing in it knows the rate limits (valve ``f(d)``, pump ``k_p``), which are what
+  binds in a dive.
+
+The default keeps the method (two-input model, three QPs, least cost, eq. 23) and
+fixes the model:
+
+1. Linearization point ``u* = (x3, x3)``: the measured actuator output. The actuator
+   stops at its target, so with the rate constraints of item 3 the previous target
+   *is* ``x3`` (up to the margin); the measurement stays right when it was not
+   reached (end stop, a fallback step).
+2. Branch models: on case a the valve is idle at every instant (``u_v == x3``), so
+   its sigmoid term and every derivative of it vanish; the pump's forced response
+   ``Phi_p`` comes from eq. (15) without the valve term, ``Phi_v`` likewise from the
+   valve branch. The free response ``F xi`` (no move on either channel, case c) comes
+   from the full eq. (15) at ``(x3, x3)``, where both idle inputs hold the actuator
+   in place. With ``ks = 100`` each branch's actuator pole is ``-ks/2 * rate``
+   (-56 to -470 /s): the linear model moves the actuator to its target within the
+   sample, which is what the exact actuator does when the target is reachable.
+   Discretized by the closed-form ZOH of :func:`drifter.model.discretize_chain`
+   (same as ``scipy.linalg.expm``, checked in the tests, 200x faster).
+3. Rate limits as linear constraints on every predicted move:
+   ``-k_p dt (1 - margin) <= du <= f(d') dt (1 - margin)`` with ``d' = max(0, d - |v| dt)``
+   (the valve is slowest at the shallowest depth the drifter can reach within the
+   sample). Every issued target is then reached inside its sample.
+4. ``Δx(k)`` of the first step is 0 (the drifter starts at rest).
+
+If a QP fails or is infeasible, its case is dropped with a ``warnings.warn``; case c
+(hold the actuator, ``u_c = x3``) needs no solver and is always available, so a step
+never raises and never returns NaN.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from drifter.controllers.base import Controller, register_controller
+from drifter.controllers.incremental import (
+    CondensedCost,
+    augment,
+    cumulative_matrix,
+    move_scale,
+    output_rows,
+    single_input_phi,
+    solve_box_rows,
+)
+from drifter.model import discretize, discretize_chain, jacobian
+from drifter.params import DrifterParams
+
+__all__ = [
+    "DEFAULT_NC",
+    "DEFAULT_NP",
+    "DEFAULT_R",
+    "MCCMPC",
+    "StepProblem",
+    "StepSolution",
+]
+
+# Defaults chosen by the Sec. IV-B tuning procedure of ``drifter tune mccmpc``
+# (drifter.experiments.tuning.tune_mccmpc); see docs/controllers.md for its output.
+DEFAULT_NP = 25
+DEFAULT_NC = 5
+DEFAULT_R = 0.5
+
+CASES = ("a", "b", "c")  # a: valve idle (pump moves), b: pump idle (valve moves), c: both idle
+
+
+@dataclass(frozen=True)
+class StepProblem:
+    """One MCCMPC step's optimization problem in the two-input form (eq. 19-21).
+
+    ``J(dU_v, dU_p) = |e0 - Phi_v dU_v - Phi_p dU_p|^2 + R (|dU_v|^2 + |dU_p|^2)`` with
+    ``u_v(k+i) = u_prev_v + sum_{j<=i} dU_v[j]`` (likewise ``u_p``), subject to
+    ``x3 <= u_v <= u_max``, ``u_min <= u_p <= x3`` at every move, the move bounds
+    ``-rate_down <= dU <= rate_up`` on both channels, and the complementarity
+    ``sum_i (u_v(k+i) - x3) * sum_i (x3 - u_p(k+i)) = 0`` (eq. 11 over the horizon:
+    each sum is >= 0, so it is zero only if that device is idle at every move).
+
+    Attributes
+    ----------
+    Phi_v, Phi_p : ndarray, shape (Np, Nc)
+        Forced output response [m/unit] of valve / pump moves.
+    e0 : ndarray, shape (Np,)
+        ``Rs - F xi`` [m]: tracking error of the free response.
+    x3, u_prev_v, u_prev_p, u_min, u_max : float
+        Actuator output, previous inputs and end stops [unit].
+    rate_up, rate_down : float
+        Largest move per sample up (valve) and down (pump) [unit]; ``inf`` if none.
+    R : float
+        Move weight per unit^2 (the controller's ``R / move_scale^2``) [m^2/unit^2].
+    """
+
+    Phi_v: np.ndarray
+    Phi_p: np.ndarray
+    e0: np.ndarray
+    x3: float
+    u_prev_v: float
+    u_prev_p: float
+    u_min: float
+    u_max: float
+    rate_up: float
+    rate_down: float
+    R: float
+
+    @property
+    def Nc(self) -> int:
+        return self.Phi_v.shape[1]
+
+    def pinned(self, channel: str) -> np.ndarray:
+        """Moves that hold an idle channel at ``x3`` for the whole horizon."""
+        z = np.zeros(self.Nc)
+        z[0] = self.x3 - (self.u_prev_v if channel == "v" else self.u_prev_p)
+        return z
+
+    def cost(self, dU_v: np.ndarray, dU_p: np.ndarray) -> float:
+        """``J`` of eq. (20) [m^2] for given moves."""
+        err = self.e0 - self.Phi_v @ dU_v - self.Phi_p @ dU_p
+        return float(err @ err + self.R * (dU_v @ dU_v + dU_p @ dU_p))
+
+
+@dataclass(frozen=True)
+class StepSolution:
+    """Result of one MCCMPC step.
+
+    Attributes
+    ----------
+    case : str
+        Winning case, "a", "b" or "c".
+    u_c : float
+        Actuator target [unit] (eq. 23).
+    u_v, u_p : float
+        First valve / pump input of the winning case [unit].
+    costs : dict
+        Cost of each case (``inf`` where the QP failed).
+    dU_v, dU_p : ndarray, shape (Nc,)
+        Winning move sequences.
+    """
+
+    case: str
+    u_c: float
+    u_v: float
+    u_p: float
+    costs: dict
+    dU_v: np.ndarray
+    dU_p: np.ndarray
+
+
+@register_controller("mccmpc")
+class MCCMPC(Controller):
+    """Modified complementary-constrained MPC (Algorithm 1), see the module docstring.
+
+    Parameters
+    ----------
+    params : DrifterParams
+        Controller model of the drifter.
+    Np, Nc : int
+        Prediction and control horizons [samples].
+    R : float
+        Weight on the input moves in eq. (20), per squared move measured in pump-samples
+        (:func:`drifter.controllers.incremental.move_scale`) [m^2].
+    ks : float
+        Sigmoid steepness of eq. (14) [1/unit; s/m in the drag term]. Paper: 100.
+    literal : bool
+        The printed reading (full eq. 15 linearized at ``u(k-1)``, no rate limits).
+    rate_margin : float
+        Fraction kept in reserve below the physical rates (default 2 %).
+    dt : float
+        Sample time [s].
+    """
+
+    name = "mccmpc"
+
+    def __init__(
+        self,
+        params: DrifterParams,
+        Np: int = DEFAULT_NP,
+        Nc: int = DEFAULT_NC,
+        R: float = DEFAULT_R,
+        ks: float = 100.0,
+        literal: bool = False,
+        rate_margin: float = 0.02,
+        dt: float = 1.0,
+    ) -> None:
+        Np, Nc = int(Np), int(Nc)
+        if not 1 <= Nc <= Np:
+            raise ValueError(f"horizons must satisfy 1 <= Nc <= Np, got Np={Np}, Nc={Nc}")
+        if not (math.isfinite(R) and R > 0):
+            raise ValueError(f"move weight R must be a positive finite number, got {R!r}")
+        if not (math.isfinite(ks) and ks > 0):
+            raise ValueError(f"sigmoid steepness ks must be positive and finite, got {ks!r}")
+        if not 0 <= rate_margin < 1:
+            raise ValueError(f"rate_margin must be in [0, 1), got {rate_margin!r}")
+        self.Np, self.Nc, self.R, self.ks = Np, Nc, float(R), float(ks)
+        self.literal = bool(literal)
+        self.rate_margin = float(rate_margin)
+        super().__init__(params, dt)
+        self.name = "mccmpc-literal" if self.literal else "mccmpc"
+
+    def reset(self) -> None:
+        self._x_prev: np.ndarray | None = None
+        self._u_prev: tuple[float, float] | None = None  # literal mode: (u_v, u_p) of k-1
+
+    # -- the step, split so that another solver can work on the same problem ----------
+
+    def problem(self, x: np.ndarray, r: float) -> StepProblem:
+        """The optimization problem of this step from ``x`` and the internal memory.
+
+        Does not change the memory (call :meth:`commit` for that).
+        """
+        x = np.asarray(x, dtype=float)
+        dx = np.zeros(3) if self._x_prev is None else x - self._x_prev
+        xi = np.append(dx, x[0])
+        if self.literal:
+            return self._literal_problem(x, xi, r)
+        return self._branch_problem(x, xi, r)
+
+    def _branch_problem(self, x: np.ndarray, xi: np.ndarray, r: float) -> StepProblem:
+        p, dt, x3 = self.params, self.dt, x[2]
+        Ac, Bc = jacobian(x, x3, x3, p, self.ks)
+        a, b = Ac[1, 1], Ac[1, 2]
+        g_v, g_p = Bc[2, 0], Bc[2, 1]
+        Ks = []
+        Bs = []
+        for g in (g_v + g_p, g_v, g_p):  # idle (free response), valve branch, pump branch
+            Ad, Bd = discretize_chain(a, b, g, dt)
+            A_aug, B_aug = augment(Ad, Bd)
+            Ks.append(A_aug)
+            Bs.append(B_aug[:, 0])
+        K = output_rows(np.stack(Ks), self.Np)  # (3, Np+1, 4)
+        e0 = r - K[0, 1:] @ xi
+        h_v = K[1, :-1] @ Bs[1]
+        h_p = K[2, :-1] @ Bs[2]
+        keep = 1.0 - self.rate_margin
+        rate_up = keep * p.valve_rate(max(0.0, x[0] - abs(x[1]) * dt)) * dt
+        return StepProblem(
+            Phi_v=single_input_phi(h_v, self.Nc), Phi_p=single_input_phi(h_p, self.Nc), e0=e0,
+            x3=x3, u_prev_v=x3, u_prev_p=x3, u_min=p.u_min, u_max=p.u_max,
+            rate_up=rate_up, rate_down=keep * p.k_p * dt, R=self.R / move_scale(p, dt) ** 2,
+        )
+
+    def _literal_problem(self, x: np.ndarray, xi: np.ndarray, r: float) -> StepProblem:
+        p, x3 = self.params, x[2]
+        u_v, u_p = self._u_prev if self._u_prev is not None else (x3, x3)
+        Ac, Bc = jacobian(x, u_v, u_p, p, self.ks)
+        Ad, Bd = discretize(Ac, Bc, self.dt)
+        A_aug, B_aug = augment(Ad, Bd)
+        K = output_rows(A_aug, self.Np)
+        h = K[:-1] @ B_aug
+        return StepProblem(
+            Phi_v=single_input_phi(h[:, 0], self.Nc), Phi_p=single_input_phi(h[:, 1], self.Nc),
+            e0=r - K[1:] @ xi, x3=x3, u_prev_v=u_v, u_prev_p=u_p, u_min=p.u_min,
+            u_max=p.u_max, rate_up=math.inf, rate_down=math.inf,
+            R=self.R / move_scale(p, self.dt) ** 2,
+        )
+
+    def solve(self, prob: StepProblem) -> StepSolution:
+        """Solve cases a, b (DAQP) and c (no freedom), take the least cost (eq. 22-23)."""
+        pin_v, pin_p = prob.pinned("v"), prob.pinned("p")
+        costs = {"c": prob.cost(pin_v, pin_p)}
+        moves = {"c": (pin_v, pin_p)}
+        failed = []
+        for case, Phi, Phi_idle, pin_idle, u_prev, lo, hi in (
+            ("a", prob.Phi_p, prob.Phi_v, pin_v, prob.u_prev_p, prob.u_min, prob.x3),
+            ("b", prob.Phi_v, prob.Phi_p, pin_p, prob.u_prev_v, prob.x3, prob.u_max),
+        ):
+            z, flag = self._solve_case(prob, Phi, Phi_idle, pin_idle, u_prev, lo, hi)
+            if z is None:
+                costs[case] = math.inf
+                failed.append(f"{case} (DAQP flag {flag})")
+                continue
+            moves[case] = (pin_v, z) if case == "a" else (z, pin_p)
+            costs[case] = prob.cost(*moves[case])
+        if failed:
+            warnings.warn(
+                f"{self.name}: QP of case {', '.join(failed)} failed or infeasible at "
+                f"x3 = {prob.x3:.6g}; choosing among the remaining cases (c holds the actuator)",
+                RuntimeWarning, stacklevel=3,
+            )
+        case = min(CASES, key=lambda c: costs[c])  # ties: a, b, c in the paper's order
+        dU_v, dU_p = moves[case]
+        u_v = prob.u_prev_v + dU_v[0]
+        u_p = prob.u_prev_p + dU_p[0]
+        u_c = prob.x3 if case == "c" else (u_p if case == "a" else u_v)
+        return StepSolution(case, float(u_c), float(u_v), float(u_p), costs, dU_v, dU_p)
+
+    def _solve_case(self, prob, Phi, Phi_idle, pin_idle, u_prev, lo, hi):  # noqa: ANN001, ANN202
+        e = prob.e0 - Phi_idle @ pin_idle
+        cost = CondensedCost.build(Phi, e, prob.R)
+        n = prob.Nc
+        box_lo = np.full(n, -min(prob.rate_down, 1e30))
+        box_hi = np.full(n, min(prob.rate_up, 1e30))
+        return solve_box_rows(
+            cost.H, cost.f, box_lo, box_hi, cumulative_matrix(n),
+            np.full(n, lo - u_prev), np.full(n, hi - u_prev),
+        )
+
+    def commit(self, x: np.ndarray, sol: StepSolution) -> None:
+        """Store the memory the next step needs (previous state; literal: previous inputs)."""
+        self._x_prev = np.array(x, dtype=float)
+        x3 = float(x[2])
+        if sol.case == "a":
+            self._u_prev = (x3, sol.u_p)
+        elif sol.case == "b":
+            self._u_prev = (sol.u_v, x3)
+        else:
+            self._u_prev = (x3, x3)
+
+    def _step(self, t: float, x: np.ndarray, r: float) -> float:
+        sol = self.solve(self.problem(x, r))
+        self.commit(x, sol)
+        self.last_solution = sol
+        return sol.u_c
