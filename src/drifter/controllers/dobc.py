@@ -1,0 +1,98 @@
+"""Disturbance-observer-based control (Sec. III-C, eq. 24), ``"dobc"``.
+
+The paper gives the structure ``x' = f(x) + g1(x) u_c + g2(x) delta`` and no gains.
+Design used here (gains in docs/controllers.md, with the command that checks them):
+
+Nominal model (one direction)
+    The actuator is a target follower that reaches ``u_c`` within the sample (the
+    valve branch of eq. 15 with the rate bound of the direction in use, as in MCCMPC),
+    and the mechanics are the drag-free double integrator ``d'' = b u``,
+    ``b = k_uF / m``. Everything else, the quadratic drag, the within-sample ramp of
+    the valve or the pump (different for the two directions), parameter error, is the
+    lumped disturbance ``delta`` [m/s^2] in the acceleration channel:
+    ``v' = b u + delta``.
+Disturbance observer
+    ``delta_hat(k) = delta_hat(k-1) + alpha (a_meas(k) - b u_bar(k-1) - delta_hat(k-1))``,
+    ``a_meas = (v(k) - v(k-1)) / dt``, ``u_bar`` the mean measured actuator output over
+    the last sample (flow sensor), ``alpha = 1 - exp(-omega_o dt)``: a first-order
+    low-pass of bandwidth ``omega_o`` on the acceleration residual.
+Baseline feedback on the nominal model
+    ``u_n = (omega_c^2 (r - d) - 2 zeta omega_c v) / b``: PD placing both nominal poles
+    at ``-omega_c`` (``zeta = 1``); the compensated command is ``u_n - delta_hat / b``.
+Saturation and anti-windup
+    The command is saturated to what the actuator can reach in one sample
+    (``x3 - k_p dt <= u_c <= x3 + f(d) dt``) and to the end stops. The observer is fed
+    the measured actuator output, never the unsaturated command, so saturation is not
+    mistaken for a disturbance and nothing winds up (there is no integrator other than
+    the observer, whose input is measured).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drifter.controllers.base import Controller, register_controller
+from drifter.params import DrifterParams
+
+__all__ = ["DOBC", "DOBC_DEFAULTS"]
+
+# Bandwidths [rad/s]; see docs/controllers.md ("DOBC") for how they were chosen and
+# ``drifter tune dobc`` for the check of the choice.
+DOBC_DEFAULTS = {"omega_o": 0.5, "omega_c": 0.1, "zeta": 1.0}
+
+
+@register_controller("dobc")
+class DOBC(Controller):
+    """Lumped-disturbance observer + PD on the nominal double integrator.
+
+    Parameters
+    ----------
+    params : DrifterParams
+    omega_o : float
+        Observer bandwidth [rad/s]; ``omega_o dt`` should stay well below 1 (1 Hz sample).
+    omega_c : float
+        Closed-loop bandwidth of the baseline feedback [rad/s], below ``omega_o``.
+    zeta : float
+        Damping ratio of the baseline feedback.
+    dt : float
+        Sample time [s].
+    """
+
+    name = "dobc"
+
+    def __init__(
+        self,
+        params: DrifterParams,
+        omega_o: float = DOBC_DEFAULTS["omega_o"],
+        omega_c: float = DOBC_DEFAULTS["omega_c"],
+        zeta: float = DOBC_DEFAULTS["zeta"],
+        dt: float = 1.0,
+    ) -> None:
+        for key, value in (("omega_o", omega_o), ("omega_c", omega_c), ("zeta", zeta)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"DOBC {key} must be a positive finite number, got {value!r}")
+        self.omega_o, self.omega_c, self.zeta = float(omega_o), float(omega_c), float(zeta)
+        super().__init__(params, dt)
+        self.alpha = -math.expm1(-self.omega_o * self.dt)
+        self.b = params.k_uF / params.m
+
+    def reset(self) -> None:
+        self._x_prev: np.ndarray | None = None
+        self.delta_hat = 0.0
+
+    def _step(self, t: float, x: np.ndarray, r: float) -> float:
+        p, dt = self.params, self.dt
+        d, v, x3 = x
+        if self._x_prev is not None:
+            a_meas = (v - self._x_prev[1]) / dt
+            u_bar = 0.5 * (x3 + self._x_prev[2])
+            self.delta_hat += self.alpha * (a_meas - self.b * u_bar - self.delta_hat)
+        self._x_prev = x.copy()
+        w = self.omega_c
+        u_n = (w * w * (r - d) - 2.0 * self.zeta * w * v) / self.b
+        u_des = u_n - self.delta_hat / self.b
+        lo = max(p.u_min, x3 - p.k_p * dt)
+        hi = min(p.u_max, x3 + p.valve_rate(max(0.0, d - abs(v) * dt)) * dt)
+        return min(max(u_des, lo), hi)
