@@ -219,32 +219,80 @@ def _steady_runs(log: DrifterLog, sign: int) -> list[np.ndarray]:
     return out
 
 
+@dataclass
+class _Stretch:
+    """Samples over which one device ran without a visible stop (see _steady_runs)."""
+
+    t: np.ndarray
+    d: np.ndarray
+    u: np.ndarray
+    noise: float  # actuator noise of its log [unit]
+
+    @property
+    def rate(self) -> float:
+        """Mean rate of change [unit/s], signed."""
+        return float((self.u[-1] - self.u[0]) / (self.t[-1] - self.t[0]))
+
+    @property
+    def rate_std(self) -> float:
+        """Standard deviation of :attr:`rate` from actuator noise [unit/s]."""
+        return math.sqrt(2.0) * self.noise / float(self.t[-1] - self.t[0])
+
+
+def _stretches(logs: Sequence[DrifterLog], sign: int) -> list[_Stretch]:
+    out = []
+    for log in logs:
+        noise = actuator_noise(log)
+        for idx in _steady_runs(log, sign):
+            out.append(_Stretch(log.t[idx], log.depth[idx], log.actuator[idx], noise))
+    return out
+
+
+def _full_rate(stretches: list[_Stretch], expected: np.ndarray, frac: float) -> list[bool]:
+    """Which stretches ran at the full device rate: the upper envelope.
+
+    A device that reaches its target inside every sample (closed-loop logs: the
+    controller moves ``u_c`` a little each sample) moves steadily but slower than its
+    rate, and no neighbouring interval shows it. The device rate is the fastest
+    consistent movement: ``expected`` [unit/s] holds each stretch's rate relative to a
+    common coefficient; the reference is the largest (noise-discounted) ratio, and a
+    stretch is kept if its ratio (plus noise) reaches ``frac`` of it.
+    """
+    ratio = np.array([abs(s.rate) for s in stretches]) / expected
+    spread = np.array([s.rate_std for s in stretches]) / expected
+    ref = float(np.max(ratio - 2.0 * spread))
+    return list(ratio + 4.0 * spread >= frac * ref)
+
+
 # -- pump ----------------------------------------------------------------------------------
 
 
 @dataclass
 class RateFit:
-    """A fitted rate with its 95 % interval, residual RMS [unit] and sample count."""
+    """A fitted rate with its 95 % interval, residual RMS [unit], sample count and the
+    number of runs rejected as partial."""
 
     value: float
     ci: tuple[float, float]
     rms: float
     n: int
+    rejected: int = 0  # runs left out as slower than the device rate (partial samples)
 
 
 def fit_pump(logs: Sequence[DrifterLog]) -> RateFit | None:
-    """Pump rate ``k_p`` [unit/s]: common slope of ``u(t)`` over all pump runs.
+    """Pump rate ``k_p`` [unit/s]: common slope of ``u(t)`` over the full-rate pump runs.
 
-    Returns None when the logs hold no pump run of at least 3 intervals.
+    Pump runs that moved clearly slower than the fastest (below 90 %, beyond noise:
+    stopped inside every sample, see :func:`_full_rate`) are left out. Returns None
+    when the logs hold no pump run of at least 3 intervals.
     """
-    tc, uc = [], []
-    for log in logs:
-        for idx in _steady_runs(log, -1):
-            t, u = log.t[idx], log.actuator[idx]
-            tc.append(t - t.mean())
-            uc.append(u - u.mean())
-    if not tc:
+    stretches = _stretches(logs, -1)
+    if not stretches:
         return None
+    keep = _full_rate(stretches, np.ones(len(stretches)), 0.9)
+    used = [s for s, k in zip(stretches, keep, strict=True) if k]
+    tc = [s.t - s.t.mean() for s in used]
+    uc = [s.u - s.u.mean() for s in used]
     n_runs = len(tc)
     tcat, ucat = np.concatenate(tc), np.concatenate(uc)
     sxx = float(tcat @ tcat)
@@ -255,7 +303,7 @@ def fit_pump(logs: Sequence[DrifterLog]) -> RateFit | None:
     half = Z95 * math.sqrt(s2 / sxx)
     k_p = -slope
     return RateFit(k_p, (k_p - half, k_p + half), math.sqrt(float(resid @ resid) / tcat.size),
-                   int(tcat.size))
+                   int(tcat.size), len(stretches) - len(used))
 
 
 # -- valve ---------------------------------------------------------------------------------
@@ -273,6 +321,7 @@ class ValveFit:
     depth_span: float
     dp0_fitted: bool
     correlation: float
+    rejected: int = 0  # runs left out as slower than the valve rate (partial samples)
 
 
 def fit_valve(
@@ -295,10 +344,32 @@ def fit_valve(
 
     Returns None when the logs hold no valve run of at least 3 intervals.
     """
-    runs = [(log.t[i], log.depth[i], log.actuator[i]) for log in logs
-            for i in _steady_runs(log, 1)]
-    if not runs:
+    stretches = _stretches(logs, 1)
+    if not stretches:
         return None
+    # Full-rate valve runs: the upper envelope of the rates relative to sqrt(pressure),
+    # first with the base offset (looser, 80 %), then with the fitted one (90 %).
+    keep = _full_rate(stretches, _valve_shape(stretches, k_dp, dp0_base), 0.8)
+    for _ in range(5):
+        used = [s for s, k in zip(stretches, keep, strict=True) if k]
+        fit = _fit_valve_runs(used, k_dp, dp0_base, min_span)
+        new = _full_rate(stretches, _valve_shape(stretches, k_dp, fit.dp0), 0.9)
+        if new == keep:
+            break
+        keep = new
+    fit.rejected = len(stretches) - len(used)
+    return fit
+
+
+def _valve_shape(stretches: list[_Stretch], k_dp: float, dp0: float) -> np.ndarray:
+    """Mean ``sqrt(k_dp d + dp0)`` over each stretch: its valve rate per unit ``k_pq``."""
+    return np.array([max(float(np.mean(np.sqrt(np.maximum(k_dp * s.d + dp0, 0.0)))), 1e-9)
+                     for s in stretches])
+
+
+def _fit_valve_runs(used: list[_Stretch], k_dp: float, dp0_base: float,
+                    min_span: float) -> ValveFit:
+    runs = [(s.t, s.d, s.u) for s in used]
     depths = np.concatenate([d for _, d, _ in runs])
     span = float(np.ptp(depths))
     fit_dp0 = span >= min_span
@@ -384,12 +455,14 @@ class _LogGrid:
     v0: float
 
 
-def _actuator_fractions(log: DrifterLog, theta: np.ndarray) -> np.ndarray:
+def _actuator_fractions(log: DrifterLog, theta: np.ndarray, rates: DrifterParams) -> np.ndarray:
     """Actuator ``u(t_k + theta dt_k)`` for every interval k and fraction ``theta``.
 
-    Linear between samples, except in an interval that ends (or starts) a pump/valve run
-    with less change than the run's rate would give: there the device ran at the
-    neighbouring interval's rate and stood still for the rest of the interval.
+    The target is held from each sample on (zero-order hold), so a device starts at the
+    sample and runs at its rate (``rates.k_p``, or ``rates.valve_rate`` at the mean depth
+    of the interval) until it reaches the target, then stands still. An interval that
+    moved less than the rate allows thus ramps first and holds after; one that moved as
+    much (or more, rate error or noise) is linear.
 
     Returns
     -------
@@ -398,22 +471,20 @@ def _actuator_fractions(log: DrifterLog, theta: np.ndarray) -> np.ndarray:
     u, dt = log.actuator, np.diff(log.t)
     du = np.diff(u)
     mode = actuator_modes(log)
+    mid = np.maximum(0.5 * (log.depth[1:] + log.depth[:-1]), 0.0)
+    valve = rates.k_pq * np.sqrt(np.maximum(rates.k_dp * mid + rates.dp0, 0.0))
+    full = np.where(mode == 1, valve, np.where(mode == -1, rates.k_p, 0.0)) * dt
+    with np.errstate(divide="ignore", invalid="ignore"):
+        phi = np.where(full > 0, np.abs(du) / full, 1.0)
+    partial = (mode != 0) & (phi < 0.99)
     g = np.broadcast_to(theta, (du.size, theta.size)).copy()
-    rate = np.abs(du) / dt
-    for k in np.flatnonzero(_partial(log, mode, frac=0.95)):
-        prev_same = k > 0 and mode[k - 1] == mode[k]
-        ref = rate[k - 1] if prev_same else rate[k + 1]
-        phi = rate[k] / ref
-        if prev_same:  # the run stops here: moved first, then stood still
-            g[k] = np.minimum(theta / phi, 1.0)
-        else:  # the run starts here: stood still first, then moved
-            g[k] = np.maximum(0.0, (theta - (1.0 - phi)) / phi)
+    g[partial] = np.minimum(theta[None, :] / phi[partial, None], 1.0)
     return u[:-1, None] + du[:, None] * g
 
 
-def _prepare(log: DrifterLog, ns: int, surface_tol: float) -> _LogGrid:
+def _prepare(log: DrifterLog, ns: int, surface_tol: float, rates: DrifterParams) -> _LogGrid:
     theta = (np.arange(ns)[:, None] + np.array([0.0, 0.5, 1.0])[None, :]).ravel() / ns
-    u_stage = _actuator_fractions(log, theta).reshape(-1, ns, 3)
+    u_stage = _actuator_fractions(log, theta, rates).reshape(-1, ns, 3)
     h = np.diff(log.t) / ns
     at_rest = log.depth[0] < surface_tol and log.actuator[0] <= 0.0
     v0 = 0.0
@@ -477,10 +548,11 @@ def _simulate_batch(
 class _DragProblem:
     """Output-error least squares in ``z = [ln a, ln b, (d0, v0) per free log]``."""
 
-    def __init__(self, logs: Sequence[DrifterLog], surface_tol: float) -> None:
+    def __init__(self, logs: Sequence[DrifterLog], surface_tol: float,
+                 rates: DrifterParams) -> None:
         max_dt = max(float(np.max(np.diff(log.t))) for log in logs)
         self.ns = max(1, math.ceil(max_dt / MAX_SUBSTEP - 1e-9))
-        self.grids = [_prepare(log, self.ns, surface_tol) for log in logs]
+        self.grids = [_prepare(log, self.ns, surface_tol, rates) for log in logs]
         self.free = [i for i, g in enumerate(self.grids) if g.free_start]
         self.n_obs = sum(g.d_meas.size for g in self.grids)
         self._cache: tuple[bytes, np.ndarray, np.ndarray] | None = None
@@ -575,6 +647,7 @@ def fit_drag(
     base: DrifterParams,
     surface_tol: float = 0.1,
     progress: bool = False,
+    rates: DrifterParams | None = None,
 ) -> DragFit:
     """Output-error fit of ``k_uF/m`` and ``k/m`` to the depth records.
 
@@ -589,8 +662,11 @@ def fit_drag(
         rest at the surface; other logs get their initial depth and velocity fitted.
     progress : bool
         Print stages to stderr.
+    rates : DrifterParams, optional
+        Pump and valve rates (``k_p``, ``k_pq``, ``k_dp``, ``dp0``) used to place the
+        stop inside a sample where the actuator reached its target (``base`` if None).
     """
-    problem = _DragProblem(logs, surface_tol)
+    problem = _DragProblem(logs, surface_tol, rates if rates is not None else base)
     if progress:
         print(f"  drag fit: {len(logs)} log(s), {problem.n_obs} samples", file=sys.stderr)
     a0, b0 = problem.grid_start(base.k_uF / base.m, base.k / base.m)
@@ -623,7 +699,8 @@ def simulate_depth(
     ``d0``/``v0`` default to the log's first depth (0 at the surface) and a velocity
     estimated from its first samples (0 at rest at the surface).
     """
-    grid = _prepare(log, max(1, math.ceil(float(np.max(np.diff(log.t))) / MAX_SUBSTEP)), 0.1)
+    ns = max(1, math.ceil(float(np.max(np.diff(log.t))) / MAX_SUBSTEP - 1e-9))
+    grid = _prepare(log, ns, 0.1, params)
     d = np.array([grid.d0 if d0 is None else d0])
     v = np.array([grid.v0 if v0 is None else v0])
     a, b = np.array([params.k_uF / params.m]), np.array([params.k / params.m])
@@ -731,6 +808,10 @@ class Identification:
         return path
 
 
+def _left_out(fit: RateFit | ValveFit) -> str:
+    return f"; {fit.rejected} slower run(s) left out as partial" if fit.rejected else ""
+
+
 def _log_ci(value: float, sigma_log: float) -> tuple[float, float]:
     """95 % interval of a positive estimate whose logarithm has std ``sigma_log``."""
     half = min(Z95 * sigma_log, 700.0)  # exp overflows beyond ~709: the interval is (0, inf)
@@ -810,17 +891,6 @@ def identify(
     residuals: dict[str, float] = {}
     correlation: dict[str, float] = {}
 
-    if sum(int(np.sum(log.depth > MIN_DIVE_DEPTH)) for log in logs) < MIN_DIVE_SAMPLES:
-        drag = None
-        values["k"], values["k_uF"] = base.k, base.k_uF
-        method["k"] = method["k_uF"] = "from base config: the drifter never dives in the logs"
-        notes.append(f"k and k_uF not identified (fewer than {MIN_DIVE_SAMPLES} samples deeper "
-                     f"than {MIN_DIVE_DEPTH} m); kept the base values")
-    else:
-        drag = fit_drag(logs, base, surface_tol=surface_tol, progress=progress)
-        notes.extend(_drag_results(drag, logs, base, surface_tol, values, ci, method,
-                                   residuals, correlation))
-
     pump = fit_pump(logs)
     if pump is None:
         values["k_p"] = base.k_p
@@ -828,7 +898,7 @@ def identify(
         notes.append("k_p not identified (no pump run in the logs); kept the base value")
     else:
         values["k_p"], ci["k_p"] = pump.value, pump.ci
-        method["k_p"] = f"slope of actuator over pump runs ({pump.n} samples)"
+        method["k_p"] = f"slope of actuator over pump runs ({pump.n} samples{_left_out(pump)})"
         residuals["pump"] = pump.rms
 
     valve = fit_valve(logs, base.k_dp, base.dp0, min_span=min_valve_span)
@@ -840,7 +910,8 @@ def identify(
         values["k_pq"], values["dp0"] = valve.k_pq, valve.dp0
         ci.update(valve.ci)
         residuals["valve"] = valve.rms
-        method["k_pq"] = f"valve runs, u' = k_pq sqrt(k_dp d + dp0) ({valve.n} samples)"
+        method["k_pq"] = (f"valve runs, u' = k_pq sqrt(k_dp d + dp0) ({valve.n} samples"
+                          f"{_left_out(valve)})")
         if valve.dp0_fitted:
             method["dp0"] = method["k_pq"]
             correlation["k_pq,dp0"] = valve.correlation
@@ -858,6 +929,19 @@ def identify(
                 "k_pq cannot be separated from the offset dp0, which was kept from the base "
                 "config; open the valve at >= 2 well-separated depths"
             )
+    if sum(int(np.sum(log.depth > MIN_DIVE_DEPTH)) for log in logs) < MIN_DIVE_SAMPLES:
+        drag = None
+        values["k"], values["k_uF"] = base.k, base.k_uF
+        method["k"] = method["k_uF"] = "from base config: the drifter never dives in the logs"
+        notes.append(f"k and k_uF not identified (fewer than {MIN_DIVE_SAMPLES} samples deeper "
+                     f"than {MIN_DIVE_DEPTH} m); kept the base values")
+    else:
+        # The identified rates place the actuator's stops inside samples for the simulation.
+        rates = base.replace(k_p=values["k_p"], k_pq=values["k_pq"], dp0=values["dp0"])
+        drag = fit_drag(logs, base, surface_tol=surface_tol, progress=progress, rates=rates)
+        notes.extend(_drag_results(drag, logs, base, surface_tol, values, ci, method,
+                                   residuals, correlation))
+
     for note in notes:
         warnings.warn(note, IdentificationWarning, stacklevel=2)
     params = base.replace(**values)
