@@ -39,6 +39,7 @@ __all__ = [
     "output_rows",
     "prediction_matrices",
     "single_input_phi",
+    "BoxRowsQP",
     "solve_box_rows",
 ]
 
@@ -204,3 +205,39 @@ def solve_box_rows(
     if flag not in (1, 2) or not np.all(np.isfinite(z)):
         return None, int(flag)
     return z, int(flag)
+
+
+class BoxRowsQP:
+    """Reusable DAQP call for ``min 0.5 z'Hz + f'z`` s.t. uniform bounds on ``z`` and on ``L z``.
+
+    ``box_lo <= z_i <= box_hi`` and ``rows_lo <= (L z)_i <= rows_hi`` for all ``i`` with
+    ``L`` = :func:`cumulative_matrix` (``Nc`` moves; the actuator position after each move
+    is ``u(k-1) + (L z)_i``). Scalars in, work arrays preallocated: this is MCCMPC's
+    inner loop, called twice per step.
+    """
+
+    def __init__(self, Nc: int) -> None:
+        self.n = int(Nc)
+        self.L = cumulative_matrix(self.n)
+        self._upper = np.empty(2 * self.n)
+        self._lower = np.empty(2 * self.n)
+        self._sense = np.zeros(2 * self.n, dtype=np.int32)
+
+    def solve(
+        self, H: np.ndarray, f: np.ndarray, box_lo: float, box_hi: float, rows_lo: float,
+        rows_hi: float,
+    ) -> tuple[np.ndarray | None, int]:
+        """Minimizer and DAQP exit flag; ``(None, flag)`` if infeasible or failed (-1: bounds cross)."""
+        if box_lo > box_hi or rows_lo > rows_hi:
+            return None, -1
+        n = self.n
+        self._upper[:n] = min(box_hi, 1e30)
+        self._lower[:n] = max(box_lo, -1e30)
+        self._upper[n:] = rows_hi
+        self._lower[n:] = rows_lo
+        self._sense[:] = 0
+        z, _, flag, _ = daqp.solve(H, f, self.L, self._upper, self._lower, self._sense)
+        z = np.asarray(z)
+        if flag not in (1, 2) or not np.all(np.isfinite(z)):
+            return None, int(flag)
+        return z, int(flag)

@@ -67,13 +67,12 @@ import numpy as np
 
 from drifter.controllers.base import Controller, register_controller
 from drifter.controllers.incremental import (
+    BoxRowsQP,
     CondensedCost,
     augment,
-    cumulative_matrix,
     move_scale,
     output_rows,
     single_input_phi,
-    solve_box_rows,
 )
 from drifter.model import discretize, discretize_chain, jacobian
 from drifter.params import DrifterParams
@@ -145,7 +144,11 @@ class StepProblem:
 
     def cost(self, dU_v: np.ndarray, dU_p: np.ndarray) -> float:
         """``J`` of eq. (20) [m^2] for given moves."""
-        err = self.e0 - self.Phi_v @ dU_v - self.Phi_p @ dU_p
+        err = self.e0
+        if dU_v.any():
+            err = err - self.Phi_v @ dU_v
+        if dU_p.any():
+            err = err - self.Phi_p @ dU_p
         return float(err @ err + self.R * (dU_v @ dU_v + dU_p @ dU_p))
 
 
@@ -224,6 +227,7 @@ class MCCMPC(Controller):
         self.Np, self.Nc, self.R, self.ks = Np, Nc, float(R), float(ks)
         self.literal = bool(literal)
         self.rate_margin = float(rate_margin)
+        self._qp = BoxRowsQP(Nc)
         super().__init__(params, dt)
         self.name = "mccmpc-literal" if self.literal else "mccmpc"
 
@@ -250,17 +254,19 @@ class MCCMPC(Controller):
         Ac, Bc = jacobian(x, x3, x3, p, self.ks)
         a, b = Ac[1, 1], Ac[1, 2]
         g_v, g_p = Bc[2, 0], Bc[2, 1]
-        Ks = []
-        Bs = []
-        for g in (g_v + g_p, g_v, g_p):  # idle (free response), valve branch, pump branch
+        A = np.zeros((3, 4, 4))  # augmented eq. (18): idle (free response), valve, pump branch
+        B = np.zeros((3, 4))
+        for i, g in enumerate((g_v + g_p, g_v, g_p)):
             Ad, Bd = discretize_chain(a, b, g, dt)
-            A_aug, B_aug = augment(Ad, Bd)
-            Ks.append(A_aug)
-            Bs.append(B_aug[:, 0])
-        K = output_rows(np.stack(Ks), self.Np)  # (3, Np+1, 4)
+            A[i, :3, :3] = Ad
+            A[i, 3, :3] = Ad[0]
+            B[i, :3] = Bd
+            B[i, 3] = Bd[0]
+        A[:, 3, 3] = 1.0
+        K = output_rows(A, self.Np)  # (3, Np+1, 4): rows C A^i
         e0 = r - K[0, 1:] @ xi
-        h_v = K[1, :-1] @ Bs[1]
-        h_p = K[2, :-1] @ Bs[2]
+        h_v = K[1, :-1] @ B[1]
+        h_p = K[2, :-1] @ B[2]
         keep = 1.0 - self.rate_margin
         rate_up = keep * p.valve_rate(max(0.0, x[0] - abs(x[1]) * dt)) * dt
         return StepProblem(
@@ -294,13 +300,17 @@ class MCCMPC(Controller):
             ("a", prob.Phi_p, prob.Phi_v, pin_v, prob.u_prev_p, prob.u_min, prob.x3),
             ("b", prob.Phi_v, prob.Phi_p, pin_p, prob.u_prev_v, prob.x3, prob.u_max),
         ):
-            z, flag = self._solve_case(prob, Phi, Phi_idle, pin_idle, u_prev, lo, hi)
+            e = prob.e0 - Phi_idle @ pin_idle if pin_idle[0] != 0.0 else prob.e0
+            cost = CondensedCost.build(Phi, e, prob.R, prob.R * pin_idle[0] ** 2)
+            z, flag = self._qp.solve(
+                cost.H, cost.f, -prob.rate_down, prob.rate_up, lo - u_prev, hi - u_prev
+            )
             if z is None:
                 costs[case] = math.inf
                 failed.append(f"{case} (DAQP flag {flag})")
                 continue
             moves[case] = (pin_v, z) if case == "a" else (z, pin_p)
-            costs[case] = prob.cost(*moves[case])
+            costs[case] = cost.cost(z)
         if failed:
             warnings.warn(
                 f"{self.name}: QP of case {', '.join(failed)} failed or infeasible at "
@@ -313,17 +323,6 @@ class MCCMPC(Controller):
         u_p = prob.u_prev_p + dU_p[0]
         u_c = prob.x3 if case == "c" else (u_p if case == "a" else u_v)
         return StepSolution(case, float(u_c), float(u_v), float(u_p), costs, dU_v, dU_p)
-
-    def _solve_case(self, prob, Phi, Phi_idle, pin_idle, u_prev, lo, hi):  # noqa: ANN001, ANN202
-        e = prob.e0 - Phi_idle @ pin_idle
-        cost = CondensedCost.build(Phi, e, prob.R)
-        n = prob.Nc
-        box_lo = np.full(n, -min(prob.rate_down, 1e30))
-        box_hi = np.full(n, min(prob.rate_up, 1e30))
-        return solve_box_rows(
-            cost.H, cost.f, box_lo, box_hi, cumulative_matrix(n),
-            np.full(n, lo - u_prev), np.full(n, hi - u_prev),
-        )
 
     def commit(self, x: np.ndarray, sol: StepSolution) -> None:
         """Store the memory the next step needs (previous state; literal: previous inputs)."""
