@@ -193,3 +193,21 @@ def test_written_logs_are_identified_like_in_memory_ones(tmp_path: Path) -> None
     b, _ = _identify_quiet(paths)
     for name in NAMES:
         assert getattr(a.params, name) == pytest.approx(getattr(b.params, name), rel=1e-9)
+
+
+def test_closed_loop_log_rates_from_full_rate_runs_only() -> None:
+    """A PID moves u_c a little every sample: most pump/valve intervals stop inside the
+    sample and move slower than the device rate; only full-rate runs may count."""
+    from drifter.controllers import make_controller
+    from drifter.simulate import simulate
+
+    truth = _truth("mixed")
+    run = simulate(make_controller("pid", truth), [(0, 5.0), (300, 15.0), (600, 8.0)], 900,
+                   params=truth)
+    rng = np.random.default_rng(8)
+    log = DrifterLog(run.t, run.depth + 0.01 * rng.standard_normal(run.t.size), run.actuator,
+                     name="pid")
+    result, _ = _identify_quiet([log])
+    for name in NAMES:
+        assert abs(_rel_err(result, truth, name)) < 0.05, (name, result.summary(truth))
+    assert "left out as partial" in result.method["k_p"]

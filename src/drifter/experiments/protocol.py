@@ -226,11 +226,27 @@ def add_cli(subparsers: argparse._SubParsersAction) -> None:
                         help="constant actuator outputs of the dives [unit]")
     parser.add_argument("--max-depth", type=float, default=20.0, help="dive reversal depth [m]")
     parser.add_argument("--no-flow", action="store_true", help="skip the flow test log")
+    parser.add_argument("--scale", nargs="+", default=[], metavar="NAME=FACTOR",
+                        help="multiply parameters of the simulated drifter, e.g. k=1.2 dp0=0.7")
+    parser.add_argument("--identify", action="store_true",
+                        help="identify the logs (paper values as base) and print true vs "
+                        "identified")
     parser.set_defaults(func=run)
+
+
+def _scaled(params: DrifterParams, items: Sequence[str]) -> DrifterParams:
+    changes = {}
+    for item in items:
+        name, sep, factor = item.partition("=")
+        if not sep or not hasattr(params, name):
+            raise ValueError(f"--scale expects NAME=FACTOR with a DrifterParams name, got {item!r}")
+        changes[name] = getattr(params, name) * float(factor)
+    return params.replace(**changes)
 
 
 def run(args: argparse.Namespace) -> int:
     params = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
+    params = _scaled(params, args.scale)
     logs = run_protocol(params, noise=args.noise, seed=args.seed, levels=args.levels,
                         max_depth=args.max_depth, flow_test=not args.no_flow,
                         actuator_noise=args.actuator_noise, progress=True)
@@ -240,4 +256,24 @@ def run(args: argparse.Namespace) -> int:
         print(f"{path}  ({len(log)} samples)")
     params.to_toml(args.out / "truth.toml")
     print(f"{args.out / 'truth.toml'}  (the simulated drifter's parameters)")
+    if args.identify:
+        _print_check(logs, params)
     return 0
+
+
+def _print_check(logs: Sequence[DrifterLog], truth: DrifterParams) -> None:
+    """Identify ``logs`` from the paper's values and print truth vs estimate."""
+    import warnings
+
+    from drifter.identify import identify
+
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        result = identify(logs, DrifterParams())
+    print(f"{'param':6s} {'true':>11s} {'identified':>11s} {'error':>9s} {'95% CI':>26s}")
+    for name in ("k", "k_uF", "k_p", "k_pq", "dp0"):
+        true, est = getattr(truth, name), getattr(result.params, name)
+        lo, hi = result.ci.get(name, (float("nan"), float("nan")))
+        print(f"{name:6s} {true:11.5g} {est:11.5g} {est / true - 1:+9.3%} [{lo:.5g}, {hi:.5g}]")
+    print(f"depth residual RMS {result.residuals.get('depth', float('nan')):.4f} m; warnings: "
+          f"{result.warnings or 'none'}")
