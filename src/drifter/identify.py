@@ -1,46 +1,50 @@
 """Identify a drifter's parameters from its logs (paper Sec. IV-A, Fig. 6).
 
 Only the CSV columns ``t``, ``depth`` and ``actuator`` are needed (see
-:mod:`drifter.logs`); ``pump``/``valve`` flags, when present, only confirm what the
-sign of the actuator slope says.
+:mod:`drifter.logs`); ``pump``/``valve`` flags, when present, help decide which device
+ran where the flow sensor is noisy. Full discussion and measured accuracy:
+``docs/identification.md``.
 
 What the logs determine
 -----------------------
+Which device ran
+    Per interval, from the sign of the actuator change beyond the flow-sensor noise
+    (:func:`actuator_noise`, :func:`actuator_modes`). The first and last interval of a
+    run and intervals that moved clearly less than a neighbour are left out (the device
+    may start or stop inside them), and so are whole runs slower than the device's rate
+    (the upper envelope, :func:`_full_rate`): in closed-loop logs the actuator reaches
+    its moving target inside most samples.
 Pump rate ``k_p`` [unit/s]
-    While the pump runs ``du/dt = -k_p``: a pooled straight-line fit of ``u(t)`` over
-    every pump run (common slope, one intercept per run), with the first and last
-    interval of each run left out because the device may start or stop inside them.
+    While the pump runs ``du/dt = -k_p``: common slope of ``u(t)`` over the full-rate
+    pump runs (one intercept per run).
 Valve ``k_pq`` and offset ``dp0``
-    While the valve is open ``du/dt = k_pq sqrt(k_dp d + dp0)``. The squared interval
-    rates are linear in depth, ``(du/dt)^2 = k_pq^2 k_dp d + k_pq^2 dp0``; that fit starts
-    a nonlinear least-squares fit of the integrated form ``u(t) = c_run + k_pq int
-    sqrt(k_dp d + dp0) dt`` over every valve run. ``k_dp`` (sea-water depth-pressure
-    conversion) is taken from the base parameters: the data fix only ``k_pq^2 k_dp`` and
-    ``k_pq^2 dp0``, never ``k_dp`` on its own. Separating ``k_pq`` from ``dp0`` needs the
-    valve open over a range of depths (at least ``min_valve_span`` m): otherwise ``dp0``
-    is kept from the base parameters, ``k_pq`` is fitted alone, and a warning says so.
+    While the valve is open ``du/dt = k_pq sqrt(k_dp d + dp0)``: nonlinear least squares
+    on the integrated form ``u(t) = c_run + k_pq int sqrt(k_dp d + dp0) dt``, started by a
+    variable-projection scan over ``dp0``. (The straight-line fit of squared rates
+    against depth is biased by flow-sensor noise, whose variance adds to every squared
+    rate.) ``k_dp`` comes from the base parameters: the data fix only ``k_pq^2 k_dp``
+    and ``k_pq^2 dp0``. Separating ``k_pq`` from ``dp0`` needs valve runs over at least
+    ``min_valve_span`` m of depth; otherwise ``dp0`` is kept from the base, ``k_pq`` is
+    fitted alone and a warning says so.
 Drag ``k`` and buoyancy gain ``k_uF``
-    ``m v' = k_uF u - k v|v|`` is homogeneous in ``(m, k, k_uF)``: scaling all three by
-    the same factor gives the same depth record. Depth and actuator logs therefore fix
-    only ``k_uF/m`` and ``k/m``; **m is always taken from the base parameters** and
-    ``k = m (k/m)``, ``k_uF = m (k_uF/m)``. (Every controller in drifter depends on
-    these two ratios only, so a wrong ``m`` in the config costs nothing in control.)
-    The ratios are fitted by output error: the force balance is simulated with the
-    measured actuator as input (piecewise linear between samples, with a stop inside the
-    sample where a pump or valve run ends), and the simulated depth is fitted to the
-    measured one by :func:`scipy.optimize.least_squares`, together with each log's
-    initial depth and velocity (unless the log starts at rest at the surface). The
-    surface is modelled as in the plant: the drifter rests at ``d = 0`` while
-    ``k_uF u <= 0`` and a rising drifter stops there.
+    ``m v' = k_uF u - k v|v|`` is homogeneous in ``(m, k, k_uF)``: depth and actuator
+    logs fix only ``k_uF/m`` and ``k/m``. **m is always taken from the base
+    parameters**; ``k = m (k/m)``, ``k_uF = m (k_uF/m)``. The ratios are fitted by output
+    error: the force balance is simulated (RK4) with the measured actuator as input and
+    the simulated depth fitted to the measured one by
+    :func:`scipy.optimize.least_squares`, with each log's initial depth and velocity
+    unless it starts at rest at the surface. Between samples the actuator follows a
+    zero-order hold: a device starts at the sample and runs at its (identified) rate
+    until it reaches the target. The surface is modelled as in the plant (rest at
+    ``d = 0`` while ``k_uF u <= 0``; a rising drifter stops there).
 
-    On a constant actuator level at terminal velocity the depth record shows only
-    ``v = sqrt(k_uF u / k)``: the ratio ``k_uF/k``. The two are separated by transients
-    (the actuator changing, the drifter accelerating), which is what the experiment
-    protocol provides (:mod:`drifter.experiments.protocol`). When the fit cannot separate
-    them (correlation of the two estimates near 1 or wide intervals) a warning says so.
+    A level held at terminal velocity shows only ``sqrt(k_uF u / k)``; transients (a
+    dive from rest, the pump reversal) separate the two. A warning is issued when the
+    95 % intervals are wider than 10 % (inseparable), and when fewer than two distinct
+    levels were held (separation by transients alone, quadratic drag law unchecked).
 
 Confidence intervals are 95 % intervals from the linearised least-squares covariance
-``s^2 (J'J)^-1`` (``s^2`` the residual variance), mapped to each parameter.
+``s^2 (J'J)^+`` (``s^2`` the residual variance); they ignore actuator (input) noise.
 
 Deviations from the paper
 -------------------------
