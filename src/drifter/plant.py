@@ -96,6 +96,8 @@ _E1, _E3, _E4, _E5, _E6, _E7 = (
 )
 
 VALVE, PUMP, IDLE = 1, -1, 0
+# Pieces per sample (events: v = 0, surface, lift-off, stop): a handful in practice.
+_MAX_PIECES = 1000
 
 
 @dataclass(frozen=True, slots=True)
@@ -257,9 +259,10 @@ class _Mechanics:
             return d, 0.0
         c = self.c
         speed = abs(v)
-        if v < 0.0 and math.expm1(c * d) / (c * speed) <= duration:
+        reach = math.log1p(c * speed * duration) / c  # distance covered in ``duration``
+        if v < 0.0 and reach >= d:
             return 0.0, 0.0
-        disp = math.copysign(math.log1p(c * speed * duration) / c, v)
+        disp = math.copysign(reach, v)
         return max(d + disp, 0.0), v / (1.0 + c * speed * duration)
 
 
@@ -313,7 +316,9 @@ class Plant:
         pump_time = valve_time = 0.0
         u_start = u
         mode = IDLE
-        while t < dt and u != uc:
+        for _ in range(_MAX_PIECES):
+            if t >= dt or u == uc:
+                break
             mode = VALVE if uc > u else PUMP
             t_new, d, v, u = self._move(d, v, u, uc, mode, dt - t)
             if mode == VALVE:
@@ -321,6 +326,8 @@ class Plant:
             else:
                 pump_time += t_new
             t += t_new
+        else:
+            raise RuntimeError(f"plant: no progress after {_MAX_PIECES} pieces from x={x!r}, u_c={u_c!r}")
         if t < dt:
             d, v = self._mech.advance(d, v, u, dt - t)
         return StepReport(
@@ -487,7 +494,7 @@ def _crossings(y0, y1, s, uc, mode):  # noqa: ANN001, ANN202
     found = []
     if mode == VALVE and y1[2] >= uc:
         found.append(("stop", 2, uc))
-    if y1[0] < 0.0:
+    if s < 0.0 and y1[0] < 0.0:  # sinking pieces move away from the surface (d monotone)
         found.append(("surface", 0, 0.0))
     if s * y1[1] < 0.0:
         found.append(("vzero", 1, 0.0))
@@ -507,7 +514,21 @@ def _locate(rhs, y0, k1, h, y1, index, target):  # noqa: ANN001, ANN202
     if g_hi == 0.0:
         return h, y1
     lo, hi = 0.0, h
-    tau = h * g_lo / (g_lo - g_hi)
+    if g_lo == 0.0:
+        # The piece starts on the indicator's zero (leaving the surface, or from v = 0):
+        # the wanted root is the later one. Probe towards 0 for a point of the opposite
+        # sign to bracket it (near 0 the indicator has the sign of the motion).
+        probe = h
+        for _ in range(60):
+            probe *= 0.5
+            y_probe, _, _ = _dp5_step(rhs, y0, k1, probe, 1.0, 1.0)
+            g_probe = y_probe[index] - target
+            if g_probe * g_hi < 0.0:
+                lo, g_lo = probe, g_probe
+                break
+        else:
+            return probe, y_probe  # no return before 1e-18 h: the event is at the start
+    tau = lo + (hi - lo) * g_lo / (g_lo - g_hi)
     y_tau = y1
     for _ in range(60):
         if not (lo < tau < hi):
@@ -566,8 +587,10 @@ class SgnPlant(Plant):
 
     The actuator overshoots ``u_c`` within an integrator step and the other device takes
     over: it chatters around the target, at the integrator's step ``h``. Each pump/valve
-    reversal inside a sample is counted in ``StepReport.switches``. The active device of
-    a sub-step is the one ``sgn(u_c - u)`` selects at its start.
+    reversal inside a sample is counted in ``StepReport.switches``. Because the RK4
+    stages near the target evaluate both branches of ``sgn``, the device of a sub-step
+    is the one whose net effect it shows: valve if ``u`` rose over it, pump if it fell
+    (this is also how ``pump_time`` and ``valve_time`` are attributed).
 
     Parameters
     ----------
@@ -609,12 +632,6 @@ class SgnPlant(Plant):
         log = _ModeLog()
         pump_time = valve_time = travel = 0.0
         for _ in range(n):
-            mode = VALVE if uc > u else (PUMP if uc < u else IDLE)
-            log.add(mode)
-            if mode == VALVE:
-                valve_time += h
-            elif mode == PUMP:
-                pump_time += h
             a1, b1, c1 = rhs(d, v, u)
             a2, b2, c2 = rhs(d + 0.5 * h * a1, v + 0.5 * h * b1, u + 0.5 * h * c1)
             a3, b3, c3 = rhs(d + 0.5 * h * a2, v + 0.5 * h * b2, u + 0.5 * h * c2)
@@ -622,6 +639,14 @@ class SgnPlant(Plant):
             d += h * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
             v += h * (b1 + 2.0 * b2 + 2.0 * b3 + b4) / 6.0
             u_new = min(max(u + h * (c1 + 2.0 * c2 + 2.0 * c3 + c4) / 6.0, p.u_min), p.u_max)
+            # The RK4 stages mix the devices near the target; the sub-step's device is
+            # the one whose net effect it shows.
+            mode = VALVE if u_new > u else (PUMP if u_new < u else IDLE)
+            log.add(mode)
+            if mode == VALVE:
+                valve_time += h
+            elif mode == PUMP:
+                pump_time += h
             travel += abs(u_new - u)
             u = u_new
             d, v = _project_surface(d, v)
