@@ -19,6 +19,7 @@ COMMAND_MODULES = [
     "drifter.experiments.pid_table",
     "drifter.experiments.protocol",
     "drifter.identify",
+    "drifter.experiments.tuning",
 ]
 
 

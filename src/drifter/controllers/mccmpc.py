@@ -88,9 +88,9 @@ __all__ = [
 
 # Defaults chosen by the Sec. IV-B tuning procedure of ``drifter tune mccmpc``
 # (drifter.experiments.tuning.tune_mccmpc); see docs/controllers.md for its output.
-DEFAULT_NP = 25
-DEFAULT_NC = 5
-DEFAULT_R = 0.5
+DEFAULT_NP = 20
+DEFAULT_NC = 9
+DEFAULT_R = 0.2
 
 CASES = ("a", "b", "c")  # a: valve idle (pump moves), b: pump idle (valve moves), c: both idle
 

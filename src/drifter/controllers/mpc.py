@@ -50,10 +50,11 @@ from drifter.params import DrifterParams
 
 __all__ = ["ConventionalMPC", "MPC_DEFAULTS", "MPC_CONSERVATIVE_DEFAULTS"]
 
-# Defaults chosen by ``drifter tune mpc`` (drifter.experiments.tuning.tune_mpc): the best
+# Defaults chosen by ``drifter tune mpc`` and ``drifter tune mpc-conservative``
+# (drifter.experiments.tuning.tune_mpc): the best
 # (Np, Nc, R) of the paper's ranges Np in [20, 30], Nc in [3, 10], R in [0.2, 1].
-MPC_DEFAULTS = {"Np": 25, "Nc": 5, "R": 0.5}
-MPC_CONSERVATIVE_DEFAULTS = {"Np": 25, "Nc": 5, "R": 0.5}
+MPC_DEFAULTS = {"Np": 25, "Nc": 10, "R": 0.2}
+MPC_CONSERVATIVE_DEFAULTS = {"Np": 30, "Nc": 10, "R": 0.2}
 
 VALVE, PUMP = 1, -1
 KS = 100.0  # sigmoid steepness of the smoothed submodels (the paper's)

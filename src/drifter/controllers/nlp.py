@@ -15,7 +15,9 @@ optimum, so a local NLP solver can only match it or do worse.)
 
 Solvers: CasADi + IPOPT (default; the NLP is built once per horizon and solved with
 parameters) or SciPy SLSQP. Both start from the all-idle point (case c), which is
-feasible. :func:`compute_time_comparison` times both on the states of one MCCMPC run.
+feasible (SLSQP from a point a hair's breadth along the valve branch: at the all-idle
+point the equality's gradient vanishes and SLSQP's subproblem is singular).
+:func:`compute_time_comparison` times both on the states of one MCCMPC run.
 """
 
 from __future__ import annotations
@@ -154,8 +156,12 @@ class ComplementarityNLP:
             {"type": "ineq", "fun": lambda z: pc["ubg"][:-1] - G @ z, "jac": lambda z: -G},
             {"type": "eq", "fun": comp},
         ]
+        # At the all-idle start both sums are 0 and the complementarity's gradient vanishes
+        # (SLSQP: "singular matrix"); nudge the first valve move to a feasible point nearby.
+        x0 = pc["x0"].copy()
+        x0[0] += 1e-3 * max(0.0, min(pc["ubx"][0], pc["ubg"][0]) - x0[0])
         res = minimize(
-            lambda z: z @ Q @ z - 2 * q @ z, pc["x0"], jac=lambda z: 2 * Q @ z - 2 * q,
+            lambda z: z @ Q @ z - 2 * q @ z, x0, jac=lambda z: 2 * Q @ z - 2 * q,
             method="SLSQP", bounds=list(zip(pc["lbx"], pc["ubx"], strict=True)),
             constraints=cons, options={"ftol": 1e-12, "maxiter": 500},
         )
