@@ -319,9 +319,12 @@ class MCCMPC(Controller):
             )
         case = min(CASES, key=lambda c: costs[c])  # ties: a, b, c in the paper's order
         dU_v, dU_p = moves[case]
-        u_v = prob.u_prev_v + dU_v[0]
-        u_p = prob.u_prev_p + dU_p[0]
-        u_c = prob.x3 if case == "c" else (u_p if case == "a" else u_v)
+        # The idle input is x3 exactly (eq. 22); the solver meets bounds to its tolerance
+        # (1e-6), so eq. (12) is enforced exactly here.
+        x3 = prob.x3
+        u_v = max(prob.u_prev_v + dU_v[0], x3) if case == "b" else x3
+        u_p = min(prob.u_prev_p + dU_p[0], x3) if case == "a" else x3
+        u_c = u_p if case == "a" else u_v  # eq. (23); case c: u_v = u_p = x3
         return StepSolution(case, float(u_c), float(u_v), float(u_p), costs, dU_v, dU_p)
 
     def commit(self, x: np.ndarray, sol: StepSolution) -> None:

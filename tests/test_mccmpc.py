@@ -1,0 +1,158 @@
+"""MCCMPC: prediction matrices, the three QPs (constraints, two solvers), complementarity,
+dives on the exact plant, the literal reading, and the documented fallback."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from drifter.controllers import incremental, make_controller
+from drifter.controllers.incremental import (
+    CondensedCost,
+    augment,
+    cumulative_matrix,
+    prediction_matrices,
+)
+from drifter.controllers.mccmpc import MCCMPC
+from drifter.controllers.qp import available_solvers, solve_qp
+from drifter.metrics import settling_time
+from drifter.params import DrifterParams
+from drifter.plant import Plant
+from drifter.simulate import simulate
+
+P = DrifterParams()
+
+
+def test_prediction_matrices_reproduce_the_augmented_model():
+    rng = np.random.default_rng(3)
+    Ad = np.eye(3) + 0.1 * rng.standard_normal((3, 3))
+    Bd = rng.standard_normal((3, 2))
+    A, B = augment(Ad, Bd)
+    Np, Nc = 12, 4
+    F, Phi = prediction_matrices(A, B, Np, Nc)
+    xi = rng.standard_normal(4)
+    dU = rng.standard_normal((Nc, 2))
+    y, s = [], xi.copy()
+    for k in range(Np):
+        s = A @ s + B @ (dU[k] if k < Nc else np.zeros(2))
+        y.append(s[3])
+    np.testing.assert_allclose(F @ xi + Phi @ dU.ravel(), y, rtol=1e-12, atol=1e-12)
+    # the output row of the augmented model accumulates depth increments: y(k+1) = y + dd(k+1)
+    x_prev, x = rng.standard_normal(3), rng.standard_normal(3)
+    u_prev, u = rng.standard_normal(2), rng.standard_normal(2)
+    nxt = A @ np.append(x - x_prev, x[0]) + B @ (u - u_prev)
+    assert nxt[3] == pytest.approx(x[0] + (Ad @ (x - x_prev) + Bd @ (u - u_prev))[0])
+
+
+def _states_of_a_dive(r=10.0, n=80):
+    """States met by MCCMPC in a dive, with the controller memory at each."""
+    ctrl = MCCMPC(P)
+    plant = Plant(P)
+    x = np.zeros(3)
+    out = []
+    for _ in range(n):
+        prob = ctrl.problem(x, r)
+        out.append((x.copy(), prob))
+        sol = ctrl.solve(prob)
+        ctrl.commit(x, sol)
+        x = plant.step(x, sol.u_c, 1.0)
+    return ctrl, out
+
+
+def _case_qp(prob, case):
+    Phi = prob.Phi_p if case == "a" else prob.Phi_v
+    u_prev = prob.u_prev_p if case == "a" else prob.u_prev_v
+    lo, hi = (prob.u_min, prob.x3) if case == "a" else (prob.x3, prob.u_max)
+    n = prob.Nc
+    cost = CondensedCost.build(Phi, prob.e0, prob.R)
+    A = np.vstack([np.eye(n), cumulative_matrix(n)])
+    lb = np.concatenate([np.full(n, -prob.rate_down), np.full(n, lo - u_prev)])
+    ub = np.concatenate([np.full(n, prob.rate_up), np.full(n, hi - u_prev)])
+    return cost, A, lb, ub
+
+
+def test_qp_solutions_satisfy_constraints_and_solvers_agree():
+    ctrl, states = _states_of_a_dive()
+    assert "quadprog" in available_solvers(), "quadprog is the cross-check (test extra)"
+    for _, prob in states[::4]:
+        sol = ctrl.solve(prob)
+        for case in ("a", "b"):
+            cost, A, lb, ub = _case_qp(prob, case)
+            ref = solve_qp(cost.H, cost.f, A, lb, ub, solver="daqp")
+            assert ref.ok
+            Az = A @ ref.z
+            assert np.all(Az >= lb - 1e-9) and np.all(Az <= ub + 1e-9)
+            alt = solve_qp(cost.H, cost.f, A, lb, ub, solver="quadprog")
+            assert alt.ok
+            np.testing.assert_allclose(alt.z, ref.z, atol=1e-6)
+            # the controller's own (direct DAQP) answer is the same optimum
+            assert sol.costs[case] == pytest.approx(cost.cost(ref.z), rel=1e-9, abs=1e-9)
+        assert sol.costs[sol.case] == min(sol.costs.values())
+
+
+def test_case_c_is_never_better_than_a_or_b():
+    """c is the intersection of a's and b's feasible sets: its cost bounds theirs."""
+    ctrl, states = _states_of_a_dive(3.0, 60)
+    for _, prob in states:
+        costs = ctrl.solve(prob).costs
+        assert costs["a"] <= costs["c"] + 1e-9 and costs["b"] <= costs["c"] + 1e-9
+
+
+@pytest.mark.parametrize("r,duration", [(3.0, 300.0), (10.0, 400.0)])
+def test_dive_settles_inside_bounds_with_one_direction_per_step(r, duration):
+    ctrl = make_controller("mccmpc", P)
+    issued = []
+    original = ctrl.solve
+
+    def recording(prob):
+        sol = original(prob)
+        issued.append((prob.x3, sol))
+        return sol
+
+    ctrl.solve = recording
+    res = simulate(ctrl, r, duration, plant=Plant(P))
+    assert np.all(np.isfinite(res.x))
+    assert res.depth.min() >= 0.0 and res.depth.max() <= 1.25 * r
+    assert math.isfinite(settling_time(res.t, res.depth, r, band=0.02))
+    assert abs(res.depth[-1] - r) < 0.02 * r
+    for x3, sol in issued:
+        assert (sol.u_v - x3) * (sol.u_p - x3) == 0.0  # eq. (11) holds exactly
+        assert sol.u_v >= x3 >= sol.u_p
+        if sol.case == "a":
+            assert sol.u_c <= x3
+        elif sol.case == "b":
+            assert sol.u_c >= x3
+        else:
+            assert sol.u_c == x3
+    # never both devices in one sample, and every target is reached within its sample
+    n = len(res.u_c) - 1
+    assert np.all(res.pump_time[:n] * res.valve_time[:n] == 0.0)
+    np.testing.assert_allclose(res.actuator[1:], res.u_c[:n], atol=1e-9)
+
+
+def test_literal_reading_runs_without_errors_or_nan():
+    ctrl = make_controller("mccmpc", P, literal=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = simulate(ctrl, 3.0, 120.0)
+    assert ctrl.name == "mccmpc-literal"
+    assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.u_c[:-1]))
+
+
+def test_failed_qp_holds_the_actuator_with_a_warning(monkeypatch):
+    ctrl = make_controller("mccmpc", P)
+    monkeypatch.setattr(incremental.daqp, "solve", lambda *a, **k: (np.zeros(ctrl.Nc), 0.0, -1, {}))
+    x = np.array([2.0, 0.05, 7.0])
+    with pytest.warns(RuntimeWarning, match="failed or infeasible"):
+        u_c = ctrl.step(0.0, x, 5.0)
+    assert u_c == x[2]
+
+
+def test_infeasible_case_is_dropped_with_a_warning():
+    """An actuator reading beyond the end stop makes the valve case infeasible."""
+    ctrl = make_controller("mccmpc", P)
+    x = np.array([2.0, 0.0, P.u_max + 5.0])
+    with pytest.warns(RuntimeWarning, match="case b"):
+        u_c = ctrl.step(0.0, x, 5.0)
+    assert math.isfinite(u_c) and u_c <= P.u_max
