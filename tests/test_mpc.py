@@ -1,0 +1,43 @@
+"""Conventional MPC (direction-switched and conservative): dives, bounds, fallback."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drifter.controllers import incremental, make_controller
+from drifter.metrics import settling_time
+from drifter.params import DrifterParams
+from drifter.plant import Plant
+from drifter.simulate import simulate
+
+P = DrifterParams()
+
+
+@pytest.mark.parametrize("name", ["mpc", "mpc-conservative"])
+@pytest.mark.parametrize("r,duration", [(3.0, 300.0), (10.0, 400.0)])
+def test_dive_settles_inside_bounds(name, r, duration):
+    res = simulate(make_controller(name, P), r, duration, plant=Plant(P))
+    assert np.all(np.isfinite(res.x))
+    assert res.depth.min() >= 0.0 and res.depth.max() <= 1.25 * r
+    assert math.isfinite(settling_time(res.t, res.depth, r, band=0.02))
+    u_c = res.u_c[:-1]
+    assert np.all((u_c >= P.u_min) & (u_c <= P.u_max))
+
+
+def test_conservative_submodel_moves_no_faster_than_the_valve():
+    """The fixed valve submodel bounds every move by the valve's rate, in both directions."""
+    ctrl = make_controller("mpc-conservative", P)
+    res = simulate(ctrl, 10.0, 150.0)
+    moves = np.abs(np.diff(np.concatenate([[0.0], res.u_c[:-1]])))
+    rates = np.array([P.valve_rate(d) for d in res.depth[:-1]])
+    assert np.all(moves <= rates + 1e-6)
+
+
+def test_failed_qp_holds_the_actuator_with_a_warning(monkeypatch):
+    ctrl = make_controller("mpc", P)
+    monkeypatch.setattr(incremental.daqp, "solve", lambda *a, **k: (np.zeros(ctrl.Nc), 0.0, -1, {}))
+    x = np.array([2.0, 0.05, 7.0])
+    with pytest.warns(RuntimeWarning, match="holding the actuator"):
+        u_c = ctrl.step(0.0, x, 5.0)
+    assert u_c == x[2]
