@@ -356,3 +356,21 @@ def test_sigmoid_and_sgn_converge_to_exact():
     errors_sgn = [abs(dive(SgnPlant(h=h)) - exact) for h in (0.01, 0.001)]
     assert errors_sig[1] < 0.1 * errors_sig[0] and errors_sig[1] < 2e-3 * exact
     assert errors_sgn[1] < 0.3 * errors_sgn[0] and errors_sgn[1] < 2e-3 * exact
+
+
+def test_fig5_open_loop_facts():
+    """Fig. 5 setting: the step dives; zero-mean 0.5 Hz inputs ascend because the pump is faster."""
+    from drifter.experiments.model_figures import SIGNALS, open_loop_responses, sigmoid_curves
+
+    signals = {k: SIGNALS[k] for k in ("unit step", "square +-1 0.5 Hz", "unit sine 0.5 Hz")}
+    responses = open_loop_responses(plants=("sgn", "sigmoid"), signals=signals, duration=30.0)
+    for plant in ("sgn", "sigmoid"):
+        assert responses[("unit step", plant)]["depth"][-1] > 10.05
+        assert responses[("square +-1 0.5 Hz", plant)]["depth"][-1] < 10.0
+        assert responses[("unit sine 0.5 Hz", plant)]["depth"][-1] < 10.0
+        # the actuator follows the 0.5 Hz sine within one valve-rate lag
+        sine = responses[("unit sine 0.5 Hz", plant)]
+        assert np.nanmax(np.abs(sine["actuator"][1:] - sine["u_c"][:-1])) < 0.5
+    curves = sigmoid_curves()
+    steep = np.abs(curves["ks=100"] - curves["sgn"])
+    assert np.all(np.abs(curves["ks=1"] - curves["sgn"]) >= steep - 1e-15)  # larger ks, closer

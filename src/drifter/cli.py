@@ -20,6 +20,8 @@ COMMAND_MODULES = [
     "drifter.experiments.protocol",
     "drifter.identify",
     "drifter.experiments.tuning",
+    "drifter.experiments.controller_table",
+    "drifter.experiments.model_figures",
 ]
 
 
