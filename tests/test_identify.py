@@ -211,3 +211,17 @@ def test_closed_loop_log_rates_from_full_rate_runs_only() -> None:
     for name in NAMES:
         assert abs(_rel_err(result, truth, name)) < 0.05, (name, result.summary(truth))
     assert "left out as partial" in result.method["k_p"]
+
+
+def test_time_gap_splits_log_into_parts_with_own_start() -> None:
+    """Samples missing for minutes: the actuator path across the gap is unknown."""
+    truth = _truth("all-10%")
+    logs = run_protocol(truth, noise=0.01, seed=12)
+    dive = logs[2]
+    keep = np.r_[0:60, 160:len(dive)]  # 100 s missing mid-dive
+    logs[2] = DrifterLog(dive.t[keep], dive.depth[keep], dive.actuator[keep], name=dive.name)
+    result, notes = _identify_quiet(logs)
+    assert any("split the logs into 7 parts" in n for n in notes)
+    assert f"depth:{dive.name}#2" in result.residuals
+    for name in NAMES:
+        assert abs(_rel_err(result, truth, name)) < 0.05, name

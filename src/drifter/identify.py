@@ -83,6 +83,7 @@ __all__ = [
     "fit_valve",
     "identify",
     "simulate_depth",
+    "split_at_gaps",
 ]
 
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
@@ -95,8 +96,13 @@ MIN_DIVE_SAMPLES = 10
 MIN_DIVE_DEPTH = 0.5
 # Relative 95 % half-width above which an estimate counts as poorly determined.
 MAX_REL_CI = 0.10
-# Largest integrator sub-step of the drag fit's RK4 [s] (drag rate 2 (k/m) |v| ~ 1 /s).
-MAX_SUBSTEP = 0.5
+# Largest integrator sub-step of the drag fit's RK4 [s] (drag rate 2 (k/m) |v| <~ 1 /s):
+# against the exact plant, 1 s steps stay within 0.7 mm of depth up to u = 460 (0.4 mm
+# at 0.5 s), far below a pressure sensor's noise, at half the cost.
+MAX_SUBSTEP = 1.0
+# A time step this many times the median one is a gap: the log is split there (the
+# actuator path across it is unknown) and each part gets its own initial state.
+GAP_FACTOR = 5.0
 
 
 class IdentificationWarning(UserWarning):
@@ -170,6 +176,25 @@ def actuator_levels(logs: Sequence[DrifterLog], surface_tol: float = 0.1) -> lis
             if level > 0 and all(abs(level - f) > LEVEL_TOL * max(level, f) for f in found):
                 found.append(level)
     return sorted(found)
+
+
+def split_at_gaps(log: DrifterLog) -> list[DrifterLog]:
+    """Parts of ``log`` between time gaps (steps > ``GAP_FACTOR`` x the median step).
+
+    Parts shorter than 5 samples are dropped. A log without gaps is returned as is.
+    """
+    dt = np.diff(log.t)
+    cuts = np.flatnonzero(dt > GAP_FACTOR * np.median(dt)) + 1
+    if cuts.size == 0:
+        return [log]
+    parts = []
+    for j, (lo, hi) in enumerate(zip(np.r_[0, cuts], np.r_[cuts, len(log)], strict=True)):
+        if hi - lo >= 5:
+            pick = {c: (None if getattr(log, c) is None else getattr(log, c)[lo:hi])
+                    for c in ("pump", "valve", "velocity")}
+            parts.append(DrifterLog(log.t[lo:hi], log.depth[lo:hi], log.actuator[lo:hi],
+                                    name=f"{log.name}#{j + 1}", **pick))
+    return parts
 
 
 def _runs(mode: np.ndarray) -> list[tuple[int, int, int]]:
@@ -886,6 +911,13 @@ def identify(
     if not logs:
         raise ValueError("identify needs at least one log")
     notes: list[str] = []
+    parts = [part for log in logs for part in split_at_gaps(log)]
+    if len(parts) != len(logs):
+        notes.append(f"time gaps (> {GAP_FACTOR:g} x the median step) split the logs into "
+                     f"{len(parts)} parts, each with its own initial state")
+    logs = parts
+    if not logs:
+        raise ValueError("identify: no part of the logs has 5 samples between time gaps")
     values: dict[str, float] = {}
     ci: dict[str, tuple[float, float]] = {}
     method = {
