@@ -22,6 +22,7 @@ COMMAND_MODULES = [
     "drifter.experiments.tuning",
     "drifter.experiments.controller_table",
     "drifter.experiments.model_figures",
+    "drifter.limits",
 ]
 
 

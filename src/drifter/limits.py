@@ -1,0 +1,672 @@
+"""The physical limit T*(r): the minimum time to reach a depth under the actuator's rate limits.
+
+For a drifter starting at rest at depth ``d0`` (default the surface: ``d = 0, v = 0,
+u = 0``) and a setpoint ``r``, this module computes
+
+* ``T*rest``: the minimum time to come to rest at ``r`` (``d = r, v = 0, u = 0``: the
+  state where the drifter can stay, since ``u = 0`` is neutral buoyancy);
+* ``T*band`` for a band (2 % or 5 %): the minimum *settling time*, i.e. the earliest
+  time ``T1`` after which the drifter stays inside ``|d - r| <= band * |r - d0|`` forever.
+
+Model (exact actuator, paper eq. 1-8 as read in MODEL.md)::
+
+    dd/dt = v,   dv/dt = (k_uF u - k v|v|) / m,   du/dt = w,
+    -k_p <= w <= f(d),   u_min <= u <= u_max,   d >= 0.
+
+Every rate in ``[-k_p, f(d)]`` is realisable by one device alone (the valve at a fraction
+of its flow, or the pump at a fraction of its time), so the rate bound is exact.
+
+Definition of "enter and stay" (the terminal set)
+--------------------------------------------------
+A two-phase problem. Phase 1 runs from the start to ``T1`` with no path constraint;
+phase 2 starts at ``T1``, keeps ``d`` inside the band and ends at rest (``v = 0, u = 0``)
+somewhere in the band, after a free duration ``T2``. The objective is ``T1`` alone. At rest
+with neutral buoyancy the drifter stays forever, so every feasible ``x(T1)`` is a state from
+which the drifter can remain in the band forever; conversely we assume (and do not prove)
+that a state which can remain in the band forever can also come to rest in it, so the
+terminal set is not conservative. ``T1`` is then exactly the settling time of the
+continuous trajectory in the sense of :func:`drifter.metrics.settling_time` (the last entry
+into the band). Phase 2 is not unique (any way of coming to rest in the band will do); the
+tiny actuator-use regularisation picks one.
+
+Two solvers, cross-checked
+--------------------------
+1. **Direct** (:func:`solve_direct`): multiple shooting in CasADi, time scaled by the free
+   phase durations, piecewise-constant valve and pump fractions ``a, b in [0, 1]``
+   (``w = a f(d) - b k_p`` inside an RK4 integrator, so the valve bound follows the depth
+   within each interval), solved by IPOPT. The band is imposed at the phase-2 nodes.
+2. **Bang-bang shooting** (:func:`solve_shooting`): the control is bang-bang (valve wide
+   open, pump on, alternately, starting with the valve for a dive); the unknowns are the arc
+   durations, integrated exactly with scipy (switches at their exact times). The rest
+   problem (3 arcs: valve, pump, valve) is a square root-finding problem; the band problem
+   (5 arcs) minimises the band-entry time with SLSQP under the constraints that every local
+   extremum of ``d`` after the entry (the zeros of ``v``) and the final depth are in the
+   band and the final state is at rest. The band is thus imposed on the continuous path.
+
+:func:`minimum_time` returns the shooting value as ``T`` (exact switching) and the direct one
+as ``T_direct``; ``agree`` says whether they agree within ``tol`` (0.1 s by default), and a
+disagreement is warned about.
+
+Results are deterministic and cached: in memory, and as JSON files keyed by a hash of the
+parameters, ``r``, ``band``, ``d0`` and the discretisation, under ``$DRIFTER_CACHE_DIR`` or
+``~/.cache/drifter/limits`` (pass ``cache=False`` to bypass).
+
+Deviations and assumptions: the shooting solve assumes the actuator never reaches its end
+stops (checked: it raises if it does; dives to 10 m use ``u`` up to about 160 of 460) and a
+fixed arc sequence (checked against the direct solve, which has no such assumption).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import hashlib
+import json
+import math
+import os
+import sys
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import minimize, root
+
+from drifter.params import DrifterParams
+
+__all__ = [
+    "LimitResult",
+    "limit_table",
+    "minimum_time",
+    "solve_direct",
+    "solve_shooting",
+    "valve_open_reach_time",
+]
+
+# Bump when the formulation or the discretisation changes: invalidates the file cache.
+_CACHE_VERSION = 1
+# Direct-method intervals: phase 1 (approach) and phase 2 (stay in the band, come to rest).
+_N1 = 120
+_N2 = 80
+# Longest phase-2 interval [s]: the band holds at the nodes, so the nodes must be dense
+# (the velocity time constant is about 2 s) for the path between them to stay inside.
+_H2_MAX = 1.0
+# Regularisation weight on actuator use [s per unit fraction-second]: removes the
+# non-uniqueness of (a, b) (both devices on at once) and of phase 2; small enough to
+# move T by far less than the 0.1 s cross-check tolerance.
+_REG = 1e-5
+
+
+@dataclass(frozen=True)
+class LimitResult:
+    """One physical limit.
+
+    Attributes
+    ----------
+    r : float
+        Setpoint [m].
+    band : float or None
+        Band as a fraction of ``|r - d0|`` (``None``: rest at ``r``).
+    d0 : float
+        Start depth [m] (at rest, neutral actuator).
+    T : float
+        The limit [s]: time to rest (``band=None``) or band-entry time, from the
+        bang-bang shooting solve.
+    T_direct : float
+        The same limit from the direct (IPOPT) solve [s].
+    agree : bool
+        ``|T - T_direct| <= tol``.
+    t : ndarray, shape (N + 1,)
+        Node times of the direct solution [s] (both phases).
+    x : ndarray, shape (N + 1, 3)
+        States at the nodes: depth m, velocity m/s, actuator unit.
+    u_rate : ndarray, shape (N,)
+        Actuator rate over each interval [unit/s] (mean, ``(u_{j+1} - u_j) / h``).
+    arcs : tuple of float
+        Bang-bang arc durations [s] of the shooting solution, alternating valve/pump,
+        starting with the valve for a dive (pump for an ascent).
+    T_end : float
+        Time at which the drifter finally rests in the band [s] (shooting solution).
+    """
+
+    r: float
+    band: float | None
+    d0: float
+    T: float
+    T_direct: float
+    agree: bool
+    t: np.ndarray
+    x: np.ndarray
+    u_rate: np.ndarray
+    arcs: tuple[float, ...]
+    T_end: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "r": self.r, "band": self.band, "d0": self.d0, "T": self.T,
+            "T_direct": self.T_direct, "agree": self.agree, "t": self.t.tolist(),
+            "x": self.x.tolist(), "u_rate": self.u_rate.tolist(), "arcs": list(self.arcs),
+            "T_end": self.T_end,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> LimitResult:
+        return cls(
+            r=d["r"], band=d["band"], d0=d["d0"], T=d["T"], T_direct=d["T_direct"],
+            agree=d["agree"], t=np.asarray(d["t"]), x=np.asarray(d["x"]),
+            u_rate=np.asarray(d["u_rate"]), arcs=tuple(d["arcs"]), T_end=d["T_end"],
+        )
+
+
+# -- the model, shared by both solvers ----------------------------------------------------
+
+
+def _half_width(r: float, band: float | None, d0: float) -> float:
+    if band is None:
+        return 0.0
+    return band * abs(r - d0)
+
+
+def _bang_rhs(params: DrifterParams, direction: int):
+    """Right-hand side with the actuator at full rate: +1 valve, -1 pump."""
+    p = params
+
+    def rhs(_t: float, x: np.ndarray) -> list[float]:
+        d, v, u = x
+        rate = p.valve_rate(d) if direction > 0 else -p.k_p
+        return [v, (p.k_uF * u - p.k * v * abs(v)) / p.m, rate]
+
+    return rhs
+
+
+def valve_open_reach_time(r: float, params: DrifterParams | None = None) -> float:
+    """First time [s] the drifter reaches ``r`` with the valve wide open from rest at the surface.
+
+    A plain forward simulation (no control), for the statement "with the valve wide open
+    from t = 0 the drifter first reaches 10 m only at 87.7 s". ``inf`` if never.
+    """
+    p = params or DrifterParams()
+
+    def reached(_t: float, x: np.ndarray) -> float:
+        return x[0] - r
+
+    reached.terminal = True
+    # The valve stops at the end stop u_max: integrate until then, then coast.
+    def full(_t: float, x: np.ndarray) -> float:
+        return x[2] - p.u_max
+
+    full.terminal = True
+    sol = solve_ivp(_bang_rhs(p, +1), (0.0, 1e5), [0.0, 0.0, 0.0], events=(reached, full),
+                    rtol=1e-11, atol=1e-12, method="DOP853")
+    if sol.t_events[0].size:
+        return float(sol.t_events[0][0])
+    if sol.t_events[1].size:  # at u_max: terminal velocity, reaches r linearly
+        t1, (d1, v1, _) = sol.t_events[1][0], sol.y_events[1][0]
+        coast = solve_ivp(lambda _t, x: [x[1], (p.k_uF * p.u_max - p.k * x[1] * abs(x[1])) / p.m],
+                          (t1, t1 + 1e5), [d1, v1], events=lambda _t, x: x[0] - r,
+                          rtol=1e-11, atol=1e-12)
+        if coast.t_events[0].size:
+            return float(coast.t_events[0][0])
+    return math.inf
+
+
+# -- direct method (CasADi + IPOPT) --------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=8)
+def _integrator(params: DrifterParams, substeps: int = 4):
+    """One RK4 interval ``x+ = F(x, a, b, h)`` as a CasADi function."""
+    import casadi as ca
+
+    p = params
+    x = ca.MX.sym("x", 3)
+    a = ca.MX.sym("a")
+    b = ca.MX.sym("b")
+    h = ca.MX.sym("h")
+
+    def rhs(s):
+        f = p.k_pq * ca.sqrt(p.k_dp * ca.fmax(s[0], 0.0) + max(p.dp0, 0.0) + 1e-12)
+        return ca.vertcat(s[1], (p.k_uF * s[2] - p.k * s[1] * ca.fabs(s[1])) / p.m,
+                          a * f - b * p.k_p)
+
+    s = x
+    step = h / substeps
+    for _ in range(substeps):
+        k1 = rhs(s)
+        k2 = rhs(s + step / 2 * k1)
+        k3 = rhs(s + step / 2 * k2)
+        k4 = rhs(s + step * k3)
+        s = s + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("F", [x, a, b, h], [s])
+
+
+def _guess_duration(r: float, d0: float, params: DrifterParams) -> float:
+    """A rough travel time [s] for the initial guess: terminal-velocity travel plus a margin."""
+    dist = abs(r - d0)
+    # Actuator needed for terminal velocity v: u = k v^2 / k_uF; reaching it takes u / rate.
+    v = 0.5 * math.sqrt(dist) / 3.0 + 0.05
+    u = params.k * v * v / params.k_uF
+    rate = params.valve_rate(max(r, d0)) if r > d0 else params.k_p
+    return 2.0 * u / rate + dist / v
+
+
+def solve_direct(
+    r: float,
+    band: float | None = None,
+    params: DrifterParams | None = None,
+    d0: float = 0.0,
+    n1: int = _N1,
+    n2: int = _N2,
+) -> dict[str, Any]:
+    """Free-final-time optimal control by multiple shooting in CasADi, solved with IPOPT.
+
+    Parameters
+    ----------
+    r : float
+        Setpoint [m].
+    band : float or None
+        Band fraction of ``|r - d0|``; ``None`` asks for rest at ``r``.
+    params : DrifterParams, optional
+    d0 : float
+        Start depth [m], at rest with ``u = 0``.
+    n1, n2 : int
+        Intervals of phase 1 and (band only) phase 2.
+
+    Returns
+    -------
+    dict
+        ``T`` [s] (phase-1 duration: the limit), ``T2`` [s], ``t`` (N + 1,), ``x``
+        (N + 1, 3), ``u_rate`` (N,), ``valve``/``pump`` fractions (N,), ``success``.
+    """
+    import casadi as ca
+
+    p = params or DrifterParams()
+    _check_problem(r, band, d0)
+    F = _integrator(p)
+    width = _half_width(r, band, d0)
+    opti = ca.Opti()
+    T1 = opti.variable()
+    X1 = opti.variable(3, n1 + 1)
+    a1, b1 = opti.variable(n1), opti.variable(n1)
+    Tg = _guess_duration(r, d0, p)
+    phases = [(T1, X1, a1, b1, n1)]
+    if band is not None:
+        T2 = opti.variable()
+        X2 = opti.variable(3, n2 + 1)
+        a2, b2 = opti.variable(n2), opti.variable(n2)
+        phases.append((T2, X2, a2, b2, n2))
+        opti.subject_to(X2[:, 0] == X1[:, n1])
+        opti.subject_to(opti.bounded(r - width, X2[0, :], r + width))
+        opti.subject_to(X2[1:, n2] == 0)
+        opti.subject_to(opti.bounded(0.5, T2, _H2_MAX * n2))
+        opti.set_initial(T2, 0.5 * _H2_MAX * n2)
+        opti.set_initial(X2[0, :], r)
+    else:
+        opti.subject_to(X1[:, n1] == ca.vertcat(r, 0.0, 0.0))
+    opti.subject_to(X1[:, 0] == ca.vertcat(d0, 0.0, 0.0))
+    opti.subject_to(opti.bounded(0.1, T1, 20.0 * Tg))
+    opti.set_initial(T1, Tg)
+    opti.set_initial(X1[0, :], np.linspace(d0, r, n1 + 1))
+    opti.set_initial(X1[1, :], (r - d0) / Tg)
+    cost = T1
+    for T, X, a, b, n in phases:
+        for j in range(n):
+            opti.subject_to(X[:, j + 1] == F(X[:, j], a[j], b[j], T / n))
+        opti.subject_to(opti.bounded(0.0, a, 1.0))
+        opti.subject_to(opti.bounded(0.0, b, 1.0))
+        opti.subject_to(X[0, :] >= 0.0)
+        opti.subject_to(opti.bounded(p.u_min, X[2, :], p.u_max))
+        opti.set_initial(a, 0.5 if r > d0 else 0.0)
+        opti.set_initial(b, 0.0 if r > d0 else 0.5)
+        cost = cost + _REG * (ca.sum1(a) + ca.sum1(b)) * T / n
+    opti.minimize(cost)
+    opti.solver("ipopt", {"print_time": False},
+                {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 3000})
+    try:
+        sol = opti.solve()
+        success = True
+    except RuntimeError:  # IPOPT did not converge: report what it has, flagged
+        sol = opti.debug
+        success = False
+    ts, xs, rates, valve, pump = [], [], [], [], []
+    t0 = 0.0
+    for T, X, a, b, n in phases:
+        Tv, Xv = float(sol.value(T)), np.asarray(sol.value(X)).reshape(3, n + 1)
+        grid = t0 + np.linspace(0.0, Tv, n + 1)
+        ts.append(grid if not ts else grid[1:])
+        xs.append(Xv.T if not xs else Xv.T[1:])
+        rates.append(np.diff(Xv[2]) / (Tv / n))
+        valve.append(np.atleast_1d(sol.value(a)))
+        pump.append(np.atleast_1d(sol.value(b)))
+        t0 += Tv
+    return {
+        "T": float(sol.value(T1)),
+        "T2": float(sol.value(phases[-1][0])) if band is not None else 0.0,
+        "t": np.concatenate(ts), "x": np.vstack(xs), "u_rate": np.concatenate(rates),
+        "valve": np.concatenate(valve), "pump": np.concatenate(pump), "success": success,
+    }
+
+
+# -- bang-bang shooting (scipy) ------------------------------------------------------------
+
+
+def _simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
+                   params: DrifterParams, edge: float | None = None
+                   ) -> tuple[list[tuple[float, np.ndarray]], float, np.ndarray]:
+    """Integrate alternating full-rate arcs, locating events on the exact path.
+
+    Returns the zeros of ``v`` as ``(time, state)`` pairs, the first time the depth
+    crosses ``edge`` (inf if never or no edge) and the final state.
+    """
+    x = np.asarray(x0, dtype=float)
+    t = 0.0
+    direction = first
+    turns: list[tuple[float, np.ndarray]] = []
+    t_edge = math.inf
+
+    def v_zero(_t: float, s: np.ndarray) -> float:
+        return s[1]
+
+    def at_edge(_t: float, s: np.ndarray) -> float:
+        return s[0] - (edge if edge is not None else -1.0)
+
+    for tau in arcs:
+        tau = max(float(tau), 0.0)
+        if tau > 0.0:
+            sol = solve_ivp(_bang_rhs(params, direction), (t, t + tau), x, method="DOP853",
+                            rtol=1e-10, atol=1e-11, events=(v_zero, at_edge))
+            turns += [(float(te), ye) for te, ye in zip(sol.t_events[0], sol.y_events[0],
+                                                       strict=True) if te > t]
+            if edge is not None and math.isinf(t_edge) and sol.t_events[1].size:
+                t_edge = float(sol.t_events[1][0])
+            x = sol.y[:, -1]
+            _check_end_stops(sol.y, params)
+            t += tau
+        direction = -direction
+    return turns, t_edge, x
+
+
+def solve_shooting(
+    r: float,
+    band: float | None,
+    params: DrifterParams | None = None,
+    d0: float = 0.0,
+    guess: Sequence[float] | None = None,
+) -> dict[str, Any]:
+    """Bang-bang shooting over arc durations, switches at exact times.
+
+    Parameters
+    ----------
+    r, band, params, d0
+        As in :func:`solve_direct`.
+    guess : sequence of float, optional
+        Initial arc durations [s]: 3 for rest, 5 for a band (alternating, starting with
+        the valve for a dive, the pump for an ascent).
+
+    Returns
+    -------
+    dict
+        ``T`` [s] (the limit), ``arcs``, ``T_end`` [s], ``success``, ``x_end`` (3,).
+    """
+    p = params or DrifterParams()
+    _check_problem(r, band, d0)
+    first = 1 if r > d0 else -1
+    x0 = [d0, 0.0, 0.0]
+    n_arcs = 3 if band is None else 5
+    g = np.asarray(guess if guess is not None else _default_arcs(r, d0, p, n_arcs), dtype=float)
+    if g.size != n_arcs:
+        raise ValueError(f"guess must have {n_arcs} arc durations, got {g.size}")
+    if band is None:
+        def residual(tau: np.ndarray) -> np.ndarray:
+            _, _, x = _simulate_arcs(np.abs(tau), first, x0, p)
+            return np.array([x[0] - r, 10.0 * x[1], 0.1 * x[2]])
+
+        sol = root(residual, g, method="hybr", options={"xtol": 1e-13})
+        arcs = np.abs(sol.x)
+        success = bool(sol.success) and float(np.max(np.abs(residual(sol.x)))) < 1e-7
+        T = T_end = float(arcs.sum())
+    else:
+        width = _half_width(r, band, d0)
+        arcs, success, T = _shoot_band(g, first, x0, r, width, d0, p)
+        T_end = float(arcs.sum())
+    _, _, x_end = _simulate_arcs(arcs, first, x0, p)
+    return {"T": T, "arcs": tuple(float(a) for a in arcs), "T_end": T_end,
+            "success": success, "x_end": x_end}
+
+
+def _shoot_band(g: np.ndarray, first: int, x0: list[float], r: float, width: float, d0: float,
+                p: DrifterParams) -> tuple[np.ndarray, bool, float]:
+    """Minimise the band-entry time over 5 arc durations (SLSQP); returns arcs, ok, T."""
+    edge = r - width if r > d0 else r + width
+
+    def evaluate(tau: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        turns, t_in, x = _simulate_arcs(tau, first, x0, p, edge)
+        if not math.isfinite(t_in):
+            t_in = float(np.sum(tau)) + abs(r - x[0])  # never entered: steer towards r
+        depths = [float(s[0]) for te, s in turns if te >= t_in] + [float(x[0])]
+        ineq = np.concatenate([width - np.abs(np.asarray(depths) - r)])
+        # Pad to a fixed length: SLSQP needs a constant number of constraints.
+        ineq = np.concatenate([np.sort(ineq)[:6], np.full(max(0, 6 - ineq.size), width)])
+        return t_in, ineq, np.array([10.0 * x[1], 0.1 * x[2]])
+
+    cache: dict[bytes, tuple[float, np.ndarray, np.ndarray]] = {}
+
+    def cached(tau: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        key = np.asarray(tau, dtype=float).tobytes()
+        if key not in cache:
+            cache[key] = evaluate(np.asarray(tau, dtype=float))
+        return cache[key]
+
+    res = minimize(
+        lambda tau: cached(tau)[0], g, method="SLSQP",
+        bounds=[(0.0, 3.0 * float(np.sum(g)))] * g.size,
+        constraints=[{"type": "ineq", "fun": lambda tau: 100.0 * cached(tau)[1]},
+                     {"type": "eq", "fun": lambda tau: cached(tau)[2]}],
+        options={"ftol": 1e-9, "maxiter": 100, "eps": 1e-7},
+    )
+    t_in, ineq, eq = cached(res.x)
+    # Judged on the constraints, not on SLSQP's flag (it may stop on a flat objective).
+    feasible = bool(np.all(ineq >= -1e-6) and np.all(np.abs(eq) < 1e-5))
+    return np.asarray(res.x), feasible, t_in
+
+
+def _default_arcs(r: float, d0: float, p: DrifterParams, n: int) -> np.ndarray:
+    T = _guess_duration(r, d0, p)
+    base = [0.6 * T, 0.3 * T, 0.1 * T] + [0.05 * T] * (n - 3)
+    return np.asarray(base[:n])
+
+
+def _arcs_from_direct(direct: dict[str, Any], first: int, n: int) -> np.ndarray:
+    """Durations of alternating arcs from the direct solution (coasts are dropped)."""
+    h = np.diff(direct["t"])
+    device_time = np.where(first > 0, direct["valve"], direct["pump"]) * h
+    other_time = np.where(first > 0, direct["pump"], direct["valve"]) * h
+    arcs: list[float] = []
+    current = 0  # index parity: even = first device
+    acc = 0.0
+    for dev, oth in zip(device_time, other_time, strict=True):
+        on_first, on_other = dev > 1e-6, oth > 1e-6
+        if (current % 2 == 0 and on_other and not on_first) or (
+                current % 2 == 1 and on_first and not on_other):
+            arcs.append(acc)
+            acc = 0.0
+            current += 1
+        acc += dev if current % 2 == 0 else oth
+    arcs.append(acc)
+    arcs = (arcs + [0.5] * n)[:n]
+    return np.asarray([max(a, 0.05) for a in arcs])
+
+
+def _check_problem(r: float, band: float | None, d0: float) -> None:
+    if not (math.isfinite(r) and r >= 0):
+        raise ValueError(f"setpoint r must be finite and >= 0 m, got {r!r}")
+    if not (math.isfinite(d0) and d0 >= 0):
+        raise ValueError(f"start depth d0 must be finite and >= 0 m, got {d0!r}")
+    if r == d0:
+        raise ValueError(f"setpoint r ({r}) equals the start depth: the minimum time is 0")
+    if band is not None and not (0.0 < band < 1.0):
+        raise ValueError(f"band must be a fraction in (0, 1) or None, got {band!r}")
+
+
+def _check_end_stops(y: np.ndarray, p: DrifterParams) -> None:
+    if y[2].max() > p.u_max or y[2].min() < p.u_min:
+        raise RuntimeError("bang-bang shooting reached an actuator end stop; "
+                           "the arc model assumes it does not")
+
+
+# -- the public entry point, with caching --------------------------------------------------
+
+
+def _cache_dir() -> Path:
+    env = os.environ.get("DRIFTER_CACHE_DIR")
+    base = Path(env) if env else Path.home() / ".cache" / "drifter"
+    return base / "limits"
+
+
+def _cache_key(r: float, band: float | None, d0: float, p: DrifterParams) -> str:
+    blob = json.dumps({"v": _CACHE_VERSION, "r": r, "band": band, "d0": d0, "n1": _N1,
+                       "n2": _N2, "h2": _H2_MAX, "reg": _REG, "params": p.to_dict()}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:24]
+
+
+def minimum_time(
+    r: float,
+    band: float | None = None,
+    params: DrifterParams | None = None,
+    d0: float = 0.0,
+    tol: float = 0.1,
+    cache: bool = True,
+) -> LimitResult:
+    """The physical limit for one setpoint: direct solve, shooting cross-check, cached.
+
+    Parameters
+    ----------
+    r : float
+        Setpoint [m].
+    band : {None, 0.02, 0.05} or float
+        ``None``: time to rest at ``r``; a fraction: band-entry (settling) time for the
+        band ``|d - r| <= band * |r - d0|``.
+    params : DrifterParams, optional
+        Paper values by default.
+    d0 : float
+        Start depth [m], at rest with neutral actuator (default: the surface).
+    tol : float
+        Cross-check tolerance [s] between the two solvers; beyond it a warning is issued.
+    cache : bool
+        Read and write the JSON file cache (the in-memory cache is always used).
+
+    Returns
+    -------
+    LimitResult
+    """
+    p = params or DrifterParams()
+    _check_problem(r, band, d0)
+    return _minimum_time_cached(float(r), None if band is None else float(band), p,
+                                float(d0), float(tol), bool(cache))
+
+
+@functools.lru_cache(maxsize=256)
+def _minimum_time_cached(r: float, band: float | None, p: DrifterParams, d0: float,
+                         tol: float, cache: bool) -> LimitResult:
+    path = _cache_dir() / f"{_cache_key(r, band, d0, p)}.json"
+    if cache and path.exists():
+        try:
+            return LimitResult.from_dict(json.loads(path.read_text()))
+        except (ValueError, KeyError):
+            pass  # a corrupt cache entry is recomputed and overwritten
+    result = _compute(r, band, p, d0, tol)
+    if cache:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(result.to_dict()))
+            tmp.replace(path)
+        except OSError as exc:
+            warnings.warn(f"could not write the limits cache {path}: {exc}", stacklevel=3)
+    return result
+
+
+def _compute(r: float, band: float | None, p: DrifterParams, d0: float, tol: float) -> LimitResult:
+    direct = solve_direct(r, band, p, d0)
+    first = 1 if r > d0 else -1
+    n_arcs = 3 if band is None else 5
+    shoot = solve_shooting(r, band, p, d0, guess=_arcs_from_direct(direct, first, n_arcs))
+    agree = bool(direct["success"] and shoot["success"] and abs(shoot["T"] - direct["T"]) <= tol)
+    if not agree:
+        warnings.warn(
+            f"physical limit r={r} band={band} d0={d0}: direct {direct['T']:.3f} s "
+            f"(converged: {direct['success']}) and shooting {shoot['T']:.3f} s "
+            f"(converged: {shoot['success']}) disagree beyond {tol} s", stacklevel=3)
+    return LimitResult(
+        r=r, band=band, d0=d0, T=float(shoot["T"]), T_direct=float(direct["T"]), agree=agree,
+        t=direct["t"], x=direct["x"], u_rate=direct["u_rate"], arcs=shoot["arcs"],
+        T_end=float(shoot["T_end"]),
+    )
+
+
+def limit_table(
+    setpoints: Sequence[float] = tuple(range(1, 11)),
+    params: DrifterParams | None = None,
+    d0: float = 0.0,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """The limits for several setpoints, one row each.
+
+    Returns
+    -------
+    list of dict
+        ``r_m``, ``T_rest_s``, ``T_2pct_s``, ``T_5pct_s`` (shooting), the direct values
+        ``*_direct_s``, ``agree`` (all three cross-checks within 0.1 s) and
+        ``valve_open_reach_s`` (the first time ``r`` is reached with the valve wide open from
+        the surface; dives only).
+    """
+    p = params or DrifterParams()
+    rows = []
+    for i, r in enumerate(setpoints):
+        if progress:
+            print(f"\r  limits {i + 1}/{len(setpoints)} (r = {r} m)", end="", file=sys.stderr,
+                  flush=True)
+        res = {key: minimum_time(r, band, p, d0)
+               for key, band in (("rest", None), ("2pct", 0.02), ("5pct", 0.05))}
+        row: dict[str, Any] = {"r_m": float(r)}
+        row.update({f"T_{k}_s": v.T for k, v in res.items()})
+        row.update({f"T_{k}_direct_s": v.T_direct for k, v in res.items()})
+        row["agree"] = all(v.agree for v in res.values())
+        row["valve_open_reach_s"] = valve_open_reach_time(r, p) if d0 == 0.0 else math.nan
+        rows.append(row)
+    if progress:
+        print(file=sys.stderr)
+    return rows
+
+
+# -- command line ------------------------------------------------------------------------
+
+
+def add_cli(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "limits", help="the physical limit T*(r): minimum time to rest / to settle in a band",
+        description="Minimum time from rest at the surface to rest at r and to enter and stay "
+                    "in the 2 %% and 5 %% bands, under the actuator's rate limits (CasADi + "
+                    "IPOPT, cross-checked by bang-bang shooting). Cached.")
+    parser.add_argument("setpoints", nargs="*", type=float, default=[float(r) for r in range(1, 11)],
+                        help="setpoints [m] (default 1..10)")
+    parser.add_argument("--params", type=Path, help="TOML file with a [drifter] table")
+    parser.add_argument("--d0", type=float, default=0.0, help="start depth [m] (default 0)")
+    parser.add_argument("--json", type=Path, help="also write the rows as JSON here")
+    parser.set_defaults(func=_run_cli)
+
+
+def _run_cli(args: argparse.Namespace) -> int:
+    from drifter.report import markdown_table, write_json
+
+    params = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
+    rows = limit_table(args.setpoints, params, d0=args.d0, progress=True)
+    print(f"Physical limit from rest at d0 = {args.d0} m (band = fraction of |r - d0|; "
+          "T = bang-bang shooting, *_direct = CasADi/IPOPT multiple shooting)")
+    print(markdown_table(rows))
+    if args.json:
+        write_json(args.json, rows)
+    return 0
