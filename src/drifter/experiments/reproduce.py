@@ -32,6 +32,9 @@ __all__ = ["ReproduceConfig", "add_cli", "reproduce"]
 
 # Controllers beyond the paper, shown as extra columns.
 EXTRA_CONTROLLERS = ("rate-mpc",)
+# RMSE differences below this [m] are ties: on the exact, noise-free plant a controller can
+# hold r to round-off, and 1e-9 m against 1e-15 m ranks nothing.
+RMSE_TIE_M = 1e-3
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,9 @@ def reproduce(
     progress: bool = True,
 ) -> Path:
     """Run the validation and write the report folder; return the path of ``report.md``."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, no window
     config = config or ReproduceConfig()
     params = params or DrifterParams()
     out = Path(out)
@@ -99,6 +105,7 @@ def reproduce(
     figure_files = _figures(figures, results, config, params)
     say("compute time per step (measured alone)")
     compute = _compute_times(figures, params)
+    figure_files["Fig. 17: compute time per step"] = [compute.pop("figure")]
 
     tables = _tables(rows, limit_rows, config)
     verdicts = _verdicts(rows, limit_rows, compute)
@@ -122,10 +129,9 @@ def _figures(
     folder: Path, results: dict[tuple[str, float], Result], config: ReproduceConfig, params: DrifterParams
 ) -> dict[str, list[Path]]:
     from drifter.experiments.model_figures import make_model_figures
-    from drifter.experiments.tuning import make_tuning_figure
 
     files = {"Fig. 4-5: sgn vs sigmoid": make_model_figures(folder)}
-    files["Fig. 7: MCCMPC tuning at r = 3 m"] = [make_tuning_figure(folder / "fig7_tuning.png", params)]
+    files["Fig. 7: MCCMPC tuning at r = 3 m"] = [_tuning_figure(folder, params)]
     files["Figs. 8-15: responses"] = _response_figures(folder, results, config)
     files["Fig. 16: error curves"] = [_error_figure(folder, results, config)]
     return files
@@ -146,23 +152,27 @@ def _response_figures(
 
 
 def _error_figure(folder: Path, results: dict[tuple[str, float], Result], config: ReproduceConfig) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
+    """Paper Fig. 16: d - r per controller; left the transient, right the steady state zoomed."""
     import matplotlib.pyplot as plt
 
     shown = [r for r in config.figure_setpoints if any((c, r) in results for c in PAPER_CONTROLLERS)]
-    fig, axes = plt.subplots(len(shown), 1, figsize=(8, 3.2 * len(shown)), squeeze=False)
-    for ax, r in zip(axes[:, 0], shown, strict=True):
+    fig, axes = plt.subplots(len(shown), 2, figsize=(11, 3.2 * len(shown)), squeeze=False)
+    for (full, zoom), r in zip(axes, shown, strict=True):
         for name in (*PAPER_CONTROLLERS, *EXTRA_CONTROLLERS):
             if (name, r) in results:
                 res = results[name, r]
-                ax.plot(res.t, res.depth - r, label=name, lw=1)
-        ax.axhline(0.0, color="k", lw=0.5)
-        ax.set_ylim(-0.3 * r, 0.3 * r)
-        ax.set_ylabel(f"d - r [m], r = {r:g} m")
-        ax.legend(fontsize="small", ncol=3)
-    axes[-1, 0].set_xlabel("time [s]")
+                for ax in (full, zoom):
+                    ax.plot(res.t, res.depth - r, label=name, lw=1)
+        full.set_ylim(-0.3 * r, 0.3 * r)
+        full.set_ylabel(f"d - r [m], r = {r:g} m")
+        zoom.set_xlim(config.protocol.duration / 4, config.protocol.duration)
+        zoom.set_ylim(-0.05 * r, 0.05 * r)
+        zoom.set_title("steady state (+-5 % of r)", fontsize="small")
+        for ax in (full, zoom):
+            ax.axhline(0.0, color="k", lw=0.5)
+        full.legend(fontsize="small", ncol=3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
     fig.tight_layout()
     path = folder / "fig16_errors.png"
     fig.savefig(path, dpi=110)
@@ -170,10 +180,48 @@ def _error_figure(folder: Path, results: dict[tuple[str, float], Result], config
     return path
 
 
+def _tuning_figure(folder: Path, params: DrifterParams) -> Path:
+    """Paper Fig. 7: the responses met along the Sec. IV-B tuning procedure (``drifter tune``)."""
+    import matplotlib.pyplot as plt
+
+    from drifter.experiments.tuning import TUNE_R, mccmpc_tuning_curves
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for label, res in mccmpc_tuning_curves(params, progress=False):
+        final = label.startswith("final")
+        ax.plot(res.t, res.depth, lw=2.2 if final else 0.9, color="k" if final else None, label=label)
+    ax.axhline(TUNE_R, color="k", ls="--", lw=0.7, label="setpoint")
+    ax.invert_yaxis()
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("depth [m]")
+    ax.legend(fontsize="x-small", ncol=2)
+    fig.tight_layout()
+    path = folder / "fig7_tuning.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _compute_times(folder: Path, params: DrifterParams) -> dict[str, Any]:
+    """Paper Fig. 17: per-step compute time, three QPs vs the generic NLP, on the same states."""
+    import matplotlib.pyplot as plt
+
     from drifter.controllers.nlp import compute_time_comparison
 
-    return compute_time_comparison(params=params, figure=folder / "fig17_compute_time.png")
+    timing = compute_time_comparison(params=params)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.semilogy(timing["t"], timing["mccmpc_s"] * 1e3, label="MCCMPC, three QPs (DAQP)")
+    ax.semilogy(timing["t"], timing["nlp_s"] * 1e3, label=f"generic NLP ({timing['method']})")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("compute time per step [ms]")
+    ax.legend()
+    fig.tight_layout()
+    path = folder / "fig17_compute_time.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    summary = {f"{k[:-2]}_ms": 1e3 * v for k, v in timing.items() if k.endswith(("median_s", "p99_s"))}
+    return {**summary, "ratio_median": timing["ratio_median"], "method": timing["method"],
+            "steps": len(timing["t"]), "figure": path}
 
 
 # -- tables ---------------------------------------------------------------------------------
@@ -286,22 +334,24 @@ def _claim_below_limit(by: dict, setpoints: Sequence[float], limit_rows: Sequenc
 
 
 def _claim_factors(by: dict, setpoints: Sequence[float]) -> Verdict:
+    # The paper's factors match its Table 1 settling times (PID/MCCMPC ~ 9x, DOBC ~ 4x, MPC ~ 2x);
+    # steady RMSE cannot carry a ratio here: on the exact plant several controllers hold r to 1e-9 m.
     claimed = {"pid": 10.0, "dobc": 4.0, "mpc": 2.0}
     parts, worst = [], "reproduced"
     order = {"reproduced": 0, "not reproduced": 1, "contradicted": 2}
     for name, factor in claimed.items():
-        ts = float(np.mean([_ratio(by[name, r]["settling_2pct_s"], by["mccmpc", r]["settling_2pct_s"])
-                            for r in setpoints]))
-        rm = float(np.mean([_ratio(by[name, r]["steady_rmse_m"], by["mccmpc", r]["steady_rmse_m"])
-                            for r in setpoints]))
-        best = max(ts, rm)
+        ratios = {band: float(np.mean([
+            _ratio(by[name, r][f"settling_{band}_s"], by["mccmpc", r][f"settling_{band}_s"])
+            for r in setpoints])) for band in ("2pct", "5pct")}
+        best = max(ratios.values())
         this = "reproduced" if best >= 0.8 * factor else ("contradicted" if best < 1.0 else "not reproduced")
         worst = max(worst, this, key=order.__getitem__)
-        parts.append(f"{name}/mccmpc: settling x{ts:.3g}, RMSE x{rm:.3g} (claimed {factor:g}x)")
+        parts.append(f"{name}/mccmpc settling: x{ratios['2pct']:.3g} (2 %), x{ratios['5pct']:.3g} (5 %), "
+                     f"claimed {factor:g}x")
     return Verdict(
-        "The key metrics are 10x, 4x and 2x better than PID, DOBC and MPC", worst, "; ".join(parts),
-        "mean over r of other/MCCMPC for 2 %-settling time and steady RMSE; reproduced if the better "
-        "of the two reaches 80 % of the claimed factor, contradicted if both are below 1 (MCCMPC worse)",
+        "MCCMPC settles 10x, 4x and 2x faster than PID, DOBC and MPC", worst, "; ".join(parts),
+        "mean over r of other/MCCMPC settling time in the 2 % and the 5 % band; reproduced if the "
+        "larger reaches 80 % of the claimed factor, contradicted if both are below 1 (MCCMPC slower)",
     )
 
 
@@ -310,7 +360,7 @@ def _claim_best_rmse(by: dict, setpoints: Sequence[float]) -> Verdict:
         f"r = {r:g}: {name} {by[name, r]['steady_rmse_m']:.3g} m "
         f"< mccmpc {by['mccmpc', r]['steady_rmse_m']:.3g} m"
         for r in setpoints for name in PAPER_CONTROLLERS[1:]
-        if by[name, r]["steady_rmse_m"] < by["mccmpc", r]["steady_rmse_m"]
+        if by[name, r]["steady_rmse_m"] < by["mccmpc", r]["steady_rmse_m"] - RMSE_TIE_M
     ]
     mean = {n: float(np.mean([by[n, r]["steady_rmse_m"] for r in setpoints])) for n in PAPER_CONTROLLERS}
     verdict = "reproduced" if not losses else (
@@ -319,8 +369,8 @@ def _claim_best_rmse(by: dict, setpoints: Sequence[float]) -> Verdict:
         "MCCMPC has the smallest steady-state RMSE (Table 1; the paper's own MPC/DOBC are lower at 5, 8 m)",
         verdict, "mean RMSE " + ", ".join(f"{n} {v:.3g} m" for n, v in mean.items())
         + (f"; exceptions: {'; '.join(losses[:6])}" if losses else ""),
-        "reproduced if MCCMPC has the lowest RMSE at every r; contradicted if it loses in more "
-        "comparisons than there are setpoints",
+        f"reproduced if no controller's RMSE is more than {RMSE_TIE_M * 1e3:g} mm below MCCMPC's at any r; "
+        "contradicted if MCCMPC loses more comparisons than there are setpoints",
     )
 
 
