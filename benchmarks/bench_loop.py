@@ -1,9 +1,10 @@
 """Speed of an 800 s closed-loop PID run per plant: the exact plant vs the sgn and sigmoid variants.
 
 Run: ``python benchmarks/bench_loop.py [--repeats N]``. Prints, per setpoint, the median
-wall time of ``simulate(make_controller("pid"), r, 800)`` for each plant, the time of
-the plant calls alone (the same ``u_c`` sequence replayed through ``advance``), and the
-ratio of each variant to the exact plant, measured side by side on this machine.
+and best wall time of ``simulate(make_controller("pid"), r, 800)`` for each plant, the
+median time of the plant calls alone (the same ``(x, u_c)`` sequence replayed through
+``advance``), the median per sample, and the ratio of each variant's median to the exact
+plant's, measured side by side on this machine (the machine is shared: compare ratios).
 """
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ from drifter.simulate import simulate
 DURATION = 800.0
 
 
-def time_closed_loop(plant_name: str, setpoint: float, repeats: int) -> tuple[float, float, object]:
-    """Median wall time [s] of the closed-loop run and of replaying its plant calls alone."""
+def time_closed_loop(
+    plant_name: str, setpoint: float, repeats: int
+) -> tuple[float, float, float, object]:
+    """Median and best wall time [s] of the closed-loop run, median of its plant calls alone."""
     params = DrifterParams()
     plant = make_plant(plant_name, params)
     loop_times, plant_times = [], []
@@ -37,7 +40,7 @@ def time_closed_loop(plant_name: str, setpoint: float, repeats: int) -> tuple[fl
         for x, u_c in zip(states, targets, strict=True):
             plant.advance(x, u_c, 1.0)
         plant_times.append(time.perf_counter() - start)
-    return statistics.median(loop_times), statistics.median(plant_times), result
+    return statistics.median(loop_times), min(loop_times), statistics.median(plant_times), result
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,15 +49,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     version = sys.version.split()[0]
     print(f"800 s closed-loop PID (paper gains), dt = 1 s, median of repeats; python {version}")
-    print(f"{'r [m]':>6} {'plant':>8} {'repeats':>7} {'loop ms':>9} {'plant ms':>9} "
+    print(f"{'r [m]':>6} {'plant':>8} {'repeats':>7} {'loop ms':>9} {'best ms':>9} {'plant ms':>9} "
           f"{'us/step':>8} {'x exact':>8} {'final d':>9} {'switches':>8}")
     for setpoint in (3.0, 10.0):
         base = None
         for name, repeats in (("exact", args.repeats), ("sgn", 3), ("sigmoid", 3)):
-            loop, plant_only, result = time_closed_loop(name, setpoint, repeats)
+            loop, best, plant_only, result = time_closed_loop(name, setpoint, repeats)
             base = loop if base is None else base
             print(
-                f"{setpoint:6.1f} {name:>8} {repeats:7d} {1e3 * loop:9.2f} {1e3 * plant_only:9.2f} "
+                f"{setpoint:6.1f} {name:>8} {repeats:7d} {1e3 * loop:9.2f} {1e3 * best:9.2f} "
+                f"{1e3 * plant_only:9.2f} "
                 f"{1e6 * loop / DURATION:8.1f} {loop / base:8.1f} {result.depth[-1]:9.4f} "
                 f"{int(result.switches[:-1].sum()):8d}",
                 flush=True,

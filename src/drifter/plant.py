@@ -13,9 +13,12 @@ sample of length ``dt`` the plant holds the controller's target ``u_c``::
 Plants
 ------
 ``Plant`` ("exact", the reference)
-    The actuator stops exactly when it reaches ``u_c``: the stop is located inside the
-    sample (pump: analytically, ``(u - u_c) / k_p``; valve: by event location on the
-    integrator's step), so the pump and valve never chatter and never run together.
+    The actuator stops exactly when it reaches ``u_c`` inside the sample (pump:
+    analytically, ``(u - u_c) / k_p``; valve: when the stop is predicted within the
+    sample the valve phase is integrated with ``u`` as the independent variable,
+    ``dt/du = 1 / f(d)``, so the stop is the end of the interval and the end of the
+    sample is the located event; otherwise over t with the stop as the located
+    event), so the pump and valve never chatter and never run together.
     While the actuator is stopped the mechanics ``m v' = F - k v|v|`` with constant
     ``F`` are solved in closed form (tanh / tan / ``1/(1 + c t)`` branches, distance as
     log cosh / log cos / log), including the time the velocity crosses zero and the
@@ -355,13 +358,28 @@ class Plant:
         resting = d <= 0.0 and v <= 0.0 and (u < 0.0 or (u <= 0.0 and mode == PUMP))
         if resting:
             return self._move_at_surface(u, uc, mode, horizon)
+        s = _drag_sign(v, u, mode)
         if mode == PUMP:
+            # u is linear in t: the stop time is exact, the integration simply ends there.
             t_stop = (u - uc) / p.k_p
-            if t_stop <= horizon:
-                elapsed, d, v, u, event = self._integrate(d, v, u, uc, mode, t_stop)
-                return elapsed, d, v, (uc if event == "end" else u)
-            return self._integrate(d, v, u, uc, mode, horizon)[:4]
-        return self._integrate(d, v, u, uc, mode, horizon)[:4]
+            span = min(t_stop, horizon)
+            events = _mechanical_events(s, 0)
+            elapsed, (d, v, u), event = self._integrate(self._rhs_time(s, PUMP), (d, v, u), span, events)
+            if event == "end" and t_stop <= horizon:
+                u = uc
+            return elapsed, *_snap(event, d, v), u
+        if p.dp0 > 0.0 and (uc - u) <= horizon * p.valve_rate(max(d + v * horizon, 0.0)):
+            # The valve probably reaches its target within the sample: integrate over u
+            # (u' = f(d) > 0), so the stop is the end of the interval; the end of the sample
+            # becomes the event (located only if the prediction was wrong).
+            events = (("horizon", 0, horizon, 1.0, True), *_mechanical_events(s, 1))
+            span, (t, d, v), event = self._integrate(self._rhs_valve_u(s, u), (0.0, d, v), uc - u, events)
+            if event == "end":
+                return t, *_snap(event, d, v), uc
+            return (horizon if event == "horizon" else t), *_snap(event, d, v), u + span
+        events = (("stop", 2, uc, 1.0, True), *_mechanical_events(s, 0))
+        elapsed, (d, v, u_end), event = self._integrate(self._rhs_time(s, VALVE), (d, v, u), horizon, events)
+        return elapsed, *_snap(event, d, v), (uc if event == "stop" else u_end)
 
     def _move_at_surface(
         self, u: float, uc: float, mode: int, horizon: float
@@ -382,94 +400,136 @@ class Plant:
             return t_goal, 0.0, 0.0, goal
         return horizon, 0.0, 0.0, u + rate * horizon
 
-    def _rhs(self, s: float, mode: int):  # noqa: ANN202 - internal closure factory
-        """Right-hand side on a piece with velocity sign ``s`` (``v|v| = s v^2``)."""
+    def _rhs_time(self, s: float, mode: int):  # noqa: ANN202 - internal closure factory
+        """``d(d, v, u)/dt`` on a piece with velocity sign ``s`` (``v|v| = s v^2``)."""
         p = self.params
         g = p.k_uF / p.m
         sc = s * p.k / p.m
         if mode == PUMP:
             kp = -p.k_p
 
-            def rhs(d: float, v: float, u: float) -> tuple[float, float, float]:
+            def rhs(t: float, d: float, v: float, u: float) -> tuple[float, float, float]:
                 return v, g * u - sc * v * v, kp
         else:
             kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
 
-            def rhs(d: float, v: float, u: float) -> tuple[float, float, float]:
+            def rhs(t: float, d: float, v: float, u: float) -> tuple[float, float, float]:
                 q = kdp * d + dp0
                 return v, g * u - sc * v * v, (kpq * math.sqrt(q) if q > 0.0 else 0.0)
 
         return rhs
 
-    def _integrate(
-        self, d: float, v: float, u: float, uc: float, mode: int, horizon: float
-    ) -> tuple[float, float, float, float, str]:
-        """Adaptive DP5(4) from ``(d, v, u)`` for at most ``horizon`` s, stopping at the first event.
+    def _rhs_valve_u(self, s: float, u0: float):  # noqa: ANN202 - internal closure factory
+        """``d(t, d, v)/du`` while the valve is open: time is a state, ``u = u0 + x`` independent.
 
-        Returns ``(elapsed, d, v, u, event)`` with event one of ``"end"``, ``"stop"``
-        (valve reached ``uc``), ``"surface"``, ``"vzero"``.
+        Needs ``f(d) > 0`` on the path, guaranteed when ``dp0 > 0`` (then ``f >= f(0)``).
         """
-        if v != 0.0:
-            s = 1.0 if v > 0.0 else -1.0
-        elif u != 0.0:
-            s = 1.0 if u > 0.0 else -1.0
-        else:
-            s = float(mode)  # the force is about to take the actuator's direction
-        rhs = self._rhs(s, mode)
+        p = self.params
+        g = p.k_uF / p.m
+        sc = s * p.k / p.m
+        kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
+
+        def rhs(x: float, t: float, d: float, v: float) -> tuple[float, float, float]:
+            # A trial stage far above the surface (rejected by error control) must not
+            # leave the domain of sqrt: floor the pressure difference.
+            inv_f = 1.0 / (kpq * math.sqrt(max(kdp * d + dp0, 1e-12)))
+            return inv_f, v * inv_f, (g * (u0 + x) - sc * v * v) * inv_f
+
+        return rhs
+
+    def _integrate(self, rhs, y, span, events):  # noqa: ANN001, ANN202
+        """Adaptive DP5(4) over ``span`` of the independent variable, ending at the first event.
+
+        ``events`` are ``(name, index, target, sign, inclusive)``: the event fires when
+        ``sign * (y[index] - target) > 0`` (or ``== 0`` if inclusive) at the end of an
+        accepted step; it is then located inside that step by :func:`_locate`, the
+        earliest of several wins. Returns ``(elapsed, y, name)``, name ``"end"`` if none.
+        """
         rtol, atol = self.rtol, self.atol
-        y = (d, v, u)
-        k1 = rhs(*y)
-        t = 0.0
-        h = horizon
+        k1 = rhs(0.0, *y)
+        x = 0.0
+        h = span
         while True:
-            last = h >= horizon - t
+            last = h >= span - x
             if last:
-                h = horizon - t
-            y1, k7, err = _dp5_step(rhs, y, k1, h, rtol, atol)
+                h = span - x
+            y1, k7, err = _dp5_step(rhs, x, y, k1, h, rtol, atol)
             if err > 1.0:
                 h *= max(0.2, 0.9 * err**-0.2)
                 continue
-            found = _crossings(y, y1, s, uc, mode)
-            if found:
-                # Locate each crossing; the earliest ends the piece.
-                located = [(*_locate(rhs, y, k1, h, y1, i, target), name) for name, i, target in found]
+            hits = [
+                (name, i, target)
+                for name, i, target, sign, inclusive in events
+                if sign * (y1[i] - target) > 0.0 or (inclusive and y1[i] == target)
+            ]
+            if hits:
+                located = [(*_locate(rhs, x, y, k1, h, y1, i, target), name) for name, i, target in hits]
                 tau, y_ev, name = min(located, key=lambda item: item[0])
-                d_ev, v_ev, u_ev = y_ev
-                if name == "stop":
-                    u_ev = uc
-                elif name == "surface":
-                    d_ev, v_ev = 0.0, 0.0
-                else:
-                    v_ev = 0.0
-                return t + tau, max(d_ev, 0.0), v_ev, u_ev, name
-            t += h
+                return x + tau, y_ev, name
             y, k1 = y1, k7
             if last:
-                return t, max(y[0], 0.0), y[1], y[2], "end"
+                return span, y, "end"
+            x += h
             h *= min(5.0, 0.9 * err**-0.2) if err > 0.0 else 5.0
 
 
-def _dp5_step(rhs, y, k1, h, rtol, atol):  # noqa: ANN001, ANN202 - hot path, plain floats
-    """One Dormand-Prince 5(4) step; returns ``(y_new, f(y_new), scaled error norm)``."""
+def _drag_sign(v: float, u: float, mode: int) -> float:
+    """Sign of ``v`` on the coming piece: ``v``'s own, else the force's, else the actuator's direction."""
+    if v != 0.0:
+        return 1.0 if v > 0.0 else -1.0
+    if u != 0.0:
+        return 1.0 if u > 0.0 else -1.0
+    return float(mode)
+
+
+def _mechanical_events(s: float, offset: int) -> tuple[tuple[str, int, float, float, bool], ...]:
+    """Surface contact (rising pieces only: ``d`` is monotone on a piece) and ``v = 0``.
+
+    ``offset`` is the index of ``d`` in the integrated state (0 over t, 1 over u).
+    """
+    vzero = ("vzero", offset + 1, 0.0, -s, False)
+    if s < 0.0:
+        return (("surface", offset, 0.0, -1.0, False), vzero)
+    return (vzero,)
+
+
+def _snap(event: str, d: float, v: float) -> tuple[float, float]:
+    """Put the event's variable exactly on its value; depth never below 0."""
+    if event == "surface":
+        return 0.0, 0.0
+    if event == "vzero":
+        return max(d, 0.0), 0.0
+    return max(d, 0.0), v
+
+
+def _dp5_step(rhs, x, y, k1, h, rtol, atol):  # noqa: ANN001, ANN202 - hot path, plain floats
+    """One Dormand-Prince 5(4) step of ``dy/dx = rhs(x, *y)`` from ``x``: ``(y_new, f(y_new), err)``.
+
+    ``err`` is the RMS of the embedded error estimate scaled by ``atol + rtol |y|``.
+    """
     d, v, u = y
     a1, b1, c1 = k1
-    a2, b2, c2 = rhs(d + h * _A21 * a1, v + h * _A21 * b1, u + h * _A21 * c1)
+    a2, b2, c2 = rhs(x + 0.2 * h, d + h * _A21 * a1, v + h * _A21 * b1, u + h * _A21 * c1)
     a3, b3, c3 = rhs(
+        x + 0.3 * h,
         d + h * (_A31 * a1 + _A32 * a2),
         v + h * (_A31 * b1 + _A32 * b2),
         u + h * (_A31 * c1 + _A32 * c2),
     )
     a4, b4, c4 = rhs(
+        x + 0.8 * h,
         d + h * (_A41 * a1 + _A42 * a2 + _A43 * a3),
         v + h * (_A41 * b1 + _A42 * b2 + _A43 * b3),
         u + h * (_A41 * c1 + _A42 * c2 + _A43 * c3),
     )
     a5, b5, c5 = rhs(
+        x + h * (8 / 9),
         d + h * (_A51 * a1 + _A52 * a2 + _A53 * a3 + _A54 * a4),
         v + h * (_A51 * b1 + _A52 * b2 + _A53 * b3 + _A54 * b4),
         u + h * (_A51 * c1 + _A52 * c2 + _A53 * c3 + _A54 * c4),
     )
     a6, b6, c6 = rhs(
+        x + h,
         d + h * (_A61 * a1 + _A62 * a2 + _A63 * a3 + _A64 * a4 + _A65 * a5),
         v + h * (_A61 * b1 + _A62 * b2 + _A63 * b3 + _A64 * b4 + _A65 * b5),
         u + h * (_A61 * c1 + _A62 * c2 + _A63 * c3 + _A64 * c4 + _A65 * c5),
@@ -477,7 +537,7 @@ def _dp5_step(rhs, y, k1, h, rtol, atol):  # noqa: ANN001, ANN202 - hot path, pl
     dn = d + h * (_B1 * a1 + _B3 * a3 + _B4 * a4 + _B5 * a5 + _B6 * a6)
     vn = v + h * (_B1 * b1 + _B3 * b3 + _B4 * b4 + _B5 * b5 + _B6 * b6)
     un = u + h * (_B1 * c1 + _B3 * c3 + _B4 * c4 + _B5 * c5 + _B6 * c6)
-    k7 = rhs(dn, vn, un)
+    k7 = rhs(x + h, dn, vn, un)
     a7, b7, c7 = k7
     ed = h * (_E1 * a1 + _E3 * a3 + _E4 * a4 + _E5 * a5 + _E6 * a6 + _E7 * a7)
     ev = h * (_E1 * b1 + _E3 * b3 + _E4 * b4 + _E5 * b5 + _E6 * b6 + _E7 * b7)
@@ -489,20 +549,8 @@ def _dp5_step(rhs, y, k1, h, rtol, atol):  # noqa: ANN001, ANN202 - hot path, pl
     return (dn, vn, un), k7, err
 
 
-def _crossings(y0, y1, s, uc, mode):  # noqa: ANN001, ANN202
-    """Indicators that changed sign over an accepted step: ``(name, component, target)``."""
-    found = []
-    if mode == VALVE and y1[2] >= uc:
-        found.append(("stop", 2, uc))
-    if s < 0.0 and y1[0] < 0.0:  # sinking pieces move away from the surface (d monotone)
-        found.append(("surface", 0, 0.0))
-    if s * y1[1] < 0.0:
-        found.append(("vzero", 1, 0.0))
-    return found
-
-
-def _locate(rhs, y0, k1, h, y1, index, target):  # noqa: ANN001, ANN202
-    """Time ``tau`` in ``[0, h]`` where component ``index`` of the solution equals ``target``.
+def _locate(rhs, x0, y0, k1, h, y1, index, target):  # noqa: ANN001, ANN202
+    """Offset ``tau`` in ``[0, h]`` from ``x0`` where component ``index`` equals ``target``.
 
     The solution at ``tau`` is one DP5 step of length ``tau`` from ``y0`` (as accurate as
     the accepted step of length ``h``). Newton on ``tau`` with the component's time
@@ -521,7 +569,7 @@ def _locate(rhs, y0, k1, h, y1, index, target):  # noqa: ANN001, ANN202
         probe = h
         for _ in range(60):
             probe *= 0.5
-            y_probe, _, _ = _dp5_step(rhs, y0, k1, probe, 1.0, 1.0)
+            y_probe, _, _ = _dp5_step(rhs, x0, y0, k1, probe, 1.0, 1.0)
             g_probe = y_probe[index] - target
             if g_probe * g_hi < 0.0:
                 lo, g_lo = probe, g_probe
@@ -533,7 +581,7 @@ def _locate(rhs, y0, k1, h, y1, index, target):  # noqa: ANN001, ANN202
     for _ in range(60):
         if not (lo < tau < hi):
             tau = 0.5 * (lo + hi)
-        y_tau, k_tau, _ = _dp5_step(rhs, y0, k1, tau, 1.0, 1.0)
+        y_tau, k_tau, _ = _dp5_step(rhs, x0, y0, k1, tau, 1.0, 1.0)
         g = y_tau[index] - target
         if g == 0.0:
             break
@@ -707,7 +755,7 @@ class SigmoidPlant(Plant):
         half_ks = 0.5 * self.ks
         tanh = math.tanh
 
-        def rhs(d: float, v: float, u: float) -> tuple[float, float, float]:
+        def rhs(t: float, d: float, v: float, u: float) -> tuple[float, float, float]:
             q = kdp * d + dp0
             f = kpq * math.sqrt(q) if q > 0.0 else 0.0
             u_v = uc if uc > u else u
@@ -722,7 +770,7 @@ class SigmoidPlant(Plant):
         log = _ModeLog()
         pump_time = valve_time = travel = 0.0
         y = (d, v, u)
-        k1 = rhs(*y)
+        k1 = rhs(0.0, *y)
         t = 0.0
         h = min(dt, 0.01)
         sv0, sp0 = duties(u)
@@ -730,7 +778,7 @@ class SigmoidPlant(Plant):
             last = h >= dt - t
             if last:
                 h = dt - t
-            y1, k7, err = _dp5_step(rhs, y, k1, h, self.rtol, self.atol)
+            y1, k7, err = _dp5_step(rhs, t, y, k1, h, self.rtol, self.atol)
             if err > 1.0:
                 h *= max(0.2, 0.9 * err**-0.2)
                 continue
@@ -742,7 +790,7 @@ class SigmoidPlant(Plant):
             travel += abs(u_new - y[2])
             d_new, v_new = _project_surface(y1[0], y1[1])
             y = (d_new, v_new, u_new)
-            k1 = k7 if (d_new, v_new, u_new) == y1 else rhs(*y)
+            k1 = k7 if (d_new, v_new, u_new) == y1 else rhs(t + h, *y)
             sv0, sp0 = sv1, sp1
             t = dt if last else t + h
             h *= min(5.0, 0.9 * err**-0.2) if err > 0.0 else 5.0
