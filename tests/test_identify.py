@@ -225,3 +225,19 @@ def test_time_gap_splits_log_into_parts_with_own_start() -> None:
     assert f"depth:{dive.name}#2" in result.residuals
     for name in NAMES:
         assert abs(_rel_err(result, truth, name)) < 0.05, name
+
+
+def test_cli_reports_a_bad_log_and_fails(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,depth,valve\n" + "".join(f"{i},0,0\n" for i in range(10)))
+    assert main(["identify", str(bad), "-o", str(tmp_path / "x.toml")]) == 1
+    assert "missing column(s) ['actuator']" in capsys.readouterr().err
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_actuator_beyond_configured_limits_is_reported() -> None:
+    logs = run_protocol(_truth("mixed"), noise=0.01, seed=13, levels=(100.0,))
+    narrow = BASE.replace(u_min=-150.0, u_max=150.0)
+    result, notes = _identify_quiet(logs, narrow)
+    assert any("beyond the configured limits" in n for n in notes)
+    assert (result.params.u_min, result.params.u_max) == (-150.0, 150.0)

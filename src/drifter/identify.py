@@ -918,6 +918,12 @@ def identify(
     logs = parts
     if not logs:
         raise ValueError("identify: no part of the logs has 5 samples between time gaps")
+    lo = min(float(log.actuator.min()) for log in logs)
+    hi = max(float(log.actuator.max()) for log in logs)
+    if lo < base.u_min or hi > base.u_max:
+        notes.append(f"the logged actuator spans [{lo:.4g}, {hi:.4g}], beyond the configured "
+                     f"limits [{base.u_min:.4g}, {base.u_max:.4g}], which are kept: set u_min/"
+                     "u_max in --params")
     values: dict[str, float] = {}
     ci: dict[str, tuple[float, float]] = {}
     method = {
