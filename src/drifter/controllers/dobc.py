@@ -24,7 +24,8 @@ Saturation and anti-windup
     (``x3 - k_p dt <= u_c <= x3 + f(d) dt``) and to the end stops. The observer is fed
     the measured actuator output, never the unsaturated command, so saturation is not
     mistaken for a disturbance and nothing winds up (there is no integrator other than
-    the observer, whose input is measured).
+    the observer, whose input is measured). A move smaller than ``min_move`` (0.01 unit)
+    holds the actuator, as in MCCMPC.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import math
 import numpy as np
 
 from drifter.controllers.base import Controller, register_controller
+from drifter.controllers.incremental import MIN_MOVE
 from drifter.params import DrifterParams
 
 __all__ = ["DOBC", "DOBC_DEFAULTS"]
@@ -56,6 +58,8 @@ class DOBC(Controller):
         Closed-loop bandwidth of the baseline feedback [rad/s], below ``omega_o``.
     zeta : float
         Damping ratio of the baseline feedback.
+    min_move : float
+        Smallest actuator move issued [unit]; smaller ones hold the actuator (as MCCMPC).
     dt : float
         Sample time [s].
     """
@@ -68,12 +72,16 @@ class DOBC(Controller):
         omega_o: float = DOBC_DEFAULTS["omega_o"],
         omega_c: float = DOBC_DEFAULTS["omega_c"],
         zeta: float = DOBC_DEFAULTS["zeta"],
+        min_move: float = MIN_MOVE,
         dt: float = 1.0,
     ) -> None:
         for key, value in (("omega_o", omega_o), ("omega_c", omega_c), ("zeta", zeta)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"DOBC {key} must be a positive finite number, got {value!r}")
+        if not (math.isfinite(min_move) and min_move >= 0):
+            raise ValueError(f"min_move must be a finite number >= 0, got {min_move!r}")
         self.omega_o, self.omega_c, self.zeta = float(omega_o), float(omega_c), float(zeta)
+        self.min_move = float(min_move)
         super().__init__(params, dt)
         self.alpha = -math.expm1(-self.omega_o * self.dt)
         self.b = params.k_uF / params.m
@@ -95,4 +103,5 @@ class DOBC(Controller):
         u_des = u_n - self.delta_hat / self.b
         lo = max(p.u_min, x3 - p.k_p * dt)
         hi = min(p.u_max, x3 + p.valve_rate(max(0.0, d - abs(v) * dt)) * dt)
-        return min(max(u_des, lo), hi)
+        u_c = min(max(u_des, lo), hi)
+        return x3 if abs(u_c - x3) < self.min_move else u_c

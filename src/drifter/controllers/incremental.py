@@ -32,6 +32,7 @@ import numpy as np
 from drifter.params import DrifterParams
 
 __all__ = [
+    "MIN_MOVE",
     "CondensedCost",
     "augment",
     "cumulative_matrix",
@@ -131,6 +132,12 @@ def prediction_matrices(
     m = B.shape[1]
     Phi = np.stack([single_input_phi(h[:, j], Nc) for j in range(m)], axis=2)
     return K[1:], Phi.reshape(Np, Nc * m)
+
+
+# Smallest actuator move the MPC controllers and DOBC issue [unit]: below it they hold the
+# actuator. The exact simulation would otherwise count 1e-12-unit corrections at rest as
+# pump/valve reversals (see docs/controllers.md).
+MIN_MOVE = 0.01
 
 
 def move_scale(params: DrifterParams, dt: float) -> float:

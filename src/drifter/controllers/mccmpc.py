@@ -50,7 +50,12 @@ fixes the model:
    ``-k_p dt (1 - margin) <= du <= f(d') dt (1 - margin)`` with ``d' = max(0, d - |v| dt)``
    (the valve is slowest at the shallowest depth the drifter can reach within the
    sample). Every issued target is then reached inside its sample.
-4. ``Δx(k)`` of the first step is 0 (the drifter starts at rest).
+4. ``dx(k)`` of the first step is 0 (the drifter starts at rest).
+5. A move smaller than ``min_move`` (0.01 unit) is not issued: the actuator holds
+   (case c). The simulated plant and sensors are exact, so at rest every controller
+   otherwise keeps correcting 1e-9 m errors with 1e-12 unit moves, each a pump/valve
+   reversal: hundreds of "switches" that no real valve could make and that say
+   nothing about the controller. (Only ``_step`` applies it; :meth:`solve` is eq. 22-23.)
 
 If a QP fails or is infeasible, its case is dropped with a ``warnings.warn``; case c
 (hold the actuator, ``u_c = x3``) needs no solver and is always available, so a step
@@ -59,6 +64,7 @@ never raises and never returns NaN.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -67,6 +73,7 @@ import numpy as np
 
 from drifter.controllers.base import Controller, register_controller
 from drifter.controllers.incremental import (
+    MIN_MOVE,
     BoxRowsQP,
     CondensedCost,
     augment,
@@ -89,8 +96,8 @@ __all__ = [
 # Defaults chosen by the Sec. IV-B tuning procedure of ``drifter tune mccmpc``
 # (drifter.experiments.tuning.tune_mccmpc); see docs/controllers.md for its output.
 DEFAULT_NP = 20
-DEFAULT_NC = 9
-DEFAULT_R = 0.2
+DEFAULT_NC = 8
+DEFAULT_R = 0.05
 
 CASES = ("a", "b", "c")  # a: valve idle (pump moves), b: pump idle (valve moves), c: both idle
 
@@ -198,6 +205,9 @@ class MCCMPC(Controller):
         The printed reading (full eq. 15 linearized at ``u(k-1)``, no rate limits).
     rate_margin : float
         Fraction kept in reserve below the physical rates (default 2 %).
+    min_move : float
+        Smallest actuator move issued [unit]; a smaller optimal move holds the actuator
+        (case c). 0 disables.
     dt : float
         Sample time [s].
     """
@@ -213,6 +223,7 @@ class MCCMPC(Controller):
         ks: float = 100.0,
         literal: bool = False,
         rate_margin: float = 0.02,
+        min_move: float = MIN_MOVE,
         dt: float = 1.0,
     ) -> None:
         Np, Nc = int(Np), int(Nc)
@@ -224,6 +235,9 @@ class MCCMPC(Controller):
             raise ValueError(f"sigmoid steepness ks must be positive and finite, got {ks!r}")
         if not 0 <= rate_margin < 1:
             raise ValueError(f"rate_margin must be in [0, 1), got {rate_margin!r}")
+        if not (math.isfinite(min_move) and min_move >= 0):
+            raise ValueError(f"min_move must be a finite number >= 0, got {min_move!r}")
+        self.min_move = float(min_move)
         self.Np, self.Nc, self.R, self.ks = Np, Nc, float(R), float(ks)
         self.literal = bool(literal)
         self.rate_margin = float(rate_margin)
@@ -340,6 +354,9 @@ class MCCMPC(Controller):
 
     def _step(self, t: float, x: np.ndarray, r: float) -> float:
         sol = self.solve(self.problem(x, r))
+        if sol.case != "c" and abs(sol.u_c - x[2]) < self.min_move:
+            x3 = float(x[2])
+            sol = dataclasses.replace(sol, case="c", u_c=x3, u_v=x3, u_p=x3)
         self.commit(x, sol)
         self.last_solution = sol
         return sol.u_c

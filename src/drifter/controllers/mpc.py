@@ -25,6 +25,7 @@ the command, so the MPC issues huge targets the real, rate-limited actuator cann
 follow, and the dives to 10 m did not settle (``drifter tune mpc`` history in
 docs/controllers.md).
 
+As in MCCMPC, a move smaller than ``min_move`` (0.01 unit) holds the actuator instead.
 A failed QP holds the actuator (``u_c = x3``) with a ``warnings.warn``.
 """
 
@@ -37,6 +38,7 @@ import numpy as np
 
 from drifter.controllers.base import Controller, register_controller
 from drifter.controllers.incremental import (
+    MIN_MOVE,
     CondensedCost,
     augment,
     cumulative_matrix,
@@ -73,6 +75,8 @@ class ConventionalMPC(Controller):
     switched : bool
         True: submodel by direction (method 1, ``"mpc"``); False: always the valve
         submodel (method 2, ``"mpc-conservative"``).
+    min_move : float
+        Smallest actuator move issued [unit]; smaller ones hold the actuator (as MCCMPC).
     dt : float
         Sample time [s].
     """
@@ -84,6 +88,7 @@ class ConventionalMPC(Controller):
         Nc: int,
         R: float,
         switched: bool = True,
+        min_move: float = MIN_MOVE,
         dt: float = 1.0,
     ) -> None:
         Np, Nc = int(Np), int(Nc)
@@ -91,7 +96,10 @@ class ConventionalMPC(Controller):
             raise ValueError(f"horizons must satisfy 1 <= Nc <= Np, got Np={Np}, Nc={Nc}")
         if not (math.isfinite(R) and R > 0):
             raise ValueError(f"move weight R must be a positive finite number, got {R!r}")
+        if not (math.isfinite(min_move) and min_move >= 0):
+            raise ValueError(f"min_move must be a finite number >= 0, got {min_move!r}")
         self.Np, self.Nc, self.R, self.switched = Np, Nc, float(R), bool(switched)
+        self.min_move = float(min_move)
         super().__init__(params, dt)
 
     def reset(self) -> None:
@@ -138,6 +146,8 @@ class ConventionalMPC(Controller):
             self._u_prev = x3
             return x3
         u_c = self._u_prev + z[0]
+        if abs(u_c - x3) < self.min_move:
+            u_c = x3
         self._direction = VALVE if u_c >= x3 else PUMP
         self._u_prev = u_c
         return u_c
