@@ -43,6 +43,31 @@ def time_closed_loop(
     return statistics.median(loop_times), min(loop_times), statistics.median(plant_times), result
 
 
+def tolerance_sensitivity(steps: int = 300, seed: int = 7) -> tuple[float, float]:
+    """Max depth change [m] from tightening the exact plant's tolerances 100x.
+
+    Open loop, ``steps`` samples of 1 s with random ``u_c`` in [-460, 460] from 5 m at rest;
+    and the 800 s closed-loop PID run to r = 10 m.
+    """
+    import numpy as np
+
+    params = DrifterParams()
+    loose = make_plant("exact", params)
+    tight = make_plant("exact", params, rtol=loose.rtol / 100, atol=loose.atol / 100)
+    targets = np.random.default_rng(seed).uniform(-460.0, 460.0, steps)
+    xa = xb = np.array([5.0, 0.0, 0.0])
+    open_loop = 0.0
+    for u_c in targets:
+        xa, xb = loose.step(xa, u_c, 1.0), tight.step(xb, u_c, 1.0)
+        open_loop = max(open_loop, abs(xa[0] - xb[0]))
+    runs = [
+        simulate(make_controller("pid", params), 10.0, DURATION, params=params, plant=plant)
+        for plant in (loose, tight)
+    ]
+    closed_loop = float(np.max(np.abs(runs[0].depth - runs[1].depth)))
+    return open_loop, closed_loop
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7, help="repeats for the exact plant")
@@ -63,6 +88,12 @@ def main(argv: list[str] | None = None) -> int:
                 f"{int(result.switches[:-1].sum()):8d}",
                 flush=True,
             )
+    open_loop, closed_loop = tolerance_sensitivity()
+    plant = make_plant("exact")
+    print(
+        f"exact plant rtol={plant.rtol:g} atol={plant.atol:g} vs 100x tighter: max |depth change| "
+        f"{open_loop:.2e} m (300 random 1 s targets), {closed_loop:.2e} m (800 s PID, r = 10 m)"
+    )
     return 0
 
 

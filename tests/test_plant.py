@@ -374,3 +374,18 @@ def test_fig5_open_loop_facts():
     curves = sigmoid_curves()
     steep = np.abs(curves["ks=100"] - curves["sgn"])
     assert np.all(np.abs(curves["ks=1"] - curves["sgn"]) >= steep - 1e-15)  # larger ks, closer
+
+
+def test_valve_stop_near_end_of_sample_matches_reference():
+    """Targets whose valve stop falls just before / after the sample end (both integration paths)."""
+    plant = Plant()
+    # The plant predicts the stop with f at the linearly extrapolated depth; these states
+    # turn round within the sample, so the prediction errs both ways near reach = 1.
+    for x0 in (np.array([0.3, 0.5, -400.0]), np.array([1.0, -0.5, 400.0])):
+        rate = P.valve_rate(x0[0] + x0[1] * 1.0)
+        for reach in np.linspace(0.85, 1.15, 13):
+            u_c = x0[2] + reach * rate
+            r = plant.advance(x0, u_c, 1.0)
+            expected, pump, valve = reference_step(x0, u_c, 1.0)
+            np.testing.assert_allclose(r.x, expected, rtol=0, atol=1e-9, err_msg=f"{x0} {reach}")
+            assert r.valve_time == pytest.approx(valve, abs=1e-9) and pump == r.pump_time == 0.0
