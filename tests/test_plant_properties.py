@@ -64,3 +64,15 @@ def test_exact_plant_is_a_semigroup(d, v, u, u_c, dt):
     whole = plant.step(x0, u_c, dt)
     halves = plant.step(plant.step(x0, u_c, dt / 2), u_c, dt / 2)
     assert np.allclose(whole, halves, rtol=1e-7, atol=1e-7)
+
+
+@settings(max_examples=100, deadline=None)
+@given(d=st.floats(0.0, 5.0), v=velocities, u=actuators, u_c=targets, dt=st.floats(1e-3, 30.0))
+def test_exact_plant_with_valve_closed_near_surface(d, v, u, u_c, dt):
+    """dp0 < 0: no valve flow above -dp0/k_dp ~ 1 m; invariants still hold, no hang."""
+    params = P.replace(dp0=-0.01)
+    report = make_plant("exact", params).advance(np.array([d, v, u]), u_c, dt)
+    check_report(report, dt)
+    assert report.pump_time * report.valve_time == 0.0
+    if u_c > u and report.x[0] == 0.0 == d:
+        assert report.x[2] == u  # floating with a dry valve: nothing flows
