@@ -138,9 +138,9 @@ def _check_inputs(x: object, u_c: object, dt: object) -> tuple[float, float, flo
     arr = np.asarray(x, dtype=float)
     if arr.shape != (3,):
         raise ValueError(f"state x must have shape (3,) [depth, velocity, actuator], got {arr.shape}")
-    d, v, u = float(arr[0]), float(arr[1]), float(arr[2])
+    d, v, u = arr.tolist()  # plain floats: the integrators below are pure Python
     if not (math.isfinite(d) and math.isfinite(v) and math.isfinite(u)):
-        raise ValueError(f"state x must be finite, got {arr.tolist()}")
+        raise ValueError(f"state x must be finite, got {[d, v, u]}")
     if d < 0.0:
         raise ValueError(f"depth x[0] must be >= 0 m (positive down), got {d!r}")
     try:
@@ -295,6 +295,8 @@ class Plant:
         self.rtol = float(rtol)
         self.atol = float(atol)
         self._mech = _Mechanics(self.params)
+        # Time-domain right-hand sides per (velocity sign, device), built once.
+        self._rhs_cache = {(s, mode): self._rhs_time(s, mode) for s in (1.0, -1.0) for mode in (PUMP, VALVE)}
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, params={self.params!r})"
@@ -364,7 +366,7 @@ class Plant:
             t_stop = (u - uc) / p.k_p
             span = min(t_stop, horizon)
             events = _mechanical_events(s, 0)
-            elapsed, (d, v, u), event = self._integrate(self._rhs_time(s, PUMP), (d, v, u), span, events)
+            elapsed, (d, v, u), event = self._integrate(self._rhs_cache[s, PUMP], (d, v, u), span, events)
             if event == "end" and t_stop <= horizon:
                 u = uc
             return elapsed, *_snap(event, d, v), u
@@ -378,7 +380,7 @@ class Plant:
                 return t, *_snap(event, d, v), uc
             return (horizon if event == "horizon" else t), *_snap(event, d, v), u + span
         events = (("stop", 2, uc, 1.0, True), *_mechanical_events(s, 0))
-        elapsed, (d, v, u_end), event = self._integrate(self._rhs_time(s, VALVE), (d, v, u), horizon, events)
+        elapsed, (d, v, u_end), event = self._integrate(self._rhs_cache[s, VALVE], (d, v, u), horizon, events)
         return elapsed, *_snap(event, d, v), (uc if event == "stop" else u_end)
 
     def _move_at_surface(
