@@ -3,8 +3,8 @@
 ``drifter figures-model --out DIR`` writes ``fig4_sigmoid.png`` / ``.csv`` and
 ``fig5_sgn_vs_sigmoid.png`` / ``.csv``.
 
-Fig. 5 setting (Sec. II-E of the paper): start at ``d = 10 m`` at rest with ``u = 0``;
-inputs are a unit step, a 0.5 Hz unit pulse train and a 0.5 Hz unit sine of ``u_c``.
+Fig. 5 setting (paper Sec. III-B-1, model preprocessing): start at ``d = 10 m`` at
+rest with ``u = 0``; inputs are a unit step, a 0.5 Hz unit pulse train and a 0.5 Hz unit sine of ``u_c``.
 The plants are stepped with ``dt = 0.05 s``, much shorter than the 2 s signal period,
 so ``u_c`` is sampled finely enough to follow the signal. The exact plant is drawn as
 a thin reference line.
