@@ -65,6 +65,7 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
+from scipy.sparse import csr_matrix
 
 from drifter.logs import DrifterLog, read_log
 from drifter.params import DrifterParams
@@ -474,7 +475,7 @@ def _profile_dp0(runs: list, k_dp: float, dp_low: float) -> float:
 
 @dataclass
 class _LogGrid:
-    """One log prepared for simulation: interval lengths and actuator at RK4 stages."""
+    """One window of a log prepared for simulation (samples ``lo .. hi - 1``)."""
 
     h: np.ndarray  # (K,) sub-step length [s]
     u_stage: np.ndarray  # (K, ns, 3) actuator at sub-step start, middle, end [unit]
@@ -482,6 +483,7 @@ class _LogGrid:
     free_start: bool  # initial depth and velocity fitted (else at rest at the surface)
     d0: float
     v0: float
+    log_index: int
 
 
 def _actuator_fractions(log: DrifterLog, theta: np.ndarray, rates: DrifterParams) -> np.ndarray:
@@ -511,20 +513,42 @@ def _actuator_fractions(log: DrifterLog, theta: np.ndarray, rates: DrifterParams
     return u[:-1, None] + du[:, None] * g
 
 
-def _prepare(log: DrifterLog, ns: int, surface_tol: float, rates: DrifterParams) -> _LogGrid:
+def _prepare(log: DrifterLog, ns: int, surface_tol: float, rates: DrifterParams,
+             window: float, log_index: int = 0) -> list[_LogGrid]:
+    """Cut ``log`` into windows of about ``window`` s, each ready for simulation."""
     theta = (np.arange(ns)[:, None] + np.array([0.0, 0.5, 1.0])[None, :]).ravel() / ns
     u_stage = _actuator_fractions(log, theta, rates).reshape(-1, ns, 3)
     h = np.diff(log.t) / ns
-    at_rest = log.depth[0] < surface_tol and log.actuator[0] <= 0.0
-    v0 = 0.0
-    if not at_rest:
-        if log.velocity is not None and np.isfinite(log.velocity[0]):
-            v0 = float(log.velocity[0])
-        else:
-            m = min(6, len(log))
-            v0 = float(np.polyfit(log.t[:m] - log.t[0], log.depth[:m], 1)[0])
-    d0 = 0.0 if at_rest else float(max(log.depth[0], 0.0))
-    return _LogGrid(h, u_stage, log.depth.copy(), not at_rest, d0, v0)
+    grids = []
+    for lo, hi in _window_bounds(log.t, window):
+        at_rest = log.depth[lo] < surface_tol and log.actuator[lo] <= 0.0
+        v0 = 0.0
+        if not at_rest:
+            if log.velocity is not None and np.isfinite(log.velocity[lo]):
+                v0 = float(log.velocity[lo])
+            else:
+                m = min(6, hi - lo)
+                v0 = float(np.polyfit(log.t[lo:lo + m] - log.t[lo], log.depth[lo:lo + m], 1)[0])
+        d0 = 0.0 if at_rest else float(max(log.depth[lo], 0.0))
+        grids.append(_LogGrid(h[lo:hi - 1], u_stage[lo:hi - 1], log.depth[lo:hi].copy(),
+                              not at_rest, d0, v0, log_index))
+    return grids
+
+
+def _window_bounds(t: np.ndarray, window: float) -> list[tuple[int, int]]:
+    """Consecutive sample ranges ``[lo, hi)`` of about ``window`` s (at least 5 samples;
+    a short tail joins the window before it)."""
+    n = t.size
+    if not math.isfinite(window):
+        return [(0, n)]
+    edges = [0]
+    while True:
+        nxt = int(np.searchsorted(t, t[edges[-1]] + window))
+        nxt = max(nxt, edges[-1] + 5)
+        if n - nxt < 5:
+            break
+        edges.append(nxt)
+    return list(zip(edges, edges[1:] + [n], strict=True))
 
 
 def _simulate_batch(
@@ -575,16 +599,23 @@ def _simulate_batch(
 
 
 class _DragProblem:
-    """Output-error least squares in ``z = [ln a, ln b, (d0, v0) per free log]``."""
+    """Output-error least squares in ``z = [ln a, ln b, (d0, v0) per free window]``.
+
+    Each log is cut into windows with their own initial state (unless a window starts
+    at rest at the surface): an open-loop simulation of a hovering drifter drifts with
+    the smallest model or input error, and windows keep that drift short.
+    """
 
     def __init__(self, logs: Sequence[DrifterLog], surface_tol: float,
-                 rates: DrifterParams) -> None:
+                 rates: DrifterParams, window: float) -> None:
         max_dt = max(float(np.max(np.diff(log.t))) for log in logs)
         self.ns = max(1, math.ceil(max_dt / MAX_SUBSTEP - 1e-9))
-        self.grids = [_prepare(log, self.ns, surface_tol, rates) for log in logs]
+        self.n_logs = len(logs)
+        self.grids = [g for i, log in enumerate(logs)
+                      for g in _prepare(log, self.ns, surface_tol, rates, window, i)]
         self.free = [i for i, g in enumerate(self.grids) if g.free_start]
         self.n_obs = sum(g.d_meas.size for g in self.grids)
-        self._cache: tuple[bytes, np.ndarray, np.ndarray] | None = None
+        self.offsets = np.cumsum([0] + [g.d_meas.size for g in self.grids])
 
     def start(self, a: float, b: float) -> np.ndarray:
         nuis = [x for i in self.free for x in (self.grids[i].d0, self.grids[i].v0)]
@@ -598,59 +629,82 @@ class _DragProblem:
         return math.exp(z[0]), math.exp(z[1]), d0, v0
 
     def depths(self, z: np.ndarray) -> list[np.ndarray]:
-        """Simulated depth of every log at parameters ``z``."""
+        """Simulated depth of every window at parameters ``z``."""
         a, b, d0, v0 = self._unpack(z)
         n = len(self.grids)
         which = np.arange(n)
         return _simulate_batch(self.grids, which, np.full(n, a), np.full(n, b), d0, v0)
 
+    def log_depths(self, z: np.ndarray) -> list[np.ndarray]:
+        """Simulated depth of every log (its windows joined)."""
+        sims = self.depths(z)
+        return [np.concatenate([s for s, g in zip(sims, self.grids, strict=True)
+                                if g.log_index == i]) for i in range(self.n_logs)]
+
     def residual(self, z: np.ndarray) -> np.ndarray:
         sims = self.depths(z)
         return np.concatenate([s - g.d_meas for s, g in zip(sims, self.grids, strict=True)])
 
-    def jacobian(self, z: np.ndarray) -> np.ndarray:
-        """Forward differences, all perturbations in one batched simulation.
+    def jacobian(self, z: np.ndarray) -> csr_matrix:
+        """Forward differences, all perturbations in one batched simulation; sparse.
 
-        A log's initial state moves only that log's depths, so perturbing every log's
-        ``d0`` at once (and then every ``v0``) yields all nuisance columns.
+        A window's initial state moves only that window's depths, so perturbing every
+        window's ``d0`` at once (and then every ``v0``) yields all nuisance columns.
         """
         a, b, d0, v0 = self._unpack(z)
         n = len(self.grids)
-        eps = np.array([1e-6, 1e-6, 1e-6, 1e-6])
+        eps = 1e-6
         which = np.tile(np.arange(n), 5)
-        aa = np.concatenate([np.full(n, a), np.full(n, a * math.exp(eps[0])), np.full(n, a),
-                             np.full(n, a), np.full(n, a)])
-        bb = np.concatenate([np.full(n, b), np.full(n, b), np.full(n, b * math.exp(eps[1])),
-                             np.full(n, b), np.full(n, b)])
-        dd = np.concatenate([d0, d0, d0, d0 + eps[2], d0])
-        vv = np.concatenate([v0, v0, v0, v0, v0 + eps[3]])
+        aa = np.full(5 * n, a)
+        aa[n:2 * n] *= math.exp(eps)
+        bb = np.full(5 * n, b)
+        bb[2 * n:3 * n] *= math.exp(eps)
+        dd = np.concatenate([d0, d0, d0, d0 + eps, d0])
+        vv = np.concatenate([v0, v0, v0, v0, v0 + eps])
         sims = _simulate_batch(self.grids, which, aa, bb, dd, vv)
-        base = sims[:n]
-        jac = np.zeros((self.n_obs, z.size))
-        offsets = np.cumsum([0] + [g.d_meas.size for g in self.grids])
-        for i in range(n):
-            rows = slice(offsets[i], offsets[i + 1])
-            for col in (0, 1):
-                jac[rows, col] = (sims[(col + 1) * n + i] - base[i]) / eps[col]
+        base = np.concatenate(sims[:n])
+        rows, cols, vals = [], [], []
+        for col in (0, 1):
+            column = (np.concatenate(sims[(col + 1) * n:(col + 2) * n]) - base) / eps
+            rows.append(np.arange(self.n_obs))
+            cols.append(np.full(self.n_obs, col))
+            vals.append(column)
         for j, i in enumerate(self.free):
-            rows = slice(offsets[i], offsets[i + 1])
-            jac[rows, 2 + 2 * j] = (sims[3 * n + i] - base[i]) / eps[2]
-            jac[rows, 3 + 2 * j] = (sims[4 * n + i] - base[i]) / eps[3]
-        return jac
+            lo, hi = self.offsets[i], self.offsets[i + 1]
+            for col, k in ((2 + 2 * j, 3), (3 + 2 * j, 4)):
+                rows.append(np.arange(lo, hi))
+                cols.append(np.full(hi - lo, col))
+                vals.append((sims[k * n + i] - base[lo:hi]) / eps)
+        return csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(self.n_obs, z.size))
+
+    def global_covariance(self, z: np.ndarray, resid: np.ndarray) -> np.ndarray:
+        """Covariance of ``(ln a, ln b)``: ``s^2`` times the top-left block of
+        ``(J'J)^+``, by the Schur complement over the windows' 2 x 2 nuisance blocks."""
+        jac = self.jacobian(z).tocsc()
+        g = jac[:, :2].toarray()
+        info = g.T @ g
+        for j, i in enumerate(self.free):
+            lo, hi = self.offsets[i], self.offsets[i + 1]
+            nj = jac[lo:hi, 2 + 2 * j:4 + 2 * j].toarray()
+            cross = g[lo:hi].T @ nj
+            info -= cross @ np.linalg.pinv(nj.T @ nj) @ cross.T
+        s2 = float(resid @ resid) / max(1, self.n_obs - z.size)
+        return s2 * np.linalg.pinv(info)
 
     def grid_start(self, a: float, b: float, factor: float = 4.0, n: int = 7) -> tuple[float, float]:
         """Best ``(a, b)`` on a log-spaced grid around ``(a, b)``, nuisances at their guesses."""
         grid = np.exp(np.linspace(-math.log(factor), math.log(factor), n))
         pairs = [(a * fa, b * fb) for fa in grid for fb in grid]
-        nlog = len(self.grids)
-        which = np.tile(np.arange(nlog), len(pairs))
-        aa = np.repeat([p[0] for p in pairs], nlog)
-        bb = np.repeat([p[1] for p in pairs], nlog)
+        nw = len(self.grids)
+        which = np.tile(np.arange(nw), len(pairs))
+        aa = np.repeat([p[0] for p in pairs], nw)
+        bb = np.repeat([p[1] for p in pairs], nw)
         d0 = np.tile([g.d0 for g in self.grids], len(pairs))
         v0 = np.tile([g.v0 for g in self.grids], len(pairs))
         sims = _simulate_batch(self.grids, which, aa, bb, d0, v0)
         costs = [
-            sum(float(np.sum((sims[p * nlog + i] - g.d_meas) ** 2)) for i, g in enumerate(self.grids))
+            sum(float(np.sum((sims[p * nw + i] - g.d_meas) ** 2)) for i, g in enumerate(self.grids))
             for p in range(len(pairs))
         ]
         return pairs[int(np.argmin(costs))]
@@ -669,6 +723,7 @@ class DragFit:
     simulated: list[np.ndarray]
     n: int
     cost_evaluations: int
+    windows: int
 
 
 def fit_drag(
@@ -677,6 +732,7 @@ def fit_drag(
     surface_tol: float = 0.1,
     progress: bool = False,
     rates: DrifterParams | None = None,
+    window: float = 60.0,
 ) -> DragFit:
     """Output-error fit of ``k_uF/m`` and ``k/m`` to the depth records.
 
@@ -694,29 +750,34 @@ def fit_drag(
     rates : DrifterParams, optional
         Pump and valve rates (``k_p``, ``k_pq``, ``k_dp``, ``dp0``) used to place the
         stop inside a sample where the actuator reached its target (``base`` if None).
+    window : float
+        Length [s] of the windows each log is cut into, each with its own initial state
+        unless it starts at rest at the surface (``inf``: one window per log).
     """
-    problem = _DragProblem(logs, surface_tol, rates if rates is not None else base)
+    problem = _DragProblem(logs, surface_tol, rates if rates is not None else base, window)
     if progress:
-        print(f"  drag fit: {len(logs)} log(s), {problem.n_obs} samples", file=sys.stderr)
+        print(f"  drag fit: {len(logs)} log(s), {problem.n_obs} samples, "
+              f"{len(problem.grids)} window(s)", file=sys.stderr)
     a0, b0 = problem.grid_start(base.k_uF / base.m, base.k / base.m)
     sol = least_squares(problem.residual, problem.start(a0, b0), jac=problem.jacobian,
                         method="trf", x_scale="jac", xtol=1e-8, ftol=1e-6)
-    cov = _covariance(problem.jacobian(sol.x), sol.fun, problem.n_obs)
-    sims = problem.depths(sol.x)
-    per_log = [math.sqrt(float(np.mean((s - g.d_meas) ** 2)))
-               for s, g in zip(sims, problem.grids, strict=True)]
+    cov = problem.global_covariance(sol.x, sol.fun)
+    sims = problem.log_depths(sol.x)
+    per_log = [math.sqrt(float(np.mean((s - log.depth) ** 2)))
+               for s, log in zip(sims, logs, strict=True)]
     if progress:
         print(f"  drag fit: done after {sol.nfev} evaluations", file=sys.stderr)
     return DragFit(
         a=math.exp(sol.x[0]),
         b=math.exp(sol.x[1]),
-        cov_log=cov[:2, :2],
+        cov_log=cov,
         correlation=_corr(cov, 0, 1),
         rms=math.sqrt(float(np.mean(sol.fun**2))),
         rms_per_log=per_log,
         simulated=sims,
         n=problem.n_obs,
         cost_evaluations=int(sol.nfev),
+        windows=len(problem.grids),
     )
 
 
@@ -729,7 +790,7 @@ def simulate_depth(
     estimated from its first samples (0 at rest at the surface).
     """
     ns = max(1, math.ceil(float(np.max(np.diff(log.t))) / MAX_SUBSTEP - 1e-9))
-    grid = _prepare(log, ns, 0.1, params)
+    grid = _prepare(log, ns, 0.1, params, math.inf)[0]
     d = np.array([grid.d0 if d0 is None else d0])
     v = np.array([grid.v0 if v0 is None else v0])
     a, b = np.array([params.k_uF / params.m]), np.array([params.k / params.m])
@@ -885,6 +946,7 @@ def identify(
     *,
     min_valve_span: float = 2.0,
     surface_tol: float = 0.1,
+    window: float = 60.0,
     progress: bool = False,
 ) -> Identification:
     """Estimate ``k``, ``k_uF``, ``k_p``, ``k_pq`` and ``dp0`` from drifter logs.
@@ -897,7 +959,7 @@ def identify(
         logs cannot determine (paper values by default).
     min_valve_span : float
         Depth range [m] valve runs must cover to fit the offset ``dp0``.
-    surface_tol : float
+    surface_tol, window : float
         See :func:`fit_drag`.
     progress : bool
         Print stages to stderr.
@@ -980,7 +1042,8 @@ def identify(
     else:
         # The identified rates place the actuator's stops inside samples for the simulation.
         rates = base.replace(k_p=values["k_p"], k_pq=values["k_pq"], dp0=values["dp0"])
-        drag = fit_drag(logs, base, surface_tol=surface_tol, progress=progress, rates=rates)
+        drag = fit_drag(logs, base, surface_tol=surface_tol, progress=progress, rates=rates,
+                        window=window)
         notes.extend(_drag_results(drag, logs, base, surface_tol, values, ci, method,
                                    residuals, correlation))
 
