@@ -16,7 +16,6 @@ from drifter import __version__
 # Modules that contribute subcommands, in the order ``drifter --help`` lists them.
 COMMAND_MODULES = [
     "drifter.experiments.single",
-    "drifter.experiments.pid_table",
     "drifter.experiments.protocol",
     "drifter.identify",
     "drifter.experiments.tuning",
