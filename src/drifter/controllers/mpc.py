@@ -20,10 +20,9 @@ pump submodel (eq. 10) is the same with ``k_p``. So the valve submodel believes 
 actuator moves at the valve's rate in both directions (timid when it has to brake),
 the pump submodel at the pump's rate in both directions (over-bold when it has to
 sink): the "control extremes" of Sec. III-A. A first-order lag ``(u_c - x3) / tau``
-without a rate bound was tried first and rejected: its speed grows with the size of
-the command, so the MPC issues huge targets the real, rate-limited actuator cannot
-follow, and the dives to 10 m did not settle (``drifter tune mpc`` history in
-docs/controllers.md).
+without a rate bound was tried during development and rejected: its speed grows with
+the size of the command, so the MPC issues targets far beyond what the rate-limited
+actuator can follow, and the dives to 10 m oscillated instead of settling.
 
 As in MCCMPC, a move smaller than ``min_move`` (0.01 unit) holds the actuator instead.
 A failed QP holds the actuator (``u_c = x3``) with a ``warnings.warn``.

@@ -17,7 +17,7 @@ from drifter.metrics import DEFINITIONS
 from drifter.params import DrifterParams
 from drifter.report import markdown_table, write_rows_csv
 
-__all__ = ["COLUMNS", "CONTROLLERS", "add_cli", "run", "run_table"]
+__all__ = ["COLUMNS", "CONTROLLERS", "add_cli", "parse_options", "run", "run_table"]
 
 CONTROLLERS = ("mccmpc", "mpc", "mpc-conservative", "dobc", "pid")
 COLUMNS = [
@@ -72,17 +72,43 @@ def add_cli(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--window", type=float, default=DiveProtocol.window, help="steady window [s]")
     p.add_argument("--params", type=Path, help="drifter TOML; default: the paper's")
     p.add_argument("--csv", type=Path, help="also write the rows to this CSV")
+    p.add_argument("--set", action="append", default=[], metavar="NAME.KEY=VALUE",
+                   help="controller option, e.g. mccmpc.literal=true or mccmpc.R=0.5 (repeatable)")
     p.set_defaults(func=run)
+
+
+def parse_options(items: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``["mccmpc.R=0.5", "mccmpc.literal=true"]`` -> ``{"mccmpc": {"R": 0.5, "literal": True}}``."""
+    options: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        name, dot, option = key.rpartition(".")
+        if not (sep and dot and name and option):
+            raise ValueError(f"--set expects NAME.KEY=VALUE, got {item!r}")
+        low = text.strip().lower()
+        if low in ("true", "false"):
+            value: Any = low == "true"
+        else:
+            try:
+                value = int(text)
+            except ValueError:
+                try:
+                    value = float(text)
+                except ValueError:
+                    raise ValueError(f"--set {item!r}: value must be a number or true/false") from None
+        options.setdefault(name, {})[option] = value
+    return options
 
 
 def run(args: argparse.Namespace) -> int:
     params = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
-    rows = run_table(args.controllers, args.setpoints, args.duration, params, args.window)
+    options = parse_options(args.set)
+    rows = run_table(args.controllers, args.setpoints, args.duration, params, args.window, options)
     rows.sort(key=lambda row: (row["r_m"], list(args.controllers).index(row["controller"])))
     print(markdown_table(rows, COLUMNS))
     print()
     print(f"dive: {args.duration:g} s from rest at the surface, dt = 1 s, exact plant; "
-          f"steady window: last {args.window:g} s")
+          f"steady window: last {args.window:g} s" + (f"; options {options}" if options else ""))
     for key in ("settling_time", "overshoot", "steady_rmse", "switches"):
         print(f"  {key}: {DEFINITIONS[key]}")
     if args.csv:
