@@ -195,22 +195,30 @@ def test_written_logs_are_identified_like_in_memory_ones(tmp_path: Path) -> None
         assert getattr(a.params, name) == pytest.approx(getattr(b.params, name), rel=1e-9)
 
 
-def test_closed_loop_log_rates_from_full_rate_runs_only() -> None:
-    """A PID moves u_c a little every sample: most pump/valve intervals stop inside the
-    sample and move slower than the device rate; only full-rate runs may count."""
-    from drifter.controllers import make_controller
+@pytest.mark.parametrize("controller", ["pid", "dobc", "mccmpc"])
+def test_closed_loop_log_rates_from_full_rate_runs_only(controller: str) -> None:
+    """A controller moves u_c a little every sample: most pump/valve intervals stop inside
+    the sample and move slower than the device rate; only full-rate runs may count. The
+    drifter hovers for minutes with u near 0, where an open-loop simulation drifts with
+    the smallest error: the drag fit's windows must keep it in check."""
+    from drifter.controllers import controller_names, make_controller
     from drifter.simulate import simulate
 
+    if controller not in controller_names():
+        pytest.skip(f"controller {controller!r} not available")
     truth = _truth("mixed")
-    run = simulate(make_controller("pid", truth), [(0, 5.0), (300, 15.0), (600, 8.0)], 900,
-                   params=truth)
+    run = simulate(make_controller(controller, truth), [(0, 5.0), (300, 15.0), (600, 8.0)],
+                   900, params=truth)
     rng = np.random.default_rng(8)
     log = DrifterLog(run.t, run.depth + 0.01 * rng.standard_normal(run.t.size), run.actuator,
                      name="pid")
     result, _ = _identify_quiet([log])
-    for name in NAMES:
-        assert abs(_rel_err(result, truth, name)) < 0.05, (name, result.summary(truth))
-    assert "left out as partial" in result.method["k_p"]
+    # A controller that stops the valve just short of the sample end (DOBC here: 98 % of
+    # the sample) looks like a slower valve; the offset dp0 takes most of that.
+    for name, bound in zip(NAMES, (0.05, 0.05, 0.05, 0.05, 0.10), strict=True):
+        assert abs(_rel_err(result, truth, name)) < bound, (name, result.summary(truth))
+    assert "left out as partial" in result.method["k_p"] + result.method["k_pq"]
+    assert result.residuals["depth"] < 0.012
 
 
 def test_time_gap_splits_log_into_parts_with_own_start() -> None:
