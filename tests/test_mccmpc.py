@@ -156,3 +156,13 @@ def test_infeasible_case_is_dropped_with_a_warning():
     with pytest.warns(RuntimeWarning, match="case b"):
         u_c = ctrl.step(0.0, x, 5.0)
     assert math.isfinite(u_c) and u_c <= P.u_max
+
+
+def test_defaults_are_what_the_tuning_procedure_picks():
+    """``drifter tune mccmpc`` (Sec. IV-B procedure) must reproduce the module's defaults."""
+    from drifter.controllers.mccmpc import DEFAULT_NC, DEFAULT_NP, DEFAULT_R
+    from drifter.experiments.tuning import tune_mccmpc
+
+    best, rows, _ = tune_mccmpc(P, progress=False)
+    assert best == {"Np": DEFAULT_NP, "Nc": DEFAULT_NC, "R": DEFAULT_R}
+    assert len(rows) == 21

@@ -41,3 +41,14 @@ def test_failed_qp_holds_the_actuator_with_a_warning(monkeypatch):
     with pytest.warns(RuntimeWarning, match="holding the actuator"):
         u_c = ctrl.step(0.0, x, 5.0)
     assert u_c == x[2]
+
+
+@pytest.mark.parametrize("name", ["mpc", "mpc-conservative"])
+def test_defaults_are_what_the_sweep_picks(name):
+    """``drifter tune mpc`` / ``mpc-conservative`` over the paper's ranges must give the defaults."""
+    from drifter.controllers.mpc import MPC_CONSERVATIVE_DEFAULTS, MPC_DEFAULTS
+    from drifter.experiments.tuning import tune_mpc
+
+    best, rows = tune_mpc(name, P, progress=False)
+    assert best == (MPC_DEFAULTS if name == "mpc" else MPC_CONSERVATIVE_DEFAULTS)
+    assert all(20 <= r["Np"] <= 30 and 3 <= r["Nc"] <= 10 and 0.2 <= r["R"] <= 1 for r in rows)
