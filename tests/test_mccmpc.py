@@ -166,3 +166,19 @@ def test_defaults_are_what_the_tuning_procedure_picks():
     best, rows, _ = tune_mccmpc(P, progress=False)
     assert best == {"Np": DEFAULT_NP, "Nc": DEFAULT_NC, "R": DEFAULT_R}
     assert len(rows) == 21
+
+
+def test_table_command_runs_with_controller_options(capsys):
+    from drifter.cli import main
+    from drifter.experiments.controller_table import parse_options
+
+    assert parse_options(["mccmpc.literal=true", "mccmpc.R=0.5", "mpc.Nc=4"]) == {
+        "mccmpc": {"literal": True, "R": 0.5}, "mpc": {"Nc": 4}}
+    with pytest.raises(ValueError, match="NAME.KEY=VALUE"):
+        parse_options(["literal=true"])
+    with pytest.raises(ValueError, match="number or true/false"):
+        parse_options(["mccmpc.R=big"])
+    assert main(["table", "--controllers", "mccmpc", "--setpoints", "2", "--duration", "150",
+                 "--window", "50"]) == 0
+    out = capsys.readouterr().out
+    assert "| mccmpc | 2 |" in out and "settling_time:" in out

@@ -358,5 +358,4 @@ class MCCMPC(Controller):
             x3 = float(x[2])
             sol = dataclasses.replace(sol, case="c", u_c=x3, u_v=x3, u_p=x3)
         self.commit(x, sol)
-        self.last_solution = sol
         return sol.u_c

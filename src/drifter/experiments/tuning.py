@@ -24,8 +24,8 @@ DOBC is designed, not searched (see :mod:`drifter.controllers.dobc`); ``drifter 
 dobc`` prints the response over a range of loop bandwidths as a check of the choice.
 
 The defaults in :mod:`drifter.controllers.mccmpc`, :mod:`drifter.controllers.mpc` are the
-picks of this command (``drifter tune mccmpc``, ``drifter tune mpc``); a test runs the
-MCCMPC procedure's final check on the defaults.
+picks of this command (``drifter tune mccmpc``, ``drifter tune mpc``, ``drifter tune
+mpc-conservative``); tests rerun the procedures and check that they pick the defaults.
 """
 
 from __future__ import annotations
