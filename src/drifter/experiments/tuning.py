@@ -168,9 +168,9 @@ def mccmpc_tuning_curves(
     best, _, curves = tune_mccmpc(params, r, duration, progress)
     r_curves = [c for c in curves if c[0].startswith("1 ")]
     np_curves = [c for c in curves if c[0].startswith("2 ")]
-    final = [c for c in curves if c[0].startswith("3 ")
-             and c[0].endswith(f"Np={best['Np']} Nc={best['Nc']} R={best['R']:g}")]
-    return r_curves + np_curves + [(f"final: {final[0][0][4:]}", final[0][1])]
+    tag = f"Np={best['Np']} Nc={best['Nc']} R={best['R']:g}"
+    final = [res for label, res in curves if label.startswith("3 ") and label.endswith(tag)]
+    return r_curves + np_curves + [(f"final: {tag}", final[0])]
 
 
 def tune_mpc(
