@@ -45,7 +45,8 @@ fixes the model:
    (-56 to -470 /s): the linear model moves the actuator to its target within the
    sample, which is what the exact actuator does when the target is reachable.
    Discretized by the closed-form ZOH of :func:`drifter.model.discretize_chain`
-   (same as ``scipy.linalg.expm``, checked in the tests, 200x faster).
+   (the same matrices as ``scipy.linalg.expm``, checked in the tests, in a few
+   microseconds instead of 0.1-0.9 ms).
 3. Rate limits as linear constraints on every predicted move:
    ``-k_p dt (1 - margin) <= du <= f(d') dt (1 - margin)`` with ``d' = max(0, d - |v| dt)``
    (the valve is slowest at the shallowest depth the drifter can reach within the
