@@ -1,0 +1,454 @@
+"""``rate-mpc``: an MPC whose decision is the actuator's rate, one small QP a step.
+
+The binding constraint of this drifter is the rate of its actuator: the valve raises
+``u`` at most at ``f(d)``, the pump lowers it at most at ``k_p``, never both at once.
+Any rate ``w`` in ``[-k_p, f(d)]`` is realised by one device alone (the valve, or the
+pump, running for part of the sample and stopping at the target), so with ``w`` as the
+decision the model is exact about the actuator, and the paper's complementarity
+constraint becomes the sign of one variable: ``w > 0`` valve, ``w < 0`` pump.
+
+Model and prediction
+--------------------
+Over the horizon ``j = 0 .. N-1`` (sample ``dt``) the rate ``w_j`` is constant, so
+``u`` is a ramp: ``u_{j+1} = u_j + w_j dt`` exactly. The mechanics
+``dv/dt = (k_uF u - k v|v|) / m`` are integrated by RK4 (``substeps`` per sample) in a
+CasADi function that also returns the exact Jacobian of the predicted trajectory with
+respect to the rates (compiled once per controller, evaluated in C). Each step
+(real-time iteration, one linearization per sample):
+
+1. nominal rates: the previous plan shifted by one sample (last rate repeated), clipped
+   to the new bounds;
+2. nominal trajectory ``x̄`` from the measured state, and the sensitivities
+   ``G = d d / d w`` along it: the drag is linearized along the previous prediction;
+3. one QP in the rates (and one slack) solved by DAQP, called directly (no wrapper, for
+   speed) and warm-started with the previous active set (dual start);
+4. ``u_c = x3 + w_0 dt``. The plant's actuator stops exactly at ``u_c``; ``w_0`` within
+   its bounds means the target is reached inside the sample. A fractional ``w_0`` (the
+   valve or pump running for part of the sample) is how a 1 Hz controller lands between
+   samples: the time-optimal control switches between samples.
+
+The QP
+------
+Decision ``z = [w_0 .. w_{N-1}, s]``::
+
+    min  sum_j q (d_j - r)^2 + q_t (v_N^2 / v_s^2 + u_N^2 / u_s^2) + rho sum_j w_j^2
+         + rho_s s + rho_s2 s^2
+    s.t. -k_p <= w_j <= f_j                                 (rate bounds)
+         dir * (d_j - r) <= delta + s,   s >= 0             (one-sided overshoot bound)
+         u_min <= u_j <= u_max                              (end stops)
+
+with ``d_j = d̄_j + G_j (w - w̄)``. ``f_j = f(min(d̄_j, d̄_{j+1}))`` is the valve rate at
+the shallower end of interval ``j`` along the predicted depth (``f`` grows with depth,
+so the bound holds over the whole sample; for ``j = 0`` it is also at most ``f`` at the
+measured depth). ``dir`` is the direction of travel of the current depth change (set
+when the setpoint changes: ``sign(r - d)``) and ``delta`` a small allowance (a fraction
+of the step): crossing ``r`` in the direction of travel is a soft constraint with a heavy
+exact (L1) penalty, crossing back is only the quadratic cost. That asymmetry is what
+makes the approach land without bouncing back. Hold (no recent setpoint change) uses the
+same constraint with the last direction, which is harmless at rest.
+
+Deviations and choices (see ``docs/rate_mpc.md``)
+-------------------------------------------------
+- The model's actuator moves as a ramp at ``w_j`` over the sample; the plant moves at
+  the full device rate and stops at the target. The difference in the mean actuator
+  output over a sample is at most ``|w_0| dt / 2`` and is corrected by feedback.
+- The surface is not in the model: for ``r = 0`` the prediction may go above the
+  surface; the plant stops the drifter there and the controller then holds ``u ~ 0``.
+- A rate whose move ``|w_0| dt`` is below ``min_move`` (default 0.005 unit) is not
+  issued (the actuator holds): the simulated sensors are exact, and without it the
+  controller keeps correcting 1e-9 m errors with 1e-12 unit reversals that no valve
+  could make.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import daqp
+import numpy as np
+
+from drifter.controllers.base import Controller, register_controller
+from drifter.params import DrifterParams
+
+__all__ = ["Prediction", "RateMPC", "interval_coefficients", "predict"]
+
+_INF = 1e9
+
+
+def interval_coefficients(alpha: np.ndarray, h: float) -> tuple[np.ndarray, ...]:
+    """Exact discretisation of ``v' = -alpha v + g(t)`` over one sample of length ``h``.
+
+    For ``v' = -alpha v + b + beta w t`` (``t`` from the start of the sample)::
+
+        v(h) = E v0 + psi0 b + beta chi0 w
+        d(h) = d0 + psi0 v0 + chi0 b + beta chi1 w
+
+    with ``E = exp(-alpha h)``, ``psi0 = (1 - E) / alpha``, ``chi0 = (h - psi0) / alpha``,
+    ``chi1 = (h^2 / 2 - chi0) / alpha`` (Taylor series for small ``alpha h``, where these
+    forms cancel).
+
+    Parameters
+    ----------
+    alpha : ndarray, shape (N,)
+        Linearised drag rate per sample [1/s], ``>= 0``.
+    h : float
+        Sample time [s].
+
+    Returns
+    -------
+    E, psi0, chi0, chi1 : ndarray, shape (N,)
+    """
+    a = np.asarray(alpha, dtype=float)
+    ah = a * h
+    small = ah < 1e-2
+    safe = np.where(small, 1.0, a)
+    E = np.exp(-ah)
+    psi0 = np.where(small, h * (1 - ah / 2 + ah**2 / 6 - ah**3 / 24), -np.expm1(-ah) / safe)
+    chi0 = np.where(small, h * h * (0.5 - ah / 6 + ah**2 / 24 - ah**3 / 120),
+                    (h - psi0) / safe)
+    chi1 = np.where(small, h**3 * (1 / 6 - ah / 24 + ah**2 / 120 - ah**3 / 720),
+                    (h * h / 2 - chi0) / safe)
+    return E, psi0, chi0, chi1
+
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
+
+
+def _psi0(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``int_0^x exp(-a s) ds = (1 - exp(-a x)) / a`` (``x`` at ``a = 0``)."""
+    safe = np.where(a > 0, a, 1.0)
+    return np.where(a > 0, -np.expm1(-a * x) / safe, x)
+
+
+def _chi0(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``int_0^x psi0(s) ds = (x - psi0(x)) / a`` (Taylor series where it cancels)."""
+    ax = a * x
+    safe = np.where(a > 0, a, 1.0)
+    return np.where(ax < 1e-3, x * x * (0.5 - ax / 6 + ax * ax / 24),
+                    (x - _psi0(a, x)) / safe)
+
+
+def actuator_forcing(alpha: np.ndarray, h: float, w: np.ndarray, up_rate: np.ndarray,
+                     down_rate: float) -> tuple[np.ndarray, ...]:
+    """Response to the plant's actuator move over one sample, and its slope in the rate.
+
+    The plant realises a mean rate ``w`` over a sample of length ``h`` by running one
+    device at its full rate ``R`` (``up_rate`` for the valve, ``down_rate`` for the pump)
+    for ``tau = |w| h / R`` and then holding: ``u(t) = u_j + w h min(t, tau) / tau``.
+    With ``v' = -alpha v + beta u + ...`` this returns, per sample, the forced parts of
+    ``v(h)`` and ``d(h)`` divided by ``beta`` (``Fv``, ``Fd``) and their derivatives in
+    ``w`` (``sv = h psi0(h - tau)``, ``sd = h chi0(h - tau)``). ``F`` is C1 in ``w``
+    (also at ``w = 0``); the integrals over ``[0, tau]`` use 4-point Gauss-Legendre.
+
+    Parameters
+    ----------
+    alpha : ndarray, shape (N,)
+        Linearised drag rate [1/s].
+    h : float
+        Sample time [s].
+    w : ndarray, shape (N,)
+        Mean rates [unit/s].
+    up_rate : ndarray, shape (N,)
+        Valve rate per sample [unit/s].
+    down_rate : float
+        Pump rate [unit/s].
+    """
+    rate = np.where(w > 0, up_rate, down_rate)
+    tau = np.clip(np.abs(w) * h / np.maximum(rate, 1e-12), 0.0, h)
+    rest = h - tau
+    t = 0.5 * tau[:, None] * (1.0 + _GL_X[None, :])  # quadrature nodes on [0, tau]
+    wq = 0.5 * tau[:, None] * _GL_W[None, :]
+    a = alpha[:, None]
+    iv = np.sum(wq * t * np.exp(-a * (h - t)), axis=1)
+    idd = np.sum(wq * t * _psi0(a, h - t), axis=1)
+    ramp_v = np.where(tau > 0, iv / np.where(tau > 0, tau, 1.0), 0.0)
+    ramp_d = np.where(tau > 0, idd / np.where(tau > 0, tau, 1.0), 0.0)
+    sv = h * _psi0(alpha, rest)
+    sd = h * _chi0(alpha, rest)
+    return w * (h * ramp_v + sv), w * (h * ramp_d + sd), sv, sd
+
+
+@dataclass
+class Prediction:
+    """Affine prediction over the horizon: ``y = c + G w`` for each output.
+
+    Attributes
+    ----------
+    d_c, d_G : ndarray, shape (N,), (N, N)
+        Depths at samples ``1 .. N`` [m].
+    v_c, v_G : ndarray, shape (N,), (N, N)
+        Velocities at samples ``1 .. N`` [m/s].
+    u_c, u_G : ndarray, shape (N,), (N, N)
+        Actuator outputs at samples ``1 .. N`` [unit].
+    """
+
+    d_c: np.ndarray
+    d_G: np.ndarray
+    v_c: np.ndarray
+    v_G: np.ndarray
+    u_c: np.ndarray
+    u_G: np.ndarray
+
+
+def predict(x: np.ndarray, v_lin: np.ndarray, w_lin: np.ndarray, up_rate: np.ndarray,
+            params: DrifterParams, h: float) -> Prediction:
+    """Condensed prediction of the drag-linearised model, vectorised (no Python loop).
+
+    Over sample ``j`` the drag ``k v|v|`` is linearised at ``v_lin[j]``:
+    ``k v|v| ~ k (2 |vl| v - vl |vl|)``, so ``v' = -alpha_j v + beta u + c_j`` with
+    ``alpha_j = 2 k |vl| / m``, ``c_j = k vl |vl| / m``, ``beta = k_uF / m``. The actuator
+    moves as the plant's does (full device rate, then hold; :func:`actuator_forcing`),
+    linearised in the rate at ``w_lin``; ``u_{j+1} = u_j + w_j h`` exactly. Each sample
+    is discretised exactly (:func:`interval_coefficients`); products of the ``E_j`` are
+    exponentials of cumulative sums, so the condensed matrices need no recursion.
+
+    Parameters
+    ----------
+    x : ndarray, shape (3,)
+        Measured state [m, m/s, unit].
+    v_lin : ndarray, shape (N,)
+        Linearisation velocities per sample [m/s].
+    w_lin : ndarray, shape (N,)
+        Linearisation rates per sample [unit/s].
+    up_rate : ndarray, shape (N,)
+        Valve rate per sample [unit/s].
+    params : DrifterParams
+    h : float
+        Sample time [s].
+    """
+    n = v_lin.size
+    beta = params.k_uF / params.m
+    alpha = 2.0 * params.k * np.abs(v_lin) / params.m
+    c = params.k * v_lin * np.abs(v_lin) / params.m
+    E, psi0, chi0, chi1 = interval_coefficients(alpha, h)
+    Fv, Fd, sv, sd = actuator_forcing(alpha, h, w_lin, up_rate, params.k_p)
+    d0, v0, u0 = float(x[0]), float(x[1]), float(x[2])
+    strict = np.tri(n, n, -1)  # [i < j]
+    # Actuator: u_j = u0 + h sum_{i<j} w_i (samples 0..N-1), u_N likewise.
+    u_G_start = h * strict
+    # Velocity input over sample l: psi0_l (beta u_l + c_l) + beta Fv_l(w_l), linearised.
+    M = beta * (psi0[:, None] * u_G_start + np.diag(sv))
+    a = psi0 * (beta * u0 + c) + beta * (Fv - sv * w_lin)
+    # Transition from the end of sample l to sample j (>= l + 1): exp(-(C_j - C_{l+1})).
+    C = np.concatenate([[0.0], np.cumsum(alpha * h)])
+    expo = C[1:, None] - C[None, 1:]  # row j-1 (sample j), column l: C_j - C_{l+1}
+    P = np.exp(-np.maximum(expo, 0.0)) * np.tri(n, n, 0)
+    v_c = np.exp(-C[1:]) * v0 + P @ a
+    v_G = P @ M
+    # Depth increments over sample j use v_j (start of sample): v_0 measured, then v_1..
+    vs_c = np.concatenate([[v0], v_c[:-1]])
+    vs_G = np.vstack([np.zeros((1, n)), v_G[:-1]])
+    inc_c = psi0 * vs_c + chi0 * (beta * u0 + c) + beta * (Fd - sd * w_lin)
+    inc_G = psi0[:, None] * vs_G + beta * chi0[:, None] * u_G_start + beta * np.diag(sd)
+    d_c = d0 + np.cumsum(inc_c)
+    d_G = np.cumsum(inc_G, axis=0)
+    u_c = np.full(n, u0)
+    u_G = h * np.tri(n, n, 0)
+    return Prediction(d_c, d_G, v_c, v_G, u_c, u_G)
+
+
+@register_controller("rate-mpc")
+class RateMPC(Controller):
+    """Rate-decision MPC, one DAQP QP per step (real-time iteration).
+
+    Parameters
+    ----------
+    params : DrifterParams
+        The controller's model.
+    dt : float
+        Sample time [s]; also the prediction step.
+    horizon : int
+        Prediction/control horizon ``N`` [samples].
+    q : float
+        Weight on the squared depth error [1/m^2].
+    q_terminal : float
+        Weight on the terminal velocity and actuator (scaled by ``v_scale``, ``u_scale``).
+    rho : float
+        Weight on the squared rates [s^2/unit^2] (regularisation).
+    overshoot_allow : float
+        Allowed crossing of ``r`` in the direction of travel, as a fraction of the step.
+    rho_slack : float
+        Exact penalty on exceeding it [1/m] (plus ``rho_slack`` times the square [1/m^2]).
+    min_move : float
+        Smallest actuator move issued [unit].
+    cold_iterations : int
+        Linearisation passes on the first step after a reset (no previous prediction).
+    """
+
+    name = "rate-mpc"
+
+    def __init__(
+        self,
+        params: DrifterParams,
+        dt: float = 1.0,
+        horizon: int = 40,
+        q: float = 1.0,
+        q_terminal: float = 1.0,
+        rho: float = 1e-4,
+        overshoot_allow: float = 0.0045,
+        rho_slack: float = 1e4,
+        min_move: float = 0.005,
+        v_scale: float = 0.05,
+        u_scale: float = 20.0,
+        cold_iterations: int = 3,
+    ) -> None:
+        if int(horizon) < 2:
+            raise ValueError(f"horizon must be >= 2 samples, got {horizon!r}")
+        for key, value in (("q", q), ("q_terminal", q_terminal), ("rho", rho),
+                           ("overshoot_allow", overshoot_allow), ("rho_slack", rho_slack),
+                           ("min_move", min_move), ("v_scale", v_scale), ("u_scale", u_scale)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"option {key!r} must be finite and >= 0, got {value!r}")
+        if not (q > 0 and rho > 0 and v_scale > 0 and u_scale > 0):
+            raise ValueError("options q, rho, v_scale and u_scale must be > 0")
+        self.n = int(horizon)
+        self.q, self.q_terminal, self.rho = float(q), float(q_terminal), float(rho)
+        self.overshoot_allow, self.rho_slack = float(overshoot_allow), float(rho_slack)
+        self.min_move = float(min_move)
+        self.v_scale, self.u_scale = float(v_scale), float(u_scale)
+        self.cold_iterations = max(1, int(cold_iterations))
+        super().__init__(params, dt)
+        n = self.n
+        # Constant QP pieces.
+        self._reg = 2.0 * self.rho * np.eye(n)
+        self._lo = np.full(n, -params.k_p)
+        # Decision z = [w (n), s]: rates and the overshoot slack.
+        self._nz = n + 1
+        self._z_lo = np.append(self._lo, 0.0)
+        self.last_info: dict[str, float] = {}
+
+    def reset(self) -> None:
+        self._w = np.zeros(self.n)
+        self._d_pred: np.ndarray | None = None
+        self._v_pred: np.ndarray | None = None
+        self._dual: np.ndarray | None = None
+        self._r: float | None = None
+        self._dir = 1.0
+        self._step_size = 1.0
+
+    # -- one step ----------------------------------------------------------------------
+
+    def _step(self, t: float, x: np.ndarray, r: float) -> float:
+        if self._r is None or r != self._r:
+            self._on_new_setpoint(x, r)
+        w = self.plan(x, r)
+        move = w[0] * self.dt
+        if abs(move) < self.min_move:
+            return float(x[2])
+        return float(x[2] + move)
+
+    def _on_new_setpoint(self, x: np.ndarray, r: float) -> None:
+        gap = r - float(x[0])
+        if gap != 0.0:
+            self._dir = math.copysign(1.0, gap)
+        self._step_size = max(abs(gap), 1e-3)
+        self._r = r
+        self._dual = None  # the old active set belongs to another problem
+
+    def plan(self, x: np.ndarray, r: float) -> np.ndarray:
+        """Solve the QP from the measured state; return the planned rates (N,) [unit/s].
+
+        Stores the plan and its prediction (the next step's linearisation) in the
+        controller, and solver facts in ``last_info``.
+        """
+        x = np.asarray(x, dtype=float)
+        passes = 1
+        if self._v_pred is None:
+            # Cold start: no previous prediction; linearise at the measured velocity and
+            # iterate a few times on this first step.
+            self._v_pred = np.full(self.n, float(x[1]))
+            self._d_pred = np.full(self.n, float(x[0]))
+            passes = self.cold_iterations
+        for _ in range(passes):
+            w, pred = self._iterate(x, r)
+            self._d_pred = pred.d_c + pred.d_G @ w
+            self._v_pred = pred.v_c + pred.v_G @ w
+            self._w = w
+        return self._w
+
+    def _iterate(self, x: np.ndarray, r: float) -> tuple[np.ndarray, Prediction]:
+        n, p = self.n, self.params
+        # Previous prediction shifted by one sample: linearisation velocities at the
+        # sample midpoints, depths for the valve bounds.
+        v_prev = np.concatenate([[x[1]], self._v_pred[1:], self._v_pred[-1:]])
+        v_lin = 0.5 * (v_prev[:-1] + v_prev[1:])
+        d_prev = np.concatenate([[x[0]], self._d_pred[1:], self._d_pred[-1:]])
+        hi = self._valve_bounds(d_prev)
+        w_lin = np.clip(np.append(self._w[1:], self._w[-1]), self._lo, hi)
+        pred = predict(x, v_lin, w_lin, hi, p, self.dt)
+        H, f = self._cost(pred, r)
+        A, b_lo, b_hi = self._constraints(pred, float(x[2]), r)
+        lower = np.concatenate([self._z_lo, b_lo])
+        upper = np.concatenate([hi, [_INF], b_hi])
+        z, flag = self._solve(H, f, A, lower, upper)
+        if z is None:
+            # Should not happen (the slacks keep the QP feasible); hold the actuator.
+            z = np.zeros(self._nz)
+        self.last_info = {"flag": float(flag), "slack": float(z[n])}
+        return np.clip(z[:n], self._lo, hi), pred
+
+    # -- QP data -------------------------------------------------------------------------
+
+    def _valve_bounds(self, d_path: np.ndarray) -> np.ndarray:
+        """Valve rate bound per sample [unit/s]: ``f`` at the shallower end of the sample."""
+        p = self.params
+        shallow = np.maximum(np.minimum(d_path[:-1], d_path[1:]), 0.0)
+        return p.k_pq * np.sqrt(np.maximum(0.0, p.k_dp * shallow + p.dp0))
+
+    def _cost(self, pred: Prediction, r: float) -> tuple[np.ndarray, np.ndarray]:
+        n = self.n
+        G, e = pred.d_G, pred.d_c - r
+        gv, cv = pred.v_G[-1], pred.v_c[-1]
+        gu, cu = pred.u_G[-1], pred.u_c[-1]
+        qv = self.q_terminal / self.v_scale**2
+        qu = self.q_terminal / self.u_scale**2
+        H = np.zeros((self._nz, self._nz))
+        H[:n, :n] = 2.0 * (self.q * (G.T @ G) + qv * np.outer(gv, gv) + qu * np.outer(gu, gu))
+        H[:n, :n] += self._reg
+        H[n, n] = 2.0 * self.rho_slack
+        f = np.zeros(self._nz)
+        f[:n] = 2.0 * (self.q * (G.T @ e) + qv * cv * gv + qu * cu * gu)
+        f[n] = self.rho_slack
+        return H, f
+
+    def _constraints(self, pred: Prediction, u0: float, r: float):
+        p, n, nz = self.params, self.n, self._nz
+        # Overshoot in the direction of travel: dir * (d - r) - s <= allow.
+        allow = self.overshoot_allow * self._step_size
+        A_os = np.zeros((n, nz))
+        A_os[:, :n] = self._dir * pred.d_G
+        A_os[:, n] = -1.0
+        rows, lo, hi = [A_os], [np.full(n, -_INF)], [allow - self._dir * (pred.d_c - r)]
+        # End stops only when reachable within the horizon (keeps the QP small).
+        reach = n * self.dt * max(p.k_p, p.valve_rate(1e4))
+        if u0 + reach > p.u_max or u0 - reach < p.u_min:
+            A_u = np.zeros((n, nz))
+            A_u[:, :n] = pred.u_G
+            rows.append(A_u)
+            lo.append(p.u_min - pred.u_c)
+            hi.append(p.u_max - pred.u_c)
+        return np.vstack(rows), np.concatenate(lo), np.concatenate(hi)
+
+    def _solve(self, H: np.ndarray, f: np.ndarray, A: np.ndarray, lower: np.ndarray,
+               upper: np.ndarray) -> tuple[np.ndarray | None, int]:
+        # DAQP called directly (not via qp.solve_qp) for speed; the first n + 1 bounds are
+        # simple bounds. Warm start: the previous multipliers shifted by one sample.
+        kwargs = {}
+        if self._dual is not None and self._dual.size == lower.size:
+            kwargs["dual_start"] = self._dual
+        z, _, flag, info = daqp.solve(H, f, A, upper, lower, **kwargs)
+        if flag not in (1, 2):
+            self._dual = None
+            return None, flag
+        self._dual = self._shift(np.asarray(info["lam"]))
+        return np.asarray(z), flag
+
+    def _shift(self, lam: np.ndarray) -> np.ndarray:
+        n = self.n
+        out = lam.copy()
+        # Blocks of n: rate bounds [0, n), slack [n], then the general rows in blocks of n.
+        out[: n - 1] = lam[1:n]
+        for start in range(n + 1, lam.size, n):
+            out[start:start + n - 1] = lam[start + 1:start + n]
+        return out
