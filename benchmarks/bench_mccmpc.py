@@ -8,16 +8,25 @@ solves the same problem from the same state and controller memory. Both times in
 building the step's problem (linearization, ZOH, prediction matrices). Prints median
 and p99 of each, their ratio, and how often the NLP failed or found a worse cost.
 Goals on this machine (issue 3): MCCMPC median <= 0.3 ms, NLP / MCCMPC >= 30x.
+
+BLAS runs single-threaded (set below unless already set in the environment), as on an
+embedded controller: multi-threaded BLAS threads spin after IPOPT's calls and steal the
+shared cores from whatever is timed next. The two solvers are timed in separate passes
+over the same recorded steps (see :func:`drifter.controllers.nlp.compute_time_comparison`).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
-import numpy as np
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from drifter.controllers.nlp import compute_time_comparison
+import numpy as np  # noqa: E402  (after the thread settings)
+
+from drifter.controllers.nlp import compute_time_comparison  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

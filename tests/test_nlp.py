@@ -58,3 +58,15 @@ def test_wrong_horizon_is_refused():
     ctrl, probs = _problems(n=1)
     with pytest.raises(ValueError, match="Nc"):
         ComplementarityNLP(ctrl.Nc + 1).solve(probs[0][0])
+
+
+def test_restored_memory_rebuilds_the_same_problem():
+    ctrl, _ = _problems(n=5)
+    x = np.array([1.0, 0.05, 6.0])
+    snapshot = ctrl.memory()
+    first = ctrl.problem(x, 4.0)
+    ctrl.commit(x, ctrl.solve(first))
+    ctrl.restore(snapshot)
+    again = ctrl.problem(x, 4.0)
+    np.testing.assert_array_equal(first.e0, again.e0)
+    np.testing.assert_array_equal(first.Phi_v, again.Phi_v)

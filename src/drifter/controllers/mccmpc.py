@@ -353,6 +353,17 @@ class MCCMPC(Controller):
         else:
             self._u_prev = (x3, x3)
 
+    def memory(self) -> tuple:
+        """Snapshot of the internal memory (previous state and inputs) for :meth:`restore`."""
+        x_prev = None if self._x_prev is None else self._x_prev.copy()
+        return (x_prev, self._u_prev)
+
+    def restore(self, memory: tuple) -> None:
+        """Set the internal memory from a :meth:`memory` snapshot (e.g. to re-solve a step)."""
+        x_prev, u_prev = memory
+        self._x_prev = None if x_prev is None else np.array(x_prev, dtype=float)
+        self._u_prev = u_prev
+
     def _step(self, t: float, x: np.ndarray, r: float) -> float:
         sol = self.solve(self.problem(x, r))
         if sol.case != "c" and abs(sol.u_c - x[2]) < self.min_move:

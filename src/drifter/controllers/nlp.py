@@ -191,9 +191,13 @@ def compute_time_comparison(
 ) -> dict[str, Any]:
     """Per-step compute time of MCCMPC (three QPs) and of the NLP on the same states.
 
-    MCCMPC drives the exact plant from rest at the surface to ``setpoint``; at every
-    step the NLP solves the same :class:`StepProblem` (built from the same state and
-    memory, timed the same way: problem build + solve).
+    MCCMPC drives the exact plant from rest at the surface to ``setpoint``; every step
+    is timed (problem build + three cases) and its state and controller memory are
+    recorded. Then, for each recorded step, the NLP solves the same
+    :class:`StepProblem`, rebuilt from the same state and memory, timed the same way
+    (problem build + solve). The two are timed in separate passes over the same steps
+    so that neither solver's leftovers (caches, BLAS threads spinning after IPOPT) land
+    in the other's timings.
 
     Returns
     -------
@@ -216,20 +220,27 @@ def compute_time_comparison(
     # One untimed call of each first: caches, lazy imports and CasADi's first-call setup.
     nlp.solve(ctrl.problem(x, setpoint))
     ctrl.solve(ctrl.problem(x, setpoint))
+    steps = []
     for k in range(n):
+        memory = ctrl.memory()
         t0 = time.perf_counter()
         sol = ctrl.solve(ctrl.problem(x, setpoint))
         t1 = time.perf_counter()
-        nsol = nlp.solve(ctrl.problem(x, setpoint))
-        t2 = time.perf_counter()
+        steps.append((x, memory))
         ctrl.commit(x, sol)
         out["t"][k] = k * ctrl.dt
-        out["mccmpc_s"][k], out["nlp_s"][k] = t1 - t0, t2 - t1
+        out["mccmpc_s"][k] = t1 - t0
         out["cost_qp"][k] = min(sol.costs.values())
-        out["cost_nlp"][k], out["nlp_ok"][k] = nsol.cost, nsol.ok
         x = plant.step(x, sol.u_c, ctrl.dt)
+    for k, (x, memory) in enumerate(steps):
+        ctrl.restore(memory)
+        t0 = time.perf_counter()
+        nsol = nlp.solve(ctrl.problem(x, setpoint))
+        t1 = time.perf_counter()
+        out["nlp_s"][k] = t1 - t0
+        out["cost_nlp"][k], out["nlp_ok"][k] = nsol.cost, nsol.ok
         if progress and k % 10 == 0:
-            print(f"\r  timing step {k}/{n}", end="", file=sys.stderr, flush=True)
+            print(f"\r  NLP on step {k}/{n}", end="", file=sys.stderr, flush=True)
     if progress:
         print(file=sys.stderr)
     for name in ("mccmpc", "nlp"):
