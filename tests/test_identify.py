@@ -249,3 +249,13 @@ def test_actuator_beyond_configured_limits_is_reported() -> None:
     result, notes = _identify_quiet(logs, narrow)
     assert any("beyond the configured limits" in n for n in notes)
     assert (result.params.u_min, result.params.u_max) == (-150.0, 150.0)
+
+
+def test_logs_of_two_drifters_are_flagged() -> None:
+    """Pump runs at two rates: the faster (here the few runs of a second drifter) is the
+    envelope, the many slower runs are left out, and a warning asks why."""
+    one = run_protocol(_truth("all-10%"), noise=0.01, seed=14, levels=(80.0, 160.0))
+    other = run_protocol(_truth("all+20%"), noise=0.01, seed=15, levels=(120.0,),
+                         flow_test=False)
+    result, notes = _identify_quiet(one + other)
+    assert any("are all logs from one drifter?" in n for n in notes)

@@ -307,6 +307,7 @@ class RateFit:
     rms: float
     n: int
     rejected: int = 0  # runs left out as slower than the device rate (partial samples)
+    rejected_samples: int = 0  # samples in those runs
 
 
 def fit_pump(logs: Sequence[DrifterLog]) -> RateFit | None:
@@ -333,7 +334,8 @@ def fit_pump(logs: Sequence[DrifterLog]) -> RateFit | None:
     half = Z95 * math.sqrt(s2 / sxx)
     k_p = -slope
     return RateFit(k_p, (k_p - half, k_p + half), math.sqrt(float(resid @ resid) / tcat.size),
-                   int(tcat.size), len(stretches) - len(used))
+                   int(tcat.size), len(stretches) - len(used),
+                   sum(s.t.size for s in stretches) - int(tcat.size))
 
 
 # -- valve ---------------------------------------------------------------------------------
@@ -352,6 +354,7 @@ class ValveFit:
     dp0_fitted: bool
     correlation: float
     rejected: int = 0  # runs left out as slower than the valve rate (partial samples)
+    rejected_samples: int = 0  # samples in those runs
 
 
 def fit_valve(
@@ -388,6 +391,7 @@ def fit_valve(
             break
         keep = new
     fit.rejected = len(stretches) - len(used)
+    fit.rejected_samples = sum(s.t.size for s in stretches) - sum(s.t.size for s in used)
     return fit
 
 
@@ -475,50 +479,60 @@ def _profile_dp0(runs: list, k_dp: float, dp_low: float) -> float:
 
 @dataclass
 class _LogGrid:
-    """One window of a log prepared for simulation (samples ``lo .. hi - 1``)."""
+    """One window of a log prepared for simulation: its K intervals and K + 1 samples.
 
-    h: np.ndarray  # (K,) sub-step length [s]
-    u_stage: np.ndarray  # (K, ns, 3) actuator at sub-step start, middle, end [unit]
+    The actuator over interval k is ``u0[k] + du[k] * min(theta / phi[k], 1)`` for the
+    fraction ``theta`` of the interval: linear when ``phi = 1``, a ramp that stops at
+    ``phi`` otherwise (see :func:`_actuator_path`).
+    """
+
+    dt: np.ndarray  # (K,) interval lengths [s]
+    u0: np.ndarray  # (K,) actuator at the interval start [unit]
+    du: np.ndarray  # (K,) actuator change over the interval [unit]
+    phi: np.ndarray  # (K,) fraction of the interval the device ran, in (0, 1]
     d_meas: np.ndarray  # (K + 1,)
     free_start: bool  # initial depth and velocity fitted (else at rest at the surface)
     d0: float
     v0: float
     log_index: int
 
+    @property
+    def u_max(self) -> float:
+        """Largest actuator magnitude in the window [unit]."""
+        return float(np.max(np.abs(np.r_[self.u0, self.u0[-1:] + self.du[-1:]])))
 
-def _actuator_fractions(log: DrifterLog, theta: np.ndarray, rates: DrifterParams) -> np.ndarray:
-    """Actuator ``u(t_k + theta dt_k)`` for every interval k and fraction ``theta``.
+    def stages(self, ns: int) -> np.ndarray:
+        """Actuator at the start, middle and end of each of ``ns`` RK4 sub-steps per
+        interval, shape (K, ns, 3) [unit]."""
+        theta = (np.arange(ns)[:, None] + np.array([0.0, 0.5, 1.0])[None, :]).ravel() / ns
+        g = np.minimum(theta[None, :] / self.phi[:, None], 1.0)
+        return (self.u0[:, None] + self.du[:, None] * g).reshape(-1, ns, 3)
+
+
+def _actuator_path(log: DrifterLog, rates: DrifterParams) -> np.ndarray:
+    """Fraction ``phi`` (K,) of each interval during which the actuator moved.
 
     The target is held from each sample on (zero-order hold), so a device starts at the
     sample and runs at its rate (``rates.k_p``, or ``rates.valve_rate`` at the mean depth
     of the interval) until it reaches the target, then stands still. An interval that
-    moved less than the rate allows thus ramps first and holds after; one that moved as
-    much (or more, rate error or noise) is linear.
-
-    Returns
-    -------
-    ndarray, shape (K, theta.size)
+    moved less than the rate allows ramps for ``phi < 1`` of it and holds after; one that
+    moved as much (or more: rate error or noise) is linear (``phi = 1``).
     """
-    u, dt = log.actuator, np.diff(log.t)
-    du = np.diff(u)
+    dt, du = np.diff(log.t), np.diff(log.actuator)
     mode = actuator_modes(log)
     mid = np.maximum(0.5 * (log.depth[1:] + log.depth[:-1]), 0.0)
     valve = rates.k_pq * np.sqrt(np.maximum(rates.k_dp * mid + rates.dp0, 0.0))
     full = np.where(mode == 1, valve, np.where(mode == -1, rates.k_p, 0.0)) * dt
     with np.errstate(divide="ignore", invalid="ignore"):
         phi = np.where(full > 0, np.abs(du) / full, 1.0)
-    partial = (mode != 0) & (phi < 0.99)
-    g = np.broadcast_to(theta, (du.size, theta.size)).copy()
-    g[partial] = np.minimum(theta[None, :] / phi[partial, None], 1.0)
-    return u[:-1, None] + du[:, None] * g
+    phi = np.where((mode != 0) & (phi < 0.99), phi, 1.0)
+    return np.clip(phi, 1e-6, 1.0)
 
 
-def _prepare(log: DrifterLog, ns: int, surface_tol: float, rates: DrifterParams,
-             window: float, log_index: int = 0) -> list[_LogGrid]:
+def _prepare(log: DrifterLog, surface_tol: float, rates: DrifterParams, window: float,
+             log_index: int = 0) -> list[_LogGrid]:
     """Cut ``log`` into windows of about ``window`` s, each ready for simulation."""
-    theta = (np.arange(ns)[:, None] + np.array([0.0, 0.5, 1.0])[None, :]).ravel() / ns
-    u_stage = _actuator_fractions(log, theta, rates).reshape(-1, ns, 3)
-    h = np.diff(log.t) / ns
+    dt, du, phi = np.diff(log.t), np.diff(log.actuator), _actuator_path(log, rates)
     grids = []
     for lo, hi in _window_bounds(log.t, window):
         at_rest = log.depth[lo] < surface_tol and log.actuator[lo] <= 0.0
@@ -530,7 +544,8 @@ def _prepare(log: DrifterLog, ns: int, surface_tol: float, rates: DrifterParams,
                 m = min(6, hi - lo)
                 v0 = float(np.polyfit(log.t[lo:lo + m] - log.t[lo], log.depth[lo:lo + m], 1)[0])
         d0 = 0.0 if at_rest else float(max(log.depth[lo], 0.0))
-        grids.append(_LogGrid(h[lo:hi - 1], u_stage[lo:hi - 1], log.depth[lo:hi].copy(),
+        k = slice(lo, hi - 1)
+        grids.append(_LogGrid(dt[k], log.actuator[k], du[k], phi[k], log.depth[lo:hi].copy(),
                               not at_rest, d0, v0, log_index))
     return grids
 
@@ -551,6 +566,20 @@ def _window_bounds(t: np.ndarray, window: float) -> list[tuple[int, int]]:
     return list(zip(edges, edges[1:] + [n], strict=True))
 
 
+def _substeps(grids: Sequence[_LogGrid], which: np.ndarray, a: np.ndarray, b: np.ndarray,
+              v0: np.ndarray) -> int:
+    """RK4 sub-steps per interval: at most ``MAX_SUBSTEP`` s, and ``h * lambda <= 1``
+    for the drag's rate ``lambda = 2 b |v|``. ``|v|`` never exceeds the larger of
+    ``|v0|`` and the terminal speed at the largest ``|u|`` (drag slows anything faster),
+    so the bound holds for the whole run: RK4 stays accurate and stable for any
+    parameters the optimiser tries."""
+    max_dt = max(float(np.max(grids[i].dt)) for i in set(which.tolist()))
+    umax = np.array([grids[i].u_max for i in which])
+    lam = np.max(np.maximum(2.0 * b * np.abs(v0), 2.0 * np.sqrt(a * b * umax)))
+    return int(min(64, max(math.ceil(max_dt / MAX_SUBSTEP - 1e-9),
+                           math.ceil(max_dt * lam - 1e-9), 1)))
+
+
 def _simulate_batch(
     grids: Sequence[_LogGrid],
     which: np.ndarray,
@@ -559,22 +588,24 @@ def _simulate_batch(
     d0: np.ndarray,
     v0: np.ndarray,
 ) -> list[np.ndarray]:
-    """Simulate many (log, parameter) pairs at once; returns each one's depth samples.
+    """Simulate many (window, parameter) pairs at once; returns each one's depths [m].
 
-    ``which[j]`` is the log index of batch member j, ``a = k_uF/m`` [N/unit/kg],
+    ``which[j]`` is the window index of batch member j, ``a = k_uF/m`` [N/unit/kg],
     ``b = k/m`` [1/m]; ``d0``, ``v0`` initial depth [m] and velocity [m/s]. Fixed-step
-    RK4 with the surface as a constraint (``d < 0`` -> ``d = 0, v = 0``). Logs are
+    RK4 with the surface as a constraint (``d < 0`` -> ``d = 0, v = 0``). Windows are
     padded to a common length with zero-length steps, so one loop serves all.
     """
-    lengths = np.array([g.h.size for g in grids])
-    kmax, ns = int(lengths.max()), grids[0].u_stage.shape[1]
+    ns = _substeps(grids, which, a, b, v0)
+    lengths = np.array([grids[i].dt.size for i in which])
+    kmax = int(lengths.max())
     nb = which.size
     h = np.zeros((kmax, nb))
     au = np.zeros((kmax, ns, 3, nb))
+    stages = {i: grids[i].stages(ns) for i in set(which.tolist())}
     for j, i in enumerate(which):
-        n = lengths[i]
-        h[:n, j] = grids[i].h
-        au[:n, :, :, j] = a[j] * grids[i].u_stage
+        n = lengths[j]
+        h[:n, j] = grids[i].dt / ns
+        au[:n, :, :, j] = a[j] * stages[i]
     d, v = d0.astype(float).copy(), v0.astype(float).copy()
     out = np.empty((kmax + 1, nb))
     out[0] = d
@@ -595,7 +626,7 @@ def _simulate_batch(
             d = np.where(above, 0.0, d)
             v = np.where(above, 0.0, v)
         out[k + 1] = d
-    return [out[: lengths[i] + 1, j] for j, i in enumerate(which)]
+    return [out[: lengths[j] + 1, j] for j in range(nb)]
 
 
 class _DragProblem:
@@ -608,11 +639,9 @@ class _DragProblem:
 
     def __init__(self, logs: Sequence[DrifterLog], surface_tol: float,
                  rates: DrifterParams, window: float) -> None:
-        max_dt = max(float(np.max(np.diff(log.t))) for log in logs)
-        self.ns = max(1, math.ceil(max_dt / MAX_SUBSTEP - 1e-9))
         self.n_logs = len(logs)
         self.grids = [g for i, log in enumerate(logs)
-                      for g in _prepare(log, self.ns, surface_tol, rates, window, i)]
+                      for g in _prepare(log, surface_tol, rates, window, i)]
         self.free = [i for i, g in enumerate(self.grids) if g.free_start]
         self.n_obs = sum(g.d_meas.size for g in self.grids)
         self.offsets = np.cumsum([0] + [g.d_meas.size for g in self.grids])
@@ -703,11 +732,11 @@ class _DragProblem:
         d0 = np.tile([g.d0 for g in self.grids], len(pairs))
         v0 = np.tile([g.v0 for g in self.grids], len(pairs))
         sims = _simulate_batch(self.grids, which, aa, bb, d0, v0)
-        costs = [
+        costs = np.array([
             sum(float(np.sum((sims[p * nw + i] - g.d_meas) ** 2)) for i, g in enumerate(self.grids))
             for p in range(len(pairs))
-        ]
-        return pairs[int(np.argmin(costs))]
+        ])
+        return pairs[int(np.argmin(np.where(np.isfinite(costs), costs, np.inf)))]
 
 
 @dataclass
@@ -789,8 +818,7 @@ def simulate_depth(
     ``d0``/``v0`` default to the log's first depth (0 at the surface) and a velocity
     estimated from its first samples (0 at rest at the surface).
     """
-    ns = max(1, math.ceil(float(np.max(np.diff(log.t))) / MAX_SUBSTEP - 1e-9))
-    grid = _prepare(log, ns, 0.1, params, math.inf)[0]
+    grid = _prepare(log, 0.1, params, math.inf)[0]
     d = np.array([grid.d0 if d0 is None else d0])
     v = np.array([grid.v0 if v0 is None else v0])
     a, b = np.array([params.k_uF / params.m]), np.array([params.k / params.m])
@@ -902,6 +930,16 @@ def _left_out(fit: RateFit | ValveFit) -> str:
     return f"; {fit.rejected} slower run(s) left out as partial" if fit.rejected else ""
 
 
+def _mostly_partial(device: str, fit: RateFit | ValveFit) -> list[str]:
+    """A warning when the runs left out as slower outnumber the ones used."""
+    if fit.rejected_samples <= fit.n:
+        return []
+    return [f"most {device} samples ({fit.rejected_samples} of {fit.rejected_samples + fit.n}) "
+            f"moved slower than the fastest {device} runs and were left out: either the "
+            "actuator stopped inside most samples (closed-loop log; the rate then rests on "
+            f"{fit.n} samples) or the {device} rate varies (are all logs from one drifter?)"]
+
+
 def _log_ci(value: float, sigma_log: float) -> tuple[float, float]:
     """95 % interval of a positive estimate whose logarithm has std ``sigma_log``."""
     half = min(Z95 * sigma_log, 700.0)  # exp overflows beyond ~709: the interval is (0, inf)
@@ -1003,6 +1041,7 @@ def identify(
     else:
         values["k_p"], ci["k_p"] = pump.value, pump.ci
         method["k_p"] = f"slope of actuator over pump runs ({pump.n} samples{_left_out(pump)})"
+        notes.extend(_mostly_partial("pump", pump))
         residuals["pump"] = pump.rms
 
     valve = fit_valve(logs, base.k_dp, base.dp0, min_span=min_valve_span)
@@ -1016,6 +1055,7 @@ def identify(
         residuals["valve"] = valve.rms
         method["k_pq"] = (f"valve runs, u' = k_pq sqrt(k_dp d + dp0) ({valve.n} samples"
                           f"{_left_out(valve)})")
+        notes.extend(_mostly_partial("valve", valve))
         if valve.dp0_fitted:
             method["dp0"] = method["k_pq"]
             correlation["k_pq,dp0"] = valve.correlation

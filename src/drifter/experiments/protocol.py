@@ -251,6 +251,10 @@ def run(args: argparse.Namespace) -> int:
                         max_depth=args.max_depth, flow_test=not args.no_flow,
                         actuator_noise=args.actuator_noise, progress=True)
     args.out.mkdir(parents=True, exist_ok=True)
+    stale = sorted(set(p.name for p in args.out.glob("*.csv")) - {f"{lg.name}.csv" for lg in logs})
+    if stale:
+        # A glob over the directory would mix these with the new drifter's logs.
+        print(f"note: {args.out} also holds {stale}, not from this run", file=sys.stderr)
     for log in logs:
         path = write_log(log, args.out / f"{log.name}.csv")
         print(f"{path}  ({len(log)} samples)")
