@@ -1007,6 +1007,8 @@ def identify(
     Identification
     """
     base = base_params if base_params is not None else DrifterParams()
+    if not window >= 10.0:
+        raise ValueError(f"window must be >= 10 s (or inf), got {window!r}")
     logs = [log if isinstance(log, DrifterLog) else read_log(log) for log in logs]
     if not logs:
         raise ValueError("identify needs at least one log")
@@ -1114,6 +1116,9 @@ def add_cli(subparsers: Any) -> None:
                         help="TOML of the true parameters (simulated logs): print the errors")
     parser.add_argument("--min-valve-span", type=float, default=2.0,
                         help="depth range [m] of valve runs needed to fit dp0 (2)")
+    parser.add_argument("--window", type=float, default=60.0,
+                        help="drag fit window [s], each with its own initial state (60; "
+                        "'inf': one per log)")
     parser.add_argument("--no-plot", action="store_true", help="skip the PNG")
     parser.set_defaults(func=run)
 
@@ -1128,7 +1133,8 @@ def run(args: Any) -> int:
     with warnings.catch_warnings():
         # The warnings are part of the printed summary; do not print them twice.
         warnings.simplefilter("ignore", IdentificationWarning)
-        result = identify(logs, base, min_valve_span=args.min_valve_span, progress=True)
+        result = identify(logs, base, min_valve_span=args.min_valve_span, window=args.window,
+                          progress=True)
     print(result.summary(base))
     if args.truth:
         truth = DrifterParams.from_toml(args.truth)
