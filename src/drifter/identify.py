@@ -899,29 +899,36 @@ class Identification:
         return "\n".join(lines)
 
     def plot(self, path: str | Path) -> Path:
-        """Measured vs simulated depth (and the actuator) of every log, saved as PNG."""
+        """Measured vs simulated depth with the actuator (left) and the depth residual
+        (right) of every log, saved as PNG."""
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
         n = len(self.logs)
-        fig, axes = plt.subplots(n, 1, figsize=(9, 2.6 * n + 0.6), squeeze=False)
-        for ax, log, sim in zip(axes[:, 0], self.logs, self.simulated or [None] * n, strict=True):
+        fig, axes = plt.subplots(n, 2, figsize=(12, 2.6 * n + 0.6), squeeze=False,
+                                 gridspec_kw={"width_ratios": [2, 1]})
+        sims = self.simulated or [None] * n
+        for (ax, res), log, sim in zip(axes, self.logs, sims, strict=True):
             ax.plot(log.t, log.depth, ".", ms=2, color="0.4", label="measured depth")
             if sim is not None:
                 ax.plot(log.t, sim, "-", lw=1.2, color="C0", label="simulated (identified)")
+                res.plot(log.t, 100.0 * (log.depth - sim), ".", ms=2, color="C3")
+            res.axhline(0.0, color="k", lw=0.6)
+            res.set_ylabel("measured - sim. [cm]")
             ax.invert_yaxis()
             ax.set_ylabel("depth [m]")
             ax.set_title(log.name, fontsize="small")
             twin = ax.twinx()
-            twin.plot(log.t, log.actuator, "-", lw=0.8, color="C1", label="actuator u")
+            twin.plot(log.t, log.actuator, "-", lw=0.8, color="C1")
             twin.set_ylabel("actuator [unit]", color="C1")
             ax.legend(loc="lower left", fontsize="x-small")
         axes[-1, 0].set_xlabel("time [s]")
+        axes[-1, 1].set_xlabel("time [s]")
         fig.tight_layout()
         path = Path(path)
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=100)
         plt.close(fig)
         return path
 
