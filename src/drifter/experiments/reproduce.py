@@ -202,13 +202,38 @@ def _tuning_figure(folder: Path, params: DrifterParams) -> Path:
     return path
 
 
+def _measure_alone(params: DrifterParams) -> dict[str, Any]:
+    """``compute_time_comparison`` in a fresh process with single-threaded BLAS.
+
+    Multi-threaded BLAS threads keep spinning after each IPOPT call and would be
+    charged to the next QP step; the thread count is read when numpy is first imported,
+    hence a new (spawned) process.
+    """
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from drifter.controllers.nlp import compute_time_comparison
+
+    names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {name: os.environ.get(name) for name in names}
+    os.environ.update(dict.fromkeys(names, "1"))
+    try:
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            return pool.submit(compute_time_comparison, params=params).result()
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 def _compute_times(folder: Path, params: DrifterParams) -> dict[str, Any]:
     """Paper Fig. 17: per-step compute time, three QPs vs the generic NLP, on the same states."""
     import matplotlib.pyplot as plt
 
-    from drifter.controllers.nlp import compute_time_comparison
-
-    timing = compute_time_comparison(params=params)
+    timing = _measure_alone(params)
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.semilogy(timing["t"], timing["mccmpc_s"] * 1e3, label="MCCMPC, three QPs (DAQP)")
     ax.semilogy(timing["t"], timing["nlp_s"] * 1e3, label=f"generic NLP ({timing['method']})")
