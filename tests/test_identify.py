@@ -20,6 +20,7 @@ from drifter.experiments.protocol import run_protocol
 from drifter.identify import (
     IdentificationWarning,
     actuator_modes,
+    actuator_quantum,
     identify,
     simulate_depth,
 )
@@ -78,6 +79,19 @@ def test_without_flag_columns_and_with_flow_sensor_noise() -> None:
     result, _ = _identify_quiet(logs)
     for name in NAMES:
         assert abs(_rel_err(result, truth, name)) < 0.05, (name, result.summary(truth))
+
+
+def test_integer_flow_sensor_counts() -> None:
+    """A quantised actuator (whole units): the pump moves 6 or 7 per second, the surface
+    valve 1 or 2; one quantum of jitter is not a stop, and the rates still come out."""
+    truth = _truth("mixed")
+    logs = [dataclasses.replace(log, actuator=np.round(log.actuator), pump=None, valve=None)
+            for log in run_protocol(truth, noise=0.01, seed=16)]
+    assert actuator_quantum(logs[0]) == 1.0
+    result, notes = _identify_quiet(logs)
+    for name in NAMES:
+        assert abs(_rel_err(result, truth, name)) < 0.05, (name, result.summary(truth))
+    assert notes == []
 
 
 def test_mass_is_not_identifiable_only_ratios_are() -> None:

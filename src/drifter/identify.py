@@ -79,6 +79,7 @@ __all__ = [
     "actuator_levels",
     "actuator_modes",
     "actuator_noise",
+    "actuator_quantum",
     "fit_drag",
     "fit_pump",
     "fit_valve",
@@ -113,13 +114,25 @@ class IdentificationWarning(UserWarning):
 # -- actuator modes ------------------------------------------------------------------------
 
 
-def actuator_noise(log: DrifterLog) -> float:
-    """Robust estimate of white actuator (flow sensor) noise [unit std].
+def actuator_quantum(log: DrifterLog) -> float:
+    """Resolution [unit] of a quantised flow sensor (e.g. 1 for integer counts), else 0.
 
-    Each sample is compared with the straight line through its two neighbours: exact for
-    the piecewise-linear actuator except at the few kinks, so the median absolute
-    deviation measures the noise (variance 1.5 sigma^2 at uniform sampling).
+    The largest ``q = min|du| / n`` (``n = 1..20``) of which every nonzero actuator
+    change is a whole multiple; continuous readings have none.
     """
+    du = np.abs(np.diff(log.actuator))
+    moved = du[du > 1e-9 * max(1.0, float(np.ptp(log.actuator)))]
+    if moved.size < 3:
+        return 0.0
+    for n in range(1, 21):
+        q = float(moved.min()) / n
+        steps = moved / q
+        if bool(np.all(np.abs(steps - np.round(steps)) < 1e-6 + 1e-12 * steps)):
+            return q
+    return 0.0
+
+
+def _mad_noise(log: DrifterLog) -> float:
     t, u = log.t, log.actuator
     if u.size < 3:
         return 0.0
@@ -128,10 +141,30 @@ def actuator_noise(log: DrifterLog) -> float:
     return float(1.4826 * np.median(np.abs(e - np.median(e))) / math.sqrt(1.5))
 
 
+def actuator_noise(log: DrifterLog) -> float:
+    """Robust estimate of the actuator (flow sensor) noise [unit std].
+
+    Each sample is compared with the straight line through its two neighbours: exact for
+    the piecewise-linear actuator except at the few kinks, so the median absolute
+    deviation measures white noise (variance 1.5 sigma^2 at uniform sampling). A
+    quantised sensor adds its rounding noise ``q / sqrt(12)``
+    (:func:`actuator_quantum`), which the median does not see.
+    """
+    return max(_mad_noise(log), actuator_quantum(log) / math.sqrt(12.0))
+
+
 def _change_tol(log: DrifterLog, rel_tol: float = 1e-9) -> float:
-    """Smallest actuator change [unit] per interval that counts as the device moving."""
+    """Smallest actuator change [unit] per interval that counts as the device moving:
+    beyond 5 sigma of white noise; any change at all of a quantised sensor."""
     scale = max(1.0, float(np.ptp(log.actuator)))
-    return max(rel_tol * scale, 5.0 * math.sqrt(2.0) * actuator_noise(log))
+    return max(rel_tol * scale, 5.0 * math.sqrt(2.0) * _mad_noise(log),
+               0.5 * actuator_quantum(log))
+
+
+def _rate_tol(log: DrifterLog) -> float:
+    """Change [unit] by which two whole intervals of one run may differ by noise alone
+    (5 sigma of white noise, or 1.5 quanta of a quantised sensor)."""
+    return max(5.0 * math.sqrt(2.0) * _mad_noise(log), 1.5 * actuator_quantum(log))
 
 
 def actuator_modes(log: DrifterLog) -> np.ndarray:
@@ -228,7 +261,7 @@ def _partial(log: DrifterLog, mode: np.ndarray, frac: float = 0.9) -> np.ndarray
     same_next = np.r_[mode[:-1] == mode[1:], False] & (mode != 0)
     ref = np.maximum(np.where(same_prev, np.r_[0.0, rate[:-1]], 0.0),
                      np.where(same_next, np.r_[rate[1:], 0.0], 0.0))
-    margin = np.maximum((1.0 - frac) * ref, _change_tol(log) / dt)
+    margin = np.maximum((1.0 - frac) * ref, max(_change_tol(log), _rate_tol(log)) / dt)
     return (mode != 0) & (rate < ref - margin)
 
 
@@ -285,12 +318,13 @@ def _full_rate(stretches: list[_Stretch], expected: np.ndarray, frac: float) -> 
     controller moves ``u_c`` a little each sample) moves steadily but slower than its
     rate, and no neighbouring interval shows it. The device rate is the fastest
     consistent movement: ``expected`` [unit/s] holds each stretch's rate relative to a
-    common coefficient; the reference is the largest (noise-discounted) ratio, and a
-    stretch is kept if its ratio (plus noise) reaches ``frac`` of it.
+    common coefficient; the reference is the largest ratio less 4 sigma of its noise,
+    and a stretch is kept if its ratio plus 4 sigma reaches ``frac`` of it.
     """
     ratio = np.array([abs(s.rate) for s in stretches]) / expected
     spread = np.array([s.rate_std for s in stretches]) / expected
-    ref = float(np.max(ratio - 2.0 * spread))
+    # 4 sigma below: the largest of many short noisy stretches must not set the bar.
+    ref = float(np.max(ratio - 4.0 * spread))
     return list(ratio + 4.0 * spread >= frac * ref)
 
 
