@@ -128,3 +128,12 @@ def test_clean_log_gives_no_warning(tmp_path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         read_log(path)
+
+
+def test_boolean_words_in_flag_columns(tmp_path: Path) -> None:
+    path = _write(tmp_path / "b.csv", "t,depth,actuator,pump,valve",
+                  [[float(i), 1.0, -float(i), "True" if i % 2 else "false", "no"]
+                   for i in range(10)])
+    log = read_log(path)
+    np.testing.assert_array_equal(log.pump, np.arange(10) % 2)
+    np.testing.assert_array_equal(log.valve, np.zeros(10))

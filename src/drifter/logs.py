@@ -17,7 +17,7 @@ brackets such as ``depth [m]`` is allowed):
 Optional columns:
 
 ``pump``, ``valve``
-    0/1: the device ran during the interval that starts at this row. Identification
+    0/1 (or true/false): the device ran during the interval that starts at this row. Identification
     never requires them (it infers pump/valve from the sign of the actuator slope) and
     uses them only to confirm that inference.
 ``velocity``
@@ -219,11 +219,19 @@ def read_log(
     return _assemble(columns, label, max_nan_fraction)
 
 
+_WORDS = {"true": 1.0, "on": 1.0, "yes": 1.0, "false": 0.0, "off": 0.0, "no": 0.0}
+
+
 def _number(row: Sequence[str], j: int) -> float:
+    """The field as a float; true/false, on/off, yes/no as 1/0; NaN if missing or text."""
     try:
-        return float(row[j])
-    except (IndexError, ValueError):
+        field = row[j].strip()
+    except IndexError:
         return math.nan
+    try:
+        return float(field)
+    except ValueError:
+        return _WORDS.get(field.lower(), math.nan)
 
 
 def _assemble(columns: dict[str, np.ndarray], label: str, max_nan_fraction: float) -> DrifterLog:
