@@ -273,3 +273,25 @@ def test_logs_of_two_drifters_are_flagged() -> None:
                          flow_test=False)
     result, notes = _identify_quiet(one + other)
     assert any("are all logs from one drifter?" in n for n in notes)
+
+
+def test_constant_actuator_from_the_start_fig6_literally() -> None:
+    """Fig. 6 read literally: u held at each level from t = 0 (no valve ramp), the
+    drifter leaving the surface at rest; only drag and buoyancy are in such logs."""
+    from drifter.plant import Plant
+
+    truth = _truth("mixed")
+    rng = np.random.default_rng(17)
+    logs = []
+    for level in (40.0, 80.0, 120.0, 160.0, 200.0):
+        plant, x = Plant(truth), np.array([0.0, 0.0, level])
+        depth = [0.0]
+        for _ in range(200):
+            x = plant.step(x, level, 1.0)
+            depth.append(x[0])
+        logs.append(DrifterLog(np.arange(201.0), np.array(depth) + 0.01 * rng.standard_normal(201),
+                               np.full(201, level), name=f"u{level:.0f}"))
+    result, notes = _identify_quiet(logs)
+    for name in ("k", "k_uF"):
+        assert abs(_rel_err(result, truth, name)) < 0.05, (name, result.summary(truth))
+    assert any("k_p not identified" in n for n in notes)

@@ -569,7 +569,11 @@ def _prepare(log: DrifterLog, surface_tol: float, rates: DrifterParams, window: 
     dt, du, phi = np.diff(log.t), np.diff(log.actuator), _actuator_path(log, rates)
     grids = []
     for lo, hi in _window_bounds(log.t, window):
-        at_rest = log.depth[lo] < surface_tol and log.actuator[lo] <= 0.0
+        # At rest at the surface: floating there (u <= 0), or starting the log there (a
+        # log begins with the drifter still). Later, at the surface with u > 0, it may
+        # already be leaving (slowly: depth stays < surface_tol for seconds), so those
+        # windows get a free start like any other.
+        at_rest = log.depth[lo] < surface_tol and (lo == 0 or log.actuator[lo] <= 0.0)
         v0 = 0.0
         if not at_rest:
             if log.velocity is not None and np.isfinite(log.velocity[lo]):
@@ -806,8 +810,9 @@ def fit_drag(
         Start values (``base.k_uF / base.m``, ``base.k / base.m``) for a coarse grid
         search (factors 1/4 .. 4) that precedes the least-squares fit.
     surface_tol : float
-        A log whose first depth [m] is below this and whose actuator is <= 0 starts at
-        rest at the surface; other logs get their initial depth and velocity fitted.
+        A window whose first depth [m] is below this starts at rest at the surface if it
+        starts the log or its actuator is <= 0; other windows get their initial depth
+        (bounded >= 0) and velocity fitted.
     progress : bool
         Print stages to stderr.
     rates : DrifterParams, optional
@@ -822,7 +827,10 @@ def fit_drag(
         print(f"  drag fit: {len(logs)} log(s), {problem.n_obs} samples, "
               f"{len(problem.grids)} window(s)", file=sys.stderr)
     a0, b0 = problem.grid_start(base.k_uF / base.m, base.k / base.m)
-    sol = least_squares(problem.residual, problem.start(a0, b0), jac=problem.jacobian,
+    z0 = problem.start(a0, b0)
+    lower = np.full(z0.size, -np.inf)
+    lower[2::2] = 0.0  # initial depths: the drifter is never above the surface
+    sol = least_squares(problem.residual, z0, jac=problem.jacobian, bounds=(lower, np.inf),
                         method="trf", x_scale="jac", xtol=1e-8, ftol=1e-6)
     cov = problem.global_covariance(sol.x, sol.fun)
     sims = problem.log_depths(sol.x)
