@@ -72,7 +72,15 @@ import numpy as np
 from drifter.controllers.base import Controller, register_controller
 from drifter.params import DrifterParams
 
-__all__ = ["Prediction", "RateMPC", "interval_coefficients", "predict"]
+__all__ = [
+    "MechanicsModel",
+    "OnlineEstimator",
+    "Prediction",
+    "RateMPC",
+    "actuator_forcing",
+    "interval_coefficients",
+    "predict",
+]
 
 _INF = 1e9
 
@@ -194,6 +202,121 @@ class Prediction:
     u_G: np.ndarray
 
 
+@dataclass(frozen=True)
+class MechanicsModel:
+    """What the prediction needs: ``dv/dt = beta u - kappa v|v|``, pump rate, valve scale.
+
+    Attributes
+    ----------
+    beta : float
+        ``k_uF / m`` [m/s^2/unit].
+    kappa : float
+        ``k / m`` [1/m].
+    pump_rate : float
+        Pump rate [unit/s].
+    valve_scale : float
+        Factor on the model's valve rate ``f(d)``.
+    """
+
+    beta: float
+    kappa: float
+    pump_rate: float
+    valve_scale: float = 1.0
+
+    @classmethod
+    def from_params(cls, p: DrifterParams) -> MechanicsModel:
+        return cls(p.k_uF / p.m, p.k / p.m, p.k_p, 1.0)
+
+
+class OnlineEstimator:
+    """Learns the drifter's mechanics and actuator rates from the measurements.
+
+    - ``beta`` and ``kappa`` by recursive least squares on the velocity change over each
+      sample: ``v_{k+1} - v_k = beta int u dt - kappa int v|v| dt``, with ``int u dt``
+      from the measured actuator path (full device rate, then hold) and ``int v|v| dt``
+      by the trapezoid rule; parameters normalised by the model's values, kept within
+      ``[0.5, 2]`` of them, updated only when the sample carries information (the drifter
+      moves), so the estimate does not drift at rest.
+    - the pump and valve rates. The plant stops exactly at the target, so a target that
+      was *not* reached means the device ran the whole sample: the measured move is its
+      true rate. A device is *verified* once it has either fallen short (rate now known)
+      or reached a target asking for its full model rate (rate at least the model's).
+      Until then the prediction plans with ``1 - margin`` of its model rate, so that a
+      device up to ``margin`` slower than modelled still stops the drifter in time; the
+      first full-rate command to an unverified device is issued at its full model rate
+      (a probe that brakes harder than planned, never less).
+
+    Parameters
+    ----------
+    params : DrifterParams
+        The controller's model (the prior).
+    margin : float
+        Fraction of the model's device rate not relied upon before verification.
+    forgetting : float
+        RLS forgetting factor per informative sample.
+    """
+
+    def __init__(self, params: DrifterParams, margin: float = 0.2,
+                 forgetting: float = 0.995) -> None:
+        self.params = params
+        self.nominal = MechanicsModel.from_params(params)
+        self.margin = margin
+        self.forgetting = forgetting
+        self.theta = np.ones(2)
+        # Weak prior: the regressors are ~1e-2 m/s per sample, so P ~ 1e4 lets a few
+        # informative samples decide.
+        self.P = np.eye(2) * 1e4
+        self.scale = {"pump": 1.0, "valve": 1.0}  # known device rate / model rate
+        self.verified = {"pump": False, "valve": False}
+
+    def planning_scale(self, device: str) -> float:
+        """Factor on the model rate that the prediction may rely on."""
+        return self.scale[device] if self.verified[device] else 1.0 - self.margin
+
+    def model(self) -> MechanicsModel:
+        n = self.nominal
+        return MechanicsModel(n.beta * self.theta[0], n.kappa * self.theta[1],
+                              n.pump_rate * self.planning_scale("pump"),
+                              self.planning_scale("valve"))
+
+    def update(self, x_prev: np.ndarray, u_c: float, x: np.ndarray, h: float) -> None:
+        """One sample: state ``x_prev``, target ``u_c`` held for ``h`` s, now ``x``."""
+        d0, v0, u0 = (float(a) for a in x_prev)
+        d1, v1, u1 = (float(a) for a in x)
+        du, asked = u1 - u0, u_c - u0
+        rate = self._learn_rate(du, asked, 0.5 * (d0 + d1), h)
+        if d0 <= 0.0 or d1 <= 0.0:
+            return  # at the surface the plant holds the drifter: not the free mechanics
+        nom = self.nominal
+        tau = min(h, abs(du) / rate) if rate > 0 else h
+        int_u = u0 * h + du * (h - 0.5 * tau)
+        int_vv = 0.5 * h * (v0 * abs(v0) + v1 * abs(v1))
+        phi = np.array([nom.beta * int_u, -nom.kappa * int_vv])
+        if np.dot(phi, phi) < 1e-10:
+            return  # (nearly) at rest: no information
+        lam = self.forgetting
+        Pphi = self.P @ phi
+        gain = Pphi / (lam + phi @ Pphi)
+        self.theta = np.clip(self.theta + gain * ((v1 - v0) - phi @ self.theta), 0.5, 2.0)
+        self.P = (self.P - np.outer(gain, Pphi)) / lam
+
+    def _learn_rate(self, du: float, asked: float, depth: float, h: float) -> float:
+        """Update the device rates from one move; return the rate it ran at [unit/s]."""
+        if asked == 0.0:
+            return 1.0
+        device = "valve" if asked > 0 else "pump"
+        model_rate = self.params.valve_rate(depth) if asked > 0 else self.nominal.pump_rate
+        if model_rate <= 0.0:
+            return 1.0
+        short = abs(asked) - abs(du) > 1e-6 * max(1.0, abs(asked))
+        if short and du * asked > 0:
+            self.scale[device] = abs(du) / h / model_rate
+            self.verified[device] = True
+        elif not short and abs(asked) >= (1.0 - 1e-3) * model_rate * h:
+            self.verified[device] = True  # reached a full-rate target: at least the model
+        return model_rate * self.scale[device]
+
+
 @functools.lru_cache(maxsize=16)
 def _triangles(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Strictly lower, lower (with diagonal) triangular ones, and the diagonal indices."""
@@ -201,7 +324,7 @@ def _triangles(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def predict(x: np.ndarray, v_lin: np.ndarray, w_lin: np.ndarray, up_rate: np.ndarray,
-            params: DrifterParams, h: float) -> Prediction:
+            model: MechanicsModel, h: float) -> Prediction:
     """Condensed prediction of the drag-linearised model, vectorised (no Python loop).
 
     Over sample ``j`` the drag ``k v|v|`` is linearised at ``v_lin[j]``:
@@ -222,16 +345,17 @@ def predict(x: np.ndarray, v_lin: np.ndarray, w_lin: np.ndarray, up_rate: np.nda
         Linearisation rates per sample [unit/s].
     up_rate : ndarray, shape (N,)
         Valve rate per sample [unit/s].
-    params : DrifterParams
+    model : MechanicsModel
+        ``beta = k_uF / m``, ``kappa = k / m`` and the pump rate used by the prediction.
     h : float
         Sample time [s].
     """
     n = v_lin.size
-    beta = params.k_uF / params.m
-    alpha = 2.0 * params.k * np.abs(v_lin) / params.m
-    c = params.k * v_lin * np.abs(v_lin) / params.m
+    beta = model.beta
+    alpha = 2.0 * model.kappa * np.abs(v_lin)
+    c = model.kappa * v_lin * np.abs(v_lin)
     E, psi0, chi0, chi1 = interval_coefficients(alpha, h)
-    Fv, Fd, sv, sd = actuator_forcing(alpha, h, w_lin, up_rate, params.k_p)
+    Fv, Fd, sv, sd = actuator_forcing(alpha, h, w_lin, up_rate, model.pump_rate)
     d0, v0, u0 = float(x[0]), float(x[1]), float(x[2])
     strict, lower, diag = _triangles(n)  # [i < j], [i <= j]
     # Actuator: u_j = u0 + h sum_{i<j} w_i (samples 0..N-1), u_N likewise.
@@ -298,11 +422,13 @@ class RateMPC(Controller):
         q_terminal: float = 1.0,
         rho: float = 1e-4,
         overshoot_allow: float = 0.0045,
-        rho_slack: float = 1e4,
+        rho_slack: float = 1e3,
         min_move: float = 0.005,
         v_scale: float = 0.05,
         u_scale: float = 20.0,
         cold_iterations: int = 3,
+        adapt: bool = True,
+        rate_margin: float = 0.2,
     ) -> None:
         if int(horizon) < 2:
             raise ValueError(f"horizon must be >= 2 samples, got {horizon!r}")
@@ -319,14 +445,16 @@ class RateMPC(Controller):
         self.min_move = float(min_move)
         self.v_scale, self.u_scale = float(v_scale), float(u_scale)
         self.cold_iterations = max(1, int(cold_iterations))
+        self.adapt = bool(adapt)
+        if not 0.0 <= rate_margin < 1.0:
+            raise ValueError(f"rate_margin must be in [0, 1), got {rate_margin!r}")
+        self.rate_margin = float(rate_margin) if self.adapt else 0.0
         super().__init__(params, dt)
         n = self.n
         # Constant QP pieces.
         self._reg = 2.0 * self.rho * np.eye(n)
-        self._lo = np.full(n, -params.k_p)
         # Decision z = [w (n), s]: rates and the overshoot slack.
         self._nz = n + 1
-        self._z_lo = np.append(self._lo, 0.0)
         self.last_info: dict[str, float] = {}
 
     def reset(self) -> None:
@@ -337,17 +465,37 @@ class RateMPC(Controller):
         self._r: float | None = None
         self._dir = 1.0
         self._step_size = 1.0
+        self._estimator = OnlineEstimator(self.params, margin=self.rate_margin)
+        self._model = self._estimator.model()
+        self._last: tuple[float, np.ndarray, float] | None = None  # (t, x, u_c)
 
     # -- one step ----------------------------------------------------------------------
 
     def _step(self, t: float, x: np.ndarray, r: float) -> float:
+        if self.adapt and self._last is not None and abs(t - self._last[0] - self.dt) < 1e-9:
+            self._estimator.update(self._last[1], self._last[2], x, self.dt)
+            self._model = self._estimator.model()
         if self._r is None or r != self._r:
             self._on_new_setpoint(x, r)
         w = self.plan(x, r)
-        move = w[0] * self.dt
-        if abs(move) < self.min_move:
-            return float(x[2])
-        return float(x[2] + move)
+        move = self._probe(w[0], float(x[0])) * self.dt
+        u_c = float(x[2]) if abs(move) < self.min_move else float(x[2] + move)
+        self._last = (t, x.copy(), u_c)
+        return u_c
+
+    def _probe(self, w0: float, depth: float) -> float:
+        """A full-rate move of a device not yet verified is issued at its model rate."""
+        est = self._estimator
+        if not self.adapt or w0 == 0.0:
+            return w0
+        device = "valve" if w0 > 0 else "pump"
+        if est.verified[device]:
+            return w0
+        model_rate = self.params.valve_rate(depth) if w0 > 0 else self.params.k_p
+        planned_full = est.planning_scale(device) * model_rate
+        if abs(w0) >= (1.0 - 1e-6) * planned_full:
+            return math.copysign(model_rate, w0)
+        return w0
 
     def _on_new_setpoint(self, x: np.ndarray, r: float) -> None:
         gap = r - float(x[0])
@@ -379,25 +527,26 @@ class RateMPC(Controller):
         return self._w
 
     def _iterate(self, x: np.ndarray, r: float) -> tuple[np.ndarray, Prediction]:
-        n, p = self.n, self.params
+        n, model = self.n, self._model
         # Previous prediction shifted by one sample: linearisation velocities at the
         # sample midpoints, depths for the valve bounds.
         v_prev = np.concatenate([[x[1]], self._v_pred[1:], self._v_pred[-1:]])
         v_lin = 0.5 * (v_prev[:-1] + v_prev[1:])
         d_prev = np.concatenate([[x[0]], self._d_pred[1:], self._d_pred[-1:]])
         hi = self._valve_bounds(d_prev)
-        w_lin = np.clip(np.append(self._w[1:], self._w[-1]), self._lo, hi)
-        pred = predict(x, v_lin, w_lin, hi, p, self.dt)
+        lo = np.full(n, -model.pump_rate)
+        w_lin = np.clip(np.append(self._w[1:], self._w[-1]), lo, hi)
+        pred = predict(x, v_lin, w_lin, hi, model, self.dt)
         H, f = self._cost(pred, r)
-        A, b_lo, b_hi = self._constraints(pred, float(x[2]), r)
-        lower = np.concatenate([self._z_lo, b_lo])
+        A, b_lo, b_hi = self._constraints(pred, x, r)
+        lower = np.concatenate([lo, [0.0], b_lo])
         upper = np.concatenate([hi, [_INF], b_hi])
         z, flag = self._solve(H, f, A, lower, upper)
         if z is None:
             # Should not happen (the slacks keep the QP feasible); hold the actuator.
             z = np.zeros(self._nz)
         self.last_info = {"flag": float(flag), "slack": float(z[n])}
-        return np.clip(z[:n], self._lo, hi), pred
+        return np.clip(z[:n], lo, hi), pred
 
     # -- QP data -------------------------------------------------------------------------
 
@@ -405,7 +554,8 @@ class RateMPC(Controller):
         """Valve rate bound per sample [unit/s]: ``f`` at the shallower end of the sample."""
         p = self.params
         shallow = np.maximum(np.minimum(d_path[:-1], d_path[1:]), 0.0)
-        return p.k_pq * np.sqrt(np.maximum(0.0, p.k_dp * shallow + p.dp0))
+        scale = self._model.valve_scale * p.k_pq
+        return scale * np.sqrt(np.maximum(0.0, p.k_dp * shallow + p.dp0))
 
     def _cost(self, pred: Prediction, r: float) -> tuple[np.ndarray, np.ndarray]:
         n = self.n
@@ -423,10 +573,13 @@ class RateMPC(Controller):
         f[n] = self.rho_slack
         return H, f
 
-    def _constraints(self, pred: Prediction, u0: float, r: float):
+    def _constraints(self, pred: Prediction, x: np.ndarray, r: float):
         p, n, nz = self.params, self.n, self._nz
         # Overshoot in the direction of travel: dir * (d - r) - s <= allow.
-        allow = self.overshoot_allow * self._step_size
+        # Never less than the excursion already there: beyond the allowance (model error)
+        # the plan is "no further", not "back at any price" (which would bounce).
+        allow = max(self.overshoot_allow * self._step_size, self._dir * (float(x[0]) - r))
+        u0 = float(x[2])
         A_os = np.zeros((n, nz))
         A_os[:, :n] = self._dir * pred.d_G
         A_os[:, n] = -1.0

@@ -116,12 +116,15 @@ class RateNLP(RateMPC):
     """Nonlinear reference of ``rate-mpc``: the same MPC problem solved by IPOPT each step.
 
     Options are those of :class:`drifter.controllers.rate_mpc.RateMPC` (``cold_iterations``
-    is unused: IPOPT iterates to convergence).
+    is unused: IPOPT iterates to convergence; ``adapt`` defaults to False and is not
+    used by the NLP, whose model is fixed).
     """
 
     name = "rate-nlp"
 
     def __init__(self, params: DrifterParams, **options: float) -> None:
+        # Fixed model: the reference solves the nominal problem exactly (no estimator).
+        options.setdefault("adapt", False)
         super().__init__(params, **options)
         self._solver, self._lbg, self._ubg = _build_solver(
             params, self.n, self.dt, self.q, self.q_terminal, self.rho, self.rho_slack,
