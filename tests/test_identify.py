@@ -295,3 +295,13 @@ def test_constant_actuator_from_the_start_fig6_literally() -> None:
     for name in ("k", "k_uF"):
         assert abs(_rel_err(result, truth, name)) < 0.05, (name, result.summary(truth))
     assert any("k_p not identified" in n for n in notes)
+
+
+def test_model_misfit_is_reported() -> None:
+    """Neutral buoyancy at u = -20 instead of 0 (an actuator zero offset): no parameter
+    set of the model explains the depth, and the residual says so."""
+    logs = [dataclasses.replace(log, actuator=log.actuator + 20.0)
+            for log in run_protocol(_truth("mixed"), noise=0.01, seed=18, levels=(60.0, 180.0))]
+    result, notes = _identify_quiet(logs)
+    assert result.residuals["depth"] > 0.05
+    assert any("does not describe these logs well" in n for n in notes)

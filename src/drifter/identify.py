@@ -80,6 +80,7 @@ __all__ = [
     "actuator_modes",
     "actuator_noise",
     "actuator_quantum",
+    "depth_noise",
     "fit_drag",
     "fit_pump",
     "fit_valve",
@@ -105,6 +106,9 @@ MAX_SUBSTEP = 1.0
 # A time step this many times the median one is a gap: the log is split there (the
 # actuator path across it is unknown) and each part gets its own initial state.
 GAP_FACTOR = 5.0
+# A depth residual above MISFIT_FACTOR x the depth noise + MISFIT_SLACK [m] is a misfit.
+MISFIT_FACTOR = 1.5
+MISFIT_SLACK = 0.005
 
 
 class IdentificationWarning(UserWarning):
@@ -975,6 +979,19 @@ class Identification:
         return path
 
 
+def depth_noise(logs: Sequence[DrifterLog]) -> float:
+    """Robust estimate [m] of the white depth noise pooled over ``logs``: the median
+    deviation of each depth from the line through its neighbours (the motion itself
+    curves that line by ``a dt^2 / 4``, a few mm in transients and none elsewhere)."""
+    dev = []
+    for log in logs:
+        t, d = log.t, log.depth
+        w = (t[1:-1] - t[:-2]) / (t[2:] - t[:-2])
+        dev.append(d[1:-1] - ((1.0 - w) * d[:-2] + w * d[2:]))
+    e = np.concatenate(dev)
+    return float(1.4826 * np.median(np.abs(e - np.median(e))) / math.sqrt(1.5))
+
+
 def _left_out(fit: RateFit | ValveFit) -> str:
     return f"; {fit.rejected} slower run(s) left out as partial" if fit.rejected else ""
 
@@ -1015,6 +1032,14 @@ def _drag_results(drag: DragFit, logs: Sequence[DrifterLog], base: DrifterParams
             f"{drag.correlation:+.5f}). Only the terminal-velocity ratio k_uF/k is "
             "determined; log transients (dives from rest, pump reversals), e.g. "
             "`drifter experiment`."
+        )
+    floor = depth_noise(logs)
+    if drag.rms > MISFIT_FACTOR * floor + MISFIT_SLACK:
+        notes.append(
+            f"the fit leaves {drag.rms:.3g} m RMS of depth unexplained, against a depth "
+            f"noise of about {floor:.3g} m (sample-to-sample scatter): the model "
+            "m v' = k_uF u - k v|v| does not describe these logs well (check units, the "
+            "depth sign, the actuator's sign and zero; see the plot)"
         )
     levels = actuator_levels(logs, surface_tol)
     if len(levels) < 2:
