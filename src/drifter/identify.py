@@ -8,12 +8,13 @@ ran where the flow sensor is noisy. Full discussion and measured accuracy:
 What the logs determine
 -----------------------
 Which device ran
-    Per interval, from the sign of the actuator change beyond the flow-sensor noise
-    (:func:`actuator_noise`, :func:`actuator_modes`). The first and last interval of a
-    run and intervals that moved clearly less than a neighbour are left out (the device
-    may start or stop inside them), and so are whole runs slower than the device's rate
-    (the upper envelope, :func:`_full_rate`): in closed-loop logs the actuator reaches
-    its moving target inside most samples.
+    Per interval, from the sign of the actuator change beyond the flow-sensor noise or
+    resolution (:func:`actuator_noise`, :func:`actuator_quantum`,
+    :func:`actuator_modes`). The first and last interval of a run and intervals that
+    moved clearly less than a neighbour are left out (the device may start or stop
+    inside them), and so are whole runs slower than the device's rate (the upper
+    envelope, :func:`_full_rate`): in closed-loop logs the actuator reaches its moving
+    target inside most samples.
 Pump rate ``k_p`` [unit/s]
     While the pump runs ``du/dt = -k_p``: common slope of ``u(t)`` over the full-rate
     pump runs (one intercept per run).
@@ -32,16 +33,18 @@ Drag ``k`` and buoyancy gain ``k_uF``
     parameters**; ``k = m (k/m)``, ``k_uF = m (k_uF/m)``. The ratios are fitted by output
     error: the force balance is simulated (RK4) with the measured actuator as input and
     the simulated depth fitted to the measured one by
-    :func:`scipy.optimize.least_squares`, with each log's initial depth and velocity
-    unless it starts at rest at the surface. Between samples the actuator follows a
-    zero-order hold: a device starts at the sample and runs at its (identified) rate
-    until it reaches the target. The surface is modelled as in the plant (rest at
-    ``d = 0`` while ``k_uF u <= 0``; a rising drifter stops there).
+    :func:`scipy.optimize.least_squares`. Each log is cut into windows (60 s) with their
+    own initial depth and velocity, unless a window starts at rest at the surface, so
+    that an open-loop simulation of a hovering drifter cannot drift far. Between samples
+    the actuator follows a zero-order hold: a device starts at the sample and runs at
+    its (identified) rate until it reaches the target. The surface is modelled as in the
+    plant (rest at ``d = 0`` while ``k_uF u <= 0``; a rising drifter stops there).
 
     A level held at terminal velocity shows only ``sqrt(k_uF u / k)``; transients (a
-    dive from rest, the pump reversal) separate the two. A warning is issued when the
-    95 % intervals are wider than 10 % (inseparable), and when fewer than two distinct
-    levels were held (separation by transients alone, quadratic drag law unchecked).
+    dive from rest, the pump reversal) separate the two. Warnings: 95 % intervals wider
+    than 10 % (inseparable); fewer than two distinct levels held (separation by
+    transients alone, quadratic drag law unchecked); a residual well above the depth
+    noise (:func:`depth_noise`: the model does not fit).
 
 Confidence intervals are 95 % intervals from the linearised least-squares covariance
 ``s^2 (J'J)^+`` (``s^2`` the residual variance); they ignore actuator (input) noise.
