@@ -451,23 +451,23 @@ def _fit_valve_runs(used: list[_Stretch], k_dp: float, dp0_base: float,
     # The valve moved at every sample used, so k_dp d + dp0 > 0 there: dp0 > dp_low.
     dp_low = -k_dp * float(depths.min())
     dp0_start = _profile_dp0(runs, k_dp, dp_low) if fit_dp0 else dp0_base
-    k_pq0, offsets0 = _valve_linear(runs, k_dp, dp0_start)
+    k_pq0, _ = _valve_linear(runs, k_dp, dp0_start)
 
     def residual(z: np.ndarray) -> np.ndarray:
+        # Each run's offset c_run is eliminated (variable projection): the residual is
+        # centred per run, which is the least-squares offset for any (k_pq, dp0).
         dp0 = z[1] if fit_dp0 else dp0_base
-        k_pq, offsets = z[0], z[2:] if fit_dp0 else z[1:]
-        return np.concatenate([
-            c + k_pq * _valve_integral(t, d, k_dp, dp0) - u
-            for (t, d, u), c in zip(runs, offsets, strict=True)
-        ])
+        out = []
+        for t, d, u in runs:
+            e = z[0] * _valve_integral(t, d, k_dp, dp0) - u
+            out.append(e - e.mean())
+        return np.concatenate(out)
 
-    head = [k_pq0, dp0_start] if fit_dp0 else [k_pq0]
-    z0 = np.array(head + list(offsets0))
-    lower = np.full(z0.size, -np.inf)
-    if fit_dp0:
-        lower[1] = dp_low
+    z0 = np.array([k_pq0, dp0_start] if fit_dp0 else [k_pq0])
+    lower = np.array([-np.inf, dp_low] if fit_dp0 else [-np.inf])
     sol = least_squares(residual, z0, bounds=(lower, np.inf), x_scale="jac")
-    cov = _covariance(sol.jac, sol.fun, depths.size)
+    # Degrees of freedom: samples less (k_pq, dp0) less one offset per run.
+    cov = _covariance(sol.jac, sol.fun, depths.size - len(runs))
     k_pq = float(sol.x[0])
     dp0 = float(sol.x[1]) if fit_dp0 else dp0_base
     ci = {"k_pq": _sym_ci(k_pq, cov[0, 0])}
