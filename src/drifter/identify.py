@@ -310,11 +310,14 @@ class _Stretch:
 
 
 def _stretches(logs: Sequence[DrifterLog], sign: int) -> list[_Stretch]:
+    """Steady runs of device ``sign`` that moved the actuator (a valve flagged open that
+    passes no oil, ``k_dp d + dp0 <= 0``, tells nothing about its rate)."""
     out = []
     for log in logs:
-        noise = actuator_noise(log)
+        noise, tol = actuator_noise(log), _change_tol(log)
         for idx in _steady_runs(log, sign):
-            out.append(_Stretch(log.t[idx], log.depth[idx], log.actuator[idx], noise))
+            if sign * (log.actuator[idx[-1]] - log.actuator[idx[0]]) > tol:
+                out.append(_Stretch(log.t[idx], log.depth[idx], log.actuator[idx], noise))
     return out
 
 
@@ -1113,6 +1116,9 @@ def identify(
     correlation: dict[str, float] = {}
 
     pump = fit_pump(logs)
+    if pump is not None and not pump.value > 0:
+        notes.append(f"the pump fit gave k_p = {pump.value:.4g} <= 0; ignored")
+        pump = None
     if pump is None:
         values["k_p"] = base.k_p
         method["k_p"] = "from base config: no pump run of >= 3 intervals in the logs"
@@ -1124,6 +1130,9 @@ def identify(
         residuals["pump"] = pump.rms
 
     valve = fit_valve(logs, base.k_dp, base.dp0, min_span=min_valve_span)
+    if valve is not None and not valve.k_pq > 0:
+        notes.append(f"the valve fit gave k_pq = {valve.k_pq:.4g} <= 0; ignored")
+        valve = None
     if valve is None:
         values["k_pq"], values["dp0"] = base.k_pq, base.dp0
         method["k_pq"] = method["dp0"] = "from base config: no valve run of >= 3 intervals"

@@ -101,16 +101,18 @@ def _dive_phases(level: float, max_depth: float, dive_time: float, surface_time:
 
 def _flow_phases(p: DrifterParams, pump_to: float, flow_level: float,
                  valve_depths: Sequence[float], burst: float, surface_time: float,
-                 dt: float) -> list[Phase]:
+                 dt: float, phase_time: float) -> list[Phase]:
+    # Every phase also ends after phase_time [s]: a valve that passes nothing at the
+    # surface (dp0 <= 0) or a depth never reached must not stall the schedule.
     phases: list[Phase] = [
         (_hold(pump_to), lambda t, x: abs(x[2] - pump_to) < 1e-9 or t > 2 * abs(pump_to) / p.k_p),
-        (_hold(0.0), lambda t, x: x[2] >= -1e-9),
-        (_hold(flow_level), lambda t, x: abs(x[2] - flow_level) < 1e-9),
+        (_hold(0.0), lambda t, x: x[2] >= -1e-9 or t >= phase_time),
+        (_hold(flow_level), lambda t, x: abs(x[2] - flow_level) < 1e-9 or t >= phase_time),
     ]
     for depth in valve_depths:
-        phases.append((_hold(flow_level), lambda t, x, d=depth: x[0] >= d))
-        phases.append((_hold(min(flow_level + burst, p.u_max)),
-                       lambda t, x: x[2] >= min(flow_level + burst, p.u_max) - 1e-9))
+        phases.append((_hold(flow_level), lambda t, x, d=depth: x[0] >= d or t >= phase_time))
+        top = min(flow_level + burst, p.u_max)
+        phases.append((_hold(top), lambda t, x, top=top: x[2] >= top - 1e-9 or t >= phase_time))
         phases.append((_hold(flow_level), lambda t, x: x[2] <= flow_level + 1e-9))
     phases.append((_hold(-flow_level), lambda t, x: x[0] <= 1e-9 and t > dt))
     phases.append((_hold(-flow_level), lambda t, x: t >= surface_time))
@@ -151,7 +153,7 @@ def run_protocol(
     max_depth : float
         Depth [m] at which a dive is reversed.
     dive_time : float
-        Longest dive [s] before the reversal.
+        Longest dive [s] before the reversal; also the longest phase of the flow test.
     surface_time : float
         Time [s] logged at the surface after each ascent.
     flow_test : bool
@@ -185,7 +187,7 @@ def run_protocol(
     ]
     if flow_test:
         plan.append(("flow", _flow_phases(p, max(pump_to, p.u_min), flow_level, valve_depths,
-                                          burst, surface_time, dt)))
+                                          burst, surface_time, dt, dive_time)))
     logs = []
     for name, phases in plan:
         series = run_schedule(Plant(p), phases, dt=dt)
