@@ -387,7 +387,8 @@ def fit_pump(logs: Sequence[DrifterLog]) -> RateFit | None:
 
 @dataclass
 class ValveFit:
-    """Fitted valve ``k_pq`` [unit/s/sqrt(MPa)] and ``dp0`` [MPa] with 95 % intervals."""
+    """Fitted valve ``k_pq`` [unit/s/sqrt(MPa)] and ``dp0`` [MPa] with 95 % intervals,
+    RMS residual of the interval rates [unit/s] and the number of samples used."""
 
     k_pq: float
     dp0: float
@@ -447,30 +448,42 @@ def _valve_shape(stretches: list[_Stretch], k_dp: float, dp0: float) -> np.ndarr
 
 def _fit_valve_runs(used: list[_Stretch], k_dp: float, dp0_base: float,
                     min_span: float) -> ValveFit:
-    runs = [(s.t, s.d, s.u) for s in used]
-    depths = np.concatenate([d for _, d, _ in runs])
+    """Least squares on the interval rates: ``du/dt = k_pq (sqrt(k_dp d_k + dp0) +
+    sqrt(k_dp d_k+1 + dp0)) / 2`` (trapezoid over the interval's two depth samples)."""
+    rate = np.concatenate([np.diff(s.u) / np.diff(s.t) for s in used])
+    d_a = np.concatenate([s.d[:-1] for s in used])
+    d_b = np.concatenate([s.d[1:] for s in used])
+    run = np.concatenate([np.full(s.t.size - 1, j) for j, s in enumerate(used)])
+    depths = np.concatenate([s.d for s in used])
     span = float(np.ptp(depths))
     fit_dp0 = span >= min_span
     # The valve moved at every sample used, so k_dp d + dp0 > 0 there: dp0 > dp_low.
     dp_low = -k_dp * float(depths.min())
-    dp0_start = _profile_dp0(runs, k_dp, dp_low) if fit_dp0 else dp0_base
-    k_pq0, _ = _valve_linear(runs, k_dp, dp0_start)
+    rows = (rate, d_a, d_b, k_dp)
+    dp0_start = _profile_dp0(*rows, dp_low) if fit_dp0 else dp0_base
 
     def residual(z: np.ndarray) -> np.ndarray:
-        # Each run's offset c_run is eliminated (variable projection): the residual is
-        # centred per run, which is the least-squares offset for any (k_pq, dp0).
         dp0 = z[1] if fit_dp0 else dp0_base
-        out = []
-        for t, d, u in runs:
-            e = z[0] * _valve_integral(t, d, k_dp, dp0) - u
-            out.append(e - e.mean())
-        return np.concatenate(out)
+        return z[0] * _valve_shape_rows(d_a, d_b, k_dp, dp0) - rate
 
+    k_pq0 = _valve_slope(*rows, dp0_start)
     z0 = np.array([k_pq0, dp0_start] if fit_dp0 else [k_pq0])
     lower = np.array([-np.inf, dp_low] if fit_dp0 else [-np.inf])
     sol = least_squares(residual, z0, bounds=(lower, np.inf), x_scale="jac")
-    # Degrees of freedom: samples less (k_pq, dp0) less one offset per run.
-    cov = _covariance(sol.jac, sol.fun, depths.size - len(runs))
+    same_run = run[1:] == run[:-1]
+    e = sol.fun
+    rho = float(e[1:][same_run] @ e[:-1][same_run]) / max(float(e @ e), 1e-300)
+    if rho < -0.2:
+        # Differences of a noisy flow sensor are anticorrelated (rho -> -0.5): the
+        # integrated form u = c_run + k_pq int sqrt(k_dp d + dp0) dt then has white
+        # residuals, ten times smaller errors and an honest interval.
+        sol = least_squares(_integrated_residual(used, k_dp, dp0_base, fit_dp0), sol.x,
+                            bounds=(lower, np.inf), x_scale="jac")
+        cov = _covariance(sol.jac, sol.fun, depths.size - len(used))
+    else:
+        # Neighbouring rates share a depth sample, so depth noise correlates them:
+        # widen the white-noise covariance by the lag-1 factor 1 + 2 rho.
+        cov = _covariance(sol.jac, e, e.size) * max(1.0, 1.0 + 2.0 * rho)
     k_pq = float(sol.x[0])
     dp0 = float(sol.x[1]) if fit_dp0 else dp0_base
     ci = {"k_pq": _sym_ci(k_pq, cov[0, 0])}
@@ -478,37 +491,52 @@ def _fit_valve_runs(used: list[_Stretch], k_dp: float, dp0_base: float,
     if fit_dp0:
         ci["dp0"] = _sym_ci(dp0, cov[1, 1])
         corr = _corr(cov, 0, 1)
-    rms = math.sqrt(float(np.mean(sol.fun**2)))
+    rms = math.sqrt(float(np.mean(residual(sol.x) ** 2)))  # of the rates [unit/s]
     return ValveFit(k_pq, dp0, ci, rms, int(depths.size), span, fit_dp0, corr)
 
 
-def _valve_integral(t: np.ndarray, d: np.ndarray, k_dp: float, dp0: float) -> np.ndarray:
-    """``int_{t_0}^{t_j} sqrt(k_dp d + dp0) dt`` by the trapezoid rule, shape like ``t``."""
-    root = np.sqrt(np.maximum(0.0, k_dp * d + dp0))
-    return np.concatenate([[0.0], np.cumsum(0.5 * (root[1:] + root[:-1]) * np.diff(t))])
+def _integrated_residual(used: list[_Stretch], k_dp: float, dp0_base: float, fit_dp0: bool):
+    """Residual of ``u(t) = c_run + k_pq int sqrt(k_dp d + dp0) dt`` over each stretch,
+    with every run's offset ``c_run`` eliminated (centred per run: its least-squares
+    value for any ``k_pq``, ``dp0``)."""
+    def residual(z: np.ndarray) -> np.ndarray:
+        dp0 = z[1] if fit_dp0 else dp0_base
+        out = []
+        for s in used:
+            root = np.sqrt(np.maximum(k_dp * s.d + dp0, 0.0))
+            integral = np.r_[0.0, np.cumsum(0.5 * (root[1:] + root[:-1]) * np.diff(s.t))]
+            err = z[0] * integral - s.u
+            out.append(err - err.mean())
+        return np.concatenate(out)
+
+    return residual
 
 
-def _valve_linear(runs: list, k_dp: float, dp0: float) -> tuple[float, list[float]]:
-    """For a fixed ``dp0``: least-squares ``k_pq`` and per-run offsets (closed form)."""
-    ints = [_valve_integral(t, d, k_dp, dp0) for t, d, _ in runs]
-    num = sum(float((i - i.mean()) @ (u - u.mean())) for i, (_, _, u) in zip(ints, runs, strict=True))
-    den = sum(float((i - i.mean()) @ (i - i.mean())) for i in ints)
-    k_pq = num / den if den > 0 else 0.0
-    offsets = [float(u.mean() - k_pq * i.mean()) for i, (_, _, u) in zip(ints, runs, strict=True)]
-    return k_pq, offsets
+def _valve_shape_rows(d_a: np.ndarray, d_b: np.ndarray, k_dp: float, dp0: float) -> np.ndarray:
+    """Mean of ``sqrt(k_dp d + dp0)`` at an interval's two depths (valve rate / k_pq)."""
+    return 0.5 * (np.sqrt(np.maximum(k_dp * d_a + dp0, 0.0))
+                  + np.sqrt(np.maximum(k_dp * d_b + dp0, 0.0)))
 
 
-def _profile_dp0(runs: list, k_dp: float, dp_low: float) -> float:
-    """Start value of ``dp0``: minimise the residual over ``dp0`` with ``k_pq`` and the
-    offsets eliminated (variable projection), on a log grid of ``dp0 - dp_low``.
+def _valve_slope(rate: np.ndarray, d_a: np.ndarray, d_b: np.ndarray, k_dp: float,
+                 dp0: float) -> float:
+    """For a fixed ``dp0``: the least-squares ``k_pq`` (a line through the origin)."""
+    x = _valve_shape_rows(d_a, d_b, k_dp, dp0)
+    den = float(x @ x)
+    return float(x @ rate) / den if den > 0 else 0.0
+
+
+def _profile_dp0(rate: np.ndarray, d_a: np.ndarray, d_b: np.ndarray, k_dp: float,
+                 dp_low: float) -> float:
+    """Start value of ``dp0``: minimise the residual over ``dp0`` with ``k_pq``
+    eliminated (variable projection), on a log grid of ``dp0 - dp_low``.
 
     (A straight-line fit of squared rates against depth would be simpler but is biased
     by flow-sensor noise, which adds its variance to every squared rate.)
     """
     def ssr(dp0: float) -> float:
-        k_pq, offsets = _valve_linear(runs, k_dp, dp0)
-        return sum(float(np.sum((c + k_pq * _valve_integral(t, d, k_dp, dp0) - u) ** 2))
-                   for (t, d, u), c in zip(runs, offsets, strict=True))
+        k_pq = _valve_slope(rate, d_a, d_b, k_dp, dp0)
+        return float(np.sum((k_pq * _valve_shape_rows(d_a, d_b, k_dp, dp0) - rate) ** 2))
 
     excess = np.geomspace(1e-6, 10.0, 57)
     costs = [ssr(dp_low + e) for e in excess]
@@ -912,7 +940,7 @@ class Identification:
         95 % confidence interval of each identified parameter.
     residuals : dict[str, float]
         RMS residuals: ``depth`` [m] overall and ``depth:<log name>`` per log, ``pump``
-        and ``valve`` [unit] of the actuator fits.
+        [unit] of the pump line fit, ``valve rate`` [unit/s] of the valve fit.
     warnings : list[str]
         What the logs could not determine well (also issued as IdentificationWarning).
     method : dict[str, str]
@@ -942,9 +970,9 @@ class Identification:
             ci = f"[{lo_hi[0]:.5g}, {lo_hi[1]:.5g}]" if lo_hi else "-"
             ref = f"{getattr(base, name):.5g}" if base is not None else ""
             lines.append(f"{name:6s} {value:12.5g} {ci:>27s} {ref:>10s}  {self.method.get(name, '')}")
+        units = {"pump": " unit", "valve rate": " unit/s"}
         lines.append("residual RMS: " + ", ".join(
-            f"{k} {v:.4g}" + (" m" if k.startswith("depth") else " unit")
-            for k, v in self.residuals.items()))
+            f"{k} {v:.4g}{units.get(k, ' m')}" for k, v in self.residuals.items()))
         for key, value in self.correlation.items():
             lines.append(f"correlation of estimates {key}: {value:+.4f}")
         lines.extend(f"warning: {w}" for w in self.warnings)
@@ -1140,7 +1168,7 @@ def identify(
     else:
         values["k_pq"], values["dp0"] = valve.k_pq, valve.dp0
         ci.update(valve.ci)
-        residuals["valve"] = valve.rms
+        residuals["valve rate"] = valve.rms
         method["k_pq"] = (f"valve runs, u' = k_pq sqrt(k_dp d + dp0) ({valve.n} samples"
                           f"{_left_out(valve)})")
         notes.extend(_mostly_partial("valve", valve))
