@@ -20,13 +20,15 @@ Pump rate ``k_p`` [unit/s]
     pump runs (one intercept per run).
 Valve ``k_pq`` and offset ``dp0``
     While the valve is open ``du/dt = k_pq sqrt(k_dp d + dp0)``: nonlinear least squares
-    on the integrated form ``u(t) = c_run + k_pq int sqrt(k_dp d + dp0) dt``, started by a
-    variable-projection scan over ``dp0``. (The straight-line fit of squared rates
-    against depth is biased by flow-sensor noise, whose variance adds to every squared
-    rate.) ``k_dp`` comes from the base parameters: the data fix only ``k_pq^2 k_dp``
-    and ``k_pq^2 dp0``. Separating ``k_pq`` from ``dp0`` needs valve runs over at least
-    ``min_valve_span`` m of depth; otherwise ``dp0`` is kept from the base, ``k_pq`` is
-    fitted alone and a warning says so.
+    on the interval rates of the full-rate valve runs, started by a variable-projection
+    scan over ``dp0``; when flow-sensor noise dominates (rates anticorrelated) on the
+    integrated form ``u(t) = c_run + k_pq int sqrt(k_dp d + dp0) dt`` instead. (The
+    straight-line fit of squared rates against depth is biased by flow-sensor noise,
+    whose variance adds to every squared rate.) ``k_dp`` comes from the base
+    parameters: the data fix only ``k_pq^2 k_dp`` and ``k_pq^2 dp0``. Separating
+    ``k_pq`` from ``dp0`` needs valve runs over at least ``min_valve_span`` m of depth;
+    otherwise ``dp0`` is kept from the base, ``k_pq`` is fitted alone and a warning
+    says so.
 Drag ``k`` and buoyancy gain ``k_uF``
     ``m v' = k_uF u - k v|v|`` is homogeneous in ``(m, k, k_uF)``: depth and actuator
     logs fix only ``k_uF/m`` and ``k/m``. **m is always taken from the base
