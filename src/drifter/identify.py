@@ -1058,8 +1058,9 @@ def _drag_results(drag: DragFit, logs: Sequence[DrifterLog], base: DrifterParams
     ci["k"], ci["k_uF"] = _log_ci(values["k"], sb), _log_ci(values["k_uF"], sa)
     method["k"] = method["k_uF"] = "output-error fit of depth (k/m, k_uF/m), times m from config"
     residuals["depth"] = drag.rms
-    for log, rms in zip(logs, drag.rms_per_log, strict=True):
-        residuals[f"depth:{log.name}"] = rms
+    for j, (log, rms) in enumerate(zip(logs, drag.rms_per_log, strict=True)):
+        key = f"depth:{log.name}"
+        residuals[key if key not in residuals else f"{key}[{j}]"] = rms  # names may repeat
     correlation["k,k_uF"] = drag.correlation
     if not max(sa, sb) * Z95 <= MAX_REL_CI:
         notes.append(
