@@ -15,6 +15,7 @@ from drifter import __version__
 
 # Modules that contribute subcommands, in the order ``drifter --help`` lists them.
 COMMAND_MODULES = [
+    "drifter.experiments.reproduce",
     "drifter.experiments.single",
     "drifter.experiments.protocol",
     "drifter.identify",
