@@ -419,7 +419,7 @@ class RateMPC(Controller):
         dt: float = 1.0,
         horizon: int = 30,
         q: float = 1.0,
-        q_terminal: float = 1.0,
+        q_terminal: float = 0.1,
         rho: float = 1e-4,
         overshoot_allow: float = 0.0045,
         rho_slack: float = 1e3,
