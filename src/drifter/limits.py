@@ -87,7 +87,7 @@ __all__ = [
 ]
 
 # Bump when the formulation or the discretisation changes: invalidates the file cache.
-_CACHE_VERSION = 1
+_CACHE_VERSION = 2
 # Direct-method intervals: phase 1 (approach) and phase 2 (stay in the band, come to rest).
 _N1 = 120
 _N2 = 80
@@ -243,14 +243,22 @@ def _integrator(params: DrifterParams, substeps: int = 4):
     return ca.Function("F", [x, a, b, h], [s])
 
 
+def _open_reach_time(r: float, d0: float, params: DrifterParams) -> float:
+    """First time [s] the drifter reaches ``r`` from rest at ``d0`` with its device wide open."""
+    direction = 1 if r > d0 else -1
+
+    def reached(_t: float, x: np.ndarray) -> float:
+        return x[0] - r
+
+    reached.terminal = True
+    sol = solve_ivp(_bang_rhs(params, direction), (0.0, 1e4), [d0, 0.0, 0.0], events=reached,
+                    rtol=1e-8, atol=1e-10)
+    return float(sol.t_events[0][0]) if sol.t_events[0].size else 1e4
+
+
 def _guess_duration(r: float, d0: float, params: DrifterParams) -> float:
-    """A rough travel time [s] for the initial guess: terminal-velocity travel plus a margin."""
-    dist = abs(r - d0)
-    # Actuator needed for terminal velocity v: u = k v^2 / k_uF; reaching it takes u / rate.
-    v = 0.5 * math.sqrt(dist) / 3.0 + 0.05
-    u = params.k * v * v / params.k_uF
-    rate = params.valve_rate(max(r, d0)) if r > d0 else params.k_p
-    return 2.0 * u / rate + dist / v
+    """A travel time [s] for initial guesses: the wide-open reach time plus 40 % to stop."""
+    return 1.4 * _open_reach_time(r, d0, params)
 
 
 def solve_direct(
@@ -353,6 +361,10 @@ def solve_direct(
 # -- bang-bang shooting (scipy) ------------------------------------------------------------
 
 
+# Actuator range [unit] seen by the last _simulate_arcs call (checked on the final arcs).
+_last_u_range = [0.0, 0.0]
+
+
 def _simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
                    params: DrifterParams, edge: float | None = None
                    ) -> tuple[list[tuple[float, np.ndarray]], float, np.ndarray]:
@@ -366,6 +378,7 @@ def _simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
     direction = first
     turns: list[tuple[float, np.ndarray]] = []
     t_edge = math.inf
+    u_range = [0.0, 0.0]
 
     def v_zero(_t: float, s: np.ndarray) -> float:
         return s[1]
@@ -383,9 +396,10 @@ def _simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
             if edge is not None and math.isinf(t_edge) and sol.t_events[1].size:
                 t_edge = float(sol.t_events[1][0])
             x = sol.y[:, -1]
-            _check_end_stops(sol.y, params)
+            u_range[0], u_range[1] = min(u_range[0], sol.y[2].min()), max(u_range[1], sol.y[2].max())
             t += tau
         direction = -direction
+    _last_u_range[:] = u_range
     return turns, t_edge, x
 
 
@@ -433,6 +447,9 @@ def solve_shooting(
         arcs, success, T = _shoot_band(g, first, x0, r, width, d0, p)
         T_end = float(arcs.sum())
     _, _, x_end = _simulate_arcs(arcs, first, x0, p)
+    if _last_u_range[0] < p.u_min or _last_u_range[1] > p.u_max:
+        raise RuntimeError("bang-bang shooting reached an actuator end stop; "
+                           "the arc model assumes it does not")
     return {"T": T, "arcs": tuple(float(a) for a in arcs), "T_end": T_end,
             "success": success, "x_end": x_end}
 
@@ -474,9 +491,10 @@ def _shoot_band(g: np.ndarray, first: int, x0: list[float], r: float, width: flo
 
 
 def _default_arcs(r: float, d0: float, p: DrifterParams, n: int) -> np.ndarray:
+    # Typical shares of a dive's arcs (open, brake, return; then small corrections).
     T = _guess_duration(r, d0, p)
-    base = [0.6 * T, 0.3 * T, 0.1 * T] + [0.05 * T] * (n - 3)
-    return np.asarray(base[:n])
+    shares = [0.55, 0.13, 0.32] if n == 3 else [0.47, 0.12, 0.39, 0.02, 0.01]
+    return np.asarray(shares) * T
 
 
 def _arcs_from_direct(direct: dict[str, Any], first: int, n: int) -> np.ndarray:
@@ -509,12 +527,6 @@ def _check_problem(r: float, band: float | None, d0: float) -> None:
         raise ValueError(f"setpoint r ({r}) equals the start depth: the minimum time is 0")
     if band is not None and not (0.0 < band < 1.0):
         raise ValueError(f"band must be a fraction in (0, 1) or None, got {band!r}")
-
-
-def _check_end_stops(y: np.ndarray, p: DrifterParams) -> None:
-    if y[2].max() > p.u_max or y[2].min() < p.u_min:
-        raise RuntimeError("bang-bang shooting reached an actuator end stop; "
-                           "the arc model assumes it does not")
 
 
 # -- the public entry point, with caching --------------------------------------------------

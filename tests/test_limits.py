@@ -1,0 +1,90 @@
+"""The physical limit: two independent solvers agree, the exact plant confirms the optimum."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from drifter import limits
+from drifter.limits import minimum_time, solve_direct, solve_shooting, valve_open_reach_time
+from drifter.params import DrifterParams
+from drifter.plant import Plant
+
+P = DrifterParams()
+
+
+@pytest.fixture()
+def fresh_cache(tmp_path, monkeypatch):
+    """A private, empty cache (file and memory) for tests that compute."""
+    monkeypatch.setenv("DRIFTER_CACHE_DIR", str(tmp_path))
+    limits._minimum_time_cached.cache_clear()
+    yield tmp_path
+    limits._minimum_time_cached.cache_clear()
+
+
+def test_valve_open_reach_matches_issue_and_exact_plant():
+    # The issue measured 87.7 s on the printed model; the exact plant, valve held open
+    # (target at the end stop), must cross 10 m at the same time.
+    t_ref = valve_open_reach_time(10.0, P)
+    assert t_ref == pytest.approx(87.7, abs=0.05)
+    plant, x, t, h = Plant(P), np.zeros(3), 0.0, 0.05
+    while x[0] < 10.0:
+        x_prev, x = x, plant.step(x, P.u_max, h)
+        t += h
+    t_cross = t - h + h * (10.0 - x_prev[0]) / (x[0] - x_prev[0])
+    assert t_cross == pytest.approx(t_ref, abs=2e-3)
+
+
+def test_rest_direct_and_shooting_agree_and_plant_confirms():
+    direct = solve_direct(2.0, None, P)
+    shoot = solve_shooting(2.0, None, P)  # default guess: independent of the direct solve
+    assert direct["success"] and shoot["success"]
+    assert abs(direct["T"] - shoot["T"]) < 0.1
+    # Replay the bang-bang arcs on the exact plant (valve, pump, valve), each with its
+    # end stop as target so the device runs the whole arc: the drifter ends at rest at r.
+    plant, x = Plant(P), np.zeros(3)
+    for i, tau in enumerate(shoot["arcs"]):
+        x = plant.step(x, P.u_max if i % 2 == 0 else P.u_min, tau)
+    assert x[0] == pytest.approx(2.0, abs=2e-3)
+    assert abs(x[1]) < 1e-3 and abs(x[2]) < 1e-2
+
+
+def test_band_limit_cross_check_and_ordering(fresh_cache):
+    res = minimum_time(1.0, 0.05, P)
+    assert res.agree and abs(res.T - res.T_direct) < 0.1
+    rest = minimum_time(1.0, None, P)
+    assert rest.agree
+    # Entering a band is faster than resting at its centre, and no faster than the valve
+    # wide open reaching the band's near edge (full valve maximises depth at every time).
+    assert valve_open_reach_time(0.95, P) < res.T < rest.T
+    # The direct solution respects the rate bounds (f grows with depth, so f at the
+    # deepest point bounds every interval's mean) and stays in the band after entry.
+    assert np.all(res.u_rate >= -P.k_p - 1e-6)
+    # (1e-4 relative: the band holds at the nodes, the path may peak slightly between them)
+    assert np.all(res.u_rate <= P.valve_rate(res.x[:, 0].max()) * (1 + 1e-4))
+    after = res.t >= res.T_direct - 1e-9
+    assert np.all(np.abs(res.x[after, 0] - 1.0) <= 0.05 + 1e-6)
+
+
+def test_cache_round_trip(fresh_cache):
+    first = minimum_time(2.0, None, P)
+    files = list(fresh_cache.glob("limits/*.json"))
+    assert len(files) == 1
+    assert json.loads(files[0].read_text())["T"] == first.T
+    limits._minimum_time_cached.cache_clear()
+    again = minimum_time(2.0, None, P)  # from the file
+    assert again.T == first.T and np.array_equal(again.x, first.x)
+    files[0].write_text("{not json")
+    limits._minimum_time_cached.cache_clear()
+    assert minimum_time(2.0, None, P).T == pytest.approx(first.T, abs=1e-9)  # recomputed
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [({"r": -1.0}, "setpoint"), ({"r": 0.0}, "start depth"), ({"r": 1.0, "band": 1.5}, "band")],
+)
+def test_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        minimum_time(**kwargs)
