@@ -101,12 +101,12 @@ def interval_coefficients(alpha: np.ndarray, h: float) -> tuple[np.ndarray, ...]
     ----------
     alpha : ndarray, shape (N,)
         Linearised drag rate per sample [1/s], ``>= 0``.
-    h : float
-        Sample time [s].
+    h : float or ndarray, shape (N,)
+        Interval lengths [s].
 
     Returns
     -------
-    E, psi0, chi0, chi1 : ndarray, shape (N,)
+    E, psi0, chi0 : ndarray, shape (N,)
     """
     a = np.asarray(alpha, dtype=float)
     ah = a * h
@@ -116,9 +116,7 @@ def interval_coefficients(alpha: np.ndarray, h: float) -> tuple[np.ndarray, ...]
     psi0 = np.where(small, h * (1 - ah / 2 + ah**2 / 6 - ah**3 / 24), -np.expm1(-ah) / safe)
     chi0 = np.where(small, h * h * (0.5 - ah / 6 + ah**2 / 24 - ah**3 / 120),
                     (h - psi0) / safe)
-    chi1 = np.where(small, h**3 * (1 / 6 - ah / 24 + ah**2 / 120 - ah**3 / 720),
-                    (h * h / 2 - chi0) / safe)
-    return E, psi0, chi0, chi1
+    return E, psi0, chi0
 
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(3)
@@ -155,8 +153,8 @@ def actuator_forcing(alpha: np.ndarray, h: float, w: np.ndarray, up_rate: np.nda
     ----------
     alpha : ndarray, shape (N,)
         Linearised drag rate [1/s].
-    h : float
-        Sample time [s].
+    h : float or ndarray, shape (N,)
+        Interval lengths [s].
     w : ndarray, shape (N,)
         Mean rates [unit/s].
     up_rate : ndarray, shape (N,)
@@ -164,14 +162,15 @@ def actuator_forcing(alpha: np.ndarray, h: float, w: np.ndarray, up_rate: np.nda
     down_rate : float
         Pump rate [unit/s].
     """
+    h = np.broadcast_to(np.asarray(h, dtype=float), np.shape(w))
     rate = np.where(w > 0, up_rate, down_rate)
     tau = np.clip(np.abs(w) * h / np.maximum(rate, 1e-12), 0.0, h)
     rest = h - tau
     t = 0.5 * tau[:, None] * (1.0 + _GL_X[None, :])  # quadrature nodes on [0, tau]
     wq = 0.5 * tau[:, None] * _GL_W[None, :]
-    a = alpha[:, None]
-    iv = np.sum(wq * t * np.exp(-a * (h - t)), axis=1)
-    idd = np.sum(wq * t * _psi0(a, h - t), axis=1)
+    a, hh = alpha[:, None], h[:, None]
+    iv = np.sum(wq * t * np.exp(-a * (hh - t)), axis=1)
+    idd = np.sum(wq * t * _psi0(a, hh - t), axis=1)
     inv_tau = np.where(tau > 0, 1.0 / np.where(tau > 0, tau, 1.0), 0.0)
     ramp_v = iv * inv_tau
     ramp_d = idd * inv_tau
@@ -347,19 +346,20 @@ def predict(x: np.ndarray, v_lin: np.ndarray, w_lin: np.ndarray, up_rate: np.nda
         Valve rate per sample [unit/s].
     model : MechanicsModel
         ``beta = k_uF / m``, ``kappa = k / m`` and the pump rate used by the prediction.
-    h : float
-        Sample time [s].
+    h : float or ndarray, shape (N,)
+        Interval lengths [s] (the first is the controller's sample time).
     """
     n = v_lin.size
+    h = np.broadcast_to(np.asarray(h, dtype=float), (n,))
     beta = model.beta
     alpha = 2.0 * model.kappa * np.abs(v_lin)
     c = model.kappa * v_lin * np.abs(v_lin)
-    E, psi0, chi0, chi1 = interval_coefficients(alpha, h)
+    E, psi0, chi0 = interval_coefficients(alpha, h)
     Fv, Fd, sv, sd = actuator_forcing(alpha, h, w_lin, up_rate, model.pump_rate)
     d0, v0, u0 = float(x[0]), float(x[1]), float(x[2])
     strict, lower, diag = _triangles(n)  # [i < j], [i <= j]
-    # Actuator: u_j = u0 + h sum_{i<j} w_i (samples 0..N-1), u_N likewise.
-    u_G_start = h * strict
+    # Actuator: u_j = u0 + sum_{i<j} h_i w_i (interval starts), u at the nodes likewise.
+    u_G_start = strict * h[None, :]
     # Velocity input over sample l: psi0_l (beta u_l + c_l) + beta Fv_l(w_l), linearised.
     M = beta * psi0[:, None] * u_G_start
     M[diag] = beta * sv
@@ -379,7 +379,7 @@ def predict(x: np.ndarray, v_lin: np.ndarray, w_lin: np.ndarray, up_rate: np.nda
     d_c = d0 + np.cumsum(inc_c)
     d_G = np.cumsum(inc_G, axis=0)
     u_c = np.full(n, u0)
-    u_G = h * lower
+    u_G = lower * h[None, :]
     return Prediction(d_c, d_G, v_c, v_G, u_c, u_G)
 
 
@@ -394,7 +394,13 @@ class RateMPC(Controller):
     dt : float
         Sample time [s]; also the prediction step.
     horizon : int
-        Prediction/control horizon ``N`` [samples].
+        Fine part of the horizon [samples of ``dt``].
+    coarse : int
+        Coarse intervals appended to the horizon (default 15)...
+    coarse_dt : float
+        ... of this length [s] (default 5 s): the braking of an ascent by the slow valve
+        takes over a minute, so the plan must see that far; rates are constant over each
+        coarse interval. The first intervals (what is applied) stay at ``dt``.
     q : float
         Weight on the squared depth error [1/m^2].
     q_terminal : float
@@ -417,7 +423,9 @@ class RateMPC(Controller):
         self,
         params: DrifterParams,
         dt: float = 1.0,
-        horizon: int = 30,
+        horizon: int = 25,
+        coarse: int = 15,
+        coarse_dt: float = 5.0,
         q: float = 1.0,
         q_terminal: float = 0.1,
         rho: float = 1e-4,
@@ -439,7 +447,12 @@ class RateMPC(Controller):
                 raise ValueError(f"option {key!r} must be finite and >= 0, got {value!r}")
         if not (q > 0 and rho > 0 and v_scale > 0 and u_scale > 0):
             raise ValueError("options q, rho, v_scale and u_scale must be > 0")
-        self.n = int(horizon)
+        if int(coarse) < 0 or not (math.isfinite(coarse_dt) and coarse_dt > 0):
+            raise ValueError(f"coarse must be >= 0 and coarse_dt > 0, got {coarse!r}, {coarse_dt!r}")
+        self.n = int(horizon) + int(coarse)
+        self._h_grid = np.array([float(dt)] * int(horizon) + [float(coarse_dt)] * int(coarse))
+        self._t_nodes = np.cumsum(self._h_grid)  # node times from now [s]
+        self._weights = self._h_grid / float(dt)  # depth-error weight ~ time represented
         self.q, self.q_terminal, self.rho = float(q), float(q_terminal), float(rho)
         self.overshoot_allow, self.rho_slack = float(overshoot_allow), float(rho_slack)
         self.min_move = float(min_move)
@@ -519,24 +532,30 @@ class RateMPC(Controller):
             self._v_pred = np.full(self.n, float(x[1]))
             self._d_pred = np.full(self.n, float(x[0]))
             passes = self.cold_iterations
-        for _ in range(passes):
-            w, pred = self._iterate(x, r)
+            shift = 0.0
+        else:
+            shift = self.dt
+        for i in range(passes):
+            w, pred = self._iterate(x, r, shift if i == 0 else 0.0)
             self._d_pred = pred.d_c + pred.d_G @ w
             self._v_pred = pred.v_c + pred.v_G @ w
             self._w = w
         return self._w
 
-    def _iterate(self, x: np.ndarray, r: float) -> tuple[np.ndarray, Prediction]:
-        n, model = self.n, self._model
-        # Previous prediction shifted by one sample: linearisation velocities at the
-        # sample midpoints, depths for the valve bounds.
-        v_prev = np.concatenate([[x[1]], self._v_pred[1:], self._v_pred[-1:]])
-        v_lin = 0.5 * (v_prev[:-1] + v_prev[1:])
-        d_prev = np.concatenate([[x[0]], self._d_pred[1:], self._d_pred[-1:]])
-        hi = self._valve_bounds(d_prev)
+    def _iterate(self, x: np.ndarray, r: float, shift: float) -> tuple[np.ndarray, Prediction]:
+        n, model, tn = self.n, self._model, self._t_nodes
+        # Previous prediction moved on by ``shift`` [s] (one sample, or 0 when iterating
+        # on the same step): velocities at the interval midpoints (the linearisation),
+        # depths at the nodes (the valve bounds), rates at the interval starts.
+        later = tn + shift
+        v_b = np.concatenate([[x[1]], np.interp(later, tn, self._v_pred)])
+        d_b = np.concatenate([[x[0]], np.interp(later, tn, self._d_pred)])
+        v_lin = 0.5 * (v_b[:-1] + v_b[1:])
+        hi = self._valve_bounds(d_b)
         lo = np.full(n, -model.pump_rate)
-        w_lin = np.clip(np.append(self._w[1:], self._w[-1]), lo, hi)
-        pred = predict(x, v_lin, w_lin, hi, model, self.dt)
+        idx = np.minimum(np.searchsorted(tn, later - self._h_grid, side="right"), n - 1)
+        w_lin = np.clip(self._w[idx], lo, hi)
+        pred = predict(x, v_lin, w_lin, hi, model, self._h_grid)
         H, f = self._cost(pred, r)
         A, b_lo, b_hi = self._constraints(pred, x, r)
         lower = np.concatenate([lo, [0.0], b_lo])
@@ -564,12 +583,13 @@ class RateMPC(Controller):
         gu, cu = pred.u_G[-1], pred.u_c[-1]
         qv = self.q_terminal / self.v_scale**2
         qu = self.q_terminal / self.u_scale**2
+        Gq = G * (self.q * self._weights)[:, None]
         H = np.zeros((self._nz, self._nz))
-        H[:n, :n] = 2.0 * (self.q * (G.T @ G) + qv * np.outer(gv, gv) + qu * np.outer(gu, gu))
+        H[:n, :n] = 2.0 * (G.T @ Gq + qv * np.outer(gv, gv) + qu * np.outer(gu, gu))
         H[:n, :n] += self._reg
         H[n, n] = 2.0 * self.rho_slack
         f = np.zeros(self._nz)
-        f[:n] = 2.0 * (self.q * (G.T @ e) + qv * cv * gv + qu * cu * gu)
+        f[:n] = 2.0 * (Gq.T @ e + qv * cv * gv + qu * cu * gu)
         f[n] = self.rho_slack
         return H, f
 
@@ -585,7 +605,7 @@ class RateMPC(Controller):
         A_os[:, n] = -1.0
         rows, lo, hi = [A_os], [np.full(n, -_INF)], [allow - self._dir * (pred.d_c - r)]
         # End stops only when reachable within the horizon (keeps the QP small).
-        reach = n * self.dt * max(p.k_p, p.valve_rate(1e4))
+        reach = self._t_nodes[-1] * max(p.k_p, p.valve_rate(1e4))
         if u0 + reach > p.u_max or u0 - reach < p.u_min:
             A_u = np.zeros((n, nz))
             A_u[:, :n] = pred.u_G

@@ -55,10 +55,12 @@ def _piece(d, v, u, rate, length, rhs, substeps=2):
 
 
 @functools.lru_cache(maxsize=8)
-def _build_solver(params: DrifterParams, n: int, dt: float, q: float, q_terminal: float,
-                  rho: float, rho_slack: float, v_scale: float, u_scale: float):
+def _build_solver(params: DrifterParams, grid: tuple[float, ...], dt: float, q: float,
+                  q_terminal: float, rho: float, rho_slack: float, v_scale: float,
+                  u_scale: float):
     """The NLP as a CasADi ``nlpsol`` (IPOPT) with parameters ``[x0, r, dir, allow]``."""
     p = params
+    n = len(grid)
     rhs = _mechanics(p)
     W = ca.SX.sym("w", n)
     X = ca.SX.sym("x", 3, n)  # states at samples 1..N
@@ -74,14 +76,16 @@ def _build_solver(params: DrifterParams, n: int, dt: float, q: float, q_terminal
     prev = x0
     for j in range(n):
         d, v, u = prev[0], prev[1], prev[2]
-        w = W[j]
+        w, h = W[j], grid[j]
         rate_full = ca.if_else(w > 0, f_valve(d), p.k_p)
         mag = ca.sqrt(w * w + _EPS_ABS**2)
-        tau = ca.fmin(mag * dt / rate_full, dt)
-        # Full-rate piece (the sign of w at full rate), then hold.
-        d1, v1, u1 = _piece(d, v, u, w * dt / ca.fmax(tau, 1e-9), tau, rhs)
-        d2, v2, _ = _piece(d1, v1, u1, 0.0, dt - tau, rhs)
-        nxt = ca.vertcat(d2, v2, u + w * dt)
+        tau = ca.fmin(mag * h / rate_full, h)
+        # Full-rate piece (the sign of w at full rate), then hold; more RK4 substeps on
+        # the long coarse intervals.
+        sub = max(2, int(round(2 * h / dt)))
+        d1, v1, u1 = _piece(d, v, u, w * h / ca.fmax(tau, 1e-9), tau, rhs, sub)
+        d2, v2, _ = _piece(d1, v1, u1, 0.0, h - tau, rhs, sub)
+        nxt = ca.vertcat(d2, v2, u + w * h)
         g.append(X[:, j] - nxt)
         lbg += [0.0] * 3
         ubg += [0.0] * 3
@@ -98,7 +102,7 @@ def _build_solver(params: DrifterParams, n: int, dt: float, q: float, q_terminal
         g.append(X[2, j])
         lbg.append(p.u_min)
         ubg.append(p.u_max)
-        cost += q * (X[0, j] - r) ** 2 + rho * w * w
+        cost += q * (h / dt) * (X[0, j] - r) ** 2 + rho * w * w
         prev = X[:, j]
     cost += q_terminal * ((X[1, -1] / v_scale) ** 2 + (X[2, -1] / u_scale) ** 2)
     cost += rho_slack * (s + s * s)
@@ -127,8 +131,8 @@ class RateNLP(RateMPC):
         options.setdefault("adapt", False)
         super().__init__(params, **options)
         self._solver, self._lbg, self._ubg = _build_solver(
-            params, self.n, self.dt, self.q, self.q_terminal, self.rho, self.rho_slack,
-            self.v_scale, self.u_scale)
+            params, tuple(float(h) for h in self._h_grid), self.dt, self.q, self.q_terminal,
+            self.rho, self.rho_slack, self.v_scale, self.u_scale)
         n = self.n
         self._lbx = np.concatenate([np.full(n, -params.k_p), np.full(3 * n, -np.inf), [0.0]])
         self._ubx = np.concatenate([np.full(n, np.inf), np.full(3 * n, np.inf), [np.inf]])
@@ -149,7 +153,7 @@ class RateNLP(RateMPC):
         if self._z is None:
             # Cold start: hold the actuator, drift with the measured velocity.
             states = np.tile(x[:, None], (1, n))
-            states[0] = x[0] + x[1] * self.dt * np.arange(1, n + 1)
+            states[0] = x[0] + x[1] * self._t_nodes
             z0 = np.concatenate([np.zeros(n), states.T.ravel(), [0.0]])
         else:
             z0 = self._shifted(self._z)
@@ -172,9 +176,10 @@ class RateNLP(RateMPC):
         return w
 
     def _shifted(self, z: np.ndarray) -> np.ndarray:
-        n = self.n
-        w = z[:n]
+        """The previous solution one sample on, interpolated on the (non-uniform) grid."""
+        n, tn, h = self.n, self._t_nodes, self._h_grid
         states = z[n:4 * n].reshape(n, 3)
-        w_s = np.append(w[1:], w[-1])
-        states_s = np.vstack([states[1:], states[-1:]])
-        return np.concatenate([w_s, states_s.ravel(), z[-1:]])
+        later = tn + self.dt
+        states_s = np.column_stack([np.interp(later, tn, states[:, i]) for i in range(3)])
+        idx = np.minimum(np.searchsorted(tn, later - h, side="right"), n - 1)
+        return np.concatenate([z[:n][idx], states_s.ravel(), z[-1:]])
