@@ -1,7 +1,7 @@
 """Depth controllers. Every one is built by :func:`make_controller` and speaks
 ``reset()`` / ``step(t, x, r) -> u_c`` (see :mod:`drifter.controllers.base`)."""
 
-from drifter.controllers import dobc, mccmpc, mpc, pid, rate_mpc  # noqa: F401  (importing registers them)
+from drifter.controllers import dobc, mccmpc, mpc, pid, rate_mpc, rate_nlp  # noqa: F401  (importing registers them)
 from drifter.controllers.base import (
     Controller,
     controller_names,

@@ -110,16 +110,13 @@ def interval_coefficients(alpha: np.ndarray, h: float) -> tuple[np.ndarray, ...]
     """
     a = np.asarray(alpha, dtype=float)
     ah = a * h
-    small = ah < 1e-2
+    small = ah < 1e-3  # series error (ah)^4 / 120 < 1e-14 below; cancellation-free above
     safe = np.where(small, 1.0, a)
     E = np.exp(-ah)
     psi0 = np.where(small, h * (1 - ah / 2 + ah**2 / 6 - ah**3 / 24), -np.expm1(-ah) / safe)
     chi0 = np.where(small, h * h * (0.5 - ah / 6 + ah**2 / 24 - ah**3 / 120),
                     (h - psi0) / safe)
     return E, psi0, chi0
-
-
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(3)
 
 
 def _psi0(a: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -132,8 +129,16 @@ def _chi0(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``int_0^x psi0(s) ds = (x - psi0(x)) / a`` (Taylor series where it cancels)."""
     ax = a * x
     safe = np.where(a > 0, a, 1.0)
-    return np.where(ax < 1e-3, x * x * (0.5 - ax / 6 + ax * ax / 24),
+    return np.where(ax < 1e-3, x * x * (0.5 - ax / 6 + ax * ax / 24 - ax**3 / 120),
                     (x - _psi0(a, x)) / safe)
+
+
+def _chi1(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``int_0^x chi0(s) ds = (x^2 / 2 - chi0(x)) / a`` (Taylor series where it cancels)."""
+    ax = a * x
+    safe = np.where(a > 0, a, 1.0)
+    return np.where(ax < 1e-3, x**3 * (1 / 6 - ax / 24 + ax * ax / 120 - ax**3 / 720),
+                    (0.5 * x * x - _chi0(a, x)) / safe)
 
 
 def actuator_forcing(alpha: np.ndarray, h: float, w: np.ndarray, up_rate: np.ndarray,
@@ -146,8 +151,12 @@ def actuator_forcing(alpha: np.ndarray, h: float, w: np.ndarray, up_rate: np.nda
     With ``v' = -alpha v + beta u + ...`` this returns, per sample, the forced parts of
     ``v(h)`` and ``d(h)`` divided by ``beta`` (``Fv``, ``Fd``) and their derivatives in
     ``w`` (``sv = h psi0(h - tau)``, ``sd = h chi0(h - tau)``). ``F`` is C1 in ``w``
-    (also at ``w = 0``); the integrals over ``[0, tau]`` use 3-point Gauss-Legendre
-    (relative error below 1e-6 for ``alpha tau <= 1.2``, the fastest dive).
+    (also at ``w = 0``). In closed form, with ``g = exp(-alpha (h - tau))``::
+
+        int_0^tau t exp(-alpha (h - t)) dt = g chi0(tau)
+        int_0^tau t psi0(h - t) dt         = psi0(h - tau) tau^2 / 2 + g chi1(tau)
+
+    (the second from ``psi0(a + b) = psi0(a) + exp(-alpha a) psi0(b)``).
 
     Parameters
     ----------
@@ -166,11 +175,9 @@ def actuator_forcing(alpha: np.ndarray, h: float, w: np.ndarray, up_rate: np.nda
     rate = np.where(w > 0, up_rate, down_rate)
     tau = np.clip(np.abs(w) * h / np.maximum(rate, 1e-12), 0.0, h)
     rest = h - tau
-    t = 0.5 * tau[:, None] * (1.0 + _GL_X[None, :])  # quadrature nodes on [0, tau]
-    wq = 0.5 * tau[:, None] * _GL_W[None, :]
-    a, hh = alpha[:, None], h[:, None]
-    iv = np.sum(wq * t * np.exp(-a * (hh - t)), axis=1)
-    idd = np.sum(wq * t * _psi0(a, hh - t), axis=1)
+    g = np.exp(-alpha * rest)
+    iv = g * _chi0(alpha, tau)
+    idd = _psi0(alpha, rest) * 0.5 * tau * tau + g * _chi1(alpha, tau)
     inv_tau = np.where(tau > 0, 1.0 / np.where(tau > 0, tau, 1.0), 0.0)
     ramp_v = iv * inv_tau
     ramp_d = idd * inv_tau
