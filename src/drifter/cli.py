@@ -23,6 +23,7 @@ COMMAND_MODULES = [
     "drifter.experiments.controller_table",
     "drifter.experiments.model_figures",
     "drifter.limits",
+    "drifter.experiments.rate_study",
 ]
 
 

@@ -1,0 +1,311 @@
+"""``drifter rate-study``: rate-mpc against the physical limit, its NLP reference and model error.
+
+Functions (each returns plain rows, one dict per line of a table; the reproduce report
+calls them):
+
+- :func:`settling_vs_limit`: dives from rest at the surface, settling (2 % and 5 %
+  bands), overshoot and steady error of a controller beside the physical limit
+  T*(r) (:mod:`drifter.limits`), with per-step compute time.
+- :func:`side_by_side`: rate-mpc and rate-nlp on the same dives in one run: settling
+  and compute time per step, and the compute ratio.
+- :func:`robustness_matrix`: the plant's ``k, k_uF, k_p, k_pq`` each off by ``+-spread``
+  (all 16 corners) from the controller's model.
+- :func:`ascents` and :func:`profile_run`: upward steps and a multi-step profile, per-step
+  settling and overshoot (ascents beside their own limit).
+
+Definitions (those of :mod:`drifter.metrics`): settling = first sample after which
+``|d - r| <= band * |r - d0|`` at every later sample; overshoot = largest excursion
+beyond ``r`` in the direction of the step, % of ``|r - d0|``. Compute time = wall time of
+``controller.step`` per sample (median and 99th percentile), measured on this machine
+while it runs, so other load shows up in it (the p99 above all).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drifter.controllers import make_controller
+from drifter.controllers.base import Controller
+from drifter.limits import minimum_time
+from drifter.metrics import overshoot, settling_time
+from drifter.params import DrifterParams
+from drifter.simulate import Result, simulate
+
+__all__ = [
+    "PROFILE",
+    "TimedController",
+    "add_cli",
+    "ascents",
+    "profile_run",
+    "robustness_matrix",
+    "settling_vs_limit",
+    "side_by_side",
+]
+
+# The issue's profile: 1 -> 10 -> 15 -> 1 -> 0 m, dwells 300-500 s.
+PROFILE: tuple[tuple[float, float], ...] = ((0.0, 1.0), (300.0, 10.0), (800.0, 15.0),
+                                            (1200.0, 1.0), (1700.0, 0.0))
+PROFILE_DURATION = 2100.0
+
+
+class TimedController(Controller):
+    """Wraps a controller and records the wall time of each ``step`` [s]."""
+
+    def __init__(self, inner: Controller) -> None:
+        self.inner = inner
+        self.times: list[float] = []
+        super().__init__(inner.params, inner.dt)
+        self.name = inner.name
+
+    def reset(self) -> None:
+        if hasattr(self, "inner"):
+            self.inner.reset()
+            self.times = []
+
+    def _step(self, t: float, x: np.ndarray, r: float) -> float:
+        t0 = time.perf_counter()
+        u_c = self.inner.step(t, x, r)
+        self.times.append(time.perf_counter() - t0)
+        return u_c
+
+
+def _progress(label: str, i: int, n: int, enabled: bool) -> None:
+    if enabled:
+        end = "\n" if i == n else ""
+        print(f"\r  {label} {i}/{n}", end=end, file=sys.stderr, flush=True)
+
+
+def _dive(name: str, r: float, params: DrifterParams, truth: DrifterParams | None = None,
+          duration: float = 300.0, x0: Sequence[float] | None = None,
+          options: dict[str, Any] | None = None) -> tuple[Result, np.ndarray]:
+    ctrl = TimedController(make_controller(name, params, **(options or {})))
+    res = simulate(ctrl, r, duration, params=truth or params, x0=x0)
+    return res, np.asarray(ctrl.times)
+
+
+def _step_metrics(t: np.ndarray, y: np.ndarray, r: float, y0: float) -> dict[str, float]:
+    return {
+        "settling_2pct_s": settling_time(t, y, r, 0.02, y0),
+        "settling_5pct_s": settling_time(t, y, r, 0.05, y0),
+        "overshoot_pct": overshoot(y, r, y0),
+        "final_error_m": float(abs(y[-1] - r)),
+    }
+
+
+def _timing(times: np.ndarray) -> dict[str, float]:
+    return {"step_median_ms": 1e3 * float(np.median(times)),
+            "step_p99_ms": 1e3 * float(np.percentile(times, 99))}
+
+
+def settling_vs_limit(
+    setpoints: Sequence[float] = tuple(range(1, 11)),
+    params: DrifterParams | None = None,
+    controller: str = "rate-mpc",
+    duration: float = 300.0,
+    options: dict[str, Any] | None = None,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """Dives from rest at the surface beside the physical limit.
+
+    Returns
+    -------
+    list of dict
+        Per setpoint: ``r_m``, ``T_2pct_s``/``T_5pct_s``/``T_rest_s`` (limits),
+        ``settling_2pct_s``, ``settling_5pct_s``, ``margin_2pct_s`` (settling - T*2%),
+        ``within_2s`` (margin <= 2 s), ``within_2s_sampled`` (settled by the first sample
+        at or after T* + 2 s), ``overshoot_pct``, ``final_error_m``, ``steady_p2p_m``
+        (last 50 s), ``switches`` and the per-step compute time.
+    """
+    p = params or DrifterParams()
+    rows = []
+    for i, r in enumerate(setpoints):
+        res, times = _dive(controller, float(r), p, duration=duration, options=options)
+        lim = {k: minimum_time(float(r), b, p).T
+               for k, b in (("T_2pct_s", 0.02), ("T_5pct_s", 0.05), ("T_rest_s", None))}
+        m = _step_metrics(res.t, res.depth, float(r), 0.0)
+        margin = m["settling_2pct_s"] - lim["T_2pct_s"]
+        tail = res.depth[res.t >= res.t[-1] - 50.0]
+        rows.append({
+            "controller": controller, "r_m": float(r), **lim, **m,
+            "margin_2pct_s": margin, "within_2s": bool(margin <= 2.0),
+            "within_2s_sampled": bool(m["settling_2pct_s"] <= math.ceil(lim["T_2pct_s"] + 2.0)),
+            "steady_p2p_m": float(tail.max() - tail.min()),
+            "switches": int(np.nansum(res.switches)), **_timing(times),
+        })
+        _progress(f"{controller} dives", i + 1, len(setpoints), progress)
+    return rows
+
+
+def side_by_side(
+    setpoints: Sequence[float] = (3.0, 10.0),
+    params: DrifterParams | None = None,
+    duration: float = 150.0,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """rate-mpc and rate-nlp on the same dives, one after the other in one run.
+
+    Returns
+    -------
+    list of dict
+        Per setpoint: settling and overshoot of both, their compute time per step
+        (median, p99) and ``ratio_median`` = NLP median / QP median.
+    """
+    p = params or DrifterParams()
+    rows = []
+    for i, r in enumerate(setpoints):
+        qp, t_qp = _dive("rate-mpc", float(r), p, duration=duration)
+        nlp, t_nlp = _dive("rate-nlp", float(r), p, duration=duration)
+        row: dict[str, Any] = {"r_m": float(r), "T_2pct_s": minimum_time(float(r), 0.02, p).T}
+        for tag, res, times in (("qp", qp, t_qp), ("nlp", nlp, t_nlp)):
+            m = _step_metrics(res.t, res.depth, float(r), 0.0)
+            row[f"{tag}_settling_2pct_s"] = m["settling_2pct_s"]
+            row[f"{tag}_overshoot_pct"] = m["overshoot_pct"]
+            row[f"{tag}_median_ms"] = 1e3 * float(np.median(times))
+            row[f"{tag}_p99_ms"] = 1e3 * float(np.percentile(times, 99))
+        row["ratio_median"] = row["nlp_median_ms"] / row["qp_median_ms"]
+        rows.append(row)
+        _progress("rate-mpc vs rate-nlp", i + 1, len(setpoints), progress)
+    return rows
+
+
+def robustness_matrix(
+    setpoints: Sequence[float] = (3.0, 10.0),
+    spread: float = 0.2,
+    params: DrifterParams | None = None,
+    duration: float = 400.0,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """The plant's ``k, k_uF, k_p, k_pq`` each scaled by ``1 +- spread`` (16 corners).
+
+    The controller keeps the nominal model ``params``; the plant is the scaled one.
+
+    Returns
+    -------
+    list of dict
+        Per setpoint and corner: the four factors, settling (2 %, 5 %), overshoot,
+        final error and ``ok`` (settled, overshoot <= 2 %).
+    """
+    p = params or DrifterParams()
+    keys = ("k", "k_uF", "k_p", "k_pq")
+    corners = list(itertools.product((-1, 1), repeat=len(keys)))
+    rows = []
+    n, i = len(setpoints) * len(corners), 0
+    for r in setpoints:
+        for signs in corners:
+            factors = {k: 1.0 + spread * s for k, s in zip(keys, signs, strict=True)}
+            truth = p.replace(**{k: getattr(p, k) * f for k, f in factors.items()})
+            res, _ = _dive("rate-mpc", float(r), p, truth=truth, duration=duration)
+            m = _step_metrics(res.t, res.depth, float(r), 0.0)
+            ok = math.isfinite(m["settling_2pct_s"]) and m["overshoot_pct"] <= 2.0
+            rows.append({"r_m": float(r), **{f"{k}_factor": f for k, f in factors.items()},
+                         **m, "ok": bool(ok)})
+            i += 1
+            _progress("robustness", i, n, progress)
+    return rows
+
+
+def ascents(
+    pairs: Sequence[tuple[float, float]] = ((10.0, 1.0), (5.0, 2.0), (15.0, 1.0), (10.0, 0.0)),
+    params: DrifterParams | None = None,
+    duration: float = 400.0,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """Upward steps from rest at depth ``d0`` to ``r``, beside their limit (``r > 0``).
+
+    The limit of a step to the surface is not computed: the physical drifter stops at
+    the surface (the plant's inelastic stop), which the limit's "rest at r" does not
+    model.
+    """
+    p = params or DrifterParams()
+    rows = []
+    for i, (d0, r) in enumerate(pairs):
+        res, times = _dive("rate-mpc", float(r), p, duration=duration, x0=[d0, 0.0, 0.0])
+        m = _step_metrics(res.t, res.depth, float(r), float(d0))
+        t_star = minimum_time(float(r), 0.02, p, d0=float(d0)).T if r > 0 else math.nan
+        rows.append({"d0_m": float(d0), "r_m": float(r), "T_2pct_s": t_star, **m,
+                     "margin_2pct_s": m["settling_2pct_s"] - t_star, **_timing(times)})
+        _progress("ascents", i + 1, len(pairs), progress)
+    return rows
+
+
+def profile_run(
+    profile: Sequence[tuple[float, float]] = PROFILE,
+    duration: float = PROFILE_DURATION,
+    params: DrifterParams | None = None,
+    controller: str = "rate-mpc",
+) -> tuple[list[dict[str, Any]], Result]:
+    """A setpoint profile (``(t_start, depth)`` pairs); metrics per step.
+
+    Returns
+    -------
+    rows : list of dict
+        Per step: ``t_start_s``, ``from_m``, ``to_m``, settling (relative to the step's
+        start), overshoot, error at the end of the dwell.
+    result : Result
+        The whole run.
+    """
+    p = params or DrifterParams()
+    ctrl = TimedController(make_controller(controller, p))
+    res = simulate(ctrl, list(profile), duration, params=p)
+    rows = []
+    for i, (t0, r) in enumerate(profile):
+        t1 = profile[i + 1][0] if i + 1 < len(profile) else duration
+        sel = (res.t >= t0) & (res.t <= t1)
+        y, t = res.depth[sel], res.t[sel] - t0
+        if abs(y[0] - r) < 1e-9:
+            continue  # no step (already there)
+        m = _step_metrics(t, y, float(r), float(y[0]))
+        rows.append({"t_start_s": float(t0), "from_m": float(y[0]), "to_m": float(r), **m})
+    return rows, res
+
+
+# -- command line ------------------------------------------------------------------------
+
+
+def add_cli(subparsers: argparse._SubParsersAction) -> None:
+    ap = subparsers.add_parser(
+        "rate-study", help="rate-mpc vs the physical limit, vs rate-nlp, under model error",
+        description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="3 m and 10 m only")
+    ap.add_argument("--out", type=Path, help="write every table as JSON and CSV here")
+    ap.add_argument("--params", type=Path, help="drifter TOML; default: the paper's")
+    ap.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from drifter.metrics import DEFINITIONS
+    from drifter.report import markdown_table, write_json, write_rows_csv
+
+    p = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
+    setpoints = (3.0, 10.0) if args.quick else tuple(float(r) for r in range(1, 11))
+    t0 = time.perf_counter()
+    tables = {
+        "settling_vs_limit": settling_vs_limit(setpoints, p, progress=True),
+        "side_by_side": side_by_side((3.0, 10.0), p, progress=True),
+        "robustness": robustness_matrix((3.0, 10.0), 0.2, p, progress=True),
+        "ascents": ascents(params=p, progress=True),
+        "profile": profile_run(params=p)[0],
+    }
+    print(f"settling: {DEFINITIONS['settling_time']}")
+    print(f"overshoot: {DEFINITIONS['overshoot']}")
+    for name, rows in tables.items():
+        print(f"\n## {name}\n")
+        print(markdown_table(rows))
+    rob = tables["robustness"]
+    print(f"\nrobustness: {sum(r['ok'] for r in rob)}/{len(rob)} corners settle with overshoot "
+          f"<= 2 %; worst overshoot {max(r['overshoot_pct'] for r in rob):.3g} %")
+    if args.out:
+        for name, rows in tables.items():
+            write_json(args.out / f"rate_study_{name}.json", rows)
+            write_rows_csv(args.out / f"rate_study_{name}.csv", rows)
+    print(f"\nwall time {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return 0
