@@ -9,55 +9,56 @@ constraint becomes the sign of one variable: ``w > 0`` valve, ``w < 0`` pump.
 
 Model and prediction
 --------------------
-Over the horizon ``j = 0 .. N-1`` (sample ``dt``) the rate ``w_j`` is constant, so
-``u`` is a ramp: ``u_{j+1} = u_j + w_j dt`` exactly. The mechanics
-``dv/dt = (k_uF u - k v|v|) / m`` are integrated by RK4 (``substeps`` per sample) in a
-CasADi function that also returns the exact Jacobian of the predicted trajectory with
-respect to the rates (compiled once per controller, evaluated in C). Each step
-(real-time iteration, one linearization per sample):
+Horizon: ``horizon`` samples of ``dt`` then ``coarse`` intervals of ``coarse_dt``
+(default 25 x 1 s + 15 x 5 s = 100 s: braking an ascent with the slow valve takes over a
+minute). The rate ``w_j`` is constant per interval, ``u_{j+1} = u_j + w_j h_j`` exactly.
+Each step (real-time iteration, one linearisation per sample):
 
-1. nominal rates: the previous plan shifted by one sample (last rate repeated), clipped
-   to the new bounds;
-2. nominal trajectory ``x̄`` from the measured state, and the sensitivities
-   ``G = d d / d w`` along it: the drag is linearized along the previous prediction;
-3. one QP in the rates (and one slack) solved by DAQP, called directly (no wrapper, for
-   speed) and warm-started with the previous active set (dual start);
+1. the previous prediction, moved on by one sample, gives the linearisation velocities
+   (interval midpoints), the depths for the valve bounds and the nominal rates;
+2. :func:`predict`: the drag ``k v|v|`` linearised at those velocities, each interval's
+   linear ODE discretised exactly (:func:`interval_coefficients`), the actuator moving as
+   the plant's does, full device rate then hold (:func:`actuator_forcing`, closed form,
+   linearised in ``w``); condensed to ``d = d_c + G w`` without a Python loop;
+3. one QP in the rates and one slack, solved by DAQP called directly (no wrapper, for
+   speed), warm-started with the previous multipliers shifted by one sample;
 4. ``u_c = x3 + w_0 dt``. The plant's actuator stops exactly at ``u_c``; ``w_0`` within
    its bounds means the target is reached inside the sample. A fractional ``w_0`` (the
-   valve or pump running for part of the sample) is how a 1 Hz controller lands between
-   samples: the time-optimal control switches between samples.
+   device running for part of the sample) is how a 1 Hz controller places a switch
+   between samples.
 
 The QP
 ------
 Decision ``z = [w_0 .. w_{N-1}, s]``::
 
-    min  sum_j q (d_j - r)^2 + q_t (v_N^2 / v_s^2 + u_N^2 / u_s^2) + rho sum_j w_j^2
-         + rho_s s + rho_s2 s^2
-    s.t. -k_p <= w_j <= f_j                                 (rate bounds)
+    min  sum_j q (h_j / dt) (d_j - r)^2 + q_t (v_N^2 / v_s^2 + u_N^2 / u_s^2)
+         + rho sum_j w_j^2 + rho_s (s + s^2)
+    s.t. -k_p' <= w_j <= f'_j                               (rate bounds)
          dir * (d_j - r) <= delta + s,   s >= 0             (one-sided overshoot bound)
-         u_min <= u_j <= u_max                              (end stops)
+         u_min <= u_j <= u_max                              (end stops, when reachable)
 
-with ``d_j = d̄_j + G_j (w - w̄)``. ``f_j = f(min(d̄_j, d̄_{j+1}))`` is the valve rate at
-the shallower end of interval ``j`` along the predicted depth (``f`` grows with depth,
-so the bound holds over the whole sample; for ``j = 0`` it is also at most ``f`` at the
-measured depth). ``dir`` is the direction of travel of the current depth change (set
-when the setpoint changes: ``sign(r - d)``) and ``delta`` a small allowance (a fraction
-of the step): crossing ``r`` in the direction of travel is a soft constraint with a heavy
-exact (L1) penalty, crossing back is only the quadratic cost. That asymmetry is what
-makes the approach land without bouncing back. Hold (no recent setpoint change) uses the
-same constraint with the last direction, which is harmless at rest.
+``f'_j`` is the valve rate at the shallower end of interval ``j`` along the predicted
+depth (``f`` grows with depth, so the bound holds over the whole interval; for ``j = 0``
+also at most ``f`` at the measured depth); ``k_p'`` and ``f'`` are the rates the
+:class:`OnlineEstimator` lets the plan rely on. ``dir`` is the direction of the current
+depth change (``sign(r - d)`` when the setpoint changes) and ``delta`` the allowance
+``overshoot_allow * |step|``, never less than the excursion already there: crossing ``r``
+in the direction of travel is a soft constraint with an exact (L1) penalty, crossing back
+is only the quadratic cost. That asymmetry lands the approach without bouncing back.
+
+Online estimation (``adapt=True``): :class:`OnlineEstimator` learns ``k_uF / m`` and
+``k / m`` (recursive least squares) and the device rates (from targets not reached);
+devices not yet verified are planned at ``1 - rate_margin`` of their model rate, with a
+full-rate probe on their first full-rate command.
 
 Deviations and choices (see ``docs/rate_mpc.md``)
 -------------------------------------------------
-- The model's actuator moves as a ramp at ``w_j`` over the sample; the plant moves at
-  the full device rate and stops at the target. The difference in the mean actuator
-  output over a sample is at most ``|w_0| dt / 2`` and is corrected by feedback.
-- The surface is not in the model: for ``r = 0`` the prediction may go above the
-  surface; the plant stops the drifter there and the controller then holds ``u ~ 0``.
-- A rate whose move ``|w_0| dt`` is below ``min_move`` (default 0.005 unit) is not
-  issued (the actuator holds): the simulated sensors are exact, and without it the
-  controller keeps correcting 1e-9 m errors with 1e-12 unit reversals that no valve
-  could make.
+- The surface is not in the model: a step to ``r = 0`` is braked like any other (a soft
+  arrival); the plant's stop at the surface is not used as a brake.
+- A move ``|w_0| dt`` below ``min_move`` (default 0.005 unit) is not issued (the actuator
+  holds): the simulated sensors are exact, and without it the controller keeps correcting
+  1e-9 m errors with 1e-12 unit reversals that no valve could make. It leaves a steady
+  error below 0.1 mm.
 """
 
 from __future__ import annotations
@@ -243,10 +244,13 @@ class OnlineEstimator:
       by the trapezoid rule; parameters normalised by the model's values, kept within
       ``[0.5, 2]`` of them, updated only when the sample carries information (the drifter
       moves), so the estimate does not drift at rest.
-    - the pump and valve rates. The plant stops exactly at the target, so a target that
-      was *not* reached means the device ran the whole sample: the measured move is its
-      true rate. A device is *verified* once it has either fallen short (rate now known)
-      or reached a target asking for its full model rate (rate at least the model's).
+    - the pump and valve rates. The plant stops exactly at the target, so a target asking
+      for the model's full-sample move that was *not* reached means the device ran the
+      whole sample: the measured move is its true rate (kept within ``[0.5, 1]`` of the
+      model's). Smaller targets are no rate evidence (an actuator that stops near, not
+      at, its target would otherwise ratchet the rate down). A device is *verified* once
+      a full-rate target has either fallen short (rate now known) or been reached (rate
+      at least the model's).
       Until then the prediction plans with ``1 - margin`` of its model rate, so that a
       device up to ``margin`` slower than modelled still stops the drifter in time; the
       first full-rate command to an unverified device is issued at its full model rate
@@ -314,12 +318,19 @@ class OnlineEstimator:
         model_rate = self.params.valve_rate(depth) if asked > 0 else self.nominal.pump_rate
         if model_rate <= 0.0:
             return 1.0
+        full = model_rate * h
+        if abs(asked) < (1.0 - 1e-3) * full:
+            # Only a target asking for the model's full-sample move tests the rate. A
+            # smaller target missed by a little is an actuator that stops near, not at,
+            # its target (a chattering sgn actuator, flow-sensor noise); taken as a
+            # full-sample run it ratcheted the learned rate towards zero (valve scale
+            # 0.0006 on a fixed-step sgn plant: the drifter could not dive again).
+            return model_rate * self.scale[device]
         short = abs(asked) - abs(du) > 1e-6 * max(1.0, abs(asked))
         if short and du * asked > 0:
-            self.scale[device] = abs(du) / h / model_rate
-            self.verified[device] = True
-        elif not short and abs(asked) >= (1.0 - 1e-3) * model_rate * h:
-            self.verified[device] = True  # reached a full-rate target: at least the model
+            # Bounded like the RLS parameters: one noisy sample cannot kill a device.
+            self.scale[device] = min(1.0, max(0.5, abs(du) / full))
+        self.verified[device] = True  # fell short (rate now known) or reached: >= model
         return model_rate * self.scale[device]
 
 
