@@ -410,7 +410,7 @@ class RateMPC(Controller):
     params : DrifterParams
         The controller's model.
     dt : float
-        Sample time [s]; also the prediction step.
+        Sample time [s]; also the first prediction intervals.
     horizon : int
         Fine part of the horizon [samples of ``dt``].
     coarse : int
@@ -431,8 +431,14 @@ class RateMPC(Controller):
         Exact penalty on exceeding it [1/m] (plus ``rho_slack`` times the square [1/m^2]).
     min_move : float
         Smallest actuator move issued [unit].
+    v_scale, u_scale : float
+        Scales of the terminal velocity [m/s] and actuator [unit] in the terminal cost.
     cold_iterations : int
         Linearisation passes on the first step after a reset (no previous prediction).
+    adapt : bool
+        Learn mechanics and device rates online (:class:`OnlineEstimator`).
+    rate_margin : float
+        Fraction of an unverified device's model rate the plan does not rely on.
     """
 
     name = "rate-mpc"
