@@ -113,8 +113,12 @@ def settling_vs_limit(
     duration: float = 300.0,
     options: dict[str, Any] | None = None,
     progress: bool = False,
+    timing: bool = True,
 ) -> list[dict[str, Any]]:
     """Dives from rest at the surface beside the physical limit.
+
+    ``timing=False`` leaves out the compute-time columns (wall-clock, so they differ from
+    run to run; everything else is deterministic).
 
     Returns
     -------
@@ -139,7 +143,7 @@ def settling_vs_limit(
             "margin_2pct_s": margin, "within_2s": bool(margin <= 2.0),
             "within_2s_sampled": bool(m["settling_2pct_s"] <= math.ceil(lim["T_2pct_s"] + 2.0)),
             "steady_p2p_m": float(tail.max() - tail.min()),
-            "switches": int(np.nansum(res.switches)), **_timing(times),
+            "switches": int(np.nansum(res.switches)), **(_timing(times) if timing else {}),
         })
         _progress(f"{controller} dives", i + 1, len(setpoints), progress)
     return rows
@@ -218,8 +222,11 @@ def ascents(
     params: DrifterParams | None = None,
     duration: float = 400.0,
     progress: bool = False,
+    timing: bool = True,
 ) -> list[dict[str, Any]]:
     """Upward steps from rest at depth ``d0`` to ``r``, beside their limit (``r > 0``).
+
+    ``timing=False`` leaves out the (run-to-run varying) compute-time columns.
 
     The limit of a step to the surface is not computed: the physical drifter stops at
     the surface (the plant's inelastic stop), which the limit's "rest at r" does not
@@ -232,7 +239,8 @@ def ascents(
         m = _step_metrics(res.t, res.depth, float(r), float(d0))
         t_star = minimum_time(float(r), 0.02, p, d0=float(d0)).T if r > 0 else math.nan
         rows.append({"d0_m": float(d0), "r_m": float(r), "T_2pct_s": t_star, **m,
-                     "margin_2pct_s": m["settling_2pct_s"] - t_star, **_timing(times)})
+                     "margin_2pct_s": m["settling_2pct_s"] - t_star,
+                     **(_timing(times) if timing else {})})
         _progress("ascents", i + 1, len(pairs), progress)
     return rows
 
