@@ -1,0 +1,421 @@
+"""An independent drifter plant and closed loop, written from MODEL.md only.
+
+This module does NOT import :mod:`drifter.plant` or :mod:`drifter.simulate`: it is the
+"someone else's implementation" our controllers are checked against (see
+``docs/independent_checks.md``). It uses only ``DrifterParams`` for the numbers.
+
+Two plants, both ``plant(x, u_c, dt) -> x_next`` with ``x = [d m, v m/s, u unit]``:
+
+``IvpPlant``
+    MODEL.md's hybrid equations integrated by ``scipy.integrate.solve_ivp`` (DOP853,
+    ``rtol = 1e-11``, ``atol = 1e-12``) with terminal events: the actuator reaching its
+    target (it then stops exactly there), the drifter rising into the surface, and the
+    velocity crossing zero (restart, so ``v|v|`` is smooth on every integrated piece).
+    Surface rule (its own, as MODEL.md demands only "physical"): ``d`` never below 0; a
+    drifter rising into ``d = 0`` stops there (``v = 0``); at ``d = 0`` with
+    ``k_uF u <= 0`` it floats at rest until ``u`` becomes positive.
+``SgnRK4Plant``
+    The literal ``sgn`` equations (eq. 8 with the pump's minus sign) with fixed-step RK4
+    (or Euler) at ``h = 0.01`` s, as a careless implementation would: the actuator
+    chatters around ``u_c``; the surface by projection (``d < 0 -> d = 0``, and ``v = 0``
+    if rising).
+
+``run(controller, r, duration, plant, ...)`` is a minimal zero-order-hold loop with
+optional measurement noise; ``python tests/independent_plant.py`` runs the whole study
+and prints the table of ``docs/independent_checks.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from drifter.params import DrifterParams
+
+__all__ = [
+    "IvpPlant",
+    "LoopRecord",
+    "SgnRK4Plant",
+    "overshoot_pct",
+    "run",
+    "settle_time",
+]
+
+
+def _valve(p: DrifterParams, d: float) -> float:
+    """Valve flow ``f(d) = k_pq sqrt(k_dp d + dp0)`` [unit/s] (0 if the root is negative)."""
+    return p.k_pq * math.sqrt(max(0.0, p.k_dp * d + p.dp0))
+
+
+class IvpPlant:
+    """Hybrid MODEL.md plant integrated by ``solve_ivp`` with events.
+
+    Parameters
+    ----------
+    params : DrifterParams
+        The plant's truth (may differ from the controller's model).
+    rtol, atol : float
+        ``solve_ivp`` tolerances.
+    """
+
+    def __init__(self, params: DrifterParams | None = None, rtol: float = 1e-11,
+                 atol: float = 1e-12) -> None:
+        self.p = params if params is not None else DrifterParams()
+        self.rtol, self.atol = rtol, atol
+
+    def __call__(self, x: np.ndarray, u_c: float, dt: float) -> np.ndarray:
+        p = self.p
+        d, v, u = (float(a) for a in x)
+        target = min(max(float(u_c), p.u_min), p.u_max)
+        if d <= 0.0:
+            d = 0.0
+            v = max(v, 0.0)
+        t = 0.0
+        pieces = 0
+        while t < dt:
+            pieces += 1
+            if pieces > 10_000:
+                raise RuntimeError("independent plant: too many event restarts")
+            if u == target:
+                mode = 0
+            else:
+                mode = 1 if target > u else -1
+            # Floating: at the surface, at rest, net force up or zero (u == 0 with the
+            # valve opening is a lift-off at once).
+            floating = d <= 0.0 and v <= 0.0 and (u < 0.0 or (u == 0.0 and mode <= 0))
+            if floating:
+                t, u = self._float(t, dt, u, target, mode)
+                d, v = 0.0, 0.0
+            else:
+                t, d, v, u = self._free(t, dt, d, v, u, target, mode)
+        return np.array([d, v, u])
+
+    def _float(self, t: float, dt: float, u: float, target: float,
+               mode: int) -> tuple[float, float]:
+        """At rest on the surface: only the actuator moves; stop when ``u`` reaches 0 going up."""
+        p = self.p
+        rate = 0.0 if mode == 0 else (_valve(p, 0.0) if mode > 0 else -p.k_p)
+        if rate == 0.0:
+            return dt, u
+        t_stop = (target - u) / rate
+        t_lift = -u / rate if (mode > 0 and target > 0.0) else math.inf
+        step = min(dt - t, t_stop, t_lift)
+        if step == t_stop:
+            return t + step, target
+        if step == t_lift:
+            return t + step, 0.0
+        return t + step, u + rate * step
+
+    def _free(self, t: float, dt: float, d: float, v: float, u: float, target: float,
+              mode: int) -> tuple[float, float, float, float]:
+        """Integrate the free mechanics until the sample end or the next event."""
+        p = self.p
+        m, k, kuf, kp = p.m, p.k, p.k_uF, p.k_p
+        # Fixed sign of v on this piece: v's own, or at v = 0 the way the force (or, at
+        # zero force, the actuator's motion) pushes.
+        if v != 0.0:
+            s = math.copysign(1.0, v)
+        elif kuf * u != 0.0:
+            s = math.copysign(1.0, kuf * u)
+        else:
+            s = 1.0 if mode > 0 else -1.0
+
+        def rhs(_t: float, y: np.ndarray) -> list[float]:
+            dd, vv, uu = y
+            du = _valve(p, dd) if mode > 0 else (-kp if mode < 0 else 0.0)
+            return [vv, (kuf * uu - k * s * vv * vv) / m, du]
+
+        def ev_surface(_t: float, y: np.ndarray) -> float:
+            return y[0]
+
+        def ev_reverse(_t: float, y: np.ndarray) -> float:
+            return y[1]
+
+        def ev_target(_t: float, y: np.ndarray) -> float:
+            return y[2] - target
+
+        ev_surface.terminal = True
+        ev_surface.direction = -1
+        ev_reverse.terminal = True
+        ev_reverse.direction = -s  # v leaves the sign s
+        ev_target.terminal = True
+        events = [ev_surface, ev_reverse] + ([ev_target] if mode != 0 else [])
+        sol = solve_ivp(rhs, (t, dt), [d, v, u], method="DOP853", rtol=self.rtol,
+                        atol=self.atol, events=events)
+        if sol.status < 0:
+            raise RuntimeError(f"independent plant: solve_ivp failed: {sol.message}")
+        d1, v1, u1 = (float(a) for a in sol.y[:, -1])
+        t1 = float(sol.t[-1])
+        if sol.status == 1:
+            if sol.t_events[0].size:  # rose into the surface: stops there
+                d1, v1 = 0.0, 0.0
+            if sol.t_events[1].size:  # reversal: the next piece has the other sign
+                v1 = 0.0
+            if mode != 0 and sol.t_events[2].size:  # actuator stops at its target
+                u1 = target
+            if t1 <= t:
+                raise RuntimeError(f"independent plant: zero-length piece at x={[d, v, u]}")
+        return t1, max(d1, 0.0), v1, u1
+
+
+class SgnRK4Plant:
+    """Literal ``sgn`` plant, fixed-step RK4 (or Euler), surface by projection.
+
+    Parameters
+    ----------
+    params : DrifterParams
+    h : float
+        Fixed step [s].
+    method : {"rk4", "euler"}
+    """
+
+    def __init__(self, params: DrifterParams | None = None, h: float = 0.01,
+                 method: str = "rk4") -> None:
+        if method not in ("rk4", "euler"):
+            raise ValueError(f"method must be 'rk4' or 'euler', got {method!r}")
+        self.p = params if params is not None else DrifterParams()
+        self.h, self.method = h, method
+
+    def _rhs(self, y: np.ndarray, u_c: float) -> np.ndarray:
+        p = self.p
+        d, v, u = y
+        e = u_c - u
+        valve = max(0.0, float(np.sign(e))) * _valve(p, d)
+        pump = max(0.0, float(np.sign(-e))) * p.k_p
+        return np.array([v, (p.k_uF * u - p.k * v * abs(v)) / p.m, valve - pump])
+
+    def __call__(self, x: np.ndarray, u_c: float, dt: float) -> np.ndarray:
+        p = self.p
+        u_c = min(max(float(u_c), p.u_min), p.u_max)
+        y = np.array(x, dtype=float)
+        n = max(1, math.ceil(dt / self.h - 1e-9))
+        h = dt / n
+        for _ in range(n):
+            if self.method == "euler":
+                y = y + h * self._rhs(y, u_c)
+            else:
+                k1 = self._rhs(y, u_c)
+                k2 = self._rhs(y + 0.5 * h * k1, u_c)
+                k3 = self._rhs(y + 0.5 * h * k2, u_c)
+                k4 = self._rhs(y + h * k3, u_c)
+                y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            if y[0] < 0.0:
+                y[0] = 0.0
+                y[1] = max(y[1], 0.0)
+            y[2] = min(max(y[2], p.u_min), p.u_max)
+        return y
+
+
+@dataclass
+class LoopRecord:
+    """Closed-loop samples: ``t, d, v, u`` (N + 1), ``u_c`` (N), true states."""
+
+    t: np.ndarray
+    d: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    u_c: np.ndarray
+
+
+def run(controller, r: float | Callable[[float], float], duration: float,
+        plant_fn: Callable[[np.ndarray, float, float], np.ndarray],
+        x0: tuple[float, float, float] = (0.0, 0.0, 0.0), dt: float = 1.0,
+        noise: tuple[float, float, float] | None = None, seed: int = 0) -> LoopRecord:
+    """Zero-order-hold loop: controller sees (noisy) ``x_k``, plant holds ``u_c`` for ``dt``.
+
+    Parameters
+    ----------
+    controller : drifter Controller
+        Anything with ``reset()`` and ``step(t, x, r) -> u_c``.
+    r : float or callable
+        Setpoint [m] (constant or function of time).
+    duration : float
+        Length [s].
+    plant_fn : callable
+        ``plant_fn(x, u_c, dt) -> x_next``.
+    x0 : tuple
+        Initial true state.
+    noise : (sigma_d m, sigma_v m/s, sigma_u unit) or None
+        Gaussian measurement noise; the measured depth is not clipped at 0.
+    """
+    setpoint = r if callable(r) else (lambda _t, _r=float(r): _r)
+    n = int(round(duration / dt))
+    rng = np.random.default_rng(seed)
+    xs = np.zeros((n + 1, 3))
+    ucs = np.zeros(n)
+    xs[0] = x0
+    controller.reset()
+    for i in range(n):
+        t = i * dt
+        meas = xs[i].copy()
+        if noise is not None:
+            meas = meas + rng.normal(0.0, 1.0, 3) * np.asarray(noise)
+            meas[0] = max(meas[0], 0.0)  # a pressure sensor does not read above the surface
+        ucs[i] = controller.step(t, meas, setpoint(t))
+        xs[i + 1] = plant_fn(xs[i], ucs[i], dt)
+    t = np.arange(n + 1) * dt
+    return LoopRecord(t, xs[:, 0], xs[:, 1], xs[:, 2], ucs)
+
+
+def settle_time(t: np.ndarray, y: np.ndarray, r: float, band: float) -> float:
+    """First sample time after which ``|y - r| <= band`` to the end; ``inf`` if never."""
+    out = np.flatnonzero(np.abs(y - r) > band)
+    if out.size == 0:
+        return float(t[0])
+    return math.inf if out[-1] == len(t) - 1 else float(t[out[-1] + 1])
+
+
+def overshoot_pct(y: np.ndarray, r: float, y0: float) -> float:
+    """Largest excursion beyond ``r`` in the step's direction, % of ``|r - y0|``."""
+    step = r - y0
+    beyond = (y - r) * math.copysign(1.0, step)
+    return float(max(0.0, beyond.max()) / abs(step) * 100.0)
+
+
+# -- the study (python tests/independent_plant.py) -------------------------------------
+
+# Perturbed plants: (label, changes as fractions of the paper value).
+PERTURBATIONS: list[tuple[str, dict[str, float]]] = [
+    *[(f"{key} {s:+d}%", {key: s / 100}) for key in ("k", "k_uF", "k_p", "k_pq")
+      for s in (-20, -10, 10, 20)],
+    ("k+20% k_uF-20% k_p-20% k_pq-20%", {"k": 0.2, "k_uF": -0.2, "k_p": -0.2, "k_pq": -0.2}),
+    ("k-20% k_uF+20% k_p+20% k_pq+20%", {"k": -0.2, "k_uF": 0.2, "k_p": 0.2, "k_pq": 0.2}),
+]
+
+NOISE = (0.01, 0.005, 1.0)  # depth m, velocity m/s, actuator unit (1 sigma)
+
+
+def perturbed(changes: dict[str, float], base: DrifterParams | None = None) -> DrifterParams:
+    """``base`` with each named parameter scaled by ``1 + fraction``."""
+    base = base if base is not None else DrifterParams()
+    return base.replace(**{k: getattr(base, k) * (1.0 + f) for k, f in changes.items()})
+
+
+@dataclass
+class CaseResult:
+    """Facts of one closed-loop run on an independent plant."""
+
+    settled: float  # 2 % settling time [s] (inf if never)
+    overshoot: float  # [%] of the step
+    d_min: float
+    d_max: float
+    rmse: float  # RMS of the true depth error over the last 200 s [m]
+    failures: list[str]
+
+
+def check_run(controller, r0: float, r: float, duration: float, plant_fn,
+              noise: tuple[float, float, float] | None = None, seed: int = 0) -> CaseResult:
+    """Run one case and collect the physical facts and every failed check.
+
+    Checks: no exception, finite states and targets, ``u_min <= u_c <= u_max``, depth
+    within ``[0, 1.25 r]`` for a dive (``[r - 0.25 |step|, r0]`` and never at the surface
+    for an ascent) and, without noise, settled in the 2 % band before the end.
+    """
+    p = controller.params
+    failures: list[str] = []
+    try:
+        rec = run(controller, r, duration, plant_fn, x0=(r0, 0.0, 0.0), noise=noise, seed=seed)
+    except Exception as exc:  # a failure to report, not to hide
+        return CaseResult(math.nan, math.nan, math.nan, math.nan, math.nan,
+                          [f"raised {type(exc).__name__}: {exc}"])
+    if not (np.all(np.isfinite(rec.d)) and np.all(np.isfinite(rec.u_c))):
+        failures.append("non-finite")
+    if rec.u_c.min() < p.u_min or rec.u_c.max() > p.u_max:
+        failures.append("u_c outside limits")
+    step = abs(r - r0)
+    lo, hi = (0.0, 1.25 * r) if r > r0 else (r - 0.25 * step, r0)
+    if rec.d.min() < lo - 1e-9 or rec.d.max() > hi + 1e-9:
+        failures.append(f"left [{lo:.3g}, {hi:.3g}] m: {rec.d.min():.3f}..{rec.d.max():.3f}")
+    if r < r0 and r > 0.0 and rec.d.min() <= 0.0:
+        failures.append("ascent reached the surface")
+    ts = settle_time(rec.t, rec.d, r, 0.02 * step)
+    if noise is None and not math.isfinite(ts):
+        failures.append("not settled")
+    tail = rec.t >= rec.t[-1] - 200.0
+    rmse = float(np.sqrt(np.mean((rec.d[tail] - r) ** 2)))
+    return CaseResult(ts, overshoot_pct(rec.d, r, r0), float(rec.d.min()),
+                      float(rec.d.max()), rmse, failures)
+
+
+def study_controllers() -> list[str]:
+    """Every registered controller, plus rate-nlp if its module exists."""
+    from drifter.controllers import controller_names
+
+    names = controller_names()
+    if "rate-nlp" not in names:
+        try:
+            import drifter.controllers.rate_nlp  # noqa: F401  (registers it if it can)
+        except ImportError:
+            pass
+        from drifter.controllers import controller_names as again
+
+        names = again()
+    return names
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the study's table (markdown) to stdout, progress to stderr."""
+    import argparse
+
+    from drifter.controllers import make_controller
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--controllers", nargs="*", default=None)
+    ap.add_argument("--duration", type=float, default=1000.0)
+    ap.add_argument("--parts", nargs="*", default=["nominal", "perturbed", "noise"])
+    args = ap.parse_args(argv)
+    names = args.controllers or study_controllers()
+    paper = DrifterParams()
+    plants = {
+        "ivp": lambda q: IvpPlant(q),
+        "sgn-rk4": lambda q: SgnRK4Plant(q),
+        "sgn-euler": lambda q: SgnRK4Plant(q, method="euler"),
+    }
+    cases = [(0.0, r) for r in (1.0, 3.0, 5.0, 10.0)] + [(10.0, 2.0), (10.0, 5.0)]
+    rows: list[tuple[str, ...]] = []
+
+    def record(name: str, plant: str, case: str, res: CaseResult) -> None:
+        rows.append((name, plant, case, f"{res.settled:g}", f"{res.overshoot:.2f}",
+                     f"{res.d_min:.3f}..{res.d_max:.3f}", f"{res.rmse:.4f}", "; ".join(res.failures) or "ok"))
+        print(f"{name:17s} {plant:9s} {case:38s} ts={res.settled:<6g} os={res.overshoot:6.2f}% "
+              f"{'; '.join(res.failures) or 'ok'}", file=sys.stderr, flush=True)
+
+    for name in names:
+        # rate-nlp solves an IPOPT problem every sample (~0.1 s): a reduced set.
+        slow = name == "rate-nlp"
+        duration = min(args.duration, 400.0) if slow else args.duration
+        if "nominal" in args.parts:
+            for plant, build in plants.items():
+                if slow and plant == "sgn-euler":
+                    continue
+                for r0, r in (cases[1:2] if slow and plant != "ivp" else cases):
+                    ctl = make_controller(name, paper)
+                    record(name, plant, f"{r0:g} -> {r:g} m",
+                           check_run(ctl, r0, r, duration, build(paper)))
+        if "perturbed" in args.parts:
+            for label, changes in (PERTURBATIONS[-2:] if slow else PERTURBATIONS):
+                truth = perturbed(changes)
+                for r0, r in ((0.0, 10.0),) if slow else ((0.0, 3.0), (0.0, 10.0)):
+                    ctl = make_controller(name, paper)
+                    record(name, "ivp", f"{r0:g} -> {r:g} m, plant {label}",
+                           check_run(ctl, r0, r, duration, IvpPlant(truth)))
+        if "noise" in args.parts:
+            for r0, r in ((0.0, 10.0),) if slow else ((0.0, 3.0), (0.0, 10.0), (10.0, 2.0)):
+                ctl = make_controller(name, paper)
+                res = check_run(ctl, r0, r, duration, IvpPlant(paper), noise=NOISE)
+                record(name, "ivp", f"{r0:g} -> {r:g} m, noise", res)
+    print("| controller | plant | case | settled 2 % [s] | overshoot % | depth range m | "
+          "steady RMSE m | failures |")
+    print("|---|---|---|---|---|---|---|---|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
