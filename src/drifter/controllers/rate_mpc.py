@@ -326,7 +326,9 @@ class OnlineEstimator:
             # full-sample run it ratcheted the learned rate towards zero (valve scale
             # 0.0006 on a fixed-step sgn plant: the drifter could not dive again).
             return model_rate * self.scale[device]
-        short = abs(asked) - abs(du) > 1e-6 * max(1.0, abs(asked))
+        # Short by more than 2 % of a full-sample move: an actuator that creeps up to its
+        # target (a smooth model, sensor noise) is not taken for a slow device.
+        short = abs(asked) - abs(du) > 0.02 * model_rate * h
         if short and du * asked > 0:
             # Bounded like the RLS parameters: one noisy sample cannot kill a device.
             self.scale[device] = min(1.0, max(0.5, abs(du) / full))
@@ -411,8 +413,8 @@ class RateMPC(Controller):
         The controller's model.
     dt : float
         Sample time [s]; also the first prediction intervals.
-    horizon : int
-        Fine part of the horizon [samples of ``dt``].
+    horizon : int, optional
+        Fine part of the horizon [samples of ``dt``]; default 25 s worth.
     coarse : int
         Coarse intervals appended to the horizon (default 15)...
     coarse_dt : float
@@ -447,7 +449,7 @@ class RateMPC(Controller):
         self,
         params: DrifterParams,
         dt: float = 1.0,
-        horizon: int = 25,
+        horizon: int | None = None,
         coarse: int = 15,
         coarse_dt: float = 5.0,
         q: float = 1.0,
@@ -462,6 +464,8 @@ class RateMPC(Controller):
         adapt: bool = True,
         rate_margin: float = 0.2,
     ) -> None:
+        if horizon is None:
+            horizon = max(2, int(round(25.0 / dt))) if dt > 0 else 2
         if int(horizon) < 2:
             raise ValueError(f"horizon must be >= 2 samples, got {horizon!r}")
         for key, value in (("q", q), ("q_terminal", q_terminal), ("rho", rho),
