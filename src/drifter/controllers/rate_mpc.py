@@ -86,17 +86,35 @@ __all__ = [
 _INF = 1e9
 
 
+def _kernels(a: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``exp(-a x)`` and its iterated integrals ``psi0, chi0, chi1`` at ``x``, in one pass.
+
+    ``psi0(x) = int_0^x exp(-a s) ds``, ``chi0 = int_0^x psi0``, ``chi1 = int_0^x chi0``;
+    closed forms ``(1 - E) / a``, ``(x - psi0) / a``, ``(x^2 / 2 - chi0) / a`` where
+    ``a x >= 1e-3``, Taylor series below (error ``(a x)^4 / 120`` relative), where the closed
+    forms cancel.
+    """
+    ax = a * x
+    small = ax < 1e-3
+    safe = np.where(small, 1.0, a)
+    E = np.exp(-ax)
+    psi0 = np.where(small, x * (1 - ax / 2 + ax * ax / 6 - ax**3 / 24), -np.expm1(-ax) / safe)
+    chi0 = np.where(small, x * x * (0.5 - ax / 6 + ax * ax / 24 - ax**3 / 120),
+                    (x - psi0) / safe)
+    chi1 = np.where(small, x**3 * (1 / 6 - ax / 24 + ax * ax / 120 - ax**3 / 720),
+                    (0.5 * x * x - chi0) / safe)
+    return E, psi0, chi0, chi1
+
+
 def interval_coefficients(alpha: np.ndarray, h: float) -> tuple[np.ndarray, ...]:
     """Exact discretisation of ``v' = -alpha v + g(t)`` over one sample of length ``h``.
 
-    For ``v' = -alpha v + b + beta w t`` (``t`` from the start of the sample)::
+    For ``v' = -alpha v + b`` with constant ``b``::
 
-        v(h) = E v0 + psi0 b + beta chi0 w
-        d(h) = d0 + psi0 v0 + chi0 b + beta chi1 w
+        v(h) = E v0 + psi0 b,    d(h) = d0 + psi0 v0 + chi0 b
 
-    with ``E = exp(-alpha h)``, ``psi0 = (1 - E) / alpha``, ``chi0 = (h - psi0) / alpha``,
-    ``chi1 = (h^2 / 2 - chi0) / alpha`` (Taylor series for small ``alpha h``, where these
-    forms cancel).
+    with ``E = exp(-alpha h)``, ``psi0 = (1 - E) / alpha``, ``chi0 = (h - psi0) / alpha``
+    (Taylor series for small ``alpha h``, where these forms cancel; see :func:`_kernels`).
 
     Parameters
     ----------
@@ -110,36 +128,8 @@ def interval_coefficients(alpha: np.ndarray, h: float) -> tuple[np.ndarray, ...]
     E, psi0, chi0 : ndarray, shape (N,)
     """
     a = np.asarray(alpha, dtype=float)
-    ah = a * h
-    small = ah < 1e-3  # series error (ah)^4 / 120 < 1e-14 below; cancellation-free above
-    safe = np.where(small, 1.0, a)
-    E = np.exp(-ah)
-    psi0 = np.where(small, h * (1 - ah / 2 + ah**2 / 6 - ah**3 / 24), -np.expm1(-ah) / safe)
-    chi0 = np.where(small, h * h * (0.5 - ah / 6 + ah**2 / 24 - ah**3 / 120),
-                    (h - psi0) / safe)
+    E, psi0, chi0, _ = _kernels(a, np.broadcast_to(np.asarray(h, dtype=float), a.shape))
     return E, psi0, chi0
-
-
-def _psi0(a: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``int_0^x exp(-a s) ds = (1 - exp(-a x)) / a`` (``x`` at ``a = 0``)."""
-    safe = np.where(a > 0, a, 1.0)
-    return np.where(a > 0, -np.expm1(-a * x) / safe, x)
-
-
-def _chi0(a: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``int_0^x psi0(s) ds = (x - psi0(x)) / a`` (Taylor series where it cancels)."""
-    ax = a * x
-    safe = np.where(a > 0, a, 1.0)
-    return np.where(ax < 1e-3, x * x * (0.5 - ax / 6 + ax * ax / 24 - ax**3 / 120),
-                    (x - _psi0(a, x)) / safe)
-
-
-def _chi1(a: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``int_0^x chi0(s) ds = (x^2 / 2 - chi0(x)) / a`` (Taylor series where it cancels)."""
-    ax = a * x
-    safe = np.where(a > 0, a, 1.0)
-    return np.where(ax < 1e-3, x**3 * (1 / 6 - ax / 24 + ax * ax / 120 - ax**3 / 720),
-                    (0.5 * x * x - _chi0(a, x)) / safe)
 
 
 def actuator_forcing(alpha: np.ndarray, h: float, w: np.ndarray, up_rate: np.ndarray,
@@ -172,18 +162,20 @@ def actuator_forcing(alpha: np.ndarray, h: float, w: np.ndarray, up_rate: np.nda
     down_rate : float
         Pump rate [unit/s].
     """
-    h = np.broadcast_to(np.asarray(h, dtype=float), np.shape(w))
+    n = np.shape(w)[0]
+    h = np.broadcast_to(np.asarray(h, dtype=float), (n,))
     rate = np.where(w > 0, up_rate, down_rate)
     tau = np.clip(np.abs(w) * h / np.maximum(rate, 1e-12), 0.0, h)
     rest = h - tau
-    g = np.exp(-alpha * rest)
-    iv = g * _chi0(alpha, tau)
-    idd = _psi0(alpha, rest) * 0.5 * tau * tau + g * _chi1(alpha, tau)
+    # One pass over [rest, tau] for every kernel needed.
+    E, psi0, chi0, chi1 = _kernels(np.concatenate([alpha, alpha]), np.concatenate([rest, tau]))
+    g, psi_rest, chi_rest = E[:n], psi0[:n], chi0[:n]
+    chi0_tau, chi1_tau = chi0[n:], chi1[n:]
     inv_tau = np.where(tau > 0, 1.0 / np.where(tau > 0, tau, 1.0), 0.0)
-    ramp_v = iv * inv_tau
-    ramp_d = idd * inv_tau
-    sv = h * _psi0(alpha, rest)
-    sd = h * _chi0(alpha, rest)
+    ramp_v = g * chi0_tau * inv_tau
+    ramp_d = (psi_rest * 0.5 * tau * tau + g * chi1_tau) * inv_tau
+    sv = h * psi_rest
+    sd = h * chi_rest
     return w * (h * ramp_v + sv), w * (h * ramp_d + sd), sv, sd
 
 
