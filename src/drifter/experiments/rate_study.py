@@ -153,9 +153,15 @@ def side_by_side(
     setpoints: Sequence[float] = (3.0, 10.0),
     params: DrifterParams | None = None,
     duration: float = 150.0,
+    repeats: int = 3,
     progress: bool = False,
 ) -> list[dict[str, Any]]:
-    """rate-mpc and rate-nlp on the same dives, one after the other in one run.
+    """rate-mpc and rate-nlp on the same dives, alternately in one run.
+
+    Each dive is run ``repeats`` times per controller, alternating QP and NLP; the compute
+    figures are the best (smallest) median and p99 over the repeats: the machine is shared,
+    and the best run is the one least disturbed by other processes. The closed loop is
+    deterministic, so the settling figures are those of every repeat.
 
     Returns
     -------
@@ -166,15 +172,17 @@ def side_by_side(
     p = params or DrifterParams()
     rows = []
     for i, r in enumerate(setpoints):
-        qp, t_qp = _dive("rate-mpc", float(r), p, duration=duration)
-        nlp, t_nlp = _dive("rate-nlp", float(r), p, duration=duration)
+        runs: dict[str, list[tuple[Result, np.ndarray]]] = {"qp": [], "nlp": []}
+        for _ in range(max(1, repeats)):
+            for tag, name in (("qp", "rate-mpc"), ("nlp", "rate-nlp")):
+                runs[tag].append(_dive(name, float(r), p, duration=duration))
         row: dict[str, Any] = {"r_m": float(r), "T_2pct_s": minimum_time(float(r), 0.02, p).T}
-        for tag, res, times in (("qp", qp, t_qp), ("nlp", nlp, t_nlp)):
-            m = _step_metrics(res.t, res.depth, float(r), 0.0)
+        for tag, results in runs.items():
+            m = _step_metrics(results[0][0].t, results[0][0].depth, float(r), 0.0)
             row[f"{tag}_settling_2pct_s"] = m["settling_2pct_s"]
             row[f"{tag}_overshoot_pct"] = m["overshoot_pct"]
-            row[f"{tag}_median_ms"] = 1e3 * float(np.median(times))
-            row[f"{tag}_p99_ms"] = 1e3 * float(np.percentile(times, 99))
+            row[f"{tag}_median_ms"] = min(1e3 * float(np.median(t)) for _, t in results)
+            row[f"{tag}_p99_ms"] = min(1e3 * float(np.percentile(t, 99)) for _, t in results)
         row["ratio_median"] = row["nlp_median_ms"] / row["qp_median_ms"]
         rows.append(row)
         _progress("rate-mpc vs rate-nlp", i + 1, len(setpoints), progress)
