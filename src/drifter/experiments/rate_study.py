@@ -195,10 +195,12 @@ def robustness_matrix(
     params: DrifterParams | None = None,
     duration: float = 400.0,
     progress: bool = False,
+    options: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """The plant's ``k, k_uF, k_p, k_pq`` each scaled by ``1 +- spread`` (16 corners).
 
-    The controller keeps the nominal model ``params``; the plant is the scaled one.
+    The controller (rate-mpc with ``options``) keeps the nominal model ``params``; the
+    plant is the scaled one.
 
     Returns
     -------
@@ -215,7 +217,8 @@ def robustness_matrix(
         for signs in corners:
             factors = {k: 1.0 + spread * s for k, s in zip(keys, signs, strict=True)}
             truth = p.replace(**{k: getattr(p, k) * f for k, f in factors.items()})
-            res, _ = _dive("rate-mpc", float(r), p, truth=truth, duration=duration)
+            res, _ = _dive("rate-mpc", float(r), p, truth=truth, duration=duration,
+                           options=options)
             m = _step_metrics(res.t, res.depth, float(r), 0.0)
             ok = math.isfinite(m["settling_2pct_s"]) and m["overshoot_pct"] <= 2.0
             rows.append({"r_m": float(r), **{f"{k}_factor": f for k, f in factors.items()},
@@ -294,6 +297,8 @@ def add_cli(subparsers: argparse._SubParsersAction) -> None:
     ap.add_argument("--quick", action="store_true", help="3 m and 10 m only")
     ap.add_argument("--out", type=Path, help="write every table as JSON and CSV here")
     ap.add_argument("--params", type=Path, help="drifter TOML; default: the paper's")
+    ap.add_argument("--rate-margin", type=float, default=None,
+                    help="rate-mpc option rate_margin (default: the controller's, 0.2)")
     ap.set_defaults(func=run)
 
 
@@ -303,11 +308,12 @@ def run(args: argparse.Namespace) -> int:
 
     p = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
     setpoints = (3.0, 10.0) if args.quick else tuple(float(r) for r in range(1, 11))
+    opts = {} if args.rate_margin is None else {"rate_margin": args.rate_margin}
     t0 = time.perf_counter()
     tables = {
-        "settling_vs_limit": settling_vs_limit(setpoints, p, progress=True),
+        "settling_vs_limit": settling_vs_limit(setpoints, p, options=opts, progress=True),
         "side_by_side": side_by_side((3.0, 10.0), p, progress=True),
-        "robustness": robustness_matrix((3.0, 10.0), 0.2, p, progress=True),
+        "robustness": robustness_matrix((3.0, 10.0), 0.2, p, progress=True, options=opts),
         "ascents": ascents(params=p, progress=True),
         "profile": profile_run(params=p)[0],
     }
