@@ -226,7 +226,9 @@ def discretize_chain(a: float, b: float, g: float, dt: float) -> tuple[np.ndarra
     s = a + g
     eg = math.exp(-g * T)
     p1a = _phi1(a * T, T)
-    h = eg * math.expm1(s * T) / s
+    # h = e^{-gT} (e^{sT} - 1) / s, written as e^{aT} (1 - e^{-sT}) / s: the first form
+    # overflows (inf * 0) once s T > 709, e.g. the pump at dt = 2 s or the valve below ~58 m.
+    h = math.exp(a * T) * -math.expm1(-s * T) / s
     H = (p1a - _phi1(-g * T, T)) / s
     Ad = np.array([[1.0, p1a, b * H], [0.0, math.exp(a * T), b * h], [0.0, 0.0, eg]])
     Bd = np.array([b * (_phi2(a * T, T) - H), b * (p1a - h), -math.expm1(-g * T)])
