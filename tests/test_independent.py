@@ -172,3 +172,15 @@ def test_rate_mpc_ascent_does_not_surface():
 def test_mpc_ascent_does_not_surface(name):
     res = ip.check_run(make_controller(name, PAPER), 10.0, 5.0, 300.0, ip.IvpPlant(PAPER))
     assert res.d_min > 0.0, res
+
+
+@pytest.mark.parametrize("name", MODEL_BASED)
+@pytest.mark.parametrize(("x", "r", "dt"), [((60.0, 0.2, 50.0), 60.0, 1.0),
+                                            ((5.0, 0.1, 30.0), 3.0, 2.0)])
+def test_controller_steps_deep_and_at_other_sample_times(name, x, r, dt):
+    # Found by these checks: the closed-form ZOH overflowed (OverflowError) once
+    # (a + g) dt > 709, below ~58 m or at dt = 2 s.
+    ctl = make_controller(name, PAPER, dt=dt)
+    for k in range(3):
+        u_c = ctl.step(k * dt, np.array(x), r)
+        assert PAPER.u_min <= u_c <= PAPER.u_max
