@@ -124,8 +124,7 @@ def test_dive_settles_within_two_seconds_of_the_limit(r):
 
     Settling is measured at the samples, so a response can only be certified settled at
     a sample: the bound checked is the first sample at or after T* + 2 s. (At 10 m,
-    T* + 2 = 91.86 s; the sampled time-optimal input reaches the band edge at 91 s with
-    no margin at all, see docs/rate_mpc.md; rate-mpc settles at 92 s.)
+    T* + 2 = 91.86 s and rate-mpc, like rate-nlp, settles at 92 s; see docs/rate_mpc.md.)
     """
     res = simulate(make_controller("rate-mpc", P), r, 300)
     t_star = minimum_time(r, 0.02, P).T
