@@ -358,18 +358,31 @@ def study_controllers() -> list[str]:
     return names
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Print the study's table (markdown) to stdout, progress to stderr."""
-    import argparse
+@dataclass
+class StudyRow:
+    """One run of the study."""
 
+    controller: str
+    plant: str
+    kind: str  # "nominal" | "perturbed" | "noise"
+    r0: float
+    r: float
+    label: str
+    res: CaseResult
+
+    @property
+    def case(self) -> str:
+        return f"{self.r0:g} -> {self.r:g} m"
+
+    def cell(self) -> str:
+        fail = "; ".join(self.res.failures)
+        return f"{self.res.settled:g} / {self.res.overshoot:.1f}" + (f" ({fail})" if fail else "")
+
+
+def run_study(names: list[str], duration: float, parts: list[str]) -> list[StudyRow]:
+    """Every controller x plant x case of ``docs/independent_checks.md``."""
     from drifter.controllers import make_controller
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--controllers", nargs="*", default=None)
-    ap.add_argument("--duration", type=float, default=1000.0)
-    ap.add_argument("--parts", nargs="*", default=["nominal", "perturbed", "noise"])
-    args = ap.parse_args(argv)
-    names = args.controllers or study_controllers()
     paper = DrifterParams()
     plants = {
         "ivp": lambda q: IvpPlant(q),
@@ -377,43 +390,106 @@ def main(argv: list[str] | None = None) -> int:
         "sgn-euler": lambda q: SgnRK4Plant(q, method="euler"),
     }
     cases = [(0.0, r) for r in (1.0, 3.0, 5.0, 10.0)] + [(10.0, 2.0), (10.0, 5.0)]
-    rows: list[tuple[str, ...]] = []
+    rows: list[StudyRow] = []
 
-    def record(name: str, plant: str, case: str, res: CaseResult) -> None:
-        rows.append((name, plant, case, f"{res.settled:g}", f"{res.overshoot:.2f}",
-                     f"{res.d_min:.3f}..{res.d_max:.3f}", f"{res.rmse:.4f}", "; ".join(res.failures) or "ok"))
-        print(f"{name:17s} {plant:9s} {case:38s} ts={res.settled:<6g} os={res.overshoot:6.2f}% "
-              f"{'; '.join(res.failures) or 'ok'}", file=sys.stderr, flush=True)
+    def record(row: StudyRow) -> None:
+        rows.append(row)
+        print(f"{row.controller:17s} {row.plant:9s} {row.case:10s} {row.label:34s} "
+              f"ts={row.res.settled:<6g} os={row.res.overshoot:6.2f}% "
+              f"{'; '.join(row.res.failures) or 'ok'}", file=sys.stderr, flush=True)
 
     for name in names:
         # rate-nlp solves an IPOPT problem every sample (~0.1 s): a reduced set.
         slow = name == "rate-nlp"
-        duration = min(args.duration, 400.0) if slow else args.duration
-        if "nominal" in args.parts:
+        dur = min(duration, 400.0) if slow else duration
+        if "nominal" in parts:
             for plant, build in plants.items():
                 if slow and plant == "sgn-euler":
                     continue
                 for r0, r in (cases[1:2] if slow and plant != "ivp" else cases):
-                    ctl = make_controller(name, paper)
-                    record(name, plant, f"{r0:g} -> {r:g} m",
-                           check_run(ctl, r0, r, duration, build(paper)))
-        if "perturbed" in args.parts:
+                    res = check_run(make_controller(name, paper), r0, r, dur, build(paper))
+                    record(StudyRow(name, plant, "nominal", r0, r, "", res))
+        if "perturbed" in parts:
             for label, changes in (PERTURBATIONS[-2:] if slow else PERTURBATIONS):
-                truth = perturbed(changes)
                 for r0, r in ((0.0, 10.0),) if slow else ((0.0, 3.0), (0.0, 10.0)):
-                    ctl = make_controller(name, paper)
-                    record(name, "ivp", f"{r0:g} -> {r:g} m, plant {label}",
-                           check_run(ctl, r0, r, duration, IvpPlant(truth)))
-        if "noise" in args.parts:
+                    res = check_run(make_controller(name, paper), r0, r, dur,
+                                    IvpPlant(perturbed(changes)))
+                    record(StudyRow(name, "ivp", "perturbed", r0, r, label, res))
+        if "noise" in parts:
             for r0, r in ((0.0, 10.0),) if slow else ((0.0, 3.0), (0.0, 10.0), (10.0, 2.0)):
-                ctl = make_controller(name, paper)
-                res = check_run(ctl, r0, r, duration, IvpPlant(paper), noise=NOISE)
-                record(name, "ivp", f"{r0:g} -> {r:g} m, noise", res)
-    print("| controller | plant | case | settled 2 % [s] | overshoot % | depth range m | "
-          "steady RMSE m | failures |")
-    print("|---|---|---|---|---|---|---|---|")
-    for row in rows:
-        print("| " + " | ".join(row) + " |")
+                res = check_run(make_controller(name, paper), r0, r, dur, IvpPlant(paper),
+                                noise=NOISE)
+                record(StudyRow(name, "ivp", "noise", r0, r, "noise", res))
+    return rows
+
+
+def print_summary(rows: list[StudyRow], full: bool = False) -> None:
+    """Markdown tables: nominal cells per plant, perturbed and noise digests, optional full."""
+    names = list(dict.fromkeys(row.controller for row in rows))
+    for plant in ("ivp", "sgn-rk4", "sgn-euler"):
+        sel = [row for row in rows if row.kind == "nominal" and row.plant == plant]
+        if not sel:
+            continue
+        cases = list(dict.fromkeys(row.case for row in sel))
+        print(f"\nNominal plant `{plant}`: settled 2 % [s] / overshoot [%] (failures)\n")
+        print("| controller | " + " | ".join(cases) + " |")
+        print("|---|" + "---|" * len(cases))
+        for name in names:
+            cells = {row.case: row.cell() for row in sel if row.controller == name}
+            if cells:
+                print(f"| {name} | " + " | ".join(cells.get(c, "-") for c in cases) + " |")
+    sel = [row for row in rows if row.kind == "perturbed"]
+    if sel:
+        print("\nPerturbed plants (`ivp`, controller keeps the paper's values): runs passing "
+              "every check, worst overshoot, slowest 2 % settling, failing cases\n")
+        print("| controller | pass | worst overshoot % | slowest settling s | failing |")
+        print("|---|---|---|---|---|")
+        for name in names:
+            mine = [row for row in sel if row.controller == name]
+            if not mine:
+                continue
+            ok = sum(not row.res.failures for row in mine)
+            worst = max(row.res.overshoot for row in mine)
+            slowest = max(row.res.settled for row in mine)
+            failing = "; ".join(f"{row.case} {row.label}: {', '.join(row.res.failures)}"
+                                for row in mine if row.res.failures) or "-"
+            print(f"| {name} | {ok}/{len(mine)} | {worst:.1f} | {slowest:g} | {failing} |")
+    sel = [row for row in rows if row.kind == "noise"]
+    if sel:
+        print("\nMeasurement noise (1 cm, 5 mm/s, 1 unit; `ivp`): steady RMSE of the true "
+              "depth over the last 200 s [m], overshoot [%], failures\n")
+        cases = list(dict.fromkeys(row.case for row in sel))
+        print("| controller | " + " | ".join(cases) + " |")
+        print("|---|" + "---|" * len(cases))
+        for name in names:
+            cells = {row.case: f"{row.res.rmse:.3f} / {row.res.overshoot:.1f}"
+                     + (f" ({'; '.join(row.res.failures)})" if row.res.failures else "")
+                     for row in sel if row.controller == name}
+            if cells:
+                print(f"| {name} | " + " | ".join(cells.get(c, "-") for c in cases) + " |")
+    if full:
+        print("\n| controller | plant | case | label | settled 2 % [s] | overshoot % | "
+              "depth range m | steady RMSE m | failures |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for row in rows:
+            r = row.res
+            print(f"| {row.controller} | {row.plant} | {row.case} | {row.label} | "
+                  f"{r.settled:g} | {r.overshoot:.2f} | {r.d_min:.3f}..{r.d_max:.3f} | "
+                  f"{r.rmse:.4f} | {'; '.join(r.failures) or 'ok'} |")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the study's tables (markdown) to stdout, progress to stderr."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--controllers", nargs="*", default=None)
+    ap.add_argument("--duration", type=float, default=1000.0)
+    ap.add_argument("--parts", nargs="*", default=["nominal", "perturbed", "noise"])
+    ap.add_argument("--full", action="store_true", help="also print every run")
+    args = ap.parse_args(argv)
+    rows = run_study(args.controllers or study_controllers(), args.duration, args.parts)
+    print_summary(rows, full=args.full)
     return 0
 
 
