@@ -619,13 +619,35 @@ def _compute(r: float, band: float | None, p: DrifterParams, d0: float, tol: flo
     )
 
 
+_BANDS = (("rest", None), ("2pct", 0.02), ("5pct", 0.05))
+
+
+def _limit_job(job: tuple[float, float | None, DrifterParams, float]) -> LimitResult:
+    r, band, p, d0 = job
+    return minimum_time(r, band, p, d0)
+
+
 def limit_table(
     setpoints: Sequence[float] = tuple(range(1, 11)),
     params: DrifterParams | None = None,
     d0: float = 0.0,
     progress: bool = False,
+    workers: int = 1,
 ) -> list[dict[str, Any]]:
     """The limits for several setpoints, one row each.
+
+    Parameters
+    ----------
+    setpoints : sequence of float
+        Setpoints [m].
+    params : DrifterParams, optional
+    d0 : float
+        Start depth [m].
+    progress : bool
+        Progress line on stderr.
+    workers : int
+        Processes for the limits not yet cached (each writes its own cache file; the
+        results do not depend on the number of workers).
 
     Returns
     -------
@@ -636,22 +658,35 @@ def limit_table(
         the surface; dives only).
     """
     p = params or DrifterParams()
+    jobs = [(float(r), band, p, float(d0)) for r in setpoints for _, band in _BANDS]
+    if workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            results = []
+            for i, res in enumerate(pool.map(_limit_job, jobs)):
+                results.append(res)
+                _progress_line(i + 1, len(jobs), progress)
+    else:
+        results = []
+        for i, job in enumerate(jobs):
+            results.append(_limit_job(job))
+            _progress_line(i + 1, len(jobs), progress)
     rows = []
-    for i, r in enumerate(setpoints):
-        if progress:
-            print(f"\r  limits {i + 1}/{len(setpoints)} (r = {r} m)", end="", file=sys.stderr,
-                  flush=True)
-        res = {key: minimum_time(r, band, p, d0)
-               for key, band in (("rest", None), ("2pct", 0.02), ("5pct", 0.05))}
+    for k, r in enumerate(setpoints):
+        res = {key: results[3 * k + j] for j, (key, _) in enumerate(_BANDS)}
         row: dict[str, Any] = {"r_m": float(r)}
-        row.update({f"T_{k}_s": v.T for k, v in res.items()})
-        row.update({f"T_{k}_direct_s": v.T_direct for k, v in res.items()})
+        row.update({f"T_{key}_s": v.T for key, v in res.items()})
+        row.update({f"T_{key}_direct_s": v.T_direct for key, v in res.items()})
         row["agree"] = all(v.agree for v in res.values())
         row["valve_open_reach_s"] = valve_open_reach_time(r, p) if d0 == 0.0 else math.nan
         rows.append(row)
-    if progress:
-        print(file=sys.stderr)
     return rows
+
+
+def _progress_line(i: int, n: int, enabled: bool) -> None:
+    if enabled:
+        print(f"\r  limits {i}/{n}", end="\n" if i == n else "", file=sys.stderr, flush=True)
 
 
 # -- command line ------------------------------------------------------------------------
@@ -668,6 +703,8 @@ def add_cli(subparsers: Any) -> None:
     parser.add_argument("--params", type=Path, help="TOML file with a [drifter] table")
     parser.add_argument("--d0", type=float, default=0.0, help="start depth [m] (default 0)")
     parser.add_argument("--json", type=Path, help="also write the rows as JSON here")
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                        help="processes for uncached limits (default: 2 or the CPU count)")
     parser.set_defaults(func=_run_cli)
 
 
@@ -675,7 +712,7 @@ def _run_cli(args: argparse.Namespace) -> int:
     from drifter.report import markdown_table, write_json
 
     params = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
-    rows = limit_table(args.setpoints, params, d0=args.d0, progress=True)
+    rows = limit_table(args.setpoints, params, d0=args.d0, progress=True, workers=args.workers)
     print(f"Physical limit from rest at d0 = {args.d0} m (band = fraction of |r - d0|; "
           "T = bang-bang shooting, *_direct = CasADi/IPOPT multiple shooting)")
     print(markdown_table(rows))
