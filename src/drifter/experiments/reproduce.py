@@ -100,7 +100,7 @@ def reproduce(
     results = {(row["controller"], row["r_m"]): result for row, result in dives}
 
     say("physical limit T*(r)")
-    limit_rows = _limits(config.setpoints, params)
+    limit_rows = _limits(config.setpoints, params, progress)
     say("figures")
     figure_files = _figures(figures, results, config, params)
     say("compute time per step (measured alone)")
@@ -119,10 +119,12 @@ def reproduce(
 # -- stages ---------------------------------------------------------------------------------
 
 
-def _limits(setpoints: Sequence[float], params: DrifterParams) -> list[dict[str, Any]]:
+def _limits(setpoints: Sequence[float], params: DrifterParams, progress: bool) -> list[dict[str, Any]]:
+    import os
+
     from drifter.limits import limit_table
 
-    return limit_table(setpoints, params)
+    return limit_table(setpoints, params, progress=progress, workers=os.cpu_count() or 1)
 
 
 def _figures(
@@ -282,6 +284,8 @@ def _tables(
             c[f"{name} p2p"] = row["steady_p2p_m"]
             c[f"{name} sw"] = row["switches"]
             c[f"{name} travel"] = row["travel_unit"]
+        for name in EXTRA_CONTROLLERS:
+            b[f"{name} - T* 2%"] = by[name, r]["settling_2pct_s"] - limits[r]["T_2pct_s"]
         rmse.append(a)
         settling.append(b)
         other.append(c)
