@@ -28,7 +28,7 @@ def test_folder_holds_every_table_and_figure(two_runs):
         assert (out / name).stat().st_size > 0, name
     figures = {p.name for p in (out / "figures").glob("*.png")}
     expected = {"fig4_sigmoid.png", "fig5_sgn_vs_sigmoid.png", "fig7_tuning.png", "fig16_errors.png",
-                "fig17_compute_time.png"}
+                "fig17_compute_time.png", "limit_vs_responses.png"}
     expected |= {f"response_{c}_r3.png" for c in ("mccmpc", "pid", "mpc", "dobc", "rate-mpc")}
     assert expected <= figures
     text = report.read_text()

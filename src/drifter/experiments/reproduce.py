@@ -136,6 +136,7 @@ def _figures(
     files["Fig. 7: MCCMPC tuning at r = 3 m"] = [_tuning_figure(folder, params)]
     files["Figs. 8-15: responses"] = _response_figures(folder, results, config)
     files["Fig. 16: error curves"] = [_error_figure(folder, results, config)]
+    files["The physical limit against the responses"] = [_limit_figure(folder, results, config, params)]
     return files
 
 
@@ -177,6 +178,40 @@ def _error_figure(folder: Path, results: dict[tuple[str, float], Result], config
         ax.set_xlabel("time [s]")
     fig.tight_layout()
     path = folder / "fig16_errors.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _limit_figure(
+    folder: Path, results: dict[tuple[str, float], Result], config: ReproduceConfig, params: DrifterParams
+) -> Path:
+    """Minimum-time trajectories into the 2 % band beside the MCCMPC and rate-mpc dives,
+    with the paper's MCCMPC settling time marked: what the printed model can and cannot do."""
+    import matplotlib.pyplot as plt
+
+    from drifter.experiments.paper import PAPER_SETTLING
+    from drifter.limits import minimum_time
+
+    fig, axes = plt.subplots(1, len(config.figure_setpoints), figsize=(11, 4), squeeze=False)
+    for ax, r in zip(axes[0], config.figure_setpoints, strict=True):
+        limit = minimum_time(r, 0.02, params)
+        ax.plot(limit.t, limit.x[:, 0], "k", lw=2, label=f"minimum time (T*2% = {limit.T:.1f} s)")
+        for name in ("mccmpc", *EXTRA_CONTROLLERS):
+            if (name, r) in results:
+                ax.plot(results[name, r].t, results[name, r].depth, lw=1, label=name)
+        if int(r) == r and int(r) in PAPER_SETTLING:
+            ax.axvline(PAPER_SETTLING[int(r)]["mccmpc"], color="r", ls=":",
+                       label="paper's MCCMPC settling")
+        ax.axhspan(0.98 * r, 1.02 * r, color="0.85", label="2 % band")
+        ax.set_xlim(0, 2 * limit.T)
+        ax.invert_yaxis()
+        ax.set_title(f"r = {r:g} m", fontsize="small")
+        ax.set_xlabel("time [s]")
+        ax.legend(fontsize="x-small")
+    axes[0, 0].set_ylabel("depth [m]")
+    fig.tight_layout()
+    path = folder / "limit_vs_responses.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
