@@ -289,50 +289,25 @@ def solve_direct(
         ``T`` [s] (phase-1 duration: the limit), ``T2`` [s], ``t`` (N + 1,), ``x``
         (N + 1, 3), ``u_rate`` (N,), ``valve``/``pump`` fractions (N,), ``success``.
     """
-    import casadi as ca
-
     p = params or DrifterParams()
     _check_problem(r, band, d0)
-    F = _integrator(p)
+    nlp = _direct_nlp(p, band is not None, n1, n2)
+    opti, par, phases = nlp["opti"], nlp["par"], nlp["phases"]
     width = _half_width(r, band, d0)
-    opti = ca.Opti()
-    T1 = opti.variable()
-    X1 = opti.variable(3, n1 + 1)
-    a1, b1 = opti.variable(n1), opti.variable(n1)
     Tg = _guess_duration(r, d0, p)
-    phases = [(T1, X1, a1, b1, n1)]
-    if band is not None:
-        T2 = opti.variable()
-        X2 = opti.variable(3, n2 + 1)
-        a2, b2 = opti.variable(n2), opti.variable(n2)
-        phases.append((T2, X2, a2, b2, n2))
-        opti.subject_to(X2[:, 0] == X1[:, n1])
-        opti.subject_to(opti.bounded(r - width, X2[0, :], r + width))
-        opti.subject_to(X2[1:, n2] == 0)
-        opti.subject_to(opti.bounded(0.5, T2, _H2_MAX * n2))
-        opti.set_initial(T2, 0.5 * _H2_MAX * n2)
-        opti.set_initial(X2[0, :], r)
-    else:
-        opti.subject_to(X1[:, n1] == ca.vertcat(r, 0.0, 0.0))
-    opti.subject_to(X1[:, 0] == ca.vertcat(d0, 0.0, 0.0))
-    opti.subject_to(opti.bounded(0.1, T1, 20.0 * Tg))
+    opti.set_value(par, [r, width, d0, Tg])
+    # Every variable's initial value is set on every call: the problem object is reused.
+    (T1, X1, a1, b1, _), *rest = phases
     opti.set_initial(T1, Tg)
-    opti.set_initial(X1[0, :], np.linspace(d0, r, n1 + 1))
-    opti.set_initial(X1[1, :], (r - d0) / Tg)
-    cost = T1
-    for T, X, a, b, n in phases:
-        for j in range(n):
-            opti.subject_to(X[:, j + 1] == F(X[:, j], a[j], b[j], T / n))
-        opti.subject_to(opti.bounded(0.0, a, 1.0))
-        opti.subject_to(opti.bounded(0.0, b, 1.0))
-        opti.subject_to(X[0, :] >= 0.0)
-        opti.subject_to(opti.bounded(p.u_min, X[2, :], p.u_max))
+    opti.set_initial(X1, np.vstack([np.linspace(d0, r, n1 + 1),
+                                    np.full(n1 + 1, (r - d0) / Tg), np.zeros(n1 + 1)]))
+    if rest:
+        T2, X2 = rest[0][0], rest[0][1]
+        opti.set_initial(T2, 0.5 * _H2_MAX * n2)
+        opti.set_initial(X2, np.vstack([np.full(n2 + 1, r), np.zeros((2, n2 + 1))]))
+    for _, _, a, b, _ in phases:
         opti.set_initial(a, 0.5 if r > d0 else 0.0)
         opti.set_initial(b, 0.0 if r > d0 else 0.5)
-        cost = cost + _REG * (ca.sum1(a) + ca.sum1(b)) * T / n
-    opti.minimize(cost)
-    opti.solver("ipopt", {"print_time": False},
-                {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 3000})
     try:
         sol = opti.solve()
         success = True
@@ -356,6 +331,53 @@ def solve_direct(
         "t": np.concatenate(ts), "x": np.vstack(xs), "u_rate": np.concatenate(rates),
         "valve": np.concatenate(valve), "pump": np.concatenate(pump), "success": success,
     }
+
+
+@functools.lru_cache(maxsize=8)
+def _direct_nlp(p: DrifterParams, banded: bool, n1: int, n2: int) -> dict[str, Any]:
+    """The direct problem, built once per process and reused with new parameter values.
+
+    Building the problem and its derivatives costs CasADi about 2 s, several times the
+    IPOPT solve itself; ``r``, the band half-width, ``d0`` and the guess duration are
+    therefore Opti parameters, so one build serves every setpoint (same NLP, same result).
+    The graph is expanded to scalar (SX) form for fast evaluations.
+    """
+    import casadi as ca
+
+    F = _integrator(p)
+    opti = ca.Opti()
+    par = opti.parameter(4)
+    r, width, d0, Tg = par[0], par[1], par[2], par[3]
+    T1 = opti.variable()
+    X1 = opti.variable(3, n1 + 1)
+    a1, b1 = opti.variable(n1), opti.variable(n1)
+    phases = [(T1, X1, a1, b1, n1)]
+    if banded:
+        T2 = opti.variable()
+        X2 = opti.variable(3, n2 + 1)
+        a2, b2 = opti.variable(n2), opti.variable(n2)
+        phases.append((T2, X2, a2, b2, n2))
+        opti.subject_to(X2[:, 0] == X1[:, n1])
+        opti.subject_to(opti.bounded(r - width, X2[0, :].T, r + width))
+        opti.subject_to(X2[1:, n2] == 0)
+        opti.subject_to(opti.bounded(0.5, T2, _H2_MAX * n2))
+    else:
+        opti.subject_to(X1[:, n1] == ca.vertcat(r, 0.0, 0.0))
+    opti.subject_to(X1[:, 0] == ca.vertcat(d0, 0.0, 0.0))
+    opti.subject_to(opti.bounded(0.1, T1, 20.0 * Tg))
+    cost = T1
+    for T, X, a, b, n in phases:
+        for j in range(n):
+            opti.subject_to(X[:, j + 1] == F(X[:, j], a[j], b[j], T / n))
+        opti.subject_to(opti.bounded(0.0, a, 1.0))
+        opti.subject_to(opti.bounded(0.0, b, 1.0))
+        opti.subject_to(X[0, :] >= 0.0)
+        opti.subject_to(opti.bounded(p.u_min, X[2, :], p.u_max))
+        cost = cost + _REG * (ca.sum1(a) + ca.sum1(b)) * T / n
+    opti.minimize(cost)
+    opti.solver("ipopt", {"print_time": False, "expand": True},
+                {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 3000})
+    return {"opti": opti, "par": par, "phases": phases}
 
 
 # -- bang-bang shooting (scipy) ------------------------------------------------------------
