@@ -379,6 +379,61 @@ class StudyRow:
         return f"{self.res.settled:g} / {self.res.overshoot:.1f}" + (f" ({fail})" if fail else "")
 
 
+def crosscheck(params: DrifterParams, seed: int = 1, sequences: int = 40,
+               steps: int = 40) -> tuple[float, int]:
+    """Largest ``|x_ours - x_independent|`` over random target sequences, surface samples.
+
+    Half the sequences start at 0-0.5 m with small targets around ``u = 0`` (surface
+    contact, floating, lift-off); the others anywhere in 0-15 m with small, large
+    (end-stop) and hold targets and sample times of 0.05-5 s. Each step starts both
+    plants from the independent plant's state.
+    """
+    from drifter.plant import Plant
+
+    ours, theirs = Plant(params), IvpPlant(params)
+    rng = np.random.default_rng(seed)
+    worst, surface = 0.0, 0
+    for seq in range(sequences):
+        near = seq % 2 == 0
+        x = (np.array([rng.uniform(0, 0.5), 0.0, rng.uniform(-5, 5)]) if near
+             else np.array([rng.uniform(0, 15), 0.0, rng.uniform(-30, 30)]))
+        for _ in range(steps):
+            kind = rng.integers(4)
+            if near or kind == 0:
+                u_c = x[2] + rng.uniform(-6, 6)
+            elif kind == 1:
+                u_c = x[2] + rng.uniform(-1, 1)
+            elif kind == 2:
+                u_c = rng.uniform(params.u_min, params.u_max)
+            else:
+                u_c = x[2]
+            dt = 1.0 if near or rng.random() < 0.8 else rng.uniform(0.05, 5.0)
+            a, b = ours.step(x.copy(), float(u_c), float(dt)), theirs(x.copy(), float(u_c), float(dt))
+            worst = max(worst, float(np.max(np.abs(a - b))))
+            surface += int(b[0] == 0.0)
+            x = b
+    return worst, surface
+
+
+def noise_channels(names: list[str], duration: float) -> None:
+    """Steady RMSE [m] with one noise channel at a time (prints a markdown table)."""
+    from drifter.controllers import make_controller
+
+    paper = DrifterParams()
+    channels = [("depth 1 cm", (NOISE[0], 0, 0)), ("velocity 5 mm/s", (0, NOISE[1], 0)),
+                ("actuator 1 unit", (0, 0, NOISE[2])), ("all", NOISE)]
+    print("\nSteady RMSE of the true depth [m] (last 200 s of a dive from the surface), "
+          "one noise channel at a time (`ivp`)\n")
+    print("| controller | r m | " + " | ".join(c for c, _ in channels) + " |")
+    print("|---|---|" + "---|" * len(channels))
+    for name in names:
+        for r in (3.0, 10.0):
+            cells = [check_run(make_controller(name, paper), 0.0, r, duration,
+                               IvpPlant(paper), noise=nz).rmse for _, nz in channels]
+            print(f"| {name} | {r:g} | " + " | ".join(f"{c:.3f}" for c in cells) + " |",
+                  flush=True)
+
+
 def run_study(names: list[str], duration: float, parts: list[str]) -> list[StudyRow]:
     """Every controller x plant x case of ``docs/independent_checks.md``."""
     from drifter.controllers import make_controller
@@ -485,11 +540,24 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controllers", nargs="*", default=None)
     ap.add_argument("--duration", type=float, default=1000.0)
-    ap.add_argument("--parts", nargs="*", default=["nominal", "perturbed", "noise"])
+    ap.add_argument("--parts", nargs="*",
+                    default=["crosscheck", "nominal", "perturbed", "noise", "noise-channels"])
     ap.add_argument("--full", action="store_true", help="also print every run")
     args = ap.parse_args(argv)
-    rows = run_study(args.controllers or study_controllers(), args.duration, args.parts)
+    names = args.controllers or study_controllers()
+    if "crosscheck" in args.parts:
+        print("\nExact plant vs independent plant: largest state difference over 40 random "
+              "sequences of 40 targets (half at the surface)\n")
+        print("| parameters | worst abs difference | samples ending at d = 0 |")
+        print("|---|---|---|")
+        for label, changes in [("paper", {}), ("k+20% k_p+20% k_pq-20%",
+                                                {"k": 0.2, "k_p": 0.2, "k_pq": -0.2})]:
+            worst, surface = crosscheck(perturbed(changes))
+            print(f"| {label} | {worst:.2e} | {surface} |")
+    rows = run_study(names, args.duration, args.parts)
     print_summary(rows, full=args.full)
+    if "noise-channels" in args.parts:
+        noise_channels([n for n in names if n != "rate-nlp"], args.duration)
     return 0
 
 

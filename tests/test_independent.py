@@ -29,7 +29,6 @@ sys.path.insert(0, str(Path(__file__).parent))
 import independent_plant as ip  # noqa: E402  (test helper next to this file)
 from drifter.controllers import controller_names, make_controller  # noqa: E402
 from drifter.params import DrifterParams  # noqa: E402
-from drifter.plant import Plant  # noqa: E402
 
 PAPER = DrifterParams()
 MODEL_BASED = [n for n in controller_names() if n not in ("pid", "rate-nlp")]
@@ -39,34 +38,11 @@ SETTLE_BY = 300.0  # s
 # -- the plants agree -------------------------------------------------------------------
 
 
-def _random_targets(rng: np.random.Generator, x: np.ndarray) -> float:
-    kind = rng.integers(4)
-    if kind == 0:
-        return float(x[2] + rng.uniform(-10, 10))  # small moves: stop inside the sample
-    if kind == 1:
-        return float(x[2] + rng.uniform(-1, 1))
-    if kind == 2:
-        return float(rng.uniform(-460, 460))  # large: the device runs the whole sample
-    return float(x[2])  # hold
-
-
 @pytest.mark.parametrize("changes", [{}, {"k": 0.2, "k_p": 0.2, "k_pq": -0.2}])
 def test_exact_plant_agrees_with_independent_plant(changes):
-    p = ip.perturbed(changes)
-    ours, theirs = Plant(p), ip.IvpPlant(p)
-    rng = np.random.default_rng(7)
-    worst = 0.0
-    for seq in range(12):
-        near_surface = seq % 2 == 0  # half the sequences play around d = 0
-        x = (np.array([rng.uniform(0, 0.5), 0.0, rng.uniform(-5, 5)]) if near_surface
-             else np.array([rng.uniform(0, 15), 0.0, rng.uniform(-30, 30)]))
-        for _ in range(30):
-            u_c = (float(x[2] + rng.uniform(-6, 6)) if near_surface
-                   else _random_targets(rng, x))
-            dt = 1.0 if rng.random() < 0.8 else float(rng.uniform(0.05, 5.0))
-            a, b = ours.step(x.copy(), u_c, dt), theirs(x.copy(), u_c, dt)
-            worst = max(worst, float(np.max(np.abs(a - b))))
-            x = b
+    worst, surface_samples = ip.crosscheck(ip.perturbed(changes), seed=7, sequences=12,
+                                           steps=30)
+    assert surface_samples > 50  # the surface rules were exercised
     assert worst < 1e-6
 
 
