@@ -88,3 +88,28 @@ def test_cache_round_trip(fresh_cache):
 def test_bad_input(kwargs, match):
     with pytest.raises(ValueError, match=match):
         minimum_time(**kwargs)
+
+
+@pytest.mark.parametrize("edge", [0.95, 2.0])
+def test_arc_gradients_match_finite_differences(edge):
+    # The exact derivatives w.r.t. the arc durations (variational equation + switching
+    # times) against central differences of the same integration: final state, band-edge
+    # crossing time (edge 0.95 m: crossed in the third arc) and turning-point depths.
+    tau = np.array([20.9, 5.0, 17.0, 0.8, 0.3])
+    path = limits._simulate_arcs(tau, 1, [0.0, 0.0, 0.0], P, edge)
+    h = 1e-5
+    for i in range(tau.size):
+        e = np.zeros(tau.size)
+        e[i] = h
+        hi = limits._simulate_arcs(tau + e, 1, [0.0, 0.0, 0.0], P, edge)
+        lo = limits._simulate_arcs(tau - e, 1, [0.0, 0.0, 0.0], P, edge)
+        fd = (hi.x - lo.x) / (2 * h)
+        assert np.allclose(path.dx[:, i], fd, rtol=1e-5, atol=1e-6)
+        if np.isfinite(path.t_edge):
+            assert path.dt_edge[i] == pytest.approx((hi.t_edge - lo.t_edge) / (2 * h), abs=1e-5)
+        assert len(hi.turns) == len(lo.turns) == len(path.turns)
+        for (_, _s, ds), (_, s_hi, _), (_, s_lo, _) in zip(path.turns, hi.turns, lo.turns,
+                                                         strict=True):
+            # d(depth at v = 0)/dtau: the v dt* term vanishes at a turning point.
+            assert ds[0, i] == pytest.approx((s_hi[0] - s_lo[0]) / (2 * h), abs=1e-5)
+    assert np.isfinite(path.t_edge) == (edge < 1.5)

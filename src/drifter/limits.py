@@ -42,6 +42,9 @@ Two solvers, cross-checked
    (5 arcs) minimises the band-entry time with SLSQP under the constraints that every local
    extremum of ``d`` after the entry (the zeros of ``v``) and the final depth are in the
    band and the final state is at rest. The band is thus imposed on the continuous path.
+   Both get exact derivatives w.r.t. the arc durations (variational equation along the
+   path plus the switching-time formula, see :func:`_simulate_arcs`), not finite
+   differences: SLSQP then needs ~30-50 path integrations instead of up to ~1500.
 
 :func:`minimum_time` returns the shooting value as ``T`` (exact switching) and the direct one
 as ``T_direct``; ``agree`` says whether they agree within ``tol`` (0.1 s by default), and a
@@ -86,8 +89,9 @@ __all__ = [
     "valve_open_reach_time",
 ]
 
-# Bump when the formulation or the discretisation changes: invalidates the file cache.
-_CACHE_VERSION = 2
+# Bump when the formulation, the discretisation or a solver changes: invalidates the file
+# cache (3: exact-gradient shooting, whose SLSQP stops at slightly different points).
+_CACHE_VERSION = 3
 # Direct-method intervals: phase 1 (approach) and phase 2 (stay in the band, come to rest).
 _N1 = 120
 _N2 = 80
@@ -387,20 +391,75 @@ def _direct_nlp(p: DrifterParams, banded: bool, n1: int, n2: int) -> dict[str, A
 _last_u_range = [0.0, 0.0]
 
 
+def _sens_rhs(params: DrifterParams, direction: int):
+    """Full-rate arc (+1 valve, -1 pump) with its variational equation.
+
+    The state is ``[d, v, u, Phi (3 x 3, row-major)]`` with ``dPhi/dt = J(x) Phi``, ``J``
+    the Jacobian of the arc's right-hand side; ``Phi(t) = dx(t)/dx(0)`` along the path.
+    ``J`` is continuous across ``v = 0`` (``d(v|v|)/dv = 2|v|``), so no restart is needed.
+    """
+    p = params
+    c_v, c_u = 2.0 * p.k / p.m, p.k_uF / p.m
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        d, v, u = y[0], y[1], y[2]
+        if direction > 0:
+            q = p.k_dp * d + p.dp0
+            rate = p.k_pq * math.sqrt(q) if q > 0.0 else 0.0
+            drate = 0.5 * p.k_pq * p.k_dp / math.sqrt(q) if q > 0.0 else 0.0
+        else:
+            rate, drate = -p.k_p, 0.0
+        phi0, phi1, phi2 = y[3:6], y[6:9], y[9:12]
+        out = np.empty(12)
+        out[0], out[1], out[2] = v, (p.k_uF * u - p.k * v * abs(v)) / p.m, rate
+        out[3:6] = phi1
+        out[6:9] = c_u * phi2 - c_v * abs(v) * phi1
+        out[9:12] = drate * phi0
+        return out
+
+    return rhs
+
+
+def _arc_field(params: DrifterParams, direction: int, x: np.ndarray) -> np.ndarray:
+    """The arc's right-hand side at ``x`` (3,), for the switching-time sensitivities."""
+    rate = params.valve_rate(x[0]) if direction > 0 else -params.k_p
+    return np.array([x[1], (params.k_uF * x[2] - params.k * x[1] * abs(x[1])) / params.m, rate])
+
+
+@dataclass
+class _ArcPath:
+    """Events and end of a bang-bang arc sequence, with derivatives w.r.t. the durations.
+
+    ``turns``: ``(time, state (3,), dstate/dtau (3, n))`` at the zeros of ``v``;
+    ``t_edge`` and ``dt_edge`` (n,): first crossing of the edge depth (inf, zeros if none);
+    ``x`` (3,) and ``dx`` (3, n): the final state.
+    """
+
+    turns: list[tuple[float, np.ndarray, np.ndarray]]
+    t_edge: float
+    dt_edge: np.ndarray
+    x: np.ndarray
+    dx: np.ndarray
+
+
 def _simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
-                   params: DrifterParams, edge: float | None = None
-                   ) -> tuple[list[tuple[float, np.ndarray]], float, np.ndarray]:
+                   params: DrifterParams, edge: float | None = None) -> _ArcPath:
     """Integrate alternating full-rate arcs, locating events on the exact path.
 
-    Returns the zeros of ``v`` as ``(time, state)`` pairs, the first time the depth
-    crosses ``edge`` (inf if never or no edge) and the final state.
+    The derivatives w.r.t. the arc durations come from the variational equation
+    (``Phi = dx(t)/dx(0)``) and the switching-time formula: moving switch ``k`` (end of
+    arc ``k``) changes every later state by ``Phi(t) w_k``, ``w_k = Phi(s_k)^{-1}
+    (f_k - f_{k+1})(x(s_k))``, and duration ``i`` moves every switch ``k >= i``. Exact
+    gradients replace finite differences in the optimiser (fewer, better steps).
     """
-    x = np.asarray(x0, dtype=float)
+    n = len(arcs)
+    y = np.concatenate([np.asarray(x0, dtype=float), np.eye(3).ravel()])
     t = 0.0
     direction = first
-    turns: list[tuple[float, np.ndarray]] = []
-    t_edge = math.inf
+    turns: list[tuple[float, np.ndarray, np.ndarray]] = []
+    t_edge, dt_edge = math.inf, np.zeros(n)
     u_range = [0.0, 0.0]
+    w = np.zeros((3, n))  # w_k for the switches passed so far
 
     def v_zero(_t: float, s: np.ndarray) -> float:
         return s[1]
@@ -408,21 +467,36 @@ def _simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
     def at_edge(_t: float, s: np.ndarray) -> float:
         return s[0] - (edge if edge is not None else -1.0)
 
-    for tau in arcs:
+    def shift(state: np.ndarray, j: int) -> np.ndarray:
+        """d state / d tau (3, n) for a state in arc j (switches 0..j-1 passed)."""
+        phi = state[3:].reshape(3, 3)
+        g = np.zeros((3, n))
+        if j > 0:
+            g[:, :j] = np.cumsum(w[:, :j][:, ::-1], axis=1)[:, ::-1]
+        return phi @ g
+
+    for j, tau in enumerate(arcs):
         tau = max(float(tau), 0.0)
         if tau > 0.0:
-            sol = solve_ivp(_bang_rhs(params, direction), (t, t + tau), x, method="DOP853",
+            sol = solve_ivp(_sens_rhs(params, direction), (t, t + tau), y, method="DOP853",
                             rtol=1e-10, atol=1e-11, events=(v_zero, at_edge))
-            turns += [(float(te), ye) for te, ye in zip(sol.t_events[0], sol.y_events[0],
-                                                       strict=True) if te > t]
+            turns += [(float(te), ye[:3], shift(ye, j)[:, :]) for te, ye in
+                      zip(sol.t_events[0], sol.y_events[0], strict=True) if te > t]
             if edge is not None and math.isinf(t_edge) and sol.t_events[1].size:
+                ye = sol.y_events[1][0]
                 t_edge = float(sol.t_events[1][0])
-            x = sol.y[:, -1]
+                dt_edge = -shift(ye, j)[0] / ye[1]
+            y = sol.y[:, -1]
             u_range[0], u_range[1] = min(u_range[0], sol.y[2].min()), max(u_range[1], sol.y[2].max())
             t += tau
+        if j < n - 1:
+            jump = _arc_field(params, direction, y[:3]) - _arc_field(params, -direction, y[:3])
+            w[:, j] = np.linalg.solve(y[3:].reshape(3, 3), jump)
         direction = -direction
     _last_u_range[:] = u_range
-    return turns, t_edge, x
+    # The end time moves with every duration: + f_n(x_end) in each column.
+    dx = shift(y, n - 1) + _arc_field(params, -direction, y[:3])[:, None]
+    return _ArcPath(turns, t_edge, dt_edge, y[:3].copy(), dx)
 
 
 def solve_shooting(
@@ -456,19 +530,22 @@ def solve_shooting(
     if g.size != n_arcs:
         raise ValueError(f"guess must have {n_arcs} arc durations, got {g.size}")
     if band is None:
-        def residual(tau: np.ndarray) -> np.ndarray:
-            _, _, x = _simulate_arcs(np.abs(tau), first, x0, p)
-            return np.array([x[0] - r, 10.0 * x[1], 0.1 * x[2]])
+        scale = np.array([1.0, 10.0, 0.1])
 
-        sol = root(residual, g, method="hybr", options={"xtol": 1e-13})
+        def residual(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            path = _simulate_arcs(np.abs(tau), first, x0, p)
+            res = scale * (path.x - [r, 0.0, 0.0])
+            return res, scale[:, None] * path.dx * np.sign(tau)
+
+        sol = root(residual, g, jac=True, method="hybr", options={"xtol": 1e-13})
         arcs = np.abs(sol.x)
-        success = bool(sol.success) and float(np.max(np.abs(residual(sol.x)))) < 1e-7
+        success = bool(sol.success) and float(np.max(np.abs(residual(sol.x)[0]))) < 1e-7
         T = T_end = float(arcs.sum())
     else:
         width = _half_width(r, band, d0)
         arcs, success, T = _shoot_band(g, first, x0, r, width, d0, p)
         T_end = float(arcs.sum())
-    _, _, x_end = _simulate_arcs(arcs, first, x0, p)
+    x_end = _simulate_arcs(arcs, first, x0, p).x
     if _last_u_range[0] < p.u_min or _last_u_range[1] > p.u_max:
         raise RuntimeError("bang-bang shooting reached an actuator end stop; "
                            "the arc model assumes it does not")
@@ -481,32 +558,44 @@ def _shoot_band(g: np.ndarray, first: int, x0: list[float], r: float, width: flo
     """Minimise the band-entry time over 5 arc durations (SLSQP); returns arcs, ok, T."""
     edge = r - width if r > d0 else r + width
 
-    def evaluate(tau: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        turns, t_in, x = _simulate_arcs(tau, first, x0, p, edge)
-        if not math.isfinite(t_in):
-            t_in = float(np.sum(tau)) + abs(r - x[0])  # never entered: steer towards r
-        depths = [float(s[0]) for te, s in turns if te >= t_in] + [float(x[0])]
-        ineq = np.concatenate([width - np.abs(np.asarray(depths) - r)])
+    def evaluate(tau: np.ndarray) -> tuple[tuple[float, np.ndarray], ...]:
+        path = _simulate_arcs(tau, first, x0, p, edge)
+        x, dx = path.x, path.dx
+        t_in, dt_in = path.t_edge, path.dt_edge
+        if not math.isfinite(t_in):  # never entered: steer towards r
+            t_in = float(np.sum(tau)) + abs(r - x[0])
+            dt_in = 1.0 - np.sign(r - x[0]) * dx[0]
+        ext = [(s[0], ds[0]) for te, s, ds in path.turns if te >= t_in] + [(x[0], dx[0])]
+        depth = np.array([e[0] for e in ext])
+        ddepth = np.array([e[1] for e in ext])
+        ineq = width - np.abs(depth - r)
+        dineq = -np.sign(depth - r)[:, None] * ddepth
         # Pad to a fixed length: SLSQP needs a constant number of constraints.
-        ineq = np.concatenate([np.sort(ineq)[:6], np.full(max(0, 6 - ineq.size), width)])
-        return t_in, ineq, np.array([10.0 * x[1], 0.1 * x[2]])
+        order = np.argsort(ineq, kind="stable")[:6]
+        pad = max(0, 6 - order.size)
+        ineq = np.concatenate([ineq[order], np.full(pad, width)])
+        dineq = np.vstack([dineq[order], np.zeros((pad, tau.size))])
+        scale = np.array([10.0, 0.1])
+        return (t_in, dt_in), (ineq, dineq), (scale * x[1:], scale[:, None] * dx[1:])
 
-    cache: dict[bytes, tuple[float, np.ndarray, np.ndarray]] = {}
+    cache: dict[bytes, tuple[tuple[float, np.ndarray], ...]] = {}
 
-    def cached(tau: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    def cached(tau: np.ndarray) -> tuple[tuple[float, np.ndarray], ...]:
         key = np.asarray(tau, dtype=float).tobytes()
         if key not in cache:
             cache[key] = evaluate(np.asarray(tau, dtype=float))
         return cache[key]
 
     res = minimize(
-        lambda tau: cached(tau)[0], g, method="SLSQP",
+        lambda tau: cached(tau)[0][0], g, jac=lambda tau: cached(tau)[0][1], method="SLSQP",
         bounds=[(0.0, 3.0 * float(np.sum(g)))] * g.size,
-        constraints=[{"type": "ineq", "fun": lambda tau: 100.0 * cached(tau)[1]},
-                     {"type": "eq", "fun": lambda tau: cached(tau)[2]}],
-        options={"ftol": 1e-9, "maxiter": 100, "eps": 1e-7},
+        constraints=[{"type": "ineq", "fun": lambda tau: 100.0 * cached(tau)[1][0],
+                      "jac": lambda tau: 100.0 * cached(tau)[1][1]},
+                     {"type": "eq", "fun": lambda tau: cached(tau)[2][0],
+                      "jac": lambda tau: cached(tau)[2][1]}],
+        options={"ftol": 1e-9, "maxiter": 100},
     )
-    t_in, ineq, eq = cached(res.x)
+    (t_in, _), (ineq, _), (eq, _) = cached(res.x)
     # Judged on the constraints, not on SLSQP's flag (it may stop on a flat objective).
     feasible = bool(np.all(ineq >= -1e-6) and np.all(np.abs(eq) < 1e-5))
     return np.asarray(res.x), feasible, t_in
