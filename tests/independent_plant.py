@@ -434,6 +434,71 @@ def noise_channels(names: list[str], duration: float) -> None:
                   flush=True)
 
 
+class CarelessSurfacePlant(SgnRK4Plant):
+    """Literal sgn plant, Euler, depth clipped at 0 but the velocity left as it is."""
+
+    def __call__(self, x: np.ndarray, u_c: float, dt: float) -> np.ndarray:
+        p = self.p
+        u_c = min(max(float(u_c), p.u_min), p.u_max)
+        y = np.array(x, dtype=float)
+        n = max(1, math.ceil(dt / self.h - 1e-9))
+        for _ in range(n):
+            y = y + dt / n * self._rhs(y, u_c)
+            y[0] = max(y[0], 0.0)
+        return y
+
+
+def extras(names: list[str]) -> None:
+    """Edge cases outside the paper's dives (prints a markdown table)."""
+    from drifter.controllers import make_controller
+
+    paper = DrifterParams()
+    cases = [  # label, r, x0, duration, plant, controller options
+        ("r = 0 from 10 m", 0.0, (10.0, 0.0, 0.0), 400.0, IvpPlant(paper), {}),
+        ("r = 0.2 m", 0.2, (0.0, 0.0, 0.0), 400.0, IvpPlant(paper), {}),
+        ("r = 50 m", 50.0, (0.0, 0.0, 0.0), 1000.0, IvpPlant(paper), {}),
+        ("5 -> 8 m moving (v 0.15, u 40)", 8.0, (5.0, 0.15, 40.0), 400.0, IvpPlant(paper), {}),
+        ("floating u = -50 -> 3 m", 3.0, (0.0, 0.0, -50.0), 400.0, IvpPlant(paper), {}),
+        ("careless surface 0 -> 3 m", 3.0, (0.0, 0.0, 0.0), 300.0,
+         CarelessSurfacePlant(paper), {}),
+        ("dt = 0.5 s, 0 -> 5 m", 5.0, (0.0, 0.0, 0.0), 400.0, IvpPlant(paper), {"dt": 0.5}),
+        ("dt = 2 s, 0 -> 5 m", 5.0, (0.0, 0.0, 0.0), 400.0, IvpPlant(paper), {"dt": 2.0}),
+    ]
+    print("\nEdge cases (`ivp` unless named): settled 2 % [s] / overshoot [%] (failures)\n")
+    print("| case | " + " | ".join(names) + " |")
+    print("|---|" + "---|" * len(names))
+    for label, r, x0, duration, plant, opts in cases:
+        cells = []
+        for name in names:
+            dt = opts.get("dt", 1.0)
+            try:
+                rec = run(make_controller(name, paper, **opts), r, duration, plant, x0=x0,
+                          dt=dt)
+            except Exception as exc:  # the finding to print
+                cells.append(f"raised {type(exc).__name__}")
+                continue
+            step = abs(r - x0[0])
+            ts = settle_time(rec.t, rec.d, r, 0.02 * step)
+            os_ = overshoot_pct(rec.d, r, x0[0])
+            bad = [] if np.all(np.isfinite(rec.d)) else ["NaN"]
+            cells.append(f"{ts:g} / {os_:.1f}" + (f" ({', '.join(bad)})" if bad else ""))
+        print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
+    print("\nAscents from rest at 10 m with a longer horizon (`make_controller(name, Np=...)`):"
+          " settled 2 % [s] / overshoot [%] / shallowest depth [m]\n")
+    print("| controller | Np | 10 -> 2 m | 10 -> 5 m |")
+    print("|---|---|---|---|")
+    for name in ("mccmpc", "mpc"):
+        for n_p in (None, 60, 120):
+            cells = []
+            for r in (2.0, 5.0):
+                opts = {} if n_p is None else {"Np": n_p}
+                rec = run(make_controller(name, paper, **opts), r, 400.0, IvpPlant(paper),
+                          x0=(10.0, 0.0, 0.0))
+                cells.append(f"{settle_time(rec.t, rec.d, r, 0.02 * (10 - r)):g} / "
+                             f"{overshoot_pct(rec.d, r, 10.0):.1f} / {rec.d.min():.3f}")
+            print(f"| {name} | {n_p or 'default'} | " + " | ".join(cells) + " |", flush=True)
+
+
 def run_study(names: list[str], duration: float, parts: list[str]) -> list[StudyRow]:
     """Every controller x plant x case of ``docs/independent_checks.md``."""
     from drifter.controllers import make_controller
@@ -541,7 +606,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controllers", nargs="*", default=None)
     ap.add_argument("--duration", type=float, default=1000.0)
     ap.add_argument("--parts", nargs="*",
-                    default=["crosscheck", "nominal", "perturbed", "noise", "noise-channels"])
+                    default=["crosscheck", "nominal", "perturbed", "noise", "noise-channels",
+                             "extras"])
     ap.add_argument("--full", action="store_true", help="also print every run")
     args = ap.parse_args(argv)
     names = args.controllers or study_controllers()
@@ -558,6 +624,8 @@ def main(argv: list[str] | None = None) -> int:
     print_summary(rows, full=args.full)
     if "noise-channels" in args.parts:
         noise_channels([n for n in names if n != "rate-nlp"], args.duration)
+    if "extras" in args.parts:
+        extras([n for n in names if n != "rate-nlp"])
     return 0
 
 
