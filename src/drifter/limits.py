@@ -341,14 +341,15 @@ def solve_direct(
 def _direct_nlp(p: DrifterParams, banded: bool, n1: int, n2: int) -> dict[str, Any]:
     """The direct problem, built once per process and reused with new parameter values.
 
-    Building the problem and its derivatives costs CasADi about 2 s, several times the
-    IPOPT solve itself; ``r``, the band half-width, ``d0`` and the guess duration are
-    therefore Opti parameters, so one build serves every setpoint (same NLP, same result).
-    The graph is expanded to scalar (SX) form for fast evaluations.
+    ``r``, the band half-width, ``d0`` and the guess duration are Opti parameters, so one
+    build serves every setpoint (same NLP, same result). The dynamics are one mapped call
+    of the interval function in scalar (SX) form: fast evaluations, and its derivatives are
+    generated for one interval only (expanding the whole graph instead cost ~2 s per build,
+    several times an IPOPT solve).
     """
     import casadi as ca
 
-    F = _integrator(p)
+    F = _integrator(p).expand()
     opti = ca.Opti()
     par = opti.parameter(4)
     r, width, d0, Tg = par[0], par[1], par[2], par[3]
@@ -371,15 +372,16 @@ def _direct_nlp(p: DrifterParams, banded: bool, n1: int, n2: int) -> dict[str, A
     opti.subject_to(opti.bounded(0.1, T1, 20.0 * Tg))
     cost = T1
     for T, X, a, b, n in phases:
-        for j in range(n):
-            opti.subject_to(X[:, j + 1] == F(X[:, j], a[j], b[j], T / n))
+        # One mapped call of the scalar (SX) interval function: its derivatives are
+        # generated once for one interval, not for a graph of n calls.
+        opti.subject_to(X[:, 1:] == F.map(n)(X[:, :-1], a.T, b.T, ca.repmat(T / n, 1, n)))
         opti.subject_to(opti.bounded(0.0, a, 1.0))
         opti.subject_to(opti.bounded(0.0, b, 1.0))
         opti.subject_to(X[0, :] >= 0.0)
         opti.subject_to(opti.bounded(p.u_min, X[2, :], p.u_max))
         cost = cost + _REG * (ca.sum1(a) + ca.sum1(b)) * T / n
     opti.minimize(cost)
-    opti.solver("ipopt", {"print_time": False, "expand": True},
+    opti.solver("ipopt", {"print_time": False},
                 {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 3000})
     return {"opti": opti, "par": par, "phases": phases}
 
@@ -391,12 +393,12 @@ def _direct_nlp(p: DrifterParams, banded: bool, n1: int, n2: int) -> dict[str, A
 _last_u_range = [0.0, 0.0]
 
 
-def _sens_rhs(params: DrifterParams, direction: int):
-    """Full-rate arc (+1 valve, -1 pump) with its variational equation.
+def _sens_rhs(params: DrifterParams, direction: int, n: int):
+    """Full-rate arc (+1 valve, -1 pump) with the sensitivities to ``n`` arc durations.
 
-    The state is ``[d, v, u, Phi (3 x 3, row-major)]`` with ``dPhi/dt = J(x) Phi``, ``J``
-    the Jacobian of the arc's right-hand side; ``Phi(t) = dx(t)/dx(0)`` along the path.
-    ``J`` is continuous across ``v = 0`` (``d(v|v|)/dv = 2|v|``), so no restart is needed.
+    The state is ``[d, v, u, S (3 x n, row-major)]``, ``S = dx/dtau``; within an arc
+    ``dS/dt = J(x) S`` with ``J`` the Jacobian of the arc's right-hand side (continuous
+    across ``v = 0``: ``d(v|v|)/dv = 2|v|``, so no restart is needed there).
     """
     p = params
     c_v, c_u = 2.0 * p.k / p.m, p.k_uF / p.m
@@ -409,12 +411,12 @@ def _sens_rhs(params: DrifterParams, direction: int):
             drate = 0.5 * p.k_pq * p.k_dp / math.sqrt(q) if q > 0.0 else 0.0
         else:
             rate, drate = -p.k_p, 0.0
-        phi0, phi1, phi2 = y[3:6], y[6:9], y[9:12]
-        out = np.empty(12)
+        s_d, s_v, s_u = y[3:3 + n], y[3 + n:3 + 2 * n], y[3 + 2 * n:]
+        out = np.empty_like(y)
         out[0], out[1], out[2] = v, (p.k_uF * u - p.k * v * abs(v)) / p.m, rate
-        out[3:6] = phi1
-        out[6:9] = c_u * phi2 - c_v * abs(v) * phi1
-        out[9:12] = drate * phi0
+        out[3:3 + n] = s_v
+        out[3 + n:3 + 2 * n] = c_u * s_u - c_v * abs(v) * s_v
+        out[3 + 2 * n:] = drate * s_d
         return out
 
     return rhs
@@ -446,20 +448,19 @@ def _simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
                    params: DrifterParams, edge: float | None = None) -> _ArcPath:
     """Integrate alternating full-rate arcs, locating events on the exact path.
 
-    The derivatives w.r.t. the arc durations come from the variational equation
-    (``Phi = dx(t)/dx(0)``) and the switching-time formula: moving switch ``k`` (end of
-    arc ``k``) changes every later state by ``Phi(t) w_k``, ``w_k = Phi(s_k)^{-1}
-    (f_k - f_{k+1})(x(s_k))``, and duration ``i`` moves every switch ``k >= i``. Exact
-    gradients replace finite differences in the optimiser (fewer, better steps).
+    The derivatives w.r.t. the arc durations come from forward sensitivities
+    ``S = dx/dtau`` (variational equation within an arc) and the switching-time formula:
+    at the end ``s_k`` of arc ``k`` the field jumps from ``f_k`` to ``f_{k+1}``, which adds
+    ``(f_k - f_{k+1})(x(s_k))`` to the columns ``i <= k`` (duration ``i`` moves every later
+    switch). Exact gradients replace finite differences in the optimiser.
     """
     n = len(arcs)
-    y = np.concatenate([np.asarray(x0, dtype=float), np.eye(3).ravel()])
+    y = np.concatenate([np.asarray(x0, dtype=float), np.zeros(3 * n)])
     t = 0.0
     direction = first
     turns: list[tuple[float, np.ndarray, np.ndarray]] = []
     t_edge, dt_edge = math.inf, np.zeros(n)
     u_range = [0.0, 0.0]
-    w = np.zeros((3, n))  # w_k for the switches passed so far
 
     def v_zero(_t: float, s: np.ndarray) -> float:
         return s[1]
@@ -467,36 +468,27 @@ def _simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
     def at_edge(_t: float, s: np.ndarray) -> float:
         return s[0] - (edge if edge is not None else -1.0)
 
-    def shift(state: np.ndarray, j: int) -> np.ndarray:
-        """d state / d tau (3, n) for a state in arc j (switches 0..j-1 passed)."""
-        phi = state[3:].reshape(3, 3)
-        g = np.zeros((3, n))
-        if j > 0:
-            g[:, :j] = np.cumsum(w[:, :j][:, ::-1], axis=1)[:, ::-1]
-        return phi @ g
-
     for j, tau in enumerate(arcs):
         tau = max(float(tau), 0.0)
         if tau > 0.0:
-            sol = solve_ivp(_sens_rhs(params, direction), (t, t + tau), y, method="DOP853",
+            sol = solve_ivp(_sens_rhs(params, direction, n), (t, t + tau), y, method="DOP853",
                             rtol=1e-10, atol=1e-11, events=(v_zero, at_edge))
-            turns += [(float(te), ye[:3], shift(ye, j)[:, :]) for te, ye in
+            turns += [(float(te), ye[:3], ye[3:].reshape(3, n)) for te, ye in
                       zip(sol.t_events[0], sol.y_events[0], strict=True) if te > t]
             if edge is not None and math.isinf(t_edge) and sol.t_events[1].size:
                 ye = sol.y_events[1][0]
                 t_edge = float(sol.t_events[1][0])
-                dt_edge = -shift(ye, j)[0] / ye[1]
-            y = sol.y[:, -1]
+                dt_edge = -ye[3:3 + n] / ye[1]
+            y = sol.y[:, -1].copy()
             u_range[0], u_range[1] = min(u_range[0], sol.y[2].min()), max(u_range[1], sol.y[2].max())
             t += tau
-        if j < n - 1:
-            jump = _arc_field(params, direction, y[:3]) - _arc_field(params, -direction, y[:3])
-            w[:, j] = np.linalg.solve(y[3:].reshape(3, 3), jump)
+        # Switch j: the field jumps (the end of the last arc is the end time, field -> 0).
+        after = _arc_field(params, -direction, y[:3]) if j < n - 1 else np.zeros(3)
+        jump = _arc_field(params, direction, y[:3]) - after
+        y[3:].reshape(3, n)[:, :j + 1] += jump[:, None]
         direction = -direction
     _last_u_range[:] = u_range
-    # The end time moves with every duration: + f_n(x_end) in each column.
-    dx = shift(y, n - 1) + _arc_field(params, -direction, y[:3])[:, None]
-    return _ArcPath(turns, t_edge, dt_edge, y[:3].copy(), dx)
+    return _ArcPath(turns, t_edge, dt_edge, y[:3].copy(), y[3:].reshape(3, n).copy())
 
 
 def solve_shooting(
@@ -586,8 +578,24 @@ def _shoot_band(g: np.ndarray, first: int, x0: list[float], r: float, width: flo
             cache[key] = evaluate(np.asarray(tau, dtype=float))
         return cache[key]
 
+    recent: list[float] = []
+
+    def stop_when_stalled(tau: np.ndarray) -> None:
+        """End SLSQP once it stalls at a feasible point.
+
+        On this degenerate problem (the last arcs barely move ``T``) SLSQP often never
+        meets its own test and runs to ``maxiter`` at an unchanged point; the stop is
+        stricter than ``ftol``: ``T`` unchanged to 1e-11 s over 6 feasible iterates.
+        """
+        (t_in, _), (ineq, _), (eq, _) = cached(np.asarray(tau, dtype=float))
+        ok = bool(np.all(ineq >= -1e-8) and np.all(np.abs(eq) < 1e-7))
+        recent[:] = ([*recent, t_in] if ok else [])[-6:]
+        if len(recent) == 6 and max(recent) - min(recent) < 1e-11:
+            raise StopIteration
+
     res = minimize(
         lambda tau: cached(tau)[0][0], g, jac=lambda tau: cached(tau)[0][1], method="SLSQP",
+        callback=stop_when_stalled,
         bounds=[(0.0, 3.0 * float(np.sum(g)))] * g.size,
         constraints=[{"type": "ineq", "fun": lambda tau: 100.0 * cached(tau)[1][0],
                       "jac": lambda tau: 100.0 * cached(tau)[1][1]},
