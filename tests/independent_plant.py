@@ -571,8 +571,10 @@ def print_summary(rows: list[StudyRow], full: bool = False) -> None:
             ok = sum(not row.res.failures for row in mine)
             worst = max(row.res.overshoot for row in mine)
             slowest = max(row.res.settled for row in mine)
-            failing = "; ".join(f"{row.case} {row.label}: {', '.join(row.res.failures)}"
-                                for row in mine if row.res.failures) or "-"
+            bad = [f"{row.case} {row.label}: {', '.join(row.res.failures)}"
+                   for row in mine if row.res.failures]
+            failing = "; ".join(bad[:3]) + (f"; ... and {len(bad) - 3} more" if len(bad) > 3
+                                            else "") if bad else "-"
             print(f"| {name} | {ok}/{len(mine)} | {worst:.1f} | {slowest:g} | {failing} |")
     sel = [row for row in rows if row.kind == "noise"]
     if sel:
