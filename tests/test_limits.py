@@ -66,6 +66,17 @@ def test_band_limit_cross_check_and_ordering(fresh_cache):
     assert np.all(res.u_rate <= P.valve_rate(res.x[:, 0].max()) * (1 + 1e-4))
     after = res.t >= res.T_direct - 1e-9
     assert np.all(np.abs(res.x[after, 0] - 1.0) <= 0.05 + 1e-6)
+    # The shooting arcs replayed on the exact plant in 20 ms pieces: inside the band from
+    # T on (the sampled depths, a lower bound on the excursion) and at rest at the end.
+    plant, x, t = Plant(P), np.zeros(3), 0.0
+    worst = 0.0
+    for i, tau in enumerate(res.arcs):
+        for h in np.diff(np.linspace(0.0, tau, max(2, int(tau / 0.02) + 1))):
+            x, t = plant.step(x, P.u_max if i % 2 == 0 else P.u_min, h), t + h
+            if t > res.T + 1e-6:
+                worst = max(worst, abs(x[0] - 1.0))
+    assert worst <= 0.05 * (1 + 1e-5)
+    assert abs(x[1]) < 1e-3 and abs(x[2]) < 1e-2
 
 
 def test_cache_round_trip(fresh_cache):
