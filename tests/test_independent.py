@@ -142,12 +142,16 @@ def test_rate_mpc_ascent_does_not_surface():
     assert res.d_min >= 2.0 - 0.25 * 8.0 and res.d_min > 0.0
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation, docs/independent_checks.md: the "
-                   "20-25 s horizon does not see the ~100 s valve brake of an ascent")
-@pytest.mark.parametrize("name", ["mccmpc", "mpc"])
-def test_mpc_ascent_does_not_surface(name):
-    res = ip.check_run(make_controller(name, PAPER), 10.0, 5.0, 300.0, ip.IvpPlant(PAPER))
-    assert res.d_min > 0.0, res
+@pytest.mark.parametrize("name", ["mccmpc", "mpc", "mpc-conservative", "dobc"])
+@pytest.mark.parametrize("r", [5.0, 2.0])
+def test_ascent_does_not_surface(name, r):
+    # Finding 3 of docs/independent_checks.md: with 20-30 s horizons (and DOBC at
+    # omega_c = 0.1 rad/s) these rose through r to the surface; the tuning now judges
+    # ascents too (2 % overshoot bound, docs/controllers.md). Checked here on the
+    # independent plant: below the surface, within [r - 0.25 step, 10] m, settled.
+    res = ip.check_run(make_controller(name, PAPER), 10.0, r, 300.0, ip.IvpPlant(PAPER))
+    assert res.failures == [], res
+    assert res.d_min > 0.0 and res.overshoot <= 2.0 + 0.5, res
 
 
 @pytest.mark.parametrize("name", MODEL_BASED)

@@ -161,11 +161,14 @@ def test_infeasible_case_is_dropped_with_a_warning():
 def test_defaults_are_what_the_tuning_procedure_picks():
     """``drifter tune mccmpc`` (Sec. IV-B procedure) must reproduce the module's defaults."""
     from drifter.controllers.mccmpc import DEFAULT_NC, DEFAULT_NP, DEFAULT_R
-    from drifter.experiments.tuning import tune_mccmpc
+    from drifter.experiments.tuning import NC_RANGE, NP_RANGE, R_GRID, tune_mccmpc
 
     best, rows, _ = tune_mccmpc(P, progress=False)
     assert best == {"Np": DEFAULT_NP, "Nc": DEFAULT_NC, "R": DEFAULT_R}
-    assert len(rows) == 21
+    assert len(rows) == len(R_GRID) + len(NP_RANGE) + len(NC_RANGE)
+    # The pick is acceptable on the dive and on both ascents (none surfaces).
+    pick = [row for row in rows if row["step"].startswith("3 ") and row["Nc"] == DEFAULT_NC]
+    assert pick[0]["ok"] and pick[0]["os_10to2_pct"] < 25.0 and pick[0]["os_10to5_pct"] < 100.0
 
 
 def test_table_command_runs_with_controller_options(capsys):

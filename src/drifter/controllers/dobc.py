@@ -26,6 +26,14 @@ Saturation and anti-windup
     mistaken for a disturbance and nothing winds up (there is no integrator other than
     the observer, whose input is measured). A move smaller than ``min_move`` (0.01 unit)
     holds the actuator, as in MCCMPC.
+Bandwidths
+    ``omega_o = 0.5 rad/s`` (``omega_o dt = 0.5`` at 1 Hz); ``omega_c = omega_o / 10 =
+    0.05 rad/s``, a decade of separation. An earlier choice, ``omega_o / 5 = 0.1 rad/s``,
+    was good on dives but surfaced on ascents from 10 m (to 2 m; 36.7 % overshoot to 5 m):
+    the PD asks for a rise faster than the slow valve (1.1-2.7 unit/s) can brake, and
+    the braking the loop needs is outside its nominal model. ``drifter tune dobc``
+    prints dives and ascents over ``omega_c``; 0.05 rad/s is the decade rule and the
+    fastest of the printed bandwidths whose ascents stay below 2 % overshoot.
 """
 
 from __future__ import annotations
@@ -42,7 +50,7 @@ __all__ = ["DOBC", "DOBC_DEFAULTS"]
 
 # Bandwidths [rad/s]; see docs/controllers.md ("DOBC") for how they were chosen and
 # ``drifter tune dobc`` for the check of the choice.
-DOBC_DEFAULTS = {"omega_o": 0.5, "omega_c": 0.1, "zeta": 1.0}
+DOBC_DEFAULTS = {"omega_o": 0.5, "omega_c": 0.05, "zeta": 1.0}
 
 
 @register_controller("dobc")

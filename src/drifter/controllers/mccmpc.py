@@ -96,9 +96,9 @@ __all__ = [
 
 # Defaults chosen by the Sec. IV-B tuning procedure of ``drifter tune mccmpc``
 # (drifter.experiments.tuning.tune_mccmpc); see docs/controllers.md for its output.
-DEFAULT_NP = 20
-DEFAULT_NC = 8
-DEFAULT_R = 0.05
+DEFAULT_NP = 70
+DEFAULT_NC = 10
+DEFAULT_R = 1.0
 
 CASES = ("a", "b", "c")  # a: valve idle (pump moves), b: pump idle (valve moves), c: both idle
 

@@ -52,10 +52,12 @@ from drifter.params import DrifterParams
 __all__ = ["ConventionalMPC", "MPC_DEFAULTS", "MPC_CONSERVATIVE_DEFAULTS"]
 
 # Defaults chosen by ``drifter tune mpc`` and ``drifter tune mpc-conservative``
-# (drifter.experiments.tuning.tune_mpc): the best
-# (Np, Nc, R) of the paper's ranges Np in [20, 30], Nc in [3, 10], R in [0.2, 1].
-MPC_DEFAULTS = {"Np": 25, "Nc": 10, "R": 0.2}
-MPC_CONSERVATIVE_DEFAULTS = {"Np": 30, "Nc": 10, "R": 0.2}
+# (drifter.experiments.tuning.tune_mpc): the best (Np, Nc, R) of the grid
+# Np in {20, 25, 30, 60, 90} (the paper's 20-30 widened: with Np <= 30 every setting
+# surfaces on an ascent from 10 m to 2 m), Nc in [3, 10], R in [0.2, 1], judged on
+# dives and ascents.
+MPC_DEFAULTS = {"Np": 90, "Nc": 10, "R": 0.6}
+MPC_CONSERVATIVE_DEFAULTS = {"Np": 60, "Nc": 10, "R": 0.2}
 
 VALVE, PUMP = 1, -1
 KS = 100.0  # sigmoid steepness of the smoothed submodels (the paper's)

@@ -1,24 +1,37 @@
 """``drifter tune``: the Sec. IV-B tuning of MCCMPC, the MPC sweep of Sec. IV-C, the DOBC check.
 
-MCCMPC (paper Sec. IV-B, Fig. 7), at ``r = 3 m``, a dive from rest at the surface:
+MCCMPC (paper Sec. IV-B, Fig. 7), judged on a *set* of manoeuvres: the paper's
+``r = 3 m`` dive from rest at the surface plus the ascents :data:`ASCENTS` (from rest
+at 10 m, neutral actuator, to 5 m and to 2 m):
 
-1. start with a large ``Np`` (30) and a small ``Nc`` (3); raise ``R`` through
-   :data:`R_GRID` until the response is acceptable;
-2. with that ``R``, choose ``Np`` in 20..30 (the paper's range) with the least 2 %
-   settling time among the acceptable responses;
-3. raise ``Nc`` from 3 to 10 and keep the least settling time (ties: the smaller).
+1. start with a large ``Np`` (``max(NP_RANGE)``) and a small ``Nc`` (3); raise ``R``
+   through :data:`R_GRID` until the responses are acceptable;
+2. with that ``R``, choose ``Np`` in :data:`NP_RANGE` with the least mean 2 % settling
+   time (over the dive and the ascents) among the acceptable settings;
+3. raise ``Nc`` from 3 to 10 and keep the least mean settling time (ties: the smaller).
 
-"Acceptable" (the paper: "until the overshoot and settling time are acceptable") is
-overshoot <= :data:`OVERSHOOT_OK` % and at most :data:`SWITCHES_OK` pump/valve
-reversals in the dive: with the rate limits in the model the overshoot is small for
+"Acceptable" (the paper: "until the overshoot and settling time are acceptable"):
+the dive's overshoot <= :data:`OVERSHOOT_OK` % with at most :data:`SWITCHES_OK`
+pump/valve reversals (with the rate limits in the model the overshoot is small for
 every ``R``, and what a too small ``R`` costs instead is chattering between pump and
-valve at the setpoint (70-100 reversals in 400 s at ``R <= 0.1``), which wears the
-actuator the paper's Fig. 11 shows at rest.
+valve at the setpoint, 70-100 reversals in 400 s at ``R <= 0.1``, which wears the
+actuator the paper's Fig. 11 shows at rest), and every ascent stays below the surface
+(shallowest depth > 0) with overshoot <= :data:`ASCENT_OVERSHOOT_OK` %.
 
-Conventional MPC (both variants): every ``(Np, Nc, R)`` of the grid
-``Np in {20, 25, 30}``, ``Nc in {3, 5, 7, 10}``, ``R in {0.2, 0.4, ..., 1.0}`` (the
-paper's ranges), dives to 3 m and 10 m; the best has the least mean 2 % settling time
-among those whose overshoot stays <= 25 % at both (the dive test's bound), ties by overshoot.
+Deviation from the paper (which tunes on dives only, ``Np`` in 20..30): an ascent is
+braked by the slow valve (1.1-2.7 unit/s), so stopping a rise after pumping takes up
+to ~100 s; a 20-30 s horizon does not see the brake, and the tuned controllers rose
+through the setpoint to the surface (docs/independent_checks.md, finding 3). Hence the
+ascents in the criterion and ``Np`` up to 90 samples (90 s at 1 Hz).
+
+Conventional MPC (both variants): every ``(Np, Nc, R)`` of :data:`MPC_GRID`
+(the paper's ``Nc`` and ``R`` ranges; ``Np`` the paper's 20-30 widened to 60 and 90 for
+the ascents, as above), dives to 3 m and 10 m and the ascents :data:`ASCENTS`; the
+best has the least mean 2 % settling time (over all four) among the settings whose
+dive overshoot stays <= 25 % (the dive test's bound) and whose ascents are acceptable
+as for MCCMPC; ties by overshoot. If no setting of the grid has acceptable ascents,
+the pick falls back to the dive criterion alone and every row says ``ascents_ok =
+False`` (a documented limitation, not a tuning result).
 
 DOBC is designed, not searched (see :mod:`drifter.controllers.dobc`); ``drifter tune
 dobc`` prints the response over a range of loop bandwidths as a check of the choice.
@@ -45,6 +58,8 @@ from drifter.report import markdown_table
 from drifter.simulate import Result, simulate
 
 __all__ = [
+    "ASCENTS",
+    "ASCENT_OVERSHOOT_OK",
     "NC_RANGE",
     "NP_RANGE",
     "OVERSHOOT_OK",
@@ -59,21 +74,38 @@ __all__ = [
 ]
 
 R_GRID = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
-NP_RANGE = tuple(range(20, 31, 2))
+NP_RANGE = (20, 30, 40, 50, 60, 70, 80, 90)  # paper: 20..30; widened for the ascents
 NC_RANGE = tuple(range(3, 11))
 OVERSHOOT_OK = 2.0  # [%] "acceptable" overshoot of the MCCMPC procedure
 SWITCHES_OK = 20  # "acceptable" number of pump/valve reversals in one tuning dive
-MPC_GRID = {"Np": (20, 25, 30), "Nc": (3, 5, 7, 10), "R": (0.2, 0.4, 0.6, 0.8, 1.0)}
+MPC_GRID = {"Np": (20, 25, 30, 60, 90), "Nc": (3, 5, 7, 10), "R": (0.2, 0.4, 0.6, 0.8, 1.0)}
 MPC_OVERSHOOT_MAX = 25.0  # [%]
 DURATION = 400.0  # [s] per tuning dive
 TUNE_R = 3.0  # [m] the paper tunes at r = 3 m
+ASCENTS = ((10.0, 5.0), (10.0, 2.0))  # (start depth [m], setpoint [m]), from rest, u = 0
+ASCENT_OVERSHOOT_OK = OVERSHOOT_OK  # [%] of the step, as the dive; and stay below the surface
 
 
-def _dive(job: tuple[str, dict[str, Any], float, float, DrifterParams]) -> tuple[dict, Result]:
-    name, options, r, duration, params = job
+def _dive(job: tuple) -> tuple[dict, Result]:
+    """One run ``(name, options, r, duration, params[, d0])`` from rest at depth ``d0`` [m].
+
+    ``d0`` defaults to the surface (a dive); the metrics gain ``min_depth_m``.
+    """
+    name, options, r, duration, params, *rest = job
+    d0 = rest[0] if rest else 0.0
     ctrl = make_controller(name, params, **options)
-    result = simulate(ctrl, r, duration, params=params)
-    return summarize(result, r, window=min(100.0, duration / 2)), result
+    result = simulate(ctrl, r, duration, params=params, x0=(d0, 0.0, 0.0))
+    m = summarize(result, r, window=min(100.0, duration / 2))
+    m["min_depth_m"] = float(result.depth.min())
+    return m, result
+
+
+def _ascent_jobs(name: str, options: dict, duration: float, params: DrifterParams) -> list:
+    return [(name, options, r, duration, params, d0) for d0, r in ASCENTS]
+
+
+def _ascent_ok(m: dict[str, float]) -> bool:
+    return m["min_depth_m"] > 0.0 and m["overshoot_pct"] <= ASCENT_OVERSHOOT_OK
 
 
 def _dives(jobs: list, progress: bool) -> list[tuple[dict, Result]]:
@@ -97,10 +129,16 @@ def _dives(jobs: list, progress: bool) -> list[tuple[dict, Result]]:
     return out
 
 
-def _row(label: str, options: dict[str, Any], m: dict[str, float]) -> dict[str, Any]:
-    return {"step": label, **options, "settling_2pct_s": m["settling_2pct_s"],
-            "settling_5pct_s": m["settling_5pct_s"], "overshoot_pct": m["overshoot_pct"],
-            "switches": m["switches"]}
+def _row(label: str, options: dict[str, Any], ms: list[dict[str, float]]) -> dict[str, Any]:
+    """Dive ``ms[0]`` and ascents ``ms[1:]`` (in :data:`ASCENTS` order) as one table row."""
+    row = {"step": label, **options, "settling_2pct_s": ms[0]["settling_2pct_s"],
+           "overshoot_pct": ms[0]["overshoot_pct"], "switches": ms[0]["switches"]}
+    for (d0, r), m in zip(ASCENTS, ms[1:], strict=True):
+        row[f"ts_{d0:g}to{r:g}_s"] = m["settling_2pct_s"]
+        row[f"os_{d0:g}to{r:g}_pct"] = m["overshoot_pct"]
+    row["mean_settling_2pct_s"] = sum(m["settling_2pct_s"] for m in ms) / len(ms)
+    row["ok"] = _acceptable(ms)
+    return row
 
 
 def tune_mccmpc(
@@ -122,15 +160,23 @@ def tune_mccmpc(
     rows: list[dict[str, Any]] = []
     curves: list[tuple[str, Result]] = []
 
-    def run_set(label: str, candidates: list[dict[str, Any]]) -> list[dict[str, float]]:
-        results = _dives([("mccmpc", c, r, duration, params) for c in candidates], progress)
-        for c, (m, res) in zip(candidates, results, strict=True):
-            rows.append(_row(label, c, m))
-            curves.append((f"{label}: Np={c['Np']} Nc={c['Nc']} R={c['R']:g}", res))
-        return [m for m, _ in results]
+    n_runs = 1 + len(ASCENTS)
 
-    # 1: large Np, small Nc, raise R until the overshoot is acceptable.
-    cands = [{"Np": 30, "Nc": 3, "R": R} for R in R_GRID]
+    def run_set(label: str, candidates: list[dict[str, Any]]) -> list[list[dict[str, float]]]:
+        jobs = [job for c in candidates for job in
+                [("mccmpc", c, r, duration, params)] + _ascent_jobs("mccmpc", c, duration, params)]
+        results = _dives(jobs, progress)
+        out = []
+        for i, c in enumerate(candidates):
+            ms = [m for m, _ in results[i * n_runs:(i + 1) * n_runs]]
+            rows.append(_row(label, c, ms))
+            curves.append((f"{label}: Np={c['Np']} Nc={c['Nc']} R={c['R']:g}",
+                           results[i * n_runs][1]))
+            out.append(ms)
+        return out
+
+    # 1: large Np, small Nc, raise R until the responses are acceptable.
+    cands = [{"Np": max(NP_RANGE), "Nc": 3, "R": R} for R in R_GRID]
     metrics = run_set("1 (R)", cands)
     ok = [c for c, m in zip(cands, metrics, strict=True) if _acceptable(m)]
     R = ok[0]["R"] if ok else R_GRID[-1]
@@ -145,14 +191,20 @@ def tune_mccmpc(
     return best, rows, curves
 
 
-def _acceptable(m: dict[str, float]) -> bool:
-    return m["overshoot_pct"] <= OVERSHOOT_OK and m["switches"] <= SWITCHES_OK
+def _acceptable(ms: list[dict[str, float]]) -> bool:
+    """Dive ``ms[0]`` acceptable and every ascent ``ms[1:]`` acceptable."""
+    dive = ms[0]["overshoot_pct"] <= OVERSHOOT_OK and ms[0]["switches"] <= SWITCHES_OK
+    return dive and all(_ascent_ok(m) for m in ms[1:])
 
 
-def _least_settling(cands: list[dict], metrics: list[dict]) -> dict:
+def _mean_settling(ms: list[dict[str, float]]) -> float:
+    return sum(m["settling_2pct_s"] for m in ms) / len(ms)
+
+
+def _least_settling(cands: list[dict], metrics: list[list[dict]]) -> dict:
     scored = [
-        (m["settling_2pct_s"], i) for i, m in enumerate(metrics) if _acceptable(m)
-    ] or [(m["settling_2pct_s"], i) for i, m in enumerate(metrics)]
+        (_mean_settling(ms), i) for i, ms in enumerate(metrics) if _acceptable(ms)
+    ] or [(_mean_settling(ms), i) for i, ms in enumerate(metrics)]
     return cands[min(scored)[1]]
 
 
@@ -175,45 +227,65 @@ def mccmpc_tuning_curves(
 
 def tune_mpc(
     name: str = "mpc", params: DrifterParams | None = None, setpoints: Sequence[float] = (3.0, 10.0),
-    duration: float = 600.0, progress: bool = True,
+    duration: float = 600.0, progress: bool = True, grid: dict[str, Sequence] | None = None,
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """Grid over the paper's ranges for ``"mpc"`` or ``"mpc-conservative"``; returns (best, rows)."""
+    """Grid sweep for ``"mpc"`` or ``"mpc-conservative"``; returns (best, rows).
+
+    ``grid`` (default :data:`MPC_GRID`) lets a test sweep a sub-grid. Each row has
+    the dives' and the ascents' metrics, ``ascents_ok`` and ``admissible``.
+    """
     params = params or DrifterParams()
-    cands = [{"Np": Np, "Nc": Nc, "R": R} for Np in MPC_GRID["Np"] for Nc in MPC_GRID["Nc"]
-             for R in MPC_GRID["R"]]
-    jobs = [(name, c, r, duration, params) for c in cands for r in setpoints]
-    results = iter(_dives(jobs, progress))
+    grid = grid or MPC_GRID
+    cands = [{"Np": Np, "Nc": Nc, "R": R} for Np in grid["Np"] for Nc in grid["Nc"]
+             for R in grid["R"]]
+    per = len(setpoints) + len(ASCENTS)
+    jobs = [job for c in cands for job in
+            [(name, c, r, duration, params) for r in setpoints]
+            + _ascent_jobs(name, c, duration, params)]
+    results = [m for m, _ in _dives(jobs, progress)]
     rows = []
-    for c in cands:
-        ms = [next(results)[0] for _ in setpoints]
-        settle = sum(m["settling_2pct_s"] for m in ms) / len(ms)
-        over = max(m["overshoot_pct"] for m in ms)
-        row = {**c, "mean_settling_2pct_s": settle, "max_overshoot_pct": over}
-        for r, m in zip(setpoints, ms, strict=True):
-            row[f"settling_2pct_s_r{r:g}"] = m["settling_2pct_s"]
-            row[f"overshoot_pct_r{r:g}"] = m["overshoot_pct"]
+    for i, c in enumerate(cands):
+        ms = results[i * per:(i + 1) * per]
+        dives, ascents = ms[:len(setpoints)], ms[len(setpoints):]
+        row = {**c, "mean_settling_2pct_s": _mean_settling(ms),
+               "max_overshoot_pct": max(m["overshoot_pct"] for m in dives)}
+        for r, m in zip(setpoints, dives, strict=True):
+            row[f"ts_r{r:g}_s"] = m["settling_2pct_s"]
+            row[f"os_r{r:g}_pct"] = m["overshoot_pct"]
+        for (d0, r), m in zip(ASCENTS, ascents, strict=True):
+            row[f"ts_{d0:g}to{r:g}_s"] = m["settling_2pct_s"]
+            row[f"os_{d0:g}to{r:g}_pct"] = m["overshoot_pct"]
+        row["ascents_ok"] = all(_ascent_ok(m) for m in ascents)
+        row["admissible"] = row["max_overshoot_pct"] <= MPC_OVERSHOOT_MAX and row["ascents_ok"]
         rows.append(row)
-    admissible = [row for row in rows if row["max_overshoot_pct"] <= MPC_OVERSHOOT_MAX] or rows
+    admissible = ([row for row in rows if row["admissible"]]
+                  or [row for row in rows if row["max_overshoot_pct"] <= MPC_OVERSHOOT_MAX]
+                  or rows)
     best = min(admissible, key=lambda row: (row["mean_settling_2pct_s"], row["max_overshoot_pct"]))
     return {k: best[k] for k in ("Np", "Nc", "R")}, rows
 
 
 def tune_dobc(
     params: DrifterParams | None = None, setpoints: Sequence[float] = (3.0, 10.0),
-    omega_c: Sequence[float] = (0.03, 0.05, 0.08, 0.1, 0.15), omega_o: float = 0.5,
+    omega_c: Sequence[float] = (0.03, 0.04, 0.05, 0.06, 0.08, 0.1), omega_o: float = 0.5,
     duration: float = 600.0, progress: bool = True,
 ) -> list[dict[str, Any]]:
-    """DOBC over a range of loop bandwidths at the design's observer bandwidth (a check)."""
+    """DOBC over loop bandwidths at the design's observer bandwidth (a check).
+
+    One row per bandwidth and run: the dives to ``setpoints`` and the :data:`ASCENTS`.
+    """
     params = params or DrifterParams()
     cands = [{"omega_o": omega_o, "omega_c": w} for w in omega_c]
-    jobs = [("dobc", c, r, duration, params) for c in cands for r in setpoints]
+    starts = [(0.0, r) for r in setpoints] + list(ASCENTS)
+    jobs = [("dobc", c, r, duration, params, d0) for c in cands for d0, r in starts]
     results = iter(_dives(jobs, progress))
     rows = []
     for c in cands:
-        for r in setpoints:
+        for d0, r in starts:
             m = next(results)[0]
-            rows.append({**c, "r_m": r, "settling_2pct_s": m["settling_2pct_s"],
-                         "overshoot_pct": m["overshoot_pct"], "switches": m["switches"]})
+            rows.append({**c, "from_m": d0, "r_m": r, "settling_2pct_s": m["settling_2pct_s"],
+                         "overshoot_pct": m["overshoot_pct"], "min_depth_m": m["min_depth_m"],
+                         "switches": m["switches"]})
     return rows
 
 
@@ -232,17 +304,22 @@ def run(args: argparse.Namespace) -> int:
         if name == "mccmpc":
             best, rows, _ = tune_mccmpc(params)
             print(markdown_table(rows))
-            print(f"\nprocedure: Sec. IV-B at r = {TUNE_R:g} m, {DURATION:g} s dives; acceptable: "
-                  f"overshoot <= {OVERSHOOT_OK:g} % and <= {SWITCHES_OK} reversals; "
+            print(f"\nprocedure: Sec. IV-B on the r = {TUNE_R:g} m dive and the ascents "
+                  f"{ASCENTS} (from, to) m, {DURATION:g} s runs; acceptable: dive overshoot <= "
+                  f"{OVERSHOOT_OK:g} % and <= {SWITCHES_OK} reversals, ascents below the "
+                  f"surface with overshoot <= {ASCENT_OVERSHOOT_OK:g} %; least mean settling; "
                   "R per squared move of one pump-sample (k_p dt)")
         elif name in ("mpc", "mpc-conservative"):
             best, rows = tune_mpc(name, params)
             print(markdown_table(rows))
-            print(f"\ngrid {MPC_GRID}; best: least mean 2 % settling over r = 3, 10 m with "
-                  f"overshoot <= {MPC_OVERSHOOT_MAX:g} %")
+            print(f"\ngrid {MPC_GRID}; best: least mean 2 % settling over the dives to 3, 10 m "
+                  f"and the ascents {ASCENTS} with dive overshoot <= {MPC_OVERSHOOT_MAX:g} % and "
+                  f"ascents below the surface with overshoot <= {ASCENT_OVERSHOOT_OK:g} %")
+            if not any(row["admissible"] for row in rows):
+                print("no setting of the grid has acceptable ascents: dive criterion only")
         else:
             print(markdown_table(tune_dobc(params)))
-            print("\ncheck of the DOBC design (omega_o = 0.5 rad/s, omega_c = omega_o / 5)")
+            print("\ncheck of the DOBC design (omega_o = 0.5 rad/s, omega_c = omega_o / 10)")
             continue
         print(f"picked: {best}\n")
     return 0
