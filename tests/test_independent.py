@@ -5,10 +5,11 @@
 has its own closed loop. Here: the exact plant agrees with it, and every controller,
 driven by it, does what its documentation promises. Bounds:
 
-- dives stay within ``[0, 1.25 r]`` (the model-based controllers document at most 2.8 %
-  overshoot, ``mpc-conservative`` 22.7 %; PID is held to ``[0, 1.5 r]``: docs 32 %);
+- dives stay within ``[0, 1.25 r]`` (the model-based controllers document at most 2.0 %
+  overshoot at 1-10 m, ``drifter table``; PID is held to ``[0, 1.5 r]``: docs 32 %);
 - settled in the 2 % band by 300 s (the paper's slowest model-based settling time in
-  Table 1 is DOBC's 275 s at 10 m; our docs list at most 148 s).
+  Table 1 is DOBC's 275 s at 10 m; our docs list at most 118 s);
+- ascents from rest at 10 m to 5 and 2 m stay below the surface (the tuning's criterion).
 
 The whole study (all setpoints, +-10/20 % plants, noise, sgn plants) is
 ``python tests/independent_plant.py``; its table is in ``docs/independent_checks.md``.
