@@ -23,6 +23,7 @@ import tomli_w
 from drifter import __version__
 from drifter.experiments.dives import DiveProtocol, run_dives, with_paper
 from drifter.experiments.paper import PAPER_CONTROLLERS
+from drifter.experiments.tuning import PAPER_PROCEDURE_PICKS
 from drifter.metrics import DEFINITIONS
 from drifter.params import DrifterParams
 from drifter.report import markdown_table, tomlable, write_json, write_rows_csv
@@ -95,7 +96,7 @@ def reproduce(
     controllers = (*PAPER_CONTROLLERS, *EXTRA_CONTROLLERS)
     say(f"dives: {len(controllers)} controllers x {len(config.setpoints)} setpoints")
     dives = run_dives(controllers, config.setpoints, params, config.protocol,
-                      workers=config.workers, progress=progress)
+                      options=PAPER_PROCEDURE_PICKS, workers=config.workers, progress=progress)
     rows = with_paper([row for row, _ in dives])
     results = {(row["controller"], row["r_m"]): result for row, result in dives}
 
@@ -218,13 +219,13 @@ def _limit_figure(
 
 
 def _tuning_figure(folder: Path, params: DrifterParams) -> Path:
-    """Paper Fig. 7: the responses met along the Sec. IV-B tuning procedure (``drifter tune``)."""
+    """Paper Fig. 7: the responses met along the Sec. IV-B procedure (``drifter tune mccmpc --paper``)."""
     import matplotlib.pyplot as plt
 
     from drifter.experiments.tuning import TUNE_R, mccmpc_tuning_curves
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    for label, res in mccmpc_tuning_curves(params, progress=False):
+    for label, res in mccmpc_tuning_curves(params, progress=False, paper=True):
         final = label.startswith("final")
         ax.plot(res.t, res.depth, lw=2.2 if final else 0.9, color="k" if final else None, label=label)
     ax.axhline(TUNE_R, color="k", ls="--", lw=0.7, label="setpoint")
@@ -257,7 +258,8 @@ def _measure_alone(params: DrifterParams) -> dict[str, Any]:
     os.environ.update(dict.fromkeys(names, "1"))
     try:
         with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-            return pool.submit(compute_time_comparison, params=params).result()
+            return pool.submit(compute_time_comparison, params=params,
+                               controller_options=PAPER_PROCEDURE_PICKS["mccmpc"]).result()
     finally:
         for name, value in saved.items():
             if value is None:
@@ -524,7 +526,8 @@ def _write_data(
     write_json(out / "compute_time.json", {k: v for k, v in compute.items() if not k.startswith("_")})
     write_json(out / "verdicts.json", [asdict(v) for v in verdicts])
     write_json(out / "versions.json", {**_versions(), "wall_time_s": wall})
-    options = {"drifter": params.to_dict(), "reproduce": tomlable(asdict(config))}
+    options = {"drifter": params.to_dict(), "reproduce": tomlable(asdict(config)),
+               "controllers": PAPER_PROCEDURE_PICKS}
     tmp = out / "options.toml.tmp"
     tmp.write_text(tomli_w.dumps(options))
     tmp.replace(out / "options.toml")
@@ -542,6 +545,12 @@ def _write_markdown(
         f"Dives from rest at the surface, {p.duration:g} s at dt = {p.dt:g} s on the `{p.plant}` plant, "
         "the paper's parameters (`options.toml`). Every number here is also in `table1.csv`/`.json`, "
         "`limits.csv`, `compute_time.json`, `verdicts.json`.",
+        "",
+        "The paper's controllers run with the settings the paper's own procedure picks (Sec. IV-B "
+        "for MCCMPC, the best of Np 20-30, Nc 3-10, R 0.2-1 for MPC; dives only: `drifter tune ... "
+        f"--paper`): {PAPER_PROCEDURE_PICKS}. drifter's library defaults are tuned on dives *and* "
+        "ascents (longer horizons: with Np <= 30 these MPCs rise through an ascent's setpoint to the "
+        "surface); see docs/controllers.md.",
         "",
         "## Verdicts",
         "",

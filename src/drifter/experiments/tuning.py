@@ -60,6 +60,9 @@ from drifter.simulate import Result, simulate
 __all__ = [
     "ASCENTS",
     "ASCENT_OVERSHOOT_OK",
+    "PAPER_MPC_GRID",
+    "PAPER_NP_RANGE",
+    "PAPER_PROCEDURE_PICKS",
     "NC_RANGE",
     "NP_RANGE",
     "OVERSHOOT_OK",
@@ -83,6 +86,18 @@ MPC_OVERSHOOT_MAX = 25.0  # [%]
 DURATION = 400.0  # [s] per tuning dive
 TUNE_R = 3.0  # [m] the paper tunes at r = 3 m
 ASCENTS = ((10.0, 5.0), (10.0, 2.0))  # (start depth [m], setpoint [m]), from rest, u = 0
+# The paper's own procedure (``drifter tune ... --paper``): dives only, Np in 20..30.
+PAPER_NP_RANGE = tuple(range(20, 31, 2))
+PAPER_MPC_GRID = {**MPC_GRID, "Np": (20, 25, 30)}
+# The picks of ``drifter tune mccmpc --paper`` / ``drifter tune mpc --paper`` /
+# ``drifter tune mpc-conservative --paper``, and the DOBC design before ascents were
+# judged (omega_c = omega_o / 5): what ``drifter reproduce`` runs Table 1 with.
+PAPER_PROCEDURE_PICKS = {
+    "mccmpc": {"Np": 20, "Nc": 8, "R": 0.05},
+    "mpc": {"Np": 25, "Nc": 10, "R": 0.2},
+    "mpc-conservative": {"Np": 30, "Nc": 10, "R": 0.2},
+    "dobc": {"omega_c": 0.1},
+}
 ASCENT_OVERSHOOT_OK = OVERSHOOT_OK  # [%] of the step, as the dive; and stay below the surface
 
 
@@ -100,8 +115,9 @@ def _dive(job: tuple) -> tuple[dict, Result]:
     return m, result
 
 
-def _ascent_jobs(name: str, options: dict, duration: float, params: DrifterParams) -> list:
-    return [(name, options, r, duration, params, d0) for d0, r in ASCENTS]
+def _ascent_jobs(name: str, options: dict, duration: float, params: DrifterParams,
+                 ascents: Sequence[tuple[float, float]] = ASCENTS) -> list:
+    return [(name, options, r, duration, params, d0) for d0, r in ascents]
 
 
 def _ascent_ok(m: dict[str, float]) -> bool:
@@ -129,11 +145,12 @@ def _dives(jobs: list, progress: bool) -> list[tuple[dict, Result]]:
     return out
 
 
-def _row(label: str, options: dict[str, Any], ms: list[dict[str, float]]) -> dict[str, Any]:
-    """Dive ``ms[0]`` and ascents ``ms[1:]`` (in :data:`ASCENTS` order) as one table row."""
+def _row(label: str, options: dict[str, Any], ms: list[dict[str, float]],
+         ascents: Sequence[tuple[float, float]] = ASCENTS) -> dict[str, Any]:
+    """Dive ``ms[0]`` and ascents ``ms[1:]`` (in ``ascents`` order) as one table row."""
     row = {"step": label, **options, "settling_2pct_s": ms[0]["settling_2pct_s"],
            "overshoot_pct": ms[0]["overshoot_pct"], "switches": ms[0]["switches"]}
-    for (d0, r), m in zip(ASCENTS, ms[1:], strict=True):
+    for (d0, r), m in zip(ascents, ms[1:], strict=True):
         row[f"ts_{d0:g}to{r:g}_s"] = m["settling_2pct_s"]
         row[f"os_{d0:g}to{r:g}_pct"] = m["overshoot_pct"]
     row["mean_settling_2pct_s"] = sum(m["settling_2pct_s"] for m in ms) / len(ms)
@@ -143,9 +160,12 @@ def _row(label: str, options: dict[str, Any], ms: list[dict[str, float]]) -> dic
 
 def tune_mccmpc(
     params: DrifterParams | None = None, r: float = TUNE_R, duration: float = DURATION,
-    progress: bool = True,
+    progress: bool = True, paper: bool = False,
 ) -> tuple[dict[str, Any], list[dict[str, Any]], list[tuple[str, Result]]]:
     """Run the three-step procedure of Sec. IV-B.
+
+    ``paper=True`` runs it as the paper did: the dive only, ``Np`` in
+    :data:`PAPER_NP_RANGE`.
 
     Returns
     -------
@@ -160,28 +180,31 @@ def tune_mccmpc(
     rows: list[dict[str, Any]] = []
     curves: list[tuple[str, Result]] = []
 
-    n_runs = 1 + len(ASCENTS)
+    ascents = () if paper else ASCENTS
+    np_range = PAPER_NP_RANGE if paper else NP_RANGE
+    n_runs = 1 + len(ascents)
 
     def run_set(label: str, candidates: list[dict[str, Any]]) -> list[list[dict[str, float]]]:
         jobs = [job for c in candidates for job in
-                [("mccmpc", c, r, duration, params)] + _ascent_jobs("mccmpc", c, duration, params)]
+                [("mccmpc", c, r, duration, params)]
+                + _ascent_jobs("mccmpc", c, duration, params, ascents)]
         results = _dives(jobs, progress)
         out = []
         for i, c in enumerate(candidates):
             ms = [m for m, _ in results[i * n_runs:(i + 1) * n_runs]]
-            rows.append(_row(label, c, ms))
+            rows.append(_row(label, c, ms, ascents))
             curves.append((f"{label}: Np={c['Np']} Nc={c['Nc']} R={c['R']:g}",
                            results[i * n_runs][1]))
             out.append(ms)
         return out
 
     # 1: large Np, small Nc, raise R until the responses are acceptable.
-    cands = [{"Np": max(NP_RANGE), "Nc": 3, "R": R} for R in R_GRID]
+    cands = [{"Np": max(np_range), "Nc": 3, "R": R} for R in R_GRID]
     metrics = run_set("1 (R)", cands)
     ok = [c for c, m in zip(cands, metrics, strict=True) if _acceptable(m)]
     R = ok[0]["R"] if ok else R_GRID[-1]
     # 2: choose Np.
-    cands = [{"Np": Np, "Nc": 3, "R": R} for Np in NP_RANGE]
+    cands = [{"Np": Np, "Nc": 3, "R": R} for Np in np_range]
     metrics = run_set("2 (Np)", cands)
     Np = _least_settling(cands, metrics)["Np"]
     # 3: raise Nc.
@@ -210,14 +233,14 @@ def _least_settling(cands: list[dict], metrics: list[list[dict]]) -> dict:
 
 def mccmpc_tuning_curves(
     params: DrifterParams | None = None, r: float = TUNE_R, duration: float = DURATION,
-    progress: bool = True,
+    progress: bool = True, paper: bool = False,
 ) -> list[tuple[str, Result]]:
     """Paper Fig. 7: the responses met along the tuning procedure, the pick last.
 
     The R steps (data1-3 in the paper), the Np steps (data4-7) and the final pick
     (data9), each as ``(label, Result)``.
     """
-    best, _, curves = tune_mccmpc(params, r, duration, progress)
+    best, _, curves = tune_mccmpc(params, r, duration, progress, paper)
     r_curves = [c for c in curves if c[0].startswith("1 ")]
     np_curves = [c for c in curves if c[0].startswith("2 ")]
     tag = f"Np={best['Np']} Nc={best['Nc']} R={best['R']:g}"
@@ -228,34 +251,37 @@ def mccmpc_tuning_curves(
 def tune_mpc(
     name: str = "mpc", params: DrifterParams | None = None, setpoints: Sequence[float] = (3.0, 10.0),
     duration: float = 600.0, progress: bool = True, grid: dict[str, Sequence] | None = None,
+    paper: bool = False,
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """Grid sweep for ``"mpc"`` or ``"mpc-conservative"``; returns (best, rows).
 
-    ``grid`` (default :data:`MPC_GRID`) lets a test sweep a sub-grid. Each row has
-    the dives' and the ascents' metrics, ``ascents_ok`` and ``admissible``.
+    ``grid`` (default :data:`MPC_GRID`, with ``paper``: :data:`PAPER_MPC_GRID`) lets a
+    test sweep a sub-grid. ``paper=True``: the dives only, as the paper did. Each row
+    has the dives' and the ascents' metrics, ``ascents_ok`` and ``admissible``.
     """
     params = params or DrifterParams()
-    grid = grid or MPC_GRID
+    grid = grid or (PAPER_MPC_GRID if paper else MPC_GRID)
+    ascents = () if paper else ASCENTS
     cands = [{"Np": Np, "Nc": Nc, "R": R} for Np in grid["Np"] for Nc in grid["Nc"]
              for R in grid["R"]]
-    per = len(setpoints) + len(ASCENTS)
+    per = len(setpoints) + len(ascents)
     jobs = [job for c in cands for job in
             [(name, c, r, duration, params) for r in setpoints]
-            + _ascent_jobs(name, c, duration, params)]
+            + _ascent_jobs(name, c, duration, params, ascents)]
     results = [m for m, _ in _dives(jobs, progress)]
     rows = []
     for i, c in enumerate(cands):
         ms = results[i * per:(i + 1) * per]
-        dives, ascents = ms[:len(setpoints)], ms[len(setpoints):]
+        dives = ms[:len(setpoints)]
         row = {**c, "mean_settling_2pct_s": _mean_settling(ms),
                "max_overshoot_pct": max(m["overshoot_pct"] for m in dives)}
         for r, m in zip(setpoints, dives, strict=True):
             row[f"ts_r{r:g}_s"] = m["settling_2pct_s"]
             row[f"os_r{r:g}_pct"] = m["overshoot_pct"]
-        for (d0, r), m in zip(ASCENTS, ascents, strict=True):
+        for (d0, r), m in zip(ascents, ms[len(setpoints):], strict=True):
             row[f"ts_{d0:g}to{r:g}_s"] = m["settling_2pct_s"]
             row[f"os_{d0:g}to{r:g}_pct"] = m["overshoot_pct"]
-        row["ascents_ok"] = all(_ascent_ok(m) for m in ascents)
+        row["ascents_ok"] = all(_ascent_ok(m) for m in ms[len(setpoints):])
         row["admissible"] = row["max_overshoot_pct"] <= MPC_OVERSHOOT_MAX and row["ascents_ok"]
         rows.append(row)
     admissible = ([row for row in rows if row["admissible"]]
@@ -293,6 +319,8 @@ def add_cli(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("tune", help="Sec. IV-B MCCMPC tuning, the MPC sweep, the DOBC check")
     p.add_argument("which", choices=("mccmpc", "mpc", "mpc-conservative", "dobc", "all"))
     p.add_argument("--params", type=Path, help="drifter TOML; default: the paper's")
+    p.add_argument("--paper", action="store_true",
+                   help="the paper's procedure: dives only, Np in 20..30 (Table 1 in reproduce)")
     p.set_defaults(func=run)
 
 
@@ -302,20 +330,22 @@ def run(args: argparse.Namespace) -> int:
     for name in which:
         print(f"## drifter tune {name}\n")
         if name == "mccmpc":
-            best, rows, _ = tune_mccmpc(params)
+            best, rows, _ = tune_mccmpc(params, paper=args.paper)
             print(markdown_table(rows))
             print(f"\nprocedure: Sec. IV-B on the r = {TUNE_R:g} m dive and the ascents "
-                  f"{ASCENTS} (from, to) m, {DURATION:g} s runs; acceptable: dive overshoot <= "
+                  f"{() if args.paper else ASCENTS} (from, to) m, {DURATION:g} s runs; "
+                  "acceptable: dive overshoot <= "
                   f"{OVERSHOOT_OK:g} % and <= {SWITCHES_OK} reversals, ascents below the "
                   f"surface with overshoot <= {ASCENT_OVERSHOOT_OK:g} %; least mean settling; "
                   "R per squared move of one pump-sample (k_p dt)")
         elif name in ("mpc", "mpc-conservative"):
-            best, rows = tune_mpc(name, params)
+            best, rows = tune_mpc(name, params, paper=args.paper)
             print(markdown_table(rows))
-            print(f"\ngrid {MPC_GRID}; best: least mean 2 % settling over the dives to 3, 10 m "
-                  f"and the ascents {ASCENTS} with dive overshoot <= {MPC_OVERSHOOT_MAX:g} % and "
+            print(f"\ngrid {PAPER_MPC_GRID if args.paper else MPC_GRID}; best: least mean 2 % "
+                  f"settling over the dives to 3, 10 m and the ascents {() if args.paper else ASCENTS} "
+                  f"with dive overshoot <= {MPC_OVERSHOOT_MAX:g} % and "
                   f"ascents below the surface with overshoot <= {ASCENT_OVERSHOOT_OK:g} %")
-            if not any(row["admissible"] for row in rows):
+            if not args.paper and not any(row["admissible"] for row in rows):
                 print("no setting of the grid has acceptable ascents: dive criterion only")
         else:
             print(markdown_table(tune_dobc(params)))
