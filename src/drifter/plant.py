@@ -168,6 +168,12 @@ def _check_actuator(u: float, p: DrifterParams) -> float:
 # -- closed-form mechanics for a constant actuator -------------------------------------------
 
 
+def _start(x: object, u_c: object, dt: object, p: DrifterParams) -> tuple[float, float, float, float, float]:
+    """Validated ``d, v, u, u_c, dt``; ``u_c`` clamped to the actuator's end stops."""
+    d, v, u, uc, dt = _check_inputs(x, u_c, dt)
+    return d, v, _check_actuator(u, p), min(max(uc, p.u_min), p.u_max), dt
+
+
 def _logcosh(z: float) -> float:
     """``log(cosh(z))`` without overflow."""
     z = abs(z)
@@ -311,10 +317,8 @@ class Plant:
         ``u_c`` outside the end stops is clamped to them. Raises ``ValueError`` on a
         non-finite or ill-shaped state, negative depth, non-finite ``u_c`` or ``dt <= 0``.
         """
-        d, v, u, uc, dt = _check_inputs(x, u_c, dt)
         p = self.params
-        u = _check_actuator(u, p)
-        uc = min(max(uc, p.u_min), p.u_max)
+        d, v, u, uc, dt = _start(x, u_c, dt, p)
         if d == 0.0 and v < 0.0:
             v = 0.0  # just arrived at the surface: the inelastic stop
         t = 0.0
@@ -658,10 +662,8 @@ class SgnPlant(Plant):
         self.h = float(h)
 
     def advance(self, x: object, u_c: float, dt: float) -> StepReport:
-        d, v, u, uc, dt = _check_inputs(x, u_c, dt)
         p = self.params
-        u = _check_actuator(u, p)
-        uc = min(max(uc, p.u_min), p.u_max)
+        d, v, u, uc, dt = _start(x, u_c, dt, p)
         d, v = _project_surface(d, v)
         m, k, kuf, kp = p.m, p.k, p.k_uF, p.k_p
         kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
@@ -747,10 +749,8 @@ class SigmoidPlant(Plant):
         self.ks = float(ks)
 
     def advance(self, x: object, u_c: float, dt: float) -> StepReport:
-        d, v, u, uc, dt = _check_inputs(x, u_c, dt)
         p = self.params
-        u = _check_actuator(u, p)
-        uc = min(max(uc, p.u_min), p.u_max)
+        d, v, u, uc, dt = _start(x, u_c, dt, p)
         d, v = _project_surface(d, v)
         m, k, kuf, kp = p.m, p.k, p.k_uF, p.k_p
         kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0

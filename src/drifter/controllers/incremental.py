@@ -23,6 +23,7 @@ directly (no wrapper allocations) because it runs twice per MCCMPC step;
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -35,6 +36,7 @@ __all__ = [
     "MIN_MOVE",
     "CondensedCost",
     "augment",
+    "check_horizons",
     "cumulative_matrix",
     "move_scale",
     "output_rows",
@@ -43,6 +45,16 @@ __all__ = [
     "BoxRowsQP",
     "solve_box_rows",
 ]
+
+
+def check_horizons(Np: int, Nc: int, R: float) -> tuple[int, int, float]:
+    """Validated ``(Np, Nc, R)``: ``1 <= Nc <= Np`` samples, move weight ``R > 0``."""
+    Np, Nc = int(Np), int(Nc)
+    if not 1 <= Nc <= Np:
+        raise ValueError(f"horizons must satisfy 1 <= Nc <= Np, got Np={Np}, Nc={Nc}")
+    if not (math.isfinite(R) and R > 0):
+        raise ValueError(f"move weight R must be a positive finite number, got {R!r}")
+    return Np, Nc, float(R)
 
 
 def augment(Ad: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -78,6 +78,7 @@ from drifter.controllers.incremental import (
     BoxRowsQP,
     CondensedCost,
     augment,
+    check_horizons,
     move_scale,
     output_rows,
     single_input_phi,
@@ -227,11 +228,7 @@ class MCCMPC(Controller):
         min_move: float = MIN_MOVE,
         dt: float = 1.0,
     ) -> None:
-        Np, Nc = int(Np), int(Nc)
-        if not 1 <= Nc <= Np:
-            raise ValueError(f"horizons must satisfy 1 <= Nc <= Np, got Np={Np}, Nc={Nc}")
-        if not (math.isfinite(R) and R > 0):
-            raise ValueError(f"move weight R must be a positive finite number, got {R!r}")
+        Np, Nc, R = check_horizons(Np, Nc, R)
         if not (math.isfinite(ks) and ks > 0):
             raise ValueError(f"sigmoid steepness ks must be positive and finite, got {ks!r}")
         if not 0 <= rate_margin < 1:

@@ -40,6 +40,7 @@ from drifter.controllers.incremental import (
     MIN_MOVE,
     CondensedCost,
     augment,
+    check_horizons,
     cumulative_matrix,
     move_scale,
     output_rows,
@@ -92,11 +93,7 @@ class ConventionalMPC(Controller):
         min_move: float = MIN_MOVE,
         dt: float = 1.0,
     ) -> None:
-        Np, Nc = int(Np), int(Nc)
-        if not 1 <= Nc <= Np:
-            raise ValueError(f"horizons must satisfy 1 <= Nc <= Np, got Np={Np}, Nc={Nc}")
-        if not (math.isfinite(R) and R > 0):
-            raise ValueError(f"move weight R must be a positive finite number, got {R!r}")
+        Np, Nc, R = check_horizons(Np, Nc, R)
         if not (math.isfinite(min_move) and min_move >= 0):
             raise ValueError(f"min_move must be a finite number >= 0, got {min_move!r}")
         self.Np, self.Nc, self.R, self.switched = Np, Nc, float(R), bool(switched)
