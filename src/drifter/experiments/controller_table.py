@@ -19,7 +19,7 @@ from drifter.report import markdown_table, write_rows_csv
 
 __all__ = ["COLUMNS", "CONTROLLERS", "add_cli", "parse_options", "run", "run_table"]
 
-CONTROLLERS = ("mccmpc", "mpc", "mpc-conservative", "dobc", "pid")
+CONTROLLERS = ("mccmpc", "mpc", "mpc-conservative", "dobc", "pid", "rate-mpc")
 COLUMNS = [
     "controller", "r_m", "settling_2pct_s", "settling_5pct_s", "paper_settling_s", "overshoot_pct",
     "steady_rmse_m", "paper_rmse_m", "steady_p2p_m", "switches",
