@@ -389,3 +389,26 @@ def test_valve_stop_near_end_of_sample_matches_reference():
             expected, pump, valve = reference_step(x0, u_c, 1.0)
             np.testing.assert_allclose(r.x, expected, rtol=0, atol=1e-9, err_msg=f"{x0} {reach}")
             assert r.valve_time == pytest.approx(valve, abs=1e-9) and pump == r.pump_time == 0.0
+
+
+def test_round_off_actuator_values_do_not_stall():
+    # Found by hypothesis: a pump from u ~ 1e-131 to ~ -5e-127 chased the velocity's sign
+    # change of a round-off force at ever smaller steps until "no progress".
+    plant = Plant(DrifterParams())
+    for d in (0.0, 1.0):
+        x = plant.step(np.array([d, 0.0, 1.9368558538511108e-131]), -5.549864774128115e-127, 1.0)
+        assert x[0] == pytest.approx(d, abs=1e-12) and abs(x[1]) < 1e-12
+    x = plant.step(np.array([1.0, 0.0, 1e-131]), -1.0, 1.0)
+    assert x[2] == -1.0 and x[1] < 0.0  # the pump still runs the whole way
+
+
+def test_tiny_opposing_force_coasts_like_zero_force():
+    # Found by hypothesis: with u_c = -8.5e-29 after a pump the tan branch lost precision
+    # (cos(atan(rho)) for |rho| ~ 4e12) and two half steps disagreed with one whole step.
+    p = DrifterParams()
+    plant = Plant(p)
+    x0 = np.array([0.0, 0.0, 5.0])
+    tiny, zero = plant.step(x0, -8.5e-29, 3.0), plant.step(x0, 0.0, 3.0)
+    np.testing.assert_allclose(tiny[:2], zero[:2], rtol=1e-9)
+    halves = plant.step(plant.step(x0, -8.5e-29, 1.5), -8.5e-29, 1.5)
+    np.testing.assert_allclose(halves[:2], tiny[:2], rtol=1e-9)

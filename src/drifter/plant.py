@@ -99,6 +99,10 @@ _E1, _E3, _E4, _E5, _E6, _E7 = (
 )
 
 VALVE, PUMP, IDLE = 1, -1, 0
+# Actuator resolution [unit]: closer than this to the target counts as there, and closer
+# than this to 0 as neutral. Far below any flow sensor; it keeps the event location from
+# chasing velocity sign changes of a force at round-off level (k_uF * 1e-12 ~ 1e-14 N).
+_U_RES = 1e-12
 # Pieces per sample (events: v = 0, surface, lift-off, stop): a handful in practice.
 _MAX_PIECES = 1000
 
@@ -231,9 +235,13 @@ class _Mechanics:
                             remaining -= max(t_hit, 0.0)
                             continue
                 if t0 >= remaining:
-                    theta = lam * remaining + phi
-                    disp = (math.log(math.cos(phi)) - math.log(math.cos(theta))) / c
-                    return max(d + s * disp, 0.0), s * wt * math.tan(theta)
+                    # tan(lam t + phi) by the addition theorem: cos(phi) = 1/sqrt(1 + rho^2)
+                    # is never formed, so a tiny force (|rho| huge) keeps full precision.
+                    tau = lam * remaining
+                    disp = -math.log(math.cos(tau) - rho * math.sin(tau)) / c
+                    tan_tau = math.tan(tau)
+                    w_end = wt * (tan_tau + rho) / (1.0 - rho * tan_tau)
+                    return max(d + s * disp, 0.0), s * w_end
                 disp = -0.5 * math.log1p(rho * rho) / c
                 d = max(d + s * disp, 0.0)
                 v = 0.0
@@ -329,6 +337,15 @@ class Plant:
             if t >= dt or u == uc:
                 break
             mode = VALVE if uc > u else PUMP
+            if (p.k_p if mode == PUMP else p.valve_rate(d)) > 0.0:
+                # A flowing device covers a sub-resolution sliver in no time: snap to the
+                # target, or through a round-off force k_uF u (whose sign changes the event
+                # location would otherwise chase at ever smaller time steps) to neutral.
+                if abs(uc - u) <= _U_RES:
+                    u = uc
+                    break
+                if abs(u) <= _U_RES and (uc - u) * u <= 0.0:
+                    u = 0.0
             t_new, d, v, u = self._move(d, v, u, uc, mode, dt - t)
             if mode == VALVE:
                 valve_time += t_new
