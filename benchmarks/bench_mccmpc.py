@@ -26,7 +26,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402  (after the thread settings)
 
-from drifter.controllers.nlp import compute_time_comparison  # noqa: E402
+from drifter.experiments.compute_time import compute_time_comparison  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
           "| NLP failed | NLP worse cost |")
     print("|---|---|---|---|---|---|---|---|")
     for method in args.method:
-        out = compute_time_comparison(args.setpoint, args.duration, method=method, progress=True)
+        out = compute_time_comparison(args.setpoint, args.duration, method=method)
         ok = out["nlp_ok"]
         worse = ok & (out["cost_nlp"] > out["cost_qp"] + 1e-6 * np.maximum(1.0, out["cost_qp"]))
         print(f"| {method} | {1e3 * out['mccmpc_median_s']:.3f} | {1e3 * out['mccmpc_p99_s']:.3f} "

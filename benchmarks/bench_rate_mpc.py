@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="dive depths for the side-by-side run [m]")
     ap.add_argument("--all", action="store_true", help="also rate-mpc settling for r = 1..10 m")
     args = ap.parse_args(argv)
-    rows = side_by_side(args.setpoints, progress=True)
+    rows = side_by_side(args.setpoints)
     print("rate-mpc (QP) vs rate-nlp (IPOPT), same dives, same process; per-step wall time")
     print(markdown_table(rows))
     worst = min(r["ratio_median"] for r in rows)
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
           f"QP median <= {max(r['qp_median_ms'] for r in rows):.3f} ms (goal <= 0.5 ms), "
           f"QP p99 <= {max(r['qp_p99_ms'] for r in rows):.3f} ms (goal <= 2 ms)")
     if args.all:
-        table = settling_vs_limit(progress=True)
+        table = settling_vs_limit()
         cols = ["r_m", "T_2pct_s", "settling_2pct_s", "margin_2pct_s", "within_2s",
                 "within_2s_sampled", "overshoot_pct", "final_error_m", "step_median_ms",
                 "step_p99_ms"]

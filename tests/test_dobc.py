@@ -24,7 +24,7 @@ def test_observer_converges_to_a_constant_disturbance_at_its_bandwidth():
         errors.append(abs(ctrl.delta_hat - delta))
         # the measured state of a drifter obeying v' = b u + delta with u held at 10
         x = np.array([x[0] + x[1], x[1] + b * 10.0 + delta, 10.0])
-    decay = math.exp(-ctrl.omega_o * ctrl.dt)
+    decay = math.exp(-ctrl.options.omega_o * ctrl.dt)
     assert errors[1] == pytest.approx(abs(delta) * decay, rel=1e-9)
     assert errors[-1] <= abs(delta) * decay**29 * (1 + 1e-6)
 

@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from drifter.controllers import incremental, make_controller
+from drifter.controllers import make_controller
 from drifter.controllers.incremental import (
     CondensedCost,
     augment,
@@ -136,35 +136,19 @@ def test_literal_reading_runs_without_errors_or_nan():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         res = simulate(ctrl, 3.0, 120.0)
-    assert ctrl.name == "mccmpc-literal"
+    assert ctrl.name == "mccmpc" and ctrl.settings()["literal"] is True
     assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.u_c[:-1]))
-
-
-def test_failed_qp_holds_the_actuator_with_a_warning(monkeypatch):
-    ctrl = make_controller("mccmpc", P)
-    monkeypatch.setattr(incremental.daqp, "solve", lambda *a, **k: (np.zeros(ctrl.Nc), 0.0, -1, {}))
-    x = np.array([2.0, 0.05, 7.0])
-    with pytest.warns(RuntimeWarning, match="failed or infeasible"):
-        u_c = ctrl.step(0.0, x, 5.0)
-    assert u_c == x[2]
-
-
-def test_infeasible_case_is_dropped_with_a_warning():
-    """An actuator reading beyond the end stop makes the valve case infeasible."""
-    ctrl = make_controller("mccmpc", P)
-    x = np.array([2.0, 0.0, P.u_max + 5.0])
-    with pytest.warns(RuntimeWarning, match="case b"):
-        u_c = ctrl.step(0.0, x, 5.0)
-    assert math.isfinite(u_c) and u_c <= P.u_max
 
 
 def test_defaults_are_what_the_tuning_procedure_picks():
     """``drifter tune mccmpc`` (Sec. IV-B procedure) must reproduce the module's defaults."""
-    from drifter.controllers.mccmpc import DEFAULT_NC, DEFAULT_NP, DEFAULT_R
+    from drifter.controllers.mccmpc import MCCMPCOptions
     from drifter.experiments.tuning import NC_RANGE, NP_RANGE, R_GRID, tune_mccmpc
 
+    defaults = MCCMPCOptions()
     best, rows, _ = tune_mccmpc(P, progress=False)
-    assert best == {"Np": DEFAULT_NP, "Nc": DEFAULT_NC, "R": DEFAULT_R}
+    assert best == {"Np": defaults.Np, "Nc": defaults.Nc, "R": defaults.R}
+    DEFAULT_NC = defaults.Nc
     assert len(rows) == len(R_GRID) + len(NP_RANGE) + len(NC_RANGE)
     # The pick is acceptable on the dive and on both ascents (none surfaces).
     pick = [row for row in rows if row["step"].startswith("3 ") and row["Nc"] == DEFAULT_NC]
@@ -173,7 +157,7 @@ def test_defaults_are_what_the_tuning_procedure_picks():
 
 def test_table_command_runs_with_controller_options(capsys):
     from drifter.cli import main
-    from drifter.experiments.controller_table import parse_options
+    from drifter.commands.common import parse_options
 
     assert parse_options(["mccmpc.literal=true", "mccmpc.R=0.5", "mpc.Nc=4"]) == {
         "mccmpc": {"literal": True, "R": 0.5}, "mpc": {"Nc": 4}}

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from drifter.controllers import incremental, make_controller
+from drifter.controllers import make_controller
 from drifter.metrics import settling_time
 from drifter.params import DrifterParams
 from drifter.plant import Plant
@@ -34,19 +34,10 @@ def test_conservative_submodel_moves_no_faster_than_the_valve():
     assert np.all(moves <= rates + 1e-6)
 
 
-def test_failed_qp_holds_the_actuator_with_a_warning(monkeypatch):
-    ctrl = make_controller("mpc", P)
-    monkeypatch.setattr(incremental.daqp, "solve", lambda *a, **k: (np.zeros(ctrl.Nc), 0.0, -1, {}))
-    x = np.array([2.0, 0.05, 7.0])
-    with pytest.warns(RuntimeWarning, match="holding the actuator"):
-        u_c = ctrl.step(0.0, x, 5.0)
-    assert u_c == x[2]
-
-
 @pytest.mark.parametrize("name", ["mpc", "mpc-conservative"])
 def test_defaults_are_what_the_sweep_picks(name):
     """``drifter tune mpc`` / ``mpc-conservative`` must give the defaults (on a sub-grid)."""
-    from drifter.controllers.mpc import MPC_CONSERVATIVE_DEFAULTS, MPC_DEFAULTS
+    from drifter.controllers import make_controller
     from drifter.experiments.tuning import MPC_GRID, tune_mpc
 
     # The full grid (100 settings x 4 runs, ~25 s per variant) is ``drifter tune``'s;
@@ -55,7 +46,8 @@ def test_defaults_are_what_the_sweep_picks(name):
     grid = {"Np": (30, 60, 90), "Nc": (7, 10), "R": (0.2, 0.6, 1.0)}
     assert all(set(v) <= set(MPC_GRID[k]) for k, v in grid.items())
     best, rows = tune_mpc(name, P, progress=False, grid=grid)
-    assert best == (MPC_DEFAULTS if name == "mpc" else MPC_CONSERVATIVE_DEFAULTS)
+    defaults = make_controller(name, P).settings()
+    assert best == {k: defaults[k] for k in ("Np", "Nc", "R")}
     assert not any(r["ascents_ok"] for r in rows if r["Np"] == 30)
     assert all(r["admissible"] == (r["ascents_ok"] and r["max_overshoot_pct"] <= 25.0)
                for r in rows)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from drifter.controllers.mccmpc import MCCMPC
-from drifter.controllers.nlp import ComplementarityNLP, compute_time_comparison
+from drifter.controllers.nlp import ComplementarityNLP
+from drifter.experiments.compute_time import compute_time_comparison
 from drifter.params import DrifterParams
 from drifter.plant import Plant
 

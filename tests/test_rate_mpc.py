@@ -10,13 +10,13 @@ from scipy.integrate import quad
 
 from drifter.controllers import make_controller
 from drifter.controllers.base import Controller
-from drifter.controllers.rate_mpc import (
+from drifter.controllers.rate_model import (
     MechanicsModel,
-    RateMPC,
     actuator_forcing,
     interval_coefficients,
     predict,
 )
+from drifter.controllers.rate_mpc import RateMPC
 from drifter.limits import minimum_time
 from drifter.metrics import overshoot, settling_time
 from drifter.params import DrifterParams

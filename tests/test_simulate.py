@@ -103,8 +103,10 @@ def test_profile_validation():
         as_setpoint([(5.0, 1.0)])
     with pytest.raises(ValueError, match="increasing"):
         as_setpoint([(0.0, 1.0), (0.0, 2.0)])
-    with pytest.raises(ValueError, match=">= 0"):
+    with pytest.raises(ValueError, match="max_depth"):
         as_setpoint([(0.0, 1.0), (3.0, -2.0)])
+    with pytest.raises(ValueError, match="max_depth = 100"):
+        as_setpoint([(0.0, 1.0), (3.0, 120.0)])
     profile = as_setpoint([(0.0, 1.0), (10.0, 5.0)])
     assert profile(9.99) == 1.0 and profile(10.0) == 5.0
 

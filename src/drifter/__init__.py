@@ -5,15 +5,15 @@ velocity in m/s, positive down; actuator output ``u`` in the bladder's own
 dimensionless units, positive ``u`` makes the drifter sink; time in s; pressure in MPa.
 """
 
-__version__ = "0.1.0"
-
-# After __version__: the submodules import it.
-from drifter.controllers import controller_names, make_controller  # noqa: E402
-from drifter.params import DrifterParams  # noqa: E402
-from drifter.plant import Plant, make_plant  # noqa: E402
-from drifter.simulate import Result, simulate  # noqa: E402
+from drifter._version import __version__
+from drifter.controllers import ControllerLike, controller_names, make_controller
+from drifter.params import DrifterParams
+from drifter.plant import Plant, make_plant
+from drifter.result import Result
+from drifter.simulate import simulate
 
 __all__ = [
+    "ControllerLike",
     "DrifterParams",
     "Plant",
     "Result",

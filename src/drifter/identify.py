@@ -61,12 +61,10 @@ gives no estimator or uncertainty: those here are ours.
 from __future__ import annotations
 
 import math
-import sys
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
@@ -74,6 +72,7 @@ from scipy.sparse import csr_matrix
 
 from drifter.logs import DrifterLog, read_log
 from drifter.params import DrifterParams
+from drifter.progress import Progress, report
 
 __all__ = [
     "DragFit",
@@ -837,7 +836,7 @@ def fit_drag(
     logs: Sequence[DrifterLog],
     base: DrifterParams,
     surface_tol: float = 0.1,
-    progress: bool = False,
+    progress: Progress | None = None,
     rates: DrifterParams | None = None,
     window: float = 60.0,
 ) -> DragFit:
@@ -853,8 +852,8 @@ def fit_drag(
         A window whose first depth [m] is below this starts at rest at the surface if it
         starts the log or its actuator is <= 0; other windows get their initial depth
         (bounded >= 0) and velocity fitted.
-    progress : bool
-        Print stages to stderr.
+    progress : Progress, optional
+        Told of the fit's progress.
     rates : DrifterParams, optional
         Pump and valve rates (``k_p``, ``k_pq``, ``k_dp``, ``dp0``) used to place the
         stop inside a sample where the actuator reached its target (``base`` if None).
@@ -863,9 +862,7 @@ def fit_drag(
         unless it starts at rest at the surface (``inf``: one window per log).
     """
     problem = _DragProblem(logs, surface_tol, rates if rates is not None else base, window)
-    if progress:
-        print(f"  drag fit: {len(logs)} log(s), {problem.n_obs} samples, "
-              f"{len(problem.grids)} window(s)", file=sys.stderr)
+    report(progress, "drag fit", 0, None)
     a0, b0 = problem.grid_start(base.k_uF / base.m, base.k / base.m)
     z0 = problem.start(a0, b0)
     lower = np.full(z0.size, -np.inf)
@@ -876,8 +873,7 @@ def fit_drag(
     sims = problem.log_depths(sol.x)
     per_log = [math.sqrt(float(np.mean((s - log.depth) ** 2)))
                for s, log in zip(sims, logs, strict=True)]
-    if progress:
-        print(f"  drag fit: done after {sol.nfev} evaluations", file=sys.stderr)
+    report(progress, "drag fit", int(sol.nfev), int(sol.nfev))
     return DragFit(
         a=math.exp(sol.x[0]),
         b=math.exp(sol.x[1]),
@@ -983,10 +979,9 @@ class Identification:
     def plot(self, path: str | Path) -> Path:
         """Measured vs simulated depth with the actuator (left) and the depth residual
         (right) of every log, saved as PNG."""
-        import matplotlib
-
-        matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+
+        from drifter.report import save_figure
 
         n = len(self.logs)
         fig, axes = plt.subplots(n, 2, figsize=(12, 2.6 * n + 0.6), squeeze=False,
@@ -1009,10 +1004,7 @@ class Identification:
         axes[-1, 0].set_xlabel("time [s]")
         axes[-1, 1].set_xlabel("time [s]")
         fig.tight_layout()
-        path = Path(path)
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        return path
+        return save_figure(fig, path, dpi=100)
 
 
 def depth_noise(logs: Sequence[DrifterLog]) -> float:
@@ -1096,7 +1088,7 @@ def identify(
     min_valve_span: float = 2.0,
     surface_tol: float = 0.1,
     window: float = 60.0,
-    progress: bool = False,
+    progress: Progress | None = None,
 ) -> Identification:
     """Estimate ``k``, ``k_uF``, ``k_p``, ``k_pq`` and ``dp0`` from drifter logs.
 
@@ -1110,8 +1102,8 @@ def identify(
         Depth range [m] valve runs must cover to fit the offset ``dp0``.
     surface_tol, window : float
         See :func:`fit_drag`.
-    progress : bool
-        Print stages to stderr.
+    progress : Progress, optional
+        Told of the fit's progress.
 
     Returns
     -------
@@ -1212,56 +1204,3 @@ def identify(
     simulated = drag.simulated if drag is not None else []
     return Identification(params, ci, residuals, notes, method, list(logs), simulated,
                           correlation)
-
-
-# -- command line ---------------------------------------------------------------------------
-
-
-def add_cli(subparsers: Any) -> None:
-    parser = subparsers.add_parser(
-        "identify",
-        help="estimate k, k_uF, k_p, k_pq, dp0 from drifter CSV logs; write a params TOML",
-        description="Identify a drifter from CSV logs (columns t [s], depth [m], actuator "
-        "[unit]; optional pump, valve, velocity). m and k_dp come from --params.",
-    )
-    parser.add_argument("logs", nargs="+", type=Path, help="CSV log file(s)")
-    parser.add_argument("--params", type=Path,
-                        help="base TOML ([drifter]): m, k_dp, limits, start values (paper values)")
-    parser.add_argument("-o", "--output", type=Path, required=True,
-                        help="TOML to write; the plot goes next to it as .png")
-    parser.add_argument("--truth", type=Path,
-                        help="TOML of the true parameters (simulated logs): print the errors")
-    parser.add_argument("--min-valve-span", type=float, default=2.0,
-                        help="depth range [m] of valve runs needed to fit dp0 (2)")
-    parser.add_argument("--window", type=float, default=60.0,
-                        help="drag fit window [s], each with its own initial state (60; "
-                        "'inf': one per log)")
-    parser.add_argument("--no-plot", action="store_true", help="skip the PNG")
-    parser.set_defaults(func=run)
-
-
-def run(args: Any) -> int:
-    base = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
-    logs = [read_log(path) for path in args.logs]
-    for log in logs:
-        note = f", {log.dropped_rows} NaN rows dropped" if log.dropped_rows else ""
-        print(f"{log.name}: {len(log)} samples, {log.t[-1] - log.t[0]:.0f} s{note}",
-              file=sys.stderr)
-    with warnings.catch_warnings():
-        # The warnings are part of the printed summary; do not print them twice.
-        warnings.simplefilter("ignore", IdentificationWarning)
-        result = identify(logs, base, min_valve_span=args.min_valve_span, window=args.window,
-                          progress=True)
-    print(result.summary(base))
-    if args.truth:
-        truth = DrifterParams.from_toml(args.truth)
-        print("relative error vs truth: " + ", ".join(
-            f"{n} {getattr(result.params, n) / getattr(truth, n) - 1:+.3%}"
-            for n in ("k", "k_uF", "k_p", "k_pq", "dp0")))
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    result.params.to_toml(args.output)
-    print(f"wrote {args.output}")
-    if not args.no_plot:
-        png = result.plot(args.output.with_suffix(".png"))
-        print(f"wrote {png}")
-    return 0

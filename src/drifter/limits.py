@@ -8,7 +8,7 @@ u = 0``) and a setpoint ``r``, this module computes
 * ``T*band`` for a band (2 % or 5 %): the minimum *settling time*, i.e. the earliest
   time ``T1`` after which the drifter stays inside ``|d - r| <= band * |r - d0|`` forever.
 
-Model (exact actuator, paper eq. 1-8 as read in MODEL.md)::
+Model (exact actuator, paper eq. 1-8; ``docs/model.md``)::
 
     dd/dt = v,   dv/dt = (k_uF u - k v|v|) / m,   du/dt = w,
     -k_p <= w <= f(d),   u_min <= u <= u_max,   d >= 0.
@@ -61,13 +61,11 @@ fixed arc sequence (checked against the direct solve, which has no such assumpti
 
 from __future__ import annotations
 
-import argparse
 import functools
 import hashlib
 import json
 import math
 import os
-import sys
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -78,7 +76,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize, root
 
+from drifter.io import atomic_write
+from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
+from drifter.progress import Progress
 
 __all__ = [
     "LimitResult",
@@ -711,10 +712,7 @@ def _minimum_time_cached(r: float, band: float | None, p: DrifterParams, d0: flo
     result = _compute(r, band, p, d0, tol)
     if cache:
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-            tmp.write_text(json.dumps(result.to_dict()))
-            tmp.replace(path)
+            atomic_write(path, json.dumps(result.to_dict()))
         except OSError as exc:
             warnings.warn(f"could not write the limits cache {path}: {exc}", stacklevel=3)
     return result
@@ -750,7 +748,7 @@ def limit_table(
     setpoints: Sequence[float] = tuple(range(1, 11)),
     params: DrifterParams | None = None,
     d0: float = 0.0,
-    progress: bool = False,
+    progress: Progress | None = None,
     workers: int = 1,
 ) -> list[dict[str, Any]]:
     """The limits for several setpoints, one row each.
@@ -762,8 +760,8 @@ def limit_table(
     params : DrifterParams, optional
     d0 : float
         Start depth [m].
-    progress : bool
-        Progress line on stderr.
+    progress : Progress, optional
+        Told of every limit done.
     workers : int
         Processes for the limits not yet cached (each writes its own cache file; the
         results do not depend on the number of workers).
@@ -778,19 +776,7 @@ def limit_table(
     """
     p = params or DrifterParams()
     jobs = [(float(r), band, p, float(d0)) for r in setpoints for _, band in _BANDS]
-    if workers > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = []
-            for i, res in enumerate(pool.map(_limit_job, jobs)):
-                results.append(res)
-                _progress_line(i + 1, len(jobs), progress)
-    else:
-        results = []
-        for i, job in enumerate(jobs):
-            results.append(_limit_job(job))
-            _progress_line(i + 1, len(jobs), progress)
+    results = map_jobs(_limit_job, jobs, workers, progress, "limits")
     rows = []
     for k, r in enumerate(setpoints):
         res = {key: results[3 * k + j] for j, (key, _) in enumerate(_BANDS)}
@@ -801,40 +787,3 @@ def limit_table(
         row["valve_open_reach_s"] = valve_open_reach_time(r, p) if d0 == 0.0 else math.nan
         rows.append(row)
     return rows
-
-
-def _progress_line(i: int, n: int, enabled: bool) -> None:
-    if enabled:
-        print(f"\r  limits {i}/{n}", end="\n" if i == n else "", file=sys.stderr, flush=True)
-
-
-# -- command line ------------------------------------------------------------------------
-
-
-def add_cli(subparsers: Any) -> None:
-    parser = subparsers.add_parser(
-        "limits", help="the physical limit T*(r): minimum time to rest / to settle in a band",
-        description="Minimum time from rest at the surface to rest at r and to enter and stay "
-                    "in the 2 %% and 5 %% bands, under the actuator's rate limits (CasADi + "
-                    "IPOPT, cross-checked by bang-bang shooting). Cached.")
-    parser.add_argument("setpoints", nargs="*", type=float, default=[float(r) for r in range(1, 11)],
-                        help="setpoints [m] (default 1..10)")
-    parser.add_argument("--params", type=Path, help="TOML file with a [drifter] table")
-    parser.add_argument("--d0", type=float, default=0.0, help="start depth [m] (default 0)")
-    parser.add_argument("--json", type=Path, help="also write the rows as JSON here")
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
-                        help="processes for uncached limits (default: 2 or the CPU count)")
-    parser.set_defaults(func=_run_cli)
-
-
-def _run_cli(args: argparse.Namespace) -> int:
-    from drifter.report import markdown_table, write_json
-
-    params = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
-    rows = limit_table(args.setpoints, params, d0=args.d0, progress=True, workers=args.workers)
-    print(f"Physical limit from rest at d0 = {args.d0} m (band = fraction of |r - d0|; "
-          "T = bang-bang shooting, *_direct = CasADi/IPOPT multiple shooting)")
-    print(markdown_table(rows))
-    if args.json:
-        write_json(args.json, rows)
-    return 0

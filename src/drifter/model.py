@@ -31,8 +31,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
+from drifter import physics
 from drifter.params import DrifterParams
 
 __all__ = [
@@ -65,10 +65,7 @@ def valve_rate_slope(params: DrifterParams, depth: float) -> float:
 
     Zero where the pressure argument is not positive (``f`` is clamped to 0 there).
     """
-    arg = params.k_dp * depth + params.dp0
-    if arg <= 0.0:
-        return 0.0
-    return params.k_pq * params.k_dp / (2.0 * math.sqrt(arg))
+    return physics.valve_rate_slope(depth, params.k_pq, params.k_dp, params.dp0)
 
 
 def smooth_rhs(
@@ -102,7 +99,7 @@ def smooth_rhs(
     """
     d, v, u = x
     p = params
-    accel = (p.k_uF * u - p.k * v * v * math.tanh(0.5 * ks * v)) / p.m
+    accel = (p.k_uF * u - physics.drag_sigmoid(v, p.k, ks)) / p.m
     du = 0.0
     if valve:
         du += math.tanh(0.5 * ks * (u_v - u)) * p.valve_rate(d)
@@ -137,7 +134,7 @@ def jacobian(
     Bc = np.zeros((3, 2))
     Ac[0, 1] = 1.0
     # d/dv of -k v^2 S(v) / m = -k (2 v S(v) + v^2 S'(v)) / m
-    Ac[1, 1] = -p.k * (2.0 * v * sigmoid(v, ks) + v * v * sigmoid_slope(v, ks)) / p.m
+    Ac[1, 1] = -physics.drag_sigmoid_slope(v, p.k, ks) / p.m
     Ac[1, 2] = p.k_uF / p.m
     if valve:
         slope = sigmoid_slope(u_v - u, ks)
@@ -169,6 +166,8 @@ def discretize(Ac: np.ndarray, Bc: np.ndarray, dt: float) -> tuple[np.ndarray, n
     Ad : ndarray, shape (n, n)
     Bd : ndarray, shape (n, m)
     """
+    import scipy.linalg  # 0.15 s to import: only where the closed form does not serve
+
     n, m = Bc.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n] = Ac

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-import tomli_w
+from drifter import physics
+from drifter.io import read_toml, write_toml
 
 __all__ = ["DrifterParams", "ParameterError"]
 
@@ -24,7 +24,7 @@ class ParameterError(ValueError):
 
 
 # Keys that must be strictly positive for the model to be physical.
-_POSITIVE = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp")
+_POSITIVE = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "max_depth")
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,10 @@ class DrifterParams:
         valve passes no oil until the drifter is deeper than ``-dp0 / k_dp``.
     u_min, u_max : float
         Actuator end stops [unit]. Paper: -460, 460.
+    max_depth : float
+        Rated depth [m]: the deepest setpoint drifter accepts (the paper gives none;
+        100 m is a typical hull rating of a small drifter). A setpoint beyond it is
+        refused before a run starts.
     """
 
     m: float = 20.0
@@ -63,6 +67,7 @@ class DrifterParams:
     dp0: float = 0.0213
     u_min: float = -460.0
     u_max: float = 460.0
+    max_depth: float = 100.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -86,7 +91,7 @@ class DrifterParams:
 
     def valve_rate(self, depth: float) -> float:
         """Valve flow rate ``f(d)`` [unit/s] at ``depth`` [m] (eq. 6)."""
-        return self.k_pq * math.sqrt(max(0.0, self.k_dp * depth + self.dp0))
+        return physics.valve_rate(depth, self.k_pq, self.k_dp, self.dp0)
 
     def terminal_velocity(self, u: float) -> float:
         """Signed terminal velocity [m/s] for a constant actuator output ``u``."""
@@ -114,14 +119,26 @@ class DrifterParams:
 
     def to_toml(self, path: str | Path) -> None:
         """Write a ``[drifter]`` table with every parameter."""
-        Path(path).write_text(tomli_w.dumps({"drifter": self.to_dict()}))
+        write_toml(path, {"drifter": self.to_dict()})
 
     @classmethod
     def from_toml(cls, path: str | Path) -> DrifterParams:
         """Read a TOML file with a ``[drifter]`` table (missing keys take the paper's value)."""
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+        data = read_toml(path)
         extra = sorted(set(data) - {"drifter"})
         if extra:
             raise ParameterError(f"{path}: unknown top-level key(s) {extra}; expected [drifter]")
-        return cls.from_dict(data.get("drifter", {}))
+        try:
+            return cls.from_dict(data.get("drifter", {}))
+        except ParameterError as exc:
+            raise ParameterError(f"{path}: {exc}") from None
+
+    def check_setpoint(self, r: float) -> float:
+        """``r`` [m] as a float if it is a depth this drifter may be sent to, else ``ValueError``."""
+        r = float(r)
+        if not (math.isfinite(r) and 0.0 <= r <= self.max_depth):
+            raise ValueError(
+                f"depth setpoint must be finite and within [0, max_depth = {self.max_depth:g}] m "
+                f"(positive down), got {r!r}"
+            )
+        return r

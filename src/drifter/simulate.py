@@ -1,52 +1,55 @@
-"""The closed loop: a controller and a plant under a zero-order hold, and its Result.
+"""The closed loop: a controller and a plant under a zero-order hold.
 
 At each sample ``t_k = k dt`` the controller gets the state ``x_k`` and the setpoint
 ``r(t_k)``, returns ``u_c``, and the plant holds ``u_c`` over ``[t_k, t_k + dt)``.
-The simulator knows nothing of any controller's internals.
+The simulator knows nothing of any controller's internals: it needs what
+:class:`~drifter.controllers.base.ControllerLike` names, checked before the run starts.
+
+Limits checked before a run (each a ``ValueError``): the controller's sample time must
+be the loop's; the start state must be physical (depth in ``[0, max_depth]``, speed at
+most :data:`MAX_START_SPEED_FACTOR` times the terminal speed at full actuator, actuator
+within its end stops); every setpoint within ``[0, max_depth]``; and the series must fit
+in :data:`MAX_SERIES_BYTES` of memory (split a longer run, or use a longer ``dt``).
 """
 
 from __future__ import annotations
 
-import csv
 import math
-import sys
-import tomllib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
 
 import numpy as np
-import tomli_w
 
-from drifter import __version__
-from drifter.controllers.base import Controller
+from drifter._version import __version__
+from drifter.controllers.base import ControllerLike
 from drifter.params import DrifterParams
 from drifter.plant import Plant, make_plant
-from drifter.report import tomlable
+from drifter.progress import Progress, report
+from drifter.result import INTERVAL_COLUMNS, STATE_COLUMNS, Result
 
-__all__ = ["Result", "Setpoint", "as_setpoint", "simulate"]
+__all__ = ["MAX_SERIES_BYTES", "MAX_START_SPEED_FACTOR", "Setpoint", "as_setpoint", "simulate"]
 
 Setpoint = float | Callable[[float], float] | Sequence[tuple[float, float]]
 
-# Columns of a saved result: states at every sample, and what happened over the
-# interval that starts there (NaN on the final row, which starts no interval).
-STATE_COLUMNS = ("t", "setpoint", "depth", "velocity", "actuator")
-INTERVAL_COLUMNS = ("u_c", "pump_time", "valve_time", "travel", "switches", "mode")
+# Largest memory [bytes] the series of one run may take (11 float64 columns a sample):
+# 1 GiB is about 12 million samples, 140 days at 1 Hz.
+MAX_SERIES_BYTES = 1 << 30
+# A start faster than this many times the terminal speed at full actuator is refused: no
+# drifter moves so fast (the paper's: 0.36 m/s at u = 460).
+MAX_START_SPEED_FACTOR = 3.0
 
 
-def as_setpoint(setpoint: Setpoint) -> Callable[[float], float]:
-    """A setpoint as a function of time [s] -> depth [m].
+def as_setpoint(setpoint: Setpoint, params: DrifterParams | None = None) -> Callable[[float], float]:
+    """A setpoint as a function of time [s] -> depth [m], checked against ``params.max_depth``.
 
-    Accepts a number (constant), a callable, or a sequence of ``(t_start, depth)`` pairs:
-    a piecewise-constant profile, each depth held from its ``t_start`` on (the first
-    ``t_start`` must be 0).
+    Accepts a number (constant), a callable (checked at every call), or a sequence of
+    ``(t_start, depth)`` pairs: a piecewise-constant profile, each depth held from its
+    ``t_start`` on (the first ``t_start`` must be 0).
     """
+    params = params or DrifterParams()
     if callable(setpoint):
-        return setpoint
+        return lambda t: params.check_setpoint(setpoint(t))
     if isinstance(setpoint, (int, float)):
-        value = float(setpoint)
-        _check_depth(value)
+        value = params.check_setpoint(setpoint)
         return lambda t: value
     steps = [(float(t0), float(r)) for t0, r in setpoint]
     if not steps or steps[0][0] != 0.0:
@@ -54,117 +57,69 @@ def as_setpoint(setpoint: Setpoint) -> Callable[[float], float]:
     times = np.array([t0 for t0, _ in steps])
     if np.any(np.diff(times) <= 0):
         raise ValueError("setpoint profile times must be strictly increasing")
-    depths = np.array([r for _, r in steps])
-    for r in depths:
-        _check_depth(r)
+    depths = np.array([params.check_setpoint(r) for _, r in steps])
     return lambda t: float(depths[np.searchsorted(times, t, side="right") - 1])
 
 
-def _check_depth(r: float) -> None:
-    if not math.isfinite(r) or r < 0:
-        raise ValueError(f"depth setpoint must be finite and >= 0 m (positive down), got {r!r}")
+def check_controller(controller: object, dt: float) -> None:
+    """``controller`` has what the loop needs and is designed for the loop's ``dt``, else an error."""
+    if not isinstance(controller, ControllerLike):
+        missing = [n for n in ("reset", "step", "name", "params", "dt") if not hasattr(controller, n)]
+        raise TypeError(f"{type(controller).__name__} is not a controller: it lacks {missing} "
+                        "(see drifter.controllers.ControllerLike)")
+    if not (callable(controller.reset) and callable(controller.step)):
+        raise TypeError(f"controller {controller.name!r}: reset and step must be methods")
+    if not isinstance(controller.params, DrifterParams):
+        raise TypeError(f"controller {controller.name!r}: params must be a DrifterParams")
+    cdt = float(controller.dt)
+    if not (math.isfinite(cdt) and abs(cdt - dt) <= 1e-9 * dt):
+        raise ValueError(f"controller {controller.name!r} is designed for dt = {cdt:g} s but the loop "
+                         f"runs at dt = {dt:g} s; make the controller with dt={dt:g}")
 
 
-@dataclass
-class Result:
-    """A closed-loop run: time series at the samples plus metadata.
+def check_start(x0: Sequence[float] | None, params: DrifterParams) -> np.ndarray:
+    """The start state as an array, if physical for ``params``; else ``ValueError``."""
+    x = np.array([0.0, 0.0, 0.0] if x0 is None else x0, dtype=float)
+    if x.shape != (3,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"x0 must be 3 finite numbers [depth m, velocity m/s, actuator unit], got {x0!r}")
+    if not 0.0 <= x[0] <= params.max_depth:
+        raise ValueError(f"x0 depth must be within [0, max_depth = {params.max_depth:g}] m, got {x[0]!r}")
+    u_full = max(abs(params.u_min), abs(params.u_max))
+    v_max = MAX_START_SPEED_FACTOR * params.terminal_velocity(u_full)
+    if abs(x[1]) > v_max:
+        raise ValueError(f"x0 velocity {x[1]!r} m/s is beyond {MAX_START_SPEED_FACTOR:g} x the terminal "
+                         f"speed at full actuator ({v_max:.3g} m/s): not a drifter's motion")
+    if not params.u_min <= x[2] <= params.u_max:
+        raise ValueError(f"x0 actuator {x[2]!r} is outside the end stops [{params.u_min:g}, "
+                         f"{params.u_max:g}] unit")
+    return x
 
-    Arrays have length ``N + 1`` (samples ``t_0 .. t_N``). Interval quantities
-    (``u_c``, ``pump_time`` [s], ``valve_time`` [s], ``travel`` [unit], ``switches``
-    (pump/valve reversals), ``mode`` (+1 valve, -1 pump, 0 idle, the last device active))
-    describe ``[t_k, t_{k+1})`` and are NaN at ``k = N``.
-    """
 
-    series: dict[str, np.ndarray]
-    meta: dict[str, Any] = field(default_factory=dict)
-
-    def __getattr__(self, name: str) -> np.ndarray:
-        try:
-            return self.__dict__["series"][name]
-        except KeyError:
-            raise AttributeError(name) from None
-
-    @property
-    def x(self) -> np.ndarray:
-        """States, shape (N + 1, 3): depth m, velocity m/s, actuator unit."""
-        return np.column_stack([self.depth, self.velocity, self.actuator])
-
-    # -- persistence -------------------------------------------------------------------
-
-    def save(self, path: str | Path) -> Path:
-        """Write ``path.csv`` (the series) and ``path.toml`` (params, options, version).
-
-        Files are written to a temporary name and renamed, so an interrupted save never
-        leaves a truncated result behind.
-        """
-        base = Path(path).with_suffix("")
-        base.parent.mkdir(parents=True, exist_ok=True)
-        columns = STATE_COLUMNS + INTERVAL_COLUMNS
-        rows = np.column_stack([self.series[c] for c in columns])
-        _atomic_write(base.with_suffix(".csv"), _csv_text(columns, rows))
-        _atomic_write(base.with_suffix(".toml"), tomli_w.dumps(tomlable(self.meta)))
-        return base.with_suffix(".csv")
-
-    @classmethod
-    def load(cls, path: str | Path) -> Result:
-        base = Path(path).with_suffix("")
-        data = np.genfromtxt(base.with_suffix(".csv"), delimiter=",", names=True)
-        series = {name: np.asarray(data[name], dtype=float) for name in data.dtype.names}
-        meta_path = base.with_suffix(".toml")
-        meta = tomllib.loads(meta_path.read_text()) if meta_path.exists() else {}
-        return cls(series, meta)
-
-    # -- plotting ----------------------------------------------------------------------
-
-    def plot(self, ax: Any = None, label: str | None = None) -> Any:
-        """Plot depth and setpoint; with a sequence of 3 axes also actuator and activity.
-
-        Returns the axes used.
-        """
-        import matplotlib.pyplot as plt
-
-        if ax is None:
-            _, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
-        axes = list(np.atleast_1d(ax))
-        label = label or self.meta.get("controller", {}).get("name", "depth")
-        axes[0].plot(self.t, self.depth, label=label)
-        axes[0].step(self.t, self.setpoint, "k--", where="post", lw=0.8, label="setpoint")
-        axes[0].set_ylabel("depth [m]")
-        if not axes[0].yaxis_inverted():
-            axes[0].invert_yaxis()
-        axes[0].legend(loc="best", fontsize="small")
-        if len(axes) > 1:
-            axes[1].plot(self.t, self.actuator, label="actuator u")
-            axes[1].step(self.t, self.u_c, where="post", lw=0.8, label="target u_c")
-            axes[1].set_ylabel("actuator [unit]")
-            axes[1].legend(loc="best", fontsize="small")
-        if len(axes) > 2:
-            dt = np.diff(self.t, append=np.nan)
-            axes[2].step(self.t, self.valve_time / dt, where="post", label="valve open")
-            axes[2].step(self.t, -self.pump_time / dt, where="post", label="pump on (neg.)")
-            axes[2].set_ylabel("duty per sample")
-            axes[2].set_ylim(-1.1, 1.1)
-            axes[2].legend(loc="best", fontsize="small")
-        axes[-1].set_xlabel("time [s]")
-        return ax
+def _check_memory(n: int) -> None:
+    need = (n + 1) * 8 * (len(STATE_COLUMNS) + len(INTERVAL_COLUMNS))
+    if need > MAX_SERIES_BYTES:
+        raise ValueError(f"the run has {n + 1:,} samples, whose series would take {need / 2**30:.3g} GiB "
+                         f"(limit {MAX_SERIES_BYTES / 2**30:.3g} GiB, drifter.simulate.MAX_SERIES_BYTES): "
+                         "split it into shorter runs or use a longer dt")
 
 
 def simulate(
-    controller: Controller,
+    controller: ControllerLike,
     setpoint: Setpoint,
     duration: float,
     params: DrifterParams | None = None,
     x0: Sequence[float] | None = None,
     dt: float = 1.0,
     plant: Plant | str | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
 ) -> Result:
     """Run the closed loop for ``duration`` s from ``x0`` under a zero-order hold.
 
     Parameters
     ----------
-    controller : Controller
-        Anything with ``reset()`` and ``step(t, x, r) -> u_c``; it is reset first.
+    controller : ControllerLike
+        Anything with ``reset()``, ``step(t, x, r) -> u_c``, ``name``, ``params`` and
+        ``dt`` (equal to the loop's ``dt``); it is reset first.
     setpoint : float, callable or sequence of (t_start, depth)
         Depth setpoint [m], see :func:`as_setpoint`.
     duration : float
@@ -178,73 +133,63 @@ def simulate(
         Sample time [s].
     plant : Plant or str, optional
         A plant object, or a name for :func:`drifter.plant.make_plant` (default "exact").
-    progress : bool
-        Print a progress line to stderr.
+    progress : Progress, optional
+        Told of the samples done.
     """
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"sample time dt must be a positive finite number, got {dt!r}")
     if not (math.isfinite(duration) and duration >= dt):
         raise ValueError(f"duration must be finite and >= dt ({dt} s), got {duration!r}")
-    params = params if params is not None else DrifterParams()
+    check_controller(controller, dt)
     if plant is None or isinstance(plant, str):
-        plant = make_plant(plant or "exact", params)
-    x = np.array([0.0, 0.0, 0.0] if x0 is None else x0, dtype=float)
-    if x.shape != (3,) or not np.all(np.isfinite(x)) or x[0] < 0:
-        raise ValueError(f"x0 must be 3 finite numbers with depth >= 0, got {x.tolist()}")
-    reference = as_setpoint(setpoint)
+        plant = make_plant(plant or "exact", params if params is not None else DrifterParams())
+    truth = plant.params
+    x = check_start(x0, truth)
+    reference = as_setpoint(setpoint, truth)
     n = int(round(duration / dt))
+    _check_memory(n)
     out = {c: np.full(n + 1, np.nan) for c in STATE_COLUMNS + INTERVAL_COLUMNS}
     controller.reset()
     active = 0  # last device that ran (+1 valve, -1 pump): a reversal is a switch
+    failures = 0
+    every = max(1, n // 100)
     for k in range(n + 1):
         t = k * dt
         r = reference(t)
-        _check_depth(r)
         out["t"][k], out["setpoint"][k] = t, r
         out["depth"][k], out["velocity"][k], out["actuator"][k] = x
         if k == n:
             break
         u_c = controller.step(t, x, r)
-        report = plant.advance(x, u_c, dt)
-        switches = report.switches + (active * report.first_mode < 0)
-        active = report.last_mode or active
+        now = getattr(controller, "solver_failures", 0)
+        step_report = plant.advance(x, u_c, dt)
+        switches = step_report.switches + (active * step_report.first_mode < 0)
+        active = step_report.last_mode or active
         out["u_c"][k] = u_c
-        out["pump_time"][k] = report.pump_time
-        out["valve_time"][k] = report.valve_time
-        out["travel"][k] = report.travel
+        out["pump_time"][k] = step_report.pump_time
+        out["valve_time"][k] = step_report.valve_time
+        out["travel"][k] = step_report.travel
         out["switches"][k] = switches
-        out["mode"][k] = report.last_mode
-        x = report.x
-        if progress and (k % max(1, n // 20) == 0):
-            print(f"\r  simulate {100 * k // n:3d} %", end="", file=sys.stderr, flush=True)
-    if progress:
-        print("\r  simulate 100 %", file=sys.stderr)
-    meta = {
+        out["mode"][k] = step_report.last_mode
+        out["solver_failures"][k] = now - failures
+        failures = now
+        x = step_report.x
+        if k % every == 0:
+            report(progress, "simulate", k, n)
+    report(progress, "simulate", n, n)
+    return Result(out, _meta(controller, plant, dt, n, x0, failures))
+
+
+def _meta(controller: ControllerLike, plant: Plant, dt: float, n: int, x0: Sequence[float] | None,
+          failures: int) -> dict:
+    settings = getattr(controller, "settings", None)
+    options = settings() if callable(settings) else {"dt": float(controller.dt)}
+    return {
         "drifter_version": __version__,
         "dt": dt,
         "duration": n * dt,
-        "x0": x0 if x0 is None else [float(v) for v in x0],
+        "x0": None if x0 is None else [float(v) for v in x0],
+        "solver_failures": int(failures),
         "plant": {"name": plant.name, "params": plant.params.to_dict()},
-        "controller": {
-            "name": controller.name,
-            "options": dict(getattr(controller, "options", {})),
-            "params": controller.params.to_dict(),
-        },
+        "controller": {"name": controller.name, "params": controller.params.to_dict(), **options},
     }
-    return Result(out, meta)
-
-
-def _csv_text(columns: Sequence[str], rows: np.ndarray) -> str:
-    import io
-
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(columns)
-    writer.writerows([[repr(float(v)) for v in row] for row in rows])
-    return buffer.getvalue()
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)

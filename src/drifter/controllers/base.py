@@ -1,17 +1,36 @@
-"""The one interface every controller speaks, and the registry behind ``make_controller``.
+"""The one interface every controller speaks, its options, its failure policy, and the registry.
 
 A controller sees only what a real drifter's computer sees: the time ``t`` [s], the
 measured state ``x = [depth m, velocity m/s, actuator unit]`` and the setpoint ``r`` [m].
 It returns ``u_c``, the actuator target [unit] to hold until the next call. It never
 touches a plant object, so the same controller runs against any simulator or hardware.
+
+- :class:`ControllerLike` is what the closed loop (:func:`drifter.simulate`) needs: a
+  ``typing.Protocol``, so any object with ``reset``, ``step``, ``name``, ``params`` and
+  ``dt`` runs in the loop.
+- :class:`ControllerOptions` is the base of every controller's options: a frozen,
+  validated dataclass with the defaults in one place. An unknown option is a
+  ``ValueError`` naming the known ones; :meth:`Controller.settings` gives every
+  effective option (defaults included), enough to rebuild the controller with
+  :func:`make_controller`.
+- The failure policy (:meth:`Controller.solver_failed`): when a controller's solver
+  fails (an exception, infeasible, an iteration limit, a "solved" answer with NaN), the
+  step holds the actuator (``u_c`` = the measured actuator), the controller drops its
+  warm start, warns once per run with :class:`SolverFailureWarning`, and counts the
+  failure in :attr:`Controller.solver_failures` (which the closed loop records).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
 import math
+import types
+import typing
+import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -19,35 +38,185 @@ from drifter.params import DrifterParams
 
 __all__ = [
     "Controller",
+    "ControllerLike",
+    "ControllerOptions",
+    "SolverFailureWarning",
     "controller_names",
     "make_controller",
     "register_controller",
 ]
 
 
+class SolverFailureWarning(RuntimeWarning):
+    """A controller's solver failed; the step held the actuator (warned once per run)."""
+
+
+@runtime_checkable
+class ControllerLike(Protocol):
+    """What the closed loop needs from a controller.
+
+    Attributes
+    ----------
+    name : str
+        Registry name (or any label for a controller of one's own).
+    params : DrifterParams
+        The controller's model of the drifter.
+    dt : float
+        Sample time [s] the controller is designed for; the loop must run at it.
+    """
+
+    name: str
+    params: DrifterParams
+    dt: float
+
+    def reset(self) -> None:
+        """Forget all internal state before a run."""
+
+    def step(self, t: float, x: Any, r: float) -> float:
+        """Actuator target ``u_c`` [unit] for time ``t`` [s], measured state ``x``, setpoint ``r`` [m]."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerOptions:
+    """Options every controller has; subclasses add theirs, each with its default.
+
+    Values are converted to the annotated type (an ``int`` option given ``3.0`` becomes
+    ``3``; a ``float`` option given ``2`` becomes ``2.0``) and checked; a value that is
+    not of that kind is a ``ValueError`` naming the option.
+
+    Attributes
+    ----------
+    dt : float
+        Sample time [s] the controller is designed for. Paper: 1.
+    """
+
+    dt: float = 1.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _coerce(type(self), f.name, getattr(self, f.name)))
+        self.check_positive("dt")
+        self.validate()
+
+    def validate(self) -> None:
+        """Checks of the subclass (ranges, relations); raise ``ValueError``."""
+
+    def check_positive(self, *names: str, allow_zero: bool = False) -> None:
+        """Each option in ``names`` must be finite and > 0 (>= 0 with ``allow_zero``)."""
+        for name in names:
+            value = getattr(self, name)
+            ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+            if not ok:
+                bound = ">= 0" if allow_zero else "> 0"
+                raise ValueError(f"option {name!r} must be finite and {bound}, got {value!r}")
+
+    @classmethod
+    def known(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def from_mapping(cls, controller: str, values: Mapping[str, Any]) -> ControllerOptions:
+        """Build from a mapping; an unknown key is a ``ValueError`` naming the known ones."""
+        unknown = sorted(set(values) - set(cls.known()))
+        if unknown:
+            raise ValueError(f"unknown option(s) {unknown} for controller {controller!r}; "
+                             f"known: {', '.join(cls.known())}")
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every option with its effective value."""
+        return dataclasses.asdict(self)
+
+
+def _coerce(cls: type, name: str, value: Any) -> Any:
+    kinds = _field_kinds(cls)[name]
+    if value is None and type(None) in kinds:
+        return None
+    for kind in kinds:
+        if kind is bool and isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        if kind is int and isinstance(value, (int, float, np.number)) and not isinstance(value, bool):
+            if float(value).is_integer():
+                return int(value)
+        if kind is float and isinstance(value, (int, float, np.number)) and not isinstance(value, bool):
+            return float(value)
+        if kind is str and isinstance(value, str):
+            return value
+    expected = " or ".join(k.__name__ for k in kinds)
+    raise ValueError(f"option {name!r} must be {expected}, got {value!r}")
+
+
+def _field_kinds(cls: type) -> dict[str, tuple[type, ...]]:
+    cache = cls.__dict__.get("_kinds_cache")
+    if cache is None:
+        hints = typing.get_type_hints(cls)
+        cache = {}
+        for name, hint in hints.items():
+            if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
+                cache[name] = typing.get_args(hint)
+            else:
+                cache[name] = (hint,)
+        type.__setattr__(cls, "_kinds_cache", cache)
+    return cache
+
+
 class Controller(ABC):
-    """Base class: validates the measurement and setpoint, then calls :meth:`_step`.
+    """Base class: options, input handling, the failure policy; subclasses write :meth:`_step`.
 
     Parameters
     ----------
-    params : DrifterParams
-        The controller's model of the drifter (may differ from the plant's truth).
-    dt : float
-        Sample time [s] the controller is designed for.
+    params : DrifterParams, optional
+        The controller's model of the drifter (may differ from the plant's truth); the
+        paper's drifter by default.
+    options : ControllerOptions or float, optional
+        A complete options object of the class's :attr:`Options` type (a number is taken
+        as the sample time ``dt`` [s]).
+    **values
+        Single options, on top of ``options`` (or of the defaults).
+
+    Readings are measurements, not commands: a depth above the surface is taken as the
+    surface and an actuator reading beyond the end stops as the end stop (noise of a
+    pressure or flow sensor), never an error. A NaN or infinite reading, a NaN time or
+    a setpoint outside ``[0, params.max_depth]`` is a ``ValueError``.
     """
 
-    name: str = "controller"
-    options: dict[str, Any] = {}
+    name: ClassVar[str] = "controller"
+    Options: ClassVar[type[ControllerOptions]] = ControllerOptions
 
-    def __init__(self, params: DrifterParams, dt: float = 1.0) -> None:
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"sample time dt must be a positive finite number, got {dt!r}")
-        self.params = params
-        self.dt = float(dt)
+    def __init__(self, params: DrifterParams | None = None,
+                 options: ControllerOptions | float | None = None, **values: Any) -> None:
+        self.params = params if params is not None else DrifterParams()
+        if isinstance(options, (int, float)) and not isinstance(options, bool):
+            options, values = None, {"dt": options, **values}
+        if options is None:
+            options = self.Options.from_mapping(self.name, values)
+        elif values:
+            options = self.Options.from_mapping(self.name, {**options.to_dict(), **values})
+        if not isinstance(options, self.Options):
+            raise TypeError(f"{self.name}: options must be {self.Options.__name__}, got "
+                            f"{type(options).__name__}")
+        self.options = options
+        self.dt = options.dt
+        self.solver_failures = 0
+        self._warned = False
+        self._setup()
         self.reset()
 
-    def reset(self) -> None:  # noqa: B027 - a stateless controller need not override it
-        """Forget all internal state (integrators, warm starts, previous inputs)."""
+    def _setup(self) -> None:  # noqa: B027 - most controllers derive nothing
+        """Derive fixed quantities from ``self.options`` and ``self.params`` (once)."""
+
+    def settings(self) -> dict[str, Any]:
+        """Every effective option: ``make_controller(name, params, **settings())`` rebuilds it."""
+        return self.options.to_dict()
+
+    def reset(self) -> None:
+        """Forget all internal state (integrators, warm starts, previous inputs, failure count)."""
+        self.solver_failures = 0
+        self._warned = False
+        self._reset()
+
+    def _reset(self) -> None:  # noqa: B027 - a stateless controller need not override it
+        """Subclass part of :meth:`reset`."""
 
     def step(self, t: float, x: Any, r: float) -> float:
         """One control step.
@@ -59,41 +228,65 @@ class Controller(ABC):
         x : array_like, shape (3,)
             Measured ``[depth m, velocity m/s, actuator unit]``.
         r : float
-            Depth setpoint [m], ``r >= 0``.
+            Depth setpoint [m], ``0 <= r <= params.max_depth``.
 
         Returns
         -------
         float
             Actuator target ``u_c`` [unit] within ``[u_min, u_max]``.
         """
-        x = np.asarray(x, dtype=float)
+        p = self.params
+        x = np.array(x, dtype=float)
         if x.shape != (3,):
             raise ValueError(f"measured state must have shape (3,), got {x.shape}")
         if not np.all(np.isfinite(x)):
             raise ValueError(f"measured state must be finite, got {x.tolist()}")
         if not math.isfinite(t):
             raise ValueError(f"time must be finite, got {t!r}")
-        if not math.isfinite(r) or r < 0:
-            raise ValueError(f"depth setpoint must be finite and >= 0 m, got {r!r}")
-        u_c = float(self._step(float(t), x, float(r)))
+        r = p.check_setpoint(r)
+        x[0] = max(x[0], 0.0)
+        x[2] = min(max(x[2], p.u_min), p.u_max)
+        u_c = float(self._step(float(t), x, r))
         if not math.isfinite(u_c):
-            raise RuntimeError(f"{self.name}: produced a non-finite u_c ({u_c!r}) at t={t}")
-        return min(max(u_c, self.params.u_min), self.params.u_max)
+            u_c = self.solver_failed(f"non-finite u_c ({u_c!r}) at t = {t:g} s", x)
+        return min(max(u_c, p.u_min), p.u_max)
 
     @abstractmethod
     def _step(self, t: float, x: np.ndarray, r: float) -> float:
         """Controller law on validated input; return u_c [unit]."""
 
+    def solver_failed(self, reason: str, x: np.ndarray) -> float:
+        """The failure policy: count, warn once per run, drop the warm start; return the hold ``u_c``."""
+        self.solver_failures += 1
+        if not self._warned:
+            self._warned = True
+            warnings.warn(f"{self.name}: {reason}; the step holds the actuator (u_c = "
+                          f"{float(x[2]):.6g}). Later failures in this run are counted, not warned.",
+                          SolverFailureWarning, stacklevel=3)
+        self._drop_warm_start()
+        return float(x[2])
 
-_REGISTRY: dict[str, Callable[..., Controller]] = {}
+    def _drop_warm_start(self) -> None:  # noqa: B027 - controllers without a solver have none
+        """Forget what the next solve would start from (a failed answer must not seed it)."""
 
 
-def register_controller(name: str) -> Callable[[Callable[..., Controller]], Callable[..., Controller]]:
-    """Decorator: make a controller class or factory available to :func:`make_controller`."""
+_REGISTRY: dict[str, Callable[..., Controller] | str] = {}
+
+
+def register_controller(name: str, target: str | None = None) -> Callable[[Any], Any]:
+    """Register a controller class or factory for :func:`make_controller`.
+
+    As a decorator: ``@register_controller("pid")``. With ``target="module:attr"`` the
+    module is imported only when the controller is first made (heavy dependencies such
+    as CasADi stay unloaded until then).
+    """
+    if name in _REGISTRY:
+        raise ValueError(f"controller name {name!r} is already registered")
+    if target is not None:
+        _REGISTRY[name] = target
+        return lambda factory: factory
 
     def decorate(factory: Callable[..., Controller]) -> Callable[..., Controller]:
-        if name in _REGISTRY:
-            raise ValueError(f"controller name {name!r} is already registered")
         _REGISTRY[name] = factory
         return factory
 
@@ -106,18 +299,26 @@ def controller_names() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def make_controller(name: str, params: DrifterParams | None = None, **options: Any) -> Controller:
-    """Build a controller by name, e.g. ``make_controller("pid", params, dt=1.0)``."""
+def make_controller(name: str, params: DrifterParams | Mapping[str, float] | None = None,
+                    **options: Any) -> Controller:
+    """Build a controller by name, e.g. ``make_controller("pid", params, dt=1.0, kp=2.0)``.
+
+    ``params`` may be a :class:`DrifterParams` or its dict (as a Result's sidecar holds it),
+    so ``make_controller(**result.meta["controller"])`` rebuilds the controller of a run.
+    An unknown name or option is a ``ValueError`` naming the known ones.
+    """
     _load_builtin()
     try:
         factory = _REGISTRY[name]
     except KeyError:
-        raise ValueError(
-            f"unknown controller {name!r}; available: {', '.join(sorted(_REGISTRY))}"
-        ) from None
-    controller = factory(params if params is not None else DrifterParams(), **options)
-    controller.options = dict(options)  # recorded with every Result for reproducibility
-    return controller
+        raise ValueError(f"unknown controller {name!r}; available: {', '.join(sorted(_REGISTRY))}") from None
+    if isinstance(factory, str):
+        module, _, attr = factory.partition(":")
+        factory = getattr(importlib.import_module(module), attr)
+        _REGISTRY[name] = factory
+    if isinstance(params, Mapping):
+        params = DrifterParams.from_dict(dict(params))
+    return factory(params if params is not None else DrifterParams(), **options)
 
 
 def _load_builtin() -> None:

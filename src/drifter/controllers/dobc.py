@@ -39,27 +39,22 @@ Bandwidths
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from drifter.controllers.base import Controller, register_controller
+from drifter.controllers.base import Controller, ControllerOptions, register_controller
 from drifter.controllers.incremental import MIN_MOVE
-from drifter.params import DrifterParams
 
-__all__ = ["DOBC", "DOBC_DEFAULTS"]
-
-# Bandwidths [rad/s]; see docs/controllers.md ("DOBC") for how they were chosen and
-# ``drifter tune dobc`` for the check of the choice.
-DOBC_DEFAULTS = {"omega_o": 0.5, "omega_c": 0.05, "zeta": 1.0}
+__all__ = ["DOBC", "DOBCOptions"]
 
 
-@register_controller("dobc")
-class DOBC(Controller):
-    """Lumped-disturbance observer + PD on the nominal double integrator.
+@dataclass(frozen=True)
+class DOBCOptions(ControllerOptions):
+    """Options of :class:`DOBC` (bandwidths: see the module docstring and ``drifter tune dobc``).
 
-    Parameters
+    Attributes
     ----------
-    params : DrifterParams
     omega_o : float
         Observer bandwidth [rad/s]; ``omega_o dt`` should stay well below 1 (1 Hz sample).
     omega_c : float
@@ -72,44 +67,43 @@ class DOBC(Controller):
         Sample time [s].
     """
 
+    omega_o: float = 0.5
+    omega_c: float = 0.05
+    zeta: float = 1.0
+    min_move: float = MIN_MOVE
+
+    def validate(self) -> None:
+        self.check_positive("omega_o", "omega_c", "zeta")
+        self.check_positive("min_move", allow_zero=True)
+
+
+@register_controller("dobc")
+class DOBC(Controller):
+    """Lumped-disturbance observer + PD on the nominal double integrator (options: :class:`DOBCOptions`)."""
+
     name = "dobc"
+    Options = DOBCOptions
 
-    def __init__(
-        self,
-        params: DrifterParams,
-        omega_o: float = DOBC_DEFAULTS["omega_o"],
-        omega_c: float = DOBC_DEFAULTS["omega_c"],
-        zeta: float = DOBC_DEFAULTS["zeta"],
-        min_move: float = MIN_MOVE,
-        dt: float = 1.0,
-    ) -> None:
-        for key, value in (("omega_o", omega_o), ("omega_c", omega_c), ("zeta", zeta)):
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"DOBC {key} must be a positive finite number, got {value!r}")
-        if not (math.isfinite(min_move) and min_move >= 0):
-            raise ValueError(f"min_move must be a finite number >= 0, got {min_move!r}")
-        self.omega_o, self.omega_c, self.zeta = float(omega_o), float(omega_c), float(zeta)
-        self.min_move = float(min_move)
-        super().__init__(params, dt)
-        self.alpha = -math.expm1(-self.omega_o * self.dt)
-        self.b = params.k_uF / params.m
+    def _setup(self) -> None:
+        self.alpha = -math.expm1(-self.options.omega_o * self.dt)
+        self.b = self.params.k_uF / self.params.m
 
-    def reset(self) -> None:
+    def _reset(self) -> None:
         self._x_prev: np.ndarray | None = None
         self.delta_hat = 0.0
 
     def _step(self, t: float, x: np.ndarray, r: float) -> float:
-        p, dt = self.params, self.dt
+        o, p, dt = self.options, self.params, self.dt
         d, v, x3 = x
         if self._x_prev is not None:
             a_meas = (v - self._x_prev[1]) / dt
             u_bar = 0.5 * (x3 + self._x_prev[2])
             self.delta_hat += self.alpha * (a_meas - self.b * u_bar - self.delta_hat)
         self._x_prev = x.copy()
-        w = self.omega_c
-        u_n = (w * w * (r - d) - 2.0 * self.zeta * w * v) / self.b
+        w = o.omega_c
+        u_n = (w * w * (r - d) - 2.0 * o.zeta * w * v) / self.b
         u_des = u_n - self.delta_hat / self.b
         lo = max(p.u_min, x3 - p.k_p * dt)
         hi = min(p.u_max, x3 + p.valve_rate(max(0.0, d - abs(v) * dt)) * dt)
         u_c = min(max(u_des, lo), hi)
-        return x3 if abs(u_c - x3) < self.min_move else u_c
+        return x3 if abs(u_c - x3) < o.min_move else u_c

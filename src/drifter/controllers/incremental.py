@@ -16,9 +16,8 @@ Cost (eq. 20-21) ``J = |Rs - Y|^2 + R |dU|^2`` in the condensed form a QP solver
 
 Everything here is small dense numpy: the powers ``C A^i`` are built by doubling
 (``log2 Np`` matrix products, no Python loop over ``Np``), ``Phi`` by one fancy-index of
-the impulse response into a cached Toeplitz pattern. :func:`solve_box_rows` calls DAQP
-directly (no wrapper allocations) because it runs twice per MCCMPC step;
-:func:`drifter.controllers.qp.solve_qp` gives the same answer and is used in the tests.
+the impulse response into a cached Toeplitz pattern. The QPs themselves go through
+:class:`drifter.controllers.qp.DenseQP`.
 """
 
 from __future__ import annotations
@@ -27,14 +26,15 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
-import daqp
 import numpy as np
 
+from drifter.controllers.qp import DenseQP, QPResult
 from drifter.params import DrifterParams
 
 __all__ = [
     "MIN_MOVE",
     "CondensedCost",
+    "MoveQP",
     "augment",
     "check_horizons",
     "cumulative_matrix",
@@ -42,19 +42,15 @@ __all__ = [
     "output_rows",
     "prediction_matrices",
     "single_input_phi",
-    "BoxRowsQP",
-    "solve_box_rows",
 ]
 
 
-def check_horizons(Np: int, Nc: int, R: float) -> tuple[int, int, float]:
-    """Validated ``(Np, Nc, R)``: ``1 <= Nc <= Np`` samples, move weight ``R > 0``."""
-    Np, Nc = int(Np), int(Nc)
+def check_horizons(Np: int, Nc: int, R: float) -> None:
+    """``1 <= Nc <= Np`` samples and a move weight ``R > 0``, else ``ValueError``."""
     if not 1 <= Nc <= Np:
         raise ValueError(f"horizons must satisfy 1 <= Nc <= Np, got Np={Np}, Nc={Nc}")
     if not (math.isfinite(R) and R > 0):
         raise ValueError(f"move weight R must be a positive finite number, got {R!r}")
-    return Np, Nc, float(R)
 
 
 def augment(Ad: np.ndarray, Bd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -196,67 +192,27 @@ class CondensedCost:
         return float(0.5 * z @ self.H @ z + self.f @ z + self.const)
 
 
-def solve_box_rows(
-    H: np.ndarray,
-    f: np.ndarray,
-    box_lo: np.ndarray,
-    box_hi: np.ndarray,
-    rows: np.ndarray,
-    rows_lo: np.ndarray,
-    rows_hi: np.ndarray,
-) -> tuple[np.ndarray | None, int]:
-    """DAQP on ``min 0.5 z'Hz + f'z`` s.t. ``box_lo <= z <= box_hi``, ``rows_lo <= rows z <= rows_hi``.
+class MoveQP:
+    """The QP of an incremental MPC over ``Nc`` moves ``z`` (built once, solved every step).
 
-    Returns
-    -------
-    z : ndarray or None
-        ``None`` unless DAQP reports an optimum (exit flag 1 or 2) with a finite point.
-    flag : int
-        DAQP's exit flag (1 optimal, 2 soft optimal, -1 infeasible, ...).
-    """
-    if np.any(box_lo > box_hi) or np.any(rows_lo > rows_hi):
-        return None, -1
-    upper = np.concatenate([box_hi, rows_hi])
-    lower = np.concatenate([box_lo, rows_lo])
-    sense = np.zeros(upper.shape[0], dtype=np.int32)
-    z, _, flag, _ = daqp.solve(H, f, rows, upper, lower, sense)
-    z = np.asarray(z)
-    if flag not in (1, 2) or not np.all(np.isfinite(z)):
-        return None, int(flag)
-    return z, int(flag)
-
-
-class BoxRowsQP:
-    """Reusable DAQP call for ``min 0.5 z'Hz + f'z`` s.t. uniform bounds on ``z`` and on ``L z``.
-
-    ``box_lo <= z_i <= box_hi`` and ``rows_lo <= (L z)_i <= rows_hi`` for all ``i`` with
-    ``L`` = :func:`cumulative_matrix` (``Nc`` moves; the actuator position after each move
-    is ``u(k-1) + (L z)_i``). Scalars in, work arrays preallocated: this is MCCMPC's
-    inner loop, called twice per step.
+    ``move_lo <= z_i <= move_hi`` on every move and ``pos_lo <= (L z)_i <= pos_hi`` on
+    every position after a move (``L`` = :func:`cumulative_matrix`: the position is
+    ``u(k-1) + (L z)_i``), through :class:`~drifter.controllers.qp.DenseQP`.
     """
 
-    def __init__(self, Nc: int) -> None:
+    def __init__(self, Nc: int, solver: str = "daqp") -> None:
         self.n = int(Nc)
         self.L = cumulative_matrix(self.n)
-        self._upper = np.empty(2 * self.n)
+        self.qp = DenseQP(self.n, solver)
         self._lower = np.empty(2 * self.n)
-        self._sense = np.zeros(2 * self.n, dtype=np.int32)
+        self._upper = np.empty(2 * self.n)
 
-    def solve(
-        self, H: np.ndarray, f: np.ndarray, box_lo: float, box_hi: float, rows_lo: float,
-        rows_hi: float,
-    ) -> tuple[np.ndarray | None, int]:
-        """Minimizer and DAQP exit flag; ``(None, flag)`` if infeasible or failed (-1: bounds cross)."""
-        if box_lo > box_hi or rows_lo > rows_hi:
-            return None, -1
+    def solve(self, H: np.ndarray, f: np.ndarray, move_lo: float, move_hi: float, pos_lo: float,
+              pos_hi: float) -> QPResult:
         n = self.n
-        self._upper[:n] = min(box_hi, 1e30)
-        self._lower[:n] = max(box_lo, -1e30)
-        self._upper[n:] = rows_hi
-        self._lower[n:] = rows_lo
-        self._sense[:] = 0
-        z, _, flag, _ = daqp.solve(H, f, self.L, self._upper, self._lower, self._sense)
-        z = np.asarray(z)
-        if flag not in (1, 2) or not np.all(np.isfinite(z)):
-            return None, int(flag)
-        return z, int(flag)
+        self._lower[:n], self._upper[:n] = move_lo, move_hi
+        self._lower[n:], self._upper[n:] = pos_lo, pos_hi
+        return self.qp.solve(H, f, self._lower, self._upper, self.L)
+
+    def drop_warm_start(self) -> None:
+        self.qp.drop_warm_start()

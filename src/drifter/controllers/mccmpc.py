@@ -58,25 +58,25 @@ fixes the model:
    reversal: hundreds of "switches" that no real valve could make and that say
    nothing about the controller. (Only ``_step`` applies it; :meth:`solve` is eq. 22-23.)
 
-If a QP fails or is infeasible, its case is dropped with a ``warnings.warn``; case c
-(hold the actuator, ``u_c = x3``) needs no solver and is always available, so a step
-never raises and never returns NaN.
+If a QP fails (an exception, infeasible, an iteration limit, a non-finite answer), the
+step holds the actuator (case c, ``u_c = x3``, which needs no solver), under the failure
+policy of :meth:`drifter.controllers.base.Controller.solver_failed`: counted, warned once
+per run, warm starts dropped. A step never raises for a solver failure and never returns NaN.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from drifter.controllers.base import Controller, register_controller
+from drifter.controllers.base import Controller, ControllerOptions, register_controller
 from drifter.controllers.incremental import (
     MIN_MOVE,
-    BoxRowsQP,
     CondensedCost,
+    MoveQP,
     augment,
     check_horizons,
     move_scale,
@@ -84,22 +84,8 @@ from drifter.controllers.incremental import (
     single_input_phi,
 )
 from drifter.model import discretize, discretize_chain, jacobian
-from drifter.params import DrifterParams
 
-__all__ = [
-    "DEFAULT_NC",
-    "DEFAULT_NP",
-    "DEFAULT_R",
-    "MCCMPC",
-    "StepProblem",
-    "StepSolution",
-]
-
-# Defaults chosen by the Sec. IV-B tuning procedure of ``drifter tune mccmpc``
-# (drifter.experiments.tuning.tune_mccmpc); see docs/controllers.md for its output.
-DEFAULT_NP = 70
-DEFAULT_NC = 10
-DEFAULT_R = 1.0
+__all__ = ["MCCMPC", "MCCMPCOptions", "StepProblem", "StepSolution"]
 
 CASES = ("a", "b", "c")  # a: valve idle (pump moves), b: pump idle (valve moves), c: both idle
 
@@ -168,7 +154,7 @@ class StepSolution:
     Attributes
     ----------
     case : str
-        Winning case, "a", "b" or "c".
+        Winning case, "a", "b" or "c" (``c`` also when a QP failed).
     u_c : float
         Actuator target [unit] (eq. 23).
     u_v, u_p : float
@@ -177,6 +163,8 @@ class StepSolution:
         Cost of each case (``inf`` where the QP failed).
     dU_v, dU_p : ndarray, shape (Nc,)
         Winning move sequences.
+    failure : str
+        Why a case's QP failed ("" if none did); the step then holds (case c).
     """
 
     case: str
@@ -186,16 +174,15 @@ class StepSolution:
     costs: dict
     dU_v: np.ndarray
     dU_p: np.ndarray
+    failure: str = ""
 
 
-@register_controller("mccmpc")
-class MCCMPC(Controller):
-    """Modified complementary-constrained MPC (Algorithm 1), see the module docstring.
+@dataclass(frozen=True)
+class MCCMPCOptions(ControllerOptions):
+    """Options of :class:`MCCMPC`; the defaults are the picks of ``drifter tune mccmpc``.
 
-    Parameters
+    Attributes
     ----------
-    params : DrifterParams
-        Controller model of the drifter.
     Np, Nc : int
         Prediction and control horizons [samples].
     R : float
@@ -210,40 +197,51 @@ class MCCMPC(Controller):
     min_move : float
         Smallest actuator move issued [unit]; a smaller optimal move holds the actuator
         (case c). 0 disables.
+    qp_solver : str
+        QP backend (:func:`drifter.controllers.qp.available_solvers`).
     dt : float
         Sample time [s].
     """
 
+    Np: int = 70
+    Nc: int = 10
+    R: float = 1.0
+    ks: float = 100.0
+    literal: bool = False
+    rate_margin: float = 0.02
+    min_move: float = MIN_MOVE
+    qp_solver: str = "daqp"
+
+    def validate(self) -> None:
+        check_horizons(self.Np, self.Nc, self.R)
+        self.check_positive("ks")
+        self.check_positive("min_move", allow_zero=True)
+        if not 0 <= self.rate_margin < 1:
+            raise ValueError(f"option 'rate_margin' must be in [0, 1), got {self.rate_margin!r}")
+
+
+@register_controller("mccmpc")
+class MCCMPC(Controller):
+    """Modified complementary-constrained MPC (Algorithm 1), see the module docstring.
+
+    Options: :class:`MCCMPCOptions`.
+    """
+
     name = "mccmpc"
+    Options = MCCMPCOptions
 
-    def __init__(
-        self,
-        params: DrifterParams,
-        Np: int = DEFAULT_NP,
-        Nc: int = DEFAULT_NC,
-        R: float = DEFAULT_R,
-        ks: float = 100.0,
-        literal: bool = False,
-        rate_margin: float = 0.02,
-        min_move: float = MIN_MOVE,
-        dt: float = 1.0,
-    ) -> None:
-        Np, Nc, R = check_horizons(Np, Nc, R)
-        if not (math.isfinite(ks) and ks > 0):
-            raise ValueError(f"sigmoid steepness ks must be positive and finite, got {ks!r}")
-        if not 0 <= rate_margin < 1:
-            raise ValueError(f"rate_margin must be in [0, 1), got {rate_margin!r}")
-        if not (math.isfinite(min_move) and min_move >= 0):
-            raise ValueError(f"min_move must be a finite number >= 0, got {min_move!r}")
-        self.min_move = float(min_move)
-        self.Np, self.Nc, self.R, self.ks = Np, Nc, float(R), float(ks)
-        self.literal = bool(literal)
-        self.rate_margin = float(rate_margin)
-        self._qp = BoxRowsQP(Nc)
-        super().__init__(params, dt)
-        self.name = "mccmpc-literal" if self.literal else "mccmpc"
+    def _setup(self) -> None:
+        o = self.options
+        self.Np, self.Nc, self.R, self.ks = o.Np, o.Nc, o.R, o.ks
+        self.literal, self.rate_margin = o.literal, o.rate_margin
+        # One QP per case, each warm-started from its own previous solution.
+        self._qp = {"a": MoveQP(o.Nc, o.qp_solver), "b": MoveQP(o.Nc, o.qp_solver)}
 
-    def reset(self) -> None:
+    def _drop_warm_start(self) -> None:
+        for qp in self._qp.values():
+            qp.drop_warm_start()
+
+    def _reset(self) -> None:
         self._x_prev: np.ndarray | None = None
         self._u_prev: tuple[float, float] | None = None  # literal mode: (u_v, u_p) of k-1
 
@@ -303,7 +301,10 @@ class MCCMPC(Controller):
         )
 
     def solve(self, prob: StepProblem) -> StepSolution:
-        """Solve cases a, b (DAQP) and c (no freedom), take the least cost (eq. 22-23)."""
+        """Solve cases a, b (QPs) and c (no freedom), take the least cost (eq. 22-23).
+
+        A failed QP makes the answer case c (hold), with the reason in ``failure``.
+        """
         pin_v, pin_p = prob.pinned("v"), prob.pinned("p")
         costs = {"c": prob.cost(pin_v, pin_p)}
         moves = {"c": (pin_v, pin_p)}
@@ -314,26 +315,20 @@ class MCCMPC(Controller):
         ):
             e = prob.e0 - Phi_idle @ pin_idle if pin_idle[0] != 0.0 else prob.e0
             cost = CondensedCost.build(Phi, e, prob.R, prob.R * pin_idle[0] ** 2)
-            z, flag = self._qp.solve(
-                cost.H, cost.f, -prob.rate_down, prob.rate_up, lo - u_prev, hi - u_prev
-            )
-            if z is None:
-                costs[case] = math.inf
-                failed.append(f"{case} (DAQP flag {flag})")
+            res = self._qp[case].solve(cost.H, cost.f, -prob.rate_down, prob.rate_up,
+                                       lo - u_prev, hi - u_prev)
+            if not res.ok:
+                failed.append(f"QP of case {case} failed ({res.status}) at x3 = {prob.x3:.6g}")
                 continue
-            moves[case] = (pin_v, z) if case == "a" else (z, pin_p)
-            costs[case] = cost.cost(z)
+            moves[case] = (pin_v, res.z) if case == "a" else (res.z, pin_p)
+            costs[case] = cost.cost(res.z)
+        x3 = prob.x3
         if failed:
-            warnings.warn(
-                f"{self.name}: QP of case {', '.join(failed)} failed or infeasible at "
-                f"x3 = {prob.x3:.6g}; choosing among the remaining cases (c holds the actuator)",
-                RuntimeWarning, stacklevel=3,
-            )
+            return StepSolution("c", x3, x3, x3, costs, pin_v, pin_p, "; ".join(failed))
         case = min(CASES, key=lambda c: costs[c])  # ties: a, b, c in the paper's order
         dU_v, dU_p = moves[case]
         # The idle input is x3 exactly (eq. 22); the solver meets bounds to its tolerance
         # (1e-6), so eq. (12) is enforced exactly here.
-        x3 = prob.x3
         u_v = max(prob.u_prev_v + dU_v[0], x3) if case == "b" else x3
         u_p = min(prob.u_prev_p + dU_p[0], x3) if case == "a" else x3
         u_c = u_p if case == "a" else u_v  # eq. (23); case c: u_v = u_p = x3
@@ -363,8 +358,10 @@ class MCCMPC(Controller):
 
     def _step(self, t: float, x: np.ndarray, r: float) -> float:
         sol = self.solve(self.problem(x, r))
-        if sol.case != "c" and abs(sol.u_c - x[2]) < self.min_move:
+        if sol.case != "c" and abs(sol.u_c - x[2]) < self.options.min_move:
             x3 = float(x[2])
             sol = dataclasses.replace(sol, case="c", u_c=x3, u_v=x3, u_p=x3)
         self.commit(x, sol)
+        if sol.failure:
+            return self.solver_failed(sol.failure, x)
         return sol.u_c

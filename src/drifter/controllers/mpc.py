@@ -25,102 +25,114 @@ the size of the command, so the MPC issues targets far beyond what the rate-limi
 actuator can follow, and the dives to 10 m oscillated instead of settling.
 
 As in MCCMPC, a move smaller than ``min_move`` (0.01 unit) holds the actuator instead.
-A failed QP holds the actuator (``u_c = x3``) with a ``warnings.warn``.
+A failed QP holds the actuator (``u_c = x3``) under the failure policy of
+:meth:`drifter.controllers.base.Controller.solver_failed`.
 """
 
 from __future__ import annotations
 
-import math
-import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
-from drifter.controllers.base import Controller, register_controller
+from drifter.controllers.base import Controller, ControllerOptions, register_controller
 from drifter.controllers.incremental import (
     MIN_MOVE,
     CondensedCost,
+    MoveQP,
     augment,
     check_horizons,
-    cumulative_matrix,
     move_scale,
     output_rows,
     single_input_phi,
-    solve_box_rows,
 )
+from drifter.controllers.qp import QPResult
 from drifter.model import discretize_chain, jacobian
-from drifter.params import DrifterParams
 
-__all__ = ["ConventionalMPC", "MPC_DEFAULTS", "MPC_CONSERVATIVE_DEFAULTS"]
-
-# Defaults chosen by ``drifter tune mpc`` and ``drifter tune mpc-conservative``
-# (drifter.experiments.tuning.tune_mpc): the best (Np, Nc, R) of the grid
-# Np in {20, 25, 30, 60, 90} (the paper's 20-30 widened: with Np <= 30 every setting
-# surfaces on an ascent from 10 m to 2 m), Nc in [3, 10], R in [0.2, 1], judged on
-# dives and ascents.
-MPC_DEFAULTS = {"Np": 90, "Nc": 10, "R": 0.6}
-MPC_CONSERVATIVE_DEFAULTS = {"Np": 60, "Nc": 10, "R": 0.2}
+__all__ = ["ConservativeMPCOptions", "ConventionalMPC", "ConservativeMPC", "MPCOptions"]
 
 VALVE, PUMP = 1, -1
 KS = 100.0  # sigmoid steepness of the smoothed submodels (the paper's)
 
 
-class ConventionalMPC(Controller):
-    """Single-input incremental MPC with a direction-switched (or fixed) submodel.
+@dataclass(frozen=True)
+class MPCOptions(ControllerOptions):
+    """Options of ``"mpc"``.
 
-    Parameters
+    The defaults are the picks of ``drifter tune mpc`` (:func:`drifter.experiments.tuning.tune_mpc`):
+    the best ``(Np, Nc, R)`` of the grid ``Np in {20, 25, 30, 60, 90}`` (the paper's 20-30
+    widened: with ``Np <= 30`` every setting surfaces on an ascent from 10 m to 2 m),
+    ``Nc in [3, 10]``, ``R in [0.2, 1]``, judged on dives and ascents.
+
+    Attributes
     ----------
-    params : DrifterParams
     Np, Nc : int
         Prediction and control horizons [samples].
     R : float
-        Move weight [m^2/unit^2].
-    switched : bool
-        True: submodel by direction (method 1, ``"mpc"``); False: always the valve
-        submodel (method 2, ``"mpc-conservative"``).
+        Move weight, per squared move of one pump-sample [m^2].
     min_move : float
         Smallest actuator move issued [unit]; smaller ones hold the actuator (as MCCMPC).
+    qp_solver : str
+        QP backend (:func:`drifter.controllers.qp.available_solvers`).
     dt : float
         Sample time [s].
     """
 
-    def __init__(
-        self,
-        params: DrifterParams,
-        Np: int,
-        Nc: int,
-        R: float,
-        switched: bool = True,
-        min_move: float = MIN_MOVE,
-        dt: float = 1.0,
-    ) -> None:
-        Np, Nc, R = check_horizons(Np, Nc, R)
-        if not (math.isfinite(min_move) and min_move >= 0):
-            raise ValueError(f"min_move must be a finite number >= 0, got {min_move!r}")
-        self.Np, self.Nc, self.R, self.switched = Np, Nc, float(R), bool(switched)
-        self.min_move = float(min_move)
-        super().__init__(params, dt)
+    Np: int = 90
+    Nc: int = 10
+    R: float = 0.6
+    min_move: float = MIN_MOVE
+    qp_solver: str = "daqp"
 
-    def reset(self) -> None:
+    def validate(self) -> None:
+        check_horizons(self.Np, self.Nc, self.R)
+        self.check_positive("min_move", allow_zero=True)
+
+
+@dataclass(frozen=True)
+class ConservativeMPCOptions(MPCOptions):
+    """Options of ``"mpc-conservative"``: those of :class:`MPCOptions`, defaults of
+    ``drifter tune mpc-conservative``."""
+
+    Np: int = 60
+    Nc: int = 10
+    R: float = 0.2
+
+
+@register_controller("mpc")
+class ConventionalMPC(Controller):
+    """Single-input incremental MPC with a direction-switched submodel (method 1, ``"mpc"``).
+
+    Options: :class:`MPCOptions`. :class:`ConservativeMPC` always predicts with the valve
+    submodel (method 2).
+    """
+
+    name = "mpc"
+    Options = MPCOptions
+    switched = True
+
+    def _setup(self) -> None:
+        self._qp = MoveQP(self.options.Nc, self.options.qp_solver)
+
+    def _drop_warm_start(self) -> None:
+        self._qp.drop_warm_start()
+
+    def _reset(self) -> None:
         self._x_prev: np.ndarray | None = None
         self._u_prev: float | None = None
         self._direction = VALVE
 
-    def _solve(self, x: np.ndarray, xi: np.ndarray, r: float, direction: int) -> np.ndarray | None:
-        p = self.params
+    def _solve(self, x: np.ndarray, xi: np.ndarray, r: float, direction: int) -> QPResult:
+        p, o = self.params, self.options
         rate = p.valve_rate(x[0]) if direction == VALVE else p.k_p
         Ac, _ = jacobian(x, x[2], x[2], p, KS)
         Ad, Bd = discretize_chain(Ac[1, 1], Ac[1, 2], 0.5 * KS * rate, self.dt)
         A, B = augment(Ad, Bd)
-        K = output_rows(A, self.Np)
-        Phi = single_input_phi(K[:-1] @ B[:, 0], self.Nc)
-        cost = CondensedCost.build(Phi, r - K[1:] @ xi, self.R / move_scale(p, self.dt) ** 2)
-        n = self.Nc
+        K = output_rows(A, o.Np)
+        Phi = single_input_phi(K[:-1] @ B[:, 0], o.Nc)
+        cost = CondensedCost.build(Phi, r - K[1:] @ xi, o.R / move_scale(p, self.dt) ** 2)
         step = rate * self.dt
-        z, _ = solve_box_rows(
-            cost.H, cost.f, np.full(n, -step), np.full(n, step), cumulative_matrix(n),
-            np.full(n, p.u_min - self._u_prev), np.full(n, p.u_max - self._u_prev),
-        )
-        return z
+        return self._qp.solve(cost.H, cost.f, -step, step, p.u_min - self._u_prev, p.u_max - self._u_prev)
 
     def _step(self, t: float, x: np.ndarray, r: float) -> float:
         x3 = x[2]
@@ -129,37 +141,31 @@ class ConventionalMPC(Controller):
         dx = np.zeros(3) if self._x_prev is None else x - self._x_prev
         xi = np.append(dx, x[0])
         direction = self._direction if self.switched else VALVE
-        z = self._solve(x, xi, r, direction)
-        if z is not None and self.switched:
-            wants = VALVE if self._u_prev + z[0] >= x3 else PUMP
+        res = self._solve(x, xi, r, direction)
+        if res.ok and self.switched:
+            wants = VALVE if self._u_prev + res.z[0] >= x3 else PUMP
             if wants != direction:
                 direction = wants
-                z = self._solve(x, xi, r, direction)
+                res = self._solve(x, xi, r, direction)
         self._x_prev = x.copy()
-        if z is None:
-            warnings.warn(
-                f"{self.name}: QP failed at x = {x.tolist()}; holding the actuator (u_c = x3)",
-                RuntimeWarning, stacklevel=3,
-            )
+        if not res.ok:
             self._u_prev = x3
-            return x3
-        u_c = self._u_prev + z[0]
-        if abs(u_c - x3) < self.min_move:
+            return self.solver_failed(f"QP failed ({res.status}) at x = {x.tolist()}", x)
+        u_c = self._u_prev + res.z[0]
+        if abs(u_c - x3) < self.options.min_move:
             u_c = x3
         self._direction = VALVE if u_c >= x3 else PUMP
         self._u_prev = u_c
         return u_c
 
 
-@register_controller("mpc")
-def _make_mpc(params: DrifterParams, **options: float) -> ConventionalMPC:
-    ctrl = ConventionalMPC(params, **{**MPC_DEFAULTS, **options}, switched=True)
-    ctrl.name = "mpc"
-    return ctrl
-
-
 @register_controller("mpc-conservative")
-def _make_mpc_conservative(params: DrifterParams, **options: float) -> ConventionalMPC:
-    ctrl = ConventionalMPC(params, **{**MPC_CONSERVATIVE_DEFAULTS, **options}, switched=False)
-    ctrl.name = "mpc-conservative"
-    return ctrl
+class ConservativeMPC(ConventionalMPC):
+    """Conventional MPC predicting with the smaller-gain (valve) submodel always (method 2).
+
+    Options: :class:`ConservativeMPCOptions`.
+    """
+
+    name = "mpc-conservative"
+    Options = ConservativeMPCOptions
+    switched = False

@@ -17,24 +17,22 @@ Solvers: CasADi + IPOPT (default; the NLP is built once per horizon and solved w
 parameters) or SciPy SLSQP. Both start from the all-idle point (case c), which is
 feasible (SLSQP from a point a hair's breadth along the valve branch: at the all-idle
 point the equality's gradient vanishes and SLSQP's subproblem is singular).
-:func:`compute_time_comparison` times both on the states of one MCCMPC run.
+:func:`drifter.experiments.compute_time.compute_time_comparison` times both on the states
+of one MCCMPC run.
 """
 
 from __future__ import annotations
 
 import math
-import sys
-import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from drifter.controllers.incremental import cumulative_matrix
-from drifter.controllers.mccmpc import MCCMPC, StepProblem
-from drifter.params import DrifterParams
+from drifter.controllers.mccmpc import StepProblem
 
-__all__ = ["ComplementarityNLP", "NLPSolution", "compute_time_comparison"]
+__all__ = ["ComplementarityNLP", "NLPSolution"]
 
 
 @dataclass(frozen=True)
@@ -179,73 +177,3 @@ class ComplementarityNLP:
             and np.all(Lz >= pc["lbg"][:-1] - tol) and np.all(Lz <= pc["ubg"][:-1] + tol)
             and abs(s_v * s_p) <= tol * max(1.0, abs(s_v) + abs(s_p))
         )
-
-
-def compute_time_comparison(
-    setpoint: float = 10.0,
-    duration: float = 120.0,
-    params: DrifterParams | None = None,
-    method: str = "ipopt",
-    controller_options: dict[str, Any] | None = None,
-    progress: bool = False,
-) -> dict[str, Any]:
-    """Per-step compute time of MCCMPC (three QPs) and of the NLP on the same states.
-
-    MCCMPC drives the exact plant from rest at the surface to ``setpoint``; every step
-    is timed (problem build + three cases) and its state and controller memory are
-    recorded. Then, for each recorded step, the NLP solves the same
-    :class:`StepProblem`, rebuilt from the same state and memory, timed the same way
-    (problem build + solve). The two are timed in separate passes over the same steps
-    so that neither solver's leftovers (caches, BLAS threads spinning after IPOPT) land
-    in the other's timings.
-
-    Returns
-    -------
-    dict
-        ``t`` (s, sample times), ``mccmpc_s`` and ``nlp_s`` (per-step seconds),
-        ``cost_qp``, ``cost_nlp`` (m^2), ``nlp_ok`` (bool array), and the summary
-        ``mccmpc_median_s``, ``mccmpc_p99_s``, ``nlp_median_s``, ``nlp_p99_s``,
-        ``ratio_median`` (NLP / MCCMPC median), ``method``.
-    """
-    from drifter.plant import Plant
-
-    params = params or DrifterParams()
-    ctrl = MCCMPC(params, **(controller_options or {}))
-    nlp = ComplementarityNLP(ctrl.Nc, method)
-    plant = Plant(params)
-    x = np.zeros(3)
-    n = int(round(duration / ctrl.dt))
-    out = {k: np.zeros(n) for k in ("t", "mccmpc_s", "nlp_s", "cost_qp", "cost_nlp")}
-    out["nlp_ok"] = np.zeros(n, dtype=bool)
-    # One untimed call of each first: caches, lazy imports and CasADi's first-call setup.
-    nlp.solve(ctrl.problem(x, setpoint))
-    ctrl.solve(ctrl.problem(x, setpoint))
-    steps = []
-    for k in range(n):
-        memory = ctrl.memory()
-        t0 = time.perf_counter()
-        sol = ctrl.solve(ctrl.problem(x, setpoint))
-        t1 = time.perf_counter()
-        steps.append((x, memory))
-        ctrl.commit(x, sol)
-        out["t"][k] = k * ctrl.dt
-        out["mccmpc_s"][k] = t1 - t0
-        out["cost_qp"][k] = min(sol.costs.values())
-        x = plant.step(x, sol.u_c, ctrl.dt)
-    for k, (x, memory) in enumerate(steps):
-        ctrl.restore(memory)
-        t0 = time.perf_counter()
-        nsol = nlp.solve(ctrl.problem(x, setpoint))
-        t1 = time.perf_counter()
-        out["nlp_s"][k] = t1 - t0
-        out["cost_nlp"][k], out["nlp_ok"][k] = nsol.cost, nsol.ok
-        if progress and k % 10 == 0:
-            print(f"\r  NLP on step {k}/{n}", end="", file=sys.stderr, flush=True)
-    if progress:
-        print(file=sys.stderr)
-    for name in ("mccmpc", "nlp"):
-        out[f"{name}_median_s"] = float(np.median(out[f"{name}_s"]))
-        out[f"{name}_p99_s"] = float(np.percentile(out[f"{name}_s"], 99))
-    out["ratio_median"] = out["nlp_median_s"] / out["mccmpc_median_s"]
-    out["method"] = method
-    return out

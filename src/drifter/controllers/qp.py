@@ -1,10 +1,23 @@
-"""Small dense QP backends behind one call (the qpsolvers pattern).
+"""The one boundary between drifter and QP solvers: a small dense QP, solved and warm-started.
 
-    minimize 0.5 z' H z + f' z   subject to   lb <= A z <= ub
+    minimize 0.5 z' H z + f' z   subject to   lower <= [z; A z] <= upper
 
-DAQP is the default (fast dual active-set for small dense problems). quadprog and
-proxsuite, when installed, serve as cross-checks. Each backend is a small adapter
-registered only if its package imports.
+The first ``n`` entries of ``lower``/``upper`` bound the variables themselves, the rest
+the rows of ``A`` (DAQP's layout). A missing side is ``-inf`` / ``inf``
+(:data:`INFINITY`); rows with ``lower == upper`` are equalities.
+
+:class:`DenseQP` is built once per controller (one per problem of a step) and solved
+every step with new data; it warm-starts each solve from the previous multipliers (or
+from ones the caller shifted) and reports every way a solve can fail the same way:
+``QPResult.ok`` false with a status, for an exception in the solver, an infeasible
+problem, an iteration limit, or a "solved" answer that is not finite. After a failure
+the warm start is dropped. What a controller then does is its failure policy
+(:meth:`drifter.controllers.base.Controller.solver_failed`).
+
+Backends are small adapters in a registry (the qpsolvers pattern): DAQP, the default,
+a dual active-set method for small dense problems; quadprog and proxsuite, registered
+when installed, serve as cross-checks. :func:`register_backend` adds one (also how the
+tests inject faults).
 """
 
 from __future__ import annotations
@@ -14,40 +27,152 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["QPSolution", "available_solvers", "solve_qp"]
+__all__ = [
+    "INFINITY",
+    "Backend",
+    "DenseQP",
+    "QPResult",
+    "available_solvers",
+    "register_backend",
+    "solve_qp",
+]
+
+INFINITY = np.inf
+# DAQP's own infinity: a bound at or beyond it is no bound.
+_DAQP_INF = 1e30
 
 
 @dataclass(frozen=True)
-class QPSolution:
-    """Solution of one QP.
+class QPResult:
+    """One solve.
 
     Attributes
     ----------
     z : ndarray or None
         Minimizer, shape (n,); ``None`` when ``ok`` is false.
-    cost : float
-        ``0.5 z'Hz + f'z`` at ``z`` (``inf`` when not solved).
     ok : bool
-        The solver reports an optimal solution.
+        An optimum was found and is finite.
     status : str
-        Solver's own status, for messages.
+        The solver's status, or what went wrong.
+    duals : ndarray or None
+        Multipliers of the bounds and rows (for a warm start), when the backend gives them.
     """
 
     z: np.ndarray | None
-    cost: float
     ok: bool
     status: str
+    duals: np.ndarray | None = None
+
+    def cost(self, H: np.ndarray, f: np.ndarray) -> float:
+        """``0.5 z'Hz + f'z`` at the solution (``inf`` when not solved)."""
+        return float(0.5 * self.z @ H @ self.z + f @ self.z) if self.ok else float("inf")
 
 
-Backend = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], QPSolution]
+# A backend: (H, f, A, lower, upper, dual_start) -> QPResult; it may raise.
+Backend = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None],
+                   QPResult]
 _BACKENDS: dict[str, Backend] = {}
 
 
-def _solution(z: np.ndarray | None, H: np.ndarray, f: np.ndarray, ok: bool, status: str) -> QPSolution:
-    if not ok or z is None or not np.all(np.isfinite(z)):
-        return QPSolution(None, float("inf"), False, status)
-    return QPSolution(z, float(0.5 * z @ H @ z + f @ z), True, status)
+def register_backend(name: str, backend: Backend) -> None:
+    """Make ``backend`` available as ``solver=name`` (replaces one of that name)."""
+    _BACKENDS[name] = backend
 
+
+def available_solvers() -> list[str]:
+    """Names of the QP backends available on this machine."""
+    return sorted(_BACKENDS)
+
+
+class DenseQP:
+    """A dense QP of fixed size, solved repeatedly with new data, warm-started.
+
+    Parameters
+    ----------
+    n : int
+        Number of variables.
+    solver : str
+        A name of :func:`available_solvers` (default DAQP).
+    warm_start : bool
+        Start each solve from the previous solve's multipliers.
+    """
+
+    def __init__(self, n: int, solver: str = "daqp", warm_start: bool = True) -> None:
+        if solver not in _BACKENDS:
+            raise ValueError(f"unknown QP solver {solver!r}; available: {available_solvers()}")
+        self.n = int(n)
+        self.solver = solver
+        self.warm_start = warm_start
+        self.duals: np.ndarray | None = None
+        self._no_rows = np.zeros((0, self.n))
+
+    def drop_warm_start(self) -> None:
+        """The next solve starts cold."""
+        self.duals = None
+
+    def solve(self, H: np.ndarray, f: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+              A: np.ndarray | None = None, dual_start: np.ndarray | None = None) -> QPResult:
+        """Solve with this data; never raises for a solver failure (``ok`` is then false).
+
+        Parameters
+        ----------
+        H : ndarray, shape (n, n)
+            Symmetric positive definite Hessian.
+        f : ndarray, shape (n,)
+        lower, upper : ndarray, shape (n + m,)
+            Bounds of the variables, then of the ``m`` rows of ``A``.
+        A : ndarray, shape (m, n), optional
+            Constraint rows (none by default).
+        dual_start : ndarray, shape (n + m,), optional
+            Multipliers to start from instead of the previous ones (e.g. shifted by one
+            sample); ignored when ``warm_start`` is off.
+        """
+        A = self._no_rows if A is None else A
+        if np.any(lower > upper):
+            return self._failed("infeasible bounds (lower > upper)")
+        start = None
+        if self.warm_start:
+            start = dual_start if dual_start is not None else self.duals
+            if start is not None and (start.shape != lower.shape or not np.all(np.isfinite(start))):
+                start = None
+        try:
+            result = _BACKENDS[self.solver](H, f, A, lower, upper, start)
+        except Exception as exc:  # noqa: BLE001 - every solver failure takes one path
+            return self._failed(f"{self.solver} raised {type(exc).__name__}: {exc}")
+        if not result.ok:
+            return self._failed(result.status)
+        if result.z is None or not np.all(np.isfinite(result.z)):
+            return self._failed(f"{self.solver} reported {result.status} with a non-finite solution")
+        self.duals = result.duals if self.warm_start else None
+        return result
+
+    def _failed(self, status: str) -> QPResult:
+        self.duals = None
+        return QPResult(None, False, status)
+
+
+def solve_qp(H: np.ndarray, f: np.ndarray, A: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+             solver: str = "daqp") -> QPResult:
+    """One cold solve of ``min 0.5 z'Hz + f'z  s.t.  lb <= A z <= ub`` (general rows only).
+
+    Parameters
+    ----------
+    H : ndarray, shape (n, n)
+    f : ndarray, shape (n,)
+    A : ndarray, shape (m, n)
+    lb, ub : ndarray, shape (m,)
+    solver : str
+        One of :func:`available_solvers`.
+    """
+    H = np.ascontiguousarray(H, dtype=float)
+    n = H.shape[0]
+    free = np.full(n, INFINITY)
+    qp = DenseQP(n, solver, warm_start=False)
+    return qp.solve(H, np.asarray(f, dtype=float), np.concatenate([-free, lb]), np.concatenate([free, ub]),
+                    np.ascontiguousarray(np.atleast_2d(A), dtype=float))
+
+
+# -- backends ------------------------------------------------------------------------------
 
 try:
     import daqp
@@ -55,94 +180,55 @@ try:
     _DAQP_STATUS = {1: "optimal", 2: "soft optimal", -1: "infeasible", -2: "cycling",
                     -3: "unbounded", -4: "iteration limit", -5: "nonconvex", -6: "overdetermined"}
 
-    def _solve_daqp(H, f, A, lb, ub):
-        sense = np.zeros(len(lb), dtype=np.int32)
-        sense[lb == ub] = 5  # equality rows
-        z, _, flag, _ = daqp.solve(H, f, A, ub, lb, sense)
-        return _solution(np.asarray(z), H, f, flag in (1, 2), _DAQP_STATUS.get(flag, str(flag)))
+    def _solve_daqp(H, f, A, lower, upper, dual_start):  # noqa: ANN001, ANN202 - the hot path
+        lower = np.maximum(lower, -_DAQP_INF)
+        upper = np.minimum(upper, _DAQP_INF)
+        sense = np.zeros(lower.size, dtype=np.int32)
+        sense[lower == upper] = 5  # equality rows
+        kwargs = {} if dual_start is None else {"dual_start": dual_start}
+        z, _, flag, info = daqp.solve(H, f, A, upper, lower, sense, **kwargs)
+        status = _DAQP_STATUS.get(flag, f"exit flag {flag}")
+        return QPResult(np.asarray(z), flag in (1, 2), status, np.asarray(info["lam"]))
 
-    _BACKENDS["daqp"] = _solve_daqp
+    register_backend("daqp", _solve_daqp)
 except ImportError:  # pragma: no cover - daqp is a declared dependency
     pass
 
 try:
     import quadprog
 
-    def _solve_quadprog(H, f, A, lb, ub):
+    def _solve_quadprog(H, f, A, lower, upper, dual_start):  # noqa: ANN001, ANN202, ARG001
         # quadprog: min 0.5 z'Gz - a'z  s.t. C'z >= b, the first meq rows equalities.
-        eq = lb == ub
-        lo = np.isfinite(lb) & ~eq
-        hi = np.isfinite(ub) & ~eq
-        C = np.vstack([A[eq], A[lo], -A[hi]])
-        b = np.concatenate([lb[eq], lb[lo], -ub[hi]])
+        rows = np.vstack([np.eye(H.shape[0]), A])
+        eq = lower == upper
+        lo = np.isfinite(lower) & ~eq
+        hi = np.isfinite(upper) & ~eq
+        C = np.vstack([rows[eq], rows[lo], -rows[hi]])
+        b = np.concatenate([lower[eq], lower[lo], -upper[hi]])
         try:
             z = quadprog.solve_qp(H, -f, C.T, b, int(eq.sum()))[0]
         except ValueError as exc:
-            return _solution(None, H, f, False, str(exc))
-        return _solution(z, H, f, True, "optimal")
+            return QPResult(None, False, str(exc))
+        return QPResult(np.asarray(z), True, "optimal")
 
-    _BACKENDS["quadprog"] = _solve_quadprog
+    register_backend("quadprog", _solve_quadprog)
 except ImportError:
     pass
 
 try:
     import proxsuite
 
-    def _solve_proxsuite(H, f, A, lb, ub):
-        n = len(f)
-        eq = lb == ub
+    def _solve_proxsuite(H, f, A, lower, upper, dual_start):  # noqa: ANN001, ANN202, ARG001
+        n = H.shape[0]
+        rows = np.vstack([np.eye(n), A])
+        eq = lower == upper
         res = proxsuite.proxqp.dense.solve(
-            H, f, A[eq] if eq.any() else None, lb[eq] if eq.any() else None,
-            A[~eq], lb[~eq], ub[~eq], eps_abs=1e-10, eps_rel=0.0,
+            H, f, rows[eq] if eq.any() else None, lower[eq] if eq.any() else None,
+            rows[~eq], lower[~eq], upper[~eq], eps_abs=1e-10, eps_rel=0.0,
         )
         ok = res.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-        return _solution(np.asarray(res.x).reshape(n), H, f, ok, str(res.info.status))
+        return QPResult(np.asarray(res.x).reshape(n), ok, str(res.info.status))
 
-    _BACKENDS["proxsuite"] = _solve_proxsuite
+    register_backend("proxsuite", _solve_proxsuite)
 except ImportError:
     pass
-
-
-def available_solvers() -> list[str]:
-    """Names of the QP backends that imported on this machine."""
-    return sorted(_BACKENDS)
-
-
-def solve_qp(
-    H: np.ndarray,
-    f: np.ndarray,
-    A: np.ndarray,
-    lb: np.ndarray,
-    ub: np.ndarray,
-    solver: str = "daqp",
-) -> QPSolution:
-    """Solve ``min 0.5 z'Hz + f'z  s.t.  lb <= A z <= ub`` (rows with ``lb == ub`` are equalities).
-
-    Parameters
-    ----------
-    H : ndarray, shape (n, n)
-        Symmetric positive definite Hessian.
-    f : ndarray, shape (n,)
-    A : ndarray, shape (m, n)
-    lb, ub : ndarray, shape (m,)
-        Bounds; ``-inf`` / ``inf`` for a missing side.
-    solver : str
-        One of :func:`available_solvers`.
-
-    Returns
-    -------
-    QPSolution
-        ``ok`` is false for an infeasible or failed problem; it never raises for that.
-    """
-    try:
-        backend = _BACKENDS[solver]
-    except KeyError:
-        raise ValueError(f"unknown QP solver {solver!r}; available: {available_solvers()}") from None
-    H = np.ascontiguousarray(H, dtype=float)
-    f = np.ascontiguousarray(f, dtype=float)
-    A = np.ascontiguousarray(np.atleast_2d(A), dtype=float)
-    lb = np.ascontiguousarray(lb, dtype=float)
-    ub = np.ascontiguousarray(ub, dtype=float)
-    if np.any(lb > ub):
-        return QPSolution(None, float("inf"), False, "infeasible bounds (lb > ub)")
-    return backend(H, f, A, lb, ub)

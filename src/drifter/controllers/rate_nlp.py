@@ -20,22 +20,23 @@ It exists to show what the QP version gives away: run both side by side
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from drifter.controllers.base import register_controller
-from drifter.controllers.rate_mpc import RateMPC
+from drifter.controllers.rate_mpc import RateMPC, RateMPCOptions
 from drifter.params import DrifterParams
+from drifter.physics import acceleration, valve_rate
 
-__all__ = ["RateNLP"]
+__all__ = ["RateNLP", "RateNLPOptions"]
 
 _EPS_ABS = 1e-3  # smoothing of |w| [unit/s]
 
 
 def _mechanics(p: DrifterParams):
     def rhs(v: ca.SX, u: ca.SX) -> ca.SX:
-        return (p.k_uF * u - p.k * v * ca.fabs(v)) / p.m
+        return acceleration(v, u, p.m, p.k, p.k_uF)
 
     return rhs
 
@@ -69,7 +70,7 @@ def _build_solver(params: DrifterParams, grid: tuple[float, ...], dt: float, q: 
     x0, r, direction, allow = P[0:3], P[3], P[4], P[5]
 
     def f_valve(d):
-        return p.k_pq * ca.sqrt(ca.fmax(p.k_dp * ca.fmax(d, 0.0) + p.dp0, 1e-9))
+        return valve_rate(ca.fmax(d, 0.0), p.k_pq, p.k_dp, p.dp0, floor=1e-9)
 
     g, lbg, ubg = [], [], []
     cost = 0
@@ -115,39 +116,53 @@ def _build_solver(params: DrifterParams, grid: tuple[float, ...], dt: float, q: 
     return solver, np.array(lbg, dtype=float), np.array(ubg, dtype=float)
 
 
-@register_controller("rate-nlp")
+@dataclass(frozen=True)
+class RateNLPOptions(RateMPCOptions):
+    """Options of :class:`RateNLP`: those of :class:`~drifter.controllers.rate_mpc.RateMPCOptions`.
+
+    ``cold_iterations`` is unused (IPOPT iterates to convergence) and ``adapt`` defaults
+    to False and is not used: the reference solves the nominal problem exactly.
+    """
+
+    adapt: bool = False
+
+
 class RateNLP(RateMPC):
     """Nonlinear reference of ``rate-mpc``: the same MPC problem solved by IPOPT each step.
 
-    Options are those of :class:`drifter.controllers.rate_mpc.RateMPC` (``cold_iterations``
-    is unused: IPOPT iterates to convergence; ``adapt`` defaults to False and is not
-    used by the NLP, whose model is fixed).
+    Options: :class:`RateNLPOptions`. A step whose IPOPT solve does not report success
+    holds the actuator under the failure policy
+    (:meth:`drifter.controllers.base.Controller.solver_failed`); its answer is never applied.
     """
 
     name = "rate-nlp"
+    Options = RateNLPOptions
 
-    def __init__(self, params: DrifterParams, **options: float) -> None:
-        # Fixed model: the reference solves the nominal problem exactly (no estimator).
-        options.setdefault("adapt", False)
-        super().__init__(params, **options)
+    def _setup(self) -> None:
+        super()._setup()
+        o, params = self.options, self.params
         self._solver, self._lbg, self._ubg = _build_solver(
-            params, tuple(float(h) for h in self._h_grid), self.dt, self.q, self.q_terminal,
-            self.rho, self.rho_slack, self.v_scale, self.u_scale)
+            params, tuple(float(h) for h in self._h_grid), self.dt, o.q, o.q_terminal,
+            o.rho, o.rho_slack, o.v_scale, o.u_scale)
         n = self.n
         self._lbx = np.concatenate([np.full(n, -params.k_p), np.full(3 * n, -np.inf), [0.0]])
         self._ubx = np.concatenate([np.full(n, np.inf), np.full(3 * n, np.inf), [np.inf]])
 
-    def reset(self) -> None:
-        super().reset()
+    def _reset(self) -> None:
+        super()._reset()
         self._z: np.ndarray | None = None
         self._lam_g: np.ndarray | None = None
         self._lam_x: np.ndarray | None = None
 
-    def plan(self, x: np.ndarray, r: float) -> np.ndarray:
-        """Solve the NLP from the measured state; return the planned rates (N,) [unit/s]."""
+    def _drop_warm_start(self) -> None:
+        super()._drop_warm_start()
+        self._z = self._lam_g = self._lam_x = None
+
+    def plan(self, x: np.ndarray, r: float) -> np.ndarray | None:
+        """Solve the NLP from the measured state; the planned rates (N,) [unit/s], ``None`` if it failed."""
         n = self.n
         x = np.asarray(x, dtype=float)
-        allow = self.overshoot_allow * self._step_size
+        allow = self.options.overshoot_allow * self._step_size
         par = np.concatenate([x, [r, self._dir, allow]])
         kwargs = {}
         if self._z is None:
@@ -162,6 +177,10 @@ class RateNLP(RateMPC):
                            ubg=self._ubg, **kwargs)
         stats = self._solver.stats()
         z = np.asarray(sol["x"]).ravel()
+        self.last_info = {"status": str(stats.get("return_status", "unknown")),
+                          "iterations": float(stats.get("iter_count", -1)), "slack": float(z[-1])}
+        if not (stats["success"] and np.all(np.isfinite(z))):
+            return None
         self._z = z
         self._lam_g = np.asarray(sol["lam_g"]).ravel()
         self._lam_x = np.asarray(sol["lam_x"]).ravel()
@@ -171,8 +190,6 @@ class RateNLP(RateMPC):
         w = np.clip(w, -self.params.k_p, None)
         w[0] = min(w[0], hi)
         self._w = w
-        self.last_info = {"success": float(stats["success"]), "iterations":
-                          float(stats.get("iter_count", -1)), "slack": float(z[-1])}
         return w
 
     def _shifted(self, z: np.ndarray) -> np.ndarray:

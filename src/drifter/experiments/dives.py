@@ -6,17 +6,17 @@ One function runs a dive; one runs the table of dives over controllers and setpo
 
 from __future__ import annotations
 
-import os
-import sys
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
 from drifter.controllers import make_controller
 from drifter.metrics import summarize
+from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
-from drifter.simulate import Result, simulate
+from drifter.progress import Progress
+from drifter.result import Result
+from drifter.simulate import simulate
 
 __all__ = ["DiveProtocol", "dive", "dive_table", "run_dives", "with_paper"]
 
@@ -70,7 +70,7 @@ def run_dives(
     protocol: DiveProtocol = DiveProtocol(),
     options: dict[str, dict[str, Any]] | None = None,
     workers: int | None = None,
-    progress: bool = True,
+    progress: Progress | None = None,
 ) -> list[tuple[dict[str, Any], Result]]:
     """Every (controller, setpoint) dive in input order, on all cores: (metrics row, Result) pairs.
 
@@ -79,30 +79,12 @@ def run_dives(
     params = params or DrifterParams()
     options = options or {}
     jobs = [(c, float(r), params, protocol, options.get(c)) for c in controllers for r in setpoints]
-    workers = workers or min(len(jobs), os.cpu_count() or 1)
-    if workers <= 1:
-        return _collect(map(_dive_job, jobs), len(jobs), progress)
-    with ProcessPoolExecutor(workers) as pool:
-        return _collect(pool.map(_dive_job, jobs), len(jobs), progress)
+    return map_jobs(_dive_job, jobs, workers, progress, "dives")
 
 
 def dive_table(*args: Any, **kwargs: Any) -> list[dict[str, Any]]:
     """Metrics rows of :func:`run_dives` (same arguments), without the time series."""
     return [row for row, _ in run_dives(*args, **kwargs)]
-
-
-def _collect(iterator: Any, total: int, progress: bool) -> list[tuple[dict[str, Any], Result]]:
-    done = []
-    for row, result in iterator:
-        done.append((row, result))
-        if progress:
-            print(
-                f"\r  dives {len(done)}/{total} ({row['controller']}, r = {row['r_m']:g} m)   ",
-                end="", file=sys.stderr, flush=True,
-            )
-    if progress:
-        print(file=sys.stderr)
-    return done
 
 
 def with_paper(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:

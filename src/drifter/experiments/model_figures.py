@@ -19,22 +19,23 @@ slowly than with the step; we plot what the model does.
 
 from __future__ import annotations
 
-import argparse
 import csv
+import io
 import math
-import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from drifter.io import atomic_write
 from drifter.model import sigmoid
 from drifter.params import DrifterParams
 from drifter.plant import make_plant
+from drifter.progress import Progress, report
+from drifter.report import save_figure
 
 __all__ = [
     "SIGNALS",
-    "add_cli",
     "make_model_figures",
     "open_loop_responses",
     "save_fig4",
@@ -74,6 +75,7 @@ def open_loop_responses(
     depth0: float = 10.0,
     params: DrifterParams | None = None,
     ks: float = 100.0,
+    progress: Progress | None = None,
 ) -> dict[tuple[str, str], dict[str, np.ndarray]]:
     """Open-loop responses to each input signal, per plant (Fig. 5).
 
@@ -86,11 +88,12 @@ def open_loop_responses(
     n = int(round(duration / dt))
     t = np.arange(n + 1) * dt
     out: dict[tuple[str, str], dict[str, np.ndarray]] = {}
+    total = len(plants) * len(signals)
     for plant_name in plants:
         options = {"ks": ks} if plant_name == "sigmoid" else {}
         plant = make_plant(plant_name, params, **options)
         for signal_name, signal in signals.items():
-            print(f"  fig5: {plant_name:8s} {signal_name}", file=sys.stderr, flush=True)
+            report(progress, "Fig. 5 responses", len(out), total)
             states = np.empty((n + 1, 3))
             u_c = np.full(n + 1, np.nan)
             x = np.array([depth0, 0.0, 0.0])
@@ -106,14 +109,12 @@ def open_loop_responses(
                 "velocity": states[:, 1],
                 "actuator": states[:, 2],
             }
+    report(progress, "Fig. 5 responses", total, total)
     return out
 
 
 def save_fig4(out_dir: Path) -> list[Path]:
     """Write ``fig4_sigmoid.png`` and ``.csv``; return their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     curves = sigmoid_curves()
@@ -130,21 +131,15 @@ def save_fig4(out_dir: Path) -> list[Path]:
     ax.set_title("Fig. 4: S(x) = 2 / (1 + exp(-k_s x)) - 1 vs sgn(x)")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize="small")
-    png_path = out_dir / "fig4_sigmoid.png"
     fig.tight_layout()
-    fig.savefig(png_path, dpi=120)
-    plt.close(fig)
-    return [png_path, csv_path]
+    return [save_figure(fig, out_dir / "fig4_sigmoid.png", dpi=120), csv_path]
 
 
-def save_fig5(out_dir: Path, **options: float) -> list[Path]:
+def save_fig5(out_dir: Path, progress: Progress | None = None, **options: float) -> list[Path]:
     """Write ``fig5_sgn_vs_sigmoid.png`` and ``.csv`` (options go to :func:`open_loop_responses`)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    responses = open_loop_responses(**options)
+    responses = open_loop_responses(progress=progress, **options)
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path = out_dir / "fig5_sgn_vs_sigmoid.csv"
     _write_responses(csv_path, responses)
@@ -177,44 +172,30 @@ def save_fig5(out_dir: Path, **options: float) -> list[Path]:
     axes[1, 0].legend(fontsize="small", loc="lower right")
     fig.suptitle("Fig. 5: open-loop response from d = 10 m, sgn (eq. 8) vs sigmoid (eq. 15)")
     fig.tight_layout()
-    png_path = out_dir / "fig5_sgn_vs_sigmoid.png"
-    fig.savefig(png_path, dpi=110)
-    plt.close(fig)
-    return [png_path, csv_path]
+    return [save_figure(fig, out_dir / "fig5_sgn_vs_sigmoid.png"), csv_path]
 
 
-def make_model_figures(out_dir: Path) -> list[Path]:
+def make_model_figures(out_dir: Path, params: DrifterParams | None = None,
+                       progress: Progress | None = None) -> list[Path]:
     """Fig. 4 and Fig. 5 with their CSV data into ``out_dir``; returns the files written."""
     out_dir = Path(out_dir)
-    return save_fig4(out_dir) + save_fig5(out_dir)
+    return save_fig4(out_dir) + save_fig5(out_dir, progress=progress, params=params)
 
 
 def _write_columns(path: Path, columns: dict[str, np.ndarray]) -> None:
-    with open(path, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(list(columns))
-        writer.writerows(zip(*(map(repr, map(float, c)) for c in columns.values()), strict=True))
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(list(columns))
+    writer.writerows(zip(*(map(repr, map(float, c)) for c in columns.values()), strict=True))
+    atomic_write(path, buffer.getvalue())
 
 
 def _write_responses(path: Path, responses: dict[tuple[str, str], dict[str, np.ndarray]]) -> None:
     """Long format: one row per (signal, plant, sample)."""
-    with open(path, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(["signal", "plant", "t", "u_c", "depth", "velocity", "actuator"])
-        for (signal_name, plant_name), s in responses.items():
-            for row in zip(s["t"], s["u_c"], s["depth"], s["velocity"], s["actuator"], strict=True):
-                writer.writerow([signal_name, plant_name, *(repr(float(v)) for v in row)])
-
-
-def add_cli(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
-        "figures-model", help="paper Fig. 4 (sigmoid vs sgn) and Fig. 5 (sgn vs sigmoid plant)"
-    )
-    p.add_argument("--out", type=Path, default=Path("out/figures-model"), help="output folder")
-    p.set_defaults(func=run)
-
-
-def run(args: argparse.Namespace) -> int:
-    for path in make_model_figures(args.out):
-        print(f"wrote {path}")
-    return 0
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["signal", "plant", "t", "u_c", "depth", "velocity", "actuator"])
+    for (signal_name, plant_name), s in responses.items():
+        for row in zip(s["t"], s["u_c"], s["depth"], s["velocity"], s["actuator"], strict=True):
+            writer.writerow([signal_name, plant_name, *(repr(float(v)) for v in row)])
+    atomic_write(path, buffer.getvalue())

@@ -32,18 +32,16 @@ in the interval).
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
 
 import numpy as np
 
-from drifter.logs import DrifterLog, write_log
+from drifter.logs import DrifterLog
 from drifter.params import DrifterParams
 from drifter.plant import Plant
+from drifter.progress import Progress, report
 
-__all__ = ["run_protocol", "run_schedule", "add_cli"]
+__all__ = ["identification_check", "run_protocol", "run_schedule"]
 
 # A phase: target u_c given (t since phase start [s], state x), and "phase done" test.
 Phase = tuple[Callable[[float, np.ndarray], float], Callable[[float, np.ndarray], bool]]
@@ -136,7 +134,7 @@ def run_protocol(
     actuator_noise: float = 0.0,
     include_velocity: bool = False,
     dt: float = 1.0,
-    progress: bool = False,
+    progress: Progress | None = None,
 ) -> list[DrifterLog]:
     """Run the identification protocol on the exact plant; return the (noisy) logs.
 
@@ -167,8 +165,8 @@ def run_protocol(
         Also log the true velocity [m/s] (a real drifter does not measure it).
     dt : float
         Sample time [s].
-    progress : bool
-        Print one line per log to stderr.
+    progress : Progress, optional
+        Told of every log done.
 
     Returns
     -------
@@ -203,72 +201,16 @@ def run_protocol(
             meta={"params": p.to_dict(), "noise": noise, "seed": seed},
         )
         logs.append(log)
-        if progress:
-            print(f"  {name}: {n} samples, max depth {series['depth'].max():.1f} m",
-                  file=sys.stderr)
+        report(progress, "protocol logs", len(logs), len(plan))
     return logs
 
 
-# -- command line ---------------------------------------------------------------------------
+def identification_check(logs: Sequence[DrifterLog], truth: DrifterParams) -> tuple[list[dict], object]:
+    """Identify ``logs`` from the paper's values; rows of truth, estimate, error and 95 % CI.
 
-
-def add_cli(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "experiment",
-        help="run the identification protocol (Fig. 6 dives + flow test) and write CSV logs",
-        description=__doc__.split("\n\n")[0],
-    )
-    parser.add_argument("--out", required=True, type=Path, help="directory for the CSV logs")
-    parser.add_argument("--params", type=Path, help="TOML of the simulated drifter ([drifter])")
-    parser.add_argument("--noise", type=float, default=0.01, help="depth noise std [m] (0.01)")
-    parser.add_argument("--actuator-noise", type=float, default=0.0,
-                        help="actuator noise std [unit] (0)")
-    parser.add_argument("--seed", type=int, default=0, help="noise seed (0)")
-    parser.add_argument("--levels", type=float, nargs="+", default=[40, 80, 120, 160, 200],
-                        help="constant actuator outputs of the dives [unit]")
-    parser.add_argument("--max-depth", type=float, default=20.0, help="dive reversal depth [m]")
-    parser.add_argument("--no-flow", action="store_true", help="skip the flow test log")
-    parser.add_argument("--scale", nargs="+", default=[], metavar="NAME=FACTOR",
-                        help="multiply parameters of the simulated drifter, e.g. k=1.2 dp0=0.7")
-    parser.add_argument("--identify", action="store_true",
-                        help="identify the logs (paper values as base) and print true vs "
-                        "identified")
-    parser.set_defaults(func=run)
-
-
-def _scaled(params: DrifterParams, items: Sequence[str]) -> DrifterParams:
-    changes = {}
-    for item in items:
-        name, sep, factor = item.partition("=")
-        if not sep or not hasattr(params, name):
-            raise ValueError(f"--scale expects NAME=FACTOR with a DrifterParams name, got {item!r}")
-        changes[name] = getattr(params, name) * float(factor)
-    return params.replace(**changes)
-
-
-def run(args: argparse.Namespace) -> int:
-    params = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
-    params = _scaled(params, args.scale)
-    logs = run_protocol(params, noise=args.noise, seed=args.seed, levels=args.levels,
-                        max_depth=args.max_depth, flow_test=not args.no_flow,
-                        actuator_noise=args.actuator_noise, progress=True)
-    args.out.mkdir(parents=True, exist_ok=True)
-    stale = sorted(set(p.name for p in args.out.glob("*.csv")) - {f"{lg.name}.csv" for lg in logs})
-    if stale:
-        # A glob over the directory would mix these with the new drifter's logs.
-        print(f"note: {args.out} also holds {stale}, not from this run", file=sys.stderr)
-    for log in logs:
-        path = write_log(log, args.out / f"{log.name}.csv")
-        print(f"{path}  ({len(log)} samples)")
-    params.to_toml(args.out / "truth.toml")
-    print(f"{args.out / 'truth.toml'}  (the simulated drifter's parameters)")
-    if args.identify:
-        _print_check(logs, params)
-    return 0
-
-
-def _print_check(logs: Sequence[DrifterLog], truth: DrifterParams) -> None:
-    """Identify ``logs`` from the paper's values and print truth vs estimate."""
+    Returns the rows (one per identified parameter) and the
+    :class:`~drifter.identify.Identification`.
+    """
     import warnings
 
     from drifter.identify import identify
@@ -276,10 +218,10 @@ def _print_check(logs: Sequence[DrifterLog], truth: DrifterParams) -> None:
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
         result = identify(logs, DrifterParams())
-    print(f"{'param':6s} {'true':>11s} {'identified':>11s} {'error':>9s} {'95% CI':>26s}")
+    rows = []
     for name in ("k", "k_uF", "k_p", "k_pq", "dp0"):
         true, est = getattr(truth, name), getattr(result.params, name)
         lo, hi = result.ci.get(name, (float("nan"), float("nan")))
-        print(f"{name:6s} {true:11.5g} {est:11.5g} {est / true - 1:+9.3%} [{lo:.5g}, {hi:.5g}]")
-    print(f"depth residual RMS {result.residuals.get('depth', float('nan')):.4f} m; warnings: "
-          f"{result.warnings or 'none'}")
+        rows.append({"param": name, "true": true, "identified": est, "rel_error": est / true - 1,
+                     "ci_low": lo, "ci_high": hi})
+    return rows, result

@@ -22,13 +22,10 @@ while it runs, so other load shows up in it (the p99 above all).
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import math
-import sys
 import time
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -38,12 +35,13 @@ from drifter.controllers.base import Controller
 from drifter.limits import minimum_time
 from drifter.metrics import overshoot, settling_time
 from drifter.params import DrifterParams
-from drifter.simulate import Result, simulate
+from drifter.progress import Progress, report
+from drifter.result import Result
+from drifter.simulate import simulate
 
 __all__ = [
     "PROFILE",
     "TimedController",
-    "add_cli",
     "ascents",
     "profile_run",
     "robustness_matrix",
@@ -57,31 +55,33 @@ PROFILE: tuple[tuple[float, float], ...] = ((0.0, 1.0), (300.0, 10.0), (800.0, 1
 PROFILE_DURATION = 2100.0
 
 
-class TimedController(Controller):
-    """Wraps a controller and records the wall time of each ``step`` [s]."""
+class TimedController:
+    """Wraps a controller (a :class:`~drifter.controllers.ControllerLike` itself) and records
+    the wall time of each ``step`` [s]."""
 
     def __init__(self, inner: Controller) -> None:
         self.inner = inner
-        self.times: list[float] = []
-        super().__init__(inner.params, inner.dt)
         self.name = inner.name
+        self.params = inner.params
+        self.dt = inner.dt
+        self.times: list[float] = []
+
+    @property
+    def solver_failures(self) -> int:
+        return self.inner.solver_failures
+
+    def settings(self) -> dict[str, Any]:
+        return self.inner.settings()
 
     def reset(self) -> None:
-        if hasattr(self, "inner"):
-            self.inner.reset()
-            self.times = []
+        self.inner.reset()
+        self.times = []
 
-    def _step(self, t: float, x: np.ndarray, r: float) -> float:
+    def step(self, t: float, x: Any, r: float) -> float:
         t0 = time.perf_counter()
         u_c = self.inner.step(t, x, r)
         self.times.append(time.perf_counter() - t0)
         return u_c
-
-
-def _progress(label: str, i: int, n: int, enabled: bool) -> None:
-    if enabled:
-        end = "\n" if i == n else ""
-        print(f"\r  {label} {i}/{n}", end=end, file=sys.stderr, flush=True)
 
 
 def _dive(name: str, r: float, params: DrifterParams, truth: DrifterParams | None = None,
@@ -112,7 +112,7 @@ def settling_vs_limit(
     controller: str = "rate-mpc",
     duration: float = 300.0,
     options: dict[str, Any] | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
     timing: bool = True,
 ) -> list[dict[str, Any]]:
     """Dives from rest at the surface beside the physical limit.
@@ -145,7 +145,7 @@ def settling_vs_limit(
             "steady_p2p_m": float(tail.max() - tail.min()),
             "switches": int(np.nansum(res.switches)), **(_timing(times) if timing else {}),
         })
-        _progress(f"{controller} dives", i + 1, len(setpoints), progress)
+        report(progress, f"{controller} dives", i + 1, len(setpoints))
     return rows
 
 
@@ -154,7 +154,7 @@ def side_by_side(
     params: DrifterParams | None = None,
     duration: float = 150.0,
     repeats: int = 3,
-    progress: bool = False,
+    progress: Progress | None = None,
 ) -> list[dict[str, Any]]:
     """rate-mpc and rate-nlp on the same dives, alternately in one run.
 
@@ -185,7 +185,7 @@ def side_by_side(
             row[f"{tag}_p99_ms"] = min(1e3 * float(np.percentile(t, 99)) for _, t in results)
         row["ratio_median"] = row["nlp_median_ms"] / row["qp_median_ms"]
         rows.append(row)
-        _progress("rate-mpc vs rate-nlp", i + 1, len(setpoints), progress)
+        report(progress, "rate-mpc vs rate-nlp", i + 1, len(setpoints))
     return rows
 
 
@@ -194,7 +194,7 @@ def robustness_matrix(
     spread: float = 0.2,
     params: DrifterParams | None = None,
     duration: float = 400.0,
-    progress: bool = False,
+    progress: Progress | None = None,
     options: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """The plant's ``k, k_uF, k_p, k_pq`` each scaled by ``1 +- spread`` (16 corners).
@@ -224,7 +224,7 @@ def robustness_matrix(
             rows.append({"r_m": float(r), **{f"{k}_factor": f for k, f in factors.items()},
                          **m, "ok": bool(ok)})
             i += 1
-            _progress("robustness", i, n, progress)
+            report(progress, "robustness", i, n)
     return rows
 
 
@@ -232,7 +232,7 @@ def ascents(
     pairs: Sequence[tuple[float, float]] = ((10.0, 1.0), (5.0, 2.0), (15.0, 1.0), (10.0, 0.0)),
     params: DrifterParams | None = None,
     duration: float = 400.0,
-    progress: bool = False,
+    progress: Progress | None = None,
     timing: bool = True,
 ) -> list[dict[str, Any]]:
     """Upward steps from rest at depth ``d0`` to ``r``, beside their limit (``r > 0``).
@@ -252,7 +252,7 @@ def ascents(
         rows.append({"d0_m": float(d0), "r_m": float(r), "T_2pct_s": t_star, **m,
                      "margin_2pct_s": m["settling_2pct_s"] - t_star,
                      **(_timing(times) if timing else {})})
-        _progress("ascents", i + 1, len(pairs), progress)
+        report(progress, "ascents", i + 1, len(pairs))
     return rows
 
 
@@ -285,49 +285,3 @@ def profile_run(
         m = _step_metrics(t, y, float(r), float(y[0]))
         rows.append({"t_start_s": float(t0), "from_m": float(y[0]), "to_m": float(r), **m})
     return rows, res
-
-
-# -- command line ------------------------------------------------------------------------
-
-
-def add_cli(subparsers: argparse._SubParsersAction) -> None:
-    ap = subparsers.add_parser(
-        "rate-study", help="rate-mpc vs the physical limit, vs rate-nlp, under model error",
-        description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="3 m and 10 m only")
-    ap.add_argument("--out", type=Path, help="write every table as JSON and CSV here")
-    ap.add_argument("--params", type=Path, help="drifter TOML; default: the paper's")
-    ap.add_argument("--rate-margin", type=float, default=None,
-                    help="rate-mpc option rate_margin (default: the controller's, 0.2)")
-    ap.set_defaults(func=run)
-
-
-def run(args: argparse.Namespace) -> int:
-    from drifter.metrics import DEFINITIONS
-    from drifter.report import markdown_table, write_json, write_rows_csv
-
-    p = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
-    setpoints = (3.0, 10.0) if args.quick else tuple(float(r) for r in range(1, 11))
-    opts = {} if args.rate_margin is None else {"rate_margin": args.rate_margin}
-    t0 = time.perf_counter()
-    tables = {
-        "settling_vs_limit": settling_vs_limit(setpoints, p, options=opts, progress=True),
-        "side_by_side": side_by_side((3.0, 10.0), p, progress=True),
-        "robustness": robustness_matrix((3.0, 10.0), 0.2, p, progress=True, options=opts),
-        "ascents": ascents(params=p, progress=True),
-        "profile": profile_run(params=p)[0],
-    }
-    print(f"settling: {DEFINITIONS['settling_time']}")
-    print(f"overshoot: {DEFINITIONS['overshoot']}")
-    for name, rows in tables.items():
-        print(f"\n## {name}\n")
-        print(markdown_table(rows))
-    rob = tables["robustness"]
-    print(f"\nrobustness: {sum(r['ok'] for r in rob)}/{len(rob)} corners settle with overshoot "
-          f"<= 2 %; worst overshoot {max(r['overshoot_pct'] for r in rob):.3g} %")
-    if args.out:
-        for name, rows in tables.items():
-            write_json(args.out / f"rate_study_{name}.json", rows)
-            write_rows_csv(args.out / f"rate_study_{name}.csv", rows)
-    print(f"\nwall time {time.perf_counter() - t0:.1f} s", file=sys.stderr)
-    return 0

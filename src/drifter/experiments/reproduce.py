@@ -8,9 +8,7 @@ alone, so that nothing else loads the machine while they are timed.
 
 from __future__ import annotations
 
-import argparse
 import platform
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -18,18 +16,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomli_w
 
-from drifter import __version__
+from drifter._version import __version__
 from drifter.experiments.dives import DiveProtocol, run_dives, with_paper
 from drifter.experiments.paper import PAPER_CONTROLLERS
 from drifter.experiments.tuning import PAPER_PROCEDURE_PICKS
+from drifter.io import atomic_write, tomlable, write_json, write_rows_csv, write_toml
 from drifter.metrics import DEFINITIONS
+from drifter.parallel import cpu_count, map_jobs
 from drifter.params import DrifterParams
-from drifter.report import markdown_table, tomlable, write_json, write_rows_csv
-from drifter.simulate import Result
+from drifter.progress import Progress, report
+from drifter.report import markdown_table, save_figure
+from drifter.result import Result
 
-__all__ = ["ReproduceConfig", "add_cli", "reproduce"]
+__all__ = ["ReproduceConfig", "reproduce"]
 
 # Controllers beyond the paper, shown as extra columns.
 EXTRA_CONTROLLERS = ("rate-mpc",)
@@ -64,68 +64,48 @@ class ReproduceConfig:
         return cls(setpoints=(3.0, 10.0))
 
 
-class _Progress:
-    """One line per stage on stderr, with the elapsed wall time."""
-
-    def __init__(self, enabled: bool) -> None:
-        self.enabled = enabled
-        self.start = time.perf_counter()
-
-    def __call__(self, message: str) -> None:
-        if self.enabled:
-            print(f"[{time.perf_counter() - self.start:6.1f} s] {message}", file=sys.stderr, flush=True)
-
-
 def reproduce(
     out: str | Path,
     config: ReproduceConfig | None = None,
     params: DrifterParams | None = None,
-    progress: bool = True,
+    progress: Progress | None = None,
 ) -> Path:
     """Run the validation and write the report folder; return the path of ``report.md``."""
-    import matplotlib
-
-    matplotlib.use("Agg")  # files only, no window
     config = config or ReproduceConfig()
     params = params or DrifterParams()
     out = Path(out)
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    say = _Progress(progress)
+    start = time.perf_counter()
 
     controllers = (*PAPER_CONTROLLERS, *EXTRA_CONTROLLERS)
-    say(f"dives: {len(controllers)} controllers x {len(config.setpoints)} setpoints")
     dives = run_dives(controllers, config.setpoints, params, config.protocol,
                       options=PAPER_PROCEDURE_PICKS, workers=config.workers, progress=progress)
     rows = with_paper([row for row, _ in dives])
     results = {(row["controller"], row["r_m"]): result for row, result in dives}
 
-    say("physical limit T*(r)")
     limit_rows = _limits(config.setpoints, params, progress)
-    say("figures")
+    report(progress, "figures", 0, None)
     figure_files = _figures(figures, results, config, params)
-    say("compute time per step (measured alone)")
+    report(progress, "compute time (measured alone)", 0, None)
     compute = _compute_times(figures, params)
     figure_files["Fig. 17: compute time per step"] = [compute.pop("figure")]
 
     tables = _tables(rows, limit_rows, config)
     verdicts = _verdicts(rows, limit_rows, compute)
-    wall = time.perf_counter() - say.start
+    wall = time.perf_counter() - start
     _write_data(out, rows, limit_rows, compute, verdicts, config, params, wall)
-    report = _write_markdown(out, tables, verdicts, figure_files, compute, config, wall)
-    say(f"done: {report} (wall time {wall:.1f} s)")
-    return report
+    return _write_markdown(out, tables, verdicts, figure_files, compute, config, wall)
 
 
 # -- stages ---------------------------------------------------------------------------------
 
 
-def _limits(setpoints: Sequence[float], params: DrifterParams, progress: bool) -> list[dict[str, Any]]:
-    import os
-
+def _limits(setpoints: Sequence[float], params: DrifterParams,
+            progress: Progress | None) -> list[dict[str, Any]]:
     from drifter.limits import limit_table
 
-    return limit_table(setpoints, params, progress=progress, workers=os.cpu_count() or 1)
+    return limit_table(setpoints, params, progress=progress, workers=cpu_count())
 
 
 def _figures(
@@ -178,10 +158,7 @@ def _error_figure(folder: Path, results: dict[tuple[str, float], Result], config
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     fig.tight_layout()
-    path = folder / "fig16_errors.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, folder / "fig16_errors.png")
 
 
 def _limit_figure(
@@ -212,10 +189,7 @@ def _limit_figure(
         ax.legend(fontsize="x-small")
     axes[0, 0].set_ylabel("depth [m]")
     fig.tight_layout()
-    path = folder / "limit_vs_responses.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, folder / "limit_vs_responses.png")
 
 
 def _tuning_figure(folder: Path, params: DrifterParams) -> Path:
@@ -234,10 +208,7 @@ def _tuning_figure(folder: Path, params: DrifterParams) -> Path:
     ax.set_ylabel("depth [m]")
     ax.legend(fontsize="x-small", ncol=2)
     fig.tight_layout()
-    path = folder / "fig7_tuning.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, folder / "fig7_tuning.png")
 
 
 def _measure_alone(params: DrifterParams) -> dict[str, Any]:
@@ -247,25 +218,14 @@ def _measure_alone(params: DrifterParams) -> dict[str, Any]:
     charged to the next QP step; the thread count is read when numpy is first imported,
     hence a new (spawned) process.
     """
-    import multiprocessing
-    import os
-    from concurrent.futures import ProcessPoolExecutor
+    single = dict.fromkeys(("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"), "1")
+    return map_jobs(_timing_job, [params], workers=1, isolate=True, context="spawn", env=single)[0]
 
-    from drifter.controllers.nlp import compute_time_comparison
 
-    names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-    saved = {name: os.environ.get(name) for name in names}
-    os.environ.update(dict.fromkeys(names, "1"))
-    try:
-        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
-            return pool.submit(compute_time_comparison, params=params,
-                               controller_options=PAPER_PROCEDURE_PICKS["mccmpc"]).result()
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
+def _timing_job(params: DrifterParams) -> dict[str, Any]:
+    from drifter.experiments.compute_time import compute_time_comparison
+
+    return compute_time_comparison(params=params, controller_options=PAPER_PROCEDURE_PICKS["mccmpc"])
 
 
 def _compute_times(folder: Path, params: DrifterParams) -> dict[str, Any]:
@@ -280,9 +240,7 @@ def _compute_times(folder: Path, params: DrifterParams) -> dict[str, Any]:
     ax.set_ylabel("compute time per step [ms]")
     ax.legend()
     fig.tight_layout()
-    path = folder / "fig17_compute_time.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    path = save_figure(fig, folder / "fig17_compute_time.png")
     summary = {f"{k[:-2]}_ms": 1e3 * v for k, v in timing.items() if k.endswith(("median_s", "p99_s"))}
     return {**summary, "ratio_median": timing["ratio_median"], "method": timing["method"],
             "steps": len(timing["t"]), "figure": path}
@@ -526,11 +484,8 @@ def _write_data(
     write_json(out / "compute_time.json", {k: v for k, v in compute.items() if not k.startswith("_")})
     write_json(out / "verdicts.json", [asdict(v) for v in verdicts])
     write_json(out / "versions.json", {**_versions(), "wall_time_s": wall})
-    options = {"drifter": params.to_dict(), "reproduce": tomlable(asdict(config)),
-               "controllers": PAPER_PROCEDURE_PICKS}
-    tmp = out / "options.toml.tmp"
-    tmp.write_text(tomli_w.dumps(options))
-    tmp.replace(out / "options.toml")
+    write_toml(out / "options.toml", {"drifter": params.to_dict(), "reproduce": tomlable(asdict(config)),
+                                      "controllers": PAPER_PROCEDURE_PICKS})
 
 
 def _write_markdown(
@@ -593,28 +548,4 @@ def _write_markdown(
         lines += [f"### {title}", ""]
         lines += [f"![{path.stem}]({path.relative_to(out).as_posix()})" for path in paths]
         lines.append("")
-    report = out / "report.md"
-    tmp = out / "report.md.tmp"
-    tmp.write_text("\n".join(lines))
-    tmp.replace(report)
-    return report
-
-
-# -- command line ---------------------------------------------------------------------------
-
-
-def add_cli(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("reproduce", help="the paper's validation: Table 1, figures, verdicts")
-    p.add_argument("--out", type=Path, default=Path("report"), help="report folder (default: report/)")
-    p.add_argument("--quick", action="store_true", help="3 m and 10 m only")
-    p.add_argument("--workers", type=int, help="processes for the dives (default: all cores)")
-    p.set_defaults(func=run)
-
-
-def run(args: argparse.Namespace) -> int:
-    config = ReproduceConfig.quick() if args.quick else ReproduceConfig()
-    if args.workers:
-        config = ReproduceConfig(config.setpoints, config.figure_setpoints, config.protocol, args.workers)
-    report = reproduce(args.out, config)
-    print(f"report: {report}")
-    return 0
+    return atomic_write(out / "report.md", "\n".join(lines))

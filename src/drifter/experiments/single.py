@@ -1,47 +1,46 @@
-"""``drifter simulate``: one closed-loop run, its metrics, series and plot."""
+"""One closed-loop run of a named controller, its metrics, and the files ``drifter simulate`` writes."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
+from typing import Any
 
-from drifter.controllers import controller_names, make_controller
+from drifter.controllers import make_controller
+from drifter.io import write_json
 from drifter.metrics import DEFINITIONS, summarize
 from drifter.params import DrifterParams
-from drifter.report import format_value, save_result_plot, write_json
-from drifter.simulate import simulate
+from drifter.progress import Progress
+from drifter.report import save_result_plot
+from drifter.simulate import Result, simulate
 
-__all__ = ["add_cli", "run"]
-
-
-def add_cli(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("simulate", help="one closed-loop dive: series, metrics, plot")
-    p.add_argument("--controller", default="pid", help=f"one of: {', '.join(controller_names())}")
-    p.add_argument("--setpoint", type=float, required=True, help="depth setpoint [m]")
-    p.add_argument("--duration", type=float, default=800.0, help="simulated time [s]")
-    p.add_argument("--dt", type=float, default=1.0, help="sample time [s]")
-    p.add_argument("--plant", default="exact", help="plant variant: exact, sgn, sigmoid")
-    p.add_argument("--params", type=Path, help="drifter TOML ([drifter] table); default: the paper's")
-    p.add_argument("--window", type=float, default=200.0, help="steady-state window [s]")
-    p.add_argument("--out", type=Path, default=Path("out/simulate"), help="output folder")
-    p.set_defaults(func=run)
+__all__ = ["single_run", "write_single_run"]
 
 
-def run(args: argparse.Namespace) -> int:
-    params = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
-    controller = make_controller(args.controller, params, dt=args.dt)
-    result = simulate(
-        controller, args.setpoint, args.duration, params=params, dt=args.dt, plant=args.plant,
-        progress=True,
-    )
-    metrics = summarize(result, args.setpoint, window=args.window)
-    args.out.mkdir(parents=True, exist_ok=True)
-    stem = args.out / f"{args.controller}_r{args.setpoint:g}"
-    result.save(stem)
-    write_json(stem.with_suffix(".metrics.json"), {"metrics": metrics, "definitions": DEFINITIONS})
-    save_result_plot(result, stem.with_suffix(".png"), f"{args.controller}, r = {args.setpoint:g} m")
-    for name, value in metrics.items():
-        print(f"{name:18s} {format_value(value)}")
-    print(f"wrote {stem}.csv, .toml, .metrics.json, .png")
-    return 0
+def single_run(
+    controller: str,
+    setpoint: float,
+    duration: float,
+    params: DrifterParams | None = None,
+    dt: float = 1.0,
+    plant: str = "exact",
+    window: float = 200.0,
+    options: dict[str, Any] | None = None,
+    progress: Progress | None = None,
+) -> tuple[Result, dict[str, float]]:
+    """A dive of ``controller`` from rest at the surface to ``setpoint`` [m], and its metrics."""
+    params = params or DrifterParams()
+    ctrl = make_controller(controller, params, dt=dt, **(options or {}))
+    result = simulate(ctrl, setpoint, duration, params=params, dt=dt, plant=plant, progress=progress)
+    return result, summarize(result, setpoint, window=window)
 
+
+def write_single_run(result: Result, metrics: dict[str, float], stem: str | Path) -> list[Path]:
+    """``stem.csv`` + ``stem.toml`` (the run), ``stem.metrics.json``, ``stem.png``."""
+    stem = Path(stem)
+    files = result.save(stem)
+    files.append(write_json(stem.with_name(stem.name + ".metrics.json"),
+                            {"metrics": metrics, "definitions": DEFINITIONS}))
+    name = result.meta.get("controller", {}).get("name", "run")
+    r = float(result.setpoint[-1])
+    files.append(save_result_plot(result, stem.with_name(stem.name + ".png"), f"{name}, r = {r:g} m"))
+    return files

@@ -43,18 +43,14 @@ mpc-conservative``); tests rerun the procedures and check that they pick the def
 
 from __future__ import annotations
 
-import argparse
-import os
-import sys
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 from typing import Any
 
 from drifter.controllers import make_controller
 from drifter.metrics import summarize
+from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
-from drifter.report import markdown_table
+from drifter.progress import Progress
 from drifter.simulate import Result, simulate
 
 __all__ = [
@@ -68,9 +64,8 @@ __all__ = [
     "OVERSHOOT_OK",
     "R_GRID",
     "SWITCHES_OK",
-    "add_cli",
+    "describe",
     "mccmpc_tuning_curves",
-    "run",
     "tune_dobc",
     "tune_mccmpc",
     "tune_mpc",
@@ -124,25 +119,8 @@ def _ascent_ok(m: dict[str, float]) -> bool:
     return m["min_depth_m"] > 0.0 and m["overshoot_pct"] <= ASCENT_OVERSHOOT_OK
 
 
-def _dives(jobs: list, progress: bool) -> list[tuple[dict, Result]]:
-    workers = min(len(jobs), os.cpu_count() or 1)
-    out = []
-    iterator = map(_dive, jobs) if workers <= 1 else None
-    pool = None
-    if iterator is None:
-        pool = ProcessPoolExecutor(workers)
-        iterator = pool.map(_dive, jobs, chunksize=max(1, len(jobs) // (4 * workers)))
-    try:
-        for item in iterator:
-            out.append(item)
-            if progress:
-                print(f"\r  tuning dives {len(out)}/{len(jobs)}", end="", file=sys.stderr, flush=True)
-    finally:
-        if pool is not None:
-            pool.shutdown()
-    if progress:
-        print(file=sys.stderr)
-    return out
+def _dives(jobs: list, progress: Progress | None) -> list[tuple[dict, Result]]:
+    return map_jobs(_dive, jobs, progress=progress, task="tuning dives")
 
 
 def _row(label: str, options: dict[str, Any], ms: list[dict[str, float]],
@@ -160,7 +138,7 @@ def _row(label: str, options: dict[str, Any], ms: list[dict[str, float]],
 
 def tune_mccmpc(
     params: DrifterParams | None = None, r: float = TUNE_R, duration: float = DURATION,
-    progress: bool = True, paper: bool = False,
+    progress: Progress | None = None, paper: bool = False,
 ) -> tuple[dict[str, Any], list[dict[str, Any]], list[tuple[str, Result]]]:
     """Run the three-step procedure of Sec. IV-B.
 
@@ -233,7 +211,7 @@ def _least_settling(cands: list[dict], metrics: list[list[dict]]) -> dict:
 
 def mccmpc_tuning_curves(
     params: DrifterParams | None = None, r: float = TUNE_R, duration: float = DURATION,
-    progress: bool = True, paper: bool = False,
+    progress: Progress | None = None, paper: bool = False,
 ) -> list[tuple[str, Result]]:
     """Paper Fig. 7: the responses met along the tuning procedure, the pick last.
 
@@ -250,7 +228,7 @@ def mccmpc_tuning_curves(
 
 def tune_mpc(
     name: str = "mpc", params: DrifterParams | None = None, setpoints: Sequence[float] = (3.0, 10.0),
-    duration: float = 600.0, progress: bool = True, grid: dict[str, Sequence] | None = None,
+    duration: float = 600.0, progress: Progress | None = None, grid: dict[str, Sequence] | None = None,
     paper: bool = False,
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """Grid sweep for ``"mpc"`` or ``"mpc-conservative"``; returns (best, rows).
@@ -294,7 +272,7 @@ def tune_mpc(
 def tune_dobc(
     params: DrifterParams | None = None, setpoints: Sequence[float] = (3.0, 10.0),
     omega_c: Sequence[float] = (0.03, 0.04, 0.05, 0.06, 0.08, 0.1), omega_o: float = 0.5,
-    duration: float = 600.0, progress: bool = True,
+    duration: float = 600.0, progress: Progress | None = None,
 ) -> list[dict[str, Any]]:
     """DOBC over loop bandwidths at the design's observer bandwidth (a check).
 
@@ -315,41 +293,21 @@ def tune_dobc(
     return rows
 
 
-def add_cli(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("tune", help="Sec. IV-B MCCMPC tuning, the MPC sweep, the DOBC check")
-    p.add_argument("which", choices=("mccmpc", "mpc", "mpc-conservative", "dobc", "all"))
-    p.add_argument("--params", type=Path, help="drifter TOML; default: the paper's")
-    p.add_argument("--paper", action="store_true",
-                   help="the paper's procedure: dives only, Np in 20..30 (Table 1 in reproduce)")
-    p.set_defaults(func=run)
-
-
-def run(args: argparse.Namespace) -> int:
-    params = DrifterParams.from_toml(args.params) if args.params else DrifterParams()
-    which = ("mccmpc", "mpc", "mpc-conservative", "dobc") if args.which == "all" else (args.which,)
-    for name in which:
-        print(f"## drifter tune {name}\n")
-        if name == "mccmpc":
-            best, rows, _ = tune_mccmpc(params, paper=args.paper)
-            print(markdown_table(rows))
-            print(f"\nprocedure: Sec. IV-B on the r = {TUNE_R:g} m dive and the ascents "
-                  f"{() if args.paper else ASCENTS} (from, to) m, {DURATION:g} s runs; "
-                  "acceptable: dive overshoot <= "
-                  f"{OVERSHOOT_OK:g} % and <= {SWITCHES_OK} reversals, ascents below the "
-                  f"surface with overshoot <= {ASCENT_OVERSHOOT_OK:g} %; least mean settling; "
-                  "R per squared move of one pump-sample (k_p dt)")
-        elif name in ("mpc", "mpc-conservative"):
-            best, rows = tune_mpc(name, params, paper=args.paper)
-            print(markdown_table(rows))
-            print(f"\ngrid {PAPER_MPC_GRID if args.paper else MPC_GRID}; best: least mean 2 % "
-                  f"settling over the dives to 3, 10 m and the ascents {() if args.paper else ASCENTS} "
-                  f"with dive overshoot <= {MPC_OVERSHOOT_MAX:g} % and "
-                  f"ascents below the surface with overshoot <= {ASCENT_OVERSHOOT_OK:g} %")
-            if not args.paper and not any(row["admissible"] for row in rows):
-                print("no setting of the grid has acceptable ascents: dive criterion only")
-        else:
-            print(markdown_table(tune_dobc(params)))
-            print("\ncheck of the DOBC design (omega_o = 0.5 rad/s, omega_c = omega_o / 10)")
-            continue
-        print(f"picked: {best}\n")
-    return 0
+def describe(name: str, paper: bool, rows: Sequence[dict[str, Any]]) -> str:
+    """The procedure behind a ``drifter tune name`` table, in one paragraph."""
+    ascents = () if paper else ASCENTS
+    if name == "mccmpc":
+        return (f"procedure: Sec. IV-B on the r = {TUNE_R:g} m dive and the ascents {ascents} "
+                f"(from, to) m, {DURATION:g} s runs; acceptable: dive overshoot <= {OVERSHOOT_OK:g} % "
+                f"and <= {SWITCHES_OK} reversals, ascents below the surface with overshoot <= "
+                f"{ASCENT_OVERSHOOT_OK:g} %; least mean settling; R per squared move of one "
+                "pump-sample (k_p dt)")
+    if name == "dobc":
+        return "check of the DOBC design (omega_o = 0.5 rad/s, omega_c = omega_o / 10)"
+    text = (f"grid {PAPER_MPC_GRID if paper else MPC_GRID}; best: least mean 2 % settling over the "
+            f"dives to 3, 10 m and the ascents {ascents} with dive overshoot <= "
+            f"{MPC_OVERSHOOT_MAX:g} % and ascents below the surface with overshoot <= "
+            f"{ASCENT_OVERSHOOT_OK:g} %")
+    if not paper and not any(row["admissible"] for row in rows):
+        text += "; no setting of the grid has acceptable ascents: dive criterion only"
+    return text

@@ -1,0 +1,57 @@
+"""Pieces every subcommand shares: the help format, ``--params``, ``--set`` options, the reporter."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from drifter.params import DrifterParams
+
+__all__ = ["HelpFormatter", "add_command", "load_params", "parse_options"]
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Help texts show their defaults; descriptions keep their line breaks."""
+
+
+def add_command(subparsers: argparse._SubParsersAction, name: str, help: str,
+                description: str | None = None, params: bool = True) -> argparse.ArgumentParser:
+    """A subparser with the house help format and, unless ``params=False``, ``--params``."""
+    parser = subparsers.add_parser(name, help=help, description=description or help,
+                                   formatter_class=HelpFormatter)
+    if params:
+        parser.add_argument("--params", type=Path, default=None,
+                            help="drifter TOML with a [drifter] table (default: the paper's drifter)")
+    return parser
+
+
+def load_params(args: argparse.Namespace) -> DrifterParams:
+    """The drifter of ``--params``, or the paper's."""
+    path = getattr(args, "params", None)
+    return DrifterParams.from_toml(path) if path else DrifterParams()
+
+
+def parse_options(items: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``["mccmpc.R=0.5", "mccmpc.literal=true"]`` -> ``{"mccmpc": {"R": 0.5, "literal": True}}``."""
+    options: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        name, dot, option = key.rpartition(".")
+        if not (sep and dot and name and option):
+            raise ValueError(f"--set expects NAME.KEY=VALUE, got {item!r}")
+        options.setdefault(name, {})[option] = _value(item, text)
+    return options
+
+
+def _value(item: str, text: str) -> Any:
+    low = text.strip().lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    raise ValueError(f"--set {item!r}: value must be a number or true/false")

@@ -1,0 +1,48 @@
+"""``drifter simulate``: one closed-loop run, its metrics, series and plot."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from drifter.commands.common import add_command, load_params, parse_options
+from drifter.commands.reporter import BarReporter
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from drifter.controllers import controller_names
+
+    p = add_command(subparsers, "simulate", "one closed-loop run: series, metrics, plot")
+    p.add_argument("--controller", default="pid", help=f"one of: {', '.join(controller_names())}")
+    p.add_argument("--setpoint", type=float, required=True, help="depth setpoint [m]")
+    p.add_argument("--duration", type=float, default=800.0, help="simulated time [s]")
+    p.add_argument("--dt", type=float, default=1.0, help="sample time [s]")
+    p.add_argument("--plant", default="exact", choices=("exact", "sgn", "sigmoid"),
+                   help="plant variant")
+    p.add_argument("--window", type=float, default=200.0, help="steady-state window [s]")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="controller option, e.g. R=0.5 (repeatable)")
+    p.add_argument("--out", type=Path, default=Path("out/simulate"), help="output folder")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from drifter.experiments.single import single_run, write_single_run
+    from drifter.metrics import DEFINITIONS
+    from drifter.report import format_value
+
+    options = parse_options([f"{args.controller}.{item}" for item in args.set]).get(args.controller, {})
+    reporter = BarReporter()
+    try:
+        result, metrics = single_run(args.controller, args.setpoint, args.duration, load_params(args),
+                                     dt=args.dt, plant=args.plant, window=args.window,
+                                     options=options, progress=reporter)
+    finally:
+        reporter.close()
+    files = write_single_run(result, metrics, args.out / f"{args.controller}_r{args.setpoint:g}")
+    for name, value in metrics.items():
+        print(f"{name:18s} {format_value(value)}")
+    for key in ("settling_time", "overshoot", "steady_rmse"):
+        print(f"  {key}: {DEFINITIONS[key]}")
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0

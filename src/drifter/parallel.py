@@ -1,0 +1,98 @@
+"""Independent jobs on worker processes, in input order, ended cleanly on interruption.
+
+The one process pool every study uses. Workers ignore SIGINT, so a Ctrl-C reaches the
+parent alone, which then terminates them: no worker outlives an interrupted command and
+none prints a traceback of its own.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable, Iterable
+from typing import Any, TypeVar
+
+from drifter.progress import Progress, track
+
+__all__ = ["cpu_count", "map_jobs"]
+
+J = TypeVar("J")
+R = TypeVar("R")
+
+
+def cpu_count() -> int:
+    """Cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+def _worker_init() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def map_jobs(
+    fn: Callable[[J], R],
+    jobs: Iterable[J],
+    workers: int | None = None,
+    progress: Progress | None = None,
+    task: str = "jobs",
+    *,
+    isolate: bool = False,
+    context: str | None = None,
+    env: dict[str, str] | None = None,
+) -> list[R]:
+    """``[fn(job) for job in jobs]``, on up to ``workers`` processes (default: all cores).
+
+    Parameters
+    ----------
+    fn : callable
+        A picklable function of one job.
+    jobs : iterable
+        Its arguments; results come back in this order.
+    workers : int, optional
+        Processes; 1 runs in this process (unless ``isolate``).
+    progress : Progress, optional
+        Told of every job done, under ``task``.
+    isolate : bool
+        Run in worker processes even for one worker (a fresh interpreter with ``context
+        ="spawn"``, e.g. for timing without this process's threads).
+    context : str, optional
+        Multiprocessing start method ("fork", "spawn", ...); the platform's by default.
+    env : dict, optional
+        Environment variables the workers start with (e.g. single-threaded BLAS: a
+        spawned worker reads them before its first import).
+    """
+    jobs = list(jobs)
+    n = min(len(jobs), max(1, workers or cpu_count()))
+    if n <= 1 and not isolate:
+        return list(track(map(fn, jobs), task, progress, len(jobs)))
+    ctx = multiprocessing.get_context(context)
+    saved = _set_env(env or {})  # inherited by the workers as they start
+    try:
+        pool = ctx.Pool(max(n, 1), initializer=_worker_init)
+    finally:
+        _set_env(saved)
+    try:
+        chunk = max(1, len(jobs) // (4 * max(n, 1)))
+        results = list(track(pool.imap(fn, jobs, chunksize=chunk), task, progress, len(jobs)))
+    except BaseException:
+        pool.terminate()
+        pool.join()
+        raise
+    pool.close()
+    pool.join()
+    return results
+
+
+def _set_env(values: dict[str, Any]) -> dict[str, str | None]:
+    """Set (or, for ``None``, remove) variables; return their previous values."""
+    saved = {name: os.environ.get(name) for name in values}
+    for name, value in values.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = str(value)
+    return saved

@@ -1,0 +1,80 @@
+"""The drifter plant: the exact hybrid pump/valve reference and two paper-style variants.
+
+State ``x = [d, v, u]``: depth [m, positive down, ``d >= 0``], vertical velocity
+[m/s, positive down] and actuator output ``u`` [unit, positive sinks]. Over one
+sample of length ``dt`` the plant holds the controller's target ``u_c``::
+
+    dd/dt = v
+    dv/dt = (k_uF u - k v |v|) / m
+    du/dt = +f(d)   (valve open)  while u < u_c
+          = -k_p    (pump on)     while u > u_c
+          = 0                     once u == u_c
+
+Plants
+------
+``"exact"`` (:class:`Plant`, the reference)
+    The actuator stops exactly at its target; closed-form mechanics while it is stopped,
+    adaptive Dormand-Prince 5(4) with located events while it moves
+    (:mod:`drifter.plant.exact`).
+``"sgn"`` (:class:`SgnPlant`) and ``"sigmoid"`` (:class:`SigmoidPlant`)
+    The paper's eq. (8) with literal ``sgn`` switching (fixed-step RK4) and its smoothed
+    eq. (15) (:mod:`drifter.plant.variants`).
+
+Choices where the paper is silent (see ``docs/plant.md``)
+--------------------------------------------------------
+- ``u_c`` outside ``[u_min, u_max]`` is clamped to the end stops: the bladder cannot
+  move past them, the device runs until the stop and halts there.
+- Surface: ``d >= 0``. A drifter at ``d = 0`` with ``k_uF u <= 0`` (net force up or
+  zero) and ``v <= 0`` floats: it rests at ``d = 0, v = 0``. A rising drifter that
+  reaches ``d = 0`` stops there inelastically (``v = 0``): the hull breaches the
+  surface and the momentum is absorbed (no bounce, no flying). It leaves the surface
+  as soon as ``k_uF u > 0``: the instant the valve drives ``u`` above 0 (located
+  exactly inside the sample) or at once if ``u > 0`` already. An input state at the
+  surface with ``v < 0`` is treated as having just arrived: ``v`` is set to 0.
+- The valve rate is ``f(d)`` of :func:`drifter.physics.valve_rate`; if it is zero (``dp0 <= 0`` and a
+  shallow drifter) the valve is open but passes no oil: time counts as valve time.
+- The variants (sgn, sigmoid) enforce the surface by projection after every
+  integrator step (``d < 0`` -> ``d = 0, v = 0``), which is accurate to one step.
+"""
+
+from __future__ import annotations
+
+from drifter.params import DrifterParams
+from drifter.plant.base import IDLE, PUMP, VALVE, StepReport
+from drifter.plant.exact import Plant
+from drifter.plant.variants import SgnPlant, SigmoidPlant
+
+__all__ = [
+    "IDLE",
+    "PUMP",
+    "VALVE",
+    "Plant",
+    "SgnPlant",
+    "SigmoidPlant",
+    "StepReport",
+    "make_plant",
+    "plant_names",
+]
+
+_PLANTS: dict[str, type[Plant]] = {"exact": Plant, "sgn": SgnPlant, "sigmoid": SigmoidPlant}
+
+
+def plant_names() -> list[str]:
+    """Names accepted by :func:`make_plant`."""
+    return list(_PLANTS)
+
+
+def make_plant(name: str, params: DrifterParams | None = None, **options: float) -> Plant:
+    """A plant by name: ``"exact"`` (reference), ``"sgn"`` (eq. 8, RK4) or ``"sigmoid"`` (eq. 15).
+
+    ``options`` go to the constructor (exact: ``rtol``, ``atol``; sgn: ``h``; sigmoid:
+    ``ks``, ``rtol``, ``atol``). An unknown name or option raises ``ValueError``.
+    """
+    try:
+        cls = _PLANTS[name]
+    except KeyError:
+        raise ValueError(f"unknown plant {name!r}; known plants: {plant_names()}") from None
+    try:
+        return cls(params, **options)
+    except TypeError as exc:
+        raise ValueError(f"bad option for plant {name!r}: {exc}") from None

@@ -1,0 +1,242 @@
+"""The exact reference plant: the actuator stops exactly at its target, no chattering.
+
+Over one sample the plant holds the controller's target ``u_c``. The actuator stops
+exactly when it reaches ``u_c`` inside the sample (pump: analytically,
+``(u - u_c) / k_p``; valve: when the stop is predicted within the sample the valve
+phase is integrated with ``u`` as the independent variable, ``dt/du = 1 / f(d)``, so the
+stop is the end of the interval and the end of the sample is the located event;
+otherwise over t with the stop as the located event), so pump and valve never chatter
+and never run together. While the actuator is stopped the mechanics are solved in
+closed form (:class:`~drifter.plant.mechanics.Mechanics`); while it moves, adaptive
+Dormand-Prince 5(4) (:mod:`drifter.plant.integrator`) with every event located
+(actuator stop, velocity zero crossing, surface contact), so the right-hand side is
+smooth on every integrated piece (the drag on its branch,
+:func:`drifter.physics.drag_on_branch`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drifter.params import DrifterParams
+from drifter.physics import drag_on_branch, valve_rate
+from drifter.plant.base import IDLE, PUMP, VALVE, StepReport, start_state
+from drifter.plant.integrator import integrate
+from drifter.plant.mechanics import Mechanics
+
+__all__ = ["Plant"]
+
+# Actuator resolution [unit]: closer than this to the target counts as there, and closer
+# than this to 0 as neutral. Far below any flow sensor; it keeps the event location from
+# chasing velocity sign changes of a force at round-off level (k_uF * 1e-12 ~ 1e-14 N).
+_U_RES = 1e-12
+# Pieces per sample (events: v = 0, surface, lift-off, stop): a handful in practice.
+_MAX_PIECES = 1000
+
+
+class Plant:
+    """The exact reference plant: the actuator stops exactly at its target (no chattering).
+
+    Parameters
+    ----------
+    params : DrifterParams, optional
+        Paper values by default.
+    rtol, atol : float
+        Error tolerances of the Dormand-Prince 5(4) integrator used while the actuator
+        moves (mixed absolute/relative per component, in the state's units).
+    """
+
+    name = "exact"
+
+    def __init__(
+        self, params: DrifterParams | None = None, rtol: float = 1e-10, atol: float = 1e-10
+    ) -> None:
+        self.params = params if params is not None else DrifterParams()
+        if not (math.isfinite(rtol) and math.isfinite(atol) and rtol > 0 and atol > 0):
+            raise ValueError(f"rtol and atol must be positive finite numbers, got {rtol!r}, {atol!r}")
+        self.rtol = float(rtol)
+        self.atol = float(atol)
+        self._mech = Mechanics(self.params)
+        # Time-domain right-hand sides per (velocity sign, device), built once.
+        self._rhs_cache = {(s, mode): self._rhs_time(s, mode) for s in (1.0, -1.0) for mode in (PUMP, VALVE)}
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, params={self.params!r})"
+
+    def step(self, x: object, u_c: float, dt: float) -> np.ndarray:
+        """State after holding ``u_c`` for ``dt`` s: ``advance(x, u_c, dt).x``."""
+        return self.advance(x, u_c, dt).x
+
+    def advance(self, x: object, u_c: float, dt: float) -> StepReport:
+        """Hold the target ``u_c`` [unit] for ``dt`` [s] from state ``x`` (shape (3,)).
+
+        ``u_c`` outside the end stops is clamped to them. Raises ``ValueError`` on a
+        non-finite or ill-shaped state, negative depth, non-finite ``u_c`` or ``dt <= 0``.
+        """
+        p = self.params
+        d, v, u, uc, dt = start_state(x, u_c, dt, p)
+        if d == 0.0 and v < 0.0:
+            v = 0.0  # just arrived at the surface: the inelastic stop
+        t = 0.0
+        pump_time = valve_time = 0.0
+        u_start = u
+        mode = IDLE
+        for _ in range(_MAX_PIECES):
+            if t >= dt or u == uc:
+                break
+            mode = VALVE if uc > u else PUMP
+            if (p.k_p if mode == PUMP else p.valve_rate(d)) > 0.0:
+                # A flowing device covers a sub-resolution sliver in no time: snap to the
+                # target, or through a round-off force k_uF u (whose sign changes the event
+                # location would otherwise chase at ever smaller time steps) to neutral.
+                if abs(uc - u) <= _U_RES:
+                    u = uc
+                    break
+                if abs(u) <= _U_RES and (uc - u) * u <= 0.0:
+                    u = 0.0
+            t_new, d, v, u = self._move(d, v, u, uc, mode, dt - t)
+            if mode == VALVE:
+                valve_time += t_new
+            else:
+                pump_time += t_new
+            t += t_new
+        else:
+            raise RuntimeError(f"plant: no progress after {_MAX_PIECES} pieces from x={x!r}, u_c={u_c!r}")
+        if t < dt:
+            d, v = self._mech.advance(d, v, u, dt - t)
+        return StepReport(
+            x=np.array([d, v, u]),
+            pump_time=pump_time,
+            valve_time=valve_time,
+            travel=abs(u - u_start),
+            switches=0,
+            first_mode=mode,
+            last_mode=mode,
+        )
+
+    # -- actuator moving ------------------------------------------------------------------
+
+    def _move(
+        self, d: float, v: float, u: float, uc: float, mode: int, horizon: float
+    ) -> tuple[float, float, float, float]:
+        """One piece of the moving-actuator phase, at most ``horizon`` s.
+
+        Returns ``(elapsed, d, v, u)``; the piece ends at the actuator stop, the horizon,
+        or an event (surface contact, lift-off, velocity zero crossing) after which the
+        caller continues with a fresh piece.
+        """
+        p = self.params
+        resting = d <= 0.0 and v <= 0.0 and (u < 0.0 or (u <= 0.0 and mode == PUMP))
+        if resting:
+            return self._move_at_surface(u, uc, mode, horizon)
+        s = _drag_sign(v, u, mode)
+        if mode == PUMP:
+            # u is linear in t: the stop time is exact, the integration simply ends there.
+            t_stop = (u - uc) / p.k_p
+            span = min(t_stop, horizon)
+            events = _mechanical_events(s, 0)
+            elapsed, (d, v, u), event = self._integrate(self._rhs_cache[s, PUMP], (d, v, u), span, events)
+            if event == "end" and t_stop <= horizon:
+                u = uc
+            return elapsed, *_snap(event, d, v), u
+        if p.dp0 > 0.0 and (uc - u) <= horizon * p.valve_rate(max(d + v * horizon, 0.0)):
+            # The valve probably reaches its target within the sample: integrate over u
+            # (u' = f(d) > 0), so the stop is the end of the interval; the end of the sample
+            # becomes the event (located only if the prediction was wrong).
+            events = (("horizon", 0, horizon, 1.0, True), *_mechanical_events(s, 1))
+            span, (t, d, v), event = self._integrate(self._rhs_valve_u(s, u), (0.0, d, v), uc - u, events)
+            if event == "end":
+                return t, *_snap(event, d, v), uc
+            return (horizon if event == "horizon" else t), *_snap(event, d, v), u + span
+        events = (("stop", 2, uc, 1.0, True), *_mechanical_events(s, 0))
+        elapsed, (d, v, u_end), event = self._integrate(self._rhs_cache[s, VALVE], (d, v, u), horizon, events)
+        return elapsed, *_snap(event, d, v), (uc if event == "stop" else u_end)
+
+    def _integrate(self, rhs, y, span, events):  # noqa: ANN001, ANN202 - hot path, plain floats
+        return integrate(rhs, y, span, events, self.rtol, self.atol)
+
+    def _move_at_surface(
+        self, u: float, uc: float, mode: int, horizon: float
+    ) -> tuple[float, float, float, float]:
+        """Floating at the surface (``u <= 0``) while the actuator moves: ``u`` is linear in t."""
+        p = self.params
+        if mode == PUMP:  # more buoyancy: keeps floating
+            t_stop = (u - uc) / p.k_p
+            if t_stop <= horizon:
+                return t_stop, 0.0, 0.0, uc
+            return horizon, 0.0, 0.0, u - p.k_p * horizon
+        rate = p.valve_rate(0.0)
+        goal = min(uc, 0.0)  # lift-off at u = 0 if the target is beyond it
+        if rate <= 0.0:
+            return horizon, 0.0, 0.0, u  # valve open, no pressure difference: no flow
+        t_goal = (goal - u) / rate
+        if t_goal <= horizon:
+            return t_goal, 0.0, 0.0, goal
+        return horizon, 0.0, 0.0, u + rate * horizon
+
+    def _rhs_time(self, s: float, mode: int):  # noqa: ANN202 - internal closure factory
+        """``d(d, v, u)/dt`` on a piece with velocity sign ``s`` (``v|v| = s v^2``)."""
+        p = self.params
+        g = p.k_uF / p.m
+        c = p.k / p.m
+        if mode == PUMP:
+            kp = -p.k_p
+
+            def rhs(t: float, d: float, v: float, u: float) -> tuple[float, float, float]:
+                return v, g * u - drag_on_branch(v, c, s), kp
+        else:
+            kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
+
+            def rhs(t: float, d: float, v: float, u: float) -> tuple[float, float, float]:
+                return v, g * u - drag_on_branch(v, c, s), valve_rate(d, kpq, kdp, dp0)
+
+        return rhs
+
+    def _rhs_valve_u(self, s: float, u0: float):  # noqa: ANN202 - internal closure factory
+        """``d(t, d, v)/du`` while the valve is open: time is a state, ``u = u0 + x`` independent.
+
+        Needs ``f(d) > 0`` on the path, guaranteed when ``dp0 > 0`` (then ``f >= f(0)``).
+        """
+        p = self.params
+        g = p.k_uF / p.m
+        c = p.k / p.m
+        kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
+
+        def rhs(x: float, t: float, d: float, v: float) -> tuple[float, float, float]:
+            # A trial stage far above the surface (rejected by error control) must not
+            # leave the domain of sqrt: floor the pressure difference.
+            inv_f = 1.0 / valve_rate(d, kpq, kdp, dp0, floor=1e-12)
+            return inv_f, v * inv_f, (g * (u0 + x) - drag_on_branch(v, c, s)) * inv_f
+
+        return rhs
+
+
+def _drag_sign(v: float, u: float, mode: int) -> float:
+    """Sign of ``v`` on the coming piece: ``v``'s own, else the force's, else the actuator's direction."""
+    if v != 0.0:
+        return 1.0 if v > 0.0 else -1.0
+    if u != 0.0:
+        return 1.0 if u > 0.0 else -1.0
+    return float(mode)
+
+
+def _mechanical_events(s: float, offset: int) -> tuple[tuple[str, int, float, float, bool], ...]:
+    """Surface contact (rising pieces only: ``d`` is monotone on a piece) and ``v = 0``.
+
+    ``offset`` is the index of ``d`` in the integrated state (0 over t, 1 over u).
+    """
+    vzero = ("vzero", offset + 1, 0.0, -s, False)
+    if s < 0.0:
+        return (("surface", offset, 0.0, -1.0, False), vzero)
+    return (vzero,)
+
+
+def _snap(event: str, d: float, v: float) -> tuple[float, float]:
+    """Put the event's variable exactly on its value; depth never below 0."""
+    if event == "surface":
+        return 0.0, 0.0
+    if event == "vzero":
+        return max(d, 0.0), 0.0
+    return max(d, 0.0), v
