@@ -43,10 +43,6 @@ __all__ = [
 ]
 
 
-def _is_symbolic(x: Any) -> bool:
-    return type(x).__module__.startswith("casadi")
-
-
 def drag(v: Any, k: float) -> Any:
     """Quadratic drag ``k v |v|`` [N] (or [m/s^2] with ``k`` per unit mass), signed like ``v``."""
     return k * v * abs(v)
@@ -90,13 +86,13 @@ def valve_pressure(depth: Any, k_dp: float, dp0: float, floor: float = 0.0) -> A
     nonlinear-program solver (the rate it adds, ``k_pq sqrt(floor)``, is negligible).
     """
     q = k_dp * depth + dp0
-    if _is_symbolic(q):
-        import casadi
-
-        return casadi.fmax(q, floor)
+    if isinstance(q, float):  # Python or NumPy scalar
+        return q if q > floor else floor
     if isinstance(q, np.ndarray):
         return np.maximum(q, floor)
-    return q if q > floor else floor
+    import casadi
+
+    return casadi.fmax(q, floor)
 
 
 def valve_rate(depth: Any, k_pq: float, k_dp: float, dp0: float, floor: float = 0.0) -> Any:
@@ -115,17 +111,14 @@ def valve_rate(depth: Any, k_pq: float, k_dp: float, dp0: float, floor: float = 
     floor : float
         Smallest pressure difference [MPa] under the root (see :func:`valve_pressure`).
     """
-    q = k_dp * depth + dp0
-    if type(q) is float:  # the plants' hot path: plain floats, no dispatch
-        return k_pq * math.sqrt(q if q > floor else floor)
     q = valve_pressure(depth, k_dp, dp0, floor)
-    if _is_symbolic(q):
-        import casadi
-
-        return k_pq * casadi.sqrt(q)
+    if isinstance(q, float):  # the plants' hot path
+        return k_pq * math.sqrt(q)
     if isinstance(q, np.ndarray):
         return k_pq * np.sqrt(q)
-    return k_pq * math.sqrt(q)
+    import casadi
+
+    return k_pq * casadi.sqrt(q)
 
 
 def valve_rate_slope(depth: float, k_pq: float, k_dp: float, dp0: float) -> float:

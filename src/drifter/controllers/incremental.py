@@ -203,7 +203,7 @@ class MoveQP:
     def __init__(self, Nc: int, solver: str = "daqp") -> None:
         self.n = int(Nc)
         self.L = cumulative_matrix(self.n)
-        self.qp = DenseQP(self.n, solver)
+        self.qp = DenseQP(self.n, solver, equalities=False)
         self._lower = np.empty(2 * self.n)
         self._upper = np.empty(2 * self.n)
 

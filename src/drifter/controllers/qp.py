@@ -38,8 +38,6 @@ __all__ = [
 ]
 
 INFINITY = np.inf
-# DAQP's own infinity: a bound at or beyond it is no bound.
-_DAQP_INF = 1e30
 
 
 @dataclass(frozen=True)
@@ -68,9 +66,11 @@ class QPResult:
         return float(0.5 * self.z @ H @ self.z + f @ self.z) if self.ok else float("inf")
 
 
-# A backend: (H, f, A, lower, upper, dual_start) -> QPResult; it may raise.
-Backend = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None],
-                   QPResult]
+# A backend: (H, f, A, lower, upper, sense, dual_start) -> QPResult; it may raise. ``sense``
+# marks equality rows with 5 (else 0); a bound of lower > upper must come back not ok.
+Backend = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                    np.ndarray | None], QPResult]
+_EQUALITY = 5
 _BACKENDS: dict[str, Backend] = {}
 
 
@@ -95,16 +95,22 @@ class DenseQP:
         A name of :func:`available_solvers` (default DAQP).
     warm_start : bool
         Start each solve from the previous solve's multipliers.
+    equalities : bool
+        Rows with ``lower == upper`` are equalities; ``False`` for problems that have none
+        (saves finding them on every solve).
     """
 
-    def __init__(self, n: int, solver: str = "daqp", warm_start: bool = True) -> None:
+    def __init__(self, n: int, solver: str = "daqp", warm_start: bool = True,
+                 equalities: bool = True) -> None:
         if solver not in _BACKENDS:
             raise ValueError(f"unknown QP solver {solver!r}; available: {available_solvers()}")
         self.n = int(n)
         self.solver = solver
         self.warm_start = warm_start
+        self.equalities = equalities
         self.duals: np.ndarray | None = None
         self._no_rows = np.zeros((0, self.n))
+        self._inequalities: np.ndarray | None = None  # all-zero sense, reused
 
     def drop_warm_start(self) -> None:
         """The next solve starts cold."""
@@ -128,23 +134,29 @@ class DenseQP:
             sample); ignored when ``warm_start`` is off.
         """
         A = self._no_rows if A is None else A
-        if np.any(lower > upper):
-            return self._failed("infeasible bounds (lower > upper)")
         start = None
         if self.warm_start:
-            start = dual_start if dual_start is not None else self.duals
-            if start is not None and (start.shape != lower.shape or not np.all(np.isfinite(start))):
+            start = self.duals if dual_start is None else dual_start
+            if start is not None and start.shape != lower.shape:
                 start = None
         try:
-            result = _BACKENDS[self.solver](H, f, A, lower, upper, start)
+            result = _BACKENDS[self.solver](H, f, A, lower, upper, self._sense(lower, upper), start)
         except Exception as exc:  # noqa: BLE001 - every solver failure takes one path
             return self._failed(f"{self.solver} raised {type(exc).__name__}: {exc}")
         if not result.ok:
             return self._failed(result.status)
-        if result.z is None or not np.all(np.isfinite(result.z)):
+        if result.z is None or not np.isfinite(result.z).all():
             return self._failed(f"{self.solver} reported {result.status} with a non-finite solution")
         self.duals = result.duals if self.warm_start else None
         return result
+
+    def _sense(self, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        """Constraint kinds: 0 inequality, 5 equality (DAQP's codes, which every adapter reads)."""
+        if self.equalities:
+            return (lower == upper).astype(np.int32) * _EQUALITY
+        if self._inequalities is None or self._inequalities.size != lower.size:
+            self._inequalities = np.zeros(lower.size, dtype=np.int32)
+        return self._inequalities
 
     def _failed(self, status: str) -> QPResult:
         self.duals = None
@@ -180,15 +192,15 @@ try:
     _DAQP_STATUS = {1: "optimal", 2: "soft optimal", -1: "infeasible", -2: "cycling",
                     -3: "unbounded", -4: "iteration limit", -5: "nonconvex", -6: "overdetermined"}
 
-    def _solve_daqp(H, f, A, lower, upper, dual_start):  # noqa: ANN001, ANN202 - the hot path
-        lower = np.maximum(lower, -_DAQP_INF)
-        upper = np.minimum(upper, _DAQP_INF)
-        sense = np.zeros(lower.size, dtype=np.int32)
-        sense[lower == upper] = 5  # equality rows
-        kwargs = {} if dual_start is None else {"dual_start": dual_start}
-        z, _, flag, info = daqp.solve(H, f, A, upper, lower, sense, **kwargs)
+    def _solve_daqp(H, f, A, lower, upper, sense, dual_start):  # noqa: ANN001, ANN202 - the hot path
+        # DAQP takes a bound at or beyond +-1e30 (inf included) as no bound, and reports
+        # crossed bounds as infeasible.
+        if dual_start is None:
+            z, _, flag, info = daqp.solve(H, f, A, upper, lower, sense)
+        else:
+            z, _, flag, info = daqp.solve(H, f, A, upper, lower, sense, dual_start=dual_start)
         status = _DAQP_STATUS.get(flag, f"exit flag {flag}")
-        return QPResult(np.asarray(z), flag in (1, 2), status, np.asarray(info["lam"]))
+        return QPResult(z, flag in (1, 2), status, info["lam"])
 
     register_backend("daqp", _solve_daqp)
 except ImportError:  # pragma: no cover - daqp is a declared dependency
@@ -197,10 +209,12 @@ except ImportError:  # pragma: no cover - daqp is a declared dependency
 try:
     import quadprog
 
-    def _solve_quadprog(H, f, A, lower, upper, dual_start):  # noqa: ANN001, ANN202, ARG001
+    def _solve_quadprog(H, f, A, lower, upper, sense, dual_start):  # noqa: ANN001, ANN202, ARG001
         # quadprog: min 0.5 z'Gz - a'z  s.t. C'z >= b, the first meq rows equalities.
+        if (lower > upper).any():
+            return QPResult(None, False, "infeasible bounds (lower > upper)")
         rows = np.vstack([np.eye(H.shape[0]), A])
-        eq = lower == upper
+        eq = sense == _EQUALITY
         lo = np.isfinite(lower) & ~eq
         hi = np.isfinite(upper) & ~eq
         C = np.vstack([rows[eq], rows[lo], -rows[hi]])
@@ -218,10 +232,12 @@ except ImportError:
 try:
     import proxsuite
 
-    def _solve_proxsuite(H, f, A, lower, upper, dual_start):  # noqa: ANN001, ANN202, ARG001
+    def _solve_proxsuite(H, f, A, lower, upper, sense, dual_start):  # noqa: ANN001, ANN202, ARG001
+        if (lower > upper).any():
+            return QPResult(None, False, "infeasible bounds (lower > upper)")
         n = H.shape[0]
         rows = np.vstack([np.eye(n), A])
-        eq = lower == upper
+        eq = sense == _EQUALITY
         res = proxsuite.proxqp.dense.solve(
             H, f, rows[eq] if eq.any() else None, lower[eq] if eq.any() else None,
             rows[~eq], lower[~eq], upper[~eq], eps_abs=1e-10, eps_rel=0.0,

@@ -174,7 +174,7 @@ class RateMPC(Controller):
         self._reg = 2.0 * o.rho * np.eye(self.n)
         # Decision z = [w (n), s]: rates and the overshoot slack.
         self._nz = self.n + 1
-        self._qp = DenseQP(self._nz, o.qp_solver)
+        self._qp = DenseQP(self._nz, o.qp_solver, equalities=False)
         self.last_info: dict[str, float] = {}
 
     def _reset(self) -> None:
