@@ -115,3 +115,49 @@ def test_bad_setpoint_from_callable_mid_run():
     with pytest.raises(ValueError, match="setpoint"):
         simulate(_Sequence(DrifterParams(), [0.0] * 5), lambda t: 3.0 if t < 2 else float("nan"),
                  4.0, plant=_ToyPlant())
+
+
+def test_a_run_too_long_for_memory_is_refused_before_it_starts():
+    from drifter.controllers import make_controller
+
+    with pytest.raises(ValueError, match=r"GiB .*MAX_SERIES_BYTES"):
+        simulate(make_controller("pid"), 3.0, duration=1e9)
+
+
+@pytest.mark.parametrize(("x0", "match"), [
+    ([0.0, 1e6, 0.0], "terminal speed"),
+    ([-1.0, 0.0, 0.0], "max_depth"),
+    ([150.0, 0.0, 0.0], "max_depth = 100"),
+    ([1.0, 0.0, 500.0], "end stops"),
+    ([1.0, 0.0], "3 finite numbers"),
+    ([1.0, np.nan, 0.0], "3 finite numbers"),
+])
+def test_an_unphysical_start_is_refused(x0, match):
+    from drifter.controllers import make_controller
+
+    with pytest.raises(ValueError, match=match):
+        simulate(make_controller("pid"), 3.0, 10.0, x0=x0)
+
+
+def test_a_setpoint_beyond_the_rated_depth_is_refused_by_loop_and_controller():
+    from drifter.controllers import make_controller
+
+    deep = DrifterParams(max_depth=20.0)
+    with pytest.raises(ValueError, match="max_depth = 20"):
+        simulate(make_controller("pid", deep), 25.0, 10.0, params=deep)
+    with pytest.raises(ValueError, match="max_depth = 20"):
+        make_controller("mccmpc", deep).step(0.0, [1.0, 0.0, 0.0], 25.0)
+    res = simulate(make_controller("pid", deep), 20.0, 5.0, params=deep)
+    assert res.setpoint[0] == 20.0
+
+
+def test_save_keeps_every_dot_of_the_name(tmp_path):
+    from drifter.controllers import make_controller
+
+    a = simulate(make_controller("pid"), 3.5, 5.0)
+    b = simulate(make_controller("pid"), 3.7, 5.0)
+    paths = a.save(tmp_path / "r3.5m") + b.save(tmp_path / "r3.7m")
+    assert [p.name for p in paths] == ["r3.5m.csv", "r3.5m.toml", "r3.7m.csv", "r3.7m.toml"]
+    assert Result.load(tmp_path / "r3.5m").setpoint[0] == 3.5
+    assert Result.load(tmp_path / "r3.7m.csv").setpoint[0] == 3.7
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)

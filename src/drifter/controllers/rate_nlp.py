@@ -58,7 +58,7 @@ def _piece(d, v, u, rate, length, rhs, substeps=2):
 @functools.lru_cache(maxsize=8)
 def _build_solver(params: DrifterParams, grid: tuple[float, ...], dt: float, q: float,
                   q_terminal: float, rho: float, rho_slack: float, v_scale: float,
-                  u_scale: float):
+                  u_scale: float, max_iter: int):
     """The NLP as a CasADi ``nlpsol`` (IPOPT) with parameters ``[x0, r, dir, allow]``."""
     p = params
     n = len(grid)
@@ -109,7 +109,7 @@ def _build_solver(params: DrifterParams, grid: tuple[float, ...], dt: float, q: 
     cost += rho_slack * (s + s * s)
     z = ca.vertcat(W, ca.vec(X), s)
     nlp = {"x": z, "p": P, "f": cost, "g": ca.vertcat(*g)}
-    opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": 200,
+    opts = {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-8, "max_iter": max_iter,
                       "warm_start_init_point": "yes", "mu_init": 1e-4},
             "print_time": False}
     solver = ca.nlpsol("rate_nlp", "ipopt", nlp, opts)
@@ -122,9 +122,20 @@ class RateNLPOptions(RateMPCOptions):
 
     ``cold_iterations`` is unused (IPOPT iterates to convergence) and ``adapt`` defaults
     to False and is not used: the reference solves the nominal problem exactly.
+
+    Attributes
+    ----------
+    max_iter : int
+        IPOPT's iteration limit per step; a step that reaches it has failed.
     """
 
     adapt: bool = False
+    max_iter: int = 200
+
+    def validate(self) -> None:
+        super().validate()
+        if self.max_iter < 1:
+            raise ValueError(f"option 'max_iter' must be >= 1, got {self.max_iter!r}")
 
 
 class RateNLP(RateMPC):
@@ -143,7 +154,7 @@ class RateNLP(RateMPC):
         o, params = self.options, self.params
         self._solver, self._lbg, self._ubg = _build_solver(
             params, tuple(float(h) for h in self._h_grid), self.dt, o.q, o.q_terminal,
-            o.rho, o.rho_slack, o.v_scale, o.u_scale)
+            o.rho, o.rho_slack, o.v_scale, o.u_scale, o.max_iter)
         n = self.n
         self._lbx = np.concatenate([np.full(n, -params.k_p), np.full(3 * n, -np.inf), [0.0]])
         self._ubx = np.concatenate([np.full(n, np.inf), np.full(3 * n, np.inf), [np.inf]])
