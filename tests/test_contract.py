@@ -147,3 +147,9 @@ def test_table_footer_names_the_settings_used(capsys):
     assert main(["table", "--controllers", "mccmpc", "--setpoints", "2", "--duration", "60",
                  "--window", "20", "--paper"]) == 0
     assert "the paper's tuning procedure" in capsys.readouterr().out
+
+
+def test_import_drifter_loads_neither_casadi_nor_scipy():
+    code = "import sys, drifter; print(sorted(m for m in ('casadi', 'scipy', 'matplotlib') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

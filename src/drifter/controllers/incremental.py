@@ -28,12 +28,14 @@ from functools import lru_cache
 
 import numpy as np
 
+from drifter.controllers.base import ControllerOptions
 from drifter.controllers.qp import DenseQP, QPResult
 from drifter.params import DrifterParams
 
 __all__ = [
     "MIN_MOVE",
     "CondensedCost",
+    "IncrementalMPCOptions",
     "MoveQP",
     "augment",
     "check_horizons",
@@ -157,6 +159,37 @@ def move_scale(params: DrifterParams, dt: float) -> float:
     suppresses braking and every controller overshoots by 30-100 %.)
     """
     return params.k_p * dt
+
+
+@dataclass(frozen=True)
+class IncrementalMPCOptions(ControllerOptions):
+    """Options every incremental MPC (MCCMPC, conventional MPC) has.
+
+    Attributes
+    ----------
+    Np, Nc : int
+        Prediction and control horizons [samples], ``1 <= Nc <= Np``.
+    R : float
+        Weight on the input moves in eq. (20), per squared move measured in pump-samples
+        (:func:`move_scale`) [m^2].
+    min_move : float
+        Smallest actuator move issued [unit]; a smaller optimal move holds the actuator.
+        0 disables.
+    qp_solver : str
+        QP backend (:func:`drifter.controllers.qp.available_solvers`).
+    dt : float
+        Sample time [s].
+    """
+
+    Np: int = 30
+    Nc: int = 10
+    R: float = 1.0
+    min_move: float = MIN_MOVE
+    qp_solver: str = "daqp"
+
+    def validate(self) -> None:
+        check_horizons(self.Np, self.Nc, self.R)
+        self.check_positive("min_move", allow_zero=True)
 
 
 @lru_cache(maxsize=64)

@@ -72,13 +72,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drifter.controllers.base import Controller, ControllerOptions, register_controller
+from drifter.controllers.base import Controller, register_controller
 from drifter.controllers.incremental import (
-    MIN_MOVE,
     CondensedCost,
+    IncrementalMPCOptions,
     MoveQP,
     augment,
-    check_horizons,
     move_scale,
     output_rows,
     single_input_phi,
@@ -178,29 +177,20 @@ class StepSolution:
 
 
 @dataclass(frozen=True)
-class MCCMPCOptions(ControllerOptions):
-    """Options of :class:`MCCMPC`; the defaults are the picks of ``drifter tune mccmpc``.
+class MCCMPCOptions(IncrementalMPCOptions):
+    """Options of :class:`MCCMPC`: those of every incremental MPC
+    (:class:`~drifter.controllers.incremental.IncrementalMPCOptions`) and the method's own.
+
+    The defaults of ``Np``, ``Nc`` and ``R`` are the picks of ``drifter tune mccmpc``.
 
     Attributes
     ----------
-    Np, Nc : int
-        Prediction and control horizons [samples].
-    R : float
-        Weight on the input moves in eq. (20), per squared move measured in pump-samples
-        (:func:`drifter.controllers.incremental.move_scale`) [m^2].
     ks : float
         Sigmoid steepness of eq. (14) [1/unit; s/m in the drag term]. Paper: 100.
     literal : bool
         The printed reading (full eq. 15 linearized at ``u(k-1)``, no rate limits).
     rate_margin : float
         Fraction kept in reserve below the physical rates (default 2 %).
-    min_move : float
-        Smallest actuator move issued [unit]; a smaller optimal move holds the actuator
-        (case c). 0 disables.
-    qp_solver : str
-        QP backend (:func:`drifter.controllers.qp.available_solvers`).
-    dt : float
-        Sample time [s].
     """
 
     Np: int = 70
@@ -209,13 +199,10 @@ class MCCMPCOptions(ControllerOptions):
     ks: float = 100.0
     literal: bool = False
     rate_margin: float = 0.02
-    min_move: float = MIN_MOVE
-    qp_solver: str = "daqp"
 
     def validate(self) -> None:
-        check_horizons(self.Np, self.Nc, self.R)
+        super().validate()
         self.check_positive("ks")
-        self.check_positive("min_move", allow_zero=True)
         if not 0 <= self.rate_margin < 1:
             raise ValueError(f"option 'rate_margin' must be in [0, 1), got {self.rate_margin!r}")
 

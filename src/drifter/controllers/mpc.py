@@ -35,13 +35,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drifter.controllers.base import Controller, ControllerOptions, register_controller
+from drifter.controllers.base import Controller, register_controller
 from drifter.controllers.incremental import (
-    MIN_MOVE,
     CondensedCost,
+    IncrementalMPCOptions,
     MoveQP,
     augment,
-    check_horizons,
     move_scale,
     output_rows,
     single_input_phi,
@@ -56,37 +55,19 @@ KS = 100.0  # sigmoid steepness of the smoothed submodels (the paper's)
 
 
 @dataclass(frozen=True)
-class MPCOptions(ControllerOptions):
-    """Options of ``"mpc"``.
+class MPCOptions(IncrementalMPCOptions):
+    """Options of ``"mpc"``: those of every incremental MPC
+    (:class:`~drifter.controllers.incremental.IncrementalMPCOptions`).
 
     The defaults are the picks of ``drifter tune mpc`` (:func:`drifter.experiments.tuning.tune_mpc`):
     the best ``(Np, Nc, R)`` of the grid ``Np in {20, 25, 30, 60, 90}`` (the paper's 20-30
     widened: with ``Np <= 30`` every setting surfaces on an ascent from 10 m to 2 m),
     ``Nc in [3, 10]``, ``R in [0.2, 1]``, judged on dives and ascents.
-
-    Attributes
-    ----------
-    Np, Nc : int
-        Prediction and control horizons [samples].
-    R : float
-        Move weight, per squared move of one pump-sample [m^2].
-    min_move : float
-        Smallest actuator move issued [unit]; smaller ones hold the actuator (as MCCMPC).
-    qp_solver : str
-        QP backend (:func:`drifter.controllers.qp.available_solvers`).
-    dt : float
-        Sample time [s].
     """
 
     Np: int = 90
     Nc: int = 10
     R: float = 0.6
-    min_move: float = MIN_MOVE
-    qp_solver: str = "daqp"
-
-    def validate(self) -> None:
-        check_horizons(self.Np, self.Nc, self.R)
-        self.check_positive("min_move", allow_zero=True)
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,14 @@ from drifter.plant.integrator import dp5_step
 __all__ = ["ModeLog", "SgnPlant", "SigmoidPlant"]
 
 
+def _projected_start(x: object, u_c: object, dt: object,
+                     p: DrifterParams) -> tuple[float, float, float, float, float]:
+    """:func:`~drifter.plant.base.start_state` with the surface projected (the variants' rule)."""
+    d, v, u, uc, dt = start_state(x, u_c, dt, p)
+    d, v = project_surface(d, v)
+    return d, v, u, uc, dt
+
+
 class ModeLog:
     """Running record of which device was active, for switch counting."""
 
@@ -82,8 +90,7 @@ class SgnPlant(Plant):
 
     def advance(self, x: object, u_c: float, dt: float) -> StepReport:
         p = self.params
-        d, v, u, uc, dt = start_state(x, u_c, dt, p)
-        d, v = project_surface(d, v)
+        d, v, u, uc, dt = _projected_start(x, u_c, dt, p)
         m, k, kuf, kp = p.m, p.k, p.k_uF, p.k_p
         kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
 
@@ -168,8 +175,7 @@ class SigmoidPlant(Plant):
 
     def advance(self, x: object, u_c: float, dt: float) -> StepReport:
         p = self.params
-        d, v, u, uc, dt = start_state(x, u_c, dt, p)
-        d, v = project_surface(d, v)
+        d, v, u, uc, dt = _projected_start(x, u_c, dt, p)
         m, k, kuf, kp = p.m, p.k, p.k_uF, p.k_p
         kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
         ks = self.ks
