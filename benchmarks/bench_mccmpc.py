@@ -7,7 +7,7 @@ One MCCMPC dive on the exact plant; at every step the generic NLP
 solves the same problem from the same state and controller memory. Both times include
 building the step's problem (linearization, ZOH, prediction matrices). Prints median
 and p99 of each, their ratio, and how often the NLP failed or found a worse cost.
-Goals on this machine (issue 3): MCCMPC median <= 0.3 ms, NLP / MCCMPC >= 30x.
+Goals on this machine: MCCMPC median <= 0.3 ms, NLP / MCCMPC >= 30x.
 
 BLAS runs single-threaded (set below unless already set in the environment), as on an
 embedded controller: multi-threaded BLAS threads spin after IPOPT's calls and steal the

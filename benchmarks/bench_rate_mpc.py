@@ -9,7 +9,7 @@ build + solve) is recorded. Prints the best median and best p99 over the repeats
 and the settling times beside the physical limit T*2% (``drifter limits``). With
 ``--all`` also the rate-mpc settling table for r = 1..10 m.
 
-Goals (issue 5): rate-mpc median <= 0.5 ms, p99 <= 2 ms, NLP / QP >= 40x at equal
+Goals: rate-mpc median <= 0.5 ms, p99 <= 2 ms, NLP / QP >= 40x at equal
 settling; settling <= T*2% + 2 s. BLAS runs single-threaded (set below unless already
 set), as on an embedded controller: multi-threaded BLAS threads spin after IPOPT's calls
 and steal the shared cores from whatever is timed next. The machine is shared, so the

@@ -49,7 +49,7 @@ __all__ = [
     "side_by_side",
 ]
 
-# The profile: 1 -> 10 -> 15 -> 1 -> 0 m, dwells 300-500 s.
+# A staircase of ascents and dives: 1 -> 10 -> 15 -> 1 -> 0 m, dwells 300-500 s.
 PROFILE: tuple[tuple[float, float], ...] = ((0.0, 1.0), (300.0, 10.0), (800.0, 15.0),
                                             (1200.0, 1.0), (1700.0, 0.0))
 PROFILE_DURATION = 2100.0
