@@ -105,8 +105,8 @@ class ComplementarityNLP:
         Q = Phi.T @ Phi + prob.R * np.eye(2 * n)
         q = Phi.T @ prob.e0
         a = np.array([n * (prob.u_prev_v - prob.x3), n * (prob.x3 - prob.u_prev_p)])
-        lbx = np.full(2 * n, -min(prob.rate_down, 1e19))
-        ubx = np.full(2 * n, min(prob.rate_up, 1e19))
+        lbx = np.full(2 * n, -prob.rate_down)  # inf (literal mode) is no bound for both solvers
+        ubx = np.full(2 * n, prob.rate_up)
         v_lo, v_hi = prob.x3 - prob.u_prev_v, prob.u_max - prob.u_prev_v
         p_lo, p_hi = prob.u_min - prob.u_prev_p, prob.x3 - prob.u_prev_p
         lbg = np.concatenate([np.full(n, v_lo), np.full(n, p_lo), [0.0]])
