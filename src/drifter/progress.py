@@ -25,8 +25,8 @@ class Progress(Protocol):
 
 
 def report(progress: Progress | None, task: str, done: int, total: int | None) -> None:
-    """Call ``progress`` if there is one."""
-    if progress:
+    """Call ``progress`` if it is a callable (``None`` or a bool reports nothing)."""
+    if callable(progress):
         progress(task, done, total)
 
 
