@@ -150,6 +150,7 @@ def test_table_footer_names_the_settings_used(capsys):
 
 
 def test_import_drifter_loads_neither_casadi_nor_scipy():
-    code = "import sys, drifter; print(sorted(m for m in ('casadi', 'scipy', 'matplotlib') if m in sys.modules))"
+    code = ("import sys, drifter; "
+            "print(sorted(m for m in ('casadi', 'scipy', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

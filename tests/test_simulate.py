@@ -19,6 +19,8 @@ class _Report:
     switches: int
     first_mode: int
     last_mode: int
+    starts: int
+    actuator: object
 
 
 class _ToyPlant:
@@ -27,11 +29,11 @@ class _ToyPlant:
     name = "toy"
     params = DrifterParams()
 
-    def advance(self, x, u_c, dt):
+    def advance(self, x, u_c, dt, actuator=None):
         mode = int(np.sign(u_c - x[2]))
         moved = abs(u_c - x[2])
         x = np.array([x[0] + u_c * dt, 0.0, u_c])
-        return _Report(x, dt * (mode < 0), dt * (mode > 0), moved, 0, mode, mode)
+        return _Report(x, dt * (mode < 0), dt * (mode > 0), moved, 0, mode, mode, int(mode != 0), None)
 
 
 class _Sequence(Controller):

@@ -23,8 +23,9 @@ class ParameterError(ValueError):
     """A parameter set is unknown, non-finite or physically impossible."""
 
 
-# Keys that must be strictly positive for the model to be physical.
-_POSITIVE = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "max_depth")
+# Keys that must be strictly positive, and keys that may be zero, for the model to be physical.
+_POSITIVE = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "max_depth", "hull_volume")
+_NON_NEGATIVE = ("air_volume", "hull_compressibility", "pump_min_on", "valve_min_on")
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,28 @@ class DrifterParams:
         Rated depth [m]: the deepest setpoint drifter accepts (the paper gives none;
         100 m is a typical hull rating of a small drifter). A setpoint beyond it is
         refused before a run starts.
+
+    The paper's model is a drifter neutral at ``u = 0`` at every depth, with an ideal
+    actuator. Real drifters are not (``docs/model.md``, "Buoyancy realities"); these keys
+    default to the paper's model (0) and describe one's own drifter:
+
+    neutral_offset : float
+        Actuator setting [unit] at which the drifter is neutral at the surface (trapped
+        air, a fresh oil fill, biofouling: tens of units, unknown to the controller). The
+        net downward force is ``k_uF (u - neutral_offset)`` plus the terms below.
+    air_volume : float
+        Air trapped in the hull at the surface [mL], compressed with depth (Boyle): the
+        drifter loses buoyancy as it dives.
+    hull_volume : float
+        Displaced volume of the hull [L]; with ``hull_compressibility`` gives the buoyancy
+        the hull loses as pressure squeezes it. Default 20 L.
+    hull_compressibility : float
+        Relative volume loss of the hull per pressure [1/MPa] (an aluminium float:
+        about 3.8e-4; sea water itself: 4.4e-4).
+    pump_min_on, valve_min_on : float
+        Shortest run [s] of a started pump / valve (a gear pump spins up, a solenoid
+        opens): a started device overshoots a target closer than that. About 0.2 and
+        0.05 s on typical hardware (assumptions: set them from your own drifter).
     """
 
     m: float = 20.0
@@ -68,6 +91,12 @@ class DrifterParams:
     u_min: float = -460.0
     u_max: float = 460.0
     max_depth: float = 100.0
+    neutral_offset: float = 0.0
+    air_volume: float = 0.0
+    hull_volume: float = 20.0
+    hull_compressibility: float = 0.0
+    pump_min_on: float = 0.0
+    valve_min_on: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -82,10 +111,16 @@ class DrifterParams:
                 raise ParameterError(
                     f"parameter {name!r} must be > 0 to be physical, got {getattr(self, name)!r}"
                 )
+        for name in _NON_NEGATIVE:
+            if getattr(self, name) < 0.0:
+                raise ParameterError(f"parameter {name!r} must be >= 0, got {getattr(self, name)!r}")
         if self.u_min >= self.u_max:
             raise ParameterError(
                 f"parameters 'u_min' ({self.u_min}) must be < 'u_max' ({self.u_max})"
             )
+        if not self.u_min < self.neutral_offset < self.u_max:
+            raise ParameterError(f"parameter 'neutral_offset' ({self.neutral_offset}) must lie "
+                                 f"within the end stops ({self.u_min}, {self.u_max})")
 
     # -- derived quantities -------------------------------------------------------------
 
@@ -94,8 +129,26 @@ class DrifterParams:
         return physics.valve_rate(depth, self.k_pq, self.k_dp, self.dp0)
 
     def terminal_velocity(self, u: float) -> float:
-        """Signed terminal velocity [m/s] for a constant actuator output ``u``."""
+        """Signed terminal velocity [m/s] for a constant net actuator setting ``u``
+        (measured from the neutral point)."""
         return math.copysign(math.sqrt(abs(self.k_uF * u) / self.k), u)
+
+    def depth_force(self, depth: float) -> float:
+        """Downward force [N] the drifter gains with depth: air compressed, hull squeezed.
+
+        Zero at the surface; see :func:`drifter.physics.depth_force`.
+        """
+        return physics.depth_force(depth, self.k_dp, self.air_volume, self.hull_volume,
+                                   self.hull_compressibility)
+
+    def neutral_point(self, depth: float) -> float:
+        """Actuator setting [unit] at which the drifter is neutral at ``depth`` [m]."""
+        return self.neutral_offset - self.depth_force(depth) / self.k_uF
+
+    @property
+    def depth_dependent(self) -> bool:
+        """True when the neutral point moves with depth (air or a compressible hull)."""
+        return self.air_volume > 0.0 or self.hull_compressibility > 0.0
 
     # -- (de)serialisation -------------------------------------------------------------
 

@@ -15,7 +15,9 @@ Laws (paper eq. 1-8; ``docs/model.md``)
 - valve (sink): oil flows back at ``f(d) = k_pq sqrt(max(0, k_dp d + dp0))`` [unit/s],
   driven by the pressure difference across the valve, which grows with depth;
 - pump (rise): a constant rate ``k_p`` [unit/s];
-- surface: depth is never negative; a drifter that rises to ``d = 0`` stops there.
+- surface: depth is never negative; a drifter that rises to ``d = 0`` stops there;
+- buoyancy realities: the neutral point is offset from ``u = 0``, and moves with depth as
+  trapped air compresses (Boyle) and the hull is squeezed (:func:`depth_force`).
 
 The closed-form mechanics of the exact plant (:mod:`drifter.plant.mechanics`) are the
 solutions of this quadratic drag law; a different law would need the plant's numerical
@@ -29,8 +31,14 @@ from typing import Any
 
 import numpy as np
 
+P_ATM = 0.101325  # atmospheric pressure [MPa]
+
 __all__ = [
+    "P_ATM",
     "acceleration",
+    "air_force",
+    "depth_force",
+    "hull_force",
     "drag",
     "drag_on_branch",
     "drag_sigmoid",
@@ -111,9 +119,10 @@ def valve_rate(depth: Any, k_pq: float, k_dp: float, dp0: float, floor: float = 
     floor : float
         Smallest pressure difference [MPa] under the root (see :func:`valve_pressure`).
     """
+    q = k_dp * depth + dp0
+    if isinstance(q, float):  # the plants' hot path (Python or NumPy scalars): inline
+        return k_pq * math.sqrt(q if q > floor else floor)
     q = valve_pressure(depth, k_dp, dp0, floor)
-    if isinstance(q, float):  # the plants' hot path
-        return k_pq * math.sqrt(q)
     if isinstance(q, np.ndarray):
         return k_pq * np.sqrt(q)
     import casadi
@@ -140,3 +149,29 @@ def project_surface(depth: Any, velocity: Any) -> tuple[Any, Any]:
     if depth < 0.0 or (depth == 0.0 and velocity < 0.0):
         return 0.0, 0.0
     return depth, velocity
+
+
+def air_force(depth: Any, k_dp: float, air_volume: float) -> Any:
+    """Downward force [N] from trapped air compressed at ``depth`` [m] (isothermal Boyle).
+
+    ``air_volume`` [mL] at the surface shrinks to ``V0 p_atm / (p_atm + k_dp d)``; the
+    buoyancy lost is ``rho g (V0 - V(d))`` with ``rho g = k_dp`` [MPa/m = 1e6 N/m^3], so
+    ``k_dp [MPa/m] * V [mL]`` is in N. 15 mL lose about 0.074 N (9 units) by 10 m.
+    """
+    return k_dp * air_volume * (1.0 - P_ATM / (P_ATM + k_dp * depth))
+
+
+def hull_force(depth: Any, k_dp: float, hull_volume: float, compressibility: float) -> Any:
+    """Downward force [N] from the hull squeezed at ``depth`` [m].
+
+    The hull of ``hull_volume`` [L] loses ``compressibility`` [1/MPa] of its volume per
+    MPa of gauge pressure ``k_dp d``: ``rho g V_h gamma k_dp d`` = ``1e3 k_dp^2 V_h gamma d``
+    [N]. (The water's own compressibility enters with the sea's density profile.)
+    """
+    return 1e3 * k_dp * k_dp * hull_volume * compressibility * depth
+
+
+def depth_force(depth: Any, k_dp: float, air_volume: float, hull_volume: float,
+                compressibility: float) -> Any:
+    """The downward force [N] a drifter gains with depth: :func:`air_force` + :func:`hull_force`."""
+    return air_force(depth, k_dp, air_volume) + hull_force(depth, k_dp, hull_volume, compressibility)

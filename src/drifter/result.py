@@ -18,7 +18,8 @@ __all__ = ["INTERVAL_COLUMNS", "STATE_COLUMNS", "Result", "result_paths"]
 # Columns of a saved result: states at every sample, and what happened over the
 # interval that starts there (NaN on the final row, which starts no interval).
 STATE_COLUMNS = ("t", "setpoint", "depth", "velocity", "actuator")
-INTERVAL_COLUMNS = ("u_c", "pump_time", "valve_time", "travel", "switches", "mode", "solver_failures")
+INTERVAL_COLUMNS = ("u_c", "pump_time", "valve_time", "travel", "switches", "starts", "mode",
+                    "solver_failures")
 
 
 def result_paths(path: str | Path) -> tuple[Path, Path]:
@@ -40,8 +41,9 @@ class Result:
     Arrays have length ``N + 1`` (samples ``t_0 .. t_N``), reachable as attributes
     (``result.depth``). Interval quantities describe ``[t_k, t_{k+1})`` and are NaN at
     ``k = N``: ``u_c`` [unit], ``pump_time`` [s], ``valve_time`` [s], ``travel`` [unit],
-    ``switches`` (pump/valve reversals), ``mode`` (+1 valve, -1 pump, 0 idle, the last
-    device active), ``solver_failures`` (failed solves of the controller's step).
+    ``switches`` (pump/valve reversals), ``starts`` (devices started: a device beginning
+    to move while it was stopped or the other one ran), ``mode`` (+1 valve, -1 pump, 0
+    idle, the last device active), ``solver_failures`` (failed solves of the controller's step).
 
     ``meta`` holds the plant (name, parameters), the controller (``name``, ``params``
     and every effective option: ``make_controller(**meta["controller"])`` rebuilds it),

@@ -151,6 +151,7 @@ def simulate(
     out = {c: np.full(n + 1, np.nan) for c in STATE_COLUMNS + INTERVAL_COLUMNS}
     controller.reset()
     active = 0  # last device that ran (+1 valve, -1 pump): a reversal is a switch
+    actuator = None  # the devices at the sample boundary (None: all stopped)
     failures = 0
     every = max(1, n // 100)
     for k in range(n + 1):
@@ -162,7 +163,8 @@ def simulate(
             break
         u_c = controller.step(t, x, r)
         now = getattr(controller, "solver_failures", 0)
-        step_report = plant.advance(x, u_c, dt)
+        step_report = plant.advance(x, u_c, dt, actuator)
+        actuator = step_report.actuator
         switches = step_report.switches + (active * step_report.first_mode < 0)
         active = step_report.last_mode or active
         out["u_c"][k] = u_c
@@ -170,6 +172,7 @@ def simulate(
         out["valve_time"][k] = step_report.valve_time
         out["travel"][k] = step_report.travel
         out["switches"][k] = switches
+        out["starts"][k] = step_report.starts
         out["mode"][k] = step_report.last_mode
         out["solver_failures"][k] = now - failures
         failures = now

@@ -40,7 +40,7 @@ Choices where the paper is silent (see ``docs/plant.md``)
 from __future__ import annotations
 
 from drifter.params import DrifterParams
-from drifter.plant.base import IDLE, PUMP, VALVE, StepReport
+from drifter.plant.base import IDLE, PUMP, VALVE, ActuatorState, StepReport
 from drifter.plant.exact import Plant
 from drifter.plant.variants import SgnPlant, SigmoidPlant
 
@@ -48,6 +48,7 @@ __all__ = [
     "IDLE",
     "PUMP",
     "VALVE",
+    "ActuatorState",
     "Plant",
     "SgnPlant",
     "SigmoidPlant",

@@ -1,17 +1,36 @@
-"""What every plant variant shares: the device codes, the step report, input validation."""
+"""What every plant variant shares: the device codes, the actuator's state across samples,
+the step report, input validation."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from drifter.params import DrifterParams
 
-__all__ = ["IDLE", "PUMP", "VALVE", "StepReport", "start_state"]
+__all__ = ["IDLE", "PUMP", "VALVE", "ActuatorState", "ModeLog", "StepReport", "start_state"]
 
 VALVE, PUMP, IDLE = 1, -1, 0
+
+
+class ActuatorState(NamedTuple):
+    """The devices at a sample boundary: which one is running, how long it must still run.
+
+    A device that did not reach its target by the end of a sample keeps running into the
+    next (not a new start); one that reached it stopped. ``remaining`` [s] is the part of
+    a started device's minimum on-time not yet run; ``target`` [unit] the target it was
+    started for (a minimum run that passes a target still held counts as reaching it).
+    """
+
+    device: int = 0
+    remaining: float = 0.0
+    target: float = math.nan
+
+
+STOPPED = ActuatorState()
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,9 +46,14 @@ class StepReport:
     travel : float
         Actuator path length ``integral |du/dt| dt`` over the sample [unit].
     switches : int
-        Pump <-> valve reversals inside the sample (0 for the exact plant).
+        Pump <-> valve reversals inside the sample.
     first_mode, last_mode : int
         First / last device active in the sample: +1 valve, -1 pump, 0 none.
+    starts : int
+        Devices started in the sample: a device beginning to move while it was stopped
+        or while the other one ran (continuing from the previous sample is no start).
+    actuator : ActuatorState
+        The devices at the end of the sample, for the next call.
     """
 
     x: np.ndarray
@@ -39,7 +63,36 @@ class StepReport:
     switches: int
     first_mode: int
     last_mode: int
+    starts: int = 0
+    actuator: ActuatorState = STOPPED
 
+
+class ModeLog:
+    """Running record of the devices over a sample: first, last, reversals, starts, the one on now."""
+
+    __slots__ = ("first", "last", "on", "starts", "switches")
+
+    def __init__(self, running: int = IDLE) -> None:
+        self.first = self.last = IDLE
+        self.switches = self.starts = 0
+        self.on = running  # the device running as the sample begins
+
+    def add(self, mode: int) -> None:
+        """A piece of motion by ``mode`` (``IDLE``: nothing moved, every device is off)."""
+        if mode == IDLE:
+            self.on = IDLE
+            return
+        if self.first == IDLE:
+            self.first = mode
+        elif mode != self.last:
+            self.switches += 1
+        if mode != self.on:
+            self.starts += 1
+        self.last = self.on = mode
+
+    def stop(self) -> None:
+        """The running device stopped (it reached its target)."""
+        self.on = IDLE
 
 
 def _check_inputs(x: object, u_c: object, dt: object) -> tuple[float, float, float, float, float]:

@@ -22,7 +22,7 @@ import numpy as np
 
 from drifter.params import DrifterParams
 from drifter.physics import drag_on_branch, valve_rate
-from drifter.plant.base import IDLE, PUMP, VALVE, StepReport, start_state
+from drifter.plant.base import IDLE, PUMP, STOPPED, VALVE, ActuatorState, ModeLog, StepReport, start_state
 from drifter.plant.integrator import integrate
 from drifter.plant.mechanics import Mechanics
 
@@ -42,10 +42,13 @@ class Plant:
     Parameters
     ----------
     params : DrifterParams, optional
-        Paper values by default.
+        Paper values by default. A neutral offset shifts the force (the closed forms still
+        apply); air or a compressible hull make the force depth-dependent, and the plant
+        then integrates the stopped phase too. Minimum on-times make a started device run
+        at least that long (overshooting a closer target, which then counts as reached).
     rtol, atol : float
-        Error tolerances of the Dormand-Prince 5(4) integrator used while the actuator
-        moves (mixed absolute/relative per component, in the state's units).
+        Error tolerances of the Dormand-Prince 5(4) integrator (mixed absolute/relative
+        per component, in the state's units).
     """
 
     name = "exact"
@@ -53,75 +56,134 @@ class Plant:
     def __init__(
         self, params: DrifterParams | None = None, rtol: float = 1e-10, atol: float = 1e-10
     ) -> None:
-        self.params = params if params is not None else DrifterParams()
+        self.params = p = params if params is not None else DrifterParams()
         if not (math.isfinite(rtol) and math.isfinite(atol) and rtol > 0 and atol > 0):
             raise ValueError(f"rtol and atol must be positive finite numbers, got {rtol!r}, {atol!r}")
         self.rtol = float(rtol)
         self.atol = float(atol)
-        self._mech = Mechanics(self.params)
+        self._mech = Mechanics(p)
+        self._g = p.k_uF / p.m
+        # The actuator in the force's coordinate w = u - neutral_offset (k_uF w: net force
+        # at the surface); the depth-dependent rest of the force as an acceleration.
+        self._off = p.neutral_offset
+        self._extra = (lambda d: p.depth_force(d) / p.m) if p.depth_dependent else None
+        self._min_on = {PUMP: p.pump_min_on, VALVE: p.valve_min_on}
+        self._valve = (p.k_pq, p.k_dp, p.dp0)
+        self._far = {PUMP: p.u_min - self._off, VALVE: p.u_max - self._off}
         # Time-domain right-hand sides per (velocity sign, device), built once.
-        self._rhs_cache = {(s, mode): self._rhs_time(s, mode) for s in (1.0, -1.0) for mode in (PUMP, VALVE)}
+        self._rhs_cache = {(s, mode): self._rhs_time(s, mode) for s in (1.0, -1.0)
+                           for mode in (PUMP, VALVE, IDLE)}
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, params={self.params!r})"
 
     def step(self, x: object, u_c: float, dt: float) -> np.ndarray:
-        """State after holding ``u_c`` for ``dt`` s: ``advance(x, u_c, dt).x``."""
+        """State after holding ``u_c`` for ``dt`` s with the actuator stopped at the start."""
         return self.advance(x, u_c, dt).x
 
-    def advance(self, x: object, u_c: float, dt: float) -> StepReport:
+    def advance(self, x: object, u_c: float, dt: float, actuator: ActuatorState | None = None) -> StepReport:
         """Hold the target ``u_c`` [unit] for ``dt`` [s] from state ``x`` (shape (3,)).
 
-        ``u_c`` outside the end stops is clamped to them. Raises ``ValueError`` on a
-        non-finite or ill-shaped state, negative depth, non-finite ``u_c`` or ``dt <= 0``.
+        ``actuator`` is the device state at the start (the previous report's
+        ``actuator``; ``None``: every device stopped). ``u_c`` outside the end stops is
+        clamped to them. Raises ``ValueError`` on a non-finite or ill-shaped state,
+        negative depth, non-finite ``u_c`` or ``dt <= 0``.
         """
-        p = self.params
-        d, v, u, uc, dt = start_state(x, u_c, dt, p)
+        d, v, u, uc, dt = start_state(x, u_c, dt, self.params)
         if d == 0.0 and v < 0.0:
             v = 0.0  # just arrived at the surface: the inelastic stop
-        t = 0.0
-        pump_time = valve_time = 0.0
-        u_start = u
-        mode = IDLE
+        w, wc = u - self._off, uc - self._off
+        state = actuator or STOPPED
+        log = ModeLog(state.device)
+        # The device on, the end of its minimum run [s], whether it heads for this target,
+        # whether the target is reached (nothing more moves this sample).
+        device = state.device
+        until = state.remaining if device != IDLE else 0.0
+        aimed = (wc - w) * device > 0.0 or uc == state.target
+        done = False
+        t = pump_time = valve_time = travel = 0.0
         for _ in range(_MAX_PIECES):
-            if t >= dt or u == uc:
+            if t >= dt:
                 break
-            mode = VALVE if uc > u else PUMP
-            if (p.k_p if mode == PUMP else p.valve_rate(d)) > 0.0:
-                # A flowing device covers a sub-resolution sliver in no time: snap to the
-                # target, or through a round-off force k_uF u (whose sign changes the event
-                # location would otherwise chase at ever smaller time steps) to neutral.
-                if abs(uc - u) <= _U_RES:
-                    u = uc
-                    break
-                if abs(u) <= _U_RES and (uc - u) * u <= 0.0:
-                    u = 0.0
-            t_new, d, v, u = self._move(d, v, u, uc, mode, dt - t)
-            if mode == VALVE:
-                valve_time += t_new
+            forced = device != IDLE and t < until
+            if forced and w == self._far[device]:
+                until, forced = t, False  # at the end stop: the minimum run cannot go on
+            if forced:
+                mode, target, horizon = device, self._far[device], min(until, dt) - t
             else:
-                pump_time += t_new
-            t += t_new
+                if device != IDLE and aimed and (wc - w) * device <= 0.0:
+                    done = True  # a minimum run reached or passed the target: it counts as reached
+                if done or w == wc:
+                    device = IDLE
+                    log.stop()
+                    break
+                mode = VALVE if wc > w else PUMP
+                if mode != device:  # a start
+                    device, until, aimed = mode, t + self._min_on[mode], True
+                    if until > t:
+                        continue
+                target, horizon = wc, dt - t
+                if (self.params.k_p if mode == PUMP else valve_rate(d, *self._valve)) > 0.0:
+                    # A flowing device covers a sub-resolution sliver in no time: snap to
+                    # the target, or through a round-off force k_uF w (whose sign changes the
+                    # event location would otherwise chase at ever smaller steps) to neutral.
+                    if abs(wc - w) <= _U_RES:
+                        w = wc
+                        continue
+                    if abs(w) <= _U_RES and (wc - w) * w <= 0.0:
+                        w = 0.0
+            elapsed, d, v, w_new = self._move(d, v, w, target, mode, horizon)
+            log.add(mode)
+            travel += abs(w_new - w)
+            w = w_new
+            if mode == VALVE:
+                valve_time += elapsed
+            else:
+                pump_time += elapsed
+            t += elapsed
         else:
             raise RuntimeError(f"plant: no progress after {_MAX_PIECES} pieces from x={x!r}, u_c={u_c!r}")
+        end = STOPPED if device == IDLE else ActuatorState(device, max(0.0, until - dt), uc)
         if t < dt:
-            d, v = self._mech.advance(d, v, u, dt - t)
+            d, v = self._coast(d, v, w, dt - t)
         return StepReport(
-            x=np.array([d, v, u]),
+            x=np.array([d, v, uc if w == wc else w + self._off]),
             pump_time=pump_time,
             valve_time=valve_time,
-            travel=abs(u - u_start),
-            switches=0,
-            first_mode=mode,
-            last_mode=mode,
+            travel=travel,
+            switches=log.switches,
+            first_mode=log.first,
+            last_mode=log.last,
+            starts=log.starts,
+            actuator=end,
         )
+
+    # -- actuator stopped -----------------------------------------------------------------
+
+    def _coast(self, d: float, v: float, w: float, duration: float) -> tuple[float, float]:
+        """The mechanics with the actuator fixed: closed form, or integrated when the force
+        depends on depth."""
+        if self._extra is None:
+            return self._mech.advance(d, v, w, duration)
+        t = 0.0
+        for _ in range(_MAX_PIECES):
+            if t >= duration:
+                return d, v
+            if d <= 0.0 and v <= 0.0 and w <= 0.0:
+                return 0.0, 0.0  # floats (the depth force is zero at the surface)
+            s = _drag_sign(v, self._g * w + self._extra(d), IDLE) or 1.0
+            elapsed, (d, v, _), event = self._integrate(self._rhs_cache[s, IDLE], (d, v, w), duration - t,
+                                                        _mechanical_events(s, 0))
+            d, v = _snap(event, d, v)
+            t += elapsed
+        raise RuntimeError(f"plant: no progress coasting from d={d!r}, v={v!r}")
 
     # -- actuator moving ------------------------------------------------------------------
 
     def _move(
         self, d: float, v: float, u: float, uc: float, mode: int, horizon: float
     ) -> tuple[float, float, float, float]:
-        """One piece of the moving-actuator phase, at most ``horizon`` s.
+        """One piece of the moving-actuator phase, at most ``horizon`` s (``u`` in force units).
 
         Returns ``(elapsed, d, v, u)``; the piece ends at the actuator stop, the horizon,
         or an event (surface contact, lift-off, velocity zero crossing) after which the
@@ -131,7 +193,8 @@ class Plant:
         resting = d <= 0.0 and v <= 0.0 and (u < 0.0 or (u <= 0.0 and mode == PUMP))
         if resting:
             return self._move_at_surface(u, uc, mode, horizon)
-        s = _drag_sign(v, u, mode)
+        force = self._g * u + (self._extra(d) if self._extra is not None else 0.0)
+        s = _drag_sign(v, force, mode)
         if mode == PUMP:
             # u is linear in t: the stop time is exact, the integration simply ends there.
             t_stop = (u - uc) / p.k_p
@@ -141,7 +204,7 @@ class Plant:
             if event == "end" and t_stop <= horizon:
                 u = uc
             return elapsed, *_snap(event, d, v), u
-        if p.dp0 > 0.0 and (uc - u) <= horizon * p.valve_rate(max(d + v * horizon, 0.0)):
+        if p.dp0 > 0.0 and (uc - u) <= horizon * valve_rate(max(d + v * horizon, 0.0), *self._valve):
             # The valve probably reaches its target within the sample: integrate over u
             # (u' = f(d) > 0), so the stop is the end of the interval; the end of the sample
             # becomes the event (located only if the prediction was wrong).
@@ -177,20 +240,26 @@ class Plant:
         return horizon, 0.0, 0.0, u + rate * horizon
 
     def _rhs_time(self, s: float, mode: int):  # noqa: ANN202 - internal closure factory
-        """``d(d, v, u)/dt`` on a piece with velocity sign ``s`` (``v|v| = s v^2``)."""
+        """``d(d, v, u)/dt`` on a piece with velocity sign ``s`` (drag on its branch)."""
         p = self.params
-        g = p.k_uF / p.m
-        c = p.k / p.m
-        if mode == PUMP:
+        g, c, extra = self._g, p.k / p.m, self._extra
+        du = {PUMP: lambda d: -p.k_p, IDLE: lambda d: 0.0}.get(
+            mode, lambda d: valve_rate(d, p.k_pq, p.k_dp, p.dp0))
+        if mode == PUMP and extra is None:
             kp = -p.k_p
 
             def rhs(t: float, d: float, v: float, u: float) -> tuple[float, float, float]:
                 return v, g * u - drag_on_branch(v, c, s), kp
-        else:
+        elif mode == VALVE and extra is None:
             kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
 
             def rhs(t: float, d: float, v: float, u: float) -> tuple[float, float, float]:
                 return v, g * u - drag_on_branch(v, c, s), valve_rate(d, kpq, kdp, dp0)
+        else:
+            force = extra or (lambda d: 0.0)
+
+            def rhs(t: float, d: float, v: float, u: float) -> tuple[float, float, float]:
+                return v, g * u + force(d) - drag_on_branch(v, c, s), du(d)
 
         return rhs
 
@@ -200,25 +269,26 @@ class Plant:
         Needs ``f(d) > 0`` on the path, guaranteed when ``dp0 > 0`` (then ``f >= f(0)``).
         """
         p = self.params
-        g = p.k_uF / p.m
+        g = self._g
         c = p.k / p.m
         kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
+        force = self._extra or (lambda d: 0.0)
 
         def rhs(x: float, t: float, d: float, v: float) -> tuple[float, float, float]:
             # A trial stage far above the surface (rejected by error control) must not
             # leave the domain of sqrt: floor the pressure difference.
             inv_f = 1.0 / valve_rate(d, kpq, kdp, dp0, floor=1e-12)
-            return inv_f, v * inv_f, (g * (u0 + x) - drag_on_branch(v, c, s)) * inv_f
+            return inv_f, v * inv_f, (g * (u0 + x) + force(d) - drag_on_branch(v, c, s)) * inv_f
 
         return rhs
 
 
-def _drag_sign(v: float, u: float, mode: int) -> float:
+def _drag_sign(v: float, force: float, mode: int) -> float:
     """Sign of ``v`` on the coming piece: ``v``'s own, else the force's, else the actuator's direction."""
     if v != 0.0:
         return 1.0 if v > 0.0 else -1.0
-    if u != 0.0:
-        return 1.0 if u > 0.0 else -1.0
+    if force != 0.0:
+        return 1.0 if force > 0.0 else -1.0
     return float(mode)
 
 

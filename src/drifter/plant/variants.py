@@ -28,11 +28,11 @@ import numpy as np
 
 from drifter.params import DrifterParams
 from drifter.physics import acceleration, drag_sigmoid, project_surface, valve_rate
-from drifter.plant.base import IDLE, PUMP, VALVE, StepReport, start_state
+from drifter.plant.base import IDLE, PUMP, VALVE, ActuatorState, ModeLog, StepReport, start_state
 from drifter.plant.exact import Plant
 from drifter.plant.integrator import dp5_step
 
-__all__ = ["ModeLog", "SgnPlant", "SigmoidPlant"]
+__all__ = ["SgnPlant", "SigmoidPlant"]
 
 
 def _projected_start(x: object, u_c: object, dt: object,
@@ -43,24 +43,12 @@ def _projected_start(x: object, u_c: object, dt: object,
     return d, v, u, uc, dt
 
 
-class ModeLog:
-    """Running record of which device was active, for switch counting."""
-
-    __slots__ = ("first", "last", "switches")
-
-    def __init__(self) -> None:
-        self.first = IDLE
-        self.last = IDLE
-        self.switches = 0
-
-    def add(self, mode: int) -> None:
-        if mode == IDLE:
-            return
-        if self.first == IDLE:
-            self.first = mode
-        elif mode != self.last:
-            self.switches += 1
-        self.last = mode
+def _ideal_actuator(plant: Plant) -> None:
+    """The paper-style variants model its ideal actuator: no minimum on-times."""
+    p = plant.params
+    if p.pump_min_on > 0.0 or p.valve_min_on > 0.0:
+        raise ValueError(f"the {plant.name!r} plant models the paper's ideal actuator; minimum "
+                         "on-times (pump_min_on, valve_min_on) need the exact plant")
 
 
 class SgnPlant(Plant):
@@ -84,15 +72,17 @@ class SgnPlant(Plant):
 
     def __init__(self, params: DrifterParams | None = None, h: float = 0.01) -> None:
         super().__init__(params)
+        _ideal_actuator(self)
         if not (math.isfinite(h) and h > 0):
             raise ValueError(f"integrator step h must be a positive finite number [s], got {h!r}")
         self.h = float(h)
 
-    def advance(self, x: object, u_c: float, dt: float) -> StepReport:
+    def advance(self, x: object, u_c: float, dt: float, actuator: ActuatorState | None = None) -> StepReport:
         p = self.params
         d, v, u, uc, dt = _projected_start(x, u_c, dt, p)
         m, k, kuf, kp = p.m, p.k, p.k_uF, p.k_p
         kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
+        off, extra = p.neutral_offset, self._extra or (lambda d: 0.0)
 
         def rhs(d: float, v: float, u: float) -> tuple[float, float, float]:
             e = uc - u
@@ -102,11 +92,11 @@ class SgnPlant(Plant):
                 du = -kp
             else:
                 du = 0.0
-            return v, acceleration(v, u, m, k, kuf), du
+            return v, acceleration(v, u - off, m, k, kuf) + extra(d), du
 
         n = max(1, math.ceil(dt / self.h - 1e-9))
         h = dt / n
-        log = ModeLog()
+        log = ModeLog((actuator or ActuatorState()).device)
         pump_time = valve_time = travel = 0.0
         for _ in range(n):
             a1, b1, c1 = rhs(d, v, u)
@@ -135,6 +125,8 @@ class SgnPlant(Plant):
             switches=log.switches,
             first_mode=log.first,
             last_mode=log.last,
+            starts=log.starts,
+            actuator=ActuatorState(log.on),
         )
 
 
@@ -169,15 +161,17 @@ class SigmoidPlant(Plant):
         atol: float = 1e-9,
     ) -> None:
         super().__init__(params, rtol=rtol, atol=atol)
+        _ideal_actuator(self)
         if not (math.isfinite(ks) and ks > 0):
             raise ValueError(f"sigmoid steepness ks must be a positive finite number, got {ks!r}")
         self.ks = float(ks)
 
-    def advance(self, x: object, u_c: float, dt: float) -> StepReport:
+    def advance(self, x: object, u_c: float, dt: float, actuator: ActuatorState | None = None) -> StepReport:
         p = self.params
         d, v, u, uc, dt = _projected_start(x, u_c, dt, p)
         m, k, kuf, kp = p.m, p.k, p.k_uF, p.k_p
         kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
+        off, extra = p.neutral_offset, self._extra or (lambda d: 0.0)
         ks = self.ks
         half_ks = 0.5 * ks
         tanh = math.tanh
@@ -187,13 +181,13 @@ class SigmoidPlant(Plant):
             u_v = uc if uc > u else u
             u_p = uc if uc < u else u
             du = tanh(half_ks * (u_v - u)) * f - tanh(half_ks * (u - u_p)) * kp
-            return v, (kuf * u - drag_sigmoid(v, k, ks)) / m, du
+            return v, (kuf * (u - off) - drag_sigmoid(v, k, ks)) / m + extra(d), du
 
         def duties(u: float) -> tuple[float, float]:
             """``(S_valve, S_pump)`` at actuator output ``u``."""
             return max(0.0, tanh(half_ks * (uc - u))), max(0.0, tanh(half_ks * (u - uc)))
 
-        log = ModeLog()
+        log = ModeLog((actuator or ActuatorState()).device)
         pump_time = valve_time = travel = 0.0
         y = (d, v, u)
         k1 = rhs(0.0, *y)
@@ -228,4 +222,6 @@ class SigmoidPlant(Plant):
             switches=log.switches,
             first_mode=log.first,
             last_mode=log.last,
+            starts=log.starts,
+            actuator=ActuatorState(log.on),
         )
