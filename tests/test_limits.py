@@ -9,6 +9,7 @@ import pytest
 
 from drifter import limits
 from drifter.limits import minimum_time, solve_direct, solve_shooting, valve_open_reach_time
+from drifter.limits.shooting import simulate_arcs
 from drifter.params import DrifterParams
 from drifter.plant import Plant
 
@@ -24,9 +25,9 @@ def fresh_cache(tmp_path, monkeypatch):
     limits._minimum_time_cached.cache_clear()
 
 
-def test_valve_open_reach_matches_issue_and_exact_plant():
-    # The issue measured 87.7 s on the printed model; the exact plant, valve held open
-    # (target at the end stop), must cross 10 m at the same time.
+def test_valve_open_reach_time_matches_exact_plant():
+    # 87.7 s on the printed model; the exact plant, valve held open (target at the end
+    # stop), must cross 10 m at the same time.
     t_ref = valve_open_reach_time(10.0, P)
     assert t_ref == pytest.approx(87.7, abs=0.05)
     plant, x, t, h = Plant(P), np.zeros(3), 0.0, 0.05
@@ -107,13 +108,13 @@ def test_arc_gradients_match_finite_differences(edge):
     # times) against central differences of the same integration: final state, band-edge
     # crossing time (edge 0.95 m: crossed in the third arc) and turning-point depths.
     tau = np.array([20.9, 5.0, 17.0, 0.8, 0.3])
-    path = limits._simulate_arcs(tau, 1, [0.0, 0.0, 0.0], P, edge)
+    path = simulate_arcs(tau, 1, [0.0, 0.0, 0.0], P, edge)
     h = 1e-5
     for i in range(tau.size):
         e = np.zeros(tau.size)
         e[i] = h
-        hi = limits._simulate_arcs(tau + e, 1, [0.0, 0.0, 0.0], P, edge)
-        lo = limits._simulate_arcs(tau - e, 1, [0.0, 0.0, 0.0], P, edge)
+        hi = simulate_arcs(tau + e, 1, [0.0, 0.0, 0.0], P, edge)
+        lo = simulate_arcs(tau - e, 1, [0.0, 0.0, 0.0], P, edge)
         fd = (hi.x - lo.x) / (2 * h)
         assert np.allclose(path.dx[:, i], fd, rtol=1e-5, atol=1e-6)
         if np.isfinite(path.t_edge):
@@ -124,3 +125,42 @@ def test_arc_gradients_match_finite_differences(edge):
             # d(depth at v = 0)/dtau: the v dt* term vanishes at a turning point.
             assert ds[0, i] == pytest.approx((s_hi[0] - s_lo[0]) / (2 * h), abs=1e-5)
     assert np.isfinite(path.t_edge) == (edge < 1.5)
+
+
+# A valve that passes no oil near the surface: f(d) = 0 above -dp0 / k_dp = 1.02 m.
+CLOSED_NEAR_SURFACE = DrifterParams().replace(dp0=-0.01)
+
+
+def test_direct_integrator_uses_the_plant_valve_law():
+    # Above the cut-off depth no oil flows (up to the 1e-12 MPa floor); below it the
+    # interval advances u by f(d) h, as the plant does.
+    from drifter.limits.direct import SETTINGS, _integrator
+
+    p = CLOSED_NEAR_SURFACE
+    F = _integrator(p, SETTINGS.substeps, SETTINGS.floor)
+    assert float(F([0.5, 0.0, 0.0], 1.0, 0.0, 1.0)[2]) == pytest.approx(0.0, abs=1e-5)
+    assert float(F([5.0, 0.0, 0.0], 1.0, 0.0, 1e-3)[2]) == pytest.approx(p.valve_rate(5.0) * 1e-3,
+                                                                         rel=1e-6)
+
+
+@pytest.mark.parametrize(("r", "band", "d0"), [(5.0, None, 2.0), (5.0, 0.02, 2.0), (2.0, None, 5.0)])
+def test_solvers_agree_with_a_valve_closed_near_the_surface(r, band, d0):
+    # Moves below the cut-off depth: both solvers see the plant's law, so they agree
+    # (the direct solve used to clamp dp0 at 0 and found a rest time 5 s too short at 5 m).
+    p = CLOSED_NEAR_SURFACE
+    res = minimum_time(r, band, p, d0, cache=False)
+    assert res.agree and abs(res.T - res.T_direct) < 0.1
+    if band is None:  # the arcs replayed on the exact plant end at rest at r
+        plant, x = Plant(p), np.array([d0, 0.0, 0.0])
+        for i, tau in enumerate(res.arcs):
+            x = plant.step(x, p.u_max if (i % 2 == 0) == (r > d0) else p.u_min, tau)
+        assert x[0] == pytest.approx(r, abs=2e-3)
+        assert abs(x[1]) < 1e-3 and abs(x[2]) < 1e-2
+
+
+def test_dive_from_above_the_valve_cut_off_is_refused():
+    # From rest with u = 0 where f(d0) = 0 the actuator can only pump: no dive is possible.
+    with pytest.raises(ValueError, match="cannot start sinking"):
+        minimum_time(3.0, 0.02, CLOSED_NEAR_SURFACE)
+    with pytest.raises(ValueError, match="cannot start sinking"):
+        limits.limit_table([3.0], CLOSED_NEAR_SURFACE, d0=0.5)
