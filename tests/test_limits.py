@@ -84,7 +84,7 @@ def test_cache_round_trip(fresh_cache):
     first = minimum_time(2.0, None, P)
     files = list(fresh_cache.glob("limits/*.json"))
     assert len(files) == 1
-    assert json.loads(files[0].read_text())["T"] == first.T
+    assert json.loads(files[0].read_text())["result"]["T"] == first.T
     limits._minimum_time_cached.cache_clear()
     again = minimum_time(2.0, None, P)  # from the file
     assert again.T == first.T and np.array_equal(again.x, first.x)

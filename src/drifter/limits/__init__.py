@@ -51,15 +51,17 @@ fixed arc sequence (checked against the direct solve, which has no such assumpti
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-import json
 import math
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
-from drifter.io import atomic_write
 from drifter.limits import cache as _cache
+from drifter.limits import direct as _direct
+from drifter.limits import shooting as _shooting
 from drifter.limits.direct import solve_direct
 from drifter.limits.model import check_problem, first_device, valve_open_reach_time
 from drifter.limits.result import LimitResult
@@ -103,7 +105,7 @@ def minimum_time(
         Cross-check tolerance [s] between the two solvers; beyond it a warning is issued.
     cache : bool
         Read and write the file cache under :func:`drifter.limits.cache.cache_dir` (the
-        in-memory cache is always used).
+        in-memory cache, one per cache folder, is always used).
 
     Returns
     -------
@@ -118,24 +120,30 @@ def minimum_time(
     r, d0 = float(r) + 0.0, float(d0) + 0.0  # + 0.0: -0.0 is 0.0, in the key too
     band = None if band is None else float(band)
     check_problem(r, band, d0, p)
-    return _minimum_time_cached(r, band, p, d0, float(tol), bool(cache))
+    # The folder is part of the memory key: pointing DRIFTER_CACHE_DIR elsewhere gives
+    # that folder's entries, and a limit computed before is written there too.
+    folder = str(_cache.cache_dir()) if cache else None
+    return _minimum_time_cached(r, band, p, d0, float(tol), folder)
+
+
+def _request(r: float, band: float | None, p: DrifterParams, d0: float, tol: float) -> dict[str, Any]:
+    """Everything a limit depends on, as JSON data (the file cache adds its format and the version)."""
+    return {"r": r, "band": band, "d0": d0, "tol": tol, "params": p.to_dict(),
+            "direct": dataclasses.asdict(_direct.SETTINGS),
+            "shooting": dataclasses.asdict(_shooting.SETTINGS)}
 
 
 @functools.lru_cache(maxsize=256)
 def _minimum_time_cached(r: float, band: float | None, p: DrifterParams, d0: float,
-                         tol: float, cache: bool) -> LimitResult:
-    path = _cache.cache_dir() / f"{_cache.cache_key(r, band, d0, p)}.json"
-    if cache and path.exists():
-        try:
-            return LimitResult.from_dict(json.loads(path.read_text()))
-        except (ValueError, KeyError):
-            pass  # a corrupt cache entry is recomputed and overwritten
+                         tol: float, folder: str | None) -> LimitResult:
+    if folder is None:
+        return _compute(r, band, p, d0, tol)
+    request = _request(r, band, p, d0, tol)
+    found = _cache.load(request, LimitResult.from_dict, Path(folder))
+    if found is not None:
+        return found
     result = _compute(r, band, p, d0, tol)
-    if cache:
-        try:
-            atomic_write(path, json.dumps(result.to_dict()))
-        except OSError as exc:
-            warnings.warn(f"could not write the limits cache {path}: {exc}", stacklevel=3)
+    _cache.store(request, result.to_dict(), Path(folder))
     return result
 
 
