@@ -1,12 +1,16 @@
-"""The file cache of the physical limits: keyed by all that sets a limit, written atomically."""
+"""The file cache of the physical limits: keyed by all that sets a limit, robust to any file."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import multiprocessing
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given
+from hypothesis import settings as hsettings
+from hypothesis import strategies as st
 
 from drifter import _version, limits
 from drifter.limits import LimitResult, cache, direct, minimum_time, shooting
@@ -99,10 +103,81 @@ def test_memory_cache_follows_the_cache_folder(counted, tmp_path, monkeypatch):
     assert len(counted) == 3  # no file cache: memory only, kept apart from the folders'
 
 
+@pytest.mark.parametrize("content", [
+    b"[]", b'"x"', b'{"r": "nope"}', b"null", b"3.5", b"", b"{not json", b"\xff\xfe\x00",
+    b"[" * 100_000, b"1" * 5000,
+])
+def test_malformed_file_is_recomputed_and_replaced(counted, content):
+    path = _entry()
+    path.parent.mkdir(parents=True)
+    path.write_bytes(content)
+    res = minimum_time(2.0)
+    assert len(counted) == 1 and res.T == 48.0
+    limits._minimum_time_cached.cache_clear()
+    assert cache.load(limits._request(2.0, None, P, 0.0, 0.1), LimitResult.from_dict) is not None
+    assert minimum_time(2.0).T == 48.0 and len(counted) == 1  # the replaced file answers
+
+
+def _bad_results():
+    good = _fake_result().to_dict()
+    yield []
+    yield {**good, "r": "nope"}
+    yield {**good, "agree": 1}
+    yield {**good, "T": True}
+    yield {**good, "T": 10 ** 400}
+    yield {**good, "t": "0 1 2"}
+    yield {**good, "x": [row[:2] for row in good["x"]]}
+    yield {**good, "x": good["x"][:-1]}
+    yield {**good, "u_rate": good["u_rate"] + [0.0]}
+    yield {**good, "arcs": [None, 1.0, 2.0]}
+    yield {k: v for k, v in good.items() if k != "T_end"}
+    yield {**good, "extra": 1}
+
+
+@pytest.mark.parametrize("result", list(_bad_results()))
+def test_entry_with_the_right_request_but_a_bad_result_is_absent(counted, result):
+    request = limits._request(2.0, None, P, 0.0, 0.1)
+    cache.store(request, result)
+    assert cache.load(request, LimitResult.from_dict) is None
+    assert minimum_time(2.0).T == 48.0 and len(counted) == 1
+
+
 def test_entry_copied_under_another_name_is_absent(counted):
     minimum_time(2.0)
     _entry().rename(_entry(r=3.0))  # a 2 m limit where the 3 m one belongs
     assert minimum_time(3.0).r == 3.0 and len(counted) == 2
+
+
+def test_unreadable_entry_is_recomputed_with_a_warning(counted):
+    _entry().mkdir(parents=True)  # a folder where the file belongs: cannot be read or replaced
+    with pytest.warns(UserWarning, match="could not write the limits cache"):
+        assert minimum_time(2.0).T == 48.0
+    assert len(counted) == 1
+
+
+json_values = st.recursive(
+    st.none() | st.booleans() | st.floats(allow_nan=False) | st.integers() | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=4),
+    max_leaves=20)
+
+
+@hsettings(max_examples=200, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.fixed_dictionaries({}, optional={k: json_values for k in _fake_result().to_dict()})
+       | json_values)
+def test_from_dict_refuses_anything_else_with_value_error(data):
+    try:
+        res = LimitResult.from_dict(data)
+    except ValueError:
+        return
+    assert res.x.shape == (res.t.size, 3) and res.u_rate.shape == (res.t.size - 1,)
+
+
+def test_result_round_trip_and_read_only():
+    res = _fake_result()
+    again = LimitResult.from_dict(json.loads(json.dumps(res.to_dict())))
+    assert np.array_equal(again.x, res.x) and again.arcs == res.arcs and again.T == res.T
+    with pytest.raises(ValueError):
+        res.x[0, 0] = 1.0  # shared by the memory cache: never changed in place
 
 
 def _write_often(args):
