@@ -16,7 +16,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "the physical limit T*(r): minimum time to rest / to settle in a band",
                     description="Minimum time from rest at d0 to rest at r and to enter and stay in "
                     "the 2 % and 5 % bands, under the actuator's rate limits (CasADi + IPOPT, "
-                    "cross-checked by bang-bang shooting). Cached.")
+                    "cross-checked by bang-bang shooting). Cached, one JSON file per limit, in "
+                    "$DRIFTER_CACHE_DIR/limits (default ~/.cache/drifter/limits); delete the "
+                    "folder to clear it.")
     p.add_argument("setpoints", nargs="*", type=float, default=[float(r) for r in range(1, 11)],
                    help="setpoints [m]")
     p.add_argument("--d0", type=float, default=0.0, help="start depth [m]")

@@ -45,7 +45,7 @@ default), and a disagreement is warned about. Results are deterministic and cach
 memory and as files (``docs/limits.md``).
 
 Deviations and assumptions: the shooting solve assumes the actuator never reaches its end
-stops (checked: it raises if it does; dives to 10 m use ``u`` up to about 160 of 460) and a
+stops (checked: it raises if it does; dives to 10 m use ``u`` up to about 130 of 460) and a
 fixed arc sequence (checked against the direct solve, which has no such assumption).
 """
 
