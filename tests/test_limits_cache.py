@@ -8,7 +8,7 @@ import multiprocessing
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given
+from hypothesis import given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
@@ -161,15 +161,21 @@ json_values = st.recursive(
     max_leaves=20)
 
 
-@hsettings(max_examples=200, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.fixed_dictionaries({}, optional={k: json_values for k in _fake_result().to_dict()})
-       | json_values)
+# A complete entry with some fields replaced by arbitrary JSON, or arbitrary JSON alone.
+mutated_results = st.fixed_dictionaries(
+    {k: st.just(v) | json_values for k, v in _fake_result(nodes=4).to_dict().items()})
+
+
+@hsettings(max_examples=300)
+@given(mutated_results | json_values)
 def test_from_dict_refuses_anything_else_with_value_error(data):
     try:
         res = LimitResult.from_dict(data)
     except ValueError:
         return
     assert res.x.shape == (res.t.size, 3) and res.u_rate.shape == (res.t.size - 1,)
+    assert all(isinstance(v, float) for v in (res.r, res.d0, res.T, res.T_direct, res.T_end))
+    assert isinstance(res.agree, bool) and all(isinstance(a, float) for a in res.arcs)
 
 
 def test_result_round_trip_and_read_only():
