@@ -25,8 +25,6 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
-import types
-import typing
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
@@ -34,6 +32,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from drifter.options import Options
 from drifter.params import DrifterParams
 
 __all__ = [
@@ -77,12 +76,10 @@ class ControllerLike(Protocol):
 
 
 @dataclasses.dataclass(frozen=True)
-class ControllerOptions:
+class ControllerOptions(Options):
     """Options every controller has; subclasses add theirs, each with its default.
 
-    Values are converted to the annotated type (an ``int`` option given ``3.0`` becomes
-    ``3``; a ``float`` option given ``2`` becomes ``2.0``) and checked; a value that is
-    not of that kind is a ``ValueError`` naming the option.
+    Values are converted to the annotated type and checked (:class:`drifter.options.Options`).
 
     Attributes
     ----------
@@ -90,74 +87,7 @@ class ControllerOptions:
         Sample time [s] the controller is designed for. Paper: 1.
     """
 
-    dt: float = 1.0
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, _coerce(type(self), f.name, getattr(self, f.name)))
-        self.check_positive("dt")
-        self.validate()
-
-    def validate(self) -> None:
-        """Checks of the subclass (ranges, relations); raise ``ValueError``."""
-
-    def check_positive(self, *names: str, allow_zero: bool = False) -> None:
-        """Each option in ``names`` must be finite and > 0 (>= 0 with ``allow_zero``)."""
-        for name in names:
-            value = getattr(self, name)
-            ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
-            if not ok:
-                bound = ">= 0" if allow_zero else "> 0"
-                raise ValueError(f"option {name!r} must be finite and {bound}, got {value!r}")
-
-    @classmethod
-    def known(cls) -> list[str]:
-        return [f.name for f in dataclasses.fields(cls)]
-
-    @classmethod
-    def from_mapping(cls, controller: str, values: Mapping[str, Any]) -> ControllerOptions:
-        """Build from a mapping; an unknown key is a ``ValueError`` naming the known ones."""
-        unknown = sorted(set(values) - set(cls.known()))
-        if unknown:
-            raise ValueError(f"unknown option(s) {unknown} for controller {controller!r}; "
-                             f"known: {', '.join(cls.known())}")
-        return cls(**values)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Every option with its effective value."""
-        return dataclasses.asdict(self)
-
-
-def _coerce(cls: type, name: str, value: Any) -> Any:
-    kinds = _field_kinds(cls)[name]
-    if value is None and type(None) in kinds:
-        return None
-    for kind in kinds:
-        if kind is bool and isinstance(value, (bool, np.bool_)):
-            return bool(value)
-        if kind is int and isinstance(value, (int, float, np.number)) and not isinstance(value, bool):
-            if float(value).is_integer():
-                return int(value)
-        if kind is float and isinstance(value, (int, float, np.number)) and not isinstance(value, bool):
-            return float(value)
-        if kind is str and isinstance(value, str):
-            return value
-    expected = " or ".join(k.__name__ for k in kinds)
-    raise ValueError(f"option {name!r} must be {expected}, got {value!r}")
-
-
-def _field_kinds(cls: type) -> dict[str, tuple[type, ...]]:
-    cache = cls.__dict__.get("_kinds_cache")
-    if cache is None:
-        hints = typing.get_type_hints(cls)
-        cache = {}
-        for name, hint in hints.items():
-            if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
-                cache[name] = typing.get_args(hint)
-            else:
-                cache[name] = (hint,)
-        type.__setattr__(cls, "_kinds_cache", cache)
-    return cache
+    kind: ClassVar[str] = "controller"
 
 
 class Controller(ABC):
