@@ -36,6 +36,7 @@ P_ATM = 0.101325  # atmospheric pressure [MPa]
 __all__ = [
     "P_ATM",
     "acceleration",
+    "actuator_move",
     "air_force",
     "depth_force",
     "hull_force",
@@ -175,3 +176,20 @@ def depth_force(depth: Any, k_dp: float, air_volume: float, hull_volume: float,
                 compressibility: float) -> Any:
     """The downward force [N] a drifter gains with depth: :func:`air_force` + :func:`hull_force`."""
     return air_force(depth, k_dp, air_volume) + hull_force(depth, k_dp, hull_volume, compressibility)
+
+
+def actuator_move(u: float, u_c: float, dt: float, up_rate: float, down_rate: float) -> tuple[float, float]:
+    """The actuator's law over ``dt`` [s]: the device runs at full rate toward ``u_c`` and stops there.
+
+    ``up_rate`` is the valve's rate [unit/s] (raising ``u``), ``down_rate`` the pump's.
+    Returns ``(u at the end, time the device ran [s])``. The valve's depth dependence
+    within the interval is left to the caller (the exact plant integrates it).
+    """
+    gap = u_c - u
+    rate = up_rate if gap > 0.0 else down_rate
+    if gap == 0.0 or rate <= 0.0:
+        return u, (dt if gap != 0.0 else 0.0)
+    run = abs(gap) / rate
+    if run <= dt:
+        return u_c, run
+    return u + math.copysign(rate * dt, gap), dt

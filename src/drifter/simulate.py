@@ -21,10 +21,13 @@ import numpy as np
 
 from drifter._version import __version__
 from drifter.controllers.base import ControllerLike
+from drifter.estimators import make_estimator
 from drifter.params import DrifterParams
+from drifter.pilot import Pilot, PilotLike
 from drifter.plant import Plant, make_plant
 from drifter.progress import Progress, report
 from drifter.result import INTERVAL_COLUMNS, STATE_COLUMNS, Result
+from drifter.sensors import Sensors
 
 __all__ = ["MAX_SERIES_BYTES", "MAX_START_SPEED_FACTOR", "Setpoint", "as_setpoint", "simulate"]
 
@@ -95,16 +98,71 @@ def check_start(x0: Sequence[float] | None, params: DrifterParams) -> np.ndarray
     return x
 
 
-def _check_memory(n: int) -> None:
-    need = (n + 1) * 8 * (len(STATE_COLUMNS) + len(INTERVAL_COLUMNS))
+def _check_memory(n: int, columns: int) -> None:
+    need = (n + 1) * 8 * columns
     if need > MAX_SERIES_BYTES:
         raise ValueError(f"the run has {n + 1:,} samples, whose series would take {need / 2**30:.3g} GiB "
                          f"(limit {MAX_SERIES_BYTES / 2**30:.3g} GiB, drifter.simulate.MAX_SERIES_BYTES): "
                          "split it into shorter runs or use a longer dt")
 
 
+class _TrueState:
+    """A controller given the true state (the paper's setting)."""
+
+    columns: tuple[str, ...] = ()
+
+    def __init__(self, controller: ControllerLike) -> None:
+        self.agent = controller
+
+    def step(self, t: float, x: np.ndarray, r: float, out: dict, k: int) -> float:
+        return self.agent.step(t, x, r)
+
+    def settings(self) -> dict:
+        settings = getattr(self.agent, "settings", None)
+        options = settings() if callable(settings) else {"dt": float(self.agent.dt)}
+        return {"controller": {"name": self.agent.name, "params": self.agent.params.to_dict(), **options}}
+
+
+class _Sensed:
+    """A pilot given the sensors' readings; readings and estimates are recorded beside the truth."""
+
+    columns = ("depth_reading", "actuator_reading", "est_depth", "est_velocity", "est_actuator",
+               "est_neutral")
+
+    def __init__(self, pilot: PilotLike, sensors: Sensors) -> None:
+        self.agent, self.sensors = pilot, sensors
+        sensors.reset()
+
+    def step(self, t: float, x: np.ndarray, r: float, out: dict, k: int) -> float:
+        readings = self.sensors.read(t, x)
+        u_c = self.agent.step(t, readings.depth, readings.actuator, r)
+        d, v, u, neutral = self.agent.estimator.estimate()
+        for name, value in zip(self.columns, (readings.depth, readings.actuator, d, v, u, neutral),
+                               strict=True):
+            out[name][k] = value
+        return u_c
+
+    def settings(self) -> dict:
+        return {"pilot": {"name": self.agent.name, **self.agent.settings()},
+                "params": self.agent.params.to_dict(), "sensors": self.sensors.settings()}
+
+
+def _on_board(agent: object, sensors: Sensors | None, dt: float) -> _TrueState | _Sensed:
+    """What runs on the drifter: a controller on the truth, or a pilot on readings."""
+    if isinstance(agent, PilotLike):
+        if not (math.isfinite(agent.dt) and abs(agent.dt - dt) <= 1e-9 * dt):
+            raise ValueError(f"pilot {agent.name!r} is designed for dt = {agent.dt:g} s but the loop "
+                             f"runs at dt = {dt:g} s")
+        return _Sensed(agent, sensors if sensors is not None else Sensors.ideal())
+    check_controller(agent, dt)
+    if sensors is None:
+        return _TrueState(agent)
+    raw = make_estimator("raw", agent.params, dt=dt)  # a bare controller sees the readings as they are
+    return _Sensed(Pilot(agent, raw, agent.params), sensors)
+
+
 def simulate(
-    controller: ControllerLike,
+    controller: ControllerLike | PilotLike,
     setpoint: Setpoint,
     duration: float,
     params: DrifterParams | None = None,
@@ -112,14 +170,17 @@ def simulate(
     dt: float = 1.0,
     plant: Plant | str | None = None,
     progress: Progress | None = None,
+    sensors: Sensors | None = None,
 ) -> Result:
     """Run the closed loop for ``duration`` s from ``x0`` under a zero-order hold.
 
     Parameters
     ----------
-    controller : ControllerLike
-        Anything with ``reset()``, ``step(t, x, r) -> u_c``, ``name``, ``params`` and
-        ``dt`` (equal to the loop's ``dt``); it is reset first.
+    controller : ControllerLike or PilotLike
+        A controller (``reset()``, ``step(t, x, r) -> u_c``, ``name``, ``params``, ``dt``),
+        given the true state; or a pilot (:func:`drifter.make_pilot`: ``step(t,
+        depth_reading, actuator_reading, r) -> u_c`` and an ``estimator``), given the
+        sensors' readings. Its ``dt`` must be the loop's; it is reset first.
     setpoint : float, callable or sequence of (t_start, depth)
         Depth setpoint [m], see :func:`as_setpoint`.
     duration : float
@@ -128,28 +189,36 @@ def simulate(
         The plant's truth (paper values by default). Ignored when ``plant`` is an object.
     x0 : sequence of 3 floats, optional
         Initial ``[depth m, velocity m/s, actuator unit]``; default at rest at the
-        surface with neutral actuator, ``[0, 0, 0]``.
+        surface with the actuator at 0, ``[0, 0, 0]``.
     dt : float
         Sample time [s].
     plant : Plant or str, optional
         A plant object, or a name for :func:`drifter.plant.make_plant` (default "exact").
     progress : Progress, optional
         Told of the samples done.
+    sensors : Sensors, optional
+        What the drifter measures (:class:`drifter.sensors.Sensors`); a pilot without
+        them reads the truth, a bare controller with them sees the raw readings (a
+        finite-difference velocity, the ``"raw"`` estimator). The Result then holds the
+        readings (``depth_reading``, ``actuator_reading``) and the estimates
+        (``est_depth``, ``est_velocity``, ``est_actuator``, ``est_neutral``) beside the truth.
     """
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"sample time dt must be a positive finite number, got {dt!r}")
     if not (math.isfinite(duration) and duration >= dt):
         raise ValueError(f"duration must be finite and >= dt ({dt} s), got {duration!r}")
-    check_controller(controller, dt)
+    on_board = _on_board(controller, sensors, dt)
     if plant is None or isinstance(plant, str):
         plant = make_plant(plant or "exact", params if params is not None else DrifterParams())
     truth = plant.params
     x = check_start(x0, truth)
     reference = as_setpoint(setpoint, truth)
     n = int(round(duration / dt))
-    _check_memory(n)
-    out = {c: np.full(n + 1, np.nan) for c in STATE_COLUMNS + INTERVAL_COLUMNS}
-    controller.reset()
+    columns = STATE_COLUMNS + INTERVAL_COLUMNS + on_board.columns
+    _check_memory(n, len(columns))
+    out = {c: np.full(n + 1, np.nan) for c in columns}
+    agent = on_board.agent
+    agent.reset()
     active = 0  # last device that ran (+1 valve, -1 pump): a reversal is a switch
     actuator = None  # the devices at the sample boundary (None: all stopped)
     failures = 0
@@ -161,8 +230,8 @@ def simulate(
         out["depth"][k], out["velocity"][k], out["actuator"][k] = x
         if k == n:
             break
-        u_c = controller.step(t, x, r)
-        now = getattr(controller, "solver_failures", 0)
+        u_c = on_board.step(t, x, r, out, k)
+        now = getattr(agent, "solver_failures", 0)
         step_report = plant.advance(x, u_c, dt, actuator)
         actuator = step_report.actuator
         switches = step_report.switches + (active * step_report.first_mode < 0)
@@ -180,13 +249,11 @@ def simulate(
         if k % every == 0:
             report(progress, "simulate", k, n)
     report(progress, "simulate", n, n)
-    return Result(out, _meta(controller, plant, dt, n, x0, failures))
+    return Result(out, _meta(on_board, plant, dt, n, x0, failures))
 
 
-def _meta(controller: ControllerLike, plant: Plant, dt: float, n: int, x0: Sequence[float] | None,
+def _meta(on_board: _TrueState | _Sensed, plant: Plant, dt: float, n: int, x0: Sequence[float] | None,
           failures: int) -> dict:
-    settings = getattr(controller, "settings", None)
-    options = settings() if callable(settings) else {"dt": float(controller.dt)}
     return {
         "drifter_version": __version__,
         "dt": dt,
@@ -194,5 +261,5 @@ def _meta(controller: ControllerLike, plant: Plant, dt: float, n: int, x0: Seque
         "x0": None if x0 is None else [float(v) for v in x0],
         "solver_failures": int(failures),
         "plant": {"name": plant.name, "params": plant.params.to_dict()},
-        "controller": {"name": controller.name, "params": controller.params.to_dict(), **options},
+        **on_board.settings(),
     }

@@ -1,0 +1,305 @@
+"""The interface every estimator speaks, the Gaussian update they share, and the registry.
+
+An estimator turns what a drifter measures into the state every controller takes. It is
+given, at each sample, the readings at time ``t`` (depth [m] from pressure, actuator
+[unit] from the flow sensor; a missing reading is NaN) and ``u_c``, the actuator target
+held over the interval that ended at ``t`` (at the first update: the actuator reading).
+It returns ``x_hat = [depth m, velocity m/s, actuator unit]`` with the actuator measured
+from the estimated neutral point at the estimated depth: the net buoyancy in actuator
+units, the coordinate every controller's model assumes (neutral at 0).
+
+Gaussian estimators (:class:`GaussianEstimator`) keep a mean and a covariance. Each
+reading is fused by a scalar Kalman update, after innovation gating: a reading whose
+normalised innovation exceeds ``gate`` standard deviations is rejected and counted
+(:attr:`rejected`), unless ``max_rejections`` readings of that sensor in a row were
+rejected, in which case the estimator trusts it again (a real jump, not a spike).
+Before the first depth reading the depth is the surface with the variance of
+``max_depth``; a NaN reading is never passed on: the estimate is predicted instead.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import Any, ClassVar
+
+import numpy as np
+
+from drifter.options import Options
+from drifter.params import DrifterParams
+
+__all__ = [
+    "Estimator",
+    "EstimatorOptions",
+    "GaussianEstimator",
+    "GaussianOptions",
+    "estimator_names",
+    "make_estimator",
+    "register_estimator",
+]
+
+DEPTH, ACTUATOR = 0, 1  # reading channels
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorOptions(Options):
+    """Options every estimator has.
+
+    Attributes
+    ----------
+    dt : float
+        Nominal sample time [s] (updates may come at any spacing).
+    """
+
+    kind: ClassVar[str] = "estimator"
+
+
+class Estimator(ABC):
+    """Base of every estimator: options, input checks, the neutral point, ``x_hat``.
+
+    Parameters
+    ----------
+    params : DrifterParams, optional
+        The estimator's model of the drifter (its ``neutral_offset`` is the prior of the
+        offset estimate).
+    **options
+        Of the class's :attr:`Options`.
+    """
+
+    name: ClassVar[str] = "estimator"
+    Options: ClassVar[type[EstimatorOptions]] = EstimatorOptions
+
+    def __init__(self, params: DrifterParams | None = None, **options: Any) -> None:
+        self.params = params if params is not None else DrifterParams()
+        self.options = self.Options.from_mapping(self.name, options)
+        self.dt = self.options.dt
+        self._setup()
+        self.reset()
+
+    def _setup(self) -> None:  # noqa: B027 - most estimators derive nothing
+        """Derive fixed quantities from the options and params (once)."""
+
+    def settings(self) -> dict[str, Any]:
+        """Every effective option."""
+        return self.options.to_dict()
+
+    def reset(self) -> None:
+        """Forget everything: the next update starts from the prior."""
+        self.rejected = 0
+        self._t: float | None = None
+        self._reset()
+
+    @abstractmethod
+    def _reset(self) -> None:
+        """Subclass part of :meth:`reset`."""
+
+    def update(self, t: float, depth: float, actuator: float, u_c: float) -> np.ndarray:
+        """Fuse the readings at time ``t`` [s]; return ``x_hat`` (3,) (see the module docstring).
+
+        ``depth`` [m] and ``actuator`` [unit] may be NaN (missing); ``t`` and ``u_c`` must
+        be finite, ``t`` increasing.
+        """
+        t, u_c = float(t), float(u_c)
+        if not (math.isfinite(t) and math.isfinite(u_c)):
+            raise ValueError(f"{self.name}: time and u_c must be finite, got t={t!r}, u_c={u_c!r}")
+        depth, actuator = _reading(depth), _reading(actuator)
+        if self._t is None:
+            self._start(t, depth, actuator)
+        else:
+            step = t - self._t
+            if not step > 0.0:
+                raise ValueError(f"{self.name}: update times must increase, got {t!r} after {self._t!r}")
+            self._advance(step, u_c, depth, actuator)
+        self._t = t
+        return self.x_hat()
+
+    @abstractmethod
+    def _start(self, t: float, depth: float, actuator: float) -> None:
+        """The first update: initialise from the readings (NaN where missing)."""
+
+    @abstractmethod
+    def _advance(self, dt: float, u_c: float, depth: float, actuator: float) -> None:
+        """Predict over ``dt`` [s] under ``u_c``, then fuse the readings (NaN: none)."""
+
+    @abstractmethod
+    def estimate(self) -> tuple[float, float, float, float]:
+        """``(depth m, velocity m/s, actuator unit (absolute), neutral point unit)``."""
+
+    def x_hat(self) -> np.ndarray:
+        """``[depth, velocity, actuator from the neutral point]``, depth at least 0."""
+        d, v, u, neutral = self.estimate()
+        return np.array([max(d, 0.0), v, u - neutral])
+
+    @property
+    def offset(self) -> float:
+        """The estimated neutral point at the surface [unit]."""
+        return self._neutral(0.0)
+
+    @abstractmethod
+    def _neutral(self, depth: float) -> float:
+        """The estimated neutral point [unit] at ``depth`` [m]."""
+
+
+def _reading(value: Any) -> float:
+    value = float(value)
+    return value if math.isfinite(value) else math.nan
+
+
+@dataclasses.dataclass(frozen=True)
+class GaussianOptions(EstimatorOptions):
+    """Options of the Gaussian estimators (noise levels, priors, gating).
+
+    Attributes
+    ----------
+    depth_noise : float
+        Std of a depth reading [m] (the pressure sensor's noise).
+    depth_quantum : float
+        Resolution of a depth reading [m]; adds ``quantum^2 / 12`` to its variance.
+    actuator_noise : float
+        Std of an actuator reading [unit] (the flow sensor's noise).
+    accel_noise : float
+        Unmodelled acceleration, white [m/s^2/sqrt(Hz)]: drag and buoyancy errors, the
+        water's motion.
+    actuator_drift : float
+        Unmodelled actuator motion [unit/sqrt(s)] (a target not quite met, leaks).
+    offset_drift : float
+        Random walk of the neutral offset [unit/sqrt(s)] (fouling, slow leaks).
+    offset_std : float
+        Prior std of the neutral offset [unit] (tens of units on a fresh drifter).
+    velocity_std : float
+        Prior std of the velocity [m/s].
+    gate : float
+        Innovation gate [std]: a reading further than this from its prediction is rejected.
+    max_rejections : int
+        Consecutive rejections of one sensor after which its reading is trusted again.
+    """
+
+    depth_noise: float = 0.01
+    depth_quantum: float = 0.002
+    actuator_noise: float = 0.5
+    accel_noise: float = 2e-3
+    actuator_drift: float = 0.1
+    offset_drift: float = 0.02
+    offset_std: float = 40.0
+    velocity_std: float = 0.1
+    gate: float = 5.0
+    max_rejections: int = 5
+
+    def validate(self) -> None:
+        self.check_positive("depth_noise", "actuator_noise", "offset_std", "velocity_std", "gate")
+        self.check_positive("depth_quantum", "accel_noise", "actuator_drift", "offset_drift",
+                            allow_zero=True)
+        if self.max_rejections < 1:
+            raise ValueError(f"option 'max_rejections' must be >= 1, got {self.max_rejections!r}")
+
+
+class GaussianEstimator(Estimator):
+    """A mean ``x`` and covariance ``P`` over ``[d, v, u, b, ...]``, fused reading by reading.
+
+    ``u`` is the absolute actuator setting (the flow sensor's reading), ``b`` the neutral
+    offset at the surface [unit]. Subclasses implement :meth:`_predict` (mean and
+    covariance over an interval).
+    """
+
+    Options: ClassVar[type[EstimatorOptions]] = GaussianOptions
+    n: ClassVar[int] = 4
+
+    def _setup(self) -> None:
+        o = self.options
+        self._r = np.array([o.depth_noise**2 + o.depth_quantum**2 / 12.0, o.actuator_noise**2])
+
+    def _reset(self) -> None:
+        self.x = np.zeros(self.n)
+        self.P = np.zeros((self.n, self.n))
+        self._streak = [0, 0]  # consecutive rejections per sensor
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Covariance of the state ``[d, v, u, b, ...]`` (copy)."""
+        return self.P.copy()
+
+    def _prior(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and variances of the state before any reading (subclasses extend)."""
+        o, p = self.options, self.params
+        mean = np.array([0.0, 0.0, 0.0, p.neutral_offset])
+        var = np.array([p.max_depth**2, o.velocity_std**2, (p.u_max - p.u_min) ** 2, o.offset_std**2])
+        return mean, var
+
+    def _start(self, t: float, depth: float, actuator: float) -> None:
+        mean, var = self._prior()
+        for channel, value in ((DEPTH, depth), (ACTUATOR, actuator)):
+            if not math.isnan(value):
+                index = 0 if channel == DEPTH else 2
+                mean[index], var[index] = value, self._r[channel]
+        self.x, self.P = mean, np.diag(var)
+
+    def _advance(self, dt: float, u_c: float, depth: float, actuator: float) -> None:
+        self._predict(dt, u_c)
+        if not math.isnan(depth):
+            self._fuse(DEPTH, 0, depth)
+        if not math.isnan(actuator):
+            self._fuse(ACTUATOR, 2, actuator)
+
+    @abstractmethod
+    def _predict(self, dt: float, u_c: float) -> None:
+        """Move ``x`` and ``P`` on by ``dt`` [s] under the target ``u_c``."""
+
+    def _fuse(self, channel: int, index: int, value: float) -> None:
+        """Scalar Kalman update of state ``index`` by a reading, with gating."""
+        P = self.P
+        o = self.options
+        s = P[index, index] + self._r[channel]
+        innovation = value - self.x[index]
+        trusted_again = self._streak[channel] >= o.max_rejections
+        if innovation * innovation > o.gate**2 * s and not trusted_again:
+            self._streak[channel] += 1
+            self.rejected += 1
+            return
+        if trusted_again:
+            P[index, index] += innovation * innovation  # trust again: widen, then fuse
+            s = P[index, index] + self._r[channel]
+        self._streak[channel] = 0
+        gain = P[:, index] / s
+        self.x = self.x + gain * innovation
+        self.P = P - np.outer(gain, P[index])
+
+    def estimate(self) -> tuple[float, float, float, float]:
+        d, v, u = self.x[0], self.x[1], self.x[2]
+        return float(d), float(v), float(u), self._neutral(max(float(d), 0.0))
+
+    def _neutral(self, depth: float) -> float:
+        return float(self.x[3]) - self.params.depth_force(depth) / self.params.k_uF
+
+
+_REGISTRY: dict[str, Callable[..., Estimator] | str] = {}
+
+
+def register_estimator(name: str, target: str) -> None:
+    """Make ``module:Class`` available to :func:`make_estimator` as ``name`` (imported when first made)."""
+    if name in _REGISTRY:
+        raise ValueError(f"estimator name {name!r} is already registered")
+    _REGISTRY[name] = target
+
+
+def estimator_names() -> list[str]:
+    """Names accepted by :func:`make_estimator`, sorted."""
+    return sorted(_REGISTRY)
+
+
+def make_estimator(name: str, params: DrifterParams | None = None, **options: Any) -> Estimator:
+    """Build an estimator by name, e.g. ``make_estimator("ekf", params, depth_noise=0.02)``.
+
+    An unknown name or option is a ``ValueError`` naming the known ones.
+    """
+    try:
+        factory = _REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"unknown estimator {name!r}; available: {', '.join(estimator_names())}") from None
+    if isinstance(factory, str):
+        module, _, attr = factory.partition(":")
+        factory = getattr(importlib.import_module(module), attr)
+        _REGISTRY[name] = factory
+    return factory(params if params is not None else DrifterParams(), **options)

@@ -1,0 +1,136 @@
+"""``"ekf"``: an extended Kalman filter on the drifter's nonlinear model.
+
+State ``[d, v, u, b]`` (as the KF's), and with ``estimate_air`` also ``a``, the trapped
+air at the surface [mL]. The mean moves by the model the plant obeys (the laws of
+:mod:`drifter.physics`): quadratic drag, the actuator's law over the sample (full device
+rate toward the target, then still: :func:`drifter.physics.actuator_move`), the depth
+force of trapped air and a compressible hull (``params``, or the estimated air), the
+surface as a floor; integrated by RK4 (sub-steps of at most 0.5 s). The transition
+Jacobian is the finite-difference derivative of that same step, so the covariance moves
+with the model the mean obeys. Noise and gating as every Gaussian estimator
+(:class:`~drifter.estimators.base.GaussianOptions`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from drifter.estimators.base import GaussianEstimator, GaussianOptions
+from drifter.estimators.kf import process_noise
+from drifter.physics import actuator_move, air_force, drag, hull_force
+
+__all__ = ["EKF", "EKFOptions"]
+
+# Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL.
+_STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2)
+_MAX_SUBSTEP = 0.5  # [s]
+
+
+@dataclasses.dataclass(frozen=True)
+class EKFOptions(GaussianOptions):
+    """Options of :class:`EKF`: those of :class:`~drifter.estimators.base.GaussianOptions` and
+
+    Attributes
+    ----------
+    estimate_air : bool
+        Carry the trapped air volume as a state (prior: ``params.air_volume``).
+    air_std : float
+        Prior std of the air volume [mL].
+    air_drift : float
+        Random walk of the air volume [mL/sqrt(s)] (a slow leak).
+    """
+
+    estimate_air: bool = False
+    air_std: float = 10.0
+    air_drift: float = 1e-3
+
+    def validate(self) -> None:
+        super().validate()
+        self.check_positive("air_std")
+        self.check_positive("air_drift", allow_zero=True)
+
+
+class EKF(GaussianEstimator):
+    """Extended Kalman filter (see the module docstring); options :class:`EKFOptions`."""
+
+    name = "ekf"
+    Options = EKFOptions
+
+    def _setup(self) -> None:
+        super()._setup()
+        self.n = 5 if self.options.estimate_air else 4
+        p = self.params
+        self._consts = (p.m, p.k, p.k_uF, p.k_p, p.k_dp, p.hull_volume, p.hull_compressibility)
+
+    def _prior(self) -> tuple[np.ndarray, np.ndarray]:
+        mean, var = super()._prior()
+        if self.n == 5:
+            mean = np.append(mean, self.params.air_volume)
+            var = np.append(var, self.options.air_std**2)
+        return mean, var
+
+    def _air(self) -> float:
+        return max(float(self.x[4]), 0.0) if self.n == 5 else self.params.air_volume
+
+    def _neutral(self, depth: float) -> float:
+        m, k, k_uF, k_p, k_dp, hull, gamma = self._consts
+        force = air_force(depth, k_dp, self._air()) + hull_force(depth, k_dp, hull, gamma)
+        return float(self.x[3]) - force / k_uF
+
+    def _predict(self, dt: float, u_c: float) -> None:
+        o = self.options
+        x = [float(v) for v in self.x]
+        if self.n == 4:
+            x.append(self.params.air_volume)
+        nxt = self._step(x, u_c, dt)
+        F = np.eye(self.n)
+        for j in range(self.n):
+            h = _STEPS[j]
+            bumped = list(x)
+            bumped[j] += h
+            moved = self._step(bumped, u_c, dt)
+            for i in range(3):
+                F[i, j] = (moved[i] - nxt[i]) / h
+        mean = np.array(nxt[: self.n])
+        if self.n == 5:
+            mean[4] = max(mean[4], 0.0)
+        Q = process_noise(dt, o.accel_noise, o.actuator_drift, o.offset_drift, self.n)
+        if self.n == 5:
+            Q[4, 4] = o.air_drift**2 * dt
+        self.x = mean
+        self.P = F @ self.P @ F.T + Q
+
+    def _step(self, x: list[float], u_c: float, dt: float) -> list[float]:
+        """The model over ``dt``: ``[d, v, u, b, a]`` after it (``b``, ``a`` unchanged)."""
+        d, v, u, b, a = x
+        m, k, k_uF, k_p, k_dp, hull, gamma = self._consts
+        up = self.params.valve_rate(max(d, 0.0))
+        u_end, run = actuator_move(u, u_c, dt, up, k_p)
+        rate = (u_end - u) / run if run > 0.0 else 0.0
+        n = max(1, math.ceil(dt / _MAX_SUBSTEP - 1e-9))
+        h = dt / n
+        air = max(a, 0.0)
+
+        def accel(t: float, d: float, v: float) -> float:
+            ut = u + rate * min(t, run)
+            force = k_uF * (ut - b) + air_force(d, k_dp, air) + hull_force(d, k_dp, hull, gamma)
+            return (force - drag(v, k)) / m
+
+        t = 0.0
+        for _ in range(n):
+            a1 = accel(t, d, v)
+            d2, v2 = d + 0.5 * h * v, v + 0.5 * h * a1
+            a2 = accel(t + 0.5 * h, d2, v2)
+            d3, v3 = d + 0.5 * h * v2, v + 0.5 * h * a2
+            a3 = accel(t + 0.5 * h, d3, v3)
+            d4, v4 = d + h * v3, v + h * a3
+            a4 = accel(t + h, d4, v4)
+            d += h * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
+            v += h * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
+            if d < 0.0:  # the surface: a rising drifter stops there
+                d, v = 0.0, 0.0
+            t += h
+        return [d, v, u_end, b, a]

@@ -1,0 +1,114 @@
+"""The on-board pilot: the loop a drifter's computer runs, from readings to an actuator target.
+
+``step(t, depth_reading, actuator_reading, r)``: the estimator fuses the readings (a
+missing one is NaN) with the target held over the last interval, gives the state
+measured from the estimated neutral point, the controller computes its target in that
+coordinate, and the pilot returns the absolute target in the reading's units, within the
+end stops. The controller never sees a NaN: the estimator predicts through a gap.
+
+This is the object the hardware runtime runs; :func:`drifter.simulate` runs it against
+the simulated plant and sensors.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from drifter.controllers.base import Controller, ControllerLike, make_controller
+from drifter.estimators import Estimator, make_estimator
+from drifter.params import DrifterParams
+
+__all__ = ["Pilot", "PilotLike", "make_pilot"]
+
+
+@runtime_checkable
+class PilotLike(Protocol):
+    """What the closed loop needs from a pilot: ``reset``, ``step`` on readings, ``dt``, ``name``,
+    and its ``estimator`` (whose estimates the loop records)."""
+
+    name: str
+    dt: float
+    estimator: Any
+
+    def reset(self) -> None: ...
+
+    def step(self, t: float, depth: float, actuator: float, r: float) -> float: ...
+
+
+class Pilot:
+    """An estimator and a controller (see the module docstring).
+
+    Parameters
+    ----------
+    controller : ControllerLike
+        Takes ``[depth, velocity, net actuator]``; designed for the estimator's sample time.
+    estimator : Estimator
+    params : DrifterParams
+        The drifter (its end stops bound the absolute target).
+    """
+
+    def __init__(self, controller: ControllerLike, estimator: Estimator, params: DrifterParams) -> None:
+        if abs(controller.dt - estimator.dt) > 1e-9 * controller.dt:
+            raise ValueError(f"controller dt = {controller.dt:g} s and estimator dt = "
+                             f"{estimator.dt:g} s differ")
+        self.controller, self.estimator, self.params = controller, estimator, params
+        self.name = f"{controller.name}+{estimator.name}"
+        self.dt = controller.dt
+        self.reset()
+
+    def reset(self) -> None:
+        self.controller.reset()
+        self.estimator.reset()
+        self._u_c: float | None = None
+        self.x_hat = np.full(3, math.nan)
+        self.neutral = math.nan
+
+    @property
+    def solver_failures(self) -> int:
+        return getattr(self.controller, "solver_failures", 0)
+
+    def step(self, t: float, depth: float, actuator: float, r: float) -> float:
+        """The absolute actuator target [unit] for the readings at ``t`` [s] and setpoint ``r`` [m]."""
+        p = self.params
+        held = self._u_c if self._u_c is not None else _first_command(actuator)
+        self.x_hat = self.estimator.update(t, depth, actuator, held)
+        self.neutral = self.estimator.estimate()[3]
+        u_rel = self.controller.step(t, self.x_hat, r)
+        self._u_c = min(max(u_rel + self.neutral, p.u_min), p.u_max)
+        return self._u_c
+
+    def settings(self) -> dict[str, Any]:
+        """The controller's and the estimator's effective options."""
+        controller = getattr(self.controller, "settings", lambda: {"dt": self.controller.dt})()
+        return {"controller": {"name": self.controller.name, **controller},
+                "estimator": {"name": self.estimator.name, **self.estimator.settings()}}
+
+
+def _first_command(actuator: float) -> float:
+    # Before any command the actuator "held" its own reading (0 if the reading is missing).
+    value = float(actuator)
+    return value if math.isfinite(value) else 0.0
+
+
+def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = None,
+               estimator: str | Estimator = "ekf", **controller_options: Any) -> Pilot:
+    """The on-board loop of ``controller`` (a name or a controller) over ``estimator``.
+
+    ``params`` is the drifter as the pilot knows it: the estimator's model (its
+    ``neutral_offset`` the prior of the offset) and, with the neutral point at 0 (the
+    controller works in net actuator units), the controller's. ``controller_options`` go
+    to :func:`~drifter.controllers.make_controller` when ``controller`` is a name.
+    """
+    params = params if params is not None else DrifterParams()
+    if isinstance(controller, str):
+        controller = make_controller(controller, params.replace(neutral_offset=0.0), **controller_options)
+    elif controller_options:
+        raise ValueError("controller options are for a controller given by name")
+    if isinstance(estimator, str):
+        estimator = make_estimator(estimator, params, dt=controller.dt)
+    if not isinstance(controller, (Controller, ControllerLike)):
+        raise TypeError(f"{type(controller).__name__} is not a controller")
+    return Pilot(controller, estimator, params)
