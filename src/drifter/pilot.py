@@ -77,6 +77,8 @@ class Pilot:
         self.x_hat = self.estimator.update(t, depth, actuator, held)
         self.neutral = self.estimator.estimate()[3]
         u_rel = self.controller.step(t, self.x_hat, r)
+        if self._u_c is not None and not getattr(self.controller, "changed", True):
+            return self._u_c  # leave the actuator as it is: no start from estimate noise
         self._u_c = min(max(u_rel + self.neutral, p.u_min), p.u_max)
         return self._u_c
 

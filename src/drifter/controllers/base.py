@@ -196,7 +196,12 @@ class Controller(ABC):
         self._drop_warm_start()
         return float(x[2])
 
-    def _drop_warm_start(self) -> None:  # noqa: B027 - controllers without a solver have none
+    def restart(self) -> None:
+        """Forget what the next step would build on (a plan, a warm start, a previous
+        sample), keeping what was learned: after a pause in which others held the actuator."""
+        self._drop_warm_start()
+
+    def _drop_warm_start(self) -> None:  # noqa: B027 - controllers without memory have none
         """Forget what the next solve would start from (a failed answer must not seed it)."""
 
 

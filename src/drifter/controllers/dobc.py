@@ -92,6 +92,9 @@ class DOBC(Controller):
         self._x_prev: np.ndarray | None = None
         self.delta_hat = 0.0
 
+    def _drop_warm_start(self) -> None:
+        self._x_prev = None  # the observer's finite difference spans no pause
+
     def _step(self, t: float, x: np.ndarray, r: float) -> float:
         o, p, dt = self.options, self.params, self.dt
         d, v, x3 = x

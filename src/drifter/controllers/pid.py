@@ -55,6 +55,9 @@ class PID(Controller):
         self._integral = 0.0
         self._previous: float | None = None  # previous differentiated signal
 
+    def _drop_warm_start(self) -> None:
+        self._previous = None  # no derivative kick across a pause
+
     def _step(self, t: float, x: np.ndarray, r: float) -> float:
         o, p = self.options, self.params
         e = r - x[0]

@@ -161,8 +161,14 @@ class GaussianOptions(EstimatorOptions):
     actuator_noise : float
         Std of an actuator reading [unit] (the flow sensor's noise).
     accel_noise : float
-        Unmodelled acceleration, white [m/s^2/sqrt(Hz)]: drag and buoyancy errors, the
-        water's motion.
+        Unmodelled acceleration, white [m/s^2/sqrt(Hz)], at rest (the water's motion,
+        small forces); the model's own errors add :attr:`model_error` of the drag and
+        buoyancy accelerations.
+    model_error : float
+        Relative error of the model's drag and buoyancy gain (a drifter 20 % off its
+        datasheet: 0.2): adds ``model_error (|drag| + |buoyancy|) / m`` to the
+        acceleration noise, so a dive (fast, large forces) trusts the model less than a
+        hold (still, balanced).
     actuator_drift : float
         Unmodelled actuator motion [unit/sqrt(s)] (a target not quite met, leaks).
     offset_drift : float
@@ -180,9 +186,10 @@ class GaussianOptions(EstimatorOptions):
     depth_noise: float = 0.01
     depth_quantum: float = 0.002
     actuator_noise: float = 0.5
-    accel_noise: float = 2e-3
+    accel_noise: float = 2e-5
+    model_error: float = 0.2
     actuator_drift: float = 0.1
-    offset_drift: float = 0.02
+    offset_drift: float = 1e-3
     offset_std: float = 40.0
     velocity_std: float = 0.1
     gate: float = 5.0
@@ -190,8 +197,8 @@ class GaussianOptions(EstimatorOptions):
 
     def validate(self) -> None:
         self.check_positive("depth_noise", "actuator_noise", "offset_std", "velocity_std", "gate")
-        self.check_positive("depth_quantum", "accel_noise", "actuator_drift", "offset_drift",
-                            allow_zero=True)
+        self.check_positive("depth_quantum", "accel_noise", "model_error", "actuator_drift",
+                            "offset_drift", allow_zero=True)
         if self.max_rejections < 1:
             raise ValueError(f"option 'max_rejections' must be >= 1, got {self.max_rejections!r}")
 
@@ -246,6 +253,11 @@ class GaussianEstimator(Estimator):
     @abstractmethod
     def _predict(self, dt: float, u_c: float) -> None:
         """Move ``x`` and ``P`` on by ``dt`` [s] under the target ``u_c``."""
+
+    def _accel_noise(self, v: float, net: float) -> float:
+        """Acceleration noise [m/s^2/sqrt(Hz)] at velocity ``v`` and net actuator ``net``."""
+        p, o = self.params, self.options
+        return o.accel_noise + o.model_error * (p.k * v * v + p.k_uF * abs(net)) / p.m
 
     def _fuse(self, channel: int, index: int, value: float) -> None:
         """Scalar Kalman update of state ``index`` by a reading, with gating."""

@@ -97,7 +97,8 @@ class EKF(GaussianEstimator):
         mean = np.array(nxt[: self.n])
         if self.n == 5:
             mean[4] = max(mean[4], 0.0)
-        Q = process_noise(dt, o.accel_noise, o.actuator_drift, o.offset_drift, self.n)
+        Q = process_noise(dt, self._accel_noise(float(self.x[1]), float(self.x[2] - self.x[3])),
+                               o.actuator_drift, o.offset_drift, self.n)
         if self.n == 5:
             Q[4, 4] = o.air_drift**2 * dt
         self.x = mean

@@ -81,5 +81,6 @@ class KF(GaussianEstimator):
         p, o, x = self.params, self.options, self.x
         u_next, _ = actuator_move(float(x[2]), u_c, dt, p.valve_rate(max(float(x[0]), 0.0)), p.k_p)
         F, G = _transition(self._g, self.damping, dt)
+        accel = self._accel_noise(float(x[1]), float(x[2] - x[3]))
         self.x = F @ x + G * ((u_next - x[2]) / dt)
-        self.P = F @ self.P @ F.T + process_noise(dt, o.accel_noise, o.actuator_drift, o.offset_drift)
+        self.P = F @ self.P @ F.T + process_noise(dt, accel, o.actuator_drift, o.offset_drift)
