@@ -7,7 +7,9 @@ dimensionless units, positive ``u`` makes the drifter sink; time in s; pressure 
 
 from drifter._version import __version__
 from drifter.controllers import ControllerLike, controller_names, make_controller
+from drifter.estimators import estimator_names, make_estimator
 from drifter.params import DrifterParams
+from drifter.pilot import make_pilot
 from drifter.plant import Plant, make_plant
 from drifter.result import Result
 from drifter.simulate import simulate
@@ -19,7 +21,10 @@ __all__ = [
     "Result",
     "__version__",
     "controller_names",
+    "estimator_names",
     "make_controller",
+    "make_estimator",
+    "make_pilot",
     "make_plant",
     "simulate",
 ]

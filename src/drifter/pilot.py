@@ -17,7 +17,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from drifter.controllers.base import Controller, ControllerLike, make_controller
+from drifter.controllers.base import ControllerLike, make_controller
+from drifter.controllers.hold import Hold
 from drifter.estimators import Estimator, make_estimator
 from drifter.params import DrifterParams
 
@@ -96,21 +97,26 @@ def _first_command(actuator: float) -> float:
 
 
 def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = None,
-               estimator: str | Estimator = "ekf", **controller_options: Any) -> Pilot:
+               estimator: str | Estimator = "ekf", hold: bool | dict[str, Any] = True,
+               **controller_options: Any) -> Pilot:
     """The on-board loop of ``controller`` (a name or a controller) over ``estimator``.
 
     ``params`` is the drifter as the pilot knows it: the estimator's model (its
     ``neutral_offset`` the prior of the offset) and, with the neutral point at 0 (the
-    controller works in net actuator units), the controller's. ``controller_options`` go
-    to :func:`~drifter.controllers.make_controller` when ``controller`` is a name.
+    controller works in net actuator units), the controller's. ``hold`` wraps the
+    controller in :class:`~drifter.controllers.hold.Hold` (few starts once settled; a dict
+    gives its options; False: the controller alone). ``controller_options`` go to
+    :func:`~drifter.controllers.make_controller` when ``controller`` is a name.
     """
     params = params if params is not None else DrifterParams()
     if isinstance(controller, str):
         controller = make_controller(controller, params.replace(neutral_offset=0.0), **controller_options)
     elif controller_options:
         raise ValueError("controller options are for a controller given by name")
+    if not isinstance(controller, ControllerLike):
+        raise TypeError(f"{type(controller).__name__} is not a controller")
+    if hold is not False:
+        controller = Hold(controller, **({} if hold is True else dict(hold)))
     if isinstance(estimator, str):
         estimator = make_estimator(estimator, params, dt=controller.dt)
-    if not isinstance(controller, (Controller, ControllerLike)):
-        raise TypeError(f"{type(controller).__name__} is not a controller")
     return Pilot(controller, estimator, params)

@@ -13,6 +13,7 @@ COMMANDS = (
     "tune",
     "limits",
     "rate_study",
+    "sensing_study",
     "figures_model",
     "experiment",
     "identify",

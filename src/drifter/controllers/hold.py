@@ -1,4 +1,4 @@
-"""Holding with few starts: a relay with hysteresis that takes over once the drifter has settled.
+"""Holding with few starts: a relay that takes over once the drifter has settled.
 
 A drifter pays for every pump or valve start (energy, wear, acoustic noise), and a
 controller that corrects millimetre errors every second starts a device every second.
@@ -7,19 +7,25 @@ controller that corrects millimetre errors every second starts a device every se
 - **track**: the controller acts as it is, until ``|d - r| <= settle_band`` and
   ``|v| <= settle_speed`` have held for ``settle_time`` s;
 - **hold**: a relay keeps the net actuator (measured from the estimated neutral point)
-  at ``+push`` or ``-push`` units, and reverses it when the drifter, braked by the push
-  from now on, would stop just at ``+-band`` (stopping distance ``v^2 / (2 g push)``,
-  ``g = k_uF / m``): the time-optimal cycle between the band's edges. A hold costs one
-  start per reversal and none in between (:attr:`Hold.changed` is False: the actuator
-  is left as it is). A push that does not turn the drifter (the neutral point is off by
-  more than the push: the drifter moves on beyond twice the band) is doubled every
-  ``escalate_time`` s until it does. Each crossing of the band takes ``2 sqrt(band / (g push))`` s, so
-  ``band`` and ``push`` set the starts per hour (``1800 / sqrt(band / (g push))``).
+  at ``+push_down`` (sinking) or ``-push_up`` (rising) and reverses it when the drifter,
+  braked by the push from now on, would stop just at the band's edge ``+-band``
+  (stopping distance ``v^2 / (2 g push)``, ``g = k_uF / m``): the time-optimal cycle
+  between the edges. A hold costs one start per reversal and none in between
+  (:attr:`Hold.changed` is False: the actuator is left as it is). Each crossing of the
+  band takes about ``2 sqrt(band / (g push))`` s, so ``band`` and ``push`` set the starts
+  per hour. A push that does not turn the drifter (the neutral point is off by more
+  than it: the drifter moves on beyond ``escalate`` bands) is doubled, at most every
+  ``escalate_time`` s, until it does;
 - a depth error beyond ``release_band`` or a new setpoint ends the hold: the controller
   acts again from a fresh plan (:meth:`~drifter.controllers.base.Controller.restart`).
 
-``drifter sensing-study`` prints the trade-off between steadiness and starts that
-``band`` and ``push`` offer.
+Real actuators: a started pump or valve runs at least its minimum on-time
+(``params.pump_min_on``, ``valve_min_on``), so a reversal moves the actuator by at least
+``k_p pump_min_on`` (rising) or the valve's minimum pulse (sinking). The relay keeps its
+pushes at least that large: with a 0.2 s pump the push up is about 1.6 units, a kick
+the drifter feels, and the hold is a wider, slower cycle.
+
+``drifter sensing-study`` prints the trade-off between steadiness and starts.
 """
 
 from __future__ import annotations
@@ -46,13 +52,12 @@ class HoldOptions(ControllerOptions):
         Half-amplitude of the relay's cycle [m]: the push reverses so that the drifter
         stops at ``+-band``.
     push : float
-        Net actuator of the relay [unit], each side.
-    velocity_floor : float
-        Speed [m/s] counted at least in the stopping distance (the velocity estimate's
-        noise: an earlier reversal rather than a late one).
+        Net actuator of the relay [unit], each side (raised to what the minimum on-times
+        allow: see the module docstring).
+    escalate : float
+        Excursion [in bands] beyond which a push that did not turn the drifter is doubled.
     escalate_time : float
-        Time [s] after a relay command before it is doubled, if the drifter still moves
-        away beyond twice the band (the neutral point is off by more than the push).
+        Shortest time [s] between a relay command and its doubling.
     settle_band, settle_speed, settle_time : float
         The hold begins once ``|d - r| <= settle_band`` [m] and ``|v| <= settle_speed``
         [m/s] have held for ``settle_time`` [s].
@@ -63,7 +68,7 @@ class HoldOptions(ControllerOptions):
 
     band: float = 0.003
     push: float = 0.005
-    velocity_floor: float = 0.0
+    escalate: float = 3.0
     escalate_time: float = 10.0
     settle_band: float = 0.01
     settle_speed: float = 0.001
@@ -71,8 +76,8 @@ class HoldOptions(ControllerOptions):
     release_band: float = 0.1
 
     def validate(self) -> None:
-        self.check_positive("band", "push", "settle_band", "settle_speed", "release_band")
-        self.check_positive("velocity_floor", "settle_time", "escalate_time", allow_zero=True)
+        self.check_positive("band", "push", "escalate", "settle_band", "settle_speed", "release_band")
+        self.check_positive("escalate_time", "settle_time", allow_zero=True)
 
 
 class Hold:
@@ -96,9 +101,15 @@ class Hold:
 
     def __init__(self, inner: ControllerLike, **options: Any) -> None:
         self.inner = inner
-        self.options = HoldOptions.from_mapping("hold", {"dt": inner.dt, **options})
+        self.options = o = HoldOptions.from_mapping("hold", {"dt": inner.dt, **options})
         self.name, self.params, self.dt = inner.name, inner.params, inner.dt
-        self._g = self.params.k_uF / self.params.m  # acceleration per net unit [m/s^2]
+        p = self.params
+        self._g = p.k_uF / p.m  # acceleration per net unit [m/s^2]
+        # A reversal upward is a pump start (it moves at least the pump's minimum pulse),
+        # one downward a valve start (at the shallowest, slowest valve: the surface's).
+        valve_pulse = p.valve_rate(0.0) * p.valve_min_on
+        push_down = max(o.push, 0.5 * valve_pulse)
+        self._push = {1.0: push_down, -1.0: max(o.push, p.k_p * p.pump_min_on - push_down)}
         self.reset()
 
     @property
@@ -109,13 +120,16 @@ class Hold:
         inner = getattr(self.inner, "settings", lambda: {"dt": self.inner.dt})()
         return {**inner, "hold": {k: v for k, v in self.options.to_dict().items() if k != "dt"}}
 
+    def restart(self) -> None:
+        self._track()
+
     def reset(self) -> None:
         self.inner.reset()
         self.mode = TRACK
         self.changed = True
         self._since: float | None = None  # when the drifter was first seen settled
         self._side = 0.0  # the relay's side: +1 pushes down, -1 up
-        self._level = 1.0  # multiple of ``push`` (doubled while the push does not turn the drifter)
+        self._level = 1.0  # multiple of the push (doubled while it does not turn the drifter)
         self._last = 0.0  # time of the relay's last command [s]
         self._r: float | None = None
 
@@ -135,30 +149,27 @@ class Hold:
             if t - self._since >= o.settle_time:
                 self.mode = HOLD
                 self._side, self._level, self._last = (-1.0 if e > 0.0 else 1.0), 1.0, t
-                return self._side * o.push
+                return self._side * self._push[self._side]
         else:
             self._since = None
         return self.inner.step(t, x, r)
 
     def _relay(self, t: float, e: float, v: float, x3: float) -> float:
-        """Reverse the push when the drifter, braked by it from now on, would stop beyond
-        ``band``; double it when the drifter moves on beyond twice the band despite it."""
         o = self.options
-        brake = max(v * v, o.velocity_floor**2) / (2.0 * self._g * o.push)
         side, level = self._side, self._level
-        if v >= 0.0 and e + brake >= o.band:
+        if v >= 0.0 and e + v * v / (2.0 * self._g * self._push[-1.0]) >= o.band:
             side = -1.0  # sinking toward the lower edge: push up
-        elif v <= 0.0 and e - brake <= -o.band:
+        elif v <= 0.0 and e - v * v / (2.0 * self._g * self._push[1.0]) <= -o.band:
             side = 1.0  # rising toward the upper edge: push down
         if side != self._side:
             level = 1.0
-        elif abs(e) > 2.0 * o.band and e * v > 0.0 and t - self._last >= o.escalate_time:
+        elif abs(e) > o.escalate * o.band and e * v > 0.0 and t - self._last >= o.escalate_time:
             level = 2.0 * self._level
         if (side, level) == (self._side, self._level):
             self.changed = False
             return x3
         self._side, self._level, self._last = side, level, t
-        return side * level * o.push
+        return side * level * self._push[side]
 
     def _track(self) -> None:
         if self.mode == HOLD:

@@ -186,10 +186,10 @@ class GaussianOptions(EstimatorOptions):
     depth_noise: float = 0.01
     depth_quantum: float = 0.002
     actuator_noise: float = 0.5
-    accel_noise: float = 2e-5
+    accel_noise: float = 1e-6
     model_error: float = 0.2
-    actuator_drift: float = 0.1
-    offset_drift: float = 1e-3
+    actuator_drift: float = 1e-3
+    offset_drift: float = 3e-5
     offset_std: float = 40.0
     velocity_std: float = 0.1
     gate: float = 5.0

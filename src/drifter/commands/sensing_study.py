@@ -1,0 +1,57 @@
+"""``drifter sensing-study``: control on what a drifter measures, printed beside its goals."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from drifter.commands.common import add_command
+from drifter.commands.reporter import BarReporter
+
+GOAL_COLUMNS = ["controller", "actuator", "r_m", "offset", "settling_5pct_s", "T_5pct_s", "overshoot_pct",
+                "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h"]
+TABLE_COLUMNS = ["controller", "estimator", "r_m", "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h",
+                 "overshoot_pct", "min_depth_m"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = add_command(subparsers, "sensing-study",
+                    "control on readings: EKF pilot, hold with few starts, real actuators, vs the goals",
+                    params=False)
+    p.add_argument("--quick", action="store_true", help="the goal runs and the summary only")
+    p.add_argument("--out", type=Path, default=None, help="write every table as JSON and CSV here")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from drifter.experiments import sensing
+    from drifter.io import write_json, write_rows_csv
+    from drifter.report import markdown_table
+
+    t0 = time.perf_counter()
+    bars = BarReporter()
+    try:
+        tables = {"goals": sensing.goal_runs(progress=bars)}
+        if not args.quick:
+            tables["controllers"] = sensing.controller_table(progress=bars)
+            tables["ascents"] = sensing.ascents(progress=bars)
+            tables["model_error"] = sensing.model_error_runs(progress=bars)
+            tables["hold_tradeoff"] = sensing.hold_tradeoff(progress=bars)
+            tables["timing"] = sensing.timing()
+    finally:
+        bars.close()
+    print(sensing.__doc__.split("\n\n")[1] + "\n")
+    print("## goals\n\n" + markdown_table(sensing.summary(tables["goals"])) + "\n")
+    print("## goal runs\n\n" + markdown_table(tables["goals"], GOAL_COLUMNS) + "\n")
+    for name, rows in tables.items():
+        if name != "goals":
+            columns = TABLE_COLUMNS if name in ("controllers", "ascents") else None
+            print(f"## {name.replace('_', ' ')}\n\n" + markdown_table(rows, columns) + "\n")
+    print(f"EKF options: {sensing.estimator_settings()}")
+    print(f"wall time {time.perf_counter() - t0:.0f} s")
+    if args.out:
+        for name, rows in tables.items():
+            write_json(args.out / f"sensing_{name}.json", rows)
+            write_rows_csv(args.out / f"sensing_{name}.csv", rows)
+    return 0

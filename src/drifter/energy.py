@@ -1,0 +1,90 @@
+"""What the actuator costs: an energy model of the pump and the valve, and starts per hour.
+
+The pump pushes oil into the outer bladder against the pressure difference across it,
+``dp = k_dp d + dp0`` [MPa]; its electrical energy is the hydraulic work ``dp V`` over
+its efficiency, plus the motor's running power and a start-up cost. The valve lets sea
+pressure push the oil back: it costs only its solenoid (a start-up pulse and a holding
+power while open). One actuator unit displaces ``k_uF / k_dp`` mL (the buoyancy
+``k_uF`` N of ``rho g`` per m^3, ``rho g = k_dp`` MPa/m): 0.86 mL for the paper's drifter.
+
+Defaults (assumptions to set from one's own hardware): efficiency 0.22, the APEX
+float's measured budget (about 37 J per mL pumped at 800 dbar: 8 J of hydraulic work);
+motor 2 W while running, 1 J per pump start; solenoid 1 W while open, 0.5 J per opening.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drifter.params import DrifterParams
+
+__all__ = ["EnergyModel", "actuator_energy", "starts_per_hour"]
+
+
+@dataclass(frozen=True)
+class EnergyModel:
+    """Energy of the actuator's devices (see the module docstring).
+
+    Attributes
+    ----------
+    pump_efficiency : float
+        Hydraulic work over electrical energy, in (0, 1].
+    pump_power : float
+        Electrical power of the running motor beyond the hydraulic work [W].
+    pump_start : float
+        Energy of one pump start [J].
+    valve_power : float
+        Holding power of the open solenoid [W].
+    valve_start : float
+        Energy of one valve opening [J].
+    """
+
+    pump_efficiency: float = 0.22
+    pump_power: float = 2.0
+    pump_start: float = 1.0
+    valve_power: float = 1.0
+    valve_start: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.pump_efficiency <= 1.0:
+            raise ValueError(f"pump_efficiency must be in (0, 1], got {self.pump_efficiency!r}")
+        for name in ("pump_power", "pump_start", "valve_power", "valve_start"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+
+
+def _samples(result: object) -> tuple[np.ndarray, ...]:
+    n = len(result.t) - 1
+    return (np.asarray(result.depth[:n]), np.nan_to_num(result.pump_time[:n]),
+            np.nan_to_num(result.valve_time[:n]), np.nan_to_num(result.starts[:n]))
+
+
+def actuator_energy(result: object, params: DrifterParams | None = None,
+                    model: EnergyModel | None = None) -> float:
+    """Electrical energy [J] the actuator used over a run (:class:`drifter.result.Result`).
+
+    A start in a sample in which only the pump ran is a pump start, only the valve a valve
+    start; in a sample with both, one of each.
+    """
+    p = params or DrifterParams()
+    m = model or EnergyModel()
+    depth, pump, valve, starts = _samples(result)
+    ml_per_unit = p.k_uF / p.k_dp
+    dp = np.maximum(p.k_dp * depth + p.dp0, 0.0)  # [MPa]; MPa x mL = J
+    hydraulic = float(np.sum(dp * pump * p.k_p * ml_per_unit))
+    both = (pump > 0) & (valve > 0)
+    pump_starts = float(np.sum(np.where(both, 1.0, np.where(pump > 0, starts, 0.0))))
+    valve_starts = float(np.sum(np.where(both, np.maximum(starts - 1.0, 0.0),
+                                         np.where(valve > 0, starts, 0.0))))
+    return (hydraulic / m.pump_efficiency + m.pump_power * float(pump.sum()) + m.pump_start * pump_starts
+            + m.valve_power * float(valve.sum()) + m.valve_start * valve_starts)
+
+
+def starts_per_hour(result: object, since: float = 0.0) -> float:
+    """Device starts per hour over the run from ``since`` [s] on."""
+    n = len(result.t) - 1
+    sel = np.asarray(result.t[:n]) >= since
+    hours = max(float(np.sum(np.diff(result.t)[sel])) / 3600.0, 1e-12)
+    return float(np.nansum(np.asarray(result.starts[:n])[sel])) / hours

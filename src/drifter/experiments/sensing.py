@@ -1,0 +1,283 @@
+"""``drifter sensing-study``: control on what a drifter measures, against its goals.
+
+Every run starts neutral at the surface (``x0 = [0, 0, neutral_offset]``) with the
+neutral offset unknown to the pilot (its prior is 0), dives to ``r`` and holds there.
+The sensors are :meth:`drifter.sensors.Sensors.default` (1 cm depth noise, 2 mm
+resolution, 0.5 unit flow noise) unless a row says otherwise. Metrics (of the true depth):
+
+- ``settling_5pct_s``: :func:`drifter.metrics.settling_time` in the 5 % band, beside
+  ``T_5pct_s``, the physical limit (:mod:`drifter.limits`);
+- ``overshoot_pct``; ``min_depth_m`` (0: it reached the surface);
+- over the hold window (the last ``hold_window`` s): ``rmse_mm``, ``p95_mm`` (95th
+  percentile of ``|d - r|``), ``starts_per_h``, ``energy_j_per_h``
+  (:mod:`drifter.energy`).
+
+Studies (each returns rows, one dict per line of a table): :func:`goal_runs` (the
+ideal and the real actuator through the EKF pilot), :func:`controller_table` (every
+controller with the EKF, with raw readings, and on the true state without noise),
+:func:`ascents` (10 -> 2 m), :func:`model_error_runs` (a plant 20 % off),
+:func:`hold_tradeoff` (p95 error against starts per hour over the hold's settings),
+:func:`timing` (estimator update and pilot overhead).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from drifter.controllers import make_controller
+from drifter.energy import actuator_energy, starts_per_hour
+from drifter.estimators import make_estimator
+from drifter.metrics import overshoot, settling_time
+from drifter.parallel import map_jobs
+from drifter.params import DrifterParams
+from drifter.pilot import make_pilot
+from drifter.progress import Progress
+from drifter.result import Result
+from drifter.sensors import Sensors
+from drifter.simulate import simulate
+
+__all__ = [
+    "OFFSETS",
+    "RunSpec",
+    "ascents",
+    "controller_table",
+    "goal_runs",
+    "hold_tradeoff",
+    "model_error_runs",
+    "run",
+    "timing",
+]
+
+# Neutral offsets of the studied drifters [unit]: unknown to the pilot (prior 0).
+OFFSETS = (5.0, 30.0, 60.0)
+REAL_ACTUATOR = {"pump_min_on": 0.2, "valve_min_on": 0.05}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the study.
+
+    Attributes
+    ----------
+    controller : str
+        A registered controller name.
+    r : float
+        Setpoint [m].
+    truth : DrifterParams
+        The simulated drifter (its ``neutral_offset`` unknown to the pilot).
+    known : DrifterParams
+        The drifter as the pilot knows it.
+    estimator : str or None
+        ``"ekf"``, ``"kf"``, ``"raw"``; ``None``: the controller on the true state, no noise.
+    hold : bool or dict
+        The pilot's hold (:func:`drifter.make_pilot`).
+    sensors : Sensors
+    d0 : float
+        Start depth [m] (at rest, neutral).
+    duration, hold_window : float
+        Run length and the final window the hold is measured over [s].
+    """
+
+    controller: str
+    r: float
+    truth: DrifterParams
+    known: DrifterParams = field(default_factory=DrifterParams)
+    estimator: str | None = "ekf"
+    hold: bool | dict = True
+    sensors: Sensors = field(default_factory=Sensors.default)
+    d0: float = 0.0
+    duration: float = 1800.0
+    hold_window: float = 1200.0
+
+
+def simulate_spec(spec: RunSpec) -> Result:
+    """The run of ``spec``."""
+    x0 = [spec.d0, 0.0, spec.truth.neutral_point(spec.d0)]
+    if spec.estimator is None:
+        ctrl = make_controller(spec.controller, spec.known.replace(neutral_offset=0.0))
+        truth = spec.truth.replace(neutral_offset=0.0)
+        return simulate(ctrl, spec.r, spec.duration, params=truth, x0=[spec.d0, 0.0, 0.0])
+    pilot = make_pilot(spec.controller, spec.known, spec.estimator, hold=spec.hold)
+    return simulate(pilot, spec.r, spec.duration, params=spec.truth, x0=x0, sensors=spec.sensors)
+
+
+def run(spec: RunSpec) -> dict[str, Any]:
+    """The metrics of one run (see the module docstring)."""
+    res = simulate_spec(spec)
+    t, d = res.t, res.depth
+    window = t >= t[-1] - spec.hold_window
+    err = d[window] - spec.r
+    hours = spec.hold_window / 3600.0
+    since = t[-1] - spec.hold_window
+    tail = Result({k: v[window] for k, v in res.series.items()}, res.meta)
+    return {
+        "controller": spec.controller, "estimator": spec.estimator or "true state", "r_m": spec.r,
+        "offset": spec.truth.neutral_offset,
+        "settling_5pct_s": settling_time(t, d, spec.r, 0.05, spec.d0),
+        "overshoot_pct": overshoot(d, spec.r, spec.d0),
+        "min_depth_m": float(d[1:].min()),
+        "rmse_mm": 1e3 * float(np.sqrt(np.mean(err**2))),
+        "p95_mm": 1e3 * float(np.percentile(np.abs(err), 95)),
+        "starts_per_h": starts_per_hour(res, since),
+        "energy_j_per_h": actuator_energy(tail, spec.truth) / hours,
+        "solver_failures": res.meta["solver_failures"],
+    }
+
+
+def _limit(r: float, params: DrifterParams) -> float:
+    from drifter.limits import minimum_time
+
+    return minimum_time(r, 0.05, params.replace(neutral_offset=0.0)).T
+
+
+def goal_runs(setpoints: Sequence[float] = (3.0, 10.0), offsets: Sequence[float] = OFFSETS,
+              controllers: Sequence[str] = ("rate-mpc", "mccmpc"), seeds: Sequence[int] = (0,),
+              progress: Progress | None = None) -> list[dict[str, Any]]:
+    """The ideal actuator (minimum on-times 0) and the real one (rate-mpc), through the EKF pilot.
+
+    Real: the pilot's params say ``pump_min_on = 0.2 s``, ``valve_min_on = 0.05 s``; the
+    plant's are 25 % longer.
+    """
+    base = DrifterParams()
+    real_known = base.replace(**REAL_ACTUATOR)
+    real_truth = {k: 1.25 * v for k, v in REAL_ACTUATOR.items()}
+    specs = []
+    for r, b, seed in itertools.product(setpoints, offsets, seeds):
+        sensors = Sensors.default(seed)
+        for name in controllers:
+            specs.append(RunSpec(name, r, base.replace(neutral_offset=b), sensors=sensors))
+        specs.append(RunSpec("rate-mpc", r, base.replace(neutral_offset=b, **real_truth), real_known,
+                             sensors=sensors))
+    rows = map_jobs(run, specs, progress=progress, task="goal runs")
+    limits = {r: _limit(r, base) for r in setpoints}
+    for spec, row in zip(specs, rows, strict=True):
+        row["actuator"] = "real" if spec.known.pump_min_on > 0 else "ideal"
+        row["T_5pct_s"] = limits[spec.r]
+        row["settling_margin_s"] = row["settling_5pct_s"] - limits[spec.r]
+    return rows
+
+
+def controller_table(setpoints: Sequence[float] = (3.0, 10.0), offset: float = 30.0,
+                     controllers: Sequence[str] | None = None,
+                     progress: Progress | None = None) -> list[dict[str, Any]]:
+    """Every controller through the EKF pilot, on raw readings, and on the true state without noise."""
+    from drifter.controllers import controller_names
+
+    names = controllers or [n for n in controller_names() if n != "rate-nlp"]
+    truth = DrifterParams(neutral_offset=offset)
+    specs = [RunSpec(name, r, truth, estimator=est, hold=est != "raw")
+             for r in setpoints for name in names for est in ("ekf", "raw", None)]
+    return map_jobs(run, specs, progress=progress, task="controller table")
+
+
+def ascents(controllers: Sequence[str] | None = None, offset: float = 30.0, seeds: Sequence[int] = (0, 1),
+            progress: Progress | None = None) -> list[dict[str, Any]]:
+    """A noisy 10 -> 2 m ascent through the EKF pilot, after a 300 s hold at 10 m to learn the offset."""
+    from drifter.controllers import controller_names
+
+    names = controllers or [n for n in controller_names() if n != "rate-nlp"]
+    truth = DrifterParams(neutral_offset=offset)
+    specs = [RunSpec(name, 2.0, truth, sensors=Sensors.default(seed), d0=10.0, duration=600.0,
+                     hold_window=300.0) for name in names for seed in seeds]
+    return map_jobs(run, specs, progress=progress, task="ascents")
+
+
+def model_error_runs(spread: float = 0.2, r: float = 10.0, offset: float = 30.0,
+                     progress: Progress | None = None) -> list[dict[str, Any]]:
+    """rate-mpc through the EKF pilot on plants with k, k_uF, k_p, k_pq each ``1 +- spread`` off."""
+    base = DrifterParams()
+    keys = ("k", "k_uF", "k_p", "k_pq")
+    specs = []
+    for signs in itertools.product((-1, 1), repeat=len(keys)):
+        truth = base.replace(neutral_offset=offset, **{k: getattr(base, k) * (1 + spread * s)
+                                                        for k, s in zip(keys, signs, strict=True)})
+        specs.append(RunSpec("rate-mpc", r, truth))
+    rows = map_jobs(run, specs, progress=progress, task="model error")
+    for spec, row in zip(specs, rows, strict=True):
+        row.update({f"{k}_factor": getattr(spec.truth, k) / getattr(base, k) for k in keys})
+    return rows
+
+
+def hold_tradeoff(r: float = 10.0, offset: float = 30.0, real: bool = True,
+                  bands: Sequence[float] = (0.003, 0.005, 0.01, 0.02, 0.04),
+                  pushes: Sequence[float] = (0.005, 0.02), progress: Progress | None = None
+                  ) -> list[dict[str, Any]]:
+    """p95 error against starts per hour over the hold's ``band`` and ``push`` (rate-mpc, EKF)."""
+    base = DrifterParams()
+    known = base.replace(**REAL_ACTUATOR) if real else base
+    truth = base.replace(neutral_offset=offset, **(REAL_ACTUATOR if real else {}))
+    specs = [RunSpec("rate-mpc", r, truth, known, hold={"band": band, "push": push})
+             for band in bands for push in pushes]
+    rows = map_jobs(run, specs, progress=progress, task="hold trade-off")
+    for spec, row in zip(specs, rows, strict=True):
+        row.update({"band_mm": 1e3 * spec.hold["band"], "push": spec.hold["push"],
+                    "actuator": "real" if real else "ideal"})
+    return sorted(rows, key=lambda row: row["starts_per_h"])
+
+
+def timing(steps: int = 600, controller: str = "rate-mpc") -> list[dict[str, Any]]:
+    """Median and p99 wall time [ms] of an estimator update and of a pilot step vs its controller's."""
+    truth = DrifterParams(neutral_offset=30.0)
+    rows = []
+    for est in ("ekf", "kf"):
+        pilot = make_pilot(controller, DrifterParams(), est, hold=False)
+        inner, estimator = pilot.controller, pilot.estimator
+        times = {"estimator": [], "controller": [], "pilot": []}
+        spec = RunSpec(controller, 10.0, truth, estimator=est, hold=False, duration=float(steps))
+        res = simulate_spec(replace(spec))
+        readings = list(zip(res.t[:-1], res.depth_reading[:-1], res.actuator_reading[:-1], res.u_c[:-1],
+                            strict=True))
+        pilot.reset()
+        for t, depth, act, _ in readings:
+            t0 = time.perf_counter()
+            pilot.step(t, depth, act, 10.0)
+            times["pilot"].append(time.perf_counter() - t0)
+        estimator.reset()
+        held = readings[0][2]
+        for t, depth, act, u_c in readings:
+            t0 = time.perf_counter()
+            x_hat = estimator.update(t, depth, act, held)
+            times["estimator"].append(time.perf_counter() - t0)
+            t1 = time.perf_counter()
+            inner.step(t, x_hat, 10.0)
+            times["controller"].append(time.perf_counter() - t1)
+            held = u_c
+        row = {"estimator": est}
+        for key, values in times.items():
+            row[f"{key}_median_ms"] = 1e3 * float(np.median(values))
+            row[f"{key}_p99_ms"] = 1e3 * float(np.percentile(values, 99))
+        row["pilot_overhead_ms"] = row["pilot_median_ms"] - row["controller_median_ms"]
+        rows.append(row)
+    return rows
+
+
+def estimator_settings() -> dict[str, Any]:
+    """The EKF's default options (printed with the study)."""
+    return make_estimator("ekf").settings()
+
+
+def summary(goal: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The goals, judged on the goal runs: one row per goal with the measured worst case."""
+    def rows(actuator: str, names: Sequence[str]) -> list[dict[str, Any]]:
+        return [g for g in goal if g["actuator"] == actuator and g["controller"] in names]
+
+    ideal, real = rows("ideal", ("rate-mpc", "mccmpc")), rows("real", ("rate-mpc",))
+    out = []
+    for label, sel, key, limit in (
+        ("ideal: steady RMSE [mm] <= 3", ideal, "rmse_mm", 3.0),
+        ("ideal: starts per hour <= 30", ideal, "starts_per_h", 30.0),
+        ("ideal: 5 % settling - T*5% [s] <= 15", ideal, "settling_margin_s", 15.0),
+        ("ideal: overshoot [%] <= 2", ideal, "overshoot_pct", 2.0),
+        ("real: p95 |error| [mm] <= 25", real, "p95_mm", 25.0),
+        ("real: starts per hour <= 40", real, "starts_per_h", 40.0),
+    ):
+        worst = max(row[key] for row in sel) if sel else math.nan
+        out.append({"goal": label, "worst": worst, "met": bool(worst <= limit)})
+    return out
