@@ -109,7 +109,10 @@ def test_a_started_pump_overshoots_a_closer_target():
     rep = Plant(params).advance([5.0, 0.0, 50.0], 49.5, 1.0)
     assert rep.pump_time == pytest.approx(0.2, abs=1e-12)
     assert rep.x[2] == pytest.approx(50.0 - 0.2 * params.k_p, abs=1e-9)
-    assert rep.starts == 1 and rep.actuator == ActuatorState()
+    assert rep.starts == 1 and rep.actuator == ActuatorState(0, 0.0, 49.5)
+    # held again, the target counts as met: no reversal, no start
+    again = Plant(params).advance(rep.x, 49.5, 1.0, rep.actuator)
+    assert again.starts == 0 and again.x[2] == rep.x[2]
 
 
 def test_a_far_target_runs_on_without_new_starts_or_minimum_runs():
@@ -130,7 +133,8 @@ def test_a_minimum_run_longer_than_a_sample_carries_over():
     assert rep.valve_time == pytest.approx(1.0) and rep.actuator.device == VALVE
     assert rep.actuator.remaining == pytest.approx(0.5) and rep.actuator.target == 0.1
     rep2 = plant.advance(rep.x, 0.1, 1.0, rep.actuator)  # the same target, passed: 0.5 s more, stop
-    assert rep2.valve_time == pytest.approx(0.5) and rep2.starts == 0 and rep2.actuator == ActuatorState()
+    assert rep2.valve_time == pytest.approx(0.5) and rep2.starts == 0
+    assert rep2.actuator == ActuatorState(0, 0.0, 0.1)
 
 
 def test_reversal_after_a_carried_minimum_run_is_a_start():

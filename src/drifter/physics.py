@@ -178,18 +178,21 @@ def depth_force(depth: Any, k_dp: float, air_volume: float, hull_volume: float,
     return air_force(depth, k_dp, air_volume) + hull_force(depth, k_dp, hull_volume, compressibility)
 
 
-def actuator_move(u: float, u_c: float, dt: float, up_rate: float, down_rate: float) -> tuple[float, float]:
+def actuator_move(u: float, u_c: float, dt: float, up_rate: float, down_rate: float,
+                  up_min: float = 0.0, down_min: float = 0.0) -> tuple[float, float]:
     """The actuator's law over ``dt`` [s]: the device runs at full rate toward ``u_c`` and stops there.
 
-    ``up_rate`` is the valve's rate [unit/s] (raising ``u``), ``down_rate`` the pump's.
-    Returns ``(u at the end, time the device ran [s])``. The valve's depth dependence
-    within the interval is left to the caller (the exact plant integrates it).
+    ``up_rate`` is the valve's rate [unit/s] (raising ``u``), ``down_rate`` the pump's;
+    ``up_min`` and ``down_min`` [s] their minimum on-times: a started device runs at least
+    that long, past a closer target. Returns ``(u at the end, time the device ran [s])``.
+    The valve's depth dependence within the interval is left to the caller (the exact
+    plant integrates it).
     """
     gap = u_c - u
-    rate = up_rate if gap > 0.0 else down_rate
-    if gap == 0.0 or rate <= 0.0:
-        return u, (dt if gap != 0.0 else 0.0)
-    run = abs(gap) / rate
-    if run <= dt:
-        return u_c, run
-    return u + math.copysign(rate * dt, gap), dt
+    if gap == 0.0:
+        return u, 0.0
+    rate, least = (up_rate, up_min) if gap > 0.0 else (down_rate, down_min)
+    if rate <= 0.0:
+        return u, dt
+    run = min(max(abs(gap) / rate, least), dt)
+    return u + math.copysign(rate * run, gap), run

@@ -6,6 +6,12 @@ measured from the estimated neutral point, the controller computes its target in
 coordinate, and the pilot returns the absolute target in the reading's units, within the
 end stops. The controller never sees a NaN: the estimator predicts through a gap.
 
+Starts: when the controller leaves the actuator as it is (:attr:`Hold.changed
+<drifter.controllers.hold.Hold.changed>` False), the pilot repeats its last target
+rather than re-deriving one from noisy estimates; and a move smaller than the device's
+minimum pulse (its minimum on-time at full rate, ``params.pump_min_on`` /
+``valve_min_on``) is not issued: the device could only overshoot it.
+
 This is the object the hardware runtime runs; :func:`drifter.simulate` runs it against
 the simulated plant and sensors.
 """
@@ -80,8 +86,18 @@ class Pilot:
         u_rel = self.controller.step(t, self.x_hat, r)
         if self._u_c is not None and not getattr(self.controller, "changed", True):
             return self._u_c  # leave the actuator as it is: no start from estimate noise
-        self._u_c = min(max(u_rel + self.neutral, p.u_min), p.u_max)
-        return self._u_c
+        u_c = min(max(u_rel + self.neutral, p.u_min), p.u_max)
+        if self._u_c is not None and 0.0 < abs(u_c - self._u_c) < 0.9 * self._pulse(u_c - self._u_c):
+            return self._u_c  # a move the device cannot make: it would overshoot by its minimum run
+        self._u_c = u_c
+        return u_c
+
+    def _pulse(self, move: float) -> float:
+        """The smallest move [unit] of the device a ``move`` needs (its minimum on-time at full rate)."""
+        p = self.params
+        if move < 0.0:
+            return p.k_p * p.pump_min_on
+        return p.valve_rate(max(float(self.x_hat[0]), 0.0)) * p.valve_min_on
 
     def settings(self) -> dict[str, Any]:
         """The controller's and the estimator's effective options."""
@@ -106,11 +122,16 @@ def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = 
     controller works in net actuator units), the controller's. ``hold`` wraps the
     controller in :class:`~drifter.controllers.hold.Hold` (few starts once settled; a dict
     gives its options; False: the controller alone). ``controller_options`` go to
-    :func:`~drifter.controllers.make_controller` when ``controller`` is a name.
+    :func:`~drifter.controllers.make_controller` when ``controller`` is a name, over the
+    controller's ``pilot_defaults`` (rate-mpc: ``adapt=False``).
     """
     params = params if params is not None else DrifterParams()
     if isinstance(controller, str):
-        controller = make_controller(controller, params.replace(neutral_offset=0.0), **controller_options)
+        from drifter.controllers.base import controller_class
+
+        defaults = getattr(controller_class(controller), "pilot_defaults", {})
+        controller = make_controller(controller, params.replace(neutral_offset=0.0),
+                                     **{**defaults, **controller_options})
     elif controller_options:
         raise ValueError("controller options are for a controller given by name")
     if not isinstance(controller, ControllerLike):

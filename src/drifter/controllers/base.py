@@ -40,6 +40,7 @@ __all__ = [
     "ControllerLike",
     "ControllerOptions",
     "SolverFailureWarning",
+    "controller_class",
     "controller_names",
     "make_controller",
     "register_controller",
@@ -112,6 +113,8 @@ class Controller(ABC):
 
     name: ClassVar[str] = "controller"
     Options: ClassVar[type[ControllerOptions]] = ControllerOptions
+    # Options a pilot (estimator + controller, :func:`drifter.make_pilot`) sets unless told.
+    pilot_defaults: ClassVar[dict[str, Any]] = {}
 
     def __init__(self, params: DrifterParams | None = None,
                  options: ControllerOptions | float | None = None, **values: Any) -> None:
@@ -234,14 +237,8 @@ def controller_names() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def make_controller(name: str, params: DrifterParams | Mapping[str, float] | None = None,
-                    **options: Any) -> Controller:
-    """Build a controller by name, e.g. ``make_controller("pid", params, dt=1.0, kp=2.0)``.
-
-    ``params`` may be a :class:`DrifterParams` or its dict (as a Result's sidecar holds it),
-    so ``make_controller(**result.meta["controller"])`` rebuilds the controller of a run.
-    An unknown name or option is a ``ValueError`` naming the known ones.
-    """
+def controller_class(name: str) -> Callable[..., Controller]:
+    """The class (or factory) registered as ``name``."""
     _load_builtin()
     try:
         factory = _REGISTRY[name]
@@ -251,6 +248,18 @@ def make_controller(name: str, params: DrifterParams | Mapping[str, float] | Non
         module, _, attr = factory.partition(":")
         factory = getattr(importlib.import_module(module), attr)
         _REGISTRY[name] = factory
+    return factory
+
+
+def make_controller(name: str, params: DrifterParams | Mapping[str, float] | None = None,
+                    **options: Any) -> Controller:
+    """Build a controller by name, e.g. ``make_controller("pid", params, dt=1.0, kp=2.0)``.
+
+    ``params`` may be a :class:`DrifterParams` or its dict (as a Result's sidecar holds it),
+    so ``make_controller(**result.meta["controller"])`` rebuilds the controller of a run.
+    An unknown name or option is a ``ValueError`` naming the known ones.
+    """
+    factory = controller_class(name)
     if isinstance(params, Mapping):
         params = DrifterParams.from_dict(dict(params))
     return factory(params if params is not None else DrifterParams(), **options)

@@ -20,10 +20,13 @@ controller that corrects millimetre errors every second starts a device every se
   acts again from a fresh plan (:meth:`~drifter.controllers.base.Controller.restart`).
 
 Real actuators: a started pump or valve runs at least its minimum on-time
-(``params.pump_min_on``, ``valve_min_on``), so a reversal moves the actuator by at least
-``k_p pump_min_on`` (rising) or the valve's minimum pulse (sinking). The relay keeps its
-pushes at least that large: with a 0.2 s pump the push up is about 1.6 units, a kick
-the drifter feels, and the hold is a wider, slower cycle.
+(``params.pump_min_on``, ``valve_min_on``), so a reversal upward moves the actuator by at
+least ``k_p pump_min_on`` (1.6 units with a 0.2 s pump): a kick, held until the next
+sample and undone by the valve, of about ``g k_p t_min (dt + ...)`` (1 mm/s for the
+paper's drifter). The relay then is a cycle of kicks: the sinking push is raised to
+``kick^2 / (4 g band)``, so that a kicked drifter turns within the band's width, and each
+cycle costs two starts (the pump's kick, the valve's return); a wider band means fewer
+cycles (``drifter sensing-study`` prints the curve).
 
 ``drifter sensing-study`` prints the trade-off between steadiness and starts.
 """
@@ -101,16 +104,24 @@ class Hold:
 
     def __init__(self, inner: ControllerLike, **options: Any) -> None:
         self.inner = inner
-        self.options = o = HoldOptions.from_mapping("hold", {"dt": inner.dt, **options})
+        self.options = HoldOptions.from_mapping("hold", {"dt": inner.dt, **options})
         self.name, self.params, self.dt = inner.name, inner.params, inner.dt
-        p = self.params
-        self._g = p.k_uF / p.m  # acceleration per net unit [m/s^2]
-        # A reversal upward is a pump start (it moves at least the pump's minimum pulse),
-        # one downward a valve start (at the shallowest, slowest valve: the surface's).
-        valve_pulse = p.valve_rate(0.0) * p.valve_min_on
-        push_down = max(o.push, 0.5 * valve_pulse)
-        self._push = {1.0: push_down, -1.0: max(o.push, p.k_p * p.pump_min_on - push_down)}
+        self._g = self.params.k_uF / self.params.m  # acceleration per net unit [m/s^2]
+        self._push = self._pushes(0.0)
         self.reset()
+
+    def _pushes(self, depth: float) -> dict[float, float]:
+        """The relay's net actuator per side [unit] at ``depth`` [m] (see the module docstring)."""
+        p, o = self.params, self.options
+        pump = p.k_p * p.pump_min_on
+        valve_rate = p.valve_rate(max(depth, 0.0))
+        # The kick of the shortest pump pulse: the pump's minimum run, held to the next
+        # sample, then the valve back [m/s].
+        kick = self._g * pump * (0.5 * p.pump_min_on + (self.dt - p.pump_min_on)
+                                 + 0.5 * pump / max(valve_rate, 1e-9)) if pump > 0.0 else 0.0
+        # Sinking push that turns a kicked drifter within the band's width.
+        down = max(o.push, kick * kick / (4.0 * self._g * o.band), valve_rate * p.valve_min_on)
+        return {1.0: down, -1.0: max(o.push, pump - down)}
 
     @property
     def solver_failures(self) -> int:
@@ -143,11 +154,12 @@ class Hold:
             self._r = r
         self.changed = True
         if self.mode == HOLD:
+            self._push = self._pushes(float(x[0]))
             return self._relay(t, e, v, float(x[2]))
         if abs(e) <= o.settle_band and abs(v) <= o.settle_speed:
             self._since = t if self._since is None else self._since
             if t - self._since >= o.settle_time:
-                self.mode = HOLD
+                self.mode, self._push = HOLD, self._pushes(float(x[0]))
                 self._side, self._level, self._last = (-1.0 if e > 0.0 else 1.0), 1.0, t
                 return self._side * self._push[self._side]
         else:

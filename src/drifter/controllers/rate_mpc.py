@@ -163,6 +163,10 @@ class RateMPC(Controller):
 
     name = "rate-mpc"
     Options = RateMPCOptions
+    # In a pilot the estimator tracks the drifter; learning the mechanics again from its
+    # estimates fights it (sensing-study: settling within T*5% + 15 s in 46 % of the goal
+    # runs with it, 79 % without).
+    pilot_defaults = {"adapt": False}
 
     def _setup(self) -> None:
         o = self.options

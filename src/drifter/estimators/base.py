@@ -165,12 +165,17 @@ class GaussianOptions(EstimatorOptions):
         small forces); the model's own errors add :attr:`model_error` of the drag and
         buoyancy accelerations.
     model_error : float
-        Relative error of the model's drag and buoyancy gain (a drifter 20 % off its
-        datasheet: 0.2): adds ``model_error (|drag| + |buoyancy|) / m`` to the
-        acceleration noise, so a dive (fast, large forces) trusts the model less than a
-        hold (still, balanced).
+        Relative error of the model's drag and buoyancy gain: adds ``model_error (|drag| +
+        |buoyancy|) / m`` to the acceleration noise, so a dive (fast, large forces) trusts
+        the model less than a hold (still, balanced). 0.05 by measurement
+        (``drifter sensing-study``): larger values let the offset estimate wander during
+        a dive and the approach misjudge its braking.
     actuator_drift : float
         Unmodelled actuator motion [unit/sqrt(s)] (a target not quite met, leaks).
+    move_error : float
+        Relative error of a predicted actuator move (the device's flow rate varies; its
+        minimum run is known only roughly): adds ``move_error |move|`` to the actuator's
+        std at each move, so the flow sensor corrects what the model cannot know.
     offset_drift : float
         Random walk of the neutral offset [unit/sqrt(s)] (fouling, slow leaks).
     offset_std : float
@@ -187,8 +192,9 @@ class GaussianOptions(EstimatorOptions):
     depth_quantum: float = 0.002
     actuator_noise: float = 0.5
     accel_noise: float = 1e-6
-    model_error: float = 0.2
+    model_error: float = 0.05
     actuator_drift: float = 1e-3
+    move_error: float = 0.1
     offset_drift: float = 3e-5
     offset_std: float = 40.0
     velocity_std: float = 0.1
@@ -198,7 +204,7 @@ class GaussianOptions(EstimatorOptions):
     def validate(self) -> None:
         self.check_positive("depth_noise", "actuator_noise", "offset_std", "velocity_std", "gate")
         self.check_positive("depth_quantum", "accel_noise", "model_error", "actuator_drift",
-                            "offset_drift", allow_zero=True)
+                            "move_error", "offset_drift", allow_zero=True)
         if self.max_rejections < 1:
             raise ValueError(f"option 'max_rejections' must be >= 1, got {self.max_rejections!r}")
 

@@ -64,6 +64,11 @@ class EKF(GaussianEstimator):
         self.n = 5 if self.options.estimate_air else 4
         p = self.params
         self._consts = (p.m, p.k, p.k_uF, p.k_p, p.k_dp, p.hull_volume, p.hull_compressibility)
+        self._mins = (p.valve_min_on, p.pump_min_on)
+
+    def _reset(self) -> None:
+        super()._reset()
+        self._held = math.nan  # the target of the last interval
 
     def _prior(self) -> tuple[np.ndarray, np.ndarray]:
         mean, var = super()._prior()
@@ -97,10 +102,17 @@ class EKF(GaussianEstimator):
         mean = np.array(nxt[: self.n])
         if self.n == 5:
             mean[4] = max(mean[4], 0.0)
+        self._held = u_c
         Q = process_noise(dt, self._accel_noise(float(self.x[1]), float(self.x[2] - self.x[3])),
                                o.actuator_drift, o.offset_drift, self.n)
+        Q[2, 2] += (o.move_error * (nxt[2] - x[2])) ** 2
         if self.n == 5:
             Q[4, 4] = o.air_drift**2 * dt
+        if mean[0] <= 0.0:
+            # At the surface the model's floor hides whether the drifter is about to leave:
+            # keep the velocity uncertain, so that leaving is taken for motion, not for a
+            # wrong neutral offset.
+            Q[1, 1] += o.velocity_std**2 * dt
         self.x = mean
         self.P = F @ self.P @ F.T + Q
 
@@ -109,7 +121,10 @@ class EKF(GaussianEstimator):
         d, v, u, b, a = x
         m, k, k_uF, k_p, k_dp, hull, gamma = self._consts
         up = self.params.valve_rate(max(d, 0.0))
-        u_end, run = actuator_move(u, u_c, dt, up, k_p)
+        # A new target starts a device (it runs its minimum on-time); an old one not yet
+        # reached is the same run going on.
+        new = u_c != self._held
+        u_end, run = actuator_move(u, u_c, dt, up, k_p, self._mins[0] * new, self._mins[1] * new)
         rate = (u_end - u) / run if run > 0.0 else 0.0
         n = max(1, math.ceil(dt / _MAX_SUBSTEP - 1e-9))
         h = dt / n

@@ -83,4 +83,6 @@ class KF(GaussianEstimator):
         F, G = _transition(self._g, self.damping, dt)
         accel = self._accel_noise(float(x[1]), float(x[2] - x[3]))
         self.x = F @ x + G * ((u_next - x[2]) / dt)
-        self.P = F @ self.P @ F.T + process_noise(dt, accel, o.actuator_drift, o.offset_drift)
+        Q = process_noise(dt, accel, o.actuator_drift, o.offset_drift)
+        Q[2, 2] += (o.move_error * (u_next - float(x[2]))) ** 2
+        self.P = F @ self.P @ F.T + Q

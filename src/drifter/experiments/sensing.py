@@ -78,6 +78,8 @@ class RunSpec:
         ``"ekf"``, ``"kf"``, ``"raw"``; ``None``: the controller on the true state, no noise.
     hold : bool or dict
         The pilot's hold (:func:`drifter.make_pilot`).
+    estimator_options : dict
+        Options of the estimator (its defaults otherwise).
     sensors : Sensors
     d0 : float
         Start depth [m] (at rest, neutral).
@@ -91,6 +93,7 @@ class RunSpec:
     known: DrifterParams = field(default_factory=DrifterParams)
     estimator: str | None = "ekf"
     hold: bool | dict = True
+    estimator_options: dict = field(default_factory=dict)
     sensors: Sensors = field(default_factory=Sensors.default)
     d0: float = 0.0
     duration: float = 1800.0
@@ -104,7 +107,8 @@ def simulate_spec(spec: RunSpec) -> Result:
         ctrl = make_controller(spec.controller, spec.known.replace(neutral_offset=0.0))
         truth = spec.truth.replace(neutral_offset=0.0)
         return simulate(ctrl, spec.r, spec.duration, params=truth, x0=[spec.d0, 0.0, 0.0])
-    pilot = make_pilot(spec.controller, spec.known, spec.estimator, hold=spec.hold)
+    estimator = make_estimator(spec.estimator, spec.known, **spec.estimator_options)
+    pilot = make_pilot(spec.controller, spec.known, estimator, hold=spec.hold)
     return simulate(pilot, spec.r, spec.duration, params=spec.truth, x0=x0, sensors=spec.sensors)
 
 
@@ -206,8 +210,8 @@ def model_error_runs(spread: float = 0.2, r: float = 10.0, offset: float = 30.0,
 
 
 def hold_tradeoff(r: float = 10.0, offset: float = 30.0, real: bool = True,
-                  bands: Sequence[float] = (0.003, 0.005, 0.01, 0.02, 0.04),
-                  pushes: Sequence[float] = (0.005, 0.02), progress: Progress | None = None
+                  bands: Sequence[float] = (0.005, 0.01, 0.015, 0.02, 0.03, 0.04),
+                  pushes: Sequence[float] = (0.005,), progress: Progress | None = None
                   ) -> list[dict[str, Any]]:
     """p95 error against starts per hour over the hold's ``band`` and ``push`` (rate-mpc, EKF)."""
     base = DrifterParams()

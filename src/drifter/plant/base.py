@@ -22,7 +22,8 @@ class ActuatorState(NamedTuple):
     A device that did not reach its target by the end of a sample keeps running into the
     next (not a new start); one that reached it stopped. ``remaining`` [s] is the part of
     a started device's minimum on-time not yet run; ``target`` [unit] the target it was
-    started for (a minimum run that passes a target still held counts as reaching it).
+    started for: a minimum run that passes a target counts as reaching it, as long as
+    that target is held (a stopped actuator past its target keeps it as ``target``).
     """
 
     device: int = 0

@@ -100,7 +100,8 @@ class Plant:
         device = state.device
         until = state.remaining if device != IDLE else 0.0
         aimed = (wc - w) * device > 0.0 or uc == state.target
-        done = False
+        # A target met by a minimum run's overshoot stays met while it is held.
+        done = device == IDLE and uc == state.target
         t = pump_time = valve_time = travel = 0.0
         for _ in range(_MAX_PIECES):
             if t >= dt:
@@ -143,7 +144,10 @@ class Plant:
             t += elapsed
         else:
             raise RuntimeError(f"plant: no progress after {_MAX_PIECES} pieces from x={x!r}, u_c={u_c!r}")
-        end = STOPPED if device == IDLE else ActuatorState(device, max(0.0, until - dt), uc)
+        if device != IDLE:
+            end = ActuatorState(device, max(0.0, until - dt), uc)
+        else:
+            end = ActuatorState(IDLE, 0.0, uc) if done and w != wc else STOPPED
         if t < dt:
             d, v = self._coast(d, v, w, dt - t)
         return StepReport(
