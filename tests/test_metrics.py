@@ -62,3 +62,49 @@ def test_bad_arrays():
         metrics.settling_time([0, 1], [0, float("nan")], 1.0)
     with pytest.raises(ValueError, match="equal"):
         metrics.steady_rmse([0, 1, 2], [0, 1], 1.0)
+
+
+def test_settling_needs_the_hold_time_in_the_band():
+    t = np.arange(0.0, 301.0)
+    y = np.where(t < 150, 0.0, 10.0)  # enters the band at t = 150 and stays
+    assert metrics.settling_time(t, y, 10.0, y0=0.0, hold=150.0) == 150.0
+    assert metrics.settling_time(t, y, 10.0, y0=0.0, hold=151.0) == math.inf
+    assert metrics.settling_time(t, y, 10.0, y0=0.0) == 150.0  # hold 0: the raw last entry
+    with pytest.raises(ValueError, match="hold"):
+        metrics.settling_time(t, y, 10.0, y0=0.0, hold=-1.0)
+
+
+def _pid_dive(r, duration):
+    from drifter.controllers import make_controller
+    from drifter.simulate import simulate
+
+    return simulate(make_controller("pid"), r, duration)
+
+
+@pytest.mark.parametrize("r", [1.0, 3.0])
+def test_settling_of_one_response_does_not_depend_on_the_run_length(r):
+    """PID's slow limit cycle passes through the band and leaves it again (in-band stretches
+    of up to ~150 s): a short record must say "not settled", never a number that a longer
+    record of the same response contradicts."""
+    long = _pid_dive(r, 2500.0)
+    answers = {}
+    for duration in (1000.0, 1200.0, 1500.0, 2000.0, 2500.0):
+        k = long.t <= duration
+        cut = type(long)({name: values[k] for name, values in long.series.items()}, long.meta)
+        m = metrics.summarize(cut, r, window=200.0)
+        answers[duration] = (m["settling_2pct_s"], m["settling_5pct_s"])
+    for band in (0, 1):
+        finite = {a[band] for a in answers.values() if math.isfinite(a[band])}
+        assert len(finite) <= 1, answers
+    # 1 m: the raw last entry into the 5 % band is 964 s in a 1000 s run and 1155 s in a
+    # 1200 s run (the response just touches the band at the end); both are "not settled".
+    if r == 1.0:
+        assert answers[1000.0][1] == answers[1200.0][1] == math.inf
+        assert math.isfinite(answers[2000.0][1])
+
+
+def test_summarize_hold_defaults_to_the_steady_window():
+    res = _pid_dive(10.0, 1000.0)  # enters the 2 % band for good at 823 s
+    assert math.isinf(metrics.summarize(res, 10.0, window=200.0)["settling_2pct_s"])
+    assert metrics.summarize(res, 10.0, window=100.0)["settling_2pct_s"] == pytest.approx(823.0)
+    assert metrics.summarize(res, 10.0, window=200.0, hold=0.0)["settling_2pct_s"] == pytest.approx(823.0)

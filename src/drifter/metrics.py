@@ -4,6 +4,16 @@ All functions take the sampled response ``y`` [m] at times ``t`` [s] (1-D arrays
 equal length) for a step from ``y0`` (default ``y[0]``) to the setpoint ``r`` [m].
 The paper defines neither its settling band nor its RMSE window; the definitions here
 are ours and are printed beside every table (:data:`DEFINITIONS`).
+
+Settling needs evidence: a record that ends shortly after the response entered the band
+cannot tell a settled response from one that passes through the band (a slow limit
+cycle). :func:`summarize`, whose numbers every table and report shows, therefore counts
+a run as settled only if the response stayed in the band for at least the hold time
+``hold`` before the end of the record, by default the steady window ``W``: the steady
+metrics are then taken on a settled response. A run that has not settled reports
+``inf`` ("not settled within T"), never a number; the same response recorded over a
+longer run gives the same settling time, unless it leaves the band again after staying
+in it for the whole hold time.
 """
 
 from __future__ import annotations
@@ -28,8 +38,9 @@ __all__ = [
 DEFINITIONS = {
     "settling_time": (
         "first sample time after which |d - r| <= band for every later sample to the end of "
-        "the run; band = fraction x |r - d0| (2 % or 5 %) or an absolute band in m; inf if the "
-        "response is outside the band at the last sample"
+        "the run T, provided the response stayed in the band for at least the hold time H = the "
+        "steady window W before T; band = fraction x |r - d0| (2 % or 5 %); otherwise "
+        "'not settled within T' (inf)"
     ),
     "rise_time": "time from first reaching 10 % to first reaching 90 % of the step r - d0",
     "overshoot": "max excursion beyond r in the direction of the step, in % of |r - d0| (0 if none)",
@@ -62,23 +73,43 @@ def settling_time(
     band: float = 0.02,
     y0: float | None = None,
     absolute: float | None = None,
+    hold: float = 0.0,
 ) -> float:
     """Settling time [s] into a band around ``r``.
 
-    The first sample time after which ``|y - r| <= band_m`` holds at every later sample
-    to the end of the record, with ``band_m = band * |r - y0|`` or ``band_m = absolute``
-    [m] when given. Returns ``inf`` when the last sample is outside the band, and ``t[0]``
-    when the whole record is inside.
+    The first sample time ``ts`` after which ``|y - r| <= band_m`` holds at every later
+    sample to the end of the record, with ``band_m = band * |r - y0|`` or ``band_m =
+    absolute`` [m] when given; ``t[0]`` when the whole record is inside.
+
+    Parameters
+    ----------
+    hold : float
+        Hold time [s]: the response counts as settled only if ``t[-1] - ts >= hold``,
+        i.e. it stayed in the band for at least ``hold`` seconds before the end of the
+        record. The default 0 accepts a response that is inside at the last sample, whose
+        settling time then depends on the record length if it has not settled;
+        :func:`summarize` uses the steady window.
+
+    Returns
+    -------
+    float
+        ``ts`` [s], or ``inf`` when the response has not settled within the record
+        (outside the band at the last sample, or inside for less than ``hold``).
     """
     t, y = _arrays(t, y)
     width = absolute if absolute is not None else band * _step_size(y, r, y0)
     if not width > 0:
         raise ValueError(f"settling band must be > 0 m, got {width!r} (zero step?)")
+    if not (math.isfinite(hold) and hold >= 0):
+        raise ValueError(f"hold time must be >= 0 s, got {hold!r}")
     outside = np.flatnonzero(np.abs(y - r) > width)
     if outside.size == 0:
-        return float(t[0])
-    last = outside[-1]
-    return math.inf if last == len(t) - 1 else float(t[last + 1])
+        settled = float(t[0])
+    elif outside[-1] == len(t) - 1:
+        return math.inf
+    else:
+        settled = float(t[outside[-1] + 1])
+    return settled if t[-1] - settled >= hold else math.inf
 
 
 def rise_time(
@@ -143,14 +174,31 @@ def actuator_travel(result: Any) -> float:
 
 
 def summarize(
-    result: Any, r: float | None = None, window: float = 200.0, y0: float | None = None
+    result: Any, r: float | None = None, window: float = 200.0, y0: float | None = None,
+    hold: float | None = None,
 ) -> dict[str, float]:
-    """All metrics of a single-setpoint run, as a flat dict (units: s, %, m, count, unit)."""
+    """All metrics of a single-setpoint run, as a flat dict (units: s, %, m, count, unit).
+
+    Parameters
+    ----------
+    result : Result
+        The run (:class:`drifter.result.Result`).
+    r : float, optional
+        Setpoint [m]; default the last setpoint of the run.
+    window : float
+        Steady window [s] at the end of the run for RMSE and peak-to-peak.
+    y0 : float, optional
+        Start of the step [m]; default the first depth.
+    hold : float, optional
+        Hold time [s] of the settling times (:func:`settling_time`); default ``window``:
+        a settled run is in the band throughout its steady window.
+    """
     t, y = result.t, result.depth
     r = float(result.setpoint[-1]) if r is None else r
+    hold = window if hold is None else hold
     return {
-        "settling_2pct_s": settling_time(t, y, r, 0.02, y0),
-        "settling_5pct_s": settling_time(t, y, r, 0.05, y0),
+        "settling_2pct_s": settling_time(t, y, r, 0.02, y0, hold=hold),
+        "settling_5pct_s": settling_time(t, y, r, 0.05, y0, hold=hold),
         "rise_time_s": rise_time(t, y, r, y0),
         "overshoot_pct": overshoot(y, r, y0),
         "steady_rmse_m": steady_rmse(t, y, r, window),
