@@ -48,12 +48,17 @@ def save_figure(fig: Any, path: str | Path, dpi: int = 110) -> Path:
     return path
 
 
-def save_result_plot(result: Any, path: str | Path, title: str = "") -> Path:
-    """Depth with setpoint, actuator with target, pump/valve duty: one image file."""
+def save_result_plot(result: Any, path: str | Path, title: str = "", until: float | None = None) -> Path:
+    """Depth with setpoint, actuator with target, pump/valve duty: one image file.
+
+    ``until`` [s] limits the time axis to ``[0, until]`` (default: the whole run).
+    """
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
     result.plot(axes)
     axes[0].set_title(title)
+    if until is not None:
+        axes[-1].set_xlim(0.0, until)
     fig.tight_layout()
     return save_figure(fig, path)

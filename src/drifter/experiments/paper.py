@@ -5,7 +5,18 @@ These are quotations, not results: nothing in drifter is computed from them.
 
 from __future__ import annotations
 
-__all__ = ["PAPER_RMSE", "PAPER_SETTLING", "PAPER_CONTROLLERS", "PAPER_OVERSHOOT_PCT"]
+__all__ = [
+    "PAPER_CONTROLLERS",
+    "PAPER_FACTORS",
+    "PAPER_FLUCTUATION_M",
+    "PAPER_MCCMPC_STEP_S",
+    "PAPER_NLP_FACTOR_MIN",
+    "PAPER_OVERSHOOT_PCT",
+    "PAPER_RESPONSE_FIGURES",
+    "PAPER_RMSE",
+    "PAPER_SETTLING",
+    "PAPER_TIME_RESOLUTION_S",
+]
 
 PAPER_CONTROLLERS = ("mccmpc", "pid", "mpc", "dobc")
 
@@ -41,4 +52,28 @@ PAPER_SETTLING = {
 PAPER_OVERSHOOT_PCT = {
     3: {"mccmpc": 0.0, "mpc": 10.0, "dobc": 14.0},
     10: {"mccmpc": 0.0, "pid": 15.0, "mpc": 10.0, "dobc": 20.0},
+}
+
+# Sec. IV-C text: steady fluctuation, +- amplitude [m] about the setpoint, at r = 3 m and 10 m.
+PAPER_FLUCTUATION_M = {
+    3: {"mccmpc": 0.02, "pid": 0.15},
+    10: {"mccmpc": 0.025, "pid": 0.2},
+}
+
+# Abstract: "the key metrics are 10x, 4x, and 2x better than" PID, DOBC and MPC.
+PAPER_FACTORS = {"pid": 10.0, "dobc": 4.0, "mpc": 2.0}
+
+# Sec. IV-C-4: MCCMPC takes 0.02 s per step (MATLAB, Intel i5-4200U); fmincon on the same
+# problems "more than 10 times" as long.
+PAPER_MCCMPC_STEP_S = 0.02
+PAPER_NLP_FACTOR_MIN = 10.0
+
+# Table 1 gives settling times in whole seconds at the 1 Hz sample rate (Sec. IV-B): a
+# difference below this [s] is below the paper's resolution.
+PAPER_TIME_RESOLUTION_S = 1.0
+
+# Sec. IV-C: the figures of the responses, (controller, r [m]) -> paper figure number.
+PAPER_RESPONSE_FIGURES = {
+    ("pid", 3): 8, ("dobc", 3): 9, ("mpc", 3): 10, ("mccmpc", 3): 11,
+    ("pid", 10): 12, ("dobc", 10): 13, ("mpc", 10): 14, ("mccmpc", 10): 15,
 }
