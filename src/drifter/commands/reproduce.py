@@ -3,20 +3,59 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import os
+import signal
+from collections.abc import Iterator
 from pathlib import Path
 
 from drifter.commands.common import add_command, load_params
 from drifter.commands.reporter import BarReporter
 
+DESCRIPTION = """\
+The paper's validation (Sec. IV): the dives of Table 1, Figs. 4-17, the physical
+limit, and a verdict per claim with its rule, into one report folder.
+
+The folder is written aside and renamed into place when complete; an interrupted
+run leaves an earlier report as it was. See docs/reproduce.md."""
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = add_command(subparsers, "reproduce", "the paper's validation: Table 1, figures, verdicts")
-    p.add_argument("--out", type=Path, default=Path("report"), help="report folder")
-    p.add_argument("--quick", action="store_true", help="3 m and 10 m only")
+    p = add_command(subparsers, "reproduce", "the paper's validation: Table 1, figures, verdicts",
+                    description=DESCRIPTION)
+    p.add_argument("--out", type=Path, default=Path("report"),
+                   help="report folder (an existing report folder is replaced when the new one is complete)")
+    p.add_argument("--quick", action="store_true",
+                   help="the dives at 3 m and 10 m only (the report lists what it leaves out)")
     p.add_argument("--workers", type=int, default=None,
-                   help="processes for the dives (default: all cores)")
+                   help="processes for the dives and limits; none given: all cores")
     p.set_defaults(func=run)
+
+
+@contextlib.contextmanager
+def _workers_end_quietly() -> Iterator[None]:
+    """SIGTERM in a forked worker ends it at once; in this process it takes the usual way out.
+
+    Forked pool workers inherit this process's SIGTERM handler, which raises
+    KeyboardInterrupt; the pool ends its workers with SIGTERM, and each would then print a
+    traceback of its own.
+    """
+    main = os.getpid()
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def handler(signum: int, frame: object) -> None:
+        if os.getpid() != main:
+            os._exit(128 + signum)
+        if callable(previous):
+            previous(signum, frame)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -27,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, workers=args.workers)
     reporter = BarReporter()
     try:
-        report = reproduce(args.out, config, load_params(args), progress=reporter)
+        with _workers_end_quietly():
+            report = reproduce(args.out, config, load_params(args), progress=reporter)
     finally:
         reporter.close()
     print(f"report: {report}")
