@@ -1,10 +1,11 @@
+import argparse
 import json
 
 import numpy as np
 import pytest
 
 from drifter import __version__
-from drifter.cli import main
+from drifter.cli import build_parser, main
 from drifter.simulate import Result
 
 
@@ -46,3 +47,18 @@ def test_unknown_params_key(tmp_path, capsys):
     bad.write_text("[drifter]\nk_q = 1.0\n")
     assert main(["simulate", "--setpoint", "3", "--params", str(bad), "--out", str(tmp_path)]) == 1
     assert "k_q" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("module", __import__("drifter.commands", fromlist=["COMMANDS"]).COMMANDS)
+def test_every_subcommand_help_shows_defaults(module, capsys):
+    name = module.replace("_", "-")
+    with pytest.raises(SystemExit) as exit_info:
+        main([name, "--help"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    assert f"usage: drifter {name}" in text
+    assert "%%" not in text
+    # every option but --help shows its default
+    sub = next(a for a in build_parser()._actions if a.choices and name in a.choices).choices[name]
+    options = [a for a in sub._actions if a.option_strings and a.help and a.default is not argparse.SUPPRESS]
+    assert options and text.count("(default:") >= len(options)
