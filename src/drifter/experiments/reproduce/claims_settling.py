@@ -97,13 +97,16 @@ def mccmpc_fastest(ev: Evidence) -> Verdict:
     return Verdict(claim, verdict, "; ".join(parts), rule)
 
 
-def _mean_ratio(ev: Evidence, name: str, key: str) -> tuple[float, list[float]]:
-    """Mean over the Table 1 depths of ``name`` / MCCMPC settling, and the depths where a ratio
-    is undefined (neither settled) or infinite (``name`` never settled)."""
+def _mean_ratio(ev: Evidence, name: str, key: str) -> tuple[float, str]:
+    """Mean over the Table 1 depths of ``name`` / MCCMPC settling, or NaN and which of the two
+    has not settled where."""
     ratios = {r: ratio(ev.value(name, r, f"settling_{key}_s"), ev.value("mccmpc", r, f"settling_{key}_s"))
               for r in ev.paper_setpoints}
-    bad = [r for r, q in ratios.items() if not math.isfinite(q)]
-    return (math.nan if bad else float(np.mean(list(ratios.values())))), bad
+    unsettled = [f"{who} at r = {r:g} m" for r in ev.paper_setpoints for who in (name, "mccmpc")
+                 if math.isinf(ev.value(who, r, f"settling_{key}_s"))]
+    if unsettled or not all(math.isfinite(q) for q in ratios.values()):
+        return math.nan, f"not settled within {ev.duration:g} s: {', '.join(unsettled)}"
+    return float(np.mean(list(ratios.values()))), ""
 
 
 def factors(ev: Evidence) -> Verdict:
@@ -124,9 +127,8 @@ def factors(ev: Evidence) -> Verdict:
         slower = all(m < 1 for m, _ in means.values())
         this = REPRODUCED if ok else (CONTRADICTED if slower else NOT_REPRODUCED)
         worst = max(worst, this, key=order.index)
-        texts = [f"x{m:.3g} ({label})" if not bad else f"undefined ({label}: {name} or MCCMPC "
-                 f"not settled within {ev.duration:g} s at r = {depths(bad)} m)"
-                 for label, (m, bad) in means.items()]
+        texts = [f"x{m:.3g} ({label})" if not why else f"undefined ({label}: {why})"
+                 for label, (m, why) in means.items()]
         parts.append(f"{name}: {', '.join(texts)}; claimed {factor:g}x (Table 1 itself: x{table:.3g})")
     return Verdict(claim, worst, "; ".join(parts), rule)
 

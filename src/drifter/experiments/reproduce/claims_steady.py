@@ -67,8 +67,14 @@ def smallest_rmse(ev: Evidence) -> Verdict:
     return Verdict(claim, verdict, "; ".join(parts), rule)
 
 
+def _paper_rmse_range(name: str) -> str:
+    values = [row[name] * 1e3 for row in PAPER_RMSE.values()]
+    return f"{min(values):.3g}-{max(values):.3g} mm"
+
+
 def rmse_values(ev: Evidence) -> Verdict:
-    claim = "Table 1's steady-state RMSE values (Sec. IV-C-3)"
+    ranges = ", ".join(f"{name.upper()} {_paper_rmse_range(name)}" for name in PAPER_CONTROLLERS)
+    claim = f"Table 1's steady-state RMSE values: {ranges} (Sec. IV-C-3)"
     rs = ev.paper_setpoints
     if not rs:
         return Verdict(claim, NOT_COMPARABLE_VERDICT, "no setpoint of Table 1 run", NOT_COMPARABLE)
@@ -89,8 +95,7 @@ def fluctuation_values(ev: Evidence) -> Verdict:
 
 
 def pid_fluctuates_most(ev: Evidence) -> Verdict:
-    claim = ("PID fluctuates most at the setpoint; MCCMPC, MPC and DOBC markedly less (Sec. IV-C-2, "
-             "at 3 m and 10 m)")
+    claim = "PID fluctuates more at the setpoint than MCCMPC, MPC and DOBC (Sec. IV-C-2, at 3 m and 10 m)"
     rule = ("on our dives at the depths the paper names, strict comparison of the steady peak-to-peak: "
             "reproduced if PID's exceeds MCCMPC's, MPC's and DOBC's at each; contradicted if MCCMPC's "
             "exceeds PID's at each; otherwise not reproduced")

@@ -20,6 +20,9 @@ from drifter.report import save_figure, save_result_plot
 
 __all__ = ["Figure", "make_figures"]
 
+# The transient panels of Fig. 16 show this much of each dive [s].
+ERROR_SPAN_S = 1000.0
+
 
 @dataclass(frozen=True)
 class Figure:
@@ -79,10 +82,10 @@ def _tuning_figure(folder: Path, run: Run) -> Figure:
 
 
 def _shown_span(settling: float, duration: float) -> float:
-    """The time span [s] a response figure shows: three settling times, at least 300 s."""
-    if not math.isfinite(settling):
-        return duration
-    return min(duration, max(300.0, 100.0 * math.ceil(3 * settling / 100.0)))
+    """The time span [s] a response figure shows: three settling times (at least 300 s), or the
+    whole dive if that is more than half of it or the response has not settled."""
+    span = max(300.0, 100.0 * math.ceil(3 * settling / 100.0)) if math.isfinite(settling) else duration
+    return span if span <= duration / 2 else duration
 
 
 def _response_figures(folder: Path, run: Run) -> list[Figure]:
@@ -121,7 +124,7 @@ def _error_figure(folder: Path, run: Run) -> Figure:
                 res = run.results[name, r]
                 for ax in (full, zoom):
                     ax.plot(res.t, res.depth - r, label=name, lw=1)
-        full.set_xlim(0, min(duration, 1000.0))
+        full.set_xlim(0, min(duration, ERROR_SPAN_S))
         full.set_ylim(-0.3 * r, 0.3 * r)
         full.set_ylabel(f"d - r [m], r = {r:g} m")
         zoom.set_xlim(duration - run.config.protocol.window, duration)
@@ -135,7 +138,8 @@ def _error_figure(folder: Path, run: Run) -> Figure:
     fig.suptitle("Fig. 16: error curves")
     fig.tight_layout()
     return Figure("Fig. 16: error curves", save_figure(fig, folder / "fig16_errors.png"),
-                  caption="data: the response CSV files above")
+                  caption=f"left the first {min(duration, ERROR_SPAN_S):g} s, right the steady window; "
+                  "the series are the response CSV files above")
 
 
 def _limit_figure(folder: Path, run: Run) -> Figure:
