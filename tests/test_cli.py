@@ -58,7 +58,12 @@ def test_every_subcommand_help_shows_defaults(module, capsys):
     text = capsys.readouterr().out
     assert f"usage: drifter {name}" in text
     assert "%%" not in text
-    # every option but --help shows its default
+    # every option but --help shows its default; one without a value says what happens then
     sub = next(a for a in build_parser()._actions if a.choices and name in a.choices).choices[name]
     options = [a for a in sub._actions if a.option_strings and a.help and a.default is not argparse.SUPPRESS]
-    assert options and text.count("(default:") >= len(options)
+    valued = [a for a in options if a.default is not None]
+    assert options and text.count("(default:") >= len(valued)
+    for action in options:
+        if action.default is None and not action.required:
+            assert "default" in action.help or "none given" in action.help, action.option_strings
+    assert "(default: None)" not in text

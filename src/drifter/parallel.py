@@ -1,8 +1,8 @@
 """Independent jobs on worker processes, in input order, ended cleanly on interruption.
 
 The one process pool every study uses. Workers ignore SIGINT, so a Ctrl-C reaches the
-parent alone, which then terminates them: no worker outlives an interrupted command and
-none prints a traceback of its own.
+parent alone, which then terminates them; a terminated worker ends at once (SIGTERM's
+default action): no worker outlives an interrupted command and none prints a traceback.
 """
 
 from __future__ import annotations
@@ -30,7 +30,10 @@ def cpu_count() -> int:
 
 
 def _worker_init() -> None:
+    # Ctrl-C reaches the parent alone; SIGTERM (the pool ending its workers) ends a worker
+    # at once, not through a handler inherited from the parent by fork.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def map_jobs(

@@ -13,7 +13,13 @@ __all__ = ["HelpFormatter", "add_command", "load_params", "parse_options"]
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Help texts show their defaults; descriptions keep their line breaks."""
+    """Help texts show their defaults (an option without one says what happens in its text);
+    descriptions keep their line breaks."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default is None:
+            return action.help or ""
+        return super()._get_help_string(action)
 
 
 def add_command(subparsers: argparse._SubParsersAction, name: str, help: str,

@@ -22,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", type=Path, required=True,
                    help="TOML to write; the plot goes next to it as .png")
     p.add_argument("--truth", type=Path, default=None,
-                   help="TOML of the true parameters (simulated logs): print the errors")
+                   help="TOML of the true parameters (simulated logs): print the errors (none given: none)")
     p.add_argument("--min-valve-span", type=float, default=2.0,
                    help="depth range [m] of valve runs needed to fit dp0")
     p.add_argument("--window", type=float, default=60.0,

@@ -22,7 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("setpoints", nargs="*", type=float, default=[float(r) for r in range(1, 11)],
                    help="setpoints [m]")
     p.add_argument("--d0", type=float, default=0.0, help="start depth [m]")
-    p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
+    p.add_argument("--json", type=Path, default=None,
+                   help="also write the rows as JSON here (none given: printed only)")
     p.add_argument("--workers", type=int, default=min(2, cpu_count()),
                    help="processes for the limits not yet cached")
     p.set_defaults(func=run)

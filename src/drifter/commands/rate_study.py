@@ -14,7 +14,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(subparsers, "rate-study",
                     "rate-mpc vs the physical limit, vs rate-nlp, under model error")
     p.add_argument("--quick", action="store_true", help="3 m and 10 m only")
-    p.add_argument("--out", type=Path, default=None, help="write every table as JSON and CSV here")
+    p.add_argument("--out", type=Path, default=None,
+                   help="write every table as JSON and CSV here (none given: printed only)")
     p.add_argument("--rate-margin", type=float, default=None,
                    help="rate-mpc option rate_margin (default: the controller's)")
     p.set_defaults(func=run)

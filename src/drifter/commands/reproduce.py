@@ -3,11 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
-import os
-import signal
-from collections.abc import Iterator
 from pathlib import Path
 
 from drifter.commands.common import add_command, load_params
@@ -33,31 +29,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-@contextlib.contextmanager
-def _workers_end_quietly() -> Iterator[None]:
-    """SIGTERM in a forked worker ends it at once; in this process it takes the usual way out.
-
-    Forked pool workers inherit this process's SIGTERM handler, which raises
-    KeyboardInterrupt; the pool ends its workers with SIGTERM, and each would then print a
-    traceback of its own.
-    """
-    main = os.getpid()
-    previous = signal.getsignal(signal.SIGTERM)
-
-    def handler(signum: int, frame: object) -> None:
-        if os.getpid() != main:
-            os._exit(128 + signum)
-        if callable(previous):
-            previous(signum, frame)
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def run(args: argparse.Namespace) -> int:
     from drifter.experiments.reproduce import ReproduceConfig, reproduce
 
@@ -66,8 +37,7 @@ def run(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, workers=args.workers)
     reporter = BarReporter()
     try:
-        with _workers_end_quietly():
-            report = reproduce(args.out, config, load_params(args), progress=reporter)
+        report = reproduce(args.out, config, load_params(args), progress=reporter)
     finally:
         reporter.close()
     print(f"report: {report}")

@@ -20,7 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "control on readings: EKF pilot, hold with few starts, real actuators, vs the goals",
                     params=False)
     p.add_argument("--quick", action="store_true", help="the goal runs and the summary only")
-    p.add_argument("--out", type=Path, default=None, help="write every table as JSON and CSV here")
+    p.add_argument("--out", type=Path, default=None,
+                   help="write every table as JSON and CSV here (none given: printed only)")
     p.set_defaults(func=run)
 
 

@@ -22,7 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--paper", action="store_true",
                    help="the paper's controllers with the settings its own tuning procedure picks "
                    "(as drifter reproduce runs them) instead of the library defaults")
-    p.add_argument("--csv", type=Path, default=None, help="also write the rows to this CSV")
+    p.add_argument("--csv", type=Path, default=None,
+                   help="also write the rows to this CSV (none given: printed only)")
     p.add_argument("--set", action="append", default=[], metavar="NAME.KEY=VALUE",
                    help="controller option, e.g. mccmpc.literal=true or mccmpc.R=0.5 (repeatable)")
     p.set_defaults(func=run)
