@@ -28,7 +28,9 @@ class DiveProtocol:
     Attributes
     ----------
     duration : float
-        Simulated time [s] from rest at the surface (x0 = [0, 0, 0]).
+        Simulated time [s] from rest at the surface (x0 = [0, 0, 0]): long enough for
+        PID, the slowest, to settle and hold a steady window before the end (a settling
+        time counts only then, :func:`drifter.metrics.settling_time`).
     dt : float
         Sample time [s] (paper: 1 Hz).
     window : float
@@ -37,7 +39,7 @@ class DiveProtocol:
         Plant variant the dive runs on.
     """
 
-    duration: float = 1000.0
+    duration: float = 2000.0
     dt: float = 1.0
     window: float = 200.0
     plant: str = "exact"
