@@ -6,8 +6,10 @@ invariant: ``d' = v``, ``v' = g (u - b) - c v`` with ``g = k_uF / m`` and the dr
 replaced by a linear damping ``c`` [1/s] (option ``damping``, default that of the
 quadratic drag at 5 cm/s: ``2 k (0.05) / m``), ``b' = 0``; over a sample the actuator
 moves at the mean rate that takes it where its law (full device rate toward ``u_c``,
-:func:`drifter.physics.actuator_move`) puts it. Discretised exactly (zero-order hold of
-the rate) once per sample time; white acceleration, actuator and offset noise.
+:func:`drifter.physics.actuator_move`) puts it, and once the target is met the actuator
+is at it, whatever it was before (the transition's actuator row is then zero).
+Discretised exactly (zero-order hold of the rate) once per sample time; white
+acceleration, actuator and offset noise.
 
 It is the simple, fast filter; quadratic drag and a neutral point that moves with depth
 are the EKF's (:mod:`drifter.estimators.ekf`).
@@ -79,10 +81,16 @@ class KF(GaussianEstimator):
 
     def _predict(self, dt: float, u_c: float) -> None:
         p, o, x = self.params, self.options, self.x
-        u_next, _ = actuator_move(float(x[2]), u_c, dt, p.valve_rate(max(float(x[0]), 0.0)), p.k_p)
+        u_next, run = actuator_move(float(x[2]), u_c, dt, p.valve_rate(max(float(x[0]), 0.0)), p.k_p)
         F, G = _transition(self._g, self.damping, dt)
+        if run < dt:
+            # The target is met within the sample: the actuator ends at it, whatever it was.
+            F = F.copy()
+            F[2, :] = 0.0
         accel = self._accel_noise(float(x[1]), float(x[2] - x[3]))
-        self.x = F @ x + G * ((u_next - x[2]) / dt)
+        mean = F @ x + G * ((u_next - x[2]) / dt)
+        mean[2] = u_next
+        self.x = mean
         Q = process_noise(dt, accel, o.actuator_drift, o.offset_drift)
         Q[2, 2] += (o.move_error * (u_next - float(x[2]))) ** 2
         self.P = F @ self.P @ F.T + Q

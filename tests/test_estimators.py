@@ -1,0 +1,124 @@
+"""The estimators: consistent on Monte Carlo runs (NEES within its chi-square bounds), the
+neutral offset learned, gaps and spikes survived, no NaN passed on, bad input refused."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from drifter import DrifterParams, estimator_names, make_estimator, make_pilot, simulate
+from drifter.plant import Plant
+from drifter.sensors import FlowSensor, PressureSensor, Readings, Sensors
+
+P = DrifterParams()
+STATES = [0, 1, 3]  # depth, velocity, offset (the actuator is known exactly once a target is met)
+
+
+def _nees(name: str, params: DrifterParams, runs: int, steps: int, moves: bool, **options) -> np.ndarray:
+    """Mean NEES over ``runs`` at each step, the truth drawn from the estimator's prior."""
+    rng = np.random.default_rng(0)
+    out = np.zeros((runs, steps))
+    for i in range(runs):
+        b = rng.normal(0.0, options["offset_std"])
+        plant = Plant(params.replace(neutral_offset=b))
+        sensors = Sensors(PressureSensor(noise=0.01), FlowSensor(noise=0.5), seed=i)
+        est = make_estimator(name, params, depth_quantum=0.0, **options)
+        x, state, u_c = np.array([5.0, 0.0, b]), None, b
+        for k in range(steps):
+            reading = sensors.read(float(k), x)
+            est.update(float(k), reading.depth, reading.actuator, u_c if k else reading.actuator)
+            err = np.array([x[0], x[1], b]) - est.x[STATES]
+            out[i, k] = err @ np.linalg.solve(est.P[np.ix_(STATES, STATES)], err)
+            if moves and k % 25 == 0:
+                u_c = b + float(rng.uniform(-3.0, 3.0))
+            report = plant.advance(x, u_c, 1.0, state)
+            x, state = report.x, report.actuator
+    return out.mean(axis=0)
+
+
+def _inside(mean_nees: np.ndarray, runs: int, skip: int = 10) -> float:
+    lo = chi2.ppf(0.025, len(STATES) * runs) / runs
+    hi = chi2.ppf(0.975, len(STATES) * runs) / runs
+    return float(np.mean((mean_nees[skip:] >= lo) & (mean_nees[skip:] <= hi)))
+
+
+def test_ekf_is_consistent_with_its_noise_model():
+    # The plant is deterministic: the matched model has (almost) no process noise.
+    options = dict(offset_std=5.0, accel_noise=3e-6, model_error=0.0, move_error=0.0, offset_drift=0.0)
+    nees = _nees("ekf", P, runs=40, steps=150, moves=True, **options)
+    assert _inside(nees, 40) >= 0.85
+
+
+def test_kf_is_consistent_on_a_plant_its_linear_model_describes():
+    # Its model: no drag (damping 0) and an actuator at rest: so the plant here.
+    linear = P.replace(k=1e-9)
+    options = dict(offset_std=5.0, accel_noise=1e-6, model_error=0.0, move_error=0.0, offset_drift=0.0,
+                   actuator_drift=1e-4, damping=0.0)
+    nees = _nees("kf", linear, runs=40, steps=150, moves=False, **options)
+    assert _inside(nees, 40) >= 0.85
+
+
+def test_default_ekf_is_not_overconfident():
+    nees = _nees("ekf", P, runs=20, steps=150, moves=True, offset_std=5.0)
+    upper = chi2.ppf(0.975, len(STATES) * 20) / 20
+    assert float(np.mean(nees[10:] <= upper)) >= 0.95
+
+
+def test_an_unknown_offset_is_learned_within_a_minute_of_holding():
+    # Neutral at 5 m with an offset of 30 units; the pilot's prior is 0.
+    truth = P.replace(neutral_offset=30.0)
+    pilot = make_pilot("rate-mpc", P)
+    res = simulate(pilot, 5.0, 120.0, params=truth, x0=[5.0, 0.0, 30.0], sensors=Sensors.default(3))
+    err = np.abs(res.est_neutral - 30.0)
+    assert err[60:-1].max() < 0.5  # units, after 60 s
+    assert np.abs(res.depth - 5.0).max() < 0.3
+
+
+class _Scripted(Sensors):
+    """Default sensors with a 10 s dropout of both sensors from t = 300 s and a +2 m spike at 400 s."""
+
+    def read(self, t, x):
+        r = super().read(t, x)
+        if 300.0 <= t < 310.0:
+            return Readings(math.nan, math.nan)
+        if t == 400.0:
+            return Readings(r.depth + 2.0, r.actuator)
+        return r
+
+
+def test_a_ten_second_dropout_and_a_two_metre_spike_are_survived():
+    truth = P.replace(neutral_offset=20.0)
+    pilot = make_pilot("rate-mpc", P)
+    seen = []
+    step = pilot.controller.step
+    pilot.controller.step = lambda t, x, r: seen.append(np.array(x)) or step(t, x, r)
+    res = simulate(pilot, 5.0, 600.0, params=truth, x0=[0.0, 0.0, 20.0], sensors=_Scripted())
+    assert np.isnan(res.depth_reading[300:310]).all() and res.depth_reading[400] > 6.5
+    assert np.all(np.isfinite(np.array(seen)))  # no NaN reached the controller
+    assert np.abs(res.depth[250:600] - 5.0).max() < 0.05
+    assert np.abs(res.est_depth[400] - res.depth[400]) < 0.02  # the spike was rejected
+    assert pilot.estimator.rejected >= 1
+
+
+@pytest.mark.parametrize("name", estimator_names())
+def test_every_estimator_speaks_the_interface(name):
+    est = make_estimator(name, P)
+    x = est.update(0.0, 2.0, 10.0, 10.0)
+    assert x.shape == (3,) and np.all(np.isfinite(x))
+    x = est.update(1.0, math.nan, math.nan, 10.0)  # predict only
+    assert np.all(np.isfinite(x))
+    assert np.isfinite(est.offset)
+    with pytest.raises(ValueError, match="increase"):
+        est.update(1.0, 2.0, 10.0, 10.0)
+    with pytest.raises(ValueError, match="finite"):
+        est.update(2.0, 2.0, 10.0, math.nan)
+    with pytest.raises(ValueError, match=r"unknown option\(s\) \['foo'\]"):
+        make_estimator(name, P, foo=1)
+
+
+def test_unknown_estimator_names_the_known_ones():
+    with pytest.raises(ValueError, match="ekf, kf, raw"):
+        make_estimator("ukf")

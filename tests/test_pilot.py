@@ -1,0 +1,66 @@
+"""The on-board pilot and the closed loop on readings: the interface, what is recorded, the hold."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drifter import DrifterParams, make_controller, make_estimator, make_pilot, simulate
+from drifter.controllers.hold import Hold
+from drifter.energy import actuator_energy, starts_per_hour
+from drifter.sensors import Sensors
+
+P = DrifterParams()
+
+
+def test_the_pilot_returns_absolute_targets_from_readings():
+    pilot = make_pilot("pid", P, "ekf", hold=False)
+    assert pilot.name == "pid+ekf" and pilot.dt == 1.0
+    u = pilot.step(0.0, 0.0, 30.0, 5.0)  # the first update holds the actuator's own reading
+    assert P.u_min <= u <= P.u_max
+    assert math.isfinite(pilot.neutral)
+    u2 = pilot.step(1.0, math.nan, math.nan, 5.0)  # readings missing: predicted, never NaN
+    assert math.isfinite(u2) and np.all(np.isfinite(pilot.x_hat))
+
+
+def test_make_pilot_checks_its_parts():
+    with pytest.raises(ValueError, match="differ"):
+        make_pilot(make_controller("pid", P), P, make_estimator("ekf", P, dt=2.0))
+    with pytest.raises(ValueError, match="controller options"):
+        make_pilot(make_controller("pid", P), P, kp=1.0)
+    pilot = make_pilot("rate-mpc", P)
+    assert isinstance(pilot.controller, Hold)
+    assert pilot.settings()["controller"]["adapt"] is False  # rate-mpc's pilot default
+    assert pilot.settings()["estimator"]["name"] == "ekf"
+
+
+def test_simulate_records_truth_readings_and_estimates():
+    truth = P.replace(neutral_offset=25.0)
+    res = simulate(make_pilot("rate-mpc", P), 3.0, 400.0, params=truth, x0=[0.0, 0.0, 25.0],
+                   sensors=Sensors.default(2))
+    n = len(res.t) - 1
+    for column in ("depth_reading", "actuator_reading", "est_depth", "est_velocity", "est_actuator",
+                   "est_neutral"):
+        assert np.all(np.isfinite(res.series[column][:n]))
+    assert np.std(res.depth_reading[:n] - res.depth[:n]) == pytest.approx(0.01, rel=0.15)
+    assert abs(res.est_neutral[n - 1] - 25.0) < 0.5
+    assert res.meta["sensors"]["pressure"]["noise"] == 0.01
+    assert res.meta["pilot"]["estimator"]["name"] == "ekf"
+
+
+def test_a_bare_controller_given_sensors_sees_raw_readings():
+    res = simulate(make_controller("pid", P), 3.0, 50.0, sensors=Sensors.default(1))
+    assert res.meta["pilot"]["estimator"]["name"] == "raw"
+    n = len(res.t) - 1
+    # the raw velocity is the finite difference of the depth readings
+    np.testing.assert_allclose(res.est_velocity[1:n], np.diff(res.depth_reading[:n]), atol=1e-12)
+
+
+def test_the_hold_leaves_the_actuator_still_between_reversals():
+    res = simulate(make_pilot("rate-mpc", P), 5.0, 1800.0, x0=[0.0, 0.0, 0.0], sensors=Sensors.default(4))
+    since = 900.0
+    assert starts_per_hour(res, since) < 120  # without the hold: a start every sample
+    assert np.abs(res.depth[900:] - 5.0).max() < 0.03
+    assert actuator_energy(res, P) > 0.0
