@@ -23,6 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from drifter.energy import actuator_energy, starts_per_hour
+from drifter.params import DrifterParams
+
 __all__ = [
     "DEFINITIONS",
     "actuator_travel",
@@ -30,8 +33,10 @@ __all__ = [
     "rise_time",
     "settling_time",
     "steady_peak_to_peak",
+    "steady_p95",
     "steady_rmse",
     "summarize",
+    "surfaced",
     "switch_count",
 ]
 
@@ -46,8 +51,14 @@ DEFINITIONS = {
     "overshoot": "max excursion beyond r in the direction of the step, in % of |r - d0| (0 if none)",
     "steady_rmse": "sqrt(mean((d - r)^2)) over the samples in the steady window [t_end - W, t_end]",
     "steady_peak_to_peak": "max(d) - min(d) over the steady window",
+    "steady_p95": "95th percentile of |d - r| over the steady window",
     "switches": "number of pump<->valve reversals (idle periods between them do not reset it)",
     "travel": "total actuator path length, integral of |du/dt| dt [unit]",
+    "starts_per_h": ("device starts per hour over the steady window: a device beginning to move while "
+                     "it was stopped or the other one ran"),
+    "energy": ("electrical energy of the actuator over the run [J]: pump hydraulic work over its "
+               "efficiency, motor and solenoid power, start costs (drifter.energy.EnergyModel)"),
+    "surfaced": "the drifter rose back to the surface (d = 0) after having been deeper than 10 % of r",
 }
 
 
@@ -203,6 +214,28 @@ def summarize(
         "overshoot_pct": overshoot(y, r, y0),
         "steady_rmse_m": steady_rmse(t, y, r, window),
         "steady_p2p_m": steady_peak_to_peak(t, y, window),
+        "steady_p95_m": steady_p95(t, y, r, window),
         "switches": switch_count(result),
         "travel_unit": actuator_travel(result),
+        "starts_per_h": starts_per_hour(result, since=float(t[-1]) - window),
+        "energy_j": actuator_energy(result, _plant_params(result)),
+        "surfaced": surfaced(y, r),
     }
+
+
+def _plant_params(result: Any) -> DrifterParams:
+    params = getattr(result, "meta", {}).get("plant", {}).get("params")
+    return DrifterParams.from_dict(params) if params else DrifterParams()
+
+
+def steady_p95(t: Any, y: Any, r: float, window: float = 200.0) -> float:
+    """95th percentile [m] of ``|y - r|`` over the last ``window`` seconds."""
+    t, y = _arrays(t, y)
+    return float(np.percentile(np.abs(y[_window(t, window)] - r), 95))
+
+
+def surfaced(y: Any, r: float) -> bool:
+    """The response reached the surface (0) after having been deeper than 10 % of ``r``."""
+    y = np.asarray(y, dtype=float)
+    deep = np.flatnonzero(y > 0.1 * r) if r > 0 else np.array([], dtype=int)
+    return bool(deep.size and np.any(y[deep[0]:] <= 0.0))

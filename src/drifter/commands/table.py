@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     print("settings used (" + ("the paper's tuning procedure" if args.paper else "library defaults")
           + (", with --set" if options else "") + "):")
     print(settings_table(settings))
-    for key in ("settling_time", "overshoot", "steady_rmse", "switches"):
+    for key in ("settling_time", "overshoot", "steady_rmse", "switches", "starts_per_h", "energy"):
         print(f"  {key}: {DEFINITIONS[key]}")
     if args.csv:
         write_rows_csv(args.csv, rows)

@@ -22,7 +22,7 @@ __all__ = ["COLUMNS", "CONTROLLERS", "run_table", "settings_table"]
 CONTROLLERS = ("mccmpc", "mpc", "mpc-conservative", "dobc", "pid", "rate-mpc")
 COLUMNS = [
     "controller", "r_m", "settling_2pct_s", "settling_5pct_s", "paper_settling_s", "overshoot_pct",
-    "steady_rmse_m", "paper_rmse_m", "steady_p2p_m", "switches",
+    "steady_rmse_m", "paper_rmse_m", "steady_p2p_m", "switches", "starts_per_h", "energy_j",
 ]
 
 

@@ -149,7 +149,7 @@ def _table_lines(run: Run) -> list[str]:
         "",
         tables.settling_table(run.rows, run.limits, setpoints, duration),
         "",
-        "## Table 1c: overshoot, steady peak-to-peak, pump/valve reversals, actuator travel",
+        "## Table 1c: overshoot, steady peak-to-peak, reversals, actuator travel, starts per hour, energy",
         "",
         tables.transient_table(run.rows, setpoints),
         "",

@@ -83,12 +83,14 @@ def settling_table(rows: Sequence[Mapping[str, Any]], limit_rows: Sequence[Mappi
 
 
 def transient_table(rows: Sequence[Mapping[str, Any]], setpoints: Sequence[float]) -> str:
-    """Table 1c: overshoot, steady peak-to-peak, switches, actuator travel per dive."""
+    """Table 1c: overshoot, steady peak-to-peak, switches, actuator travel, starts, energy per dive."""
     by = _by(rows)
     out = [{"r [m]": r, "controller": name, "overshoot [%]": by[name, r]["overshoot_pct"],
             "steady peak-to-peak [mm]": millimetres(by[name, r]["steady_p2p_m"]),
             "pump/valve reversals": by[name, r]["switches"],
-            "actuator travel [unit]": by[name, r]["travel_unit"]}
+            "actuator travel [unit]": by[name, r]["travel_unit"],
+            "starts/h (steady)": by[name, r]["starts_per_h"],
+            "energy [J]": by[name, r]["energy_j"]}
            for r in setpoints for name in CONTROLLERS]
     return markdown_table(out)
 
