@@ -153,3 +153,15 @@ def test_params_reach_every_stage(runs):
     default = _timing_job((DrifterParams(), 5.0))
     changed = _timing_job((DrifterParams().replace(**HEAVIER), 5.0))
     assert not np.allclose(default["cost_qp"], changed["cost_qp"])
+
+
+def test_table_1d_runs_the_dives_on_the_sensors(runs):
+    report_md = runs[0]
+    text = report_md.read_text()
+    assert "## Table 1d: the same dives on what a drifter measures" in text
+    with open(report_md.parent / "table1_sensed.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {row["controller"] for row in rows} == set(CONTROLLERS)
+    for row in rows:
+        # 1 cm depth noise: no controller holds to the noise-free fraction of a millimetre
+        assert float(row["steady_rmse_m"]) > 1e-4 and float(row["starts_per_h"]) > 0.0

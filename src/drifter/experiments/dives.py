@@ -11,11 +11,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from drifter.controllers import make_controller
+from drifter.estimators import make_estimator
 from drifter.metrics import summarize
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
+from drifter.pilot import make_pilot
 from drifter.progress import Progress
 from drifter.result import Result
+from drifter.sensors import Sensors
 from drifter.simulate import simulate
 
 __all__ = ["DiveProtocol", "dive", "dive_table", "run_dives", "with_paper"]
@@ -37,12 +40,22 @@ class DiveProtocol:
         Steady-state window [s] at the end of the run for RMSE and peak-to-peak.
     plant : str
         Plant variant the dive runs on.
+    sensors : Sensors or None
+        ``None``: the controller is given the true state (the paper's setting); otherwise
+        it runs in drifter's pilot (:func:`drifter.make_pilot`) on these sensors' readings.
+    estimator : str
+        The pilot's estimator, with ``sensors``.
+    hold : bool
+        The pilot's hold (few starts once settled), with ``sensors``.
     """
 
     duration: float = 2000.0
     dt: float = 1.0
     window: float = 200.0
     plant: str = "exact"
+    sensors: Sensors | None = None
+    estimator: str = "ekf"
+    hold: bool = False
 
 
 def dive(
@@ -55,7 +68,11 @@ def dive(
     """One dive of ``controller`` (a registered name) to ``r`` [m]: the run and its metrics."""
     params = params or DrifterParams()
     ctrl = make_controller(controller, params, dt=protocol.dt, **(options or {}))
-    result = simulate(ctrl, r, protocol.duration, params=params, dt=protocol.dt, plant=protocol.plant)
+    if protocol.sensors is not None:
+        estimator = make_estimator(protocol.estimator, params, dt=protocol.dt)
+        ctrl = make_pilot(ctrl, params, estimator, hold=protocol.hold)
+    result = simulate(ctrl, r, protocol.duration, params=params, dt=protocol.dt, plant=protocol.plant,
+                      sensors=protocol.sensors)
     return result, summarize(result, r, window=protocol.window)
 
 

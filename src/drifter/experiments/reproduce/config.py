@@ -40,6 +40,10 @@ class ReproduceConfig:
         Length [s] of the MCCMPC dive whose steps are timed for Fig. 17.
     workers : int or None
         Processes for the dives and the limits (default: all cores).
+    sensed : bool
+        Also run Table 1's dives on what a drifter measures (Table 1d): the default sensors
+        (:meth:`drifter.sensors.Sensors.default`), each controller in drifter's pilot with
+        the EKF and without the hold (the controllers as the paper designed them).
     """
 
     setpoints: tuple[float, ...] = tuple(float(r) for r in range(1, 11))
@@ -48,6 +52,7 @@ class ReproduceConfig:
     tuning_duration: float = TUNING_DURATION
     compute_duration: float = 120.0
     workers: int | None = None
+    sensed: bool = True
 
     @classmethod
     def quick(cls) -> ReproduceConfig:
@@ -70,6 +75,8 @@ class ReproduceConfig:
             if ours != theirs:
                 out.append(f"dive {name} {ours:g} instead of {theirs:g}" if isinstance(ours, float)
                            else f"dive {name} {ours} instead of {theirs}")
+        if not self.sensed:
+            out.append("Table 1d, the dives on the sensors' readings")
         for f in fields(self):
             if f.name.endswith("_duration") and getattr(self, f.name) != getattr(full, f.name):
                 out.append(f"{f.name.replace('_', ' ')} {getattr(self, f.name):g} s instead of "

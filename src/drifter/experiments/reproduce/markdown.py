@@ -57,6 +57,8 @@ def write_data(out: Path, run: Run, verdicts: Sequence[Verdict], wall: float) ->
     write_json(out / "table1.json", {"rows": list(run.rows), "definitions": DEFINITIONS,
                                      "dive_duration_s": run.config.protocol.duration})
     write_rows_csv(out / "limits.csv", run.limits)
+    if run.sensed_rows:
+        write_rows_csv(out / "table1_sensed.csv", run.sensed_rows)
     write_json(out / "compute_time.json", compute_summary(run.compute))
     write_json(out / "verdicts.json", [asdict(v) for v in verdicts])
     write_json(out / "versions.json", {**_versions(), "wall_time_s": wall})
@@ -118,7 +120,8 @@ def _protocol_lines(run: Run, wall: float) -> list[str]:
         "for every controller so that the steady windows match. "
         + (f"Not settled within {p.duration:g} s: {', '.join(unsettled)}." if unsettled
            else f"Every dive settled within {p.duration:g} s in both bands."),
-        "Every number here is also in `table1.csv`/`.json`, `limits.csv`, `compute_time.json`, "
+        "Every number here is also in `table1.csv`/`.json`, `table1_sensed.csv`, `limits.csv`, "
+        "`compute_time.json`, "
         "`verdicts.json`; the parameters and options in `options.toml`, the versions in `versions.json`.",
         "",
     ]
@@ -153,11 +156,29 @@ def _table_lines(run: Run) -> list[str]:
         "",
         tables.transient_table(run.rows, setpoints),
         "",
+        *_sensed_lines(run),
         "## Compute time per step (Fig. 17)",
         "",
         f"MCCMPC (three QPs): median {c['mccmpc_median_ms']:.3g} ms, p99 {c['mccmpc_p99_ms']:.3g} ms; "
         f"generic NLP ({c['method']}): median {c['nlp_median_ms']:.3g} ms; ratio {c['ratio_median']:.3g}x, "
         f"measured on the same {c['steps']} states of one MCCMPC dive to 10 m, alone on the machine.",
+        "",
+    ]
+
+
+def _sensed_lines(run: Run) -> list[str]:
+    if not run.sensed_rows:
+        return []
+    return [
+        "## Table 1d: the same dives on what a drifter measures",
+        "",
+        "Each controller, with the settings above, in drifter's pilot (`make_pilot(..., "
+        "estimator=\"ekf\", hold=False)`) on the default sensors (1 cm depth noise, 2 mm "
+        "resolution, 0.5 unit flow-sensor noise; no velocity sensor; seed 0), beside the "
+        "noise-free dives. The pilot's hold, which cuts the starts, is studied in "
+        "`drifter sensing-study` (docs/sensing.md).",
+        "",
+        tables.sensed_table(run.rows, run.sensed_rows, run.config.setpoints, run.config.protocol.duration),
         "",
     ]
 

@@ -7,6 +7,7 @@ the machine while they are timed.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,6 +19,7 @@ from drifter.parallel import cpu_count, map_jobs
 from drifter.params import DrifterParams
 from drifter.progress import Progress, report
 from drifter.result import Result
+from drifter.sensors import Sensors
 
 __all__ = ["Run", "run_stages"]
 
@@ -30,6 +32,8 @@ class Run:
     ----------
     rows : list of dict
         One metrics row per (controller, setpoint) dive, with the paper's Table 1 beside.
+    sensed_rows : list of dict
+        The same dives on the default sensors through drifter's EKF pilot (empty if not run).
     results : dict
         ``(controller, r) -> Result`` of every dive.
     limits : list of dict
@@ -49,6 +53,7 @@ class Run:
     config: ReproduceConfig
     params: DrifterParams
     rows: list[dict[str, Any]]
+    sensed_rows: list[dict[str, Any]]
     results: dict[tuple[str, float], Result]
     limits: list[dict[str, Any]]
     settings: dict[str, dict[str, Any]]
@@ -63,12 +68,18 @@ def run_stages(config: ReproduceConfig, params: DrifterParams, progress: Progres
     dt = config.protocol.dt
     dives = run_dives(CONTROLLERS, config.setpoints, params, config.protocol,
                       options=PAPER_PROCEDURE_PICKS, workers=config.workers, progress=progress)
+    sensed = []
+    if config.sensed:
+        protocol = dataclasses.replace(config.protocol, sensors=Sensors.default(0))
+        sensed = run_dives(CONTROLLERS, config.setpoints, params, protocol, options=PAPER_PROCEDURE_PICKS,
+                           workers=config.workers, progress=progress)
     limits = _limits(config, params, progress)
     pick, curves = _tuning(config, params, progress)
     report(progress, "compute time (measured alone)", 0, None)
     return Run(
         config=config, params=params,
         rows=with_paper([row for row, _ in dives]),
+        sensed_rows=[row for row, _ in sensed],
         results={(row["controller"], row["r_m"]): result for row, result in dives},
         limits=limits,
         settings={name: make_controller(name, params, dt=dt, **PAPER_PROCEDURE_PICKS.get(name, {}))

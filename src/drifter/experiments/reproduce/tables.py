@@ -14,7 +14,7 @@ from drifter.experiments.reproduce.config import CONTROLLERS, EXTRA_CONTROLLERS
 from drifter.experiments.tuning import PAPER_MPC_GRID, PAPER_NP_RANGE
 from drifter.report import format_value, markdown_table
 
-__all__ = ["WHY", "rmse_table", "settings_table", "settling_table", "transient_table"]
+__all__ = ["WHY", "rmse_table", "sensed_table", "settings_table", "settling_table", "transient_table"]
 
 # Why a controller runs with other settings than the library defaults.
 WHY = {
@@ -107,4 +107,24 @@ def settings_table(settings: Mapping[str, Mapping[str, Any]],
                         f"{k}={format_value(v)}" for k, v in effective.items()),
                     "differs from the library default": "; ".join(differs) or "none",
                     "why": WHY.get(name, "")})
+    return markdown_table(out)
+
+
+def sensed_table(rows: Sequence[Mapping[str, Any]], sensed: Sequence[Mapping[str, Any]],
+                 setpoints: Sequence[float], duration: float) -> str:
+    """Table 1d: the dives on the sensors' readings beside the noise-free ones."""
+    by, noisy = _by(rows), _by(sensed)
+    out = []
+    for r in setpoints:
+        for name in CONTROLLERS:
+            a, b = by[name, r], noisy[name, r]
+            out.append({"r [m]": r, "controller": name,
+                        "2 % settling [s]": seconds(b["settling_2pct_s"], duration),
+                        "noise-free": seconds(a["settling_2pct_s"], duration),
+                        "steady RMSE [mm]": millimetres(b["steady_rmse_m"]),
+                        "noise-free RMSE [mm]": millimetres(a["steady_rmse_m"]),
+                        "p95 [mm]": millimetres(b["steady_p95_m"]),
+                        "overshoot [%]": b["overshoot_pct"],
+                        "starts/h": b["starts_per_h"], "noise-free starts/h": a["starts_per_h"],
+                        "energy [J]": b["energy_j"], "surfaced": b["surfaced"]})
     return markdown_table(out)
