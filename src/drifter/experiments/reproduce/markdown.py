@@ -27,7 +27,9 @@ SIMULATION = (
     "true depth, velocity and actuator state at every sample, and the plant is the exact "
     "reference plant (docs/plant.md) with the paper's parameters. Transients (settling, "
     "overshoot) can be compared with the paper; its steady-state magnitudes (RMSE, fluctuation) "
-    "cannot, and their verdicts say \"not comparable\"."
+    "cannot, and their verdicts say \"not comparable\". Table 1d alone runs the same dives on "
+    "what a drifter measures (noisy depth and actuator readings, no velocity sensor, an "
+    "estimator in the loop); the verdicts are judged on the noise-free dives."
 )
 
 
