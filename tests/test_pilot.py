@@ -32,7 +32,7 @@ def test_make_pilot_checks_its_parts():
         make_pilot(make_controller("pid", P), P, kp=1.0)
     pilot = make_pilot("rate-mpc", P)
     assert isinstance(pilot.controller, Hold)
-    assert pilot.settings()["controller"]["adapt"] is False  # rate-mpc's pilot default
+    assert pilot.settings()["controller"]["adapt_mechanics"] is False  # rate-mpc's pilot default
     assert pilot.settings()["estimator"]["name"] == "ekf"
 
 

@@ -45,11 +45,14 @@ class OnlineEstimator:
         Fraction of the model's device rate not relied upon before verification.
     forgetting : float
         RLS forgetting factor per informative sample.
+    mechanics : bool
+        Learn ``k_uF / m`` and ``k / m`` as well as the rates (False: the rates only).
     """
 
     def __init__(self, params: DrifterParams, margin: float = 0.2,
-                 forgetting: float = 0.995) -> None:
+                 forgetting: float = 0.995, mechanics: bool = True) -> None:
         self.params = params
+        self.mechanics = mechanics
         self.nominal = MechanicsModel.from_params(params)
         self.margin = margin
         self.forgetting = forgetting
@@ -76,7 +79,7 @@ class OnlineEstimator:
         d1, v1, u1 = (float(a) for a in x)
         du, asked = u1 - u0, u_c - u0
         rate = self._learn_rate(du, asked, 0.5 * (d0 + d1), h)
-        if d0 <= 0.0 or d1 <= 0.0:
+        if not self.mechanics or d0 <= 0.0 or d1 <= 0.0:
             return  # at the surface the plant holds the drifter: not the free mechanics
         nom = self.nominal
         tau = min(h, abs(du) / rate) if rate > 0 else h

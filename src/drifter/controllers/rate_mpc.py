@@ -115,6 +115,9 @@ class RateMPCOptions(ControllerOptions):
     adapt : bool
         Learn mechanics and device rates online
         (:class:`~drifter.controllers.rate_learning.OnlineEstimator`).
+    adapt_mechanics : bool
+        With ``adapt``, learn the mechanics (``k_uF / m``, ``k / m``) as well as the device
+        rates; False: the rates only (a pilot's estimator tracks the mechanics).
     rate_margin : float
         Fraction of an unverified device's model rate the plan does not rely on (only
         with ``adapt``).
@@ -137,6 +140,7 @@ class RateMPCOptions(ControllerOptions):
     u_scale: float = 20.0
     cold_iterations: int = 3
     adapt: bool = True
+    adapt_mechanics: bool = True
     rate_margin: float = 0.2
     qp_solver: str = "daqp"
 
@@ -165,8 +169,8 @@ class RateMPC(Controller):
     Options = RateMPCOptions
     # In a pilot the estimator tracks the drifter; learning the mechanics again from its
     # estimates fights it (sensing-study: settling within T*5% + 15 s in 46 % of the goal
-    # runs with it, 79 % without).
-    pilot_defaults = {"adapt": False}
+    # runs with it, 79 % without); the device rates are still learned.
+    pilot_defaults = {"adapt_mechanics": False}
 
     def _setup(self) -> None:
         o = self.options
@@ -189,7 +193,8 @@ class RateMPC(Controller):
         self._r: float | None = None
         self._dir = 1.0
         self._step_size = 1.0
-        self._estimator = OnlineEstimator(self.params, margin=self.rate_margin)
+        self._estimator = OnlineEstimator(self.params, margin=self.rate_margin,
+                                          mechanics=self.options.adapt_mechanics)
         self._model = self._estimator.model()
         self._last: tuple[float, np.ndarray, float] | None = None  # (t, x, u_c)
 
