@@ -1,7 +1,9 @@
 """``"ekf"``: an extended Kalman filter on the drifter's nonlinear model.
 
-State ``[d, v, u, b]`` (as the KF's), and with ``estimate_air`` also ``a``, the trapped
-air at the surface [mL]. The mean moves by the model the plant obeys (the laws of
+State ``[d, v, u, b]`` (as the KF's), with ``estimate_air`` also ``a``, the trapped air
+at the surface [mL], and with ``estimate_mechanics`` the buoyancy gain and the drag as
+factors on the params' ``k_uF`` and ``k`` (a drifter off its datasheet). The mean
+moves by the model the plant obeys (the laws of
 :mod:`drifter.physics`): quadratic drag, the actuator's law over the sample (full device
 rate toward the target, then still: :func:`drifter.physics.actuator_move`), the depth
 force of trapped air and a compressible hull (``params``, or the estimated air), the
@@ -24,8 +26,8 @@ from drifter.physics import actuator_move, air_force, drag, hull_force
 
 __all__ = ["EKF", "EKFOptions"]
 
-# Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL.
-_STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2)
+# Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL, -, -.
+_STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2, 1e-4, 1e-4)
 _MAX_SUBSTEP = 0.5  # [s]
 
 
@@ -41,16 +43,30 @@ class EKFOptions(GaussianOptions):
         Prior std of the air volume [mL].
     air_drift : float
         Random walk of the air volume [mL/sqrt(s)] (a slow leak).
+    estimate_mechanics : bool
+        Carry the buoyancy gain and the drag, as factors on ``params.k_uF`` and
+        ``params.k``, as states (prior 1): for a drifter off its datasheet.
+    mechanics_std : float
+        Prior std of those factors.
+    mechanics_drift : float
+        Their random walk [1/sqrt(s)].
     """
 
     estimate_air: bool = False
     air_std: float = 10.0
     air_drift: float = 1e-3
+    estimate_mechanics: bool = False
+    mechanics_std: float = 0.2
+    mechanics_drift: float = 1e-4
 
     def validate(self) -> None:
         super().validate()
-        self.check_positive("air_std")
-        self.check_positive("air_drift", allow_zero=True)
+        self.check_positive("air_std", "mechanics_std")
+        self.check_positive("air_drift", "mechanics_drift", allow_zero=True)
+
+
+# Indices of the full model state: depth, velocity, actuator, offset, air, gain, drag.
+D, V, U, B, AIR, GAIN, DRAG = range(7)
 
 
 class EKF(GaussianEstimator):
@@ -61,8 +77,11 @@ class EKF(GaussianEstimator):
 
     def _setup(self) -> None:
         super()._setup()
-        self.n = 5 if self.options.estimate_air else 4
-        p = self.params
+        o, p = self.options, self.params
+        # The filter's states: a subset of the full model state, in this order.
+        self._states = [D, V, U, B] + [AIR] * o.estimate_air + [GAIN, DRAG] * o.estimate_mechanics
+        self.n = len(self._states)
+        self._defaults = [0.0, 0.0, 0.0, 0.0, p.air_volume, 1.0, 1.0]
         self._consts = (p.m, p.k, p.k_uF, p.k_p, p.k_dp, p.hull_volume, p.hull_compressibility)
         self._mins = (p.valve_min_on, p.pump_min_on)
 
@@ -72,42 +91,48 @@ class EKF(GaussianEstimator):
 
     def _prior(self) -> tuple[np.ndarray, np.ndarray]:
         mean, var = super()._prior()
-        if self.n == 5:
-            mean = np.append(mean, self.params.air_volume)
-            var = np.append(var, self.options.air_std**2)
+        o = self.options
+        extra = {AIR: (self.params.air_volume, o.air_std**2), GAIN: (1.0, o.mechanics_std**2),
+                 DRAG: (1.0, o.mechanics_std**2)}
+        for state in self._states[4:]:
+            mean = np.append(mean, extra[state][0])
+            var = np.append(var, extra[state][1])
         return mean, var
 
-    def _air(self) -> float:
-        return max(float(self.x[4]), 0.0) if self.n == 5 else self.params.air_volume
+    def _full(self, x: np.ndarray) -> list[float]:
+        """The full model state from the filter's."""
+        full = list(self._defaults)
+        for i, state in enumerate(self._states):
+            full[state] = float(x[i])
+        return full
 
     def _neutral(self, depth: float) -> float:
         m, k, k_uF, k_p, k_dp, hull, gamma = self._consts
-        force = air_force(depth, k_dp, self._air()) + hull_force(depth, k_dp, hull, gamma)
-        return float(self.x[3]) - force / k_uF
+        full = self._full(self.x)
+        force = air_force(depth, k_dp, max(full[AIR], 0.0)) + hull_force(depth, k_dp, hull, gamma)
+        return full[B] - force / (k_uF * full[GAIN])
 
     def _predict(self, dt: float, u_c: float) -> None:
         o = self.options
-        x = [float(v) for v in self.x]
-        if self.n == 4:
-            x.append(self.params.air_volume)
-        nxt = self._step(x, u_c, dt)
+        full = self._full(self.x)
+        nxt = self._step(full, u_c, dt)
         F = np.eye(self.n)
-        for j in range(self.n):
-            h = _STEPS[j]
-            bumped = list(x)
-            bumped[j] += h
+        for j, state in enumerate(self._states):
+            h = _STEPS[state]
+            bumped = list(full)
+            bumped[state] += h
             moved = self._step(bumped, u_c, dt)
             for i in range(3):
                 F[i, j] = (moved[i] - nxt[i]) / h
-        mean = np.array(nxt[: self.n])
-        if self.n == 5:
-            mean[4] = max(mean[4], 0.0)
+        mean = np.array([nxt[state] for state in self._states])
+        for i, state in enumerate(self._states[4:], start=4):
+            mean[i] = max(mean[i], 0.0) if state == AIR else min(max(mean[i], 0.5), 2.0)
         self._held = u_c
-        Q = process_noise(dt, self._accel_noise(float(self.x[1]), float(self.x[2] - self.x[3])),
-                               o.actuator_drift, o.offset_drift, self.n)
-        Q[2, 2] += (o.move_error * (nxt[2] - x[2])) ** 2
-        if self.n == 5:
-            Q[4, 4] = o.air_drift**2 * dt
+        Q = process_noise(dt, self._accel_noise(full[V], full[U] - full[B]), o.actuator_drift,
+                          o.offset_drift, self.n)
+        Q[2, 2] += (o.move_error * (nxt[U] - full[U])) ** 2
+        for i, state in enumerate(self._states[4:], start=4):
+            Q[i, i] = (o.air_drift if state == AIR else o.mechanics_drift) ** 2 * dt
         if mean[0] <= 0.0:
             # At the surface the model's floor hides whether the drifter is about to leave:
             # keep the velocity uncertain, so that leaving is taken for motion, not for a
@@ -117,9 +142,10 @@ class EKF(GaussianEstimator):
         self.P = F @ self.P @ F.T + Q
 
     def _step(self, x: list[float], u_c: float, dt: float) -> list[float]:
-        """The model over ``dt``: ``[d, v, u, b, a]`` after it (``b``, ``a`` unchanged)."""
-        d, v, u, b, a = x
+        """The model over ``dt``: the full state after it (offset, air, factors unchanged)."""
+        d, v, u, b, a, gain, drag_factor = x
         m, k, k_uF, k_p, k_dp, hull, gamma = self._consts
+        k_uF, k = k_uF * gain, k * drag_factor
         up = self.params.valve_rate(max(d, 0.0))
         # A new target starts a device (it runs its minimum on-time); an old one not yet
         # reached is the same run going on.
@@ -149,4 +175,4 @@ class EKF(GaussianEstimator):
             if d < 0.0:  # the surface: a rising drifter stops there
                 d, v = 0.0, 0.0
             t += h
-        return [d, v, u_end, b, a]
+        return [d, v, u_end, b, a, gain, drag_factor]
