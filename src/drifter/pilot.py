@@ -123,7 +123,7 @@ def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = 
     controller in :class:`~drifter.controllers.hold.Hold` (few starts once settled; a dict
     gives its options; False: the controller alone). ``controller_options`` go to
     :func:`~drifter.controllers.make_controller` when ``controller`` is a name, over the
-    controller's ``pilot_defaults`` (rate-mpc: ``adapt=False``).
+    controller's ``pilot_defaults`` (rate-mpc: ``adapt_mechanics=False``).
     """
     params = params if params is not None else DrifterParams()
     if isinstance(controller, str):

@@ -44,6 +44,7 @@ from drifter.sensors import Sensors
 from drifter.simulate import simulate
 
 __all__ = [
+    "LEARN_MECHANICS",
     "OFFSETS",
     "RunSpec",
     "ascents",
@@ -80,6 +81,8 @@ class RunSpec:
         The pilot's hold (:func:`drifter.make_pilot`).
     estimator_options : dict
         Options of the estimator (its defaults otherwise).
+    controller_options : dict
+        Options of the controller (over its ``pilot_defaults``).
     sensors : Sensors
     d0 : float
         Start depth [m] (at rest, neutral).
@@ -94,6 +97,7 @@ class RunSpec:
     estimator: str | None = "ekf"
     hold: bool | dict = True
     estimator_options: dict = field(default_factory=dict)
+    controller_options: dict = field(default_factory=dict)
     sensors: Sensors = field(default_factory=Sensors.default)
     d0: float = 0.0
     duration: float = 1800.0
@@ -108,7 +112,8 @@ def simulate_spec(spec: RunSpec) -> Result:
         truth = spec.truth.replace(neutral_offset=0.0)
         return simulate(ctrl, spec.r, spec.duration, params=truth, x0=[spec.d0, 0.0, 0.0])
     estimator = make_estimator(spec.estimator, spec.known, **spec.estimator_options)
-    pilot = make_pilot(spec.controller, spec.known, estimator, hold=spec.hold)
+    pilot = make_pilot(spec.controller, spec.known, estimator, hold=spec.hold,
+                       **spec.controller_options)
     return simulate(pilot, spec.r, spec.duration, params=spec.truth, x0=x0, sensors=spec.sensors)
 
 
@@ -193,19 +198,31 @@ def ascents(controllers: Sequence[str] | None = None, offset: float = 30.0, seed
     return map_jobs(run, specs, progress=progress, task="ascents")
 
 
+# A pilot that learns its drifter's mechanics: the EKF carries the gain and the drag as
+# states, and rate-mpc adapts its device rates and mechanics on line.
+LEARN_MECHANICS = ({"estimate_mechanics": True}, {"adapt_mechanics": True})
+
+
 def model_error_runs(spread: float = 0.2, r: float = 10.0, offset: float = 30.0,
+                     learn: Sequence[bool] = (False, True),
                      progress: Progress | None = None) -> list[dict[str, Any]]:
-    """rate-mpc through the EKF pilot on plants with k, k_uF, k_p, k_pq each ``1 +- spread`` off."""
+    """rate-mpc through the EKF pilot on plants with k, k_uF, k_p, k_pq each ``1 +- spread`` off.
+
+    Each corner is run by the default pilot (``learn`` False) and by one that learns the
+    mechanics (:data:`LEARN_MECHANICS`, ``learn`` True).
+    """
     base = DrifterParams()
     keys = ("k", "k_uF", "k_p", "k_pq")
     specs = []
-    for signs in itertools.product((-1, 1), repeat=len(keys)):
+    for learning, signs in itertools.product(learn, itertools.product((-1, 1), repeat=len(keys))):
         truth = base.replace(neutral_offset=offset, **{k: getattr(base, k) * (1 + spread * s)
                                                         for k, s in zip(keys, signs, strict=True)})
-        specs.append(RunSpec("rate-mpc", r, truth))
+        est, ctrl = LEARN_MECHANICS if learning else ({}, {})
+        specs.append(RunSpec("rate-mpc", r, truth, estimator_options=est, controller_options=ctrl))
     rows = map_jobs(run, specs, progress=progress, task="model error")
     for spec, row in zip(specs, rows, strict=True):
         row.update({f"{k}_factor": getattr(spec.truth, k) / getattr(base, k) for k in keys})
+        row["learns_mechanics"] = bool(spec.controller_options)
     return rows
 
 
