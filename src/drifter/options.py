@@ -15,30 +15,22 @@ import math
 import types
 import typing
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
-__all__ = ["Options"]
+__all__ = ["OptionSet", "Options"]
 
 
 @dataclasses.dataclass(frozen=True)
-class Options:
-    """Base of every option set: the sample time, type conversion, validation.
-
-    Attributes
-    ----------
-    dt : float
-        Sample time [s] the object is designed for.
-    """
+class OptionSet:
+    """Base of every option set: type conversion, validation, a mapping in and out."""
 
     kind: ClassVar[str] = "object"
-    dt: float = 1.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             object.__setattr__(self, f.name, _coerce(type(self), f.name, getattr(self, f.name)))
-        self.check_positive("dt")
         self.validate()
 
     def validate(self) -> None:
@@ -58,7 +50,7 @@ class Options:
         return [f.name for f in dataclasses.fields(cls)]
 
     @classmethod
-    def from_mapping(cls, owner: str, values: Mapping[str, Any]) -> Options:
+    def from_mapping(cls, owner: str, values: Mapping[str, Any]) -> Self:
         """Build from a mapping; an unknown key is a ``ValueError`` naming the known ones."""
         unknown = sorted(set(values) - set(cls.known()))
         if unknown:
@@ -69,6 +61,23 @@ class Options:
     def to_dict(self) -> dict[str, Any]:
         """Every option with its effective value."""
         return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class Options(OptionSet):
+    """The options of an object that runs at a sample time (a controller, an estimator).
+
+    Attributes
+    ----------
+    dt : float
+        Sample time [s] the object is designed for.
+    """
+
+    dt: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.check_positive("dt")
 
 
 def _coerce(cls: type, name: str, value: Any) -> Any:

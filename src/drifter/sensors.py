@@ -175,6 +175,28 @@ class Sensors:
         """A typical small drifter: 1 cm depth noise, 2 mm resolution, 0.5 unit flow noise."""
         return cls(PressureSensor(noise=0.01, quantum=0.002), FlowSensor(noise=0.5), seed)
 
+    @classmethod
+    def from_mapping(cls, values: dict[str, Any], base: Sensors | None = None) -> Sensors:
+        """``base`` (default :meth:`default`) with the options of ``values`` replaced.
+
+        ``values`` has optional tables ``pressure`` and ``flow`` (fields of
+        :class:`PressureSensor`, :class:`FlowSensor`) and ``seed``; ``{"ideal": true}``
+        starts from :meth:`ideal`. An unknown key is a ``ValueError``.
+        """
+        values = dict(values)
+        base = cls.ideal() if values.pop("ideal", False) else (base or cls.default())
+        unknown = sorted(set(values) - {"pressure", "flow", "seed"})
+        if unknown:
+            raise ValueError(f"sensors: unknown key(s) {unknown}; known: pressure, flow, seed, ideal")
+        parts = {}
+        for key, part in (("pressure", base.pressure), ("flow", base.flow)):
+            given = dict(values.get(key, {}))
+            bad = sorted(set(given) - set(asdict(part)))
+            if bad:
+                raise ValueError(f"sensors.{key}: unknown option(s) {bad}; known: {', '.join(asdict(part))}")
+            parts[key] = replace(part, **given)
+        return cls(parts["pressure"], parts["flow"], int(values.get("seed", base.seed)))
+
     def with_seed(self, seed: int) -> Sensors:
         """The same sensors with another seed."""
         return replace(self, seed=seed)

@@ -27,9 +27,10 @@ from drifter.pilot import Pilot, PilotLike
 from drifter.plant import Plant, make_plant
 from drifter.progress import Progress, report
 from drifter.result import INTERVAL_COLUMNS, STATE_COLUMNS, Result
+from drifter.sea import Sea
 from drifter.sensors import Sensors
 
-__all__ = ["MAX_SERIES_BYTES", "MAX_START_SPEED_FACTOR", "Setpoint", "as_setpoint", "simulate"]
+__all__ = ["MAX_SERIES_BYTES", "MAX_START_SPEED_FACTOR", "SEA_COLUMNS", "Setpoint", "as_setpoint", "simulate"]
 
 Setpoint = float | Callable[[float], float] | Sequence[tuple[float, float]]
 
@@ -39,6 +40,9 @@ MAX_SERIES_BYTES = 1 << 30
 # A start faster than this many times the terminal speed at full actuator is refused: no
 # drifter moves so fast (the paper's: 0.36 m/s at u = 460).
 MAX_START_SPEED_FACTOR = 3.0
+# Recorded in a moving or stratified sea: the water's vertical velocity [m/s, positive
+# down], its heave [m] and its in-situ density [kg/m^3] at the drifter, each sample.
+SEA_COLUMNS = ("water_velocity", "heave", "water_density")
 
 
 def as_setpoint(setpoint: Setpoint, params: DrifterParams | None = None) -> Callable[[float], float]:
@@ -171,6 +175,7 @@ def simulate(
     plant: Plant | str | None = None,
     progress: Progress | None = None,
     sensors: Sensors | None = None,
+    sea: Sea | None = None,
 ) -> Result:
     """Run the closed loop for ``duration`` s from ``x0`` under a zero-order hold.
 
@@ -202,6 +207,11 @@ def simulate(
         finite-difference velocity, the ``"raw"`` estimator). The Result then holds the
         readings (``depth_reading``, ``actuator_reading``) and the estimates
         (``est_depth``, ``est_velocity``, ``est_actuator``, ``est_neutral``) beside the truth.
+    sea : Sea, optional
+        The water the drifter moves in (:class:`drifter.sea.Sea`: water motion,
+        stratification); default still water of uniform density. The plant must be the
+        exact one (a name, or a :class:`~drifter.plant.Plant` built with this sea). The
+        Result then also holds :data:`SEA_COLUMNS`.
     """
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"sample time dt must be a positive finite number, got {dt!r}")
@@ -209,12 +219,16 @@ def simulate(
         raise ValueError(f"duration must be finite and >= dt ({dt} s), got {duration!r}")
     on_board = _on_board(controller, sensors, dt)
     if plant is None or isinstance(plant, str):
-        plant = make_plant(plant or "exact", params if params is not None else DrifterParams())
+        plant = make_plant(plant or "exact", params if params is not None else DrifterParams(), sea=sea)
+    elif sea is not None and not sea.still and getattr(plant, "sea", None) is not sea:
+        raise ValueError("a plant object given with a sea must be built with that sea "
+                         "(Plant(params, sea=sea)); or give the plant by name")
+    moving = getattr(plant, "sea", None)
     truth = plant.params
     x = check_start(x0, truth)
     reference = as_setpoint(setpoint, truth)
     n = int(round(duration / dt))
-    columns = STATE_COLUMNS + INTERVAL_COLUMNS + on_board.columns
+    columns = STATE_COLUMNS + INTERVAL_COLUMNS + on_board.columns + (SEA_COLUMNS if moving else ())
     _check_memory(n, len(columns))
     out = {c: np.full(n + 1, np.nan) for c in columns}
     agent = on_board.agent
@@ -228,11 +242,15 @@ def simulate(
         r = reference(t)
         out["t"][k], out["setpoint"][k] = t, r
         out["depth"][k], out["velocity"][k], out["actuator"][k] = x
+        if moving:
+            out["water_velocity"][k] = moving.velocity(t, x[0])
+            out["heave"][k] = moving.heave(t, x[0])
+            out["water_density"][k] = moving.density(t, x[0])
         if k == n:
             break
         u_c = on_board.step(t, x, r, out, k)
         now = getattr(agent, "solver_failures", 0)
-        step_report = plant.advance(x, u_c, dt, actuator)
+        step_report = plant.advance(x, u_c, dt, actuator, t=t)
         actuator = step_report.actuator
         switches = step_report.switches + (active * step_report.first_mode < 0)
         active = step_report.last_mode or active
@@ -261,5 +279,6 @@ def _meta(on_board: _TrueState | _Sensed, plant: Plant, dt: float, n: int, x0: S
         "x0": None if x0 is None else [float(v) for v in x0],
         "solver_failures": int(failures),
         "plant": {"name": plant.name, "params": plant.params.to_dict()},
+        **({"sea": plant.sea.to_dict()} if getattr(plant, "sea", None) else {}),
         **on_board.settings(),
     }

@@ -43,6 +43,7 @@ from drifter.params import DrifterParams
 from drifter.plant.base import IDLE, PUMP, VALVE, ActuatorState, StepReport
 from drifter.plant.exact import Plant
 from drifter.plant.variants import SgnPlant, SigmoidPlant
+from drifter.sea import Sea
 
 __all__ = [
     "IDLE",
@@ -65,16 +66,23 @@ def plant_names() -> list[str]:
     return list(_PLANTS)
 
 
-def make_plant(name: str, params: DrifterParams | None = None, **options: float) -> Plant:
+def make_plant(name: str, params: DrifterParams | None = None, sea: Sea | None = None,
+               **options: float) -> Plant:
     """A plant by name: ``"exact"`` (reference), ``"sgn"`` (eq. 8, RK4) or ``"sigmoid"`` (eq. 15).
 
-    ``options`` go to the constructor (exact: ``rtol``, ``atol``; sgn: ``h``; sigmoid:
-    ``ks``, ``rtol``, ``atol``). An unknown name or option raises ``ValueError``.
+    ``sea`` is the water the drifter moves in (:class:`drifter.sea.Sea`; the exact plant
+    only). ``options`` go to the constructor (exact: ``rtol``, ``atol``; sgn: ``h``;
+    sigmoid: ``ks``, ``rtol``, ``atol``). An unknown name or option raises ``ValueError``.
     """
     try:
         cls = _PLANTS[name]
     except KeyError:
         raise ValueError(f"unknown plant {name!r}; known plants: {plant_names()}") from None
+    if sea is not None and not sea.still:
+        if cls is not Plant:
+            raise ValueError(f"plant {name!r} is the paper's still water; a moving or stratified sea "
+                             "needs the 'exact' plant")
+        options = {**options, "sea": sea}
     try:
         return cls(params, **options)
     except TypeError as exc:

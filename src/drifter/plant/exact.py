@@ -25,6 +25,7 @@ from drifter.physics import drag_on_branch, valve_rate
 from drifter.plant.base import IDLE, PUMP, STOPPED, VALVE, ActuatorState, ModeLog, StepReport, start_state
 from drifter.plant.integrator import integrate
 from drifter.plant.mechanics import Mechanics
+from drifter.sea import Sea
 
 __all__ = ["Plant"]
 
@@ -49,12 +50,20 @@ class Plant:
     rtol, atol : float
         Error tolerances of the Dormand-Prince 5(4) integrator (mixed absolute/relative
         per component, in the state's units).
+    sea : Sea, optional
+        The water the drifter moves in (:mod:`drifter.sea`); None or still water of
+        uniform density: the paper's still water. In a moving or stratified sea the
+        plant integrates the mechanics in the water's frame, ``(d, v_r, u)`` with ``v_r``
+        the velocity relative to the water (drag on it, events on its zero crossings),
+        while the actuator is stopped too; the state in and out keeps the absolute
+        velocity.
     """
 
     name = "exact"
 
     def __init__(
-        self, params: DrifterParams | None = None, rtol: float = 1e-10, atol: float = 1e-10
+        self, params: DrifterParams | None = None, rtol: float = 1e-10, atol: float = 1e-10,
+        sea: Sea | None = None,
     ) -> None:
         self.params = p = params if params is not None else DrifterParams()
         if not (math.isfinite(rtol) and math.isfinite(atol) and rtol > 0 and atol > 0):
@@ -67,31 +76,41 @@ class Plant:
         # at the surface); the depth-dependent rest of the force as an acceleration.
         self._off = p.neutral_offset
         self._extra = (lambda d: p.depth_force(d) / p.m) if p.depth_dependent else None
+        # Absolute time [s] at the start of the piece being integrated (the sea's clock).
+        self._clock = [0.0]
+        self.sea = sea if sea is not None and not sea.still else None
+        if self.sea is not None:
+            self._other = self._sea_acceleration()
+            self._extra = lambda d: self._other(self._clock[0], d)
         self._min_on = {PUMP: p.pump_min_on, VALVE: p.valve_min_on}
         self._valve = (p.k_pq, p.k_dp, p.dp0)
         self._far = {PUMP: p.u_min - self._off, VALVE: p.u_max - self._off}
         # Time-domain right-hand sides per (velocity sign, device), built once.
-        self._rhs_cache = {(s, mode): self._rhs_time(s, mode) for s in (1.0, -1.0)
-                           for mode in (PUMP, VALVE, IDLE)}
+        rhs = self._rhs_time if self.sea is None else self._rhs_sea
+        self._rhs_cache = {(s, mode): rhs(s, mode) for s in (1.0, -1.0) for mode in (PUMP, VALVE, IDLE)}
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, params={self.params!r})"
 
-    def step(self, x: object, u_c: float, dt: float) -> np.ndarray:
-        """State after holding ``u_c`` for ``dt`` s with the actuator stopped at the start."""
-        return self.advance(x, u_c, dt).x
+    def step(self, x: object, u_c: float, dt: float, t: float = 0.0) -> np.ndarray:
+        """State after holding ``u_c`` for ``dt`` s from time ``t``, the actuator stopped at the start."""
+        return self.advance(x, u_c, dt, t=t).x
 
-    def advance(self, x: object, u_c: float, dt: float, actuator: ActuatorState | None = None) -> StepReport:
-        """Hold the target ``u_c`` [unit] for ``dt`` [s] from state ``x`` (shape (3,)).
+    def advance(self, x: object, u_c: float, dt: float, actuator: ActuatorState | None = None,
+                t: float = 0.0) -> StepReport:
+        """Hold the target ``u_c`` [unit] for ``dt`` [s] from state ``x`` (shape (3,)) at time ``t`` [s].
 
         ``actuator`` is the device state at the start (the previous report's
         ``actuator``; ``None``: every device stopped). ``u_c`` outside the end stops is
-        clamped to them. Raises ``ValueError`` on a non-finite or ill-shaped state,
-        negative depth, non-finite ``u_c`` or ``dt <= 0``.
+        clamped to them. ``t`` matters only in a moving sea. Raises ``ValueError`` on a
+        non-finite or ill-shaped state, negative depth, non-finite ``u_c`` or ``dt <= 0``.
         """
         d, v, u, uc, dt = start_state(x, u_c, dt, self.params)
         if d == 0.0 and v < 0.0:
             v = 0.0  # just arrived at the surface: the inelastic stop
+        t0 = float(t)
+        if self.sea is not None:
+            v -= self.sea.velocity(t0, d)  # the water's frame (the water is still at the surface)
         w, wc = u - self._off, uc - self._off
         state = actuator or STOPPED
         log = ModeLog(state.device)
@@ -103,9 +122,11 @@ class Plant:
         # A target met by a minimum run's overshoot stays met while it is held.
         done = device == IDLE and uc == state.target
         t = pump_time = valve_time = travel = 0.0
+        clock = self._clock
         for _ in range(_MAX_PIECES):
             if t >= dt:
                 break
+            clock[0] = t0 + t
             forced = device != IDLE and t < until
             if forced and w == self._far[device]:
                 until, forced = t, False  # at the end stop: the minimum run cannot go on
@@ -149,7 +170,10 @@ class Plant:
         else:
             end = ActuatorState(IDLE, 0.0, uc) if done and w != wc else STOPPED
         if t < dt:
+            clock[0] = t0 + t
             d, v = self._coast(d, v, w, dt - t)
+        if self.sea is not None and d > 0.0:
+            v += self.sea.velocity(t0 + dt, d)
         return StepReport(
             x=np.array([d, v, uc if w == wc else w + self._off]),
             pump_time=pump_time,
@@ -170,14 +194,16 @@ class Plant:
         if self._extra is None:
             return self._mech.advance(d, v, w, duration)
         t = 0.0
+        start = self._clock[0]
         for _ in range(_MAX_PIECES):
             if t >= duration:
                 return d, v
             if d <= 0.0 and v <= 0.0 and w <= 0.0:
                 return 0.0, 0.0  # floats (the depth force is zero at the surface)
+            self._clock[0] = start + t
             s = _drag_sign(v, self._g * w + self._extra(d), IDLE) or 1.0
             elapsed, (d, v, _), event = self._integrate(self._rhs_cache[s, IDLE], (d, v, w), duration - t,
-                                                        _mechanical_events(s, 0))
+                                                        self._events(s, 0))
             d, v = _snap(event, d, v)
             t += elapsed
         raise RuntimeError(f"plant: no progress coasting from d={d!r}, v={v!r}")
@@ -203,7 +229,7 @@ class Plant:
             # u is linear in t: the stop time is exact, the integration simply ends there.
             t_stop = (u - uc) / p.k_p
             span = min(t_stop, horizon)
-            events = _mechanical_events(s, 0)
+            events = self._events(s, 0)
             elapsed, (d, v, u), event = self._integrate(self._rhs_cache[s, PUMP], (d, v, u), span, events)
             if event == "end" and t_stop <= horizon:
                 u = uc
@@ -212,17 +238,24 @@ class Plant:
             # The valve probably reaches its target within the sample: integrate over u
             # (u' = f(d) > 0), so the stop is the end of the interval; the end of the sample
             # becomes the event (located only if the prediction was wrong).
-            events = (("horizon", 0, horizon, 1.0, True), *_mechanical_events(s, 1))
+            events = (("horizon", 0, horizon, 1.0, True), *self._events(s, 1))
             span, (t, d, v), event = self._integrate(self._rhs_valve_u(s, u), (0.0, d, v), uc - u, events)
             if event == "end":
                 return t, *_snap(event, d, v), uc
             return (horizon if event == "horizon" else t), *_snap(event, d, v), u + span
-        events = (("stop", 2, uc, 1.0, True), *_mechanical_events(s, 0))
+        events = (("stop", 2, uc, 1.0, True), *self._events(s, 0))
         elapsed, (d, v, u_end), event = self._integrate(self._rhs_cache[s, VALVE], (d, v, u), horizon, events)
         return elapsed, *_snap(event, d, v), (uc if event == "stop" else u_end)
 
     def _integrate(self, rhs, y, span, events):  # noqa: ANN001, ANN202 - hot path, plain floats
         return integrate(rhs, y, span, events, self.rtol, self.atol)
+
+    def _events(self, s: float, offset: int) -> tuple[tuple[str, int, float, float, bool], ...]:
+        events = _mechanical_events(s, offset)
+        if self.sea is not None and s > 0.0:
+            # In a moving sea the depth is not monotone on a piece: a sinking one may surface too.
+            return (("surface", offset, 0.0, -1.0, False), *events)
+        return events
 
     def _move_at_surface(
         self, u: float, uc: float, mode: int, horizon: float
@@ -267,6 +300,28 @@ class Plant:
 
         return rhs
 
+    # -- in a sea -------------------------------------------------------------------------
+
+    def _sea_acceleration(self):  # noqa: ANN202 - internal closure factory
+        """``(t, d) -> (F_depth(d) + F_sea(t, d)) / m`` [m/s^2]."""
+        p, sea = self.params, self.sea
+        depth = (lambda d: p.depth_force(d)) if p.depth_dependent else (lambda d: 0.0)
+        force, volume, m = sea.buoyancy_force, p.hull_volume, p.m
+        return lambda t, d: (depth(d) + force(t, d, volume)) / m
+
+    def _rhs_sea(self, s: float, mode: int):  # noqa: ANN202 - internal closure factory
+        """``d(d, v_r, u)/dt`` in the water's frame on a piece with relative-velocity sign ``s``."""
+        p, clock = self.params, self._clock
+        g, c, water, other = self._g, p.k / p.m, self.sea.velocity, self._other
+        du = {PUMP: lambda d: -p.k_p, IDLE: lambda d: 0.0}.get(
+            mode, lambda d: valve_rate(d, p.k_pq, p.k_dp, p.dp0))
+
+        def rhs(tau: float, d: float, vr: float, u: float) -> tuple[float, float, float]:
+            t = clock[0] + tau
+            return vr + water(t, d), g * u + other(t, d) - drag_on_branch(vr, c, s), du(d)
+
+        return rhs
+
     def _rhs_valve_u(self, s: float, u0: float):  # noqa: ANN202 - internal closure factory
         """``d(t, d, v)/du`` while the valve is open: time is a state, ``u = u0 + x`` independent.
 
@@ -276,13 +331,20 @@ class Plant:
         g = self._g
         c = p.k / p.m
         kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
-        force = self._extra or (lambda d: 0.0)
+        start = self._clock[0]
+        if self.sea is not None:
+            water, other = self.sea.velocity, self._other
+        else:
+            extra = self._extra or (lambda d: 0.0)
+            water, other = (lambda t, d: 0.0), (lambda t, d: extra(d))
 
         def rhs(x: float, t: float, d: float, v: float) -> tuple[float, float, float]:
             # A trial stage far above the surface (rejected by error control) must not
             # leave the domain of sqrt: floor the pressure difference.
             inv_f = 1.0 / valve_rate(d, kpq, kdp, dp0, floor=1e-12)
-            return inv_f, v * inv_f, (g * (u0 + x) + force(d) - drag_on_branch(v, c, s)) * inv_f
+            now = start + t
+            return (inv_f, (v + water(now, d)) * inv_f,
+                    (g * (u0 + x) + other(now, d) - drag_on_branch(v, c, s)) * inv_f)
 
         return rhs
 

@@ -17,7 +17,9 @@
     target: ``ks k_p / 2 ~ 400 /s``, beyond fixed-step RK4 stability at 0.01 s).
 
 Both enforce the surface by projection after every integrator step
-(:func:`drifter.physics.project_surface`), which is accurate to one step.
+(:func:`drifter.physics.project_surface`), which is accurate to one step. Both are the
+paper's still water: the time ``t`` of :meth:`advance` does not enter them, and a sea
+(:mod:`drifter.sea`) is for the exact plant alone.
 """
 
 from __future__ import annotations
@@ -77,7 +79,8 @@ class SgnPlant(Plant):
             raise ValueError(f"integrator step h must be a positive finite number [s], got {h!r}")
         self.h = float(h)
 
-    def advance(self, x: object, u_c: float, dt: float, actuator: ActuatorState | None = None) -> StepReport:
+    def advance(self, x: object, u_c: float, dt: float, actuator: ActuatorState | None = None,
+                t: float = 0.0) -> StepReport:
         p = self.params
         d, v, u, uc, dt = _projected_start(x, u_c, dt, p)
         m, k, kuf, kp = p.m, p.k, p.k_uF, p.k_p
@@ -166,7 +169,8 @@ class SigmoidPlant(Plant):
             raise ValueError(f"sigmoid steepness ks must be a positive finite number, got {ks!r}")
         self.ks = float(ks)
 
-    def advance(self, x: object, u_c: float, dt: float, actuator: ActuatorState | None = None) -> StepReport:
+    def advance(self, x: object, u_c: float, dt: float, actuator: ActuatorState | None = None,
+                t: float = 0.0) -> StepReport:
         p = self.params
         d, v, u, uc, dt = _projected_start(x, u_c, dt, p)
         m, k, kuf, kp = p.m, p.k, p.k_uF, p.k_p

@@ -1,0 +1,197 @@
+"""The sea a drifter moves in: water motion and stratification.
+
+A :class:`Sea` composes a water motion (:mod:`drifter.sea.water`: internal waves,
+turbulence, surface waves, upwelling) and a density profile (:mod:`drifter.sea.profile`,
+TEOS-10). It enters the plant (:class:`drifter.plant.Plant`, ``sea=``) in two ways:
+
+- **drag on the relative velocity.** The drag acts on the drifter's velocity relative to
+  the water, ``v_r = v - w(t, d)``. The water's acceleration acts on the drifter through
+  the pressure gradient that accelerates the water and through the added mass; for a
+  drifter close to neutral both are carried by its effective mass ``m`` (the params'
+  ``m`` includes the added mass), so in the frame of the water the mechanics are those
+  of still water::
+
+      dd/dt   = v_r + w(t, d)
+      dv_r/dt = (k_uF (u - neutral_offset) + F_depth(d) + F_sea(t, d) - k v_r |v_r|) / m
+
+  A neutral passive drifter therefore follows the water exactly (a Lagrangian float);
+  the term neglected is ``v_r dw/dz``, the difference between the water's acceleration
+  along the drifter's path and along the water's.
+- **buoyancy from density.** ``F_sea(t, d) = -(rho(t, d) - rho_ref) g V_hull`` [N,
+  positive down], with ``rho(t, d)`` the in-situ density of the water at the drifter,
+  heaved by the water's motion (:meth:`drifter.sea.profile.Density.heaved`), and
+  ``rho_ref`` the density in which the params' neutral point holds (by default that of
+  the surface water at rest). Denser water pushes the drifter up.
+
+The free surface is a lid for the vertical velocity: ``w`` is tapered to zero over the
+top ``surface_layer`` m (``1 - exp(-d / surface_layer)``), so a floating drifter stays
+afloat until its own buoyancy sinks it. The pressure the valve works against and the
+pressure sensor's depth are the geometric depth's (``k_dp d``), as in still water.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from drifter.sea.profile import PROFILES, Density, Profile, profile_names
+from drifter.sea.water import G, InternalWaves, SurfaceWaves, Turbulence, Upwelling, WaterMotion
+
+__all__ = [
+    "PROFILES",
+    "Density",
+    "InternalWaves",
+    "Profile",
+    "Sea",
+    "SurfaceWaves",
+    "Turbulence",
+    "Upwelling",
+    "WaterMotion",
+    "profile_names",
+]
+
+_KEYS = ("water", "profile", "reference_density", "surface_layer", "max_depth")
+
+
+class Sea:
+    """Water motion and a density profile (see the module docstring).
+
+    Parameters
+    ----------
+    water : WaterMotion or sequence of models, optional
+        The water's motion (none: still water).
+    profile : Profile, str or None
+        A profile, the name of one in :data:`PROFILES`, or None (uniform density: no
+        buoyancy from the water).
+    reference_density : float, optional
+        Density [kg/m^3] in which the drifter's params hold (its neutral point); default
+        the profile's surface water at rest.
+    surface_layer : float
+        Depth scale [m] over which the water's vertical velocity vanishes at the surface.
+    max_depth : float
+        Deepest depth [m] the density is tabulated to.
+    """
+
+    def __init__(self, water: WaterMotion | Sequence = (), profile: Profile | str | None = None,
+                 reference_density: float | None = None, surface_layer: float = 0.2,
+                 max_depth: float = 200.0) -> None:
+        self.water = water if isinstance(water, WaterMotion) else WaterMotion(water)
+        if isinstance(profile, str):
+            if profile not in PROFILES:
+                raise ValueError(f"unknown profile {profile!r}; known: {profile_names()}")
+            profile = PROFILES[profile]
+        self.profile = profile
+        if not (math.isfinite(surface_layer) and surface_layer > 0):
+            raise ValueError(f"surface_layer must be > 0 m, got {surface_layer!r}")
+        self.surface_layer = float(surface_layer)
+        self.max_depth = float(max_depth)
+        self._density = Density(profile, max_depth) if profile is not None else None
+        if reference_density is None:
+            reference_density = self._density.in_situ(0.0) if self._density else 1025.0
+        if not (math.isfinite(reference_density) and 900.0 < reference_density < 1100.0):
+            raise ValueError(f"reference_density must be a water density [kg/m^3], got {reference_density!r}")
+        self.reference_density = float(reference_density)
+        self._w, self._eta = self.water.velocity, self.water.heave
+
+    @property
+    def still(self) -> bool:
+        """Still water of uniform density: the plant's still-water path applies."""
+        return self.water.still and self.profile is None
+
+    def _taper(self, z: float) -> float:
+        return -math.expm1(-max(z, 0.0) / self.surface_layer)
+
+    def velocity(self, t: float, z: float) -> float:
+        """The water's vertical velocity [m/s, positive down] at time ``t`` [s], depth ``z`` [m]."""
+        return self._w(t, z) * self._taper(z)
+
+    def heave(self, t: float, z: float) -> float:
+        """The water's vertical displacement from rest [m, positive down]."""
+        return self._eta(t, z) * self._taper(z)
+
+    def density(self, t: float, z: float) -> float:
+        """In-situ density [kg/m^3] of the water at depth ``z`` at time ``t``."""
+        if self._density is None:
+            return self.reference_density
+        return self._density.heaved(z, self.heave(t, z))
+
+    def buoyancy_force(self, t: float, z: float, hull_volume: float) -> float:
+        """Downward force [N] of the water's density on a hull of ``hull_volume`` [L]."""
+        if self._density is None:
+            return 0.0
+        return -(self.density(t, z) - self.reference_density) * G * 1e-3 * hull_volume
+
+    def isopycnal_depth(self, t: float, potential_density: float) -> float:
+        """Depth [m] at time ``t`` of the surface of ``potential_density`` [kg/m^3] (heaved).
+
+        Raises ``ValueError`` without a profile or when the density is not in the column.
+        """
+        if self._density is None:
+            raise ValueError("isopycnal depth: this sea has no density profile")
+        rest = self._density.rest_depth(potential_density)
+        z = rest
+        for _ in range(20):  # z = rest + eta(t, z): a contraction for |d eta / dz| < 1
+            z_new = max(rest + self.heave(t, z), 0.0)
+            if abs(z_new - z) < 1e-9:
+                break
+            z = z_new
+        return z
+
+    # -- as data ------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """The sea as a mapping (the inverse of :meth:`from_mapping`; a custom profile inline)."""
+        out: dict[str, Any] = {"water": self.water.to_list(), "surface_layer": self.surface_layer,
+                               "reference_density": self.reference_density, "max_depth": self.max_depth}
+        if self.profile is not None:
+            p = self.profile
+            out["profile"] = p.name if PROFILES.get(p.name) == p else {
+                "depth": list(p.depth), "temperature": list(p.temperature), "salinity": list(p.salinity),
+                "latitude": p.latitude, "longitude": p.longitude, "name": p.name}
+        return out
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], base: Path | None = None) -> Sea:
+        """A sea from a mapping (a scenario's ``[sea]`` table).
+
+        Keys: ``water`` (an array of tables, each with ``model`` = ``"internal_waves"``,
+        ``"turbulence"``, ``"surface_waves"`` or ``"upwelling"`` and that model's
+        options), ``profile`` (a name, a table ``{csv = "cast.csv"}`` or ``{netcdf =
+        "cast.nc", ...}`` resolved against ``base``, or inline ``{depth = [...],
+        temperature = [...], salinity = [...]}``), ``reference_density``,
+        ``surface_layer``, ``max_depth``. An unknown key is a ``ValueError``.
+        """
+        unknown = sorted(set(values) - set(_KEYS))
+        if unknown:
+            raise ValueError(f"sea: unknown key(s) {unknown}; known: {list(_KEYS)}")
+        profile = values.get("profile")
+        if isinstance(profile, Mapping):
+            profile = _profile_from_mapping(profile, base)
+        return cls(WaterMotion.from_mapping(values.get("water", [])), profile,
+                   values.get("reference_density"), values.get("surface_layer", 0.2),
+                   values.get("max_depth", 200.0))
+
+    def __repr__(self) -> str:
+        name = None if self.profile is None else self.profile.name
+        return f"Sea(water={self.water!r}, profile={name!r})"
+
+
+def _profile_from_mapping(values: Mapping[str, Any], base: Path | None) -> Profile:
+    values = dict(values)
+    position = {k: float(values.pop(k)) for k in ("latitude", "longitude") if k in values}
+    for kind in ("csv", "netcdf"):
+        if kind in values:
+            path = Path(values.pop(kind))
+            path = path if path.is_absolute() or base is None else base / path
+            if kind == "csv":
+                if values:
+                    raise ValueError(f"sea profile: unknown key(s) {sorted(values)} beside 'csv'")
+                return Profile.from_csv(path, **position)
+            return Profile.from_netcdf(path, **values, **position)
+    try:
+        return Profile(**values, **position)
+    except TypeError as exc:
+        raise ValueError(f"sea profile: {exc}; give a name, {{csv = ...}}, {{netcdf = ...}} or "
+                         "{depth, temperature, salinity}") from None
