@@ -47,7 +47,8 @@ def _inside(mean_nees: np.ndarray, runs: int, skip: int = 10) -> float:
 
 def test_ekf_is_consistent_with_its_noise_model():
     # The plant is deterministic: the matched model has (almost) no process noise.
-    options = dict(offset_std=5.0, accel_noise=3e-6, model_error=0.0, move_error=0.0, offset_drift=0.0)
+    options = dict(offset_std=5.0, accel_noise=3e-6, model_error=0.0, move_error=0.0, offset_drift=0.0,
+                   offset_per_metre=0.0)
     nees = _nees("ekf", P, runs=40, steps=150, moves=True, **options)
     assert _inside(nees, 40) >= 0.85
 
@@ -56,7 +57,7 @@ def test_kf_is_consistent_on_a_plant_its_linear_model_describes():
     # Its model: no drag (damping 0) and an actuator at rest: so the plant here.
     linear = P.replace(k=1e-9)
     options = dict(offset_std=5.0, accel_noise=1e-6, model_error=0.0, move_error=0.0, offset_drift=0.0,
-                   actuator_drift=1e-4, damping=0.0)
+                   offset_per_metre=0.0, actuator_drift=1e-4, damping=0.0)
     nees = _nees("kf", linear, runs=40, steps=150, moves=False, **options)
     assert _inside(nees, 40) >= 0.85
 

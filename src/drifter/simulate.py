@@ -250,7 +250,9 @@ def simulate(
             break
         u_c = on_board.step(t, x, r, out, k)
         now = getattr(agent, "solver_failures", 0)
-        step_report = plant.advance(x, u_c, dt, actuator, t=t)
+        # Only a sea's plant needs the time (a plant of one's own keeps its 4-argument advance).
+        step_report = (plant.advance(x, u_c, dt, actuator, t=t) if moving
+                       else plant.advance(x, u_c, dt, actuator))
         actuator = step_report.actuator
         switches = step_report.switches + (active * step_report.first_mode < 0)
         active = step_report.last_mode or active

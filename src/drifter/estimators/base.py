@@ -178,6 +178,13 @@ class GaussianOptions(EstimatorOptions):
         std at each move, so the flow sensor corrects what the model cannot know.
     offset_drift : float
         Random walk of the neutral offset [unit/sqrt(s)] (fouling, slow leaks).
+    offset_per_metre : float
+        Random walk of the neutral offset with the distance travelled [unit/sqrt(m)]: a
+        stratified sea moves the neutral point with depth (a thermocline by tens of units
+        over a few metres), so the offset learned at one depth is trusted less at
+        another. Adds ``offset_per_metre^2 max(|v| - 0.01, 0) dt`` to its variance: the
+        first 1 cm/s (a hold's estimated velocity is that noisy) adds nothing, so a hold
+        keeps what it has learned.
     offset_std : float
         Prior std of the neutral offset [unit] (tens of units on a fresh drifter).
     velocity_std : float
@@ -196,6 +203,7 @@ class GaussianOptions(EstimatorOptions):
     actuator_drift: float = 1e-3
     move_error: float = 0.1
     offset_drift: float = 3e-5
+    offset_per_metre: float = 3.0
     offset_std: float = 40.0
     velocity_std: float = 0.1
     gate: float = 5.0
@@ -204,9 +212,13 @@ class GaussianOptions(EstimatorOptions):
     def validate(self) -> None:
         self.check_positive("depth_noise", "actuator_noise", "offset_std", "velocity_std", "gate")
         self.check_positive("depth_quantum", "accel_noise", "model_error", "actuator_drift",
-                            "move_error", "offset_drift", allow_zero=True)
+                            "move_error", "offset_drift", "offset_per_metre", allow_zero=True)
         if self.max_rejections < 1:
             raise ValueError(f"option 'max_rejections' must be >= 1, got {self.max_rejections!r}")
+
+
+# Speed [m/s] below which travel does not widen the offset (a hold's velocity noise).
+_HOLD_SPEED = 0.01
 
 
 class GaussianEstimator(Estimator):
@@ -259,6 +271,11 @@ class GaussianEstimator(Estimator):
     @abstractmethod
     def _predict(self, dt: float, u_c: float) -> None:
         """Move ``x`` and ``P`` on by ``dt`` [s] under the target ``u_c``."""
+
+    def _offset_noise(self, v: float, dt: float) -> float:
+        """Variance [unit^2] the neutral offset gains over ``dt`` [s] at velocity ``v`` [m/s]."""
+        o = self.options
+        return o.offset_drift**2 * dt + o.offset_per_metre**2 * max(abs(v) - _HOLD_SPEED, 0.0) * dt
 
     def _accel_noise(self, v: float, net: float) -> float:
         """Acceleration noise [m/s^2/sqrt(Hz)] at velocity ``v`` and net actuator ``net``."""

@@ -131,6 +131,7 @@ class EKF(GaussianEstimator):
         Q = process_noise(dt, self._accel_noise(full[V], full[U] - full[B]), o.actuator_drift,
                           o.offset_drift, self.n)
         Q[2, 2] += (o.move_error * (nxt[U] - full[U])) ** 2
+        Q[3, 3] = self._offset_noise(full[V], dt)
         for i, state in enumerate(self._states[4:], start=4):
             Q[i, i] = (o.air_drift if state == AIR else o.mechanics_drift) ** 2 * dt
         if mean[0] <= 0.0:

@@ -93,4 +93,5 @@ class KF(GaussianEstimator):
         self.x = mean
         Q = process_noise(dt, accel, o.actuator_drift, o.offset_drift)
         Q[2, 2] += (o.move_error * (u_next - float(x[2]))) ** 2
+        Q[3, 3] = self._offset_noise(float(x[1]), dt)
         self.P = F @ self.P @ F.T + Q

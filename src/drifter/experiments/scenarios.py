@@ -1,0 +1,138 @@
+"""``drifter scenario`` and ``drifter scenarios``: controllers in the seas of :mod:`drifter.scenario`.
+
+Every controller runs through the on-board pilot (:func:`drifter.make_pilot`: the EKF
+and the hold, their defaults) on the scenario's sensors, in its sea, on the drifter as
+the scenario makes it (an unknown neutral offset, trapped air), knowing the user's
+params. Hold metrics (:func:`hold_metrics`) are of the true depth against the setpoint
+over the samples at least ``settle`` s into their mission segment:
+
+- ``p95_m`` (95th percentile of ``|d - r|``), ``rmse_m``, ``max_abs_m``;
+- ``starts_per_h`` and ``energy_j_per_h`` over those samples (:mod:`drifter.energy`);
+- ``surfaced``: the drifter was at the surface during them.
+
+Reference lines (field platforms, for the tables and plots): UW-APL's muFloat holds about
++-0.2 m in calm and +-0.5 m in energetic water; ArduSub's depth-hold test demands +-0.3 m
+under a 10 N push.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from drifter.energy import actuator_energy
+from drifter.parallel import map_jobs
+from drifter.params import DrifterParams
+from drifter.pilot import make_pilot
+from drifter.progress import Progress
+from drifter.result import Result
+from drifter.scenario import Scenario, load_scenario
+from drifter.simulate import simulate
+
+__all__ = ["REFERENCES", "ScenarioRun", "hold_mask", "hold_metrics", "run_scenario", "scenario_table"]
+
+# Half-widths [m] of the depth bands field platforms hold (see the module docstring).
+REFERENCES = {"muFloat calm": 0.2, "ArduSub test": 0.3, "muFloat energetic": 0.5}
+
+
+@dataclass(frozen=True)
+class ScenarioRun:
+    """One controller in one scenario: what to run (picklable, for worker processes).
+
+    Attributes
+    ----------
+    scenario : str
+        A scenario name or TOML path (:func:`drifter.scenario.load_scenario`).
+    controller : str
+        A controller name.
+    params : DrifterParams
+        The user's drifter (the pilot's knowledge).
+    seed : int or None
+        Seed of the sensors (None: the scenario's).
+    pilot : dict
+        Options of :func:`drifter.make_pilot` beyond the controller (``estimator``,
+        ``hold``, controller options).
+    """
+
+    scenario: str
+    controller: str = "rate-mpc"
+    params: DrifterParams = field(default_factory=DrifterParams)
+    seed: int | None = None
+    pilot: dict = field(default_factory=dict)
+
+
+def hold_mask(result: Result, scenario: Scenario) -> np.ndarray:
+    """Samples at least ``scenario.settle`` s into their mission segment (bool, per sample)."""
+    t = np.asarray(result.t)
+    starts = np.array([s for s, _ in scenario.mission.schedule()])
+    begun = starts[np.maximum(np.searchsorted(starts, t, side="right") - 1, 0)]
+    return t - begun >= scenario.settle
+
+
+def hold_metrics(result: Result, mask: np.ndarray, params: DrifterParams) -> dict[str, Any]:
+    """Hold metrics over the samples of ``mask`` (see the module docstring)."""
+    n = len(result.t) - 1
+    err = np.abs(np.asarray(result.depth) - np.asarray(result.setpoint))[mask]
+    if err.size == 0:
+        raise ValueError("no sample to measure the hold on: the mission's segments are shorter than 'settle'")
+    inner = mask[:n]
+    hours = float(np.sum(np.diff(result.t)[inner])) / 3600.0
+    part = Result({k: np.asarray(v)[:n][inner] for k, v in result.series.items()}, result.meta)
+    return {
+        "p95_m": float(np.percentile(err, 95)),
+        "rmse_m": float(np.sqrt(np.mean(err**2))),
+        "max_abs_m": float(err.max()),
+        "starts_per_h": float(np.nansum(np.asarray(result.starts)[:n][inner])) / max(hours, 1e-12),
+        "energy_j_per_h": actuator_energy(part, params) / max(hours, 1e-12),
+        "surfaced": bool(np.any(np.asarray(result.depth)[mask] <= 0.0)),
+        "hold_h": hours,
+    }
+
+
+def simulate_run(run: ScenarioRun, progress: Progress | None = None) -> tuple[Result, Scenario]:
+    """The run's result and its scenario."""
+    scenario = load_scenario(run.scenario)
+    truth = scenario.truth(run.params)
+    sensors = scenario.sensors if run.seed is None else scenario.sensors.with_seed(run.seed)
+    pilot = make_pilot(run.controller, run.params, **run.pilot)
+    setpoint = scenario.mission.setpoint(scenario.sea, 0.0, truth)
+    x0 = [0.0, 0.0, truth.neutral_point(0.0)]
+    result = simulate(pilot, setpoint, scenario.duration, params=truth, x0=x0, sensors=sensors,
+                      sea=scenario.sea, progress=progress)
+    return result, scenario
+
+
+def run_scenario(run: ScenarioRun) -> dict[str, Any]:
+    """One row: the run's configuration and its hold metrics (and goals, where the scenario sets them)."""
+    result, scenario = simulate_run(run)
+    row: dict[str, Any] = {"scenario": scenario.name, "controller": run.controller}
+    row.update(hold_metrics(result, hold_mask(result, scenario), scenario.truth(run.params)))
+    for key, bound in scenario.goal.items():
+        row[f"goal_{key}"] = bound
+    if scenario.goal:
+        row["goal_met"] = all(row[key] <= bound for key, bound in scenario.goal.items())
+    row["solver_failures"] = result.meta["solver_failures"]
+    return row
+
+
+def scenario_table(scenarios: Sequence[str], controllers: Sequence[str],
+                   params: DrifterParams | None = None, seed: int | None = None,
+                   progress: Progress | None = None) -> list[dict[str, Any]]:
+    """Every controller in every scenario (rows in scenario order, controllers within)."""
+    params = params or DrifterParams()
+    runs = [ScenarioRun(s, c, params, seed) for s in scenarios for c in controllers]
+    return map_jobs(run_scenario, runs, progress=progress, task="scenarios")
+
+
+def best_per_scenario(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
+    """The controller with the smallest p95 in each scenario (surfacing disqualifies)."""
+    best: dict[str, tuple[float, str]] = {}
+    for row in rows:
+        score = math.inf if row["surfaced"] else row["p95_m"]
+        if row["scenario"] not in best or score < best[row["scenario"]][0]:
+            best[row["scenario"]] = (score, row["controller"])
+    return {name: controller for name, (_, controller) in best.items()}
