@@ -62,3 +62,54 @@ def save_result_plot(result: Any, path: str | Path, title: str = "", until: floa
         axes[-1].set_xlim(0.0, until)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def save_scenario_plot(result: Any, mask: Any, metrics: Mapping[str, Any], path: str | Path, title: str = "",
+                       references: Mapping[str, float] | None = None) -> Path:
+    """A scenario run: depth, setpoint and p95 band; the error histogram; the actuator; its starts.
+
+    ``mask`` marks the hold samples (bool per sample); ``references`` are half-widths [m]
+    of field platforms' bands, drawn as dashed lines on the histogram.
+    """
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    t = np.asarray(result.t) / 60.0
+    depth, r = np.asarray(result.depth), np.asarray(result.setpoint)
+    band = metrics["p95_m"]
+    fig = plt.figure(figsize=(10, 7))
+    grid = fig.add_gridspec(2, 3)
+    ax_d = fig.add_subplot(grid[0, :2])
+    ax_d.plot(t, depth, lw=0.8, label="depth")
+    ax_d.plot(t, r, "k--", lw=0.8, label="setpoint")
+    ax_d.fill_between(t, r - band, r + band, where=mask, color="C2", alpha=0.2,
+                      label=f"p95 band +-{band:.3g} m")
+    if "water_velocity" in result.series:
+        heave = np.asarray(result.series["heave"])
+        ax_d.plot(t, r + heave, color="C7", lw=0.6, alpha=0.7, label="passive water parcel")
+    ax_d.invert_yaxis()
+    ax_d.set_ylabel("depth [m]")
+    ax_d.legend(loc="best", fontsize=7)
+    ax_d.set_title(title)
+    ax_h = fig.add_subplot(grid[0, 2])
+    err = (depth - r)[mask]
+    ax_h.hist(err, bins=60, color="C0")
+    for i, (name, half) in enumerate((references or {}).items()):
+        for sign in (-1, 1):
+            ax_h.axvline(sign * half, color=f"C{i + 3}", ls="--", lw=0.8, label=name if sign > 0 else None)
+    ax_h.set_xlabel("depth error over the hold [m]")
+    ax_h.legend(fontsize=7)
+    ax_u = fig.add_subplot(grid[1, :2], sharex=ax_d)
+    ax_u.plot(t, result.actuator, lw=0.8, label="actuator")
+    ax_u.step(t, result.u_c, where="post", lw=0.6, alpha=0.7, label="target")
+    ax_u.set_ylabel("actuator [unit]")
+    ax_u.set_xlabel("time [min]")
+    ax_u.legend(fontsize=7)
+    ax_s = fig.add_subplot(grid[1, 2])
+    starts = np.nan_to_num(np.asarray(result.starts))
+    ax_s.plot(t, np.cumsum(starts), color="C3")
+    ax_s.set_xlabel("time [min]")
+    ax_s.set_ylabel("pump and valve starts")
+    ax_s.set_title(f"{metrics['starts_per_h']:.0f} starts/h over the hold", fontsize=9)
+    fig.tight_layout()
+    return save_figure(fig, path)

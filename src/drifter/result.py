@@ -67,12 +67,14 @@ class Result:
     # -- persistence -------------------------------------------------------------------
 
     def save(self, path: str | Path) -> list[Path]:
-        """Write ``path.csv`` (the series) and ``path.toml`` (the metadata); return both paths.
+        """Write ``path.csv`` (every series) and ``path.toml`` (the metadata); return both paths.
 
-        Each file is written atomically (:func:`drifter.io.atomic_write`).
+        Each file is written atomically (:func:`drifter.io.atomic_write`). The state and
+        interval columns come first, then the others (readings, estimates, the sea's).
         """
         csv_path, toml_path = result_paths(path)
-        columns = [c for c in (*STATE_COLUMNS, *INTERVAL_COLUMNS) if c in self.series]
+        first = [c for c in (*STATE_COLUMNS, *INTERVAL_COLUMNS) if c in self.series]
+        columns = first + [c for c in self.series if c not in first]
         rows = np.column_stack([self.series[c] for c in columns])
         atomic_write(csv_path, _csv_text(columns, rows))
         write_toml(toml_path, self.meta)

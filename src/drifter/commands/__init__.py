@@ -14,6 +14,8 @@ COMMANDS = (
     "limits",
     "rate_study",
     "sensing_study",
+    "scenario",
+    "scenarios",
     "figures_model",
     "experiment",
     "identify",

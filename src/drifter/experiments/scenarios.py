@@ -33,7 +33,8 @@ from drifter.result import Result
 from drifter.scenario import Scenario, load_scenario
 from drifter.simulate import simulate
 
-__all__ = ["REFERENCES", "ScenarioRun", "hold_mask", "hold_metrics", "run_scenario", "scenario_table"]
+__all__ = ["REFERENCES", "ScenarioRun", "best_per_scenario", "hold_mask", "hold_metrics", "run_scenario",
+           "scenario_table", "simulate_run", "tradeoff"]
 
 # Half-widths [m] of the depth bands field platforms hold (see the module docstring).
 REFERENCES = {"muFloat calm": 0.2, "ArduSub test": 0.3, "muFloat energetic": 0.5}
@@ -136,3 +137,17 @@ def best_per_scenario(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
         if row["scenario"] not in best or score < best[row["scenario"]][0]:
             best[row["scenario"]] = (score, row["controller"])
     return {name: controller for name, (_, controller) in best.items()}
+
+
+def tradeoff(scenarios: Sequence[str] = ("internal-waves", "turbulence"), controller: str = "rate-mpc",
+             bands: Sequence[float] = (0.003, 0.01, 0.03, 0.1), params: DrifterParams | None = None,
+             progress: Progress | None = None) -> list[dict[str, Any]]:
+    """p95 error against starts per hour over the pilot's hold band, in each of ``scenarios``."""
+    params = params or DrifterParams()
+    runs = [ScenarioRun(s, controller, params, pilot={"hold": {"band": band}})
+            for s in scenarios for band in bands]
+    rows = map_jobs(run_scenario, runs, progress=progress, task="trade-off")
+    for run, row in zip(runs, rows, strict=True):
+        row["band_mm"] = 1e3 * run.pilot["hold"]["band"]
+    keys = ("scenario", "controller", "band_mm", "p95_m", "starts_per_h", "energy_j_per_h")
+    return [{k: row[k] for k in keys} for row in rows]

@@ -1,0 +1,62 @@
+"""``drifter scenario``: one controller in one scenario: series, metrics and plots."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from drifter.commands.common import add_command, load_params, parse_options
+from drifter.commands.reporter import BarReporter
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from drifter.controllers import controller_names
+
+    p = add_command(subparsers, "scenario", "one controller in one scenario (sea, sensors, mission)")
+    p.add_argument("name", nargs="?", help="a scenario name (see --list) or a scenario TOML file")
+    p.add_argument("--list", action="store_true", help="name every known scenario and its mission")
+    p.add_argument("--controller", default="rate-mpc", help=f"one of: {', '.join(controller_names())}")
+    p.add_argument("--estimator", default="ekf", help="the pilot's estimator")
+    p.add_argument("--seed", type=int, default=None, help="sensor noise seed (none given: the scenario's)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="controller option, e.g. horizon=30 (repeatable)")
+    p.add_argument("--out", type=Path, default=Path("out/scenario"), help="output folder")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from drifter.scenario import load_scenario, scenario_names
+
+    if args.list:
+        for name in scenario_names():
+            scenario = load_scenario(name)
+            print(f"{name:16s} {scenario.duration / 3600:5.2f} h  {scenario.description}")
+        return 0
+    if not args.name:
+        raise ValueError("name a scenario (drifter scenario --list shows them)")
+    from drifter.experiments.scenarios import REFERENCES, ScenarioRun, hold_mask, hold_metrics, simulate_run
+    from drifter.io import write_json
+    from drifter.report import format_value, save_scenario_plot
+
+    options = parse_options([f"{args.controller}.{item}" for item in args.set]).get(args.controller, {})
+    run = ScenarioRun(args.name, args.controller, load_params(args), args.seed,
+                      {"estimator": args.estimator, **options})
+    bars = BarReporter()
+    try:
+        result, scenario = simulate_run(run, progress=bars)
+    finally:
+        bars.close()
+    mask = hold_mask(result, scenario)
+    metrics = hold_metrics(result, mask, scenario.truth(run.params))
+    stem = args.out / f"{scenario.name}_{args.controller}"
+    files = result.save(stem)
+    files.append(write_json(stem.with_name(stem.name + "_metrics.json"),
+                            {"scenario": scenario.to_dict(), "controller": args.controller, **metrics}))
+    files.append(save_scenario_plot(result, mask, metrics, stem.with_name(stem.name + ".png"),
+                                    f"{scenario.name}: {args.controller}", REFERENCES))
+    print(f"{scenario.name}: {scenario.description}")
+    for key, value in metrics.items():
+        goal = scenario.goal.get(key)
+        print(f"{key:16s} {format_value(value)}" + (f"   (goal <= {goal:g})" if goal is not None else ""))
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0

@@ -1,0 +1,61 @@
+"""``drifter scenarios``: one table of every controller in every scenario, beside the goals."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from drifter.commands.common import add_command, load_params
+from drifter.commands.reporter import BarReporter
+
+COLUMNS = ["scenario", "controller", "p95_m", "rmse_m", "max_abs_m", "starts_per_h", "energy_j_per_h",
+           "surfaced", "goal_met"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = add_command(subparsers, "scenarios",
+                    "every controller in every scenario through the EKF pilot: one table, goals, trade-offs")
+    p.add_argument("--scenarios", nargs="+", default=None, help="scenario names (none given: every one)")
+    p.add_argument("--controllers", nargs="+", default=None,
+                   help="controller names (none given: every one but rate-nlp)")
+    p.add_argument("--seed", type=int, default=None, help="sensor noise seed (none given: each scenario's)")
+    p.add_argument("--tradeoff", action="store_true",
+                   help="also the p95 error against starts per hour in the internal-wave and turbulence seas")
+    p.add_argument("--out", type=Path, default=None,
+                   help="write the tables as JSON and CSV here (none given: printed only)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from drifter.controllers import controller_names
+    from drifter.experiments import scenarios as study
+    from drifter.io import write_json, write_rows_csv
+    from drifter.report import markdown_table
+    from drifter.scenario import scenario_names
+
+    names = args.scenarios or scenario_names()
+    controllers = args.controllers or [c for c in controller_names() if c != "rate-nlp"]
+    t0 = time.perf_counter()
+    bars = BarReporter()
+    try:
+        tables = {"scenarios": study.scenario_table(names, controllers, load_params(args), args.seed,
+                                                    progress=bars)}
+        if args.tradeoff:
+            tables["tradeoff"] = study.tradeoff(progress=bars)
+    finally:
+        bars.close()
+    print(study.__doc__.split("\n\n")[1] + "\n")
+    print("## every controller in every scenario\n\n" + markdown_table(tables["scenarios"], COLUMNS) + "\n")
+    best = study.best_per_scenario(tables["scenarios"])
+    print("best (smallest p95, not surfacing): " + ", ".join(f"{s}: {c}" for s, c in best.items()))
+    bands = ", ".join(f"{k} +-{v:g} m" for k, v in study.REFERENCES.items())
+    print(f"reference bands (half-widths): {bands}")
+    if "tradeoff" in tables:
+        print("\n## p95 against starts per hour\n\n" + markdown_table(tables["tradeoff"]) + "\n")
+    print(f"wall time {time.perf_counter() - t0:.0f} s")
+    if args.out:
+        for name, rows in tables.items():
+            write_json(args.out / f"{name}.json", rows)
+            write_rows_csv(args.out / f"{name}.csv", rows)
+    return 0
