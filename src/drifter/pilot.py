@@ -8,8 +8,10 @@ end stops. The controller never sees a NaN: the estimator predicts through a gap
 
 Starts: when the controller leaves the actuator as it is (:attr:`Hold.changed
 <drifter.controllers.hold.Hold.changed>` False), the pilot repeats its last target
-rather than re-deriving one from noisy estimates; and a move smaller than the device's
-minimum pulse (its minimum on-time at full rate, ``params.pump_min_on`` /
+rather than re-deriving one from noisy estimates, unless the estimated neutral point has
+moved by more than ``follow`` units since (moving water pushes the drifter: the pilot then
+moves the actuator with it, one start per ``follow`` units); and a move smaller than the
+device's minimum pulse (its minimum on-time at full rate, ``params.pump_min_on`` /
 ``valve_min_on``) is not issued: the device could only overshoot it.
 
 This is the object the hardware runtime runs; :func:`drifter.simulate` runs it against
@@ -55,9 +57,20 @@ class Pilot:
     estimator : Estimator
     params : DrifterParams
         The drifter (its end stops bound the absolute target).
+    follow : float
+        Change of the estimated neutral point [unit] after which a held actuator follows it.
+    deadband : float
+        Smallest move [unit] the pilot issues (besides the device's minimum pulse): each
+        move is a start, so in moving water a deadband trades steadiness for starts.
     """
 
-    def __init__(self, controller: ControllerLike, estimator: Estimator, params: DrifterParams) -> None:
+    def __init__(self, controller: ControllerLike, estimator: Estimator, params: DrifterParams,
+                 follow: float = 1.0, deadband: float = 0.0) -> None:
+        if not (math.isfinite(follow) and follow > 0):
+            raise ValueError(f"pilot: follow must be > 0 units, got {follow!r}")
+        if not (math.isfinite(deadband) and deadband >= 0):
+            raise ValueError(f"pilot: deadband must be >= 0 units, got {deadband!r}")
+        self.follow, self.deadband = float(follow), float(deadband)
         if abs(controller.dt - estimator.dt) > 1e-9 * controller.dt:
             raise ValueError(f"controller dt = {controller.dt:g} s and estimator dt = "
                              f"{estimator.dt:g} s differ")
@@ -70,6 +83,7 @@ class Pilot:
         self.controller.reset()
         self.estimator.reset()
         self._u_c: float | None = None
+        self._at = math.nan  # the neutral point when the last target was issued
         self.x_hat = np.full(3, math.nan)
         self.neutral = math.nan
 
@@ -85,11 +99,14 @@ class Pilot:
         self.neutral = self.estimator.estimate()[3]
         u_rel = self.controller.step(t, self.x_hat, r)
         if self._u_c is not None and not getattr(self.controller, "changed", True):
-            return self._u_c  # leave the actuator as it is: no start from estimate noise
+            if abs(self.neutral - self._at) <= self.follow:
+                return self._u_c  # leave the actuator as it is: no start from estimate noise
+            u_rel = self._u_c - self._at  # the same push from the moved neutral point
         u_c = min(max(u_rel + self.neutral, p.u_min), p.u_max)
-        if self._u_c is not None and 0.0 < abs(u_c - self._u_c) < 0.9 * self._pulse(u_c - self._u_c):
-            return self._u_c  # a move the device cannot make: it would overshoot by its minimum run
-        self._u_c = u_c
+        if self._u_c is not None and 0.0 < abs(u_c - self._u_c) < max(0.9 * self._pulse(u_c - self._u_c),
+                                                                      self.deadband):
+            return self._u_c  # a move the device cannot make (it would overshoot), or too small
+        self._u_c, self._at = u_c, self.neutral
         return u_c
 
     def _pulse(self, move: float) -> float:
@@ -102,7 +119,8 @@ class Pilot:
     def settings(self) -> dict[str, Any]:
         """The controller's and the estimator's effective options."""
         controller = getattr(self.controller, "settings", lambda: {"dt": self.controller.dt})()
-        return {"controller": {"name": self.controller.name, **controller},
+        return {"follow": self.follow, "deadband": self.deadband,
+                "controller": {"name": self.controller.name, **controller},
                 "estimator": {"name": self.estimator.name, **self.estimator.settings()}}
 
 
@@ -114,7 +132,7 @@ def _first_command(actuator: float) -> float:
 
 def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = None,
                estimator: str | Estimator = "ekf", hold: bool | dict[str, Any] = True,
-               **controller_options: Any) -> Pilot:
+               follow: float = 1.0, deadband: float = 0.0, **controller_options: Any) -> Pilot:
     """The on-board loop of ``controller`` (a name or a controller) over ``estimator``.
 
     ``params`` is the drifter as the pilot knows it: the estimator's model (its
@@ -123,7 +141,8 @@ def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = 
     controller in :class:`~drifter.controllers.hold.Hold` (few starts once settled; a dict
     gives its options; False: the controller alone). ``controller_options`` go to
     :func:`~drifter.controllers.make_controller` when ``controller`` is a name, over the
-    controller's ``pilot_defaults`` (rate-mpc: ``adapt_mechanics=False``).
+    controller's ``pilot_defaults`` (rate-mpc: ``adapt_mechanics=False``). ``follow``
+    and ``deadband`` [unit]: see :class:`Pilot`.
     """
     params = params if params is not None else DrifterParams()
     if isinstance(controller, str):
@@ -140,4 +159,4 @@ def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = 
         controller = Hold(controller, **({} if hold is True else dict(hold)))
     if isinstance(estimator, str):
         estimator = make_estimator(estimator, params, dt=controller.dt)
-    return Pilot(controller, estimator, params)
+    return Pilot(controller, estimator, params, follow, deadband)

@@ -26,8 +26,9 @@ from drifter.physics import actuator_move, air_force, drag, hull_force
 
 __all__ = ["EKF", "EKFOptions"]
 
-# Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL, -, -.
-_STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2, 1e-4, 1e-4)
+# Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL, -, -, m/s, m/s, rad/s.
+_STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5, 1e-5, 1e-6)
+_WATER_MODELS = ("none", "ou", "waves")
 _MAX_SUBSTEP = 0.5  # [s]
 
 
@@ -50,6 +51,27 @@ class EKFOptions(GaussianOptions):
         Prior std of those factors.
     mechanics_drift : float
         Their random walk [1/sqrt(s)].
+    water : str
+        The water's vertical velocity ``w`` as a state: ``"none"`` (still water, the
+        paper's), ``"ou"`` (an Ornstein-Uhlenbeck process of std ``water_std`` and
+        correlation ``water_correlation``: turbulence) or ``"waves"`` (an oscillator
+        ``(w, q)`` at the frequency ``2 pi / wave_period``, itself a state: internal
+        waves). The drag then acts on the velocity relative to the water, and the neutral
+        point the estimator reports carries the water's push (see :meth:`EKF.estimate`).
+    water_std : float
+        Prior (and, for ``"ou"``, stationary) std of the water's velocity [m/s].
+    water_correlation : float
+        Correlation time [s] of the ``"ou"`` water.
+    wave_period : float
+        Prior of the waves' period [s].
+    wave_period_std : float
+        Relative prior std of the waves' frequency (0: the period is known).
+    water_drift : float
+        Random walk of the waves' ``(w, q)`` [m/s/sqrt(s)] (their amplitude and phase wander).
+    lead : float
+        Time [s] ahead at which the reported neutral point predicts the water's push: an
+        actuator move acts on the depth through two integrations, so a lead lets the
+        controller meet the push rather than follow it.
     """
 
     estimate_air: bool = False
@@ -58,15 +80,26 @@ class EKFOptions(GaussianOptions):
     estimate_mechanics: bool = False
     mechanics_std: float = 0.2
     mechanics_drift: float = 1e-4
+    water: str = "none"
+    water_std: float = 0.03
+    water_correlation: float = 120.0
+    wave_period: float = 600.0
+    wave_period_std: float = 0.3
+    water_drift: float = 1e-4
+    lead: float = 0.0
 
     def validate(self) -> None:
         super().validate()
-        self.check_positive("air_std", "mechanics_std")
-        self.check_positive("air_drift", "mechanics_drift", allow_zero=True)
+        self.check_positive("air_std", "mechanics_std", "water_std", "water_correlation", "wave_period")
+        self.check_positive("air_drift", "mechanics_drift", "wave_period_std", "water_drift", "lead",
+                            allow_zero=True)
+        if self.water not in _WATER_MODELS:
+            raise ValueError(f"option 'water' must be one of {_WATER_MODELS}, got {self.water!r}")
 
 
-# Indices of the full model state: depth, velocity, actuator, offset, air, gain, drag.
-D, V, U, B, AIR, GAIN, DRAG = range(7)
+# Indices of the full model state: depth, velocity, actuator, offset, air, gain, drag, the
+# water's velocity, its quadrature (waves: dw/dt / omega) and the waves' frequency.
+D, V, U, B, AIR, GAIN, DRAG, W, WQ, OMEGA = range(10)
 
 
 class EKF(GaussianEstimator):
@@ -79,9 +112,11 @@ class EKF(GaussianEstimator):
         super()._setup()
         o, p = self.options, self.params
         # The filter's states: a subset of the full model state, in this order.
-        self._states = [D, V, U, B] + [AIR] * o.estimate_air + [GAIN, DRAG] * o.estimate_mechanics
+        water = {"none": [], "ou": [W], "waves": [W, WQ] + [OMEGA] * (o.wave_period_std > 0)}[o.water]
+        self._states = [D, V, U, B] + [AIR] * o.estimate_air + [GAIN, DRAG] * o.estimate_mechanics + water
         self.n = len(self._states)
-        self._defaults = [0.0, 0.0, 0.0, 0.0, p.air_volume, 1.0, 1.0]
+        omega = 2.0 * math.pi / o.wave_period
+        self._defaults = [0.0, 0.0, 0.0, 0.0, p.air_volume, 1.0, 1.0, 0.0, 0.0, omega]
         self._consts = (p.m, p.k, p.k_uF, p.k_p, p.k_dp, p.hull_volume, p.hull_compressibility)
         self._mins = (p.valve_min_on, p.pump_min_on)
 
@@ -92,8 +127,10 @@ class EKF(GaussianEstimator):
     def _prior(self) -> tuple[np.ndarray, np.ndarray]:
         mean, var = super()._prior()
         o = self.options
+        omega = self._defaults[OMEGA]
         extra = {AIR: (self.params.air_volume, o.air_std**2), GAIN: (1.0, o.mechanics_std**2),
-                 DRAG: (1.0, o.mechanics_std**2)}
+                 DRAG: (1.0, o.mechanics_std**2), W: (0.0, o.water_std**2), WQ: (0.0, o.water_std**2),
+                 OMEGA: (omega, (o.wave_period_std * omega) ** 2)}
         for state in self._states[4:]:
             mean = np.append(mean, extra[state][0])
             var = np.append(var, extra[state][1])
@@ -117,23 +154,25 @@ class EKF(GaussianEstimator):
         full = self._full(self.x)
         nxt = self._step(full, u_c, dt)
         F = np.eye(self.n)
+        # The states the model moves (depth, velocity, actuator, the water's): their rows.
+        rows = [i for i, state in enumerate(self._states) if state in (D, V, U, W, WQ)]
         for j, state in enumerate(self._states):
             h = _STEPS[state]
             bumped = list(full)
             bumped[state] += h
             moved = self._step(bumped, u_c, dt)
-            for i in range(3):
-                F[i, j] = (moved[i] - nxt[i]) / h
+            for i in rows:
+                F[i, j] = (moved[self._states[i]] - nxt[self._states[i]]) / h
         mean = np.array([nxt[state] for state in self._states])
         for i, state in enumerate(self._states[4:], start=4):
-            mean[i] = max(mean[i], 0.0) if state == AIR else min(max(mean[i], 0.5), 2.0)
+            mean[i] = _bound(state, mean[i], self._defaults[OMEGA])
         self._held = u_c
         Q = process_noise(dt, self._accel_noise(full[V], full[U] - full[B]), o.actuator_drift,
                           o.offset_drift, self.n)
         Q[2, 2] += (o.move_error * (nxt[U] - full[U])) ** 2
         Q[3, 3] = self._offset_noise(full[V], dt)
         for i, state in enumerate(self._states[4:], start=4):
-            Q[i, i] = (o.air_drift if state == AIR else o.mechanics_drift) ** 2 * dt
+            Q[i, i] = self._drift(state, dt)
         if mean[0] <= 0.0:
             # At the surface the model's floor hides whether the drifter is about to leave:
             # keep the velocity uncertain, so that leaving is taken for motion, not for a
@@ -142,9 +181,50 @@ class EKF(GaussianEstimator):
         self.x = mean
         self.P = F @ self.P @ F.T + Q
 
+    def _drift(self, state: int, dt: float) -> float:
+        """Process noise variance of an extra state over ``dt`` [s]."""
+        o = self.options
+        if state == W and o.water == "ou":
+            return o.water_std**2 * -math.expm1(-2.0 * dt / o.water_correlation)
+        rate = {AIR: o.air_drift, GAIN: o.mechanics_drift, DRAG: o.mechanics_drift, W: o.water_drift,
+                WQ: o.water_drift, OMEGA: 1e-6}[state]
+        return rate * rate * dt
+
+    def _water(self, x: list[float], tau: float) -> tuple[float, float]:
+        """The water's velocity [m/s] and its rate [m/s^2] ``tau`` s after the state ``x``."""
+        kind = self.options.water
+        if kind == "none":
+            return 0.0, 0.0
+        w, q, omega = x[W], x[WQ], x[OMEGA]
+        if kind == "ou":
+            decay = math.exp(-tau / self.options.water_correlation)
+            return w * decay, -w * decay / self.options.water_correlation
+        c, s = math.cos(omega * tau), math.sin(omega * tau)
+        return w * c + q * s, omega * (q * c - w * s)
+
+    def estimate(self) -> tuple[float, float, float, float]:
+        """``(depth, velocity, actuator, neutral point)``; in moving water the neutral point
+        carries the water's push.
+
+        The controller's model is still water, ``m v' = k_uF (u - neutral) - k v|v|``; the
+        truth is ``m v' = k_uF (u - offset) - k (v - w)|v - w| + m dw/dt``. So the
+        neutral point reported is the static one less ``(m dw/dt - k (v - w)|v - w| + k
+        v|v|) / k_uF``, with ``w`` predicted ``lead`` s ahead: on it the controller's model
+        is the truth.
+        """
+        d, v, u, neutral = super().estimate()
+        if self.options.water == "none":
+            return d, v, u, neutral
+        m, k, k_uF = self._consts[:3]
+        full = self._full(self.x)
+        k_uF, k = k_uF * full[GAIN], k * full[DRAG]
+        w, dw = self._water(full, self.options.lead)
+        push = m * dw - k * (v - w) * abs(v - w) + k * v * abs(v)
+        return d, v, u, neutral - push / k_uF
+
     def _step(self, x: list[float], u_c: float, dt: float) -> list[float]:
         """The model over ``dt``: the full state after it (offset, air, factors unchanged)."""
-        d, v, u, b, a, gain, drag_factor = x
+        d, v, u, b, a, gain, drag_factor = x[:7]
         m, k, k_uF, k_p, k_dp, hull, gamma = self._consts
         k_uF, k = k_uF * gain, k * drag_factor
         up = self.params.valve_rate(max(d, 0.0))
@@ -156,11 +236,13 @@ class EKF(GaussianEstimator):
         n = max(1, math.ceil(dt / _MAX_SUBSTEP - 1e-9))
         h = dt / n
         air = max(a, 0.0)
+        water = self._water
 
         def accel(t: float, d: float, v: float) -> float:
             ut = u + rate * min(t, run)
             force = k_uF * (ut - b) + air_force(d, k_dp, air) + hull_force(d, k_dp, hull, gamma)
-            return (force - drag(v, k)) / m
+            w, dw = water(x, t)
+            return (force - drag(v - w, k)) / m + dw
 
         t = 0.0
         for _ in range(n):
@@ -176,4 +258,21 @@ class EKF(GaussianEstimator):
             if d < 0.0:  # the surface: a rising drifter stops there
                 d, v = 0.0, 0.0
             t += h
-        return [d, v, u_end, b, a, gain, drag_factor]
+        w, q = x[W], x[WQ]
+        if self.options.water == "ou":
+            w *= math.exp(-dt / self.options.water_correlation)
+        elif self.options.water == "waves":
+            c, s = math.cos(x[OMEGA] * dt), math.sin(x[OMEGA] * dt)
+            w, q = w * c + q * s, q * c - w * s
+        return [d, v, u_end, b, a, gain, drag_factor, w, q, x[OMEGA]]
+
+
+def _bound(state: int, value: float, omega: float) -> float:
+    """An extra state kept physical: air >= 0, factors in [0.5, 2], frequency within 4x its prior."""
+    if state == AIR:
+        return max(value, 0.0)
+    if state in (GAIN, DRAG):
+        return min(max(value, 0.5), 2.0)
+    if state == OMEGA:
+        return min(max(value, 0.25 * omega), 4.0 * omega)
+    return value
