@@ -26,6 +26,7 @@ from drifter.identify.identifiability import _corr
 from drifter.identify.modes import actuator_modes
 from drifter.logs import DrifterLog
 from drifter.params import DrifterParams
+from drifter.physics import acceleration, drag_slope, project_surface, valve_rate
 from drifter.progress import Progress, report
 
 __all__ = ["MAX_SUBSTEP", "DragFit", "fit_drag", "simulate_depth"]
@@ -80,7 +81,7 @@ def _actuator_path(log: DrifterLog, rates: DrifterParams) -> np.ndarray:
     dt, du = np.diff(log.t), np.diff(log.actuator)
     mode = actuator_modes(log)
     mid = np.maximum(0.5 * (log.depth[1:] + log.depth[:-1]), 0.0)
-    valve = rates.k_pq * np.sqrt(np.maximum(rates.k_dp * mid + rates.dp0, 0.0))
+    valve = valve_rate(mid, rates.k_pq, rates.k_dp, rates.dp0)
     full = np.where(mode == 1, valve, np.where(mode == -1, rates.k_p, 0.0)) * dt
     with np.errstate(divide="ignore", invalid="ignore"):
         phi = np.where(full > 0, np.abs(du) / full, 1.0)
@@ -132,13 +133,15 @@ def _window_bounds(t: np.ndarray, window: float) -> list[tuple[int, int]]:
 def _substeps(grids: Sequence[_LogGrid], which: np.ndarray, a: np.ndarray, b: np.ndarray,
               v0: np.ndarray) -> int:
     """RK4 sub-steps per interval: at most ``MAX_SUBSTEP`` s, and ``h * lambda <= 1``
-    for the drag's rate ``lambda = 2 b |v|``. ``|v|`` never exceeds the larger of
-    ``|v0|`` and the terminal speed at the largest ``|u|`` (drag slows anything faster),
-    so the bound holds for the whole run: RK4 stays accurate and stable for any
-    parameters the optimiser tries."""
+    for the drag's rate ``lambda = d(drag)/dv`` (:func:`drifter.physics.drag_slope`).
+    ``|v|`` never exceeds the larger of ``|v0|`` and the terminal speed at the largest
+    ``|u|`` (drag slows anything faster), so the bound holds for the whole run: RK4
+    stays accurate and stable for any parameters the optimiser tries."""
     max_dt = max(float(np.max(grids[i].dt)) for i in set(which.tolist()))
     umax = np.array([grids[i].u_max for i in which])
-    lam = np.max(np.maximum(2.0 * b * np.abs(v0), 2.0 * np.sqrt(a * b * umax)))
+    # The speed at which the quadratic drag balances the largest buoyancy.
+    v_max = np.maximum(np.abs(v0), np.sqrt(a * umax / b))
+    lam = float(np.max(drag_slope(v_max, b)))
     return int(min(64, max(math.ceil(max_dt / MAX_SUBSTEP - 1e-9),
                            math.ceil(max_dt * lam - 1e-9), 1)))
 
@@ -155,7 +158,7 @@ def _simulate_batch(
 
     ``which[j]`` is the window index of batch member j, ``a = k_uF/m`` [N/unit/kg],
     ``b = k/m`` [1/m]; ``d0``, ``v0`` initial depth [m] and velocity [m/s]. Fixed-step
-    RK4 with the surface as a constraint (``d < 0`` -> ``d = 0, v = 0``). Windows are
+    RK4 with the surface as a constraint (:func:`drifter.physics.project_surface`). Windows are
     padded to a common length with zero-length steps, so one loop serves all.
     """
     ns = _substeps(grids, which, a, b, v0)
@@ -163,33 +166,37 @@ def _simulate_batch(
     kmax = int(lengths.max())
     nb = which.size
     h = np.zeros((kmax, nb))
-    au = np.zeros((kmax, ns, 3, nb))
+    u = np.zeros((kmax, ns, 3, nb))
     stages = {i: grids[i].stages(ns) for i in set(which.tolist())}
     for j, i in enumerate(which):
         n = lengths[j]
         h[:n, j] = grids[i].dt / ns
-        au[:n, :, :, j] = a[j] * stages[i]
+        u[:n, :, :, j] = stages[i]
     d, v = d0.astype(float).copy(), v0.astype(float).copy()
     out = np.empty((kmax + 1, nb))
     out[0] = d
     for k in range(kmax):
-        hk = h[k]
         for s in range(ns):
-            a0, a1, a2 = au[k, s]
-            k1 = a0 - b * v * np.abs(v)
-            v2 = v + 0.5 * hk * k1
-            k2 = a1 - b * v2 * np.abs(v2)
-            v3 = v + 0.5 * hk * k2
-            k3 = a1 - b * v3 * np.abs(v3)
-            v4 = v + hk * k3
-            k4 = a2 - b * v4 * np.abs(v4)
-            d = d + hk / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + hk / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            above = d < 0.0
-            d = np.where(above, 0.0, d)
-            v = np.where(above, 0.0, v)
+            d, v = _rk4_step(d, v, h[k], u[k, s], a, b)
+            d, v = project_surface(d, v)
         out[k + 1] = d
     return [out[: lengths[j] + 1, j] for j in range(nb)]
+
+
+def _rk4_step(d: np.ndarray, v: np.ndarray, h: np.ndarray, u: np.ndarray, a: np.ndarray,
+              b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One RK4 step of ``d' = v``, ``v' = acceleration(v, u)`` per unit mass (``m = 1``,
+    ``k = b``, ``k_uF = a``), for a batch of shape (nb,); ``u`` (3, nb) holds the actuator
+    at the start, middle and end of the step [unit]."""
+    k1 = acceleration(v, u[0], 1.0, b, a)
+    v2 = v + 0.5 * h * k1
+    k2 = acceleration(v2, u[1], 1.0, b, a)
+    v3 = v + 0.5 * h * k2
+    k3 = acceleration(v3, u[1], 1.0, b, a)
+    v4 = v + h * k3
+    k4 = acceleration(v4, u[2], 1.0, b, a)
+    return (d + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
+            v + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
 
 
 class _DragProblem:

@@ -27,6 +27,7 @@ from scipy.optimize import least_squares, minimize_scalar
 from drifter.identify.identifiability import Z95, _corr, _covariance, _sym_ci
 from drifter.identify.modes import _full_rate, _Stretch, _stretches
 from drifter.logs import DrifterLog
+from drifter.physics import valve_rate
 
 __all__ = ["RateFit", "ValveFit", "fit_pump", "fit_valve"]
 
@@ -132,7 +133,7 @@ def fit_valve(
 
 def _valve_shape(stretches: list[_Stretch], k_dp: float, dp0: float) -> np.ndarray:
     """Mean ``sqrt(k_dp d + dp0)`` over each stretch: its valve rate per unit ``k_pq``."""
-    return np.array([max(float(np.mean(np.sqrt(np.maximum(k_dp * s.d + dp0, 0.0)))), 1e-9)
+    return np.array([max(float(np.mean(valve_rate(s.d, 1.0, k_dp, dp0))), 1e-9)
                      for s in stretches])
 
 
@@ -193,7 +194,7 @@ def _integrated_residual(used: list[_Stretch], k_dp: float, dp0_base: float, fit
         dp0 = z[1] if fit_dp0 else dp0_base
         out = []
         for s in used:
-            root = np.sqrt(np.maximum(k_dp * s.d + dp0, 0.0))
+            root = valve_rate(s.d, 1.0, k_dp, dp0)
             integral = np.r_[0.0, np.cumsum(0.5 * (root[1:] + root[:-1]) * np.diff(s.t))]
             err = z[0] * integral - s.u
             out.append(err - err.mean())
@@ -204,8 +205,7 @@ def _integrated_residual(used: list[_Stretch], k_dp: float, dp0_base: float, fit
 
 def _valve_shape_rows(d_a: np.ndarray, d_b: np.ndarray, k_dp: float, dp0: float) -> np.ndarray:
     """Mean of ``sqrt(k_dp d + dp0)`` at an interval's two depths (valve rate / k_pq)."""
-    return 0.5 * (np.sqrt(np.maximum(k_dp * d_a + dp0, 0.0))
-                  + np.sqrt(np.maximum(k_dp * d_b + dp0, 0.0)))
+    return 0.5 * (valve_rate(d_a, 1.0, k_dp, dp0) + valve_rate(d_b, 1.0, k_dp, dp0))
 
 
 def _valve_slope(rate: np.ndarray, d_a: np.ndarray, d_b: np.ndarray, k_dp: float,
