@@ -106,8 +106,9 @@ def test_mass_is_not_identifiable_only_ratios_are() -> None:
     assert "not identifiable" in one.method["m"]
 
 
-def test_terminal_velocity_only_cannot_separate_drag_from_buoyancy() -> None:
-    """A constant level held at terminal velocity shows only sqrt(k_uF u / k)."""
+def test_terminal_velocity_only_refuses_drag_and_buoyancy_reports_ratio() -> None:
+    """A constant level held at terminal velocity shows only sqrt(k_uF u / k): k and k_uF
+    are refused (kept from the base), the ratio is reported with an interval."""
     truth = _truth("mixed")
     dive = run_protocol(truth, noise=0.01, seed=3, levels=(120.0,), flow_test=False,
                         max_depth=60.0)[0]
@@ -119,11 +120,13 @@ def test_terminal_velocity_only_cannot_separate_drag_from_buoyancy() -> None:
     log = DrifterLog(dive.t[piece], dive.depth[piece], dive.actuator[piece], name="terminal")
     assert np.ptp(log.actuator) == 0.0 and len(log) > 100
     result, notes = _identify_quiet([log])
-    assert any("cannot separate the drag k from the buoyancy gain k_uF" in n for n in notes)
-    assert any("1 constant actuator level" in n for n in notes)
-    # What it does determine, the terminal velocity, is right.
-    assert result.params.terminal_velocity(120.0) == pytest.approx(
-        truth.terminal_velocity(120.0), rel=0.01)
+    assert (result.params.k, result.params.k_uF) == (BASE.k, BASE.k_uF)
+    assert {"k", "k_uF"} <= set(result.unidentified)
+    assert any("k and k_uF not identified" in n and "drifter experiment" in n for n in notes)
+    # What it does determine, the terminal velocity, is right, with a nonzero interval.
+    ratio, (lo, hi) = result.combinations["k_uF/k"]
+    assert ratio == pytest.approx(truth.k_uF / truth.k, rel=0.02)
+    assert lo < truth.k_uF / truth.k < hi and 0.0 < (hi - lo) / ratio < 0.1
 
 
 def test_single_level_dive_is_flagged() -> None:

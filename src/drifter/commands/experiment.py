@@ -68,6 +68,9 @@ def run(args: argparse.Namespace) -> int:
     if args.identify:
         rows, result = identification_check(logs, params)
         print(markdown_table(rows))
-        print(f"depth residual RMS {result.residuals.get('depth', float('nan')):.4f} m; warnings: "
-              f"{result.warnings or 'none'}")
+        for name, (value, (lo, hi)) in result.combinations.items():
+            print(f"determined combination {name}: {value:.5g}, 95% CI [{lo:.5g}, {hi:.5g}]")
+        print(f"depth residual RMS {result.residuals.get('depth', float('nan')):.4f} m")
+        for note in result.warnings:
+            print(f"warning: {note}")
     return 0

@@ -58,6 +58,9 @@ def run(args: argparse.Namespace) -> int:
             for n in ("k", "k_uF", "k_p", "k_pq", "dp0")))
     result.params.to_toml(args.output)
     print(f"wrote {args.output}")
+    if result.unidentified:
+        print(f"note: {', '.join(result.unidentified)} not identified; {args.output} holds "
+              "their base values (see the warnings above)")
     if not args.no_plot:
         print(f"wrote {result.plot(args.output.with_suffix('.png'))}")
     return 0

@@ -63,9 +63,9 @@ def run_schedule(
     for target, done in phases:
         t_start = t
         while not done(t - t_start, x) and t < max_time:
-            report = plant.advance(x, target(t - t_start, x), dt)
-            _append(rows, t, x, report.pump_time > 0, report.valve_time > 0)
-            x, t = report.x, t + dt
+            step = plant.advance(x, target(t - t_start, x), dt)
+            _append(rows, t, x, step.pump_time > 0, step.valve_time > 0)
+            x, t = step.x, t + dt
     _append(rows, t, x, False, False)
     return {c: np.array(v, dtype=float) for c, v in rows.items()}
 
@@ -208,20 +208,23 @@ def run_protocol(
 def identification_check(logs: Sequence[DrifterLog], truth: DrifterParams) -> tuple[list[dict], object]:
     """Identify ``logs`` from the paper's values; rows of truth, estimate, error and 95 % CI.
 
-    Returns the rows (one per identified parameter) and the
+    A parameter the logs do not determine is kept from the paper's values: its row says
+    ``refused`` and has no interval. Returns the rows (one per parameter) and the
     :class:`~drifter.identify.Identification`.
     """
     import warnings
 
-    from drifter.identify import identify
+    from drifter.identify import IdentificationWarning, identify
 
-    with warnings.catch_warnings(record=True):
-        warnings.simplefilter("always")
+    with warnings.catch_warnings():
+        # The result lists every warning; the caller decides what to show.
+        warnings.simplefilter("ignore", IdentificationWarning)
         result = identify(logs, DrifterParams())
     rows = []
     for name in ("k", "k_uF", "k_p", "k_pq", "dp0"):
         true, est = getattr(truth, name), getattr(result.params, name)
         lo, hi = result.ci.get(name, (float("nan"), float("nan")))
         rows.append({"param": name, "true": true, "identified": est, "rel_error": est / true - 1,
-                     "ci_low": lo, "ci_high": hi})
+                     "ci_low": lo, "ci_high": hi,
+                     "status": "refused" if name in result.unidentified else "estimated"})
     return rows, result

@@ -19,28 +19,29 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import least_squares, minimize_scalar
 
-from drifter.identify.identifiability import Z95, _corr, _covariance, _sym_ci
+from drifter.identify.identifiability import Z95, Determination, _corr, _sym_ci, determine
 from drifter.identify.modes import _full_rate, _Stretch, _stretches
 from drifter.logs import DrifterLog
-from drifter.physics import valve_rate
+from drifter.physics import valve_pressure, valve_rate
 
 __all__ = ["RateFit", "ValveFit", "fit_pump", "fit_valve"]
 
 
 @dataclass
 class RateFit:
-    """A fitted rate with its 95 % interval, residual RMS [unit], sample count and the
-    number of runs rejected as partial."""
+    """A fitted rate with its 95 % interval, residual RMS [unit], sample count, what the
+    logs determine of it and the number of runs rejected as partial."""
 
     value: float
     ci: tuple[float, float]
     rms: float
     n: int
+    determination: Determination
     rejected: int = 0  # runs left out as slower than the device rate (partial samples)
     rejected_samples: int = 0  # samples in those runs
 
@@ -68,8 +69,9 @@ def fit_pump(logs: Sequence[DrifterLog]) -> RateFit | None:
     s2 = float(resid @ resid) / dof
     half = Z95 * math.sqrt(s2 / sxx)
     k_p = -slope
+    found = determine(("k_p",), np.array([[k_p * k_p * sxx]]), s2)  # d resid / d ln k_p
     return RateFit(k_p, (k_p - half, k_p + half), math.sqrt(float(resid @ resid) / tcat.size),
-                   int(tcat.size), len(stretches) - len(used),
+                   int(tcat.size), found, len(stretches) - len(used),
                    sum(s.t.size for s in stretches) - int(tcat.size))
 
 
@@ -79,7 +81,8 @@ def fit_pump(logs: Sequence[DrifterLog]) -> RateFit | None:
 @dataclass
 class ValveFit:
     """Fitted valve ``k_pq`` [unit/s/sqrt(MPa)] and ``dp0`` [MPa] with 95 % intervals,
-    RMS residual of the interval rates [unit/s] and the number of samples used."""
+    RMS residual of the interval rates [unit/s], the number of samples used and what
+    the logs determine (``dp0_reason``: why ``dp0`` was kept from the base, if it was)."""
 
     k_pq: float
     dp0: float
@@ -89,6 +92,8 @@ class ValveFit:
     depth_span: float
     dp0_fitted: bool
     correlation: float
+    determination: Determination
+    dp0_reason: str = ""
     rejected: int = 0  # runs left out as slower than the valve rate (partial samples)
     rejected_samples: int = 0  # samples in those runs
 
@@ -139,15 +144,31 @@ def _valve_shape(stretches: list[_Stretch], k_dp: float, dp0: float) -> np.ndarr
 
 def _fit_valve_runs(used: list[_Stretch], k_dp: float, dp0_base: float,
                     min_span: float) -> ValveFit:
-    """Least squares on the interval rates: ``du/dt = k_pq (sqrt(k_dp d_k + dp0) +
-    sqrt(k_dp d_k+1 + dp0)) / 2`` (trapezoid over the interval's two depth samples)."""
+    """``k_pq`` and ``dp0`` if the runs span ``min_span`` m of depth and the fit determines
+    both (:func:`~drifter.identify.identifiability.determine`); else ``k_pq`` alone, the
+    offset held at ``dp0_base``."""
+    span = float(np.ptp(np.concatenate([s.d for s in used])))
+    if span < min_span:
+        return replace(_solve_valve(used, k_dp, dp0_base, False),
+                       dp0_reason=f"valve runs cover only {span:.3g} m of depth (< {min_span:g} m)")
+    both = _solve_valve(used, k_dp, dp0_base, True)
+    if both.determination.complete:
+        return both
+    why = "; ".join(f"{n}: {r}" for n, r in both.determination.refused.items())
+    return replace(_solve_valve(used, k_dp, dp0_base, False),
+                   dp0_reason=f"valve runs over {span:.3g} m of depth do not separate k_pq "
+                   f"from dp0 ({why})")
+
+
+def _solve_valve(used: list[_Stretch], k_dp: float, dp0_base: float, fit_dp0: bool) -> ValveFit:
+    """Least squares on the interval rates: ``du/dt = (f(d_k) + f(d_k+1)) / 2``
+    (:func:`drifter.physics.valve_rate`, trapezoid over the interval's two depth samples),
+    ``dp0`` fitted or held at ``dp0_base``."""
     rate = np.concatenate([np.diff(s.u) / np.diff(s.t) for s in used])
     d_a = np.concatenate([s.d[:-1] for s in used])
     d_b = np.concatenate([s.d[1:] for s in used])
     run = np.concatenate([np.full(s.t.size - 1, j) for j, s in enumerate(used)])
     depths = np.concatenate([s.d for s in used])
-    span = float(np.ptp(depths))
-    fit_dp0 = span >= min_span
     # The valve moved at every sample used, so k_dp d + dp0 > 0 there: dp0 > dp_low.
     dp_low = -k_dp * float(depths.min())
     rows = (rate, d_a, d_b, k_dp)
@@ -166,28 +187,35 @@ def _fit_valve_runs(used: list[_Stretch], k_dp: float, dp0_base: float,
     rho = float(e[1:][same_run] @ e[:-1][same_run]) / max(float(e @ e), 1e-300)
     if rho < -0.2:
         # Differences of a noisy flow sensor are anticorrelated (rho -> -0.5): the
-        # integrated form u = c_run + k_pq int sqrt(k_dp d + dp0) dt then has white
-        # residuals, ten times smaller errors and an honest interval.
+        # integrated form u = c_run + int f(d) dt then has white residuals, ten times
+        # smaller errors and an honest interval.
         sol = least_squares(_integrated_residual(used, k_dp, dp0_base, fit_dp0), sol.x,
                             bounds=(lower, np.inf), x_scale="jac")
-        cov = _covariance(sol.jac, sol.fun, depths.size - len(used))
+        s2 = float(sol.fun @ sol.fun) / max(1, depths.size - len(used) - sol.x.size)
     else:
         # Neighbouring rates share a depth sample, so depth noise correlates them:
-        # widen the white-noise covariance by the lag-1 factor 1 + 2 rho.
-        cov = _covariance(sol.jac, e, e.size) * max(1.0, 1.0 + 2.0 * rho)
+        # widen the white-noise variance by the lag-1 factor 1 + 2 rho.
+        s2 = float(e @ e) / max(1, e.size - sol.x.size) * max(1.0, 1.0 + 2.0 * rho)
     k_pq = float(sol.x[0])
     dp0 = float(sol.x[1]) if fit_dp0 else dp0_base
+    # Relative units: d/d ln k_pq, and dp0 in units of the largest pressure difference
+    # the valve ran at (dp0 itself may be near zero or negative).
+    scale = np.array([abs(k_pq), valve_pressure(float(depths.max()), k_dp, dp0)][:sol.x.size])
+    jac = sol.jac * scale
+    found = determine(("k_pq", "dp0")[:sol.x.size], jac.T @ jac, s2)
+    cov = found.cov * np.outer(scale, scale)
     ci = {"k_pq": _sym_ci(k_pq, cov[0, 0])}
     corr = math.nan
     if fit_dp0:
         ci["dp0"] = _sym_ci(dp0, cov[1, 1])
         corr = _corr(cov, 0, 1)
     rms = math.sqrt(float(np.mean(residual(sol.x) ** 2)))  # of the rates [unit/s]
-    return ValveFit(k_pq, dp0, ci, rms, int(depths.size), span, fit_dp0, corr)
+    return ValveFit(k_pq, dp0, ci, rms, int(depths.size), float(np.ptp(depths)), fit_dp0, corr,
+                    found)
 
 
 def _integrated_residual(used: list[_Stretch], k_dp: float, dp0_base: float, fit_dp0: bool):
-    """Residual of ``u(t) = c_run + k_pq int sqrt(k_dp d + dp0) dt`` over each stretch,
+    """Residual of ``u(t) = c_run + int f(d) dt`` over each stretch,
     with every run's offset ``c_run`` eliminated (centred per run: its least-squares
     value for any ``k_pq``, ``dp0``)."""
     def residual(z: np.ndarray) -> np.ndarray:

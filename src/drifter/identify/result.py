@@ -35,6 +35,14 @@ class Identification:
         Fitted depth of each log [m] (empty if the drag fit was skipped).
     correlation : dict[str, float]
         Correlation of paired estimates (``k,k_uF`` and ``k_pq,dp0``).
+    unidentified : dict[str, str]
+        Parameters the logs do not determine (kept from the base config), and why.
+    combinations : dict[str, tuple[float, tuple[float, float]]]
+        What the logs do determine of refused parameters: a combination such as
+        ``k_uF/k`` (terminal velocities), its estimate and 95 % interval.
+    conditioning : dict[str, float]
+        Condition number of each fit's information matrix ``J'J`` (``pump``, ``valve``,
+        ``drag``; relative units, nuisances eliminated; ``inf`` singular).
     """
 
     params: DrifterParams
@@ -45,6 +53,9 @@ class Identification:
     logs: list[DrifterLog] = field(repr=False, default_factory=list)
     simulated: list[np.ndarray] = field(repr=False, default_factory=list)
     correlation: dict[str, float] = field(default_factory=dict)
+    unidentified: dict[str, str] = field(default_factory=dict)
+    combinations: dict[str, tuple[float, tuple[float, float]]] = field(default_factory=dict)
+    conditioning: dict[str, float] = field(default_factory=dict)
 
     def summary(self, base: DrifterParams | None = None) -> str:
         """A plain-text table: estimate, 95 % interval, base value, method."""
@@ -60,6 +71,11 @@ class Identification:
             f"{k} {v:.4g}{units.get(k, ' m')}" for k, v in self.residuals.items()))
         for key, value in self.correlation.items():
             lines.append(f"correlation of estimates {key}: {value:+.4f}")
+        for key, (value, (lo, hi)) in self.combinations.items():
+            lines.append(f"determined combination {key}: {value:.5g}, 95% CI [{lo:.5g}, {hi:.5g}]")
+        if self.conditioning:
+            lines.append("condition number of the information: " + ", ".join(
+                f"{k} {v:.3g}" for k, v in self.conditioning.items()))
         lines.extend(f"warning: {w}" for w in self.warnings)
         return "\n".join(lines)
 
