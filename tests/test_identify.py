@@ -308,3 +308,26 @@ def test_model_misfit_is_reported() -> None:
     result, notes = _identify_quiet(logs)
     assert result.residuals["depth"] > 0.05
     assert any("does not describe these logs well" in n for n in notes)
+
+
+def test_cli_reads_other_column_names_and_reports_log_repairs(tmp_path: Path, capsys) -> None:
+    """A log with its own header names (and the actuator's sign reversed) is read with
+    --columns; the reader's repairs (a dropped row) are printed as notes."""
+    truth = _truth("all-10%")
+    logs = run_protocol(truth, noise=0.01, seed=19, levels=(90.0, 180.0))
+    paths = []
+    for log in logs:
+        path = write_log(dataclasses.replace(log, actuator=-log.actuator), tmp_path / f"{log.name}.csv")
+        lines = path.read_text().splitlines()
+        lines[0] = lines[0].replace("t,depth,actuator", "time_s,Depth [m],ballast_cc")
+        lines[5] = lines[5].split(",", 1)[0] + ",," + lines[5].split(",", 2)[2]  # empty depth
+        path.write_text("\n".join(lines) + "\n")
+        paths.append(path)
+    out = tmp_path / "id.toml"
+    assert main(["identify", *map(str, paths), "-o", str(out), "--no-plot", "--columns",
+                 "t=time_s", "depth=depth", "actuator=-ballast_cc"]) == 0
+    printed = capsys.readouterr().out
+    assert "note: flow: dropped 1 of" in printed and "(lines 6)" in printed
+    loaded = DrifterParams.from_toml(out)
+    for name in NAMES:
+        assert math.isclose(getattr(loaded, name), getattr(truth, name), rel_tol=0.01), name

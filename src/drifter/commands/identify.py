@@ -25,6 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="TOML of the true parameters (simulated logs): print the errors")
     p.add_argument("--min-valve-span", type=float, default=2.0,
                    help="depth range [m] of valve runs needed to fit dp0")
+    p.add_argument("--columns", nargs="+", default=[], metavar="NAME=HEADER",
+                   help="the logs' header name for t, depth, actuator, pump, valve or velocity; "
+                   "a leading '-' negates it, e.g. t=t_s depth=depth_m actuator=-ballast_cc")
     p.add_argument("--window", type=float, default=60.0,
                    help="drag fit window [s], each with its own initial state ('inf': one per log)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
@@ -33,14 +36,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from drifter.identify import IdentificationWarning, identify
-    from drifter.logs import read_log
+    from drifter.logs import LogWarning, read_log
     from drifter.params import DrifterParams
 
     base = load_params(args)
-    logs = [read_log(path) for path in args.logs]
+    columns = _columns(args.columns)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LogWarning)
+        logs = [read_log(path, columns=columns) for path in args.logs]
     for log in logs:
         note = f", {log.dropped_rows} NaN rows dropped" if log.dropped_rows else ""
         print(f"{log.name}: {len(log)} samples, {log.t[-1] - log.t[0]:.0f} s{note}")
+    for item in caught:
+        print(f"note: {item.message}")
     bars = BarReporter()
     try:
         with warnings.catch_warnings():
@@ -64,3 +72,14 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_plot:
         print(f"wrote {result.plot(args.output.with_suffix('.png'))}")
     return 0
+
+
+def _columns(items: list[str]) -> dict[str, str]:
+    """``["t=t_s", "actuator=-ballast"]`` -> ``{"t": "t_s", "actuator": "-ballast"}``."""
+    columns = {}
+    for item in items:
+        name, sep, header = item.partition("=")
+        if not (sep and name.strip() and header.strip()):
+            raise ValueError(f"--columns expects NAME=HEADER, got {item!r}")
+        columns[name.strip()] = header.strip()
+    return columns

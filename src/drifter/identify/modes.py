@@ -151,7 +151,7 @@ def split_at_gaps(log: DrifterLog) -> list[DrifterLog]:
     for j, (lo, hi) in enumerate(zip(np.r_[0, cuts], np.r_[cuts, len(log)], strict=True)):
         if hi - lo >= 5:
             pick = {c: (None if getattr(log, c) is None else getattr(log, c)[lo:hi])
-                    for c in ("pump", "valve", "velocity")}
+                    for c in ("pump", "valve", "velocity", "lines")}
             parts.append(DrifterLog(log.t[lo:hi], log.depth[lo:hi], log.actuator[lo:hi],
                                     name=f"{log.name}#{j + 1}", **pick))
     return parts
