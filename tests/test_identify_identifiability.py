@@ -12,12 +12,11 @@ import numpy as np
 import pytest
 
 from drifter.cli import main
-from drifter.experiments.protocol import run_protocol, run_schedule
+from drifter.experiments.protocol import run_hold, run_protocol
 from drifter.identify import IdentifiabilityError, IdentificationWarning, identify
 from drifter.identify.identifiability import MAX_CONDITION, Z95, determine
-from drifter.logs import DrifterLog, write_log
+from drifter.logs import DrifterLog
 from drifter.params import DrifterParams
-from drifter.plant import Plant
 
 BASE = DrifterParams()
 NAMES = ("k", "k_uF", "k_p", "k_pq", "dp0")
@@ -30,22 +29,9 @@ def _identify_quiet(logs, base=BASE):
     return result, [str(w.message) for w in caught if w.category is IdentificationWarning]
 
 
-def _hovering_log(seed: int, n: int = 300, depth: float = 10.0) -> DrifterLog:
-    """Neutral buoyancy (u = 0) at a constant depth, 1 cm depth noise: no excitation."""
-    rng = np.random.default_rng(seed)
-    return DrifterLog(np.arange(float(n)), depth + 0.01 * rng.standard_normal(n), np.zeros(n),
-                      name="hover")
-
-
-def _terminal_log(seed: int, depth0: float, u: float = 40.0, duration: float = 240.0,
-                  params: DrifterParams = BASE) -> DrifterLog:
-    """The actuator held at ``u`` and the drifter at its terminal velocity from the first
-    sample (no transient), on the exact plant, 1 cm depth noise."""
-    x0 = (depth0, params.terminal_velocity(u), u)
-    run = run_schedule(Plant(params), [(lambda t, x: u, lambda t, x: t >= duration)], x0=x0)
-    rng = np.random.default_rng(seed)
-    depth = run["depth"] + 0.01 * rng.standard_normal(run["t"].size)
-    return DrifterLog(run["t"], depth, run["actuator"], name=f"u40_seed{seed}")
+def _hovering_log(seed: int) -> DrifterLog:
+    """Neutral buoyancy (u = 0) at 10 m, 1 cm depth noise: no excitation at all."""
+    return run_hold(BASE, 0.0, depth=10.0, duration=300.0, seed=seed)
 
 
 def test_hovering_log_determines_nothing_and_says_so() -> None:
@@ -62,9 +48,9 @@ def test_hovering_log_determines_nothing_and_says_so() -> None:
 
 def test_cli_exits_1_with_the_reason_on_a_log_that_determines_nothing(tmp_path: Path,
                                                                         capsys) -> None:
-    path = write_log(_hovering_log(1), tmp_path / "hover.csv")
+    assert main(["experiment", "--out", str(tmp_path), "--hold", "0", "--hold-depth", "10"]) == 0
     out = tmp_path / "id.toml"
-    assert main(["identify", str(path), "-o", str(out), "--no-plot"]) == 1
+    assert main(["identify", str(tmp_path / "hold_u000.csv"), "-o", str(out), "--no-plot"]) == 1
     assert "determine no parameter" in capsys.readouterr().err
     assert not out.exists()
 
@@ -72,12 +58,15 @@ def test_cli_exits_1_with_the_reason_on_a_log_that_determines_nothing(tmp_path: 
 @pytest.mark.parametrize(("seed", "depth0"), [(0, 0.0), (1, 0.0), (2, 0.0), (3, 5.0), (4, 5.0)])
 def test_terminal_velocity_log_refuses_k_and_k_uF_and_reports_their_ratio(
         seed: int, depth0: float) -> None:
-    """u = 40 held at terminal velocity: only sqrt(k_uF u / k) is in the log. The fit
+    """u = 40 held at terminal velocity from the first sample (at the surface or at 5 m):
+    only sqrt(k_uF u / k) is in the log. The fit
     used to end anywhere along that valley (k from the grid's 7.5 to thousands) and
     could run the RK4 beyond its stability limit; now k and k_uF are refused and the
     ratio is reported with an interval that holds the truth."""
     truth = BASE.replace(k=0.8 * BASE.k, k_uF=1.25 * BASE.k_uF)
-    result, notes = _identify_quiet([_terminal_log(seed, depth0, params=truth)])
+    log = run_hold(truth, 40.0, depth=depth0, duration=240.0, seed=seed)
+    assert np.ptp(log.actuator) == 0.0 and not np.any(log.pump) and not np.any(log.valve)
+    result, notes = _identify_quiet([log])
     assert (result.params.k, result.params.k_uF) == (BASE.k, BASE.k_uF)
     assert {"k", "k_uF"} <= set(result.unidentified)
     assert "k" not in result.ci and "k_uF" not in result.ci  # no interval, zero-width or other

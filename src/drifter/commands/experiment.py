@@ -27,6 +27,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-flow", action="store_true", help="skip the flow test log")
     p.add_argument("--scale", nargs="+", default=[], metavar="NAME=FACTOR",
                    help="multiply parameters of the simulated drifter, e.g. k=1.2 dp0=0.7")
+    p.add_argument("--hold", type=float, default=None, metavar="U",
+                   help="instead of the protocol, one log of the actuator held at U from the "
+                   "drifter's terminal velocity (no transient): what identify refuses")
+    p.add_argument("--hold-depth", type=float, default=5.0, help="--hold: start depth [m]")
+    p.add_argument("--hold-time", type=float, default=300.0, help="--hold: duration [s]")
     p.add_argument("--identify", action="store_true",
                    help="identify the logs (paper values as base) and print true vs identified")
     p.set_defaults(func=run)
@@ -43,18 +48,22 @@ def _scaled(params: DrifterParams, items: Sequence[str]) -> DrifterParams:
 
 
 def run(args: argparse.Namespace) -> int:
-    from drifter.experiments.protocol import identification_check, run_protocol
+    from drifter.experiments.protocol import identification_check, run_hold, run_protocol
     from drifter.logs import write_log
     from drifter.report import markdown_table
 
     params = _scaled(load_params(args), args.scale)
-    bars = BarReporter()
-    try:
-        logs = run_protocol(params, noise=args.noise, seed=args.seed, levels=args.levels,
-                            max_depth=args.max_depth, flow_test=not args.no_flow,
-                            actuator_noise=args.actuator_noise, progress=bars)
-    finally:
-        bars.close()
+    if args.hold is not None:
+        logs = [run_hold(params, args.hold, depth=args.hold_depth, duration=args.hold_time,
+                         noise=args.noise, seed=args.seed)]
+    else:
+        bars = BarReporter()
+        try:
+            logs = run_protocol(params, noise=args.noise, seed=args.seed, levels=args.levels,
+                                max_depth=args.max_depth, flow_test=not args.no_flow,
+                                actuator_noise=args.actuator_noise, progress=bars)
+        finally:
+            bars.close()
     args.out.mkdir(parents=True, exist_ok=True)
     stale = sorted({p.name for p in args.out.glob("*.csv")} - {f"{lg.name}.csv" for lg in logs})
     if stale:

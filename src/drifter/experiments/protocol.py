@@ -23,6 +23,11 @@ Protocol (all at sample time ``dt``, open loop, the actuator target held per sam
     burst), then the ascent. Valve openings at well-separated depths separate ``k_pq``
     from the offset ``dp0``.
 
+``hold_uNNN`` (:func:`run_hold`, not part of the protocol)
+    The actuator held at one output from the drifter's terminal velocity for it, from
+    the first sample: a log without any transient, which determines only ``k_uF/k``
+    (or, at ``u = 0``, nothing at all); it shows what identification refuses.
+
 Deviation: the paper does not give its levels, depths or durations; these defaults
 are ours (levels 40..200 of the +-460 range, dives to 20 m). Measurement noise is
 Gaussian, white, on depth (``noise`` [m]) and optionally on the actuator
@@ -41,7 +46,7 @@ from drifter.params import DrifterParams
 from drifter.plant import Plant
 from drifter.progress import Progress, report
 
-__all__ = ["identification_check", "run_protocol", "run_schedule"]
+__all__ = ["identification_check", "run_hold", "run_protocol", "run_schedule"]
 
 # A phase: target u_c given (t since phase start [s], state x), and "phase done" test.
 Phase = tuple[Callable[[float, np.ndarray], float], Callable[[float, np.ndarray], bool]]
@@ -203,6 +208,40 @@ def run_protocol(
         logs.append(log)
         report(progress, "protocol logs", len(logs), len(plan))
     return logs
+
+
+def run_hold(
+    params: DrifterParams | None = None,
+    u: float = 40.0,
+    depth: float = 5.0,
+    duration: float = 300.0,
+    noise: float = 0.01,
+    seed: int = 0,
+    dt: float = 1.0,
+) -> DrifterLog:
+    """A log of the actuator held at ``u`` [unit] from the first sample, the drifter at its
+    terminal velocity for ``u`` from ``depth`` [m] on (no transient), ``duration`` [s].
+
+    Depth noise ``noise`` [m] (seed ``seed``), sample time ``dt`` [s]; named
+    ``hold_uNNN``; the pump/valve columns are the plant's truth.
+    """
+    p = params if params is not None else DrifterParams()
+    if not (p.u_min <= u <= p.u_max) or depth < 0 or duration <= 0 or noise < 0:
+        raise ValueError(f"run_hold needs u in [{p.u_min}, {p.u_max}], depth >= 0, duration > 0 "
+                         f"and noise >= 0; got u={u}, depth={depth}, duration={duration}, "
+                         f"noise={noise}")
+    x0 = (depth, p.terminal_velocity(u), u)
+    series = run_schedule(Plant(p), [(_hold(u), lambda t, x: t >= duration)], dt=dt, x0=x0)
+    rng = np.random.default_rng(seed)
+    return DrifterLog(
+        t=series["t"],
+        depth=series["depth"] + noise * rng.standard_normal(series["t"].size),
+        actuator=series["actuator"],
+        pump=series["pump"],
+        valve=series["valve"],
+        name=f"hold_u{int(round(u)):03d}",
+        meta={"params": p.to_dict(), "noise": noise, "seed": seed},
+    )
 
 
 def identification_check(logs: Sequence[DrifterLog], truth: DrifterParams) -> tuple[list[dict], object]:
