@@ -29,7 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="multiply parameters of the simulated drifter, e.g. k=1.2 dp0=0.7")
     p.add_argument("--hold", type=float, default=None, metavar="U",
                    help="instead of the protocol, one log of the actuator held at U from the "
-                   "drifter's terminal velocity (no transient): what identify refuses")
+                   "drifter's terminal velocity (no transient): what identify refuses "
+                   "(none given: the protocol)")
     p.add_argument("--hold-depth", type=float, default=5.0, help="--hold: start depth [m]")
     p.add_argument("--hold-time", type=float, default=300.0, help="--hold: duration [s]")
     p.add_argument("--identify", action="store_true",
