@@ -16,6 +16,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("name", nargs="?", help="a scenario name (see --list) or a scenario TOML file")
     p.add_argument("--list", action="store_true", help="name every known scenario and its mission")
     p.add_argument("--controller", default="rate-mpc", help=f"one of: {', '.join(controller_names())}")
+    p.add_argument("--pilot", default="default", choices=("default", "moving-water"),
+                   help="the pilot's configuration (drifter.experiments.scenarios.PILOTS)")
     p.add_argument("--estimator", default="ekf", help="the pilot's estimator")
     p.add_argument("--seed", type=int, default=None, help="sensor noise seed (none given: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -34,13 +36,20 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.name:
         raise ValueError("name a scenario (drifter scenario --list shows them)")
-    from drifter.experiments.scenarios import REFERENCES, ScenarioRun, hold_mask, hold_metrics, simulate_run
+    from drifter.experiments.scenarios import (
+        PILOTS,
+        REFERENCES,
+        ScenarioRun,
+        hold_mask,
+        hold_metrics,
+        simulate_run,
+    )
     from drifter.io import write_json
     from drifter.report import format_value, save_scenario_plot
 
     options = parse_options([f"{args.controller}.{item}" for item in args.set]).get(args.controller, {})
     run = ScenarioRun(args.name, args.controller, load_params(args), args.seed,
-                      {"estimator": args.estimator, **options})
+                      {**PILOTS[args.pilot], "estimator": args.estimator, **options})
     bars = BarReporter()
     try:
         result, scenario = simulate_run(run, progress=bars)
@@ -48,12 +57,12 @@ def run(args: argparse.Namespace) -> int:
         bars.close()
     mask = hold_mask(result, scenario)
     metrics = hold_metrics(result, mask, scenario.truth(run.params))
-    stem = args.out / f"{scenario.name}_{args.controller}"
+    stem = args.out / f"{scenario.name}_{args.controller}_{args.pilot}"
     files = result.save(stem)
     files.append(write_json(stem.with_name(stem.name + "_metrics.json"),
                             {"scenario": scenario.to_dict(), "controller": args.controller, **metrics}))
     files.append(save_scenario_plot(result, mask, metrics, stem.with_name(stem.name + ".png"),
-                                    f"{scenario.name}: {args.controller}", REFERENCES))
+                                    f"{scenario.name}: {args.controller}, {args.pilot} pilot", REFERENCES))
     print(f"{scenario.name}: {scenario.description}")
     for key, value in metrics.items():
         goal = scenario.goal.get(key)

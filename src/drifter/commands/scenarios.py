@@ -9,8 +9,8 @@ from pathlib import Path
 from drifter.commands.common import add_command, load_params
 from drifter.commands.reporter import BarReporter
 
-COLUMNS = ["scenario", "controller", "p95_m", "rmse_m", "max_abs_m", "starts_per_h", "energy_j_per_h",
-           "surfaced", "goal_met"]
+COLUMNS = ["scenario", "controller", "pilot", "p95_m", "rmse_m", "max_abs_m", "starts_per_h",
+           "energy_j_per_h", "surfaced", "goal_met"]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

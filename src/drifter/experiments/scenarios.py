@@ -10,6 +10,12 @@ over the samples at least ``settle`` s into their mission segment:
 - ``starts_per_h`` and ``energy_j_per_h`` over those samples (:mod:`drifter.energy`);
 - ``surfaced``: the drifter was at the surface during them.
 
+Pilots (:data:`PILOTS`): ``"default"`` is :func:`drifter.make_pilot`'s defaults (an EKF
+for still water, the relay hold); ``"moving-water"`` carries the water's velocity in the
+EKF as an Ornstein-Uhlenbeck state (:class:`~drifter.estimators.ekf.EKFOptions` ``water =
+"ou"``), so the neutral point it reports carries the water's push, and issues no move
+smaller than 1 unit (``deadband``): one start per unit of push followed.
+
 Reference lines (field platforms, for the tables and plots): UW-APL's muFloat holds about
 +-0.2 m in calm and +-0.5 m in energetic water; ArduSub's depth-hold test demands +-0.3 m
 under a 10 N push.
@@ -25,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from drifter.energy import actuator_energy
+from drifter.estimators import make_estimator
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
 from drifter.pilot import make_pilot
@@ -33,11 +40,16 @@ from drifter.result import Result
 from drifter.scenario import Scenario, load_scenario
 from drifter.simulate import simulate
 
-__all__ = ["REFERENCES", "ScenarioRun", "best_per_scenario", "hold_mask", "hold_metrics", "run_scenario",
-           "scenario_table", "simulate_run", "tradeoff"]
+__all__ = ["PILOTS", "REFERENCES", "ScenarioRun", "best_per_scenario", "hold_mask", "hold_metrics",
+           "run_scenario", "scenario_table", "simulate_run", "tradeoff"]
 
 # Half-widths [m] of the depth bands field platforms hold (see the module docstring).
 REFERENCES = {"muFloat calm": 0.2, "ArduSub test": 0.3, "muFloat energetic": 0.5}
+# Pilot configurations (see the module docstring): make_pilot options, and the EKF's.
+PILOTS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "moving-water": {"estimator_options": {"water": "ou"}, "deadband": 1.0},
+}
 
 
 @dataclass(frozen=True)
@@ -54,16 +66,30 @@ class ScenarioRun:
         The user's drifter (the pilot's knowledge).
     seed : int or None
         Seed of the sensors (None: the scenario's).
-    pilot : dict
-        Options of :func:`drifter.make_pilot` beyond the controller (``estimator``,
-        ``hold``, controller options).
+    pilot : str or dict
+        A name in :data:`PILOTS`, or options of :func:`drifter.make_pilot` beyond the
+        controller (``estimator``, ``hold``, ``follow``, ``deadband``, controller options)
+        and ``estimator_options`` (the estimator's).
     """
 
     scenario: str
     controller: str = "rate-mpc"
     params: DrifterParams = field(default_factory=DrifterParams)
     seed: int | None = None
-    pilot: dict = field(default_factory=dict)
+    pilot: str | dict = "default"
+
+    @property
+    def pilot_options(self) -> dict[str, Any]:
+        """The options of :func:`drifter.make_pilot`, the estimator made with its options."""
+        options = dict(PILOTS[self.pilot] if isinstance(self.pilot, str) else self.pilot)
+        estimator = options.pop("estimator", "ekf")
+        extra = options.pop("estimator_options", {})
+        options["estimator"] = make_estimator(estimator, self.params, **extra) if extra else estimator
+        return options
+
+    @property
+    def pilot_name(self) -> str:
+        return self.pilot if isinstance(self.pilot, str) else "custom"
 
 
 def hold_mask(result: Result, scenario: Scenario) -> np.ndarray:
@@ -99,7 +125,7 @@ def simulate_run(run: ScenarioRun, progress: Progress | None = None) -> tuple[Re
     scenario = load_scenario(run.scenario)
     truth = scenario.truth(run.params)
     sensors = scenario.sensors if run.seed is None else scenario.sensors.with_seed(run.seed)
-    pilot = make_pilot(run.controller, run.params, **run.pilot)
+    pilot = make_pilot(run.controller, run.params, **run.pilot_options)
     setpoint = scenario.mission.setpoint(scenario.sea, 0.0, truth)
     x0 = [0.0, 0.0, truth.neutral_point(0.0)]
     result = simulate(pilot, setpoint, scenario.duration, params=truth, x0=x0, sensors=sensors,
@@ -110,7 +136,7 @@ def simulate_run(run: ScenarioRun, progress: Progress | None = None) -> tuple[Re
 def run_scenario(run: ScenarioRun) -> dict[str, Any]:
     """One row: the run's configuration and its hold metrics (and goals, where the scenario sets them)."""
     result, scenario = simulate_run(run)
-    row: dict[str, Any] = {"scenario": scenario.name, "controller": run.controller}
+    row: dict[str, Any] = {"scenario": scenario.name, "controller": run.controller, "pilot": run.pilot_name}
     row.update(hold_metrics(result, hold_mask(result, scenario), scenario.truth(run.params)))
     for key, bound in scenario.goal.items():
         row[f"goal_{key}"] = bound
@@ -122,32 +148,33 @@ def run_scenario(run: ScenarioRun) -> dict[str, Any]:
 
 def scenario_table(scenarios: Sequence[str], controllers: Sequence[str],
                    params: DrifterParams | None = None, seed: int | None = None,
+                   pilots: Sequence[str] = tuple(PILOTS),
                    progress: Progress | None = None) -> list[dict[str, Any]]:
-    """Every controller in every scenario (rows in scenario order, controllers within)."""
+    """Every controller through every pilot in every scenario (rows in scenario order)."""
     params = params or DrifterParams()
-    runs = [ScenarioRun(s, c, params, seed) for s in scenarios for c in controllers]
+    runs = [ScenarioRun(s, c, params, seed, pilot) for s in scenarios for pilot in pilots
+            for c in controllers]
     return map_jobs(run_scenario, runs, progress=progress, task="scenarios")
 
 
 def best_per_scenario(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
-    """The controller with the smallest p95 in each scenario (surfacing disqualifies)."""
+    """The controller and pilot with the smallest p95 in each scenario (surfacing disqualifies)."""
     best: dict[str, tuple[float, str]] = {}
     for row in rows:
         score = math.inf if row["surfaced"] else row["p95_m"]
         if row["scenario"] not in best or score < best[row["scenario"]][0]:
-            best[row["scenario"]] = (score, row["controller"])
-    return {name: controller for name, (_, controller) in best.items()}
+            best[row["scenario"]] = (score, f"{row['controller']} ({row['pilot']} pilot)")
+    return {name: label for name, (_, label) in best.items()}
 
 
 def tradeoff(scenarios: Sequence[str] = ("internal-waves", "turbulence"), controller: str = "rate-mpc",
-             bands: Sequence[float] = (0.003, 0.01, 0.03, 0.1), params: DrifterParams | None = None,
+             deadbands: Sequence[float] = (0.0, 0.5, 1.0, 2.0, 4.0), params: DrifterParams | None = None,
              progress: Progress | None = None) -> list[dict[str, Any]]:
-    """p95 error against starts per hour over the pilot's hold band, in each of ``scenarios``."""
+    """p95 error against starts per hour over the moving-water pilot's ``deadband`` [unit]."""
     params = params or DrifterParams()
-    runs = [ScenarioRun(s, controller, params, pilot={"hold": {"band": band}})
-            for s in scenarios for band in bands]
+    runs = [ScenarioRun(s, controller, params, pilot={**PILOTS["moving-water"], "deadband": band})
+            for s in scenarios for band in deadbands]
     rows = map_jobs(run_scenario, runs, progress=progress, task="trade-off")
-    for run, row in zip(runs, rows, strict=True):
-        row["band_mm"] = 1e3 * run.pilot["hold"]["band"]
-    keys = ("scenario", "controller", "band_mm", "p95_m", "starts_per_h", "energy_j_per_h")
-    return [{k: row[k] for k in keys} for row in rows]
+    keys = ("scenario", "controller", "p95_m", "starts_per_h", "energy_j_per_h")
+    return [{"deadband_unit": run.pilot["deadband"], **{k: row[k] for k in keys}}
+            for run, row in zip(runs, rows, strict=True)]
