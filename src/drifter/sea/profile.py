@@ -5,7 +5,7 @@ salinity [PSS-78] by depth [m]. Its density comes from TEOS-10 through the ``gsw
 package: absolute salinity ``SA = gsw.SA_from_SP(SP, p, lon, lat)``, conservative
 temperature ``CT = gsw.CT_from_t(SA, t, p)``, in-situ density ``gsw.rho(SA, CT, p)``
 with the sea pressure ``p = gsw.p_from_z(-z, lat)`` [dbar]. The in-situ density grows
-with depth through the water's compressibility (about 0.045 kg/m^3 per m) as well as
+with depth through the water's compressibility (about 0.0045 kg/m^3 per m) as well as
 through the stratification, so a rigid drifter gains buoyancy with depth.
 
 :class:`Density` tabulates it once on a fine grid and evaluates it on plain floats, and
