@@ -25,7 +25,7 @@ class ParameterError(ValueError):
 
 # Keys that must be strictly positive, and keys that may be zero, for the model to be physical.
 _POSITIVE = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "max_depth", "hull_volume")
-_NON_NEGATIVE = ("air_volume", "hull_compressibility", "pump_min_on", "valve_min_on")
+_NON_NEGATIVE = ("air_volume", "hull_compressibility", "pump_min_on", "valve_min_on", "drop_weight")
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,12 @@ class DrifterParams:
         Shortest run [s] of a started pump / valve (a gear pump spins up, a solenoid
         opens): a started device overshoots a target closer than that. About 0.2 and
         0.05 s on typical hardware (assumptions: set them from your own drifter).
+    drop_weight : float
+        Pull in water [N] of a weight the drifter can release in an emergency (an Argo
+        float's drop weight). It is part of the ballast: ``neutral_offset`` is the neutral
+        point with the weight fitted, and releasing it is a step of ``drop_weight`` N
+        upward in the net force (``docs/hardware.md``). Default 0: none fitted (the
+        paper's drifter).
     """
 
     m: float = 20.0
@@ -97,6 +103,7 @@ class DrifterParams:
     hull_compressibility: float = 0.0
     pump_min_on: float = 0.0
     valve_min_on: float = 0.0
+    drop_weight: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

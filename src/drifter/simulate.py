@@ -22,6 +22,7 @@ import numpy as np
 from drifter._version import __version__
 from drifter.controllers.base import ControllerLike
 from drifter.estimators import make_estimator
+from drifter.faults import Fault, attach
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, PilotLike
 from drifter.plant import Plant, make_plant
@@ -171,6 +172,7 @@ def simulate(
     plant: Plant | str | None = None,
     progress: Progress | None = None,
     sensors: Sensors | None = None,
+    faults: Sequence[Fault] | None = None,
 ) -> Result:
     """Run the closed loop for ``duration`` s from ``x0`` under a zero-order hold.
 
@@ -202,14 +204,19 @@ def simulate(
         finite-difference velocity, the ``"raw"`` estimator). The Result then holds the
         readings (``depth_reading``, ``actuator_reading``) and the estimates
         (``est_depth``, ``est_velocity``, ``est_actuator``, ``est_neutral``) beside the truth.
+    faults : sequence of Fault, optional
+        Faults of the plant and the sensors, each from its onset (:mod:`drifter.faults`;
+        plant faults need the exact plant). A pilot whose ``release`` attribute turns true
+        drops the drifter's weight (``params.drop_weight``) from that sample on.
     """
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"sample time dt must be a positive finite number, got {dt!r}")
     if not (math.isfinite(duration) and duration >= dt):
         raise ValueError(f"duration must be finite and >= dt ({dt} s), got {duration!r}")
-    on_board = _on_board(controller, sensors, dt)
     if plant is None or isinstance(plant, str):
         plant = make_plant(plant or "exact", params if params is not None else DrifterParams())
+    plant, sensors = attach(plant, sensors, faults, controller)
+    on_board = _on_board(controller, sensors, dt)
     truth = plant.params
     x = check_start(x0, truth)
     reference = as_setpoint(setpoint, truth)
@@ -249,7 +256,10 @@ def simulate(
         if k % every == 0:
             report(progress, "simulate", k, n)
     report(progress, "simulate", n, n)
-    return Result(out, _meta(on_board, plant, dt, n, x0, failures))
+    meta = _meta(on_board, plant, dt, n, x0, failures)
+    if faults:
+        meta["faults"] = [fault.settings() for fault in faults]
+    return Result(out, meta)
 
 
 def _meta(on_board: _TrueState | _Sensed, plant: Plant, dt: float, n: int, x0: Sequence[float] | None,

@@ -49,23 +49,33 @@ class Plant:
     rtol, atol : float
         Error tolerances of the Dormand-Prince 5(4) integrator (mixed absolute/relative
         per component, in the state's units).
+    load : float
+        A constant extra downward force [N] beyond the params' (the faults of
+        :mod:`drifter.faults`: buoyancy lost to an oil leak, positive; a released drop
+        weight, ``-params.drop_weight``). It shifts the neutral point by ``load / k_uF``
+        units, so the closed forms still apply; the neutral point may then lie beyond the
+        end stops (a drifter that floats or sinks whatever its bladder does).
     """
 
     name = "exact"
 
     def __init__(
-        self, params: DrifterParams | None = None, rtol: float = 1e-10, atol: float = 1e-10
+        self, params: DrifterParams | None = None, rtol: float = 1e-10, atol: float = 1e-10,
+        load: float = 0.0,
     ) -> None:
         self.params = p = params if params is not None else DrifterParams()
         if not (math.isfinite(rtol) and math.isfinite(atol) and rtol > 0 and atol > 0):
             raise ValueError(f"rtol and atol must be positive finite numbers, got {rtol!r}, {atol!r}")
         self.rtol = float(rtol)
         self.atol = float(atol)
+        self.load = float(load)
+        if not math.isfinite(self.load):
+            raise ValueError(f"load must be a finite force [N], got {load!r}")
         self._mech = Mechanics(p)
         self._g = p.k_uF / p.m
-        # The actuator in the force's coordinate w = u - neutral_offset (k_uF w: net force
+        # The actuator in the force's coordinate w = u - neutral_offset + load / k_uF (k_uF w: net force
         # at the surface); the depth-dependent rest of the force as an acceleration.
-        self._off = p.neutral_offset
+        self._off = p.neutral_offset - self.load / p.k_uF
         self._extra = (lambda d: p.depth_force(d) / p.m) if p.depth_dependent else None
         self._min_on = {PUMP: p.pump_min_on, VALVE: p.valve_min_on}
         self._valve = (p.k_pq, p.k_dp, p.dp0)
