@@ -59,10 +59,10 @@ from drifter.params import DrifterParams
 from drifter.physics import actuator_move
 from drifter.pilot import PilotLike
 
-__all__ = ["Event", "Supervisor", "SupervisorLimits", "make_supervisor"]
+__all__ = ["MODES", "Event", "Supervisor", "SupervisorLimits", "make_supervisor"]
 
 PILOT, HOLD, ASCEND, RELEASE = "pilot", "hold", "ascend", "release"
-_SEVERITY = {PILOT: 0, HOLD: 1, ASCEND: 2, RELEASE: 3}
+MODES = (PILOT, HOLD, ASCEND, RELEASE)  # in order of severity
 
 
 @dataclass(frozen=True)
@@ -356,7 +356,7 @@ class Supervisor:
 
     def _act(self, t: float, rule: str, action: str, reason: str) -> None:
         """Escalate to ``action`` (never step down); log it if it changes the mode."""
-        if _SEVERITY[action] <= _SEVERITY[self.mode]:
+        if MODES.index(action) <= MODES.index(self.mode):
             return
         if action == RELEASE and self.params.drop_weight <= 0.0:
             if self.mode == ASCEND:
