@@ -59,7 +59,7 @@ from drifter.params import DrifterParams
 from drifter.physics import actuator_move
 from drifter.pilot import PilotLike
 
-__all__ = ["MODES", "Event", "Supervisor", "SupervisorLimits", "make_supervisor"]
+__all__ = ["MODES", "Event", "Supervisor", "SupervisorLimits", "envelope", "make_supervisor"]
 
 PILOT, HOLD, ASCEND, RELEASE = "pilot", "hold", "ascend", "release"
 MODES = (PILOT, HOLD, ASCEND, RELEASE)  # in order of severity
@@ -160,15 +160,11 @@ class Supervisor:
         self.name = f"{pilot.name}+supervisor"
         self.dt = pilot.dt
         self.estimator = pilot.estimator
-        self.depth_limit = (limits.depth_limit if limits.depth_limit is not None
-                            else 0.95 * params.max_depth)
+        self.depth_limit = envelope(params, limits)
         # The fastest the drifter can move [m/s]: terminal speed under the whole actuator range
         # and the drop weight (a bound, whatever the neutral point).
         force = params.k_uF * (params.u_max - params.u_min) + params.drop_weight
         self._v_max = math.sqrt(force / params.k)
-        if not self.depth_limit <= params.max_depth:
-            raise ValueError(f"depth_limit {self.depth_limit:g} m is beyond the rated depth "
-                             f"{params.max_depth:g} m")
         self.reset()
 
     @property
@@ -377,6 +373,14 @@ class Supervisor:
         if self.mode == HOLD:
             return self._sent if self._sent is not None else u_pilot
         return self.params.u_min
+
+
+def envelope(params: DrifterParams, limits: SupervisorLimits) -> float:
+    """The envelope's depth [m]: ``limits.depth_limit``, by default 95 % of the rated depth."""
+    limit = limits.depth_limit if limits.depth_limit is not None else 0.95 * params.max_depth
+    if not limit <= params.max_depth:
+        raise ValueError(f"depth_limit {limit:g} m is beyond the rated depth {params.max_depth:g} m")
+    return limit
 
 
 def make_supervisor(pilot: PilotLike, params: DrifterParams | None = None, **limits: Any) -> Supervisor:

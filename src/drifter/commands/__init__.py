@@ -17,4 +17,7 @@ COMMANDS = (
     "figures_model",
     "experiment",
     "identify",
+    "run",
+    "sim_server",
+    "fault_table",
 )

@@ -1,0 +1,63 @@
+"""``drifter sim-server``: the simulated drifter (exact plant, sensor models, faults) on a TCP port."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from drifter.commands.common import add_command, load_params
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from drifter.faults import fault_names
+
+    p = add_command(subparsers, "sim-server", "serve the simulated drifter over the line protocol",
+                    description="Serve the exact plant with the sensor models over the line protocol "
+                                "(docs/protocol.md), one client at a time; `drifter run` drives it.")
+    p.add_argument("--port", type=int, required=True, help="TCP port (0: a free one, printed)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind")
+    p.add_argument("--fast", action="store_true",
+                   help="as fast as the runtime answers (the clock stands still without a client); "
+                        "without it, in real time")
+    p.add_argument("--fault", action="append", default=[], choices=fault_names(), metavar="NAME",
+                   help=f"a fault from --fault-onset on (repeatable): {', '.join(fault_names())}")
+    p.add_argument("--fault-onset", type=float, default=60.0, help="onset of the faults [s]")
+    p.add_argument("--duration", type=float, default=86400.0, help="the drifter's run [s of its clock]")
+    p.add_argument("--dt", type=float, default=1.0, help="sample time [s]")
+    p.add_argument("--sensors", choices=("default", "ideal"), default="default",
+                   help="default: 1 cm depth noise, 2 mm resolution, 0.5 unit flow noise; ideal: the truth")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensors' noise")
+    p.add_argument("--reply-timeout", type=float, default=None,
+                   help="longest wait for a command [s] (none given: 10 s with --fast, else dt/2)")
+    p.add_argument("--link-timeout", type=float, default=10.0,
+                   help="drifter time [s] without a valid command before it ascends on its own")
+    p.add_argument("--idle-exit", type=float, default=None,
+                   help="stop after this long [s] without a client (none given: never)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="save the run (truth, readings, commands) as OUT.csv and OUT.toml "
+                        "(none given: not saved)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from drifter.faults import make_fault
+    from drifter.runtime import ServerOptions, ServerStopped, SimServer
+    from drifter.sensors import Sensors
+
+    params = load_params(args)
+    sensors = Sensors.default(args.seed) if args.sensors == "default" else Sensors(seed=args.seed)
+    faults = [make_fault(name, onset=args.fault_onset) for name in args.fault]
+    options = ServerOptions(host=args.host, port=args.port, fast=args.fast, reply_timeout=args.reply_timeout,
+                            link_timeout=args.link_timeout, idle_exit=args.idle_exit)
+    server = SimServer(params, args.duration, sensors, faults, args.dt, options=options)
+    print(f"listening on {args.host}:{server.port} ({'fast' if args.fast else 'real time'}, "
+          f"dt {args.dt:g} s, faults: {', '.join(args.fault) or 'none'})", flush=True)
+    try:
+        result = server.run()
+    except ServerStopped as exc:
+        print(f"stopped: {exc}; counts {server.counts.to_dict()}")
+        return 0
+    print(f"run over at t = {result.t[-1]:g} s; counts {server.counts.to_dict()}")
+    if args.out is not None:
+        print("wrote " + ", ".join(str(f) for f in result.save(args.out)))
+    return 0
