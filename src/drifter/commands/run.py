@@ -21,8 +21,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="tcp://HOST:PORT or serial:///dev/ttyUSB0?baud=115200")
     p.add_argument("--controller", default="rate-mpc", help=f"one of: {', '.join(controller_names())}")
     goal = p.add_mutually_exclusive_group(required=True)
-    goal.add_argument("--setpoint", type=float, help="depth setpoint [m] (or --mission)")
-    goal.add_argument("--mission", type=Path, help="mission TOML with a [mission] table (or --setpoint)")
+    goal.add_argument("--setpoint", type=float, help="depth setpoint [m] (none given: --mission)")
+    goal.add_argument("--mission", type=Path,
+                      help="mission TOML with a [mission] table (none given: --setpoint)")
     p.add_argument("--duration", type=float, required=True, help="mission time [s] of the drifter's clock")
     p.add_argument("--log", type=Path, required=True, metavar="LOG.csv",
                    help="the log (its record beside it as LOG.toml)")
