@@ -36,11 +36,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from drifter.controllers import controller_names
+    from drifter.estimators import estimator_names
     from drifter.pilot import make_pilot
     from drifter.runtime import Runtime, parse_url
     from drifter.runtime.mission import read_mission
     from drifter.supervisor import SupervisorLimits, envelope, make_supervisor
 
+    for kind, name, known in (("controller", args.controller, controller_names()),
+                              ("estimator", args.estimator, estimator_names())):
+        if name not in known:
+            raise ValueError(f"unknown {kind} {name!r}; known: {', '.join(known)}")
     params = load_params(args)
     target = parse_url(args.connect)
     controller = parse_options([f"{args.controller}.{item}" for item in args.set]).get(args.controller, {})

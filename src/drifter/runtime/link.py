@@ -100,7 +100,8 @@ class SerialLink:
         from serial import SerialException
 
         try:
-            self.port.timeout = max(timeout, 0.0)
+            if self.port.timeout != max(timeout, 0.0):  # setting it reconfigures the port
+                self.port.timeout = max(timeout, 0.0)
             return self.port.read(max(1, self.port.in_waiting))
         except (SerialException, OSError) as exc:
             raise LinkClosed(str(exc)) from None
