@@ -170,7 +170,9 @@ class Runtime:
         try:
             self._link = open_link(self.target, self.options.connect_timeout)
         except OSError as exc:
-            self._event("connect failed", str(exc))
+            events = self.summary.link_events
+            if not events or events[-1]["event"] != "connect failed":  # one event an outage
+                self._event("connect failed", str(exc))
             time.sleep(self.options.reconnect_delay)
             return
         self.summary.counts.connects += 1
@@ -250,6 +252,8 @@ class Runtime:
     # -- link and watch ---------------------------------------------------------------------
 
     def _send(self, data: bytes) -> None:
+        if self._link is None:
+            return  # lost while this batch of lines was read
         try:
             self._link.write(data)
         except LinkClosed as exc:
