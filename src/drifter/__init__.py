@@ -13,6 +13,7 @@ from drifter.pilot import make_pilot
 from drifter.plant import Plant, make_plant
 from drifter.result import Result
 from drifter.simulate import simulate
+from drifter.supervisor import make_supervisor
 
 __all__ = [
     "ControllerLike",
@@ -26,5 +27,6 @@ __all__ = [
     "make_estimator",
     "make_pilot",
     "make_plant",
+    "make_supervisor",
     "simulate",
 ]
