@@ -22,6 +22,7 @@ import numpy as np
 from drifter._version import __version__
 from drifter.controllers.base import ControllerLike
 from drifter.estimators import make_estimator
+from drifter.faults import Fault, attach
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, PilotLike
 from drifter.plant import Plant, make_plant
@@ -176,6 +177,7 @@ def simulate(
     progress: Progress | None = None,
     sensors: Sensors | None = None,
     sea: Sea | None = None,
+    faults: Sequence[Fault] | None = None,
 ) -> Result:
     """Run the closed loop for ``duration`` s from ``x0`` under a zero-order hold.
 
@@ -212,17 +214,22 @@ def simulate(
         stratification); default still water of uniform density. The plant must be the
         exact one (a name, or a :class:`~drifter.plant.Plant` built with this sea). The
         Result then also holds :data:`SEA_COLUMNS`.
+    faults : sequence of Fault, optional
+        Faults of the plant and the sensors, each from its onset (:mod:`drifter.faults`;
+        plant faults need the exact plant). A pilot whose ``release`` attribute turns true
+        drops the drifter's weight (``params.drop_weight``) from that sample on.
     """
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"sample time dt must be a positive finite number, got {dt!r}")
     if not (math.isfinite(duration) and duration >= dt):
         raise ValueError(f"duration must be finite and >= dt ({dt} s), got {duration!r}")
-    on_board = _on_board(controller, sensors, dt)
     if plant is None or isinstance(plant, str):
         plant = make_plant(plant or "exact", params if params is not None else DrifterParams(), sea=sea)
     elif sea is not None and not sea.still and getattr(plant, "sea", None) is not sea:
         raise ValueError("a plant object given with a sea must be built with that sea "
                          "(Plant(params, sea=sea)); or give the plant by name")
+    plant, sensors = attach(plant, sensors, faults, controller)
+    on_board = _on_board(controller, sensors, dt)
     moving = getattr(plant, "sea", None)
     truth = plant.params
     x = check_start(x0, truth)
@@ -269,7 +276,10 @@ def simulate(
         if k % every == 0:
             report(progress, "simulate", k, n)
     report(progress, "simulate", n, n)
-    return Result(out, _meta(on_board, plant, dt, n, x0, failures))
+    meta = _meta(on_board, plant, dt, n, x0, failures)
+    if faults:
+        meta["faults"] = [fault.settings() for fault in faults]
+    return Result(out, meta)
 
 
 def _meta(on_board: _TrueState | _Sensed, plant: Plant, dt: float, n: int, x0: Sequence[float] | None,

@@ -19,4 +19,7 @@ COMMANDS = (
     "figures_model",
     "experiment",
     "identify",
+    "run",
+    "sim_server",
+    "fault_table",
 )
