@@ -1,21 +1,25 @@
-"""Independent jobs on worker processes, in input order, ended cleanly on interruption.
+"""Independent jobs on worker processes, ended cleanly on interruption.
 
-The one process pool every study uses. Workers ignore SIGINT, so a Ctrl-C reaches the
-parent alone, which then terminates them; a terminated worker ends at once (SIGTERM's
-default action): no worker outlives an interrupted command and none prints a traceback.
+The one process pool every study uses: :func:`map_jobs` returns the results in input
+order, :func:`imap_jobs` yields them as they finish (a campaign commits each one as it
+arrives). Workers ignore SIGINT, so a Ctrl-C reaches the parent alone, which then
+terminates them; a terminated worker ends at once (SIGTERM's default action): no worker
+outlives an interrupted command and none prints a traceback.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import multiprocessing.pool
 import os
 import signal
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
 from drifter.progress import Progress, track
 
-__all__ = ["cpu_count", "map_jobs"]
+__all__ = ["cpu_count", "imap_jobs", "map_jobs"]
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -72,22 +76,52 @@ def map_jobs(
     n = min(len(jobs), max(1, workers or cpu_count()))
     if n <= 1 and not isolate:
         return list(track(map(fn, jobs), task, progress, len(jobs)))
+    with _pool(max(n, 1), context, env) as pool:
+        chunk = max(1, len(jobs) // (4 * max(n, 1)))
+        return list(track(pool.imap(fn, jobs, chunksize=chunk), task, progress, len(jobs)))
+
+
+def imap_jobs(
+    fn: Callable[[J], R],
+    jobs: Iterable[J],
+    workers: int | None = None,
+    *,
+    context: str | None = None,
+    env: dict[str, str] | None = None,
+) -> Iterator[R]:
+    """``fn(job)`` for every job, yielded as each finishes (in no set order).
+
+    One job is handed to a worker at a time, so a result is yielded as soon as its job
+    is done. With one worker the jobs run in this process, one by one as the results are
+    taken. Closing the iterator early (or an exception in the caller) ends the workers.
+    Arguments as for :func:`map_jobs`.
+    """
+    jobs = list(jobs)
+    n = min(len(jobs), max(1, workers or cpu_count()))
+    if n <= 1:
+        yield from map(fn, jobs)
+        return
+    with _pool(n, context, env) as pool:
+        yield from pool.imap_unordered(fn, jobs, chunksize=1)
+
+
+@contextlib.contextmanager
+def _pool(n: int, context: str | None, env: dict[str, str] | None) -> Iterator[multiprocessing.pool.Pool]:
+    """A pool of ``n`` workers: closed and joined on success, terminated on any exception."""
     ctx = multiprocessing.get_context(context)
     saved = _set_env(env or {})  # inherited by the workers as they start
     try:
-        pool = ctx.Pool(max(n, 1), initializer=_worker_init)
+        pool = ctx.Pool(n, initializer=_worker_init)
     finally:
         _set_env(saved)
     try:
-        chunk = max(1, len(jobs) // (4 * max(n, 1)))
-        results = list(track(pool.imap(fn, jobs, chunksize=chunk), task, progress, len(jobs)))
+        yield pool
     except BaseException:
         pool.terminate()
         pool.join()
         raise
     pool.close()
     pool.join()
-    return results
 
 
 def _set_env(values: dict[str, Any]) -> dict[str, str | None]:
