@@ -16,6 +16,7 @@ import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from drifter.campaign.execute import Batch, BatchResult, batch_size, batches, run_batch
 from drifter.campaign.spec import CampaignSpec
@@ -23,7 +24,7 @@ from drifter.campaign.store import Store
 from drifter.parallel import cpu_count, imap_jobs
 from drifter.progress import Progress, report
 
-__all__ = ["CampaignSummary", "run_campaign"]
+__all__ = ["CampaignSummary", "run_campaign", "run_in_memory"]
 
 
 @dataclass(frozen=True)
@@ -104,7 +105,8 @@ def run_campaign(
             jobs = batches(spec, pending, size, trajectories)
             ran = errors = 0
             start = time.perf_counter()
-            report(progress, "runs", 0, len(pending))
+            if pending:
+                report(progress, "runs", 0, len(pending))
             for result in executor.results(jobs):
                 store.commit(spec, result.rows, result.series)
                 ran += len(result.rows)
@@ -113,6 +115,18 @@ def run_campaign(
             elapsed = time.perf_counter() - start
     return CampaignSummary(len(runs), len(runs) - len(pending), ran, errors, len(jobs), executor.workers,
                            executor.where, elapsed)
+
+
+def run_in_memory(spec: CampaignSpec, *, workers: int | None = None, dask: str | None = None,
+                  batch: int | None = None) -> list[dict[str, Any]]:
+    """The rows of every run of ``spec``, in the order of :meth:`CampaignSpec.runs`, kept in
+    memory (no folder: for short campaigns such as a tuning trial's)."""
+    runs = spec.runs()
+    with _executor(workers, dask) as executor:
+        jobs = batches(spec, runs, batch or batch_size(len(runs), executor.workers), False)
+        rows = [row for result in executor.results(jobs) for row in result.rows]
+    order = {run.run_id: i for i, run in enumerate(runs)}
+    return sorted(rows, key=lambda row: order[row["run_id"]])
 
 
 class _Local:

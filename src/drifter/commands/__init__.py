@@ -17,4 +17,6 @@ COMMANDS = (
     "figures_model",
     "experiment",
     "identify",
+    "campaign",
+    "campaign_report",
 )

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+import contextlib
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 from drifter.params import DrifterParams
 
-__all__ = ["HelpFormatter", "add_command", "load_params", "parse_options"]
+__all__ = ["HelpFormatter", "add_command", "load_params", "needs_extra", "options_file", "parse_options"]
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -37,6 +38,29 @@ def load_params(args: argparse.Namespace) -> DrifterParams:
     """The drifter of ``--params``, or the paper's."""
     path = getattr(args, "params", None)
     return DrifterParams.from_toml(path) if path else DrifterParams()
+
+
+@contextlib.contextmanager
+def needs_extra(extra: str) -> Iterator[None]:
+    """Imports inside need drifter's optional ``extra``: a missing module is a clear error."""
+    try:
+        yield
+    except ModuleNotFoundError as exc:
+        raise ValueError(f"this needs drifter's {extra!r} extra (missing module {exc.name!r}): "
+                         f"pip install 'drifter[{extra}]'") from None
+
+
+def options_file(path: Path | None, controller: str) -> dict[str, Any]:
+    """The ``[controller]`` table of an options TOML (``{}`` without a file)."""
+    if path is None:
+        return {}
+    from drifter.io import read_toml
+
+    tables = read_toml(path)
+    if controller not in tables or not isinstance(tables[controller], dict):
+        raise ValueError(f"{path}: no [{controller}] table of options "
+                         f"(it has: {', '.join(tables) or 'none'})")
+    return tables[controller]
 
 
 def parse_options(items: Sequence[str]) -> dict[str, dict[str, Any]]:

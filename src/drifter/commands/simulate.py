@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, parse_options
+from drifter.commands.common import add_command, load_params, options_file, parse_options
 from drifter.commands.reporter import BarReporter
 
 
@@ -20,8 +20,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--plant", default="exact", choices=("exact", "sgn", "sigmoid"),
                    help="plant variant")
     p.add_argument("--window", type=float, default=200.0, help="steady-state window [s]")
+    p.add_argument("--options", type=Path, default=None, metavar="FILE",
+                   help="TOML of controller options, a table per controller ([mccmpc] R = 0.5; what "
+                        "drifter tune --optuna writes); the --controller's table is used")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="controller option, e.g. R=0.5 (repeatable)")
+                   help="controller option, e.g. R=0.5 (repeatable; over --options)")
     p.add_argument("--out", type=Path, default=Path("out/simulate"), help="output folder")
     p.set_defaults(func=run)
 
@@ -31,7 +34,8 @@ def run(args: argparse.Namespace) -> int:
     from drifter.metrics import DEFINITIONS
     from drifter.report import format_value
 
-    options = parse_options([f"{args.controller}.{item}" for item in args.set]).get(args.controller, {})
+    options = {**options_file(args.options, args.controller),
+               **parse_options([f"{args.controller}.{item}" for item in args.set]).get(args.controller, {})}
     reporter = BarReporter()
     try:
         result, metrics = single_run(args.controller, args.setpoint, args.duration, load_params(args),
