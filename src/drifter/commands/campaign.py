@@ -27,7 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help="local worker processes (default: all cores; 1: in this process)")
     where.add_argument("--dask", default=None, metavar="ADDRESS",
                        help="a Dask scheduler address (tcp://host:8786), or local:N for a local cluster "
-                            "of N worker processes")
+                            "of N worker processes (default: local worker processes, --workers)")
     p.add_argument("--trajectories", action="store_true",
                    help="also write every ok run's series to DIR/trajectories/*.nc (CF NetCDF)")
     p.add_argument("--new", action="store_true", help="discard what DIR holds and start this spec afresh")

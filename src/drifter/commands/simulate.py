@@ -22,7 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--window", type=float, default=200.0, help="steady-state window [s]")
     p.add_argument("--options", type=Path, default=None, metavar="FILE",
                    help="TOML of controller options, a table per controller ([mccmpc] R = 0.5; what "
-                        "drifter tune --optuna writes); the --controller's table is used")
+                        "drifter tune --optuna writes); the --controller's table is used (none given: "
+                        "the defaults)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="controller option, e.g. R=0.5 (repeatable; over --options)")
     p.add_argument("--out", type=Path, default=Path("out/simulate"), help="output folder")

@@ -24,7 +24,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="the paper's procedure: dives only, Np in 20..30 (what reproduce runs)")
     optuna = p.add_argument_group("Optuna tuning (docs/campaigns.md, 'Tuning')")
     optuna.add_argument("--optuna", metavar="CONTROLLER", default=None,
-                        help="tune this controller's options with Optuna instead")
+                        help="tune this controller's options with Optuna (none given: the paper's "
+                             "procedures)")
     optuna.add_argument("--trials", type=int, default=50, help="complete trials the study is to have")
     optuna.add_argument("--storage", default=None,
                         help="Optuna storage, e.g. sqlite:///tune.db (the same command resumes the study); "
@@ -38,8 +39,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "such as 'median(settling_2pct_s) + 0.02*mean(starts_per_h)'")
     optuna.add_argument("--param", action="append", default=[], metavar="NAME=LOW:HIGH[:log][:int]",
                         help="search this option in this range (repeatable; replaces the default space)")
-    optuna.add_argument("--workers", type=int, default=None, help="local worker processes of a trial")
-    optuna.add_argument("--dask", default=None, metavar="ADDRESS", help="run trials on a Dask cluster")
+    optuna.add_argument("--workers", type=int, default=None,
+                        help="local worker processes of a trial (default: all cores)")
+    optuna.add_argument("--dask", default=None, metavar="ADDRESS",
+                        help="run each trial's campaign on a Dask cluster (default: local processes)")
     optuna.add_argument("--seed", type=int, default=0, help="seed of the sampler")
     optuna.add_argument("--out", type=Path, default=Path("out/tune"),
                         help="folder for CONTROLLER.toml (the best options) and CONTROLLER_trials.csv")
