@@ -1,0 +1,183 @@
+"""Campaign runner: throughput against the single-run cost, Dask scaling, memory, kill and resume.
+
+Run: ``python benchmarks/bench_campaign.py [--runs 120] [--dask-runs 60] [--memory-runs 10000]
+[--kill-runs 1000]``.
+
+Prints, each measured in this one run, side by side:
+
+1. MCCMPC dives of 800 s (the spec's defaults: EKF pilot with the hold on the default
+   sensors, plant ``k`` and ``k_uF`` 20 % off): the cost of one run alone in this process,
+   the campaign's throughput on all cores (runs/s and runs/s/core), the runner's overhead
+   (the share of the workers' time not spent in runs: hand-out, transfer, commits, the
+   tail) and the time 10,000 such runs take at that throughput. Goals: <= 15 min for
+   10,000 runs, overhead <= 5 %.
+2. The same spec on a Dask ``local:1`` and ``local:2`` cluster: the throughput ratio
+   (cluster start-up excluded). Goal >= 1.8x.
+3. The runner's peak memory (resident set) over a campaign of 10,000 short runs, in a
+   process of its own. Goal < 500 MB.
+4. A 1,000-run campaign killed with SIGKILL at three random moments and resumed: the
+   rows at each kill, and at the end exactly 1,000 unique, valid rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402  (after the thread settings)
+
+from drifter.campaign.execute import METRICS, run_one  # noqa: E402
+from drifter.campaign.runner import run_campaign  # noqa: E402
+from drifter.campaign.spec import CampaignSpec  # noqa: E402
+from drifter.campaign.store import read_results  # noqa: E402
+from drifter.io import write_toml  # noqa: E402
+from drifter.parallel import cpu_count  # noqa: E402
+
+PERTURB = {"k": 0.2, "k_uF": 0.2}
+
+
+def mccmpc_spec(runs: int) -> CampaignSpec:
+    """``runs`` MCCMPC dives of 800 s (setpoints 2..10 m, as many seeds as it takes)."""
+    setpoints = [2.0, 4.0, 6.0, 8.0, 10.0]
+    seeds = -(-runs // len(setpoints))
+    return CampaignSpec.from_mapping({"campaign": {"controllers": ["mccmpc"], "setpoints": setpoints,
+                                                   "seeds": seeds, "duration": 800.0, "perturb": PERTURB}})
+
+
+def throughput(spec: CampaignSpec, folder: Path, single: float, **where: object) -> dict[str, float]:
+    summary = run_campaign(spec, folder, new=True, **where)
+    busy = sum(read_results(folder).column("wall_s").to_pylist())
+    rate, capacity = summary.ran / summary.elapsed_s, summary.elapsed_s * summary.workers
+    return {"runs": summary.ran, "workers": summary.workers, "elapsed_s": summary.elapsed_s, "rate": rate,
+            "per_core": rate / summary.workers, "overhead": 1.0 - busy / capacity,
+            "efficiency": rate / summary.workers * single}
+
+
+def single_cost(spec: CampaignSpec, n: int) -> float:
+    """Mean wall time [s] of the spec's first ``n`` runs, one by one in this process."""
+    walls = [run_one(spec, run)[0]["wall_s"] for run in spec.runs()[:n]]
+    return float(np.mean(walls))
+
+
+def cli(spec_path: Path, folder: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "drifter.cli", "campaign", str(spec_path), "--out", str(folder), "--quiet",
+            *extra]
+
+
+def memory(root: Path, runs: int) -> tuple[float, float, float]:
+    """Peak resident memory [MB] of the runner and of its largest worker, and the wall time [s]."""
+    spec_path = root / "memory.toml"
+    write_toml(spec_path, {"campaign": {"controllers": ["pid"], "setpoints": [3.0], "seeds": runs,
+                                        "duration": 30.0, "window": 10.0, "estimator": "none",
+                                        "perturb": PERTURB}})
+    argv = cli(spec_path, root / "memory")[3:]
+    code = ("import resource, sys\nfrom drifter.cli import main\n"
+            f"rc = main({argv!r})\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
+            "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\nsys.exit(rc)\n")
+    start = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    elapsed = time.perf_counter() - start
+    runner_kb, worker_kb = map(int, out.split()[-2:])
+    if len(read_results(root / "memory")) != runs:
+        raise SystemExit("the memory campaign did not end with every run")
+    return runner_kb / 1024, worker_kb / 1024, elapsed
+
+
+def kill_and_resume(root: Path, runs: int, kills: int, rng: random.Random) -> list[int]:
+    """Rows committed after each SIGKILL; the last entry: rows after the final, uninterrupted run."""
+    spec_path = root / "kill.toml"
+    write_toml(spec_path, {"campaign": {"controllers": ["pid"], "setpoints": [2.0, 5.0, 8.0, 10.0],
+                                        "seeds": runs // 4, "duration": 100.0, "window": 30.0,
+                                        "perturb": PERTURB}})
+    folder = root / "kill"
+    counts = []
+    for _ in range(kills):
+        proc = subprocess.Popen(cli(spec_path, folder), start_new_session=True)
+        time.sleep(rng.uniform(2.0, 5.0))
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        counts.append(_rows(folder))
+    subprocess.run(cli(spec_path, folder), check=True, stdout=subprocess.DEVNULL)
+    counts.append(_rows(folder))
+    spec = CampaignSpec.load(spec_path)
+    rows = read_results(folder).to_pylist()
+    ids = [row["run_id"] for row in rows]
+    valid = all(row["status"] == "ok" and all(row[m] is not None for m in METRICS) for row in rows)
+    if not (len(ids) == len(set(ids)) == runs and set(ids) == {r.run_id for r in spec.runs()} and valid):
+        raise SystemExit(f"kill/resume: {len(ids)} rows, {len(set(ids))} unique, valid={valid}")
+    return counts
+
+
+def _rows(folder: Path) -> int:
+    try:
+        return len(read_results(folder))
+    except ValueError:  # nothing committed yet
+        return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=120, help="MCCMPC runs of the throughput campaign")
+    ap.add_argument("--single", type=int, default=8, help="runs timed alone for the single-run cost")
+    ap.add_argument("--dask-runs", type=int, default=60, help="MCCMPC runs of each Dask campaign")
+    ap.add_argument("--memory-runs", type=int, default=10_000, help="runs of the memory campaign")
+    ap.add_argument("--kill-runs", type=int, default=1000, help="runs of the kill/resume campaign")
+    ap.add_argument("--seed", type=int, default=1, help="seed of the kill moments")
+    args = ap.parse_args(argv)
+    root = Path(tempfile.mkdtemp(prefix="bench-campaign-"))
+    cores = cpu_count()
+    # the machine may be shared: its load says how far the timings can be trusted
+    print("load average (1, 5, 15 min) at the start: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
+
+    spec = mccmpc_spec(args.runs)
+    single = single_cost(spec, args.single)
+    local = throughput(spec, root / "local", single)
+    print(f"## 1. MCCMPC, 800 s dives, {cores} cores")
+    print(f"single run alone: {single:.3f} s ({1 / single:.2f} runs/s on one core)")
+    print(f"campaign of {local['runs']} runs on {local['workers']} workers: {local['elapsed_s']:.1f} s, "
+          f"{local['rate']:.2f} runs/s, {local['per_core']:.2f} runs/s/core "
+          f"(= {local['efficiency']:.0%} of the single-run rate)")
+    print(f"runner overhead: {local['overhead']:.1%} of the workers' time (goal <= 5 %)")
+    minutes = 10_000 / local["rate"] / 60
+    print(f"10,000 runs: {minutes:.1f} min at this throughput (goal <= 15 min: "
+          f"{'met' if minutes <= 15 else 'missed'}); the runs alone at the single-run cost on "
+          f"{cores} cores: {10_000 * single / cores / 60:.1f} min")
+    sys.stdout.flush()
+
+    dask_spec = mccmpc_spec(args.dask_runs)
+    one = throughput(dask_spec, root / "dask1", single, dask="local:1")
+    two = throughput(dask_spec, root / "dask2", single, dask="local:2")
+    ratio = two["rate"] / one["rate"]
+    print(f"\n## 2. Dask, {args.dask_runs} MCCMPC runs")
+    print(f"local:1 {one['rate']:.2f} runs/s, local:2 {two['rate']:.2f} runs/s: {ratio:.2f}x "
+          f"(goal >= 1.8x: {'met' if ratio >= 1.8 else 'missed'}); overheads {one['overhead']:.1%}, "
+          f"{two['overhead']:.1%}")
+    sys.stdout.flush()
+
+    runner_mb, worker_mb, elapsed = memory(root, args.memory_runs)
+    print(f"\n## 3. Memory, {args.memory_runs:,} runs (PID, 30 s) in {elapsed:.0f} s")
+    print(f"runner peak RSS {runner_mb:.0f} MB (goal < 500 MB: {'met' if runner_mb < 500 else 'missed'}); "
+          f"largest worker {worker_mb:.0f} MB")
+    sys.stdout.flush()
+
+    counts = kill_and_resume(root, args.kill_runs, 3, random.Random(args.seed))
+    print(f"\n## 4. Kill -9 and resume, {args.kill_runs:,} runs (PID, EKF pilot, 100 s)")
+    print(f"rows after each of 3 kills: {counts[:-1]}; after resuming: {counts[-1]} unique, valid rows "
+          f"(goal: exactly {args.kill_runs:,}: {'met' if counts[-1] == args.kill_runs else 'missed'})")
+    print("\nload average (1, 5, 15 min) at the end: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
