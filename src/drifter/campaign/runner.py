@@ -24,7 +24,7 @@ from drifter.campaign.store import Store
 from drifter.parallel import cpu_count, imap_jobs
 from drifter.progress import Progress, report
 
-__all__ = ["CampaignSummary", "run_campaign", "run_in_memory"]
+__all__ = ["CampaignSummary", "Dask", "Local", "executor", "rows_of", "run_campaign", "run_in_memory"]
 
 
 @dataclass(frozen=True)
@@ -100,36 +100,41 @@ def run_campaign(
         runs = spec.runs()
         done = store.done_ids()
         pending = [run for run in runs if run.run_id not in done]
-        with _executor(workers, dask) as executor:
-            size = batch or batch_size(len(pending), executor.workers)
+        with executor(workers, dask) as where:
+            size = batch or batch_size(len(pending), where.workers)
             jobs = batches(spec, pending, size, trajectories)
             ran = errors = 0
             start = time.perf_counter()
             if pending:
                 report(progress, "runs", 0, len(pending))
-            for result in executor.results(jobs):
+            for result in where.results(jobs):
                 store.commit(spec, result.rows, result.series)
                 ran += len(result.rows)
                 errors += sum(row["status"] == "error" for row in result.rows)
                 report(progress, "runs", ran, len(pending))
             elapsed = time.perf_counter() - start
-    return CampaignSummary(len(runs), len(runs) - len(pending), ran, errors, len(jobs), executor.workers,
-                           executor.where, elapsed)
+    return CampaignSummary(len(runs), len(runs) - len(pending), ran, errors, len(jobs), where.workers,
+                           where.where, elapsed)
 
 
 def run_in_memory(spec: CampaignSpec, *, workers: int | None = None, dask: str | None = None,
                   batch: int | None = None) -> list[dict[str, Any]]:
     """The rows of every run of ``spec``, in the order of :meth:`CampaignSpec.runs`, kept in
     memory (no folder: for short campaigns such as a tuning trial's)."""
+    with executor(workers, dask) as where:
+        return rows_of(spec, where, batch)
+
+
+def rows_of(spec: CampaignSpec, where: Local | Dask, batch: int | None = None) -> list[dict[str, Any]]:
+    """:func:`run_in_memory` on an executor that is already up (a study runs many campaigns)."""
     runs = spec.runs()
-    with _executor(workers, dask) as executor:
-        jobs = batches(spec, runs, batch or batch_size(len(runs), executor.workers), False)
-        rows = [row for result in executor.results(jobs) for row in result.rows]
+    jobs = batches(spec, runs, batch or batch_size(len(runs), where.workers), False)
+    rows = [row for result in where.results(jobs) for row in result.rows]
     order = {run.run_id: i for i, run in enumerate(runs)}
     return sorted(rows, key=lambda row: order[row["run_id"]])
 
 
-class _Local:
+class Local:
     """Batches on this machine's worker processes (the one pool of :mod:`drifter.parallel`)."""
 
     def __init__(self, workers: int | None) -> None:
@@ -140,7 +145,7 @@ class _Local:
         return imap_jobs(run_batch, jobs, self.workers)
 
 
-class _Dask:
+class Dask:
     """Batches on a Dask distributed cluster, each result taken as it completes."""
 
     def __init__(self, client: object, where: str) -> None:
@@ -157,9 +162,11 @@ class _Dask:
 
 
 @contextlib.contextmanager
-def _executor(workers: int | None, dask: str | None) -> Iterator[_Local | _Dask]:
+def executor(workers: int | None, dask: str | None) -> Iterator[Local | Dask]:
+    """Where batches run: ``workers`` local processes, or the Dask cluster of ``dask`` (an
+    address, or ``"local:N"``: a LocalCluster started here and closed at the end)."""
     if dask is None:
-        yield _Local(workers)
+        yield Local(workers)
         return
     from dask.distributed import Client, LocalCluster
 
@@ -167,10 +174,10 @@ def _executor(workers: int | None, dask: str | None) -> Iterator[_Local | _Dask]
         n = _local_workers(dask)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
         with cluster, Client(cluster) as client:
-            yield _Dask(client, f"Dask LocalCluster of {n} worker process{'es' if n > 1 else ''}")
+            yield Dask(client, f"Dask LocalCluster of {n} worker process{'es' if n > 1 else ''}")
     else:
         with Client(dask) as client:
-            yield _Dask(client, f"Dask cluster at {dask}")
+            yield Dask(client, f"Dask cluster at {dask}")
 
 
 def _local_workers(text: str) -> int:

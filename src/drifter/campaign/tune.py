@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from drifter.campaign.execute import METRICS
-from drifter.campaign.runner import run_in_memory
+from drifter.campaign.runner import Dask, Local, executor, rows_of
 from drifter.campaign.spec import CampaignSpec
 from drifter.controllers.base import controller_class
 from drifter.progress import Progress, report
@@ -208,9 +208,9 @@ def tune(
         if len(start) == len(space):  # the defaults first: the best is never worse than them
             study_.enqueue_trial(start)
 
-    def evaluate(trial: Any) -> float:
+    def evaluate(trial: Any, where: Local | Dask) -> float:
         options = {k: r.suggest(trial, k) for k, r in space.items()}
-        rows = run_in_memory(spec.with_controller(controller, options), workers=workers, dask=dask)
+        rows = rows_of(spec.with_controller(controller, options), where)
         return objective(rows, spec.settings.duration)
 
     complete = optuna.trial.TrialState.COMPLETE
@@ -221,7 +221,8 @@ def tune(
     missing = trials - len(study_.get_trials(states=(complete,)))
     count(study_)
     if missing > 0:
-        study_.optimize(evaluate, n_trials=missing, callbacks=[count])
+        with executor(workers, dask) as where:  # one cluster for every trial
+            study_.optimize(lambda trial: evaluate(trial, where), n_trials=missing, callbacks=[count])
     best = study_.best_trial
     rows = [{"trial": t.number, "state": t.state.name, "value": t.value, **t.params} for t in study_.trials]
     return TuneOutcome(controller, name, dict(best.params), float(best.value), rows)
