@@ -17,8 +17,9 @@ Prints, each measured in this one run, side by side:
    (cluster start-up excluded). Goal >= 1.8x.
 3. The runner's peak memory (resident set) over a campaign of 10,000 short runs, in a
    process of its own. Goal < 500 MB.
-4. A 1,000-run campaign killed with SIGKILL at three random moments and resumed: the
-   rows at each kill, and at the end exactly 1,000 unique, valid rows.
+4. A 1,000-run campaign killed with SIGKILL (the runner and its workers) at three random
+   moments, each after the run has committed a batch, and resumed: the rows at each kill,
+   and at the end exactly 1,000 unique, valid rows.
 """
 
 from __future__ import annotations
@@ -120,9 +121,15 @@ def kill_and_resume(root: Path, runs: int, kills: int, rng: random.Random) -> li
                                         "perturb": PERTURB}})
     folder = root / "kill"
     counts = []
+    parts = folder / "results.parquet"
     for _ in range(kills):
+        before = len(list(parts.glob("part-*.parquet")))
         proc = subprocess.Popen(cli(spec_path, folder), start_new_session=True)
-        time.sleep(rng.uniform(2.0, 5.0))
+        # past the start-up (a kill there tests nothing): once a batch of this run is committed,
+        # a random moment within the next 3 s, between commits or in the middle of one
+        while len(list(parts.glob("part-*.parquet"))) <= before and proc.poll() is None:
+            time.sleep(0.02)
+        time.sleep(rng.uniform(0.0, 3.0))
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
         counts.append(_rows(folder))

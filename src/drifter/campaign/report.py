@@ -136,7 +136,7 @@ def _markdown(folder: Path, rates: list[dict[str, Any]], metrics: list[dict[str,
 def _ecdf_figure(columns: dict[str, np.ndarray], groups: Sequence[tuple[str, float]], metric: str,
                  path: Path) -> Path:
     """The ECDF of ``metric`` per controller, one panel per setpoint (a curve below 1 at its right
-    end: the rest of the runs are at inf or failed)."""
+    end: the rest of the runs are at inf or failed; the legend counts the finite values)."""
     import matplotlib.pyplot as plt
 
     setpoints = sorted({r for _, r in groups})
@@ -147,11 +147,17 @@ def _ecdf_figure(columns: dict[str, np.ndarray], groups: Sequence[tuple[str, flo
             mask = (columns["controller"] == controller) & (columns["setpoint"] == setpoint)
             values = np.sort(columns[metric][mask & (columns["status"] == "ok")])
             finite = values[np.isfinite(values)]
-            ax.step(finite, np.arange(1, finite.size + 1) / mask.sum(), where="post", label=controller)
+            label = f"{controller} ({finite.size}/{int(mask.sum())})"
+            if finite.size:  # from 0 at the first value up to the share of runs with a finite value
+                ax.step(np.r_[finite[0], finite], np.r_[0, np.arange(1, finite.size + 1)] / mask.sum(),
+                        where="post", label=label)
+            else:
+                ax.plot([], [], label=label)
         ax.set_title(f"r = {setpoint:g} m")
         ax.set_xlabel(metric)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("fraction of runs")
+    axes[0][0].set_ylim(0, 1.02)
     axes[0][0].legend(fontsize="small")
     fig.tight_layout()
     return save_figure(fig, path)

@@ -41,8 +41,9 @@ def run(args: argparse.Namespace) -> int:
     with needs_extra("campaign"):
         from drifter.campaign.runner import run_campaign
         from drifter.campaign.spec import CampaignSpec
-    if args.batch is not None and args.batch < 1:
-        raise ValueError(f"--batch must be >= 1, got {args.batch}")
+    for name in ("batch", "workers"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            raise ValueError(f"--{name} must be >= 1, got {getattr(args, name)}")
     spec = CampaignSpec.load(args.spec)
     reporter = BarReporter(enabled=not args.quiet)
     try:

@@ -86,6 +86,8 @@ def run_optuna(args: argparse.Namespace) -> int:
     from drifter.io import write_rows_csv, write_toml
 
     controller = args.optuna
+    if args.trials < 1:
+        raise ValueError(f"--trials must be >= 1, got {args.trials}")
     if args.spec is not None and args.params is not None:
         raise ValueError("with --spec, give the drifter in the spec's [campaign.drifter] table, not --params")
     if args.spec is not None:
