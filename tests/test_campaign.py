@@ -258,7 +258,9 @@ def test_cli_campaign_and_report(tmp_path, capsys):
                                         "duration": 60.0, "window": 20.0, "estimator": "none"}})
     assert main(["campaign", str(spec_path), "--out", str(tmp_path / "c"), "--workers", "1", "--quiet"]) == 0
     assert "2 runs (0 failed)" in capsys.readouterr().out
-    assert main(["campaign", str(spec_path), "--out", str(tmp_path / "c"), "--workers", "1", "--quiet"]) == 0
+    # the folder's canonical spec is the same spec: resuming from it runs nothing
+    folder_spec = str(tmp_path / "c" / "spec.toml")
+    assert main(["campaign", folder_spec, "--out", str(tmp_path / "c"), "--workers", "1", "--quiet"]) == 0
     assert "0 runs (0 failed)" in capsys.readouterr().out and len(read_results(tmp_path / "c")) == 2
     assert main(["campaign-report", str(tmp_path / "c")]) == 0
     assert (tmp_path / "c" / "report" / "report.md").exists()

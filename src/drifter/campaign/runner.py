@@ -142,6 +142,7 @@ class Local:
         self.where = f"{self.workers} local worker process{'es' if self.workers > 1 else ''}"
 
     def results(self, jobs: Iterable[Batch]) -> Iterator[BatchResult]:
+        """The result of every batch, as each finishes."""
         return imap_jobs(run_batch, jobs, self.workers)
 
 
@@ -154,6 +155,7 @@ class Dask:
         self.where = where
 
     def results(self, jobs: Iterable[Batch]) -> Iterator[BatchResult]:
+        """The result of every batch, as each completes on the cluster."""
         from dask.distributed import as_completed
 
         # No list of futures is kept: a result leaves the cluster's memory once taken.

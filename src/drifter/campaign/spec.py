@@ -50,6 +50,7 @@ __all__ = ["SCHEME", "CampaignSpec", "Run", "Settings", "spec_difference"]
 # of either can never pass rows of the old kind off as rows of the new.
 SCHEME = 1
 SENSORS = ("default", "ideal")
+DERIVED = ("on_board", "scheme")  # what the canonical form adds to the [campaign] table
 NO_ESTIMATOR = "none"
 
 
@@ -159,7 +160,9 @@ class CampaignSpec:
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> CampaignSpec:
         """Build from a mapping with a ``campaign`` table (as a spec file holds it)."""
-        extra = sorted(set(data) - {"campaign"})
+        # A campaign folder's spec.toml is a spec too: its derived tables are made anew here
+        # (and compared with the folder's when the campaign starts).
+        extra = sorted(set(data) - {"campaign", *DERIVED})
         if extra:
             raise ValueError(f"unknown top-level key(s) {extra}; a spec has one table, [campaign]")
         table = data.get("campaign")

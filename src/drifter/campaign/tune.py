@@ -56,11 +56,13 @@ class Range:
             raise ValueError(f"a log range needs low > 0, got {self.low!r}")
 
     def suggest(self, trial: Any, name: str) -> float | int:
+        """The trial's value of option ``name`` in this range."""
         if self.integer:
             return trial.suggest_int(name, int(self.low), int(self.high), log=self.log)
         return trial.suggest_float(name, self.low, self.high, log=self.log)
 
     def contains(self, value: Any) -> bool:
+        """``value`` is a number within the range."""
         return isinstance(value, (int, float)) and self.low <= value <= self.high
 
 
