@@ -163,9 +163,10 @@ def test_dask_cluster_gives_the_local_rows(tmp_path):
     assert same_rows(by_id(read_results(tmp_path).to_pylist()), by_id(run_in_memory(spec, workers=1)))
 
 
-def test_dask_local_spec_is_checked():
+def test_dask_local_spec_is_checked(tmp_path):
     with pytest.raises(ValueError, match="local:N"):
-        run_campaign(make_spec(), "unused", dask="local:0")
+        run_campaign(make_spec(), tmp_path / "c", dask="local:0")
+    assert not (tmp_path / "c").exists()
 
 
 def test_trajectories_are_cf_netcdf_of_the_runs(tmp_path):

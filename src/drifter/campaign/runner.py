@@ -94,6 +94,8 @@ def run_campaign(
     progress : Progress, optional
         Told of the runs done under ``"runs"``, out of the runs pending.
     """
+    if dask is not None and dask.startswith("local:"):
+        _local_workers(dask)  # a bad --dask is refused before the folder is touched
     store = Store(folder)
     with store.lock():
         store.prepare(spec, new)
