@@ -34,7 +34,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from drifter.controllers import controller_names, make_controller
-from drifter.controllers.base import ControllerLike
+from drifter.controllers.base import ControllerLike, controller_class
 from drifter.controllers.hold import Hold
 from drifter.estimators import estimator_names, make_estimator
 from drifter.io import read_toml, tomlable
@@ -373,5 +373,8 @@ def _options(table: Mapping[str, Any], controllers: Sequence[str]) -> dict[str, 
             raise ValueError(f"campaign.options.{name} must be a table of options")
         if "dt" in options:
             raise ValueError(f"campaign.options.{name}.dt: the sample time is campaign.dt")
-        out[name] = dict(options)
+        # as the controller takes them (kp = 2 is kp = 2.0): the canonical form compares values
+        kind = getattr(controller_class(name), "Options", None)
+        coerced = kind.from_mapping(name, options).to_dict() if kind else dict(options)
+        out[name] = {k: coerced[k] for k in options}
     return out
