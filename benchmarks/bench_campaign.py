@@ -14,7 +14,9 @@ Prints, each measured in this one run, side by side:
    workers' CPU per run against a run's alone, the runner process's CPU against the
    workers'), from which the time on idle cores follows.
 2. The same spec on a Dask ``local:1`` and ``local:2`` cluster: the throughput ratio
-   (cluster start-up excluded). Goal >= 1.8x.
+   (cluster start-up excluded). Goal >= 1.8x. Beside it, what the machine gives two
+   processes at that time (a pure-Python loop on two processes against one): no runner
+   scales past that.
 3. The runner's peak memory (resident set) over a campaign of 10,000 short runs, in a
    process of its own. Goal < 500 MB.
 4. A 1,000-run campaign killed with SIGKILL (the runner and its workers) at three random
@@ -45,7 +47,7 @@ from drifter.campaign.runner import run_campaign  # noqa: E402
 from drifter.campaign.spec import CampaignSpec  # noqa: E402
 from drifter.campaign.store import read_results  # noqa: E402
 from drifter.io import write_toml  # noqa: E402
-from drifter.parallel import cpu_count  # noqa: E402
+from drifter.parallel import cpu_count, map_jobs  # noqa: E402
 
 PERTURB = {"k": 0.2, "k_uF": 0.2}
 
@@ -56,6 +58,24 @@ def mccmpc_spec(runs: int) -> CampaignSpec:
     seeds = -(-runs // len(setpoints))
     return CampaignSpec.from_mapping({"campaign": {"controllers": ["mccmpc"], "setpoints": setpoints,
                                                    "seeds": seeds, "duration": 800.0, "perturb": PERTURB}})
+
+
+def spin(n: int) -> float:
+    """Wall time [s] of ``n`` iterations of a pure-Python loop."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(n):
+        total += i
+    return time.perf_counter() - start
+
+
+def machine_speedup(cores: int, n: int = 10_000_000) -> float:
+    """How many times faster ``cores`` processes do ``cores`` loops than one process does one
+    after the other: what this machine gives to parallel work right now (``cores`` if idle)."""
+    alone = spin(n)
+    start = time.perf_counter()
+    map_jobs(spin, [n] * cores, workers=cores)
+    return cores * alone / (time.perf_counter() - start)
 
 
 def cpu(who: int) -> float:
@@ -189,16 +209,22 @@ def main(argv: list[str] | None = None) -> int:
     single, single_cpu = single_cost(spec, args.single)
     local = throughput(spec, root / "local", single)
     print_local(local, single, single_cpu, cores)
+    print(f"this machine's own speedup of {cores} processes over one now: {machine_speedup(cores):.2f}x")
     sys.stdout.flush()
 
     dask_spec = mccmpc_spec(args.dask_runs)
+    before = machine_speedup(2)
     one = throughput(dask_spec, root / "dask1", single, dask="local:1")
     two = throughput(dask_spec, root / "dask2", single, dask="local:2")
+    after = machine_speedup(2)
     ratio = two["rate"] / one["rate"]
     print(f"\n## 2. Dask, {args.dask_runs} MCCMPC runs")
     print(f"local:1 {one['rate']:.2f} runs/s, local:2 {two['rate']:.2f} runs/s: {ratio:.2f}x "
           f"(goal >= 1.8x: {'met' if ratio >= 1.8 else 'missed'}); CPU a run {one['cpu_per_run']:.3f} s, "
-          f"{two['cpu_per_run']:.3f} s; load average now {os.getloadavg()[0]:.1f}")
+          f"{two['cpu_per_run']:.3f} s")
+    print(f"this machine's own speedup of two processes over one (a pure-Python loop), before and "
+          f"after: {before:.2f}x, {after:.2f}x (2.00x on idle cores); load average now "
+          f"{os.getloadavg()[0]:.1f}")
     sys.stdout.flush()
 
     runner_mb, worker_mb, elapsed = memory(root, args.memory_runs)
