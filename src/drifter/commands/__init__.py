@@ -22,4 +22,6 @@ COMMANDS = (
     "run",
     "sim_server",
     "fault_table",
+    "campaign",
+    "campaign_report",
 )
