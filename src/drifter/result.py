@@ -7,11 +7,16 @@ import io
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from drifter.io import atomic_write, read_toml, write_toml
+from drifter import cf
+from drifter.io import atomic_path, atomic_write, read_toml, write_toml
+
+if TYPE_CHECKING:
+    import pandas
+    import xarray
 
 __all__ = ["INTERVAL_COLUMNS", "STATE_COLUMNS", "Result", "result_paths"]
 
@@ -86,6 +91,62 @@ class Result:
         series = {name: np.atleast_1d(np.asarray(data[name], dtype=float)) for name in data.dtype.names}
         meta = read_toml(toml_path) if toml_path.exists() else {}
         return cls(series, meta)
+
+    # -- labelled data: pandas, xarray, NetCDF ----------------------------------------
+
+    def to_pandas(self) -> pandas.DataFrame:
+        """The series as a DataFrame indexed by time ``t`` [s]; units and long names in ``df.attrs``.
+
+        See :func:`drifter.cf.to_dataframe` (needs pandas: ``pip install 'drifter[data]'``).
+
+        Examples
+        --------
+        >>> from drifter import make_controller, simulate
+        >>> res = simulate(make_controller("pid"), setpoint=3.0, duration=10)
+        >>> df = res.to_pandas()
+        >>> df.index.name, df.attrs["units"]["depth"], df.attrs["positive"]["depth"]
+        ('t', 'm', 'down')
+        """
+        return cf.to_dataframe(self.series, self.meta)
+
+    @classmethod
+    def from_pandas(cls, df: pandas.DataFrame) -> Result:
+        """The run of a DataFrame made by :meth:`to_pandas`."""
+        return cls(*cf.from_dataframe(df))
+
+    def to_xarray(self) -> xarray.Dataset:
+        """The series as an ``xarray.Dataset`` on the coordinate ``t`` with CF attributes.
+
+        Units, long names and ``positive = "down"`` on the depths come from
+        :data:`drifter.cf.SERIES_ATTRS`; the metadata is the JSON attribute ``drifter_meta``
+        (needs xarray: ``pip install 'drifter[data]'``).
+
+        Examples
+        --------
+        >>> from drifter import make_controller, simulate
+        >>> ds = simulate(make_controller("pid"), setpoint=3.0, duration=10).to_xarray()
+        >>> ds.depth.attrs["units"], ds.depth.attrs["positive"], ds.velocity.attrs["units"]
+        ('m', 'down', 'm s-1')
+        >>> ds.sizes["t"]
+        11
+        """
+        return cf.to_dataset(self.series, self.meta)
+
+    @classmethod
+    def from_xarray(cls, ds: xarray.Dataset) -> Result:
+        """The run of a Dataset made by :meth:`to_xarray`, or of its NetCDF file opened by xarray."""
+        return cls(*cf.from_dataset(ds))
+
+    def to_netcdf(self, path: str | Path) -> Path:
+        """Write :meth:`to_xarray` to the NetCDF file ``path`` (atomically); return ``path``.
+
+        The file opens in any NetCDF reader with its units (``xarray.open_dataset(path)``);
+        :meth:`from_xarray` of the opened dataset gives this run back.
+        """
+        path = Path(path)
+        with atomic_path(path) as tmp:
+            self.to_xarray().to_netcdf(tmp)
+        return path
 
     # -- plotting ----------------------------------------------------------------------
 
