@@ -20,7 +20,7 @@ import numpy as np
 
 from drifter.params import DrifterParams
 
-__all__ = ["EnergyModel", "actuator_energy", "starts_per_hour"]
+__all__ = ["EnergyModel", "actuator_energy", "sample_energy", "starts_per_hour"]
 
 
 @dataclass(frozen=True)
@@ -61,25 +61,35 @@ def _samples(result: object) -> tuple[np.ndarray, ...]:
             np.nan_to_num(result.valve_time[:n]), np.nan_to_num(result.starts[:n]))
 
 
+def sample_energy(depth: np.ndarray | float, pump_time: np.ndarray | float, valve_time: np.ndarray | float,
+                  starts: np.ndarray | float, params: DrifterParams | None = None,
+                  model: EnergyModel | None = None) -> np.ndarray:
+    """Electrical energy [J] of the actuator in each sample (arrays of equal shape, or floats).
+
+    ``depth`` [m] at the sample's start, ``pump_time`` and ``valve_time`` [s] in it,
+    ``starts`` its device starts. A start in a sample in which only the pump ran is a
+    pump start, only the valve a valve start; in a sample with both, one of each.
+    """
+    p = params or DrifterParams()
+    m = model or EnergyModel()
+    depth, pump, valve, starts = (np.asarray(a, dtype=float) for a in (depth, pump_time, valve_time, starts))
+    ml_per_unit = p.k_uF / p.k_dp
+    dp = np.maximum(p.k_dp * depth + p.dp0, 0.0)  # [MPa]; MPa x mL = J
+    hydraulic = dp * pump * p.k_p * ml_per_unit
+    both = (pump > 0) & (valve > 0)
+    pump_starts = np.where(both, 1.0, np.where(pump > 0, starts, 0.0))
+    valve_starts = np.where(both, np.maximum(starts - 1.0, 0.0), np.where(valve > 0, starts, 0.0))
+    return (hydraulic / m.pump_efficiency + m.pump_power * pump + m.pump_start * pump_starts
+            + m.valve_power * valve + m.valve_start * valve_starts)
+
+
 def actuator_energy(result: object, params: DrifterParams | None = None,
                     model: EnergyModel | None = None) -> float:
     """Electrical energy [J] the actuator used over a run (:class:`drifter.result.Result`).
 
-    A start in a sample in which only the pump ran is a pump start, only the valve a valve
-    start; in a sample with both, one of each.
+    The sum of :func:`sample_energy` over the run's samples.
     """
-    p = params or DrifterParams()
-    m = model or EnergyModel()
-    depth, pump, valve, starts = _samples(result)
-    ml_per_unit = p.k_uF / p.k_dp
-    dp = np.maximum(p.k_dp * depth + p.dp0, 0.0)  # [MPa]; MPa x mL = J
-    hydraulic = float(np.sum(dp * pump * p.k_p * ml_per_unit))
-    both = (pump > 0) & (valve > 0)
-    pump_starts = float(np.sum(np.where(both, 1.0, np.where(pump > 0, starts, 0.0))))
-    valve_starts = float(np.sum(np.where(both, np.maximum(starts - 1.0, 0.0),
-                                         np.where(valve > 0, starts, 0.0))))
-    return (hydraulic / m.pump_efficiency + m.pump_power * float(pump.sum()) + m.pump_start * pump_starts
-            + m.valve_power * float(valve.sum()) + m.valve_start * valve_starts)
+    return float(np.sum(sample_energy(*_samples(result), params, model)))
 
 
 def starts_per_hour(result: object, since: float = 0.0) -> float:

@@ -24,12 +24,13 @@ from drifter.controllers.base import ControllerLike
 from drifter.estimators import make_estimator
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, PilotLike
-from drifter.plant import Plant, make_plant
+from drifter.plant import ActuatorState, Plant, StepReport, make_plant
 from drifter.progress import Progress, report
 from drifter.result import INTERVAL_COLUMNS, STATE_COLUMNS, Result
 from drifter.sensors import Sensors
 
-__all__ = ["MAX_SERIES_BYTES", "MAX_START_SPEED_FACTOR", "Setpoint", "as_setpoint", "simulate"]
+__all__ = ["MAX_SERIES_BYTES", "MAX_START_SPEED_FACTOR", "Setpoint", "ZeroOrderHold", "as_setpoint",
+           "simulate"]
 
 Setpoint = float | Callable[[float], float] | Sequence[tuple[float, float]]
 
@@ -104,6 +105,40 @@ def _check_memory(n: int, columns: int) -> None:
         raise ValueError(f"the run has {n + 1:,} samples, whose series would take {need / 2**30:.3g} GiB "
                          f"(limit {MAX_SERIES_BYTES / 2**30:.3g} GiB, drifter.simulate.MAX_SERIES_BYTES): "
                          "split it into shorter runs or use a longer dt")
+
+
+class ZeroOrderHold:
+    """A plant under the loop's zero-order hold: the state and the devices carried from sample to sample.
+
+    Parameters
+    ----------
+    plant : Plant
+    x : ndarray, shape (3,)
+        The start state ``[depth m, velocity m/s, actuator unit]`` (checked by the caller,
+        :func:`check_start`), every device stopped.
+
+    Attributes
+    ----------
+    x : ndarray, shape (3,)
+        The state at the current sample.
+    """
+
+    def __init__(self, plant: Plant, x: np.ndarray) -> None:
+        self.plant, self.x = plant, x
+        self._actuator: ActuatorState | None = None  # the devices at the sample boundary (None: stopped)
+        self._active = 0  # last device that ran (+1 valve, -1 pump): a reversal is a switch
+
+    def hold(self, u_c: float, dt: float) -> tuple[StepReport, int]:
+        """Hold the target ``u_c`` [unit] for ``dt`` [s]; the plant's report and the sample's switches.
+
+        A device started in this sample against the one that ran last (in an earlier
+        sample) is a reversal too: ``switches`` counts it, the report alone cannot.
+        """
+        report = self.plant.advance(self.x, u_c, dt, self._actuator)
+        switches = report.switches + (self._active * report.first_mode < 0)
+        self._actuator, self._active = report.actuator, report.last_mode or self._active
+        self.x = report.x
+        return report, switches
 
 
 class _TrueState:
@@ -219,8 +254,7 @@ def simulate(
     out = {c: np.full(n + 1, np.nan) for c in columns}
     agent = on_board.agent
     agent.reset()
-    active = 0  # last device that ran (+1 valve, -1 pump): a reversal is a switch
-    actuator = None  # the devices at the sample boundary (None: all stopped)
+    held = ZeroOrderHold(plant, x)
     failures = 0
     every = max(1, n // 100)
     for k in range(n + 1):
@@ -232,10 +266,7 @@ def simulate(
             break
         u_c = on_board.step(t, x, r, out, k)
         now = getattr(agent, "solver_failures", 0)
-        step_report = plant.advance(x, u_c, dt, actuator)
-        actuator = step_report.actuator
-        switches = step_report.switches + (active * step_report.first_mode < 0)
-        active = step_report.last_mode or active
+        step_report, switches = held.hold(u_c, dt)
         out["u_c"][k] = u_c
         out["pump_time"][k] = step_report.pump_time
         out["valve_time"][k] = step_report.valve_time
@@ -245,7 +276,7 @@ def simulate(
         out["mode"][k] = step_report.last_mode
         out["solver_failures"][k] = now - failures
         failures = now
-        x = step_report.x
+        x = held.x
         if k % every == 0:
             report(progress, "simulate", k, n)
     report(progress, "simulate", n, n)

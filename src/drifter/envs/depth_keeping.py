@@ -1,0 +1,220 @@
+"""``drifter/DepthKeeping-v0``: depth keeping on the exact plant, seen through the drifter's sensors.
+
+Each step holds an actuator target for one sample on the exact hybrid plant
+(:class:`drifter.simulate.ZeroOrderHold`, the loop :func:`drifter.simulate` runs); the
+agent sees what a pilot sees: the sensors' readings and the setpoint.
+
+Spaces
+------
+Observation, ``Box(3,)`` float64: ``[depth reading m, actuator reading unit, setpoint m]``
+(:data:`OBSERVATIONS`), read by :class:`drifter.sensors.Sensors` (default
+:meth:`~drifter.sensors.Sensors.default`: 1 cm depth noise, 2 mm resolution, 0.5 unit flow
+noise). Readings are clipped to the sensors' full scale, 10 % of the rated range beyond
+each end (depth ``[-0.1, 1.1] max_depth``, actuator ``u_min, u_max -+ 0.1 span``). The
+velocity is not observed: no drifter measures it.
+
+Action, ``Box(1,)`` float64 in ``[-1, 1]``: the actuator target ``u_c`` scaled to the end
+stops, ``-1 -> u_min`` (the pump runs), ``+1 -> u_max`` (the valve runs), linear between
+(:meth:`DepthKeepingEnv.target`, :meth:`DepthKeepingEnv.action`). The actuator moves
+toward the target at its device's rate and stops there. A target within 1e-9 of the span
+of where the actuator is holds it (no start). :class:`~drifter.envs.PumpHoldValve` gives
+the three discrete commands.
+
+Reward
+------
+Per step ``k`` (the target held over ``[t_k, t_k + dt)``)::
+
+    reward_k = -(w_depth (d_{k+1} - r_k)^2 dt + w_starts starts_k + w_energy E_k)
+
+with the true depth ``d`` [m] at the step's end, the setpoint ``r_k`` [m] shown in the
+observation, the devices started in the step and their electrical energy ``E_k`` [J]
+(:func:`drifter.energy.sample_energy`). Weights: :class:`Reward` (defaults 1 /(m^2 s),
+0.1 a start, 0.01 /J: a metre off for a second costs as much as 10 starts or 100 J; the
+pump costs about 6 J/s at 10 m).
+
+Episodes
+--------
+``duration`` s (truncated after ``round(duration / dt)`` steps; never terminated: a drifter
+has no terminal state). Each starts at ``x0`` (default at rest at the surface, actuator
+0) with the setpoint ``setpoint`` (any form :func:`drifter.simulate.as_setpoint` takes),
+or without one a dive to a depth drawn uniformly from ``depth_range``.
+``reset(options={"setpoint": ..., "x0": ...})`` overrides them for one episode. The
+sensors' seed and the drawn depth come from the episode's generator: an episode is
+fixed by the seed of its ``reset`` and the actions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from drifter.energy import EnergyModel, sample_energy
+from drifter.params import DrifterParams
+from drifter.plant import Plant
+from drifter.sensors import Sensors
+from drifter.simulate import Setpoint, ZeroOrderHold, as_setpoint, check_start
+
+__all__ = ["OBSERVATIONS", "DepthKeepingEnv", "Reward"]
+
+OBSERVATIONS = ("depth_reading", "actuator_reading", "setpoint")
+_FULL_SCALE = 0.1  # the sensors' range beyond the rated one, as a fraction of it
+_HOLD = 1e-9  # a target this close to the actuator (fraction of the span) holds it
+
+
+@dataclass(frozen=True)
+class Reward:
+    """Weights of the reward (see the module docstring).
+
+    Attributes
+    ----------
+    depth : float
+        Per squared metre of depth error per second [1/(m^2 s)].
+    starts : float
+        Per device start.
+    energy : float
+        Per joule of actuator energy [1/J].
+    """
+
+    depth: float = 1.0
+    starts: float = 0.1
+    energy: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("depth", "starts", "energy"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"reward weight {name!r} must be finite and >= 0, got {value!r}")
+
+
+class DepthKeepingEnv(gym.Env):
+    """Depth keeping of a buoyancy-driven drifter (see the module docstring).
+
+    Parameters (keyword-only)
+    -------------------------
+    params : DrifterParams, optional
+        The drifter (the plant's truth); paper values by default.
+    setpoint : float, callable or sequence of (t_start, depth), optional
+        The setpoint [m] of every episode (:func:`drifter.simulate.as_setpoint`); without
+        it each episode dives to a depth drawn from ``depth_range``.
+    depth_range : (float, float)
+        Bounds [m] of the drawn dive depth.
+    duration : float
+        Episode length [s].
+    dt : float
+        Sample time [s]: one step.
+    x0 : sequence of 3 floats, optional
+        Start state ``[depth m, velocity m/s, actuator unit]``; at rest at the surface by
+        default.
+    sensors : Sensors, optional
+        The sensor models (:meth:`Sensors.default` by default); each episode reseeds
+        them. Dropouts are refused: a missing reading has no place in a Box.
+    reward : Reward, optional
+    energy : EnergyModel, optional
+        The actuator's energy model of the reward.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}
+
+    def __init__(self, *, params: DrifterParams | None = None, setpoint: Setpoint | None = None,
+                 depth_range: tuple[float, float] = (1.0, 10.0), duration: float = 600.0,
+                 dt: float = 1.0, x0: Sequence[float] | None = None, sensors: Sensors | None = None,
+                 reward: Reward | None = None, energy: EnergyModel | None = None) -> None:
+        self.params = p = params or DrifterParams()
+        if not (math.isfinite(dt) and dt > 0 and math.isfinite(duration) and duration >= dt):
+            raise ValueError(f"need dt > 0 and duration >= dt [s], got dt={dt!r}, duration={duration!r}")
+        low, high = (p.check_setpoint(v) for v in depth_range)
+        if low > high:
+            raise ValueError(f"depth_range must be (low, high), got {depth_range!r}")
+        self.sensors = sensors or Sensors.default()
+        if self.sensors.pressure.dropout or self.sensors.flow.dropout:
+            raise ValueError("sensors with dropouts give NaN readings, which no Box holds: "
+                             "set dropout=0, or run a pilot with its estimator (drifter.simulate)")
+        self.dt, self.steps, self.depth_range = float(dt), int(round(duration / dt)), (low, high)
+        self.reward_weights, self.energy_model = reward or Reward(), energy or EnergyModel()
+        self._setpoint = None if setpoint is None else as_setpoint(setpoint, p)
+        self._x0 = check_start(x0, p)
+        self._plant = Plant(p)
+        self._mid, self._half = 0.5 * (p.u_max + p.u_min), 0.5 * (p.u_max - p.u_min)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
+        span, depth_scale = p.u_max - p.u_min, _FULL_SCALE * p.max_depth
+        self._low = np.array([-depth_scale, p.u_min - _FULL_SCALE * span, 0.0])
+        self._high = np.array([p.max_depth + depth_scale, p.u_max + _FULL_SCALE * span, p.max_depth])
+        self.observation_space = gym.spaces.Box(self._low, self._high, (3,), np.float64)
+        self._held: ZeroOrderHold | None = None
+
+    # -- actions in actuator units ----------------------------------------------------
+
+    def target(self, action: Any) -> float:
+        """The actuator target [unit] of ``action`` (in ``[-1, 1]``, clipped there)."""
+        a = min(max(float(np.asarray(action, dtype=float).reshape(-1)[0]), -1.0), 1.0)
+        return self._mid + a * self._half
+
+    def action(self, target: float) -> np.ndarray:
+        """The action, shape (1,), that asks for the actuator target ``target`` [unit]."""
+        a = (min(max(float(target), self.params.u_min), self.params.u_max) - self._mid) / self._half
+        return np.array([a])
+
+    @property
+    def state(self) -> np.ndarray:
+        """The true state ``[depth m, velocity m/s, actuator unit]`` (not observed by the agent)."""
+        return self._holder().x.copy()
+
+    # -- the Gymnasium API ------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode; ``options`` may hold ``"setpoint"`` and ``"x0"`` for this one."""
+        super().reset(seed=seed)
+        options = options or {}
+        rng = self.np_random
+        self._sensors = self.sensors.with_seed(int(rng.integers(2**63)))
+        self._reference = self._episode_setpoint(options.get("setpoint"), rng)
+        x = check_start(options["x0"], self.params) if "x0" in options else self._x0.copy()
+        self._held = ZeroOrderHold(self._plant, x)
+        self._k = 0
+        obs = self._observe()
+        return obs, {"t": 0.0, "state": x.copy()}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Hold the target of ``action`` for one sample; observation, reward, terminated, truncated, info."""
+        held = self._holder()
+        u_c = self.target(action)
+        if abs(u_c - held.x[2]) <= _HOLD * 2.0 * self._half:
+            u_c = float(held.x[2])
+        r = self._reference(self._k * self.dt)
+        depth = float(held.x[0])
+        report, _ = held.hold(u_c, self.dt)
+        self._k += 1
+        energy = float(sample_energy(depth, report.pump_time, report.valve_time, report.starts,
+                                     self.params, self.energy_model))
+        error = float(report.x[0]) - r
+        w = self.reward_weights
+        reward = -(w.depth * error * error * self.dt + w.starts * report.starts + w.energy * energy)
+        info = {"t": self._k * self.dt, "state": report.x.copy(), "target": u_c, "starts": report.starts,
+                "energy_J": energy, "depth_error_m": error}
+        return self._observe(), reward, False, self._k >= self.steps, info
+
+    # -- parts ------------------------------------------------------------------------
+
+    def _holder(self) -> ZeroOrderHold:
+        if self._held is None:
+            raise RuntimeError("call reset() first")
+        return self._held
+
+    def _episode_setpoint(self, setpoint: Setpoint | None, rng: np.random.Generator):
+        if setpoint is not None:
+            return as_setpoint(setpoint, self.params)
+        if self._setpoint is not None:
+            return self._setpoint
+        return as_setpoint(float(rng.uniform(*self.depth_range)), self.params)
+
+    def _observe(self) -> np.ndarray:
+        t = self._k * self.dt
+        readings = self._sensors.read(t, self._held.x)
+        obs = np.array([readings.depth, readings.actuator, self._reference(t)])
+        return np.clip(obs, self._low, self._high)
