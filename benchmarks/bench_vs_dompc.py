@@ -146,7 +146,7 @@ def _run(name: str, make: Callable[[], Any], lines: int) -> dict[str, Any]:
     controller = make()
     setup = time.perf_counter() - t0
     timed = TimedController(controller)
-    row: dict[str, Any] = {"controller": name, "setup_s": round(setup, 3)}
+    row: dict[str, Any] = {"controller": name, "setup_ms": round(1e3 * setup, 1)}
     times, failures = [], 0
     for r in SETPOINTS:
         res = simulate(timed, r, DURATION, params=controller.params)

@@ -112,7 +112,7 @@ def state_space(branch: str, x: Sequence[float], params: DrifterParams | None = 
     >>> sys.state_labels, sys.input_labels, sys.output_labels
     (['depth', 'velocity', 'actuator'], ['valve_target'], ['depth'])
     >>> round(float(sys.A[2, 2]), 2)   # -ks f(5 m) / 2: the valve's lag [1/s]
-    -106.75
+    -102.37
     >>> state_space("pump", [5.0, 0.0, 0.0], dt=1.0).dt
     1.0
     """

@@ -92,10 +92,10 @@ class Reward:
 
 
 class DepthKeepingEnv(gym.Env):
-    """Depth keeping of a buoyancy-driven drifter (see the module docstring).
+    """Depth keeping of a buoyancy-driven drifter (see the module docstring); every argument keyword-only.
 
-    Parameters (keyword-only)
-    -------------------------
+    Parameters
+    ----------
     params : DrifterParams, optional
         The drifter (the plant's truth); paper values by default.
     setpoint : float, callable or sequence of (t_start, depth), optional

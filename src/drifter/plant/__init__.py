@@ -21,7 +21,7 @@ Plants
     eq. (15) (:mod:`drifter.plant.variants`).
 
 Choices where the paper is silent (see ``docs/plant.md``)
---------------------------------------------------------
+---------------------------------------------------------
 - ``u_c`` outside ``[u_min, u_max]`` is clamped to the end stops: the bladder cannot
   move past them, the device runs until the stop and halts there.
 - Surface: ``d >= 0``. A drifter at ``d = 0`` with ``k_uF u <= 0`` (net force up or
