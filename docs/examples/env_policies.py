@@ -20,6 +20,7 @@ import numpy as np  # noqa: E402
 
 import drifter.envs  # noqa: E402, F401  (registers drifter/DepthKeeping-v0)
 from drifter import make_pilot  # noqa: E402
+from drifter.report import save_figure  # noqa: E402
 
 SEED, SETPOINT, DURATION = 0, 5.0, 300.0
 
@@ -64,11 +65,7 @@ def figure(runs: dict[str, dict], out: Path) -> Path:
            title=f"drifter/DepthKeeping-v0, seed {SEED}: the same episode, two policies")
     ax.legend(fontsize="small")
     fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "env_policies.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "env_policies.png")
 
 
 if __name__ == "__main__":

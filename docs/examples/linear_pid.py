@@ -18,6 +18,7 @@ import numpy as np  # noqa: E402
 
 from drifter import DrifterParams  # noqa: E402
 from drifter.linear import pid_transfer_function, state_space  # noqa: E402
+from drifter.report import save_figure  # noqa: E402
 
 params = DrifterParams()
 plant = state_space("valve", [3.0, 0.0, 0.0], params, dt=1.0)  # at rest at 3 m, ZOH at 1 Hz
@@ -56,11 +57,7 @@ def figure(out: Path) -> Path:
                 title="closed-loop poles (zoom at z = 1)")
     fig.suptitle("PID (kp 2.3, ki 0.01, kd 10) on the valve branch at rest at 3 m, dt = 1 s")
     fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "linear_pid.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "linear_pid.png")
 
 
 if __name__ == "__main__":

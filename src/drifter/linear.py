@@ -90,14 +90,10 @@ def state_space(branch: str, x: Sequence[float], params: DrifterParams | None = 
 
     Parameters
     ----------
-    branch : {"valve", "pump", "hold"}
-    x : sequence of 3 floats
-        Operating point ``[depth m, velocity m/s, actuator unit]``.
-    params : DrifterParams, optional
+    branch, x, params, ks
+        As for :func:`branch_matrices`.
     dt : float, optional
         Sample time [s]: the exact zero-order hold at ``dt``; continuous time without it.
-    ks : float
-        Sigmoid steepness of eq. (14).
 
     Returns
     -------
