@@ -4,7 +4,7 @@
   errors (a page left out of the index is a warning too);
 - the Python examples of the README and of the pages run as written;
 - the Examples sections of the docstrings pass as doctests;
-- the scripts that make the pages' figures run.
+- the scripts that make the pages' figures and tables run.
 """
 
 from __future__ import annotations
@@ -72,7 +72,9 @@ def test_docstring_examples_pass(capsys):
 
 
 @pytest.mark.parametrize("script", sorted(p.name for p in (DOCS / "examples").glob("*.py")))
-def test_figure_scripts_run(script, tmp_path, monkeypatch):
-    monkeypatch.setattr(sys, "argv", [script, "--out", str(tmp_path)])
-    runpy.run_path(str(DOCS / "examples" / script), run_name="__main__")
-    assert list(tmp_path.glob("*.png"))
+def test_example_scripts_run(script, tmp_path, monkeypatch):
+    path = DOCS / "examples" / script
+    figure = "--out" in path.read_text()  # a script that makes a figure writes it to --out
+    monkeypatch.setattr(sys, "argv", [script, *(["--out", str(tmp_path)] if figure else [])])
+    runpy.run_path(str(path), run_name="__main__")
+    assert bool(list(tmp_path.glob("*.png"))) == figure
