@@ -12,7 +12,7 @@ from drifter import make_pilot, simulate
 from drifter.cf import SERIES_ATTRS
 from drifter.result import INTERVAL_COLUMNS, STATE_COLUMNS, Result
 from drifter.sensors import Sensors
-from drifter.simulate import _Sensed
+from drifter.simulate import SEA_COLUMNS, _Sensed
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +28,7 @@ def _assert_same_series(a: Result, b: Result) -> None:
 
 
 def test_every_column_simulate_writes_has_units_and_a_long_name():
-    for name in (*STATE_COLUMNS, *INTERVAL_COLUMNS, *_Sensed.columns):
+    for name in (*STATE_COLUMNS, *INTERVAL_COLUMNS, *_Sensed.columns, *SEA_COLUMNS):
         assert {"units", "long_name"} <= SERIES_ATTRS[name].keys(), name
     depths = [k for k, a in SERIES_ATTRS.items() if a.get("positive") == "down"]
     assert sorted(depths) == ["depth", "depth_reading", "est_depth", "setpoint"]

@@ -34,7 +34,8 @@ def test_site_builds_without_warnings(tmp_path):
     done = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
     assert done.returncode == 0, done.stderr[-4000:]
     assert "Warning" not in done.stderr and "WARNING" not in done.stderr, done.stderr[-4000:]
-    assert (tmp_path / "site" / "api.html").stat().st_size > 100_000  # the API reference is there
+    reference = list((tmp_path / "site" / "api").glob("*.html"))
+    assert sum(p.stat().st_size for p in reference) > 300_000  # the API reference is there
 
 
 def _blocks(path: Path) -> list[str]:

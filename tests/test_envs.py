@@ -12,6 +12,8 @@ from gymnasium.utils.env_checker import check_env
 from drifter import DrifterParams, make_pilot, simulate
 from drifter.energy import actuator_energy
 from drifter.envs import ENV_ID, DepthKeepingEnv, PumpHoldValve
+from drifter.mission import MISSIONS
+from drifter.sea import InternalWaves, Sea, Turbulence
 from drifter.sensors import PressureSensor, Sensors
 
 P = DrifterParams()
@@ -82,6 +84,35 @@ def test_the_env_runs_simulates_loop_and_its_reward_is_error_starts_and_energy()
         [i["energy_J"] for i in infos])
     np.testing.assert_allclose(rewards, expected, rtol=1e-12)
     assert res.starts[:-1][1::3].sum() == 0  # a hold is no start
+
+
+def test_in_a_moving_sea_the_env_runs_simulates_loop_too():
+    sea = Sea([InternalWaves(amplitude=2.0, period=300.0), Turbulence(std=0.005, seed=4)], profile=None)
+    env = DepthKeepingEnv(setpoint=6.0, sea=sea, x0=(6.0, 0.0, 0.0), duration=200)
+    env.reset(seed=5)
+    rng = np.random.default_rng(5)
+    targets, states = [], []
+    for k in range(200):
+        _, _, _, _, info = env.step(env.action(env.state[2]) if k % 4 else rng.uniform(-0.05, 0.05, 1))
+        targets.append(info["target"])
+        states.append(info["state"])
+    res = simulate(_Replay(targets), 6.0, 200, params=P, sea=sea, x0=(6.0, 0.0, 0.0))
+    np.testing.assert_array_equal(res.x[1:], states)
+    assert np.ptp(res.water_velocity) > 0.01  # the water moved the drifter: not still water
+
+
+def test_a_mission_sets_the_episode_its_setpoint_and_its_length():
+    mission = MISSIONS["staircase"]
+    env = DepthKeepingEnv(mission="staircase")
+    assert env.steps == round(mission.duration) == 2400
+    obs, _ = env.reset(seed=0)
+    r = mission.setpoint(None, 0.0, P)
+    for k in range(1, 400):
+        obs, *_ = env.step(np.array([0.0]))
+        assert obs[2] == r(float(k))  # 1 m, then 10 m from t = 300 s
+    assert obs[2] == 10.0
+    with pytest.raises(ValueError, match="not both"):
+        DepthKeepingEnv(setpoint=3.0, mission="staircase")
 
 
 def test_observation_is_the_readings_and_the_setpoint():

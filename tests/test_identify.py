@@ -106,8 +106,9 @@ def test_mass_is_not_identifiable_only_ratios_are() -> None:
     assert "not identifiable" in one.method["m"]
 
 
-def test_terminal_velocity_only_cannot_separate_drag_from_buoyancy() -> None:
-    """A constant level held at terminal velocity shows only sqrt(k_uF u / k)."""
+def test_terminal_velocity_only_refuses_drag_and_buoyancy_reports_ratio() -> None:
+    """A constant level held at terminal velocity shows only sqrt(k_uF u / k): k and k_uF
+    are refused (kept from the base), the ratio is reported with an interval."""
     truth = _truth("mixed")
     dive = run_protocol(truth, noise=0.01, seed=3, levels=(120.0,), flow_test=False,
                         max_depth=60.0)[0]
@@ -119,11 +120,13 @@ def test_terminal_velocity_only_cannot_separate_drag_from_buoyancy() -> None:
     log = DrifterLog(dive.t[piece], dive.depth[piece], dive.actuator[piece], name="terminal")
     assert np.ptp(log.actuator) == 0.0 and len(log) > 100
     result, notes = _identify_quiet([log])
-    assert any("cannot separate the drag k from the buoyancy gain k_uF" in n for n in notes)
-    assert any("1 constant actuator level" in n for n in notes)
-    # What it does determine, the terminal velocity, is right.
-    assert result.params.terminal_velocity(120.0) == pytest.approx(
-        truth.terminal_velocity(120.0), rel=0.01)
+    assert (result.params.k, result.params.k_uF) == (BASE.k, BASE.k_uF)
+    assert {"k", "k_uF"} <= set(result.unidentified)
+    assert any("k and k_uF not identified" in n and "drifter experiment" in n for n in notes)
+    # What it does determine, the terminal velocity, is right, with a nonzero interval.
+    ratio, (lo, hi) = result.combinations["k_uF/k"]
+    assert ratio == pytest.approx(truth.k_uF / truth.k, rel=0.02)
+    assert lo < truth.k_uF / truth.k < hi and 0.0 < (hi - lo) / ratio < 0.1
 
 
 def test_single_level_dive_is_flagged() -> None:
@@ -305,3 +308,26 @@ def test_model_misfit_is_reported() -> None:
     result, notes = _identify_quiet(logs)
     assert result.residuals["depth"] > 0.05
     assert any("does not describe these logs well" in n for n in notes)
+
+
+def test_cli_reads_other_column_names_and_reports_log_repairs(tmp_path: Path, capsys) -> None:
+    """A log with its own header names (and the actuator's sign reversed) is read with
+    --columns; the reader's repairs (a dropped row) are printed as notes."""
+    truth = _truth("all-10%")
+    logs = run_protocol(truth, noise=0.01, seed=19, levels=(90.0, 180.0))
+    paths = []
+    for log in logs:
+        path = write_log(dataclasses.replace(log, actuator=-log.actuator), tmp_path / f"{log.name}.csv")
+        lines = path.read_text().splitlines()
+        lines[0] = lines[0].replace("t,depth,actuator", "time_s,Depth [m],ballast_cc")
+        lines[5] = lines[5].split(",", 1)[0] + ",," + lines[5].split(",", 2)[2]  # empty depth
+        path.write_text("\n".join(lines) + "\n")
+        paths.append(path)
+    out = tmp_path / "id.toml"
+    assert main(["identify", *map(str, paths), "-o", str(out), "--no-plot", "--columns",
+                 "t=time_s", "depth=depth", "actuator=-ballast_cc"]) == 0
+    printed = capsys.readouterr().out
+    assert "note: flow: dropped 1 of" in printed and "(lines 6)" in printed
+    loaded = DrifterParams.from_toml(out)
+    for name in NAMES:
+        assert math.isclose(getattr(loaded, name), getattr(truth, name), rel_tol=0.01), name

@@ -71,6 +71,12 @@ SERIES_ATTRS: dict[str, dict[str, str]] = {
                      "comment": "positive down"},
     "est_actuator": _actuator("estimated actuator output from the neutral point"),
     "est_neutral": _actuator("estimated neutral actuator setting"),
+    "water_velocity": {"units": "m s-1", "long_name": "vertical velocity of the water at the drifter",
+                       "comment": "positive down"},
+    "heave": {"units": "m", "long_name": "vertical displacement of the water from rest at the drifter",
+              "comment": "positive down"},
+    "water_density": {"units": "kg m-3", "long_name": "in-situ density of the water at the drifter",
+                      "standard_name": "sea_water_density"},
 }
 
 

@@ -1,8 +1,9 @@
 """``drifter/DepthKeeping-v0``: depth keeping on the exact plant, seen through the drifter's sensors.
 
-Each step holds an actuator target for one sample on the exact hybrid plant
-(:class:`drifter.simulate.ZeroOrderHold`, the loop :func:`drifter.simulate` runs); the
-agent sees what a pilot sees: the sensors' readings and the setpoint.
+Each step holds an actuator target for one sample on the exact hybrid plant, in still
+water or in a :class:`~drifter.sea.Sea` (:class:`drifter.simulate.ZeroOrderHold`, the loop
+:func:`drifter.simulate` runs); the agent sees what a pilot sees: the sensors' readings and
+the setpoint.
 
 Spaces
 ------
@@ -35,12 +36,15 @@ pump costs about 6 J/s at 10 m).
 Episodes
 --------
 ``duration`` s (truncated after ``round(duration / dt)`` steps; never terminated: a drifter
-has no terminal state). Each starts at ``x0`` (default at rest at the surface, actuator
-0) with the setpoint ``setpoint`` (any form :func:`drifter.simulate.as_setpoint` takes),
-or without one a dive to a depth drawn uniformly from ``depth_range``.
+has no terminal state); by default the mission's length, or 600 s. Each starts at ``x0``
+(default at rest at the surface, actuator 0) with the setpoint of the ``mission``
+(:mod:`drifter.mission`: holds, ramps, isopycnals, its first ramp from ``x0``'s depth), or
+``setpoint`` (any form :func:`drifter.simulate.as_setpoint` takes), or without either a
+dive to a depth drawn uniformly from ``depth_range``.
 ``reset(options={"setpoint": ..., "x0": ...})`` overrides them for one episode. The
 sensors' seed and the drawn depth come from the episode's generator: an episode is
-fixed by the seed of its ``reset`` and the actions.
+fixed by the seed of its ``reset`` and the actions. The sea's own random motion
+(turbulence) is seeded in the sea: every episode meets the same water.
 """
 
 from __future__ import annotations
@@ -54,8 +58,10 @@ import gymnasium as gym
 import numpy as np
 
 from drifter.energy import EnergyModel, sample_energy
+from drifter.mission import Mission, load_mission
 from drifter.params import DrifterParams
-from drifter.plant import Plant
+from drifter.plant import make_plant
+from drifter.sea import Sea
 from drifter.sensors import Sensors
 from drifter.simulate import Setpoint, ZeroOrderHold, as_setpoint, check_start
 
@@ -99,12 +105,18 @@ class DepthKeepingEnv(gym.Env):
     params : DrifterParams, optional
         The drifter (the plant's truth); paper values by default.
     setpoint : float, callable or sequence of (t_start, depth), optional
-        The setpoint [m] of every episode (:func:`drifter.simulate.as_setpoint`); without
-        it each episode dives to a depth drawn from ``depth_range``.
+        The setpoint [m] of every episode (:func:`drifter.simulate.as_setpoint`).
+    mission : Mission or str, optional
+        The mission of every episode (a :class:`~drifter.mission.Mission`, a built-in's
+        name or a TOML file, :func:`drifter.mission.load_mission`); not with ``setpoint``.
+        Without either, each episode dives to a depth drawn from ``depth_range``.
+    sea : Sea, optional
+        The water (:class:`drifter.sea.Sea`: its motion and stratification); still water by
+        default. A mission that keeps an isopycnal needs one with a density profile.
     depth_range : (float, float)
         Bounds [m] of the drawn dive depth.
-    duration : float
-        Episode length [s].
+    duration : float, optional
+        Episode length [s]; by default the mission's, or 600 s.
     dt : float
         Sample time [s]: one step.
     x0 : sequence of 3 floats, optional
@@ -121,10 +133,17 @@ class DepthKeepingEnv(gym.Env):
     metadata: dict[str, Any] = {"render_modes": []}
 
     def __init__(self, *, params: DrifterParams | None = None, setpoint: Setpoint | None = None,
-                 depth_range: tuple[float, float] = (1.0, 10.0), duration: float = 600.0,
+                 mission: Mission | str | None = None, sea: Sea | None = None,
+                 depth_range: tuple[float, float] = (1.0, 10.0), duration: float | None = None,
                  dt: float = 1.0, x0: Sequence[float] | None = None, sensors: Sensors | None = None,
                  reward: Reward | None = None, energy: EnergyModel | None = None) -> None:
         self.params = p = params or DrifterParams()
+        if setpoint is not None and mission is not None:
+            raise ValueError("give a setpoint or a mission, not both")
+        self.mission = None if mission is None else load_mission(mission)
+        self.sea = sea
+        if duration is None:
+            duration = self.mission.duration if self.mission is not None else 600.0
         if not (math.isfinite(dt) and dt > 0 and math.isfinite(duration) and duration >= dt):
             raise ValueError(f"need dt > 0 and duration >= dt [s], got dt={dt!r}, duration={duration!r}")
         low, high = (p.check_setpoint(v) for v in depth_range)
@@ -138,7 +157,9 @@ class DepthKeepingEnv(gym.Env):
         self.reward_weights, self.energy_model = reward or Reward(), energy or EnergyModel()
         self._setpoint = None if setpoint is None else as_setpoint(setpoint, p)
         self._x0 = check_start(x0, p)
-        self._plant = Plant(p)
+        if self.mission is not None:
+            self.mission.setpoint(sea, self._x0[0], p)  # refuses what the mission cannot run in
+        self._plant = make_plant("exact", p, sea=sea)
         self._mid, self._half = 0.5 * (p.u_max + p.u_min), 0.5 * (p.u_max - p.u_min)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
         span, depth_scale = p.u_max - p.u_min, _FULL_SCALE * p.max_depth
@@ -173,8 +194,8 @@ class DepthKeepingEnv(gym.Env):
         options = options or {}
         rng = self.np_random
         self._sensors = self.sensors.with_seed(int(rng.integers(2**63)))
-        self._reference = self._episode_setpoint(options.get("setpoint"), rng)
         x = check_start(options["x0"], self.params) if "x0" in options else self._x0.copy()
+        self._reference = self._episode_setpoint(options.get("setpoint"), float(x[0]), rng)
         self._held = ZeroOrderHold(self._plant, x)
         self._k = 0
         obs = self._observe()
@@ -186,9 +207,10 @@ class DepthKeepingEnv(gym.Env):
         u_c = self.target(action)
         if abs(u_c - held.x[2]) <= _HOLD * 2.0 * self._half:
             u_c = float(held.x[2])
-        r = self._reference(self._k * self.dt)
+        t = self._k * self.dt
+        r = self._reference(t)
         depth = float(held.x[0])
-        report, _ = held.hold(u_c, self.dt)
+        report, _ = held.hold(u_c, t, self.dt)
         self._k += 1
         energy = float(sample_energy(depth, report.pump_time, report.valve_time, report.starts,
                                      self.params, self.energy_model))
@@ -206,9 +228,11 @@ class DepthKeepingEnv(gym.Env):
             raise RuntimeError("call reset() first")
         return self._held
 
-    def _episode_setpoint(self, setpoint: Setpoint | None, rng: np.random.Generator):
+    def _episode_setpoint(self, setpoint: Setpoint | None, d0: float, rng: np.random.Generator):
         if setpoint is not None:
             return as_setpoint(setpoint, self.params)
+        if self.mission is not None:
+            return as_setpoint(self.mission.setpoint(self.sea, d0, self.params), self.params)
         if self._setpoint is not None:
             return self._setpoint
         return as_setpoint(float(rng.uniform(*self.depth_range)), self.params)
