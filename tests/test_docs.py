@@ -50,8 +50,9 @@ def test_python_examples_of_the_pages_run(page, tmp_path, monkeypatch):
     blocks = _blocks(page)
     monkeypatch.chdir(tmp_path)  # examples write files where they run
     monkeypatch.setattr("matplotlib.pyplot.show", lambda *a, **k: None)
+    namespace = {"__name__": "__example__"}  # a page's examples run in order, as in one session
     for code in blocks:
-        exec(compile(code, page.name, "exec"), {"__name__": "__example__"})
+        exec(compile(code, page.name, "exec"), namespace)
 
 
 def _modules() -> list[str]:
