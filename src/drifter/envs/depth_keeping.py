@@ -97,6 +97,21 @@ class Reward:
                 raise ValueError(f"reward weight {name!r} must be finite and >= 0, got {value!r}")
 
 
+def _without_dropouts(sensors: Sensors) -> Sensors:
+    if sensors.pressure.dropout or sensors.flow.dropout:
+        raise ValueError("sensors with dropouts give NaN readings, which no Box holds: "
+                         "set dropout=0, or run a pilot with its estimator (drifter.simulate)")
+    return sensors
+
+
+def _full_scale(p: DrifterParams) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of the observation: the sensors' full scale, then the setpoint's range."""
+    span, depth_scale = p.u_max - p.u_min, _FULL_SCALE * p.max_depth
+    low = np.array([-depth_scale, p.u_min - _FULL_SCALE * span, 0.0])
+    high = np.array([p.max_depth + depth_scale, p.u_max + _FULL_SCALE * span, p.max_depth])
+    return low, high
+
+
 class DepthKeepingEnv(gym.Env):
     """Depth keeping of a buoyancy-driven drifter (see the module docstring); every argument keyword-only.
 
@@ -149,10 +164,7 @@ class DepthKeepingEnv(gym.Env):
         low, high = (p.check_setpoint(v) for v in depth_range)
         if low > high:
             raise ValueError(f"depth_range must be (low, high), got {depth_range!r}")
-        self.sensors = sensors or Sensors.default()
-        if self.sensors.pressure.dropout or self.sensors.flow.dropout:
-            raise ValueError("sensors with dropouts give NaN readings, which no Box holds: "
-                             "set dropout=0, or run a pilot with its estimator (drifter.simulate)")
+        self.sensors = _without_dropouts(sensors or Sensors.default())
         self.dt, self.steps, self.depth_range = float(dt), int(round(duration / dt)), (low, high)
         self.reward_weights, self.energy_model = reward or Reward(), energy or EnergyModel()
         self._setpoint = None if setpoint is None else as_setpoint(setpoint, p)
@@ -162,9 +174,7 @@ class DepthKeepingEnv(gym.Env):
         self._plant = make_plant("exact", p, sea=sea)
         self._mid, self._half = 0.5 * (p.u_max + p.u_min), 0.5 * (p.u_max - p.u_min)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
-        span, depth_scale = p.u_max - p.u_min, _FULL_SCALE * p.max_depth
-        self._low = np.array([-depth_scale, p.u_min - _FULL_SCALE * span, 0.0])
-        self._high = np.array([p.max_depth + depth_scale, p.u_max + _FULL_SCALE * span, p.max_depth])
+        self._low, self._high = _full_scale(p)
         self.observation_space = gym.spaces.Box(self._low, self._high, (3,), np.float64)
         self._held: ZeroOrderHold | None = None
 
