@@ -29,8 +29,8 @@ terminal set is not conservative. ``T1`` is then exactly the settling time of th
 continuous trajectory in the sense of :func:`drifter.metrics.settling_time` (the last entry
 into the band).
 
-Layout
-------
+Modules
+-------
 - :mod:`~drifter.limits.model`: the bang-bang right-hand sides both solvers share, the
   checks of a problem, :func:`valve_open_reach_time`;
 - :mod:`~drifter.limits.direct`: :func:`solve_direct`, multiple shooting in CasADi/IPOPT;
