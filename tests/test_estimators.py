@@ -123,3 +123,34 @@ def test_every_estimator_speaks_the_interface(name):
 def test_unknown_estimator_names_the_known_ones():
     with pytest.raises(ValueError, match="ekf, kf, raw"):
         make_estimator("ukf")
+
+
+def test_a_diverged_filter_restarts_from_its_prior_and_says_so():
+    from drifter.estimators.base import EstimatorWarning
+
+    est = make_estimator("ekf", P)
+    est.update(0.0, 5.0, 0.0, 0.0)
+    est.P[1, 1] = np.inf  # what an overflow leaves behind
+    with pytest.warns(EstimatorWarning, match="restarted"):
+        x_hat = est.update(1.0, 5.01, 0.0, 0.0)
+    assert est.restarts == 1 and np.all(np.isfinite(x_hat)) and np.all(np.isfinite(est.P))
+    assert x_hat[0] == pytest.approx(5.01)
+
+
+def test_the_ekf_jacobian_does_not_difference_across_the_surface():
+    # A rising drifter whose predicted step ends a hair above the surface: a bumped state
+    # lands on the floor. Differencing across it once put thousands of m/s of velocity
+    # uncertainty into the covariance.
+    est = make_estimator("ekf", P, water="ou")
+    est.update(0.0, 1.0, 0.0, 0.0)
+
+    def lands(d0: float) -> float:
+        return est._step(est._full(np.array([d0, -0.27, 0.0, 0.0, 0.0])), 0.0, 1.0)[0]
+
+    lo, hi = 0.1, 0.5  # lands on the floor from lo, above it from hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if lands(mid) == 0.0 else (lo, mid)
+    est.x, est._held = np.array([hi + 1e-9, -0.27, 0.0, 0.0, 0.0]), 0.0
+    est._predict(1.0, 0.0)
+    assert np.sqrt(est.P[1, 1]) < 0.5  # m/s

@@ -10,7 +10,7 @@ from drifter.commands.common import add_command, load_params
 from drifter.commands.reporter import BarReporter
 
 COLUMNS = ["scenario", "controller", "pilot", "p95_m", "rmse_m", "max_abs_m", "starts_per_h",
-           "energy_j_per_h", "surfaced", "goal_met"]
+           "energy_j_per_h", "surfaced", "goal_met", "error"]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

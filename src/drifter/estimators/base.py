@@ -12,7 +12,9 @@ Gaussian estimators (:class:`GaussianEstimator`) keep a mean and a covariance. E
 reading is fused by a scalar Kalman update, after innovation gating: a reading whose
 normalised innovation exceeds ``gate`` standard deviations is rejected and counted
 (:attr:`rejected`), unless ``max_rejections`` readings of that sensor in a row were
-rejected, in which case the estimator trusts it again (a real jump, not a spike).
+rejected, in which case the estimator trusts it again (a real jump, not a spike). A
+filter whose mean or covariance stops being finite starts again from its prior at the
+readings of that sample: counted (:attr:`restarts`) and warned (:class:`EstimatorWarning`).
 Before the first depth reading the depth is the surface with the variance of
 ``max_depth``; a NaN reading is never passed on: the estimate is predicted instead.
 """
@@ -22,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
+import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any, ClassVar
@@ -34,6 +37,7 @@ from drifter.params import DrifterParams
 __all__ = [
     "Estimator",
     "EstimatorOptions",
+    "EstimatorWarning",
     "GaussianEstimator",
     "GaussianOptions",
     "estimator_names",
@@ -42,6 +46,10 @@ __all__ = [
 ]
 
 DEPTH, ACTUATOR = 0, 1  # reading channels
+
+
+class EstimatorWarning(RuntimeWarning):
+    """An estimator restarted from its prior (its filter diverged)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,6 +97,7 @@ class Estimator(ABC):
     def reset(self) -> None:
         """Forget everything: the next update starts from the prior."""
         self.rejected = 0
+        self.restarts = 0
         self._t: float | None = None
         self._reset()
 
@@ -112,7 +121,15 @@ class Estimator(ABC):
             step = t - self._t
             if not step > 0.0:
                 raise ValueError(f"{self.name}: update times must increase, got {t!r} after {self._t!r}")
-            self._advance(step, u_c, depth, actuator)
+            try:
+                self._advance(step, u_c, depth, actuator)
+            except FloatingPointError as exc:
+                # A diverged filter starts again from its prior at these readings: a counted,
+                # warned restart (the controller sees a fresh estimate, never a NaN).
+                self.restarts += 1
+                warnings.warn(f"{self.name}: {exc}; restarted from the prior", EstimatorWarning,
+                              stacklevel=2)
+                self._start(t, depth, actuator)
         self._t = t
         return self.x_hat()
 

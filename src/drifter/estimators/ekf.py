@@ -156,13 +156,18 @@ class EKF(GaussianEstimator):
         F = np.eye(self.n)
         # The states the model moves (depth, velocity, actuator, the water's): their rows.
         rows = [i for i, state in enumerate(self._states) if state in (D, V, U, W, WQ)]
+        floored = nxt[D] == 0.0
         for j, state in enumerate(self._states):
             h = _STEPS[state]
-            bumped = list(full)
-            bumped[state] += h
-            moved = self._step(bumped, u_c, dt)
+            for step in (h, -h):
+                bumped = list(full)
+                bumped[state] += step
+                moved = self._step(bumped, u_c, dt)
+                # A difference across the surface's floor is no derivative: bump the other way.
+                if (moved[D] == 0.0) == floored:
+                    break
             for i in rows:
-                F[i, j] = (moved[self._states[i]] - nxt[self._states[i]]) / h
+                F[i, j] = (moved[self._states[i]] - nxt[self._states[i]]) / step
         mean = np.array([nxt[state] for state in self._states])
         for i, state in enumerate(self._states[4:], start=4):
             mean[i] = _bound(state, mean[i], self._defaults[OMEGA])
@@ -178,8 +183,10 @@ class EKF(GaussianEstimator):
             # keep the velocity uncertain, so that leaving is taken for motion, not for a
             # wrong neutral offset.
             Q[1, 1] += o.velocity_std**2 * dt
-        self.x = mean
-        self.P = F @ self.P @ F.T + Q
+        P = F @ self.P @ F.T + Q
+        if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(P))):
+            raise FloatingPointError(f"ekf: the covariance diverged at t = {self._t} s")
+        self.x, self.P = mean, P
 
     def _drift(self, state: int, dt: float) -> float:
         """Process noise variance of an extra state over ``dt`` [s]."""

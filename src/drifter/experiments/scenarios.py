@@ -154,7 +154,17 @@ def scenario_table(scenarios: Sequence[str], controllers: Sequence[str],
     params = params or DrifterParams()
     runs = [ScenarioRun(s, c, params, seed, pilot) for s in scenarios for pilot in pilots
             for c in controllers]
-    return map_jobs(run_scenario, runs, progress=progress, task="scenarios")
+    return map_jobs(_recorded, runs, progress=progress, task="scenarios")
+
+
+def _recorded(run: ScenarioRun) -> dict[str, Any]:
+    """:func:`run_scenario`, or a row that names the error (a table never loses its other runs)."""
+    try:
+        return {**run_scenario(run), "error": ""}
+    except (ValueError, RuntimeError, ArithmeticError) as exc:
+        metrics = dict.fromkeys(("p95_m", "rmse_m", "max_abs_m", "starts_per_h", "energy_j_per_h"), math.nan)
+        return {"scenario": run.scenario, "controller": run.controller, "pilot": run.pilot_name, **metrics,
+                "surfaced": True, "error": f"{type(exc).__name__}: {exc}"}
 
 
 def best_per_scenario(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
