@@ -67,9 +67,9 @@ def test_a_mission_beyond_the_rated_depth_is_refused_and_files_load(tmp_path):
     with pytest.raises(ValueError, match="max_depth"):
         deep.setpoint(params=DrifterParams())
     path = tmp_path / "m.toml"
-    path.write_text('[mission]\nrepeat = 2\nsegments = [{depth = 3.0, duration = 60.0}]\n')
+    path.write_text('[mission]\nrepeat = 2\ntimeout = 300\nsegments = [{depth = 3.0, duration = 60.0}]\n')
     m = load_mission(path)
-    assert m.name == "m" and m.duration == 120.0
+    assert m.name == "m" and m.duration == 120.0 and m.timeout == 300.0 and m.deepest == 3.0
     assert Mission.from_mapping(m.to_dict()) == m
     path.write_text('[mission]\nsegments = [{depth = 3.0, duration = 60.0, depht = 1}]\n')
     with pytest.raises(ValueError, match=r"m\.toml.*unknown key"):

@@ -362,7 +362,8 @@ def test_run_refuses_a_setpoint_past_the_rated_depth(tmp_path, capsys, argv, mes
 
 def test_run_refuses_a_mission_past_the_rated_depth_and_bad_urls(tmp_path, capsys):
     mission = tmp_path / "m.toml"
-    mission.write_text("[mission]\nsetpoint = [[0, 5.0], [60, 120.0]]\n")
+    mission.write_text("[mission]\ntimeout = 100\n"
+                       "segments = [{depth = 5.0, duration = 60.0}, {depth = 120.0, duration = 60.0}]\n")
     args = ["run", "--controller", "pid", "--duration", "10", "--log", str(tmp_path / "x.csv")]
     assert main([*args, "--connect", "tcp://127.0.0.1:9", "--mission", str(mission)]) == 1
     assert "max_depth = 100" in capsys.readouterr().err

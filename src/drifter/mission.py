@@ -5,14 +5,17 @@ A mission is a list of segments run in order. Each segment holds a target for
 ramp of ``ramp`` s. A target is a depth [m] (``depth``), or a density surface
 (``isopycnal``: a potential density [kg/m^3], whose depth heaves with the water: the
 pilot is told its current depth, as a CTD reading through a known profile would give it).
-``repeat`` repeats the whole list. A segment may give its ``start`` time [s]; a start
-earlier than the previous segment's end is an overlap and refused.
+``repeat`` repeats the whole list. A segment may give its ``start`` time [s] (on the first
+pass); a start earlier than the previous segment's end is an overlap and refused.
+``timeout`` [s], optional, is the mission's time limit on a real drifter (``drifter run``
+hands it to the safety supervisor as its ``mission_time``).
 
 TOML::
 
     [mission]
     name = "staircase"
     repeat = 1                         # optional
+    timeout = 7200.0                   # optional: the supervisor ends the mission then [s]
     segments = [
       {depth = 1.0, duration = 300.0},
       {depth = 10.0, duration = 600.0, ramp = 60.0},
@@ -39,7 +42,7 @@ from drifter.params import DrifterParams
 __all__ = ["MISSIONS", "Mission", "Segment", "load_mission", "mission_names"]
 
 _SEGMENT_KEYS = ("depth", "isopycnal", "duration", "ramp", "start")
-_MISSION_KEYS = ("name", "segments", "repeat", "description")
+_MISSION_KEYS = ("name", "segments", "repeat", "description", "timeout")
 
 
 @dataclass(frozen=True)
@@ -97,12 +100,15 @@ class Mission:
     repeat : int
         How many times the segments run.
     description : str
+    timeout : float or None
+        The mission's time limit [s] on a real drifter (None: the supervisor's default).
     """
 
     segments: tuple[Segment, ...]
     name: str = "mission"
     repeat: int = 1
     description: str = ""
+    timeout: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "segments", tuple(self.segments))
@@ -110,6 +116,12 @@ class Mission:
             raise ValueError(f"mission {self.name!r} has no segments")
         if isinstance(self.repeat, bool) or not isinstance(self.repeat, int) or self.repeat < 1:
             raise ValueError(f"mission {self.name!r}: 'repeat' must be an integer >= 1, got {self.repeat!r}")
+        if self.timeout is not None:
+            if isinstance(self.timeout, bool) or not (isinstance(self.timeout, (int, float))
+                                                      and math.isfinite(self.timeout) and self.timeout > 0):
+                raise ValueError(f"mission {self.name!r}: 'timeout' must be a positive number of seconds, "
+                                 f"got {self.timeout!r}")
+            object.__setattr__(self, "timeout", float(self.timeout))
         self.schedule()  # refuses overlaps
 
     def schedule(self) -> list[tuple[float, Segment]]:
@@ -135,6 +147,12 @@ class Mission:
         return start + seg.duration
 
     @property
+    def deepest(self) -> float | None:
+        """The deepest depth target [m] (None if every target is a density surface)."""
+        depths = [s.depth for s in self.segments if s.depth is not None]
+        return max(depths) if depths else None
+
+    @property
     def needs_sea(self) -> bool:
         """Some target is a density surface (the setpoint needs a sea with a profile)."""
         return any(s.isopycnal is not None for s in self.segments)
@@ -153,7 +171,7 @@ class Mission:
         for _, seg in self.schedule():
             if seg.depth is not None and seg.depth > limit:
                 raise ValueError(f"mission {self.name!r}: depth {seg.depth:g} m is beyond the drifter's "
-                                 f"max_depth {limit:g} m")
+                                 f"rated depth (max_depth = {limit:g} m)")
         schedule = self.schedule()
         starts = np.array([s for s, _ in schedule])
 
@@ -175,8 +193,9 @@ class Mission:
         """The mission as a ``[mission]`` table (the inverse of :meth:`from_mapping`)."""
         segments = [{k: v for k, v in vars(s).items() if v is not None and not (k == "ramp" and v == 0)}
                     for s in self.segments]
-        return {"name": self.name, "repeat": self.repeat, "description": self.description,
-                "segments": segments}
+        out = {"name": self.name, "repeat": self.repeat, "description": self.description,
+               "segments": segments}
+        return out if self.timeout is None else {**out, "timeout": self.timeout}
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], name: str | None = None) -> Mission:
@@ -203,7 +222,7 @@ class Mission:
             except ValueError as exc:
                 raise ValueError(f"mission: segment {i}: {exc}") from None
         return cls(tuple(segments), str(values.get("name", name or "mission")), values.get("repeat", 1),
-                   str(values.get("description", "")))
+                   str(values.get("description", "")), values.get("timeout"))
 
 
 def _hold(depth: float, duration: float, ramp: float = 0.0) -> Segment:

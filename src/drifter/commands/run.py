@@ -22,8 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", default="rate-mpc", help=f"one of: {', '.join(controller_names())}")
     goal = p.add_mutually_exclusive_group(required=True)
     goal.add_argument("--setpoint", type=float, help="depth setpoint [m] (none given: --mission)")
-    goal.add_argument("--mission", type=Path,
-                      help="mission TOML with a [mission] table (none given: --setpoint)")
+    goal.add_argument("--mission", help="a built-in mission or a TOML file with a [mission] table "
+                      "(drifter.mission; none given: --setpoint)")
     p.add_argument("--duration", type=float, required=True, help="mission time [s] of the drifter's clock")
     p.add_argument("--log", type=Path, required=True, metavar="LOG.csv",
                    help="the log (its record beside it as LOG.toml)")
@@ -38,9 +38,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from drifter.controllers import controller_names
     from drifter.estimators import estimator_names
+    from drifter.mission import load_mission
     from drifter.pilot import make_pilot
     from drifter.runtime import Runtime, parse_url
-    from drifter.runtime.mission import read_mission
     from drifter.supervisor import SupervisorLimits, envelope, make_supervisor
 
     for kind, name, known in (("controller", args.controller, controller_names()),
@@ -52,8 +52,11 @@ def run(args: argparse.Namespace) -> int:
     controller = parse_options([f"{args.controller}.{item}" for item in args.set]).get(args.controller, {})
     limits = parse_options([f"limit.{item}" for item in args.limit]).get("limit", {})
     if args.mission is not None:
-        mission = read_mission(args.mission, params)
-        setpoint, deepest = mission.setpoint, mission.deepest
+        mission = load_mission(args.mission)
+        if mission.needs_sea:
+            raise ValueError(f"mission {mission.name!r} keeps an isopycnal: a run on a drifter takes "
+                             "depth targets only")
+        setpoint, deepest = mission.setpoint(params=params), mission.deepest
         if mission.timeout is not None:
             limits.setdefault("mission_time", mission.timeout)
     else:
