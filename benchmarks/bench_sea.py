@@ -64,7 +64,8 @@ def hold_24h() -> None:
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     series = sum(np.asarray(v).nbytes for v in result.series.values())
-    print(f"24 h hold in waves and turbulence: {wall:.0f} s wall, peak traced memory {peak / 2**20:.1f} MiB, "
+    print(f"24 h hold in waves and turbulence: {wall:.0f} s wall (under tracemalloc, which slows Python "
+          f"several-fold), peak traced memory {peak / 2**20:.1f} MiB, "
           f"of which the series {series / 2**20:.1f} MiB ({len(result.series)} columns x {len(result.t)} "
           f"samples: {peak / len(result.t) / 1024:.2f} kB a sample)")
 

@@ -178,7 +178,7 @@ def best_per_scenario(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
 
 
 def tradeoff(scenarios: Sequence[str] = ("internal-waves", "turbulence"), controller: str = "rate-mpc",
-             deadbands: Sequence[float] = (0.0, 0.5, 1.0, 2.0, 4.0), params: DrifterParams | None = None,
+             deadbands: Sequence[float] = (0.0, 0.5, 1.0, 2.0, 3.0), params: DrifterParams | None = None,
              progress: Progress | None = None) -> list[dict[str, Any]]:
     """p95 error against starts per hour over the moving-water pilot's ``deadband`` [unit]."""
     params = params or DrifterParams()
