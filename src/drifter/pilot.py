@@ -30,7 +30,10 @@ from drifter.controllers.hold import Hold
 from drifter.estimators import Estimator, make_estimator
 from drifter.params import DrifterParams
 
-__all__ = ["Pilot", "PilotLike", "make_pilot"]
+__all__ = ["DEADBAND_RANGE", "Pilot", "PilotLike", "make_pilot"]
+
+# Depth error [m] within which the pilot's deadband applies (a hold's, not a dive's).
+DEADBAND_RANGE = 0.5
 
 
 @runtime_checkable
@@ -60,8 +63,9 @@ class Pilot:
     follow : float
         Change of the estimated neutral point [unit] after which a held actuator follows it.
     deadband : float
-        Smallest move [unit] the pilot issues (besides the device's minimum pulse): each
-        move is a start, so in moving water a deadband trades steadiness for starts.
+        Smallest move [unit] the pilot issues within :data:`DEADBAND_RANGE` of the setpoint
+        (besides the device's minimum pulse): each move is a start, so in moving water a
+        deadband trades steadiness for starts.
     """
 
     def __init__(self, controller: ControllerLike, estimator: Estimator, params: DrifterParams,
@@ -103,11 +107,19 @@ class Pilot:
                 return self._u_c  # leave the actuator as it is: no start from estimate noise
             u_rel = self._u_c - self._at  # the same push from the moved neutral point
         u_c = min(max(u_rel + self.neutral, p.u_min), p.u_max)
-        if self._u_c is not None and 0.0 < abs(u_c - self._u_c) < max(0.9 * self._pulse(u_c - self._u_c),
-                                                                      self.deadband):
+        if self._u_c is not None and 0.0 < abs(u_c - self._u_c) < self._smallest(u_c - self._u_c, r):
             return self._u_c  # a move the device cannot make (it would overshoot), or too small
         self._u_c, self._at = u_c, self.neutral
         return u_c
+
+    def _smallest(self, move: float, r: float) -> float:
+        """The smallest move [unit] issued: the device's minimum pulse, and near the setpoint the deadband.
+
+        Far from the setpoint (beyond :data:`DEADBAND_RANGE`) every move goes out: a
+        controller that starts a dive with small moves must not be held at the surface.
+        """
+        near = abs(float(self.x_hat[0]) - r) <= DEADBAND_RANGE
+        return max(0.9 * self._pulse(move), self.deadband if near else 0.0)
 
     def _pulse(self, move: float) -> float:
         """The smallest move [unit] of the device a ``move`` needs (its minimum on-time at full rate)."""

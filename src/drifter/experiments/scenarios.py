@@ -8,7 +8,8 @@ over the samples at least ``settle`` s into their mission segment:
 
 - ``p95_m`` (95th percentile of ``|d - r|``), ``rmse_m``, ``max_abs_m``;
 - ``starts_per_h`` and ``energy_j_per_h`` over those samples (:mod:`drifter.energy`);
-- ``surfaced``: the drifter was at the surface during them.
+- ``surfaced``: once below 1 m, the drifter came back to the surface while its setpoint
+  was deeper than 0.5 m (a mission's own 0 m segment does not count).
 
 Pilots (:data:`PILOTS`): ``"default"`` is :func:`drifter.make_pilot`'s defaults (an EKF
 for still water, the relay hold); ``"moving-water"`` carries the water's velocity in the
@@ -115,9 +116,18 @@ def hold_metrics(result: Result, mask: np.ndarray, params: DrifterParams) -> dic
         "max_abs_m": float(err.max()),
         "starts_per_h": float(np.nansum(np.asarray(result.starts)[:n][inner])) / max(hours, 1e-12),
         "energy_j_per_h": actuator_energy(part, params) / max(hours, 1e-12),
-        "surfaced": bool(np.any(np.asarray(result.depth)[mask] <= 0.0)),
+        "surfaced": _surfaced(result),
         "hold_h": hours,
     }
+
+
+def _surfaced(result: Result) -> bool:
+    depth, r = np.asarray(result.depth), np.asarray(result.setpoint)
+    below = np.nonzero(depth > 1.0)[0]
+    if below.size == 0:
+        return bool(np.any(r > 0.5))  # never left the surface though asked to
+    later = slice(int(below[0]), None)
+    return bool(np.any((depth[later] <= 0.0) & (r[later] > 0.5)))
 
 
 def simulate_run(run: ScenarioRun, progress: Progress | None = None) -> tuple[Result, Scenario]:
@@ -178,7 +188,7 @@ def best_per_scenario(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
 
 
 def tradeoff(scenarios: Sequence[str] = ("internal-waves", "turbulence"), controller: str = "rate-mpc",
-             deadbands: Sequence[float] = (0.0, 0.5, 1.0, 2.0, 3.0), params: DrifterParams | None = None,
+             deadbands: Sequence[float] = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0), params: DrifterParams | None = None,
              progress: Progress | None = None) -> list[dict[str, Any]]:
     """p95 error against starts per hour over the moving-water pilot's ``deadband`` [unit]."""
     params = params or DrifterParams()
