@@ -116,3 +116,25 @@ def test_a_scenario_run_measures_its_hold(tmp_path):
     assert metrics["starts_per_h"] == pytest.approx(np.nansum(result.starts[300:600]) / (300 / 3600))
     row = run_scenario(run)
     assert row["p95_m"] == metrics["p95_m"] and row["pilot"] == "default"
+
+
+def test_the_scenario_commands_write_and_print(tmp_path, capsys):
+    from drifter.cli import main
+
+    path = tmp_path / "tiny.toml"
+    path.write_text('[scenario]\nsettle = 200.0\n'
+                    'mission = { segments = [{ depth = 3.0, duration = 300.0 }] }\n'
+                    '[scenario.sea]\nprofile = "open-ocean"\n')
+    assert main(["scenario", "--list"]) == 0
+    assert "internal-waves" in capsys.readouterr().out
+    assert main(["scenario", str(path), "--controller", "mccmpc", "--out", str(tmp_path / "o")]) == 0
+    written = sorted(p.name for p in (tmp_path / "o").iterdir())
+    assert written == ["tiny_mccmpc_default.csv", "tiny_mccmpc_default.png", "tiny_mccmpc_default.toml",
+                       "tiny_mccmpc_default_metrics.json"]
+    assert "water_density" in (tmp_path / "o" / "tiny_mccmpc_default.csv").read_text().splitlines()[0]
+    table = ["scenarios", "--scenarios", str(path), "--controllers", "pid", "--out", str(tmp_path / "t")]
+    assert main(table) == 0
+    out = capsys.readouterr().out
+    assert "| tiny | pid | default |" in out and "| tiny | pid | moving-water |" in out
+    assert (tmp_path / "t" / "scenarios.csv").exists()
+    assert main(["scenario", "no-such-sea"]) == 1

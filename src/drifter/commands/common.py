@@ -85,3 +85,14 @@ def _value(item: str, text: str) -> Any:
         except ValueError:
             pass
     raise ValueError(f"--set {item!r}: value must be a number or true/false")
+
+
+def write_tables(out: Path | None, tables: dict[str, list[dict[str, Any]]], prefix: str = "") -> None:
+    """Each table as ``out/PREFIXNAME.json`` and ``.csv`` (nothing when ``out`` is None)."""
+    from drifter.io import write_json, write_rows_csv
+
+    if out is None:
+        return
+    for name, rows in tables.items():
+        write_json(out / f"{prefix}{name}.json", rows)
+        write_rows_csv(out / f"{prefix}{name}.csv", rows)

@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params
+from drifter.commands.common import add_command, load_params, write_tables
 from drifter.commands.reporter import BarReporter
 
 
@@ -23,7 +23,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from drifter.experiments import rate_study
-    from drifter.io import write_json, write_rows_csv
     from drifter.metrics import DEFINITIONS
     from drifter.report import markdown_table
 
@@ -50,9 +49,6 @@ def run(args: argparse.Namespace) -> int:
     rob = tables["robustness"]
     print(f"\nrobustness: {sum(r['ok'] for r in rob)}/{len(rob)} corners settle with overshoot "
           f"<= 2 %; worst overshoot {max(r['overshoot_pct'] for r in rob):.3g} %")
-    if args.out:
-        for name, rows in tables.items():
-            write_json(args.out / f"rate_study_{name}.json", rows)
-            write_rows_csv(args.out / f"rate_study_{name}.csv", rows)
+    write_tables(args.out, tables, "rate_study_")
     print(f"\nwall time {time.perf_counter() - t0:.1f} s")
     return 0

@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params
+from drifter.commands.common import add_command, load_params, write_tables
 from drifter.commands.reporter import BarReporter
 
 COLUMNS = ["scenario", "controller", "pilot", "p95_m", "rmse_m", "max_abs_m", "starts_per_h",
@@ -30,7 +30,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from drifter.controllers import controller_names
     from drifter.experiments import scenarios as study
-    from drifter.io import write_json, write_rows_csv
     from drifter.report import markdown_table
     from drifter.scenario import scenario_names
 
@@ -54,8 +53,5 @@ def run(args: argparse.Namespace) -> int:
     if "tradeoff" in tables:
         print("\n## p95 against starts per hour\n\n" + markdown_table(tables["tradeoff"]) + "\n")
     print(f"wall time {time.perf_counter() - t0:.0f} s")
-    if args.out:
-        for name, rows in tables.items():
-            write_json(args.out / f"{name}.json", rows)
-            write_rows_csv(args.out / f"{name}.csv", rows)
+    write_tables(args.out, tables)
     return 0

@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from drifter.commands.common import add_command
+from drifter.commands.common import add_command, write_tables
 from drifter.commands.reporter import BarReporter
 
 GOAL_COLUMNS = ["controller", "actuator", "r_m", "offset", "settling_5pct_s", "T_5pct_s", "overshoot_pct",
@@ -27,7 +27,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from drifter.experiments import sensing
-    from drifter.io import write_json, write_rows_csv
     from drifter.report import markdown_table
 
     t0 = time.perf_counter()
@@ -51,8 +50,5 @@ def run(args: argparse.Namespace) -> int:
             print(f"## {name.replace('_', ' ')}\n\n" + markdown_table(rows, columns) + "\n")
     print(f"EKF options: {sensing.estimator_settings()}")
     print(f"wall time {time.perf_counter() - t0:.0f} s")
-    if args.out:
-        for name, rows in tables.items():
-            write_json(args.out / f"sensing_{name}.json", rows)
-            write_rows_csv(args.out / f"sensing_{name}.csv", rows)
+    write_tables(args.out, tables, "sensing_")
     return 0
