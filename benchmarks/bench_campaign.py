@@ -27,6 +27,7 @@ Prints, each measured in this one run, side by side:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import random
 import resource
@@ -150,7 +151,8 @@ def kill_and_resume(root: Path, runs: int, kills: int, rng: random.Random) -> li
         while len(list(parts.glob("part-*.parquet"))) <= before and proc.poll() is None:
             time.sleep(0.02)
         time.sleep(rng.uniform(0.0, 3.0))
-        os.killpg(proc.pid, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):  # it may have finished first: nothing to kill
+            os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
         counts.append(_rows(folder))
     subprocess.run(cli(spec_path, folder), check=True, stdout=subprocess.DEVNULL)
