@@ -270,3 +270,43 @@ def test_cli_campaign_and_report(tmp_path, capsys):
 def test_imap_jobs_yields_every_result():
     assert sorted(imap_jobs(abs, range(-20, 0), workers=2)) == list(range(1, 21))
     assert list(imap_jobs(abs, [-3, -1], workers=1)) == [3, 1]
+
+
+def test_a_scenario_is_a_case_of_the_campaign(tmp_path):
+    from drifter.experiments.scenarios import hold_mask, hold_metrics
+    from drifter.scenario import load_scenario
+
+    sea = tmp_path / "sea.toml"
+    sea.write_text('[scenario]\nsettle = 100.0\n'
+                   'mission = { segments = [{ depth = 4.0, duration = 240.0 }] }\n'
+                   '[scenario.drifter]\nneutral_offset = 10.0\n'
+                   '[scenario.sea]\nprofile = "open-ocean"\n'
+                   'water = [{ model = "internal_waves", amplitude = 0.5, period = 300.0 }]\n')
+    spec = CampaignSpec.from_mapping({"campaign": {
+        "controllers": ["mccmpc"], "setpoints": [3.0], "scenarios": [str(sea)], "seeds": 2,
+        "duration": 150.0, "window": 50.0, "perturb": {"k": 0.2}}})
+    runs = spec.runs()
+    assert [(r.scenario, r.seed) for r in runs] == [("", 0), ("", 1), (str(sea), 0), (str(sea), 1)]
+    summary = run_campaign(spec, tmp_path / "c", workers=2, trajectories=True)
+    rows = by_id(read_results(tmp_path / "c").to_pylist())
+    assert (summary.ran, summary.errors) == (4, 0)
+    scenario = load_scenario(sea)
+    known = DrifterParams()
+    for row in (r for r in rows if r["scenario"]):
+        truth = scenario.truth(known.replace(k=row["param_k"]))
+        pilot = make_pilot("mccmpc", known, make_estimator("ekf", known), hold=True)
+        result = simulate(pilot, scenario.mission.setpoint(scenario.sea, 0.0, truth), scenario.duration,
+                          params=truth, x0=[0.0, 0.0, 10.0], sensors=scenario.sensors.with_seed(row["seed"]),
+                          sea=scenario.sea)
+        hold = hold_metrics(result, hold_mask(result, scenario), truth)
+        assert row["steady_p95_m"] == hold["p95_m"] and row["starts_per_h"] == hold["starts_per_h"]
+        assert math.isnan(row["setpoint"]) and row["settling_2pct_s"] is None
+    ds = xr.open_mfdataset(str(tmp_path / "c" / "trajectories" / "*.nc"), combine="nested", concat_dim="run",
+                           join="outer")  # batches of other lengths: NaN beyond each run
+    assert ds.sizes["time"] == 241  # the scenario's 240 s; the 150 s dives padded with NaN
+    assert "water_density" in ds and ds.depth.attrs["positive"] == "down"
+    files = campaign_report(tmp_path / "c")
+    report = next(f for f in files if f.name == "report.md").read_text()
+    assert "| mccmpc | r = 3 m |" in report and f"| mccmpc | {sea} |" in report
+    with pytest.raises(ValueError, match="campaign.scenarios"):
+        CampaignSpec.from_mapping({"campaign": {"controllers": ["pid"], "scenarios": ["no-such-sea"]}})

@@ -1,10 +1,17 @@
 """What a worker does: one run of a campaign, and a batch of them.
 
 A run's row holds its configuration (``run_id``, ``controller``, ``setpoint``, ``seed``,
-the drawn parameters as ``param_<name>``), every metric of :data:`METRICS`, ``status``
+``scenario`` in a campaign with scenarios, the drawn parameters as ``param_<name>``),
+every metric of :data:`METRICS`, ``status``
 (``"ok"`` or ``"error"``), ``message`` (the error, ``""`` when ok), ``wall_s`` (the
 run's wall-clock time [s]) and ``drifter_version``. A run that raises is a row with its
 error and no metrics, never a lost batch.
+
+A scenario run's metrics are those of its hold (:func:`drifter.experiments.scenarios.hold_metrics`,
+over the samples ``settle`` s into their mission segment): ``steady_rmse_m``,
+``steady_p95_m``, ``starts_per_h`` and ``surfaced`` are the hold's, ``energy_j`` and
+``rmse_m`` (against the mission's setpoint) the whole run's; the dive metrics (settling,
+rise, overshoot, peak-to-peak, switches, travel) are null.
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ from drifter.result import Result
 from drifter.simulate import simulate
 
 __all__ = ["DEFINITIONS", "METRICS", "Batch", "BatchResult", "batch_size", "batches", "metrics_of",
-           "run_batch", "run_one", "simulate_run"]
+           "run_batch", "run_one", "scenario_metrics_of", "simulate_run"]
 
 # Every metric column with its unit; the first ones are drifter.metrics.summarize's.
 METRICS = {
@@ -63,9 +70,17 @@ def simulate_run(spec: CampaignSpec, run: Run) -> Result:
     """The closed-loop run of ``run``: its controller on the drifter and sensors of its seed."""
     s = spec.settings
     truth = spec.truth(run.seed)
+    sensors = spec.sensors(run.seed)
+    setpoint, duration, sea = run.setpoint, s.duration, None
+    if run.scenario:
+        scenario = spec.scenario(run.scenario)
+        truth = scenario.truth(truth)
+        sensors = None if sensors is None else scenario.sensors.with_seed(run.seed)
+        setpoint = scenario.mission.setpoint(scenario.sea, 0.0, truth)
+        duration, sea = scenario.duration, scenario.sea
     x0 = [0.0, 0.0, truth.neutral_point(0.0)]
-    return simulate(spec.on_board(run.controller), run.setpoint, s.duration, params=truth, x0=x0,
-                    dt=s.dt, plant=s.plant, sensors=spec.sensors(run.seed))
+    return simulate(spec.on_board(run.controller), setpoint, duration, params=truth, x0=x0,
+                    dt=s.dt, plant=s.plant, sensors=sensors, sea=sea)
 
 
 def metrics_of(result: Result, setpoint: float, window: float) -> dict[str, Any]:
@@ -76,11 +91,30 @@ def metrics_of(result: Result, setpoint: float, window: float) -> dict[str, Any]
     return metrics
 
 
+def scenario_metrics_of(result: Result, spec: CampaignSpec, run: Run) -> dict[str, Any]:
+    """Every metric of :data:`METRICS` of a scenario run (see the module docstring)."""
+    from drifter.energy import actuator_energy
+    from drifter.experiments.scenarios import hold_mask, hold_metrics
+
+    scenario = spec.scenario(run.scenario)
+    truth = scenario.truth(spec.truth(run.seed))
+    hold = hold_metrics(result, hold_mask(result, scenario), truth)
+    metrics: dict[str, Any] = dict.fromkeys(METRICS)
+    metrics.update(steady_rmse_m=hold["rmse_m"], steady_p95_m=hold["p95_m"],
+                   starts_per_h=hold["starts_per_h"], surfaced=hold["surfaced"],
+                   energy_j=actuator_energy(result, truth),
+                   rmse_m=float(np.sqrt(np.mean((result.depth - result.setpoint) ** 2))),
+                   solver_failures=int(result.meta["solver_failures"]))
+    return metrics
+
+
 def run_one(spec: CampaignSpec, run: Run) -> tuple[dict[str, Any], Result | None]:
     """The row of ``run`` and its Result (``None`` if it raised)."""
     start = time.perf_counter()
     row: dict[str, Any] = {"run_id": run.run_id, "controller": run.controller, "setpoint": run.setpoint,
                            "seed": run.seed}
+    if spec.scenarios:  # the column of a campaign with scenarios (store.schema)
+        row["scenario"] = run.scenario
     row.update({f"param_{k}": v for k, v in spec.draws(run.seed).items()})
     result = None
     try:
@@ -88,7 +122,8 @@ def run_one(spec: CampaignSpec, run: Run) -> tuple[dict[str, Any], Result | None
             # counted in solver_failures; a warning per run would flood the terminal
             warnings.simplefilter("ignore", SolverFailureWarning)
             result = simulate_run(spec, run)
-            row.update(metrics_of(result, run.setpoint, spec.settings.window))
+            row.update(scenario_metrics_of(result, spec, run) if run.scenario
+                       else metrics_of(result, run.setpoint, spec.settings.window))
         row.update(status="ok", message="")
     except Exception as exc:  # a failed run is a row with its error, never a lost batch
         result = None

@@ -1,6 +1,6 @@
 """A campaign's summary: rates and metric intervals per controller and case, and ECDF figures.
 
-For every controller and case (a setpoint): the runs, the failures (rows with status
+For every controller and case (a setpoint, or a scenario): the runs, the failures (rows with status
 ``"error"``), and over the runs that ended ok the rate of surfacing and of settling in
 the 2 % band, each with its Wilson 95 % interval; and for each metric of :data:`REPORTED`
 the median and the central 95 % interval of its distribution over the drifters (the
@@ -26,7 +26,6 @@ __all__ = ["REPORTED", "campaign_report", "metric_rows", "rate_rows"]
 
 REPORTED = ("settling_2pct_s", "settling_5pct_s", "overshoot_pct", "rmse_m", "steady_p95_m",
             "starts_per_h", "energy_j")
-GROUPS = ("controller", "setpoint")  # the cases of a campaign: one setpoint a case
 Z95 = 1.959963984540054  # the 97.5 % quantile of the standard normal
 
 
@@ -37,8 +36,9 @@ def campaign_report(folder: str | Path, out: str | Path | None = None) -> list[P
     out = Path(out) if out is not None else folder / "report"
     columns = _columns(Store(folder).read())
     order = read_toml(folder / "spec.toml")["campaign"]
-    groups = [(c, r) for c in order["controllers"] for r in order["setpoints"]
-              if np.any((columns["controller"] == c) & (columns["setpoint"] == r))]
+    cases = [*order["setpoints"], *order.get("scenarios", [])]
+    groups = [(c, case) for c in order["controllers"] for case in cases
+              if np.any((columns["controller"] == c) & _case(columns, case))]
     rates, metrics = rate_rows(columns, groups), metric_rows(columns, groups)
     files = [write_rows_csv(out / "rates.csv", rates), write_rows_csv(out / "metrics.csv", metrics)]
     files.append(atomic_write(out / "report.md", _markdown(folder, rates, metrics, columns)))
@@ -46,14 +46,38 @@ def campaign_report(folder: str | Path, out: str | Path | None = None) -> list[P
     return files
 
 
-def rate_rows(columns: dict[str, np.ndarray], groups: Sequence[tuple[str, float]]) -> list[dict[str, Any]]:
+Case = float | str  # a setpoint [m] or a scenario's name
+
+
+def _case(columns: dict[str, np.ndarray], case: Case) -> np.ndarray:
+    """The rows of a case: a dive to the setpoint ``case``, or the scenario named ``case``."""
+    if isinstance(case, str):
+        return columns["scenario"] == case
+    return (columns["setpoint"] == case) & (columns["scenario"] == "")
+
+
+def _label(case: Case) -> str:
+    return case if isinstance(case, str) else f"r = {case:g} m"
+
+
+def _keys(case: Case) -> dict[str, Any]:
+    """A case as a row's ``setpoint`` [m] (NaN for a scenario) and ``scenario`` ("" for a dive)."""
+    return {"setpoint": math.nan, "scenario": case} if isinstance(case, str) else {"setpoint": case,
+                                                                                   "scenario": ""}
+
+
+def _case_of(row: dict[str, Any]) -> Case:
+    return row["scenario"] or row["setpoint"]
+
+
+def rate_rows(columns: dict[str, np.ndarray], groups: Sequence[tuple[str, Case]]) -> list[dict[str, Any]]:
     """One row per group: runs, failures, surfacing and settling rates with Wilson 95 % intervals."""
     rows = []
-    for controller, setpoint in groups:
-        mask = (columns["controller"] == controller) & (columns["setpoint"] == setpoint)
+    for controller, case in groups:
+        mask = (columns["controller"] == controller) & _case(columns, case)
         ok = mask & (columns["status"] == "ok")
         n, n_ok = int(mask.sum()), int(ok.sum())
-        row: dict[str, Any] = {"controller": controller, "setpoint": setpoint, "runs": n,
+        row: dict[str, Any] = {"controller": controller, **_keys(case), "runs": n,
                                "failed": n - n_ok, "failure_rate": (n - n_ok) / n}
         for name, hits in (("surfaced", columns["surfaced"][ok] == 1.0),
                            ("settled_2pct", np.isfinite(columns["settling_2pct_s"][ok]))):
@@ -64,17 +88,18 @@ def rate_rows(columns: dict[str, np.ndarray], groups: Sequence[tuple[str, float]
     return rows
 
 
-def metric_rows(columns: dict[str, np.ndarray], groups: Sequence[tuple[str, float]]) -> list[dict[str, Any]]:
-    """One row per group and metric of :data:`REPORTED`: median and 2.5 % / 97.5 % quantiles."""
+def metric_rows(columns: dict[str, np.ndarray], groups: Sequence[tuple[str, Case]]) -> list[dict[str, Any]]:
+    """One row per group and metric of :data:`REPORTED`: median and 2.5 % / 97.5 % quantiles
+    (over the runs where the metric is defined: a scenario run has no settling time)."""
     rows = []
-    for controller, setpoint in groups:
-        ok = (columns["controller"] == controller) & (columns["setpoint"] == setpoint) \
-            & (columns["status"] == "ok")
+    for controller, case in groups:
+        ok = (columns["controller"] == controller) & _case(columns, case) & (columns["status"] == "ok")
         for name in REPORTED:
             values = columns[name][ok]
+            values = values[~np.isnan(values)]
             q = (np.quantile(values, [0.5, 0.025, 0.975], method="inverted_cdf") if values.size
                  else [math.nan] * 3)
-            rows.append({"controller": controller, "setpoint": setpoint, "metric": name,
+            rows.append({"controller": controller, **_keys(case), "metric": name,
                          "n": int(values.size), "median": float(q[0]), "p2_5": float(q[1]),
                          "p97_5": float(q[2])})
     return rows
@@ -92,7 +117,8 @@ def wilson(hits: int, n: int) -> tuple[float, float]:
 
 def _columns(table: Any) -> dict[str, np.ndarray]:
     names = ["controller", "setpoint", "status", "message", *REPORTED, "surfaced"]
-    out = {}
+    out = {"scenario": np.array(table.column("scenario").to_pylist() if "scenario" in table.column_names
+                                else [""] * table.num_rows, dtype=object)}
     for name in names:
         column = table.column(name)
         if name in ("controller", "status", "message"):
@@ -102,23 +128,22 @@ def _columns(table: Any) -> dict[str, np.ndarray]:
     return out
 
 
-def _interval(rows: list[dict[str, Any]], controller: str, setpoint: float, metric: str) -> str:
-    row = next(r for r in rows if (r["controller"], r["setpoint"], r["metric"]) == (controller, setpoint,
-                                                                                     metric))
+def _interval(rows: list[dict[str, Any]], controller: str, case: Case, metric: str) -> str:
+    row = next(r for r in rows if (r["controller"], _case_of(r), r["metric"]) == (controller, case, metric))
     return f"{format_value(row['median'])} [{format_value(row['p2_5'])}, {format_value(row['p97_5'])}]"
 
 
 def _markdown(folder: Path, rates: list[dict[str, Any]], metrics: list[dict[str, Any]],
               columns: dict[str, np.ndarray]) -> str:
-    rate_table = [{"controller": r["controller"], "setpoint [m]": r["setpoint"], "runs": r["runs"],
+    rate_table = [{"controller": r["controller"], "case": _label(_case_of(r)), "runs": r["runs"],
                    "failed": r["failed"],
                    "surfaced": f"{format_value(r['surfaced_rate'], 3)} [{format_value(r['surfaced_lo'], 3)}, "
                                f"{format_value(r['surfaced_hi'], 3)}]",
                    "settled 2 %": f"{format_value(r['settled_2pct_rate'], 3)} "
                                   f"[{format_value(r['settled_2pct_lo'], 3)}, "
                                   f"{format_value(r['settled_2pct_hi'], 3)}]"} for r in rates]
-    metric_table = [{"controller": r["controller"], "setpoint [m]": r["setpoint"],
-                     **{m: _interval(metrics, r["controller"], r["setpoint"], m) for m in REPORTED}}
+    metric_table = [{"controller": r["controller"], "case": _label(_case_of(r)),
+                     **{m: _interval(metrics, r["controller"], _case_of(r), m) for m in REPORTED}}
                     for r in rates]
     parts = [f"# Campaign {folder}\n",
              "## Rates\n", "Rates over the runs that ended ok, with Wilson 95 % intervals.\n",
@@ -133,18 +158,18 @@ def _markdown(folder: Path, rates: list[dict[str, Any]], metrics: list[dict[str,
     return "\n".join(parts) + "\n"
 
 
-def _ecdf_figure(columns: dict[str, np.ndarray], groups: Sequence[tuple[str, float]], metric: str,
+def _ecdf_figure(columns: dict[str, np.ndarray], groups: Sequence[tuple[str, Case]], metric: str,
                  path: Path) -> Path:
-    """The ECDF of ``metric`` per controller, one panel per setpoint (a curve below 1 at its right
-    end: the rest of the runs are at inf or failed; the legend counts the finite values)."""
+    """The ECDF of ``metric`` per controller, one panel per case (a curve below 1 at its right
+    end: the rest of the runs are at inf, undefined or failed; the legend counts the finite values)."""
     import matplotlib.pyplot as plt
 
-    setpoints = sorted({r for _, r in groups})
-    fig, axes = plt.subplots(1, len(setpoints), figsize=(4 * len(setpoints), 3.4), squeeze=False,
+    cases = list(dict.fromkeys(case for _, case in groups))
+    fig, axes = plt.subplots(1, len(cases), figsize=(4 * len(cases), 3.4), squeeze=False,
                              sharey=True)
-    for ax, setpoint in zip(axes[0], setpoints, strict=True):
-        for controller in dict.fromkeys(c for c, r in groups if r == setpoint):
-            mask = (columns["controller"] == controller) & (columns["setpoint"] == setpoint)
+    for ax, case in zip(axes[0], cases, strict=True):
+        for controller in dict.fromkeys(c for c, k in groups if k == case):
+            mask = (columns["controller"] == controller) & _case(columns, case)
             values = np.sort(columns[metric][mask & (columns["status"] == "ok")])
             finite = values[np.isfinite(values)]
             label = f"{controller} ({finite.size}/{int(mask.sum())})"
@@ -153,7 +178,7 @@ def _ecdf_figure(columns: dict[str, np.ndarray], groups: Sequence[tuple[str, flo
                         where="post", label=label)
             else:
                 ax.plot([], [], label=label)
-        ax.set_title(f"r = {setpoint:g} m")
+        ax.set_title(_label(case))
         ax.set_xlabel(metric)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("fraction of runs")

@@ -1,8 +1,11 @@
 """The campaign spec: what a campaign runs, parsed, checked and enumerated into runs.
 
 A spec is a TOML file with one table, ``[campaign]`` (the format: ``docs/campaigns.md``).
-The campaign is the product ``controllers x setpoints x seeds``: every run is a dive from
-rest at the surface (neutral, ``x0 = [0, 0, truth.neutral_point(0)]``) to its setpoint.
+The campaign is the product ``controllers x (setpoints + scenarios) x seeds``: a setpoint
+run is a dive from rest at the surface (neutral, ``x0 = [0, 0, truth.neutral_point(0)]``)
+to its setpoint; a scenario run (:mod:`drifter.scenario`) is the scenario's mission in its
+sea, for its duration, on the drifter of the seed with the scenario's changes
+(``[scenario.drifter]``) and the scenario's sensors seeded by the run's seed.
 
 Random draws, all from the run's seed (numpy's ``default_rng``):
 
@@ -25,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -37,11 +41,12 @@ from drifter.controllers import controller_names, make_controller
 from drifter.controllers.base import ControllerLike, controller_class
 from drifter.controllers.hold import Hold
 from drifter.estimators import estimator_names, make_estimator
-from drifter.io import read_toml, tomlable
+from drifter.io import jsonable, read_toml, tomlable
 from drifter.options import Options
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, make_pilot
 from drifter.plant import plant_names
+from drifter.scenario import Scenario, load_scenario
 from drifter.sensors import Sensors
 
 __all__ = ["SCHEME", "CampaignSpec", "Run", "Settings", "spec_difference"]
@@ -101,12 +106,14 @@ class Settings(Options):
 
 @dataclass(frozen=True)
 class Run:
-    """One run of a campaign: a controller diving to a setpoint on the drifter of a seed."""
+    """One run of a campaign: a controller diving to a setpoint (or in a scenario, ``setpoint``
+    NaN) on the drifter of a seed."""
 
     controller: str
     setpoint: float
     seed: int
     run_id: str
+    scenario: str = ""
 
 
 @dataclass(frozen=True)
@@ -121,6 +128,8 @@ class CampaignSpec:
         Dive depths [m], each in ``(0, drifter.max_depth]``.
     seeds : tuple of int
         Seeds (each >= 0) of the drifters and their noise.
+    scenarios : tuple of str
+        Scenario names or TOML files (:func:`drifter.scenario.load_scenario`).
     settings : Settings
     perturb : dict
         Parameter name -> relative half-width ``f`` in ``[0, 1)`` of its uniform draw.
@@ -134,6 +143,7 @@ class CampaignSpec:
     controllers: tuple[str, ...]
     setpoints: tuple[float, ...]
     seeds: tuple[int, ...]
+    scenarios: tuple[str, ...] = ()
     settings: Settings = dataclasses.field(default_factory=Settings)
     perturb: Mapping[str, float] = dataclasses.field(default_factory=dict)
     drifter: DrifterParams = dataclasses.field(default_factory=DrifterParams)
@@ -143,7 +153,7 @@ class CampaignSpec:
     on_board_settings: Mapping[str, dict[str, Any]] = dataclasses.field(init=False, repr=False,
                                                                          compare=False)
 
-    LISTS: ClassVar[tuple[str, ...]] = ("controllers", "setpoints", "seeds")
+    LISTS: ClassVar[tuple[str, ...]] = ("controllers", "setpoints", "seeds", "scenarios")
     TABLES: ClassVar[tuple[str, ...]] = ("perturb", "drifter", "options")
 
     # -- parsing -----------------------------------------------------------------------
@@ -174,10 +184,14 @@ class CampaignSpec:
             raise ValueError(f"unknown key(s) {unknown} in [campaign]; known: {', '.join(known)}")
         drifter = DrifterParams.from_dict(dict(_table(table, "drifter")))
         controllers = _controllers(table.get("controllers"))
+        scenarios = _scenarios(table.get("scenarios", []))
+        # Dives, scenarios or both: setpoints may be left out only when scenarios are given.
+        dives = "setpoints" in table or not scenarios
         return cls(
             controllers=controllers,
-            setpoints=_setpoints(table.get("setpoints"), drifter),
+            setpoints=_setpoints(table.get("setpoints"), drifter) if dives else (),
             seeds=_seeds(table.get("seeds", 1)),
+            scenarios=scenarios,
             settings=_settings(table),
             perturb=_perturb(_table(table, "perturb")),
             drifter=drifter,
@@ -187,17 +201,30 @@ class CampaignSpec:
     def __post_init__(self) -> None:
         settings = {c: self._on_board_settings(c) for c in self.controllers}
         object.__setattr__(self, "on_board_settings", settings)
+        # Loaded once: a bad scenario fails here; its whole content enters its runs' ids.
+        object.__setattr__(self, "_scenarios", {name: load_scenario(name) for name in self.scenarios})
+
+    def scenario(self, name: str) -> Scenario:
+        """The loaded scenario ``name`` (one of :attr:`scenarios`)."""
+        return self._scenarios[name]
 
     # -- what a run is -----------------------------------------------------------------
 
     def runs(self) -> list[Run]:
-        """Every run, controllers outermost, then setpoints, then seeds."""
-        return [Run(c, r, s, self.run_id(c, r, s))
-                for c in self.controllers for r in self.setpoints for s in self.seeds]
+        """Every run, controllers outermost, then setpoints and scenarios, then seeds."""
+        dives = [Run(c, r, s, self.run_id(c, r, s)) for c in self.controllers for r in self.setpoints
+                 for s in self.seeds]
+        seas = [Run(c, math.nan, s, self.run_id(c, math.nan, s, name), name) for c in self.controllers
+                for name in self.scenarios for s in self.seeds]
+        return sorted(dives + seas, key=lambda run: self.controllers.index(run.controller))
 
-    def run_id(self, controller: str, setpoint: float, seed: int) -> str:
+    def run_id(self, controller: str, setpoint: float, seed: int, scenario: str = "") -> str:
         """A stable hash (16 hex digits) of the run's full configuration."""
-        config = {"run": {"controller": controller, "setpoint": float(setpoint), "seed": int(seed)},
+        run: dict[str, Any] = {"controller": controller, "setpoint": float(setpoint), "seed": int(seed)}
+        if scenario:  # the scenario's whole content: an edited scenario file is another run
+            run = {"controller": controller, "seed": int(seed),
+                   "scenario": jsonable(self.scenario(scenario).to_dict())}
+        config = {"run": run,
                   "settings": self.settings.to_dict(), "drifter": self.drifter.to_dict(),
                   "perturb": dict(self.perturb), "on_board": self.on_board_settings[controller],
                   "scheme": SCHEME}
@@ -251,6 +278,8 @@ class CampaignSpec:
                     "seeds": seeds, **self.settings.to_dict(), "perturb": dict(self.perturb),
                     "drifter": self.drifter.to_dict(),
                     "options": {k: dict(v) for k, v in self.options.items()}}
+        if self.scenarios:
+            campaign["scenarios"] = list(self.scenarios)
         return tomlable({"campaign": campaign, "on_board": self.on_board_settings, "scheme": SCHEME})
 
     def with_controller(self, controller: str, options: Mapping[str, Any]) -> CampaignSpec:
@@ -328,6 +357,20 @@ def _setpoints(value: Any, drifter: DrifterParams) -> tuple[float, ...]:
                              f"{drifter.max_depth:g}] m")
         out.append(float(r))
     return tuple(out)
+
+
+def _scenarios(value: Any) -> tuple[str, ...]:
+    if value == []:
+        return ()
+    names = _list(value, "scenarios")
+    for name in names:
+        if not isinstance(name, str):
+            raise ValueError(f"campaign.scenarios: {name!r} is not a scenario name or file")
+        try:
+            load_scenario(name)
+        except ValueError as exc:
+            raise ValueError(f"campaign.scenarios: {exc}") from None
+    return tuple(names)
 
 
 def _seeds(value: Any) -> tuple[int, ...]:

@@ -52,6 +52,8 @@ def schema(spec: CampaignSpec) -> pa.Schema:
     """The columns of a campaign's results (the same for every batch file)."""
     fields = [("run_id", pa.string()), ("controller", pa.string()), ("setpoint", pa.float64()),
               ("seed", pa.int64())]
+    if spec.scenarios:  # a dive-only campaign keeps the columns it always had
+        fields.append(("scenario", pa.string()))
     fields += [(f"param_{name}", pa.float64()) for name in spec.perturb]
     fields += [(name, _TYPES.get(name, pa.float64())) for name in METRICS]
     fields += [("status", pa.string()), ("message", pa.string()), ("wall_s", pa.float64()),
