@@ -111,8 +111,23 @@ def test_a_mission_sets_the_episode_its_setpoint_and_its_length():
         obs, *_ = env.step(np.array([0.0]))
         assert obs[2] == r(float(k))  # 1 m, then 10 m from t = 300 s
     assert obs[2] == 10.0
-    with pytest.raises(ValueError, match="not both"):
+    with pytest.raises(ValueError, match="not two of them"):
         DepthKeepingEnv(setpoint=3.0, mission="staircase")
+
+
+def test_each_episode_draws_its_mission_from_the_list():
+    env = DepthKeepingEnv(missions=["staircase", "yoyo"])
+    drawn = []
+    for seed in range(12):
+        _, info = env.reset(seed=seed)
+        drawn.append(info["mission"])
+        assert env.steps == round(MISSIONS[info["mission"]].duration)
+        obs, *_ = env.step(np.array([0.0]))
+        assert obs[2] == MISSIONS[info["mission"]].setpoint(None, 0.0, P)(1.0)  # 1 m or 30 m
+    assert set(drawn) == {"staircase", "yoyo"}
+    assert env.reset(seed=3)[1]["mission"] == drawn[3]  # the draw is the seed's
+    with pytest.raises(ValueError, match="at least one"):
+        DepthKeepingEnv(missions=[])
 
 
 def test_observation_is_the_readings_and_the_setpoint():

@@ -39,6 +39,8 @@ Episodes
 has no terminal state); by default the mission's length, or 600 s. Each starts at ``x0``
 (default at rest at the surface, actuator 0) with the setpoint of the ``mission``
 (:mod:`drifter.mission`: holds, ramps, isopycnals, its first ramp from ``x0``'s depth), or
+of one of ``missions`` drawn for the episode from its generator (the episode then lasts
+that mission's length unless ``duration`` is given; ``info["mission"]`` names it), or
 ``setpoint`` (any form :func:`drifter.simulate.as_setpoint` takes), or without either a
 dive to a depth drawn uniformly from ``depth_range``.
 ``reset(options={"setpoint": ..., "x0": ...})`` overrides them for one episode. The
@@ -124,6 +126,9 @@ class DepthKeepingEnv(gym.Env):
     mission : Mission or str, optional
         The mission of every episode (a :class:`~drifter.mission.Mission`, a built-in's
         name or a TOML file, :func:`drifter.mission.load_mission`); not with ``setpoint``.
+    missions : sequence of Mission or str, optional
+        Missions to draw each episode's from (uniformly); not with ``mission`` or
+        ``setpoint``.
         Without either, each episode dives to a depth drawn from ``depth_range``.
     sea : Sea, optional
         The water (:class:`drifter.sea.Sea`: its motion and stratification); still water by
@@ -151,12 +156,17 @@ class DepthKeepingEnv(gym.Env):
                  mission: Mission | str | None = None, sea: Sea | None = None,
                  depth_range: tuple[float, float] = (1.0, 10.0), duration: float | None = None,
                  dt: float = 1.0, x0: Sequence[float] | None = None, sensors: Sensors | None = None,
-                 reward: Reward | None = None, energy: EnergyModel | None = None) -> None:
+                 reward: Reward | None = None, energy: EnergyModel | None = None,
+                 missions: Sequence[Mission | str] | None = None) -> None:
         self.params = p = params or DrifterParams()
-        if setpoint is not None and mission is not None:
-            raise ValueError("give a setpoint or a mission, not both")
+        if sum(x is not None for x in (setpoint, mission, missions)) > 1:
+            raise ValueError("give a setpoint, a mission or missions, not two of them")
         self.mission = None if mission is None else load_mission(mission)
+        self.missions = tuple(load_mission(m) for m in missions or ())
+        if missions is not None and not self.missions:
+            raise ValueError("missions must name at least one mission")
         self.sea = sea
+        self._fixed_length = duration is not None
         if duration is None:
             duration = self.mission.duration if self.mission is not None else 600.0
         if not (math.isfinite(dt) and dt > 0 and math.isfinite(duration) and duration >= dt):
@@ -169,8 +179,9 @@ class DepthKeepingEnv(gym.Env):
         self.reward_weights, self.energy_model = reward or Reward(), energy or EnergyModel()
         self._setpoint = None if setpoint is None else as_setpoint(setpoint, p)
         self._x0 = check_start(x0, p)
-        if self.mission is not None:
-            self.mission.setpoint(sea, self._x0[0], p)  # refuses what the mission cannot run in
+        for m in (self.mission, *self.missions):
+            if m is not None:
+                m.setpoint(sea, self._x0[0], p)  # refuses what the mission cannot run in
         self._plant = make_plant("exact", p, sea=sea)
         self._mid, self._half = 0.5 * (p.u_max + p.u_min), 0.5 * (p.u_max - p.u_min)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
@@ -205,11 +216,15 @@ class DepthKeepingEnv(gym.Env):
         rng = self.np_random
         self._sensors = self.sensors.with_seed(int(rng.integers(2**63)))
         x = check_start(options["x0"], self.params) if "x0" in options else self._x0.copy()
-        self._reference = self._episode_setpoint(options.get("setpoint"), float(x[0]), rng)
+        drawn = self.missions[int(rng.integers(len(self.missions)))] if self.missions else None
+        self._reference = self._episode_setpoint(options.get("setpoint"), float(x[0]), rng, drawn)
+        if drawn is not None and not self._fixed_length:
+            self.steps = int(round(drawn.duration / self.dt))
         self._held = ZeroOrderHold(self._plant, x)
         self._k = 0
         obs = self._observe()
-        return obs, {"t": 0.0, "state": x.copy()}
+        info = {"t": 0.0, "state": x.copy()}
+        return obs, info if drawn is None else {**info, "mission": drawn.name}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Hold the target of ``action`` for one sample; observation, reward, terminated, truncated, info."""
@@ -238,11 +253,13 @@ class DepthKeepingEnv(gym.Env):
             raise RuntimeError("call reset() first")
         return self._held
 
-    def _episode_setpoint(self, setpoint: Setpoint | None, d0: float, rng: np.random.Generator):
+    def _episode_setpoint(self, setpoint: Setpoint | None, d0: float, rng: np.random.Generator,
+                          drawn: Mission | None = None):
         if setpoint is not None:
             return as_setpoint(setpoint, self.params)
-        if self.mission is not None:
-            return as_setpoint(self.mission.setpoint(self.sea, d0, self.params), self.params)
+        mission = drawn or self.mission
+        if mission is not None:
+            return as_setpoint(mission.setpoint(self.sea, d0, self.params), self.params)
         if self._setpoint is not None:
             return self._setpoint
         return as_setpoint(float(rng.uniform(*self.depth_range)), self.params)
