@@ -76,3 +76,10 @@ def test_exact_plant_with_valve_closed_near_surface(d, v, u, u_c, dt):
     assert report.pump_time * report.valve_time == 0.0
     if u_c > u and report.x[0] == 0.0 == d:
         assert report.x[2] == u  # floating with a dry valve: nothing flows
+
+
+def test_a_negligible_force_coasts_onto_the_surface_and_stops():
+    # A target a subnormal number from neutral: its force's terminal speed is ~1e-156 m/s,
+    # whose closed forms once overflowed and let the drifter through the surface at -0.29 m/s.
+    x = make_plant("exact", DrifterParams()).step(np.array([0.125, -0.5, 0.0]), -2.225073858507e-311, 1.0)
+    assert x[0] == 0.0 and x[1] == 0.0

@@ -14,6 +14,9 @@ from drifter.params import DrifterParams
 __all__ = ["Mechanics"]
 
 _LN2 = math.log(2.0)
+# An acceleration [m/s^2] below this is none: its terminal speed sqrt(a / c) is so small
+# that the closed forms' ratio v / v_terminal would overflow when squared.
+_NEGLIGIBLE = 1e-200
 
 
 def _logcosh(z: float) -> float:
@@ -52,7 +55,7 @@ class Mechanics:
                 d, v = 0.0, 0.0
                 if a <= 0.0:
                     return 0.0, 0.0  # floats at the surface
-            if a == 0.0:
+            if abs(a) < _NEGLIGIBLE:
                 return self._coast(d, v, remaining)
             s = 1.0 if a > 0.0 else -1.0
             big_a = abs(a)
