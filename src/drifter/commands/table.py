@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from drifter.commands.common import add_command, load_params, parse_options
@@ -42,7 +43,10 @@ def run(args: argparse.Namespace) -> int:
                                    args.window, options, paper=args.paper, progress=reporter)
     finally:
         reporter.close()
-    print(markdown_table(rows, COLUMNS))
+    # A dive that never settled says so in words (the CSV keeps inf, a number for tools).
+    shown = [{k: (f"not settled within {args.duration:g} s" if k.startswith("settling") and v == math.inf
+                  else v) for k, v in row.items()} for row in rows]
+    print(markdown_table(shown, COLUMNS))
     print()
     print(f"dives: {args.duration:g} s from rest at the surface, dt = 1 s, exact plant; "
           f"steady window: the last {args.window:g} s")
