@@ -36,13 +36,16 @@ def test_ou_turbulence_is_reproducible_and_fades_below_the_mixed_layer():
     assert abs(deep.velocity(100.0, 40.0)) < 1e-4 * max(abs(deep.velocity(100.0, 5.0)), 1e-12) + 1e-9
 
 
-def test_surface_waves_decay_as_exp_minus_kz():
+def test_surface_waves_decay_as_exp_minus_kz_below_the_moving_surface():
     waves = SurfaceWaves(amplitude=0.5, period=8.0)
     k = (2 * math.pi / 8.0) ** 2 / G
     assert waves.wavenumber == pytest.approx(k)
-    ratio = waves.velocity(0.0, 3.0) / waves.velocity(0.0, 0.0)
-    assert ratio == pytest.approx(math.exp(-3.0 * k))
-    assert ratio == pytest.approx(0.83, abs=0.01)  # 8 s swell at 3 m
+    assert waves.velocity(0.0, 0.0) == 0.0  # the free surface is depth 0
+    deep = waves.velocity(0.0, 1e4)  # the surface's own motion, seen from still water
+    assert deep == pytest.approx(-0.5 * 2 * math.pi / 8.0)
+    orbital = 1.0 - waves.velocity(0.0, 3.0) / deep  # the orbital motion's share at 3 m
+    assert orbital == pytest.approx(math.exp(-3.0 * k))
+    assert orbital == pytest.approx(0.83, abs=0.01)  # 8 s swell at 3 m
 
 
 def test_internal_wave_velocity_is_the_heave_rate_and_decays_to_the_surface():

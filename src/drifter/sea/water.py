@@ -16,8 +16,11 @@ Models (each a frozen dataclass, random ones seeded and reproducible):
 - :class:`Turbulence`: mixed-layer turbulence as an Ornstein-Uhlenbeck vertical velocity
   of standard deviation ``std`` and correlation time ``correlation``, uniform over the
   mixed layer (large eddies span it) and fading below ``mixed_layer``.
-- :class:`SurfaceWaves`: the orbital vertical velocity of a deep-water wave,
-  ``a omega exp(-k z) cos(omega t + phase)`` with ``k = omega^2 / g``.
+- :class:`SurfaceWaves`: a deep-water wave's orbital vertical motion in the frame of the
+  moving free surface (depth is measured below it, as a pressure sensor reads it to first
+  order, and the surface stays at depth 0): ``a omega (exp(-k z) - 1) cos(omega t +
+  phase)`` with ``k = omega^2 / g``. A parcel at the surface rides it; a deep one stays
+  put while the surface heaves over it by ``a``.
 - :class:`Upwelling`: a steady vertical velocity (negative: upwelling).
 
 Evaluation is on plain floats (``math``): the plant calls these inside its integrator.
@@ -89,7 +92,11 @@ class InternalWaves(_Model):
 
 @dataclass(frozen=True)
 class SurfaceWaves(_Model):
-    """A deep-water surface wave's orbital vertical motion.
+    """A deep-water surface wave's orbital vertical motion, below the moving free surface.
+
+    The orbital motion decays as ``exp(-k z)``; measured from the free surface, which moves
+    as ``a sin(omega t + phase)``, the water at depth ``z`` moves by ``a (exp(-k z) - 1)
+    sin(omega t + phase)``.
 
     Attributes
     ----------
@@ -114,14 +121,17 @@ class SurfaceWaves(_Model):
         """``k = omega^2 / g`` [1/m]."""
         return (2.0 * math.pi / self.period) ** 2 / G
 
+    def _below(self, z: float) -> float:
+        """``exp(-k z) - 1``: the orbital motion less the surface's."""
+        return math.expm1(-self.wavenumber * max(z, 0.0))
+
     def heave(self, t: float, z: float) -> float:
         omega = 2.0 * math.pi / self.period
-        return self.amplitude * math.exp(-self.wavenumber * max(z, 0.0)) * math.sin(omega * t + self.phase)
+        return self.amplitude * self._below(z) * math.sin(omega * t + self.phase)
 
     def velocity(self, t: float, z: float) -> float:
         omega = 2.0 * math.pi / self.period
-        decay = math.exp(-self.wavenumber * max(z, 0.0))
-        return self.amplitude * omega * decay * math.cos(omega * t + self.phase)
+        return self.amplitude * omega * self._below(z) * math.cos(omega * t + self.phase)
 
 
 @dataclass(frozen=True)
