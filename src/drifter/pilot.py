@@ -26,9 +26,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from drifter.controllers.base import ControllerLike, make_controller
-from drifter.controllers.hold import Hold
 from drifter.estimators import Estimator, make_estimator
 from drifter.params import DrifterParams
+from drifter.planner import Forecast, HoldPlanner, safe_move
 
 __all__ = ["DEADBAND_RANGE", "Pilot", "PilotLike", "make_pilot"]
 
@@ -66,19 +66,27 @@ class Pilot:
         Smallest move [unit] the pilot issues within :data:`DEADBAND_RANGE` of the setpoint
         (besides the device's minimum pulse): each move is a start, so in moving water a
         deadband trades steadiness for starts.
+    planner : HoldPlanner, optional
+        Holds once a dive has arrived (:mod:`drifter.planner`); None: the controller holds.
+    pulse_factor : float
+        Smallest move the controller's targets make, in documented minimum pulses of the
+        device (the planner's own when there is one): a safe move ends on its target.
     """
 
     def __init__(self, controller: ControllerLike, estimator: Estimator, params: DrifterParams,
-                 follow: float = 1.0, deadband: float = 0.0) -> None:
+                 follow: float = 1.0, deadband: float = 0.0, planner: HoldPlanner | None = None,
+                 pulse_factor: float = 1.5) -> None:
         if not (math.isfinite(follow) and follow > 0):
             raise ValueError(f"pilot: follow must be > 0 units, got {follow!r}")
         if not (math.isfinite(deadband) and deadband >= 0):
             raise ValueError(f"pilot: deadband must be >= 0 units, got {deadband!r}")
         self.follow, self.deadband = float(follow), float(deadband)
+        self.pulse_factor = planner.options.pulse_factor if planner is not None else float(pulse_factor)
         if abs(controller.dt - estimator.dt) > 1e-9 * controller.dt:
             raise ValueError(f"controller dt = {controller.dt:g} s and estimator dt = "
                              f"{estimator.dt:g} s differ")
         self.controller, self.estimator, self.params = controller, estimator, params
+        self.planner = planner
         self.name = f"{controller.name}+{estimator.name}"
         self.dt = controller.dt
         self.reset()
@@ -86,6 +94,9 @@ class Pilot:
     def reset(self) -> None:
         self.controller.reset()
         self.estimator.reset()
+        if self.planner is not None:
+            self.planner.reset()
+        self._holding = False
         self._u_c: float | None = None
         self._at = math.nan  # the neutral point when the last target was issued
         self.x_hat = np.full(3, math.nan)
@@ -101,6 +112,13 @@ class Pilot:
         held = self._u_c if self._u_c is not None else _first_command(actuator)
         self.x_hat = self.estimator.update(t, depth, actuator, held)
         self.neutral = self.estimator.estimate()[3]
+        if self._hold(t, r):
+            target = self.planner.step(t, r, self._forecast(), self._u_c)
+            if target is not None:
+                self._u_c, self._at = target, self.neutral
+            if self.planner.engaged:
+                return self._u_c
+            self._holding = False
         u_rel = self.controller.step(t, self.x_hat, r)
         if self._u_c is not None and not getattr(self.controller, "changed", True):
             if abs(self.neutral - self._at) <= self.follow:
@@ -112,28 +130,50 @@ class Pilot:
         self._u_c, self._at = u_c, self.neutral
         return u_c
 
-    def _smallest(self, move: float, r: float) -> float:
-        """The smallest move [unit] issued: the device's minimum pulse, and near the setpoint the deadband.
+    def _hold(self, t: float, r: float) -> bool:
+        """Whether the planner holds at this sample; a hold that ends restarts the controller."""
+        if self.planner is None or self._u_c is None:
+            return False
+        holding = self.planner.engage(t, float(self.x_hat[0]) - r, float(self.x_hat[1]), r)
+        if self._holding and not holding:
+            restart = getattr(self.controller, "restart", None)
+            if callable(restart):
+                restart()
+        self._holding = holding
+        return holding
 
-        Far from the setpoint (beyond :data:`DEADBAND_RANGE`) every move goes out: a
+    def _forecast(self) -> Forecast:
+        """The estimator's state as the planner forecasts from it."""
+        est = self.estimator
+        d, v, u, _ = est.estimate()
+        d = max(d, 0.0)
+        low, high = max(d - 0.5, 0.0), d + 0.5
+        slope = (est.neutral_point(high) - est.neutral_point(low)) / (high - low)
+        return Forecast(d, v, u, est.neutral_point(d), slope, est.net_std(), est.water_forecast)
+
+    def _smallest(self, move: float, r: float) -> float:
+        """The smallest move [unit] issued: a safe one (:func:`drifter.planner.safe_move`), and
+        near the setpoint the deadband.
+
+        Far from the setpoint (beyond :data:`DEADBAND_RANGE`) every safe move goes out: a
         controller that starts a dive with small moves must not be held at the surface.
         """
-        near = abs(float(self.x_hat[0]) - r) <= DEADBAND_RANGE
-        return max(0.9 * self._pulse(move), self.deadband if near else 0.0)
-
-    def _pulse(self, move: float) -> float:
-        """The smallest move [unit] of the device a ``move`` needs (its minimum on-time at full rate)."""
-        p = self.params
-        if move < 0.0:
-            return p.k_p * p.pump_min_on
-        return p.valve_rate(max(float(self.x_hat[0]), 0.0)) * p.valve_min_on
+        depth = float(self.x_hat[0])
+        near = abs(depth - r) <= DEADBAND_RANGE
+        return max(safe_move(self.params, move, depth, self.pulse_factor, 0.0), self.deadband if near else 0.0)
 
     def settings(self) -> dict[str, Any]:
         """The controller's and the estimator's effective options."""
         controller = getattr(self.controller, "settings", lambda: {"dt": self.controller.dt})()
-        return {"follow": self.follow, "deadband": self.deadband,
+        hold = self.planner.settings() if self.planner is not None else False
+        return {"follow": self.follow, "deadband": self.deadband, "hold": hold,
                 "controller": {"name": self.controller.name, **controller},
                 "estimator": {"name": self.estimator.name, **self.estimator.settings()}}
+
+
+# Every move the pilot issues is safe (it ends on its target), so a Gaussian estimator
+# trusts its model of a move to 1 %.
+_SAFE_MOVES = {"move_error": 0.01}
 
 
 def _first_command(actuator: float) -> float:
@@ -144,7 +184,8 @@ def _first_command(actuator: float) -> float:
 
 def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = None,
                estimator: str | Estimator = "ekf", hold: bool | dict[str, Any] = True,
-               follow: float = 1.0, deadband: float = 0.0, **controller_options: Any) -> Pilot:
+               follow: float = 1.0, deadband: float = 0.0, starts_per_hour: float | None = None,
+               estimator_options: dict[str, Any] | None = None, **controller_options: Any) -> Pilot:
     """The on-board loop of ``controller`` (a name or a controller) over ``estimator``.
 
     ``params`` is the drifter as the pilot knows it: the estimator's model (its
@@ -167,8 +208,15 @@ def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = 
         raise ValueError("controller options are for a controller given by name")
     if not isinstance(controller, ControllerLike):
         raise TypeError(f"{type(controller).__name__} is not a controller")
-    if hold is not False:
-        controller = Hold(controller, **({} if hold is True else dict(hold)))
+    planner = None
+    if hold is not False or starts_per_hour is not None:
+        options = {} if hold in (True, False) else dict(hold)
+        if starts_per_hour is not None:
+            options["starts_per_hour"] = starts_per_hour
+        planner = HoldPlanner(params, controller.dt, **options)
     if isinstance(estimator, str):
-        estimator = make_estimator(estimator, params, dt=controller.dt)
-    return Pilot(controller, estimator, params, follow, deadband)
+        options = {**(_SAFE_MOVES if estimator in ("ekf", "kf") else {}), **(estimator_options or {})}
+        estimator = make_estimator(estimator, params, dt=controller.dt, **options)
+    elif estimator_options:
+        raise ValueError("estimator options are for an estimator given by name")
+    return Pilot(controller, estimator, params, follow, deadband, planner)

@@ -155,6 +155,19 @@ class Estimator(ABC):
         """The estimated neutral point at the surface [unit]."""
         return self._neutral(0.0)
 
+    def neutral_point(self, depth: float) -> float:
+        """The estimated static neutral point [unit] at ``depth`` [m] (no water's push)."""
+        return self._neutral(depth)
+
+    def net_std(self) -> float:
+        """Standard deviation [unit] of the net actuator (actuator less neutral point); 0 if unknown."""
+        return 0.0
+
+    def water_forecast(self, taus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The water's velocity [m/s, down] and its rate [m/s^2] ``taus`` [s] ahead: still water here."""
+        taus = np.asarray(taus, dtype=float)
+        return np.zeros_like(taus), np.zeros_like(taus)
+
     @abstractmethod
     def _neutral(self, depth: float) -> float:
         """The estimated neutral point [unit] at ``depth`` [m]."""
@@ -317,6 +330,10 @@ class GaussianEstimator(Estimator):
         gain = P[:, index] / s
         self.x = self.x + gain * innovation
         self.P = P - np.outer(gain, P[index])
+
+    def net_std(self) -> float:
+        P = self.P
+        return math.sqrt(max(P[2, 2] + P[3, 3] - 2.0 * P[2, 3], 0.0))
 
     def estimate(self) -> tuple[float, float, float, float]:
         d, v, u = self.x[0], self.x[1], self.x[2]

@@ -209,6 +209,11 @@ class EKF(GaussianEstimator):
         c, s = math.cos(omega * tau), math.sin(omega * tau)
         return w * c + q * s, omega * (q * c - w * s)
 
+    def water_forecast(self, taus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        full = self._full(self.x)
+        motion = np.array([self._water(full, float(tau)) for tau in np.ravel(taus)]).reshape(-1, 2)
+        return motion[:, 0], motion[:, 1]
+
     def estimate(self) -> tuple[float, float, float, float]:
         """``(depth, velocity, actuator, neutral point)``; in moving water the neutral point
         carries the water's push.

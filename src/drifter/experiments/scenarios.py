@@ -32,7 +32,6 @@ from typing import Any
 import numpy as np
 
 from drifter.energy import actuator_energy
-from drifter.estimators import make_estimator
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
 from drifter.pilot import make_pilot
@@ -81,12 +80,8 @@ class ScenarioRun:
 
     @property
     def pilot_options(self) -> dict[str, Any]:
-        """The options of :func:`drifter.make_pilot`, the estimator made with its options."""
-        options = dict(PILOTS[self.pilot] if isinstance(self.pilot, str) else self.pilot)
-        estimator = options.pop("estimator", "ekf")
-        extra = options.pop("estimator_options", {})
-        options["estimator"] = make_estimator(estimator, self.params, **extra) if extra else estimator
-        return options
+        """The options of :func:`drifter.make_pilot`."""
+        return dict(PILOTS[self.pilot] if isinstance(self.pilot, str) else self.pilot)
 
     @property
     def pilot_name(self) -> str:

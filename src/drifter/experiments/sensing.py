@@ -111,9 +111,8 @@ def simulate_spec(spec: RunSpec) -> Result:
         ctrl = make_controller(spec.controller, spec.known.replace(neutral_offset=0.0))
         truth = spec.truth.replace(neutral_offset=0.0)
         return simulate(ctrl, spec.r, spec.duration, params=truth, x0=[spec.d0, 0.0, 0.0])
-    estimator = make_estimator(spec.estimator, spec.known, **spec.estimator_options)
-    pilot = make_pilot(spec.controller, spec.known, estimator, hold=spec.hold,
-                       **spec.controller_options)
+    pilot = make_pilot(spec.controller, spec.known, spec.estimator, hold=spec.hold,
+                       estimator_options=spec.estimator_options, **spec.controller_options)
     return simulate(pilot, spec.r, spec.duration, params=spec.truth, x0=x0, sensors=spec.sensors)
 
 

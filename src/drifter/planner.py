@@ -1,0 +1,351 @@
+"""The hold planner: moves planned against the forecast, so that a hold costs few starts.
+
+A drifter pays for every pump or valve start (energy, wear), and a device that is started
+runs at least its minimum on-time. The planner holds the depth within a band ``r +- band``
+with as few starts as the band allows:
+
+- **Safe moves.** Every move is at least ``pulse_factor`` times the device's documented
+  minimum pulse (its minimum on-time at full rate: ``k_p pump_min_on`` for the pump,
+  ``f(d) valve_min_on`` for the valve) and at least ``smallest_move``: such a move ends
+  exactly on its target even when the true on-time is longer than documented, so the
+  actuator is known exactly and the estimator's model of it stays right.
+- **Holding repeats the previous command**: the planner acts only when the forecast
+  depth, with the actuator left as it is, leaves the band within ``lookahead`` s
+  (outside the band and moving away from it).
+- **One plan per action**: candidates are single moves and pulses (a move now and one
+  back at the next sample, which is how a small net change is made of two safe moves:
+  in still water a slow limit cycle, the drifter held slightly heavy, kicked up by one
+  pump pulse at the band's lower edge and returned by the valve, its apex at the upper
+  edge). Each is forecast ``horizon`` s ahead on the estimator's model (its neutral
+  point, its slope with depth, the water's forecast velocity) at the neutral point's
+  estimate and at one standard deviation either side; the plan kept is the one with the
+  longest time inside the band per start in the worst of the three.
+- **The band adapts on line.** With ``starts_per_hour`` set, the band follows the
+  measured starts rate to that budget. Without it (the default), the band is ``exchange``
+  times the measured starts per hour: each start per hour buys that much tolerance, one
+  exchange rate for every water, so still water holds millimetres with a few dozen starts
+  an hour and moving water widens the band until its starts are paid for. The band stays
+  within ``[band_min, band_max]``.
+
+The pilot (:class:`drifter.pilot.Pilot`) hands over to the planner once a dive has
+arrived (within ``capture`` bands, slower than ``capture_speed``) and back to its
+controller when the depth error exceeds ``release`` bands (and ``release_min``) or the
+setpoint changes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from drifter.options import OptionSet
+from drifter.params import DrifterParams
+
+__all__ = ["Forecast", "HoldPlanner", "PlannerOptions", "safe_move"]
+
+
+@dataclass(frozen=True)
+class PlannerOptions(OptionSet):
+    """Options of :class:`HoldPlanner`.
+
+    Attributes
+    ----------
+    band : float
+        Initial half-width of the band [m].
+    band_min, band_max : float
+        Range of the adapted half-width [m].
+    starts_per_hour : float or None
+        Budget of starts per hour of hold; ``None``: the band is ``exchange`` times the
+        measured starts per hour.
+    exchange : float
+        Half-width bought by one start per hour [m h].
+    pulse_factor : float
+        Smallest move, in documented minimum pulses of the device that makes it.
+    smallest_move : float
+        Smallest move [unit] whatever the device (an ideal one has no minimum pulse).
+    horizon : float
+        Forecast horizon of a plan [s].
+    lookahead : float
+        The planner acts when the forecast leaves the band within this time [s].
+    capture, capture_speed : float
+        The hold begins within ``capture`` bands of the setpoint at a speed below
+        ``capture_speed`` [m/s].
+    min_hold : float
+        A hold begins only with a plan that holds the band this long [s] in its nominal
+        forecast (until then the controller acts).
+    release, release_min : float
+        The hold ends beyond ``release`` bands and ``release_min`` [m] of the setpoint.
+    adapt_gain : float
+        Exponent of the band's multiplicative update at each plan.
+    window : float
+        Time [s] over which the starts per hour are measured.
+    """
+
+    band: float = 0.02
+    band_min: float = 0.004
+    band_max: float = 0.3
+    starts_per_hour: float | None = None
+    exchange: float = 8e-4
+    pulse_factor: float = 1.5
+    smallest_move: float = 0.05
+    horizon: float = 600.0
+    lookahead: float = 2.0
+    capture: float = 2.0
+    capture_speed: float = 0.005
+    min_hold: float = 20.0
+    release: float = 4.0
+    release_min: float = 0.1
+    adapt_gain: float = 0.3
+    window: float = 1800.0
+
+    def validate(self) -> None:
+        self.check_positive("band", "band_min", "band_max", "exchange", "pulse_factor", "horizon",
+                            "lookahead", "capture", "capture_speed", "min_hold", "release", "release_min", "window")
+        self.check_positive("smallest_move", "adapt_gain", allow_zero=True)
+        if not self.band_min <= self.band <= self.band_max:
+            raise ValueError(f"options must satisfy band_min <= band <= band_max, got {self.band_min}, "
+                             f"{self.band}, {self.band_max}")
+        if self.starts_per_hour is not None:
+            self.check_positive("starts_per_hour")
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """What the planner forecasts from: the estimator's state at one sample.
+
+    Attributes
+    ----------
+    depth, velocity : float
+        Estimated depth [m] and velocity [m/s, positive down].
+    actuator : float
+        Estimated actuator [unit] (absolute).
+    neutral : float
+        Estimated static neutral point [unit] at ``depth``.
+    slope : float
+        Its change with depth [unit/m] (trapped air, a compressible hull).
+    neutral_std : float
+        Standard deviation [unit] of the net actuator ``actuator - neutral``.
+    water : callable
+        ``water(taus) -> (w, dw)``: the water's forecast velocity [m/s] and rate [m/s^2]
+        ``taus`` [s] ahead (arrays).
+    """
+
+    depth: float
+    velocity: float
+    actuator: float
+    neutral: float
+    slope: float
+    neutral_std: float
+    water: Any
+
+
+def safe_move(params: DrifterParams, move: float, depth: float, factor: float, smallest: float) -> float:
+    """The smallest move [unit] of the device that makes ``move`` (its sign) at ``depth`` [m]."""
+    if move < 0.0:
+        pulse = params.k_p * params.pump_min_on
+    else:
+        pulse = params.valve_rate(max(depth, 0.0)) * params.valve_min_on
+    return max(factor * pulse, smallest)
+
+
+# Net actuator settings [unit] from the neutral point a single move may go to, and kick sizes.
+_NET = np.concatenate([-np.geomspace(0.003, 40.0, 24)[::-1], [0.0], np.geomspace(0.003, 40.0, 24)])
+_KICKS = np.geomspace(1.0, 40.0, 10)
+_NOMINAL = 0.1
+
+
+class HoldPlanner:
+    """Holds a depth with few starts (see the module docstring).
+
+    Parameters
+    ----------
+    params : DrifterParams
+        The drifter as the pilot knows it (device rates, minimum on-times, end stops).
+    dt : float
+        Sample time [s].
+    **options
+        Of :class:`PlannerOptions`.
+
+    Attributes
+    ----------
+    band : float
+        The current half-width [m].
+    engaged : bool
+        True while the planner holds.
+    """
+
+    def __init__(self, params: DrifterParams, dt: float, **options: Any) -> None:
+        self.params, self.dt = params, float(dt)
+        self.options = PlannerOptions.from_mapping("hold", options)
+        self.reset()
+
+    def reset(self) -> None:
+        self.band = self.options.band
+        self.engaged = False
+        self._r: float | None = None
+        self._starts: deque[float] = deque()  # times of the hold's moves [s]
+        self._since = math.nan  # when the hold began [s]
+        self._pending = 0.0  # sign of a pulse's return due at the next sample (0: none)
+        self._fresh = False  # a hold just began
+
+    def settings(self) -> dict[str, Any]:
+        return self.options.to_dict()
+
+    def engage(self, t: float, error: float, velocity: float, r: float) -> bool:
+        """Whether the planner holds at this sample (it begins and ends holds here)."""
+        o = self.options
+        if r != self._r:
+            self._r, self.engaged, self._since = r, False, math.nan
+            self._starts.clear()
+        if self.engaged and abs(error) > max(o.release * self.band, o.release_min):
+            self.engaged = False
+        elif not self.engaged and abs(error) <= o.capture * self.band and abs(velocity) <= o.capture_speed:
+            self.engaged, self._pending, self._fresh = True, 0.0, True
+            self._since = t if math.isnan(self._since) else self._since
+        return self.engaged
+
+    def step(self, t: float, r: float, state: Forecast, command: float) -> float | None:
+        """The new absolute actuator target [unit], or None to leave ``command`` as it is."""
+        o = self.options
+        fresh, self._fresh = self._fresh, False
+        # A hold begins on the controller's last command: kept only if it holds the band.
+        wait = o.min_hold if fresh else o.lookahead
+        if not self._pending and self._exit(state, command, r, wait) > wait:
+            return None
+        target, pulse = self._plan(state, command, r, fresh)
+        if target is None:
+            # No safe plan holds the band: the controller takes over.
+            self.engaged, self._pending = False, 0.0
+            return None
+        self._pending = -math.copysign(1.0, target - command) if pulse else 0.0
+        self._record(t)
+        return target
+
+    # -- planning ----------------------------------------------------------------------
+
+    def _exit(self, state: Forecast, command: float, r: float, within: float) -> float:
+        """Time [s] until the forecast leaves the band with the actuator left at ``command``
+        (looked at ``within`` s ahead and a sample more)."""
+        steps = int(math.ceil(within / self.dt)) + 1
+        first = np.array([command])
+        inside, leaves = self._forecast(state, first, first, r, steps, np.zeros(1))
+        return float(leaves[0])
+
+    def _plan(self, state: Forecast, command: float, r: float, fresh: bool) -> tuple[float | None, bool]:
+        """The best target and whether it is the first move of a pulse (None: no safe plan, or
+        at the hold's first plan none that holds ``min_hold``)."""
+        p = self.params
+        first, second, starts = self._candidates(state, command)
+        if first.size == 0:
+            return None, False
+        steps = int(math.ceil(self.options.horizon / self.dt))
+        nominal, _ = self._forecast(state, first, second, r, steps, np.zeros(first.size))
+        worst = nominal
+        for shift in (-state.neutral_std, state.neutral_std):
+            inside, _ = self._forecast(state, first, second, r, steps, np.full(first.size, shift))
+            worst = np.minimum(worst, inside)
+        # The nominal forecast decides between plans the uncertain ones cannot tell apart.
+        score = (worst + _NOMINAL * nominal) / starts
+        best = int(np.argmax(score))
+        if fresh and nominal[best] < self.options.min_hold:
+            return None, False
+        target = float(min(max(first[best], p.u_min), p.u_max))
+        return target, bool(starts[best] > 1)
+
+    def _candidates(self, state: Forecast, command: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Plans as (first target, second target, starts); a single move's second is its first."""
+        o, p = self.options, self.params
+        targets = np.clip(state.neutral + _NET, p.u_min, p.u_max)
+        safe = self._safe(targets - command, state.depth)
+        if self._pending:
+            # A pulse's second move: the return, opposite to the first.
+            keep = safe & (np.sign(targets - command) == self._pending)
+            return targets[keep], targets[keep], np.ones(int(keep.sum()))
+        singles = targets[safe]
+        kick_min = max(safe_move(p, -1.0, state.depth, o.pulse_factor, o.smallest_move),
+                       safe_move(p, 1.0, state.depth, o.pulse_factor, o.smallest_move))
+        firsts, seconds = [singles], [singles]
+        kicks = kick_min * _KICKS[kick_min * _KICKS <= max(20.0, 2.0 * kick_min)]
+        for kick in np.concatenate([-kicks, kicks]):
+            u1 = command + kick
+            if not p.u_min <= u1 <= p.u_max:
+                continue
+            back = targets[self._safe(targets - u1, state.depth) & (np.sign(targets - u1) == -np.sign(kick))]
+            firsts.append(np.full(back.size, u1))
+            seconds.append(back)
+        first, second = np.concatenate(firsts), np.concatenate(seconds)
+        starts = np.where(np.arange(first.size) < singles.size, 1.0, 2.0)
+        return first, second, starts
+
+    def _safe(self, moves: np.ndarray, depth: float) -> np.ndarray:
+        """Which ``moves`` [unit] are safe (see the module docstring)."""
+        o, p = self.options, self.params
+        down = safe_move(p, -1.0, depth, o.pulse_factor, o.smallest_move)
+        up = safe_move(p, 1.0, depth, o.pulse_factor, o.smallest_move)
+        return np.where(moves < 0.0, -moves >= down, moves >= up)
+
+    def _forecast(self, state: Forecast, first: np.ndarray, second: np.ndarray, r: float, steps: int,
+                  shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Time inside the band, and the time of first leaving it [s], per plan.
+
+        Each plan holds ``first`` over the first sample and ``second`` after it; the
+        actuator runs toward a target at the device's full rate; a plan leaves the band
+        when it is outside and moving away (outside the band now: further out than now). ``shift`` [unit] moves
+        the neutral point (the forecast at its uncertainty). The mean actuator over each
+        sample drives a semi-implicit step of the still-water model in moving water.
+        """
+        p, h = self.params, self.dt
+        # A drifter already outside the band leaves it when it goes further out.
+        band = max(self.band, abs(state.depth - r))
+        n = first.size
+        d = np.full(n, state.depth)
+        v = np.full(n, state.velocity)
+        u = np.full(n, state.actuator)
+        neutral0 = state.neutral + shift
+        valve = p.valve_rate(max(state.depth, 0.0))
+        w, dw = state.water(h * (np.arange(steps) + 0.5))
+        inside = np.zeros(n)
+        leaves = np.full(n, steps * h)
+        alive = np.ones(n, dtype=bool)
+        g, drag = p.k_uF / p.m, p.k / p.m
+        for j in range(steps):
+            target = first if j == 0 else second
+            gap = target - u
+            rate = np.where(gap < 0.0, p.k_p, valve)
+            run = np.minimum(np.abs(gap) / rate, h)
+            u_end = u + np.sign(gap) * rate * run
+            mean = u_end - (u_end - u) * run / (2.0 * h)
+            rel = v - w[j]
+            a = g * (mean - neutral0 - state.slope * (d - state.depth)) - drag * rel * np.abs(rel) + dw[j]
+            v_new = v + a * h
+            d_new = d + 0.5 * (v + v_new) * h
+            up = d_new < 0.0
+            d_new[up], v_new[up] = 0.0, 0.0
+            e = d_new - r
+            out = np.abs(e) > band
+            gone = alive & out & (e * (d_new - d) > 0.0)
+            leaves[gone] = (j + 1) * h
+            alive &= ~gone
+            inside += h * ~(np.abs(e) > self.band)
+            d, v, u = d_new, v_new, u_end
+        return inside, leaves
+
+    # -- the band ----------------------------------------------------------------------
+
+    def _record(self, t: float) -> None:
+        """Count a start at ``t`` and adapt the band to the measured starts per hour."""
+        o = self.options
+        self._starts.append(t)
+        while self._starts and self._starts[0] < t - o.window:
+            self._starts.popleft()
+        span = t - max(self._since, t - o.window)
+        if len(self._starts) < 4 or span <= 0.0:
+            return
+        rate = 3600.0 * len(self._starts) / span
+        wanted = self.band * rate / o.starts_per_hour if o.starts_per_hour else o.exchange * rate
+        factor = min(max((wanted / self.band) ** o.adapt_gain, 0.8), 1.25)
+        self.band = min(max(self.band * factor, o.band_min), o.band_max)
