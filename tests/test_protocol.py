@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +12,8 @@ from hypothesis import strategies as st
 
 from drifter.runtime.protocol import (
     MAX_LINE,
+    MAX_UNSIGNED,
+    RANGES,
     Command,
     Counts,
     Hello,
@@ -23,8 +26,15 @@ from drifter.runtime.protocol import (
     read_messages,
 )
 
-finite = st.floats(allow_nan=False, allow_infinity=False)
-reading = st.one_of(finite, st.just(math.nan))  # NaN: missing
+
+def within(name):
+    """Every float of the protocol's range for ``name``."""
+    low, high = RANGES[name]
+    return st.floats(low, high)
+
+
+def reading(name):
+    return st.one_of(within(name), st.just(math.nan))  # NaN: missing
 
 
 def test_the_checksum_is_the_xor_of_the_body():
@@ -40,7 +50,7 @@ def test_a_sample_sentence_as_firmware_writes_it():
     assert math.isnan(sample.actuator)  # an empty field: a missing reading
 
 
-@given(st.integers(0, 2**40), finite, reading, reading, st.integers(0, 255))
+@given(st.integers(0, MAX_UNSIGNED), within("t"), reading("depth"), reading("actuator"), st.integers(0, 255))
 def test_samples_read_back_exactly(seq, t, depth, actuator, status):
     sample = Sample(seq, t, depth, actuator, status)
     line = encode(sample)
@@ -51,7 +61,7 @@ def test_samples_read_back_exactly(seq, t, depth, actuator, status):
         assert a == b or (math.isnan(a) and math.isnan(b))
 
 
-@given(st.integers(0, 2**40), finite, st.integers(0, 255))
+@given(st.integers(0, MAX_UNSIGNED), within("target"), st.integers(0, 255))
 def test_commands_read_back_exactly(seq, target, flags):
     assert decode(encode(Command(seq, target, flags)).strip()) == Command(seq, target, flags)
 
@@ -130,3 +140,32 @@ def test_random_streams_never_raise():
         for message in read_messages(framer, data):
             assert isinstance(message, (Sample, Command, Hello, Query))
     assert counts.ignored() > 0
+
+
+@pytest.mark.parametrize("body", [
+    b"DRCMD,0,1e999,00",  # a literal that overflows to inf
+    b"DRCMD,0,-1e999,00",
+    b"DRCMD,0,1e7,00",  # finite, beyond any actuator
+    b"DRFTR,0,1e999,5.0,0.0,00",
+    b"DRFTR,0,1e300,5.0,0.0,00",
+    b"DRFTR,0,-1.0,5.0,0.0,00",
+    b"DRFTR,1000000000000000000000000000000,1.0,5.0,0.0,00",
+    b"DRFTR,4294967296,1.0,5.0,0.0,00",  # one past a uint32_t
+    b"DRFTR,0,1.0,1e308,0.0,00",
+    b"DRFTR,0,1.0,5.0,-1e999,00",
+    b"DRHLO,1,1e300,100,x",
+    b"DRHLO,1,1e-300,100,x",
+    b"DRHLO,1,1.0,1e5,x",
+    b"DRHLO,99999999999,1.0,100,x",
+])
+def test_numbers_outside_their_range_are_malformed(body):
+    counts = Counts()
+    assert read_messages(LineFramer(counts), _with_checksum(body) + b"\r\n") == []
+    assert counts.malformed == 1 and counts.ignored() == 1
+
+
+@pytest.mark.parametrize("name", sorted(RANGES))
+def test_the_ranges_are_those_of_the_protocol_page(name):
+    low, high = RANGES[name]
+    page = (Path(__file__).parents[1] / "docs" / "protocol.md").read_text()
+    assert f"| `{name}` | {low:g} | {high:g} |" in page

@@ -27,7 +27,17 @@ from drifter.faults import make_fault
 from drifter.io import read_toml
 from drifter.logs import read_log
 from drifter.runtime import Runtime, RuntimeOptions, ServerOptions, ServerStopped, SimServer, parse_url
-from drifter.runtime.protocol import Command, Counts, Hello, LineFramer, Sample, Status, encode, read_messages
+from drifter.runtime.protocol import (
+    Command,
+    Counts,
+    Hello,
+    LineFramer,
+    Sample,
+    Status,
+    checksum,
+    encode,
+    read_messages,
+)
 from drifter.sensors import Sensors
 from drifter.supervisor import make_supervisor
 
@@ -306,6 +316,25 @@ def test_a_lost_link_makes_the_supervisor_act_within_a_sample_of_its_timeout():
     assert 1.0 <= hold["t"] - silent_from <= 1.0 + dt
     assert 2.0 <= ascend["t"] - silent_from <= 2.0 + dt
     assert back.target == P.u_min  # the first command after the link is back: the ascent
+
+
+def _sentence(body: bytes) -> bytes:
+    """A line with a valid checksum, whatever its fields."""
+    return b"$" + body + b"*%02X\r\n" % checksum(body)
+
+
+def test_the_drifter_survives_a_command_whose_number_overflows():
+    server = SimServer(P, 5.0, Sensors.default(1), options=ServerOptions(fast=True, reply_timeout=2.0,
+                                                                         idle_exit=5.0))
+    with served(server) as box:
+        with socket.create_connection(("127.0.0.1", server.port), timeout=5.0) as sock:
+            for sample in _samples(sock):
+                if sample.t >= 5.0:
+                    break
+                overflow = _sentence(b"DRCMD,%d,1e999,00" % sample.seq)  # inf, were it read
+                sock.sendall(overflow + encode(Command(sample.seq, 20.0)))
+    np.testing.assert_array_equal(box["result"].u_c, [20.0] * 5 + [math.nan])
+    assert server.counts.malformed == 5 and server.counts.ignored() == 5
 
 
 def test_the_fast_drifter_ascends_on_its_own_when_its_runtime_is_silent():

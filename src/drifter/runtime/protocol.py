@@ -9,7 +9,8 @@ and the timing are in ``docs/protocol.md``.
 
 Anything else is counted and ignored (:class:`Counts`): a line without a sentence
 (garbage), one cut before its checksum (truncated), a checksum that does not match, a
-sentence whose fields do not parse (malformed), an unknown address, a line longer than
+sentence whose fields do not parse or carry a number outside its range (malformed,
+:data:`RANGES`, :data:`MAX_UNSIGNED`), an unknown address, a line longer than
 :data:`MAX_LINE` bytes (overlong). :class:`LineFramer` cuts a byte stream into lines;
 bytes before a line's last ``$`` are garbage in front of a sentence, which survives.
 """
@@ -26,7 +27,9 @@ from typing import ClassVar
 
 __all__ = [
     "MAX_LINE",
+    "MAX_UNSIGNED",
     "PROTOCOL_VERSION",
+    "RANGES",
     "RELEASE",
     "Command",
     "Counts",
@@ -45,6 +48,18 @@ __all__ = [
 PROTOCOL_VERSION = 1
 MAX_LINE = 120  # bytes of a line, its end included: longer is no sentence of this protocol
 RELEASE = 0x01  # command flag: drop the weight
+MAX_UNSIGNED = 2**32 - 1  # largest seq or version: a firmware's uint32_t
+
+# The range [low, high] of each number a sentence carries; outside it (or not finite) the
+# sentence is malformed: a number no drifter sends is a corrupt one, refused before use.
+RANGES: dict[str, tuple[float, float]] = {
+    "dt": (1e-3, 3600.0),  # s: from a millisecond to an hour
+    "max_depth": (0.1, 11000.0),  # m: no sea is deeper than 11,000 m
+    "t": (0.0, 1e10),  # s: the drifter's clock; seconds since 1970 fit (to the year 2286)
+    "depth": (-11000.0, 11000.0),  # m
+    "actuator": (-1e6, 1e6),  # unit: far beyond any bladder's end stops
+    "target": (-1e6, 1e6),  # unit
+}
 
 
 class Status:
@@ -80,18 +95,25 @@ def encode_number(value: float) -> str:
     return repr(value) if math.isfinite(value) else ""
 
 
-def _number(text: str, optional: bool = False) -> float:
+def _number(text: str, name: str, optional: bool = False) -> float:
+    """The number ``name`` of a field (NaN for an empty ``optional`` one), within :data:`RANGES`."""
     if text == "" and optional:
         return math.nan
     if not _NUMBER.match(text):
-        raise ProtocolError("malformed", f"not a number: {text!r}")
-    return float(text)
+        raise ProtocolError("malformed", f"{name}: not a number: {text!r}")
+    value, (low, high) = float(text), RANGES[name]
+    if not low <= value <= high:  # also refuses inf, which a long exponent becomes
+        raise ProtocolError("malformed", f"{name} {text!r} outside [{low:g}, {high:g}]")
+    return value
 
 
-def _unsigned(text: str) -> int:
+def _unsigned(text: str, name: str) -> int:
     if not text.isdigit() or not text.isascii():
-        raise ProtocolError("malformed", f"not an unsigned integer: {text!r}")
-    return int(text)
+        raise ProtocolError("malformed", f"{name}: not an unsigned integer: {text!r}")
+    value = int(text)
+    if value > MAX_UNSIGNED:
+        raise ProtocolError("malformed", f"{name} {text} beyond {MAX_UNSIGNED} (32 bits)")
+    return value
 
 
 def _hex(text: str) -> int:
@@ -120,10 +142,7 @@ class Hello:
     @classmethod
     def parse(cls, fields: list[str]) -> Hello:
         version, dt, max_depth, ident = _arity(cls, fields, 4)
-        hello = cls(_unsigned(version), _number(dt), _number(max_depth), ident)
-        if not (hello.dt > 0.0 and hello.max_depth > 0.0):
-            raise ProtocolError("malformed", f"dt and max_depth must be > 0: {fields}")
-        return hello
+        return cls(_unsigned(version, "version"), _number(dt, "dt"), _number(max_depth, "max_depth"), ident)
 
 
 @dataclass(frozen=True)
@@ -149,7 +168,8 @@ class Sample:
     @classmethod
     def parse(cls, fields: list[str]) -> Sample:
         seq, t, depth, actuator, status = _arity(cls, fields, 5)
-        return cls(_unsigned(seq), _number(t), _number(depth, True), _number(actuator, True), _hex(status))
+        return cls(_unsigned(seq, "seq"), _number(t, "t"), _number(depth, "depth", True),
+                   _number(actuator, "actuator", True), _hex(status))
 
 
 @dataclass(frozen=True)
@@ -171,7 +191,7 @@ class Command:
     @classmethod
     def parse(cls, fields: list[str]) -> Command:
         seq, target, flags = _arity(cls, fields, 3)
-        return cls(_unsigned(seq), _number(target), _hex(flags))
+        return cls(_unsigned(seq, "seq"), _number(target, "target"), _hex(flags))
 
 
 @dataclass(frozen=True)
