@@ -305,9 +305,9 @@ def test_a_lost_link_makes_the_supervisor_act_within_a_sample_of_its_timeout():
         for k in range(6):
             assert drifter.sample(k, k * dt) is not None
         silent_from = 5 * dt
-        time.sleep(3.0)  # the link goes quiet
-        back = drifter.sample(6, silent_from + 3.0)
-        drifter.sock.sendall(encode(Sample(7, 5.2, 5.0, 0.0)))  # the mission's end
+        time.sleep(3.0)  # the link goes quiet: the drifter's samples 6 to 19 are lost
+        back = drifter.sample(20, silent_from + 3.0)
+        drifter.sock.sendall(encode(Sample(26, 5.2, 5.0, 0.0)))  # the mission's end
         thread.join(10.0)
     finally:
         drifter.close()
@@ -335,6 +335,202 @@ def test_the_drifter_survives_a_command_whose_number_overflows():
                 sock.sendall(overflow + encode(Command(sample.seq, 20.0)))
     np.testing.assert_array_equal(box["result"].u_c, [20.0] * 5 + [math.nan])
     assert server.counts.malformed == 5 and server.counts.ignored() == 5
+
+
+@contextlib.contextmanager
+def _driven(runtime):
+    """``runtime`` running in a thread; yields a dict that gets its ``summary`` (or its ``error``)."""
+    box: dict = {}
+
+    def run():
+        try:
+            box["summary"] = runtime.run()
+        except Exception as exc:  # the test looks at it
+            box["error"] = exc
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    try:
+        yield box
+    finally:
+        thread.join(20.0)
+        assert not thread.is_alive()
+
+
+def _dive(drifter, n, odd):
+    """Samples 0..n-1 (t = seq s), the lines ``odd[k]`` sent before sample k; the replies; then the end."""
+    replies = []
+    for k in range(n):
+        if k in odd:
+            drifter.sock.sendall(odd[k])
+        replies.append(drifter.sample(k, float(k)))
+    drifter.sock.sendall(encode(Sample(n, float(n), 5.0, 0.0)))  # the mission's end
+    return replies
+
+
+def test_a_stray_hello_mid_run_is_counted_and_the_run_goes_on():
+    drifter = _FakeDrifter()
+    stray = encode(Hello(1, 0.5, 100.0, "other")) + encode(Hello(2, 1.0, 100.0, "next"))
+    try:
+        with _driven(_runtime(drifter.port, "pid", 10.0)) as box:
+            drifter.accept()
+            replies = _dive(drifter, 10, {4: stray, 6: encode(Hello(1, 1.0, 100.0, "fake"))})
+    finally:
+        drifter.close()
+    summary = box["summary"]
+    assert all(isinstance(r, Command) for r in replies) and summary.answered == 10
+    assert summary.counts.implausible == 2  # the same hello again is no news
+    ignored = [e for e in summary.link_events if e["event"] == "hello ignored"]
+    assert len(ignored) == 2 and "version 2" in ignored[1]["reason"]
+
+
+def test_a_sample_whose_clock_disagrees_with_its_seq_is_ignored(tmp_path):
+    drifter = _FakeDrifter()
+    odd = {3: encode(Sample(3, 1e9, 5.0, 0.0)),  # a clock 31 years ahead of its seq
+           6: _sentence(b"DRFTR,6,1e300,5.0,0.0,00"),  # beyond the protocol's range
+           8: _sentence(b"DRFTR,8,1e999,5.0,0.0,00")}  # inf
+    try:
+        with _driven(_runtime(drifter.port, "pid", 10.0, log=tmp_path / "t.csv")) as box:
+            drifter.accept()
+            replies = _dive(drifter, 10, odd)
+    finally:
+        drifter.close()
+    summary = box["summary"]
+    assert all(isinstance(r, Command) for r in replies) and summary.answered == 10
+    assert summary.counts.implausible == 1 and summary.counts.malformed == 2
+    np.testing.assert_array_equal(read_log(tmp_path / "t.csv").t, np.arange(11.0))
+
+
+def test_a_sample_whose_seq_leaps_is_ignored_and_the_ascent_still_goes_out():
+    drifter = _FakeDrifter()
+    odd = {3: encode(Sample(4_000_000_000, 3.0, 5.0, 0.0)),  # a seq its clock cannot have reached
+           5: _sentence(b"DRFTR,%d,5.0,5.0,0.0,00" % 10**30)}  # beyond 32 bits
+    try:
+        with _driven(_runtime(drifter.port, "pid", 12.0, limits={"mission_time": 8.0})) as box:
+            drifter.accept()
+            replies = _dive(drifter, 12, odd)
+    finally:
+        drifter.close()
+    summary = box["summary"]
+    assert all(isinstance(r, Command) for r in replies) and summary.answered == 12
+    assert summary.counts.implausible == 1 and summary.counts.malformed == 1
+    assert [r.target for r in replies[8:]] == [P.u_min] * 4  # the mission's ascent, sent
+
+
+def test_a_drifter_that_sends_only_stale_samples_is_taken_as_lost():
+    drifter = _FakeDrifter()
+    options = RuntimeOptions(grace=15.0, link_timeout=1.0, reconnect_delay=0.05)
+    try:
+        with _driven(_runtime(drifter.port, "pid", 6.0, options=options)) as box:
+            drifter.accept()
+            assert all(drifter.sample(k, float(k)) for k in range(3))
+            drifter.sock.settimeout(0.1)
+            end = time.monotonic() + 5.0
+            with contextlib.suppress(OSError):  # the runtime closes the link: a reset or an end
+                while time.monotonic() < end:
+                    drifter.sock.sendall(encode(Sample(1, 1.0, 5.0, 0.0)))  # old, again and again
+                    with contextlib.suppress(TimeoutError):
+                        if drifter.sock.recv(4096) == b"":
+                            break
+            assert time.monotonic() < end  # dropped: the link watchdog saw no valid sample
+            drifter.sock.close()
+            drifter.accept()
+            assert all(drifter.sample(k, float(k)) for k in range(3, 6))
+            drifter.sock.sendall(encode(Sample(6, 6.0, 5.0, 0.0)))
+    finally:
+        drifter.close()
+    summary = box["summary"]
+    assert summary.counts.connects == 2 and summary.answered == 6 and summary.counts.stale > 0
+
+
+def test_a_hello_out_of_range_is_no_hello_and_the_run_fails_within_its_first_contact():
+    listener = socket.create_server(("127.0.0.1", 0))
+    port = listener.getsockname()[1]
+
+    def drifter():  # answers every query with a hello of dt 1e300 s
+        sock, _ = listener.accept()
+        with sock:
+            hello = _sentence(b"DRHLO,1,1e300,100.0,far")
+            sock.sendall(hello)
+            with contextlib.suppress(OSError):
+                while sock.recv(4096):
+                    sock.sendall(hello)
+
+    thread = threading.Thread(target=drifter, daemon=True)
+    thread.start()
+    runtime = _runtime(port, "pid", 10.0, options=RuntimeOptions(grace=15.0, first_contact=2.0))
+    start = time.monotonic()
+    with pytest.raises(ConnectionError, match="no valid hello") as error:
+        runtime.run()
+    assert time.monotonic() - start < 4.0 and "malformed" in str(error.value)
+    thread.join(5.0)
+    listener.close()
+
+
+class _Brittle:
+    """The pid pilot, but its step raises at t = 3 s (as a poisoned estimator's would)."""
+
+    def __init__(self, dt):
+        self.pilot = make_pilot("pid", P, dt=dt)
+        self.name, self.dt, self.estimator = "brittle", dt, self.pilot.estimator
+
+    def reset(self):
+        self.pilot.reset()
+
+    def step(self, t, depth, actuator, r):
+        if t == 3.0:
+            raise FloatingPointError("overflow in the estimator")
+        return self.pilot.step(t, depth, actuator, r)
+
+
+def test_an_agent_that_raises_leaves_its_sample_unanswered_and_the_run_goes_on():
+    drifter = _FakeDrifter()
+    runtime = Runtime(parse_url(f"tcp://127.0.0.1:{drifter.port}"), _Brittle, lambda t: 5.0, 6.0,
+                      options=RUNTIME)
+    try:
+        with _driven(runtime) as box:
+            drifter.accept()
+            replies = []
+            for k in range(6):
+                drifter.sock.sendall(encode(Sample(k, float(k), 5.0, 0.0)))
+                replies.append(drifter.command(k, timeout=0.5 if k == 3 else 5.0))
+            drifter.sock.sendall(encode(Sample(6, 6.0, 5.0, 0.0)))
+    finally:
+        drifter.close()
+    assert [r is None for r in replies] == [False, False, False, True, False, False]
+    (failed,) = [e for e in box["summary"].link_events if e["event"] == "agent failed"]
+    assert "FloatingPointError" in failed["reason"] and box["summary"].answered == 5
+
+
+def test_a_pilot_the_drifter_sample_time_cannot_build_is_refused_by_name():
+    drifter = _FakeDrifter(dt=2.0)
+
+    def make_agent(dt):
+        raise OverflowError(f"horizon too long at dt = {dt}")
+
+    runtime = Runtime(parse_url(f"tcp://127.0.0.1:{drifter.port}"), make_agent, lambda t: 5.0, 10.0,
+                      options=RUNTIME)
+    try:
+        with _driven(runtime) as box:
+            drifter.accept()
+    finally:
+        drifter.close()
+    assert isinstance(box["error"], ValueError) and "sample time 2 s" in str(box["error"])
+    assert runtime.summary.link_events[-2]["event"] == "refused"
+
+
+@pytest.mark.parametrize("url", ["tcp://127.0.0.1:{port}", "serial:///dev/no-such-drifter"])
+def test_run_with_no_drifter_fails_within_seconds_and_says_why(tmp_path, capsys, url):
+    with socket.create_server(("127.0.0.1", 0)) as closed:
+        port = closed.getsockname()[1]
+    url = url.format(port=port)
+    start = time.monotonic()
+    code = main(["run", "--connect", url, "--controller", "pid", "--setpoint", "5", "--duration", "1",
+                 "--log", str(tmp_path / "x.csv")])
+    assert code == 1 and time.monotonic() - start < 10.0
+    err = capsys.readouterr().err
+    assert f"no drifter at {url} within 5 s" in err and "cannot" in err
+    assert f"no drifter at {url}" in read_toml(tmp_path / "x.toml")["error"]
 
 
 def test_the_fast_drifter_ascends_on_its_own_when_its_runtime_is_silent():

@@ -11,8 +11,8 @@
 """
 
 from drifter.runtime.link import parse_url
-from drifter.runtime.runtime import RunSummary, Runtime, RuntimeOptions
+from drifter.runtime.runtime import NoDrifter, RunSummary, Runtime, RuntimeOptions
 from drifter.runtime.simserver import ServerOptions, ServerStopped, SimServer
 
-__all__ = ["RunSummary", "Runtime", "RuntimeOptions", "ServerOptions", "ServerStopped", "SimServer",
-           "parse_url"]
+__all__ = ["NoDrifter", "RunSummary", "Runtime", "RuntimeOptions", "ServerOptions", "ServerStopped",
+           "SimServer", "parse_url"]

@@ -41,6 +41,14 @@ class Target:
     device: str = ""
     baud: int = DEFAULT_BAUD
 
+    @property
+    def url(self) -> str:
+        """The target as a URL (the form :func:`parse_url` reads)."""
+        if self.kind == "tcp":
+            host = f"[{self.host}]" if ":" in self.host else self.host  # an IPv6 address
+            return f"tcp://{host}:{self.port}"
+        return f"serial://{self.device}" + (f"?baud={self.baud}" if self.baud != DEFAULT_BAUD else "")
+
 
 def parse_url(url: str) -> Target:
     """The :class:`Target` of ``url``; ``ValueError`` naming the accepted forms otherwise."""

@@ -251,7 +251,12 @@ def decode(line: bytes) -> Message:
 
 @dataclass
 class Counts:
-    """What one side received and ignored, by kind, and its link events."""
+    """What one side received and ignored, by kind, and its link events.
+
+    ``stale``: a sentence out of order (a command for another sample, a sample already
+    answered); ``implausible``: a valid sentence that contradicts the link (a hello unlike
+    the run's, a sample whose clock disagrees with its ``seq``).
+    """
 
     sentences: int = 0
     garbage: int = 0
@@ -261,6 +266,7 @@ class Counts:
     unknown: int = 0
     overlong: int = 0
     stale: int = 0
+    implausible: int = 0
     connects: int = 0
     disconnects: int = 0
 

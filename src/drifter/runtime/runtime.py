@@ -4,10 +4,18 @@
 asks for its hello (``DRQRY``), builds the agent at the drifter's sample time, and
 answers every sample (``DRFTR``) with a command (``DRCMD``): the agent's target for
 the readings and the setpoint at the mission's time (the drifter's clock since its
-first sample). It keeps running through what a link does:
+first sample). It keeps running through what a link does, and never ends because of what the drifter
+sends:
 
 - **garbage** of any kind is counted and ignored (:class:`~.protocol.Counts`);
-- **watchdog**: no valid sample for ``link_timeout`` s (wall clock) and the link is
+- **implausible** sentences are counted and ignored too: a hello unlike the run's (another
+  version, sample time, rating or name), a sample whose clock disagrees with its ``seq``
+  (``t`` must advance ``n dt`` for a ``seq`` ``n`` ahead, within half a sample plus
+  :data:`CLOCK_TOLERANCE` of it) or that skips more samples than the wall clock since the
+  last one allows (plus the link timeout): one corrupt sample can neither end the mission
+  nor make every later sample stale;
+- **watchdog**: no valid sample (stale and implausible ones do not count) for
+  ``link_timeout`` s (wall clock) and the link is
   taken as lost: it is closed and opened again every ``reconnect_delay`` s; the agent
   keeps its state (the drifter went on);
 - **data loss**: while no sample comes, the supervisor's time rules are checked every
@@ -15,7 +23,15 @@ first sample). It keeps running through what a link does:
   so it acts within a tick of its data-loss timeout; its decision is what the next
   command carries;
 - a repeated sample (the drifter sent it again after a reconnect) is answered with the
-  same command; an older one is stale (counted, ignored).
+  same command; an older one is stale (counted, ignored);
+- an agent whose step raises, or returns no finite target, leaves its sample unanswered
+  (a link event; the drifter holds its target, then ascends on its own watchdog).
+
+It refuses (an exception, recorded in the log's record under ``error``) what no run can
+come of: no drifter within ``first_contact`` s of the start (the link does not open, or
+no valid hello comes: :class:`NoDrifter`), and a first hello of another protocol
+version, rated shallower than the run goes, or at a sample time the agent cannot be built
+for (``ValueError``).
 
 The run ends at the first sample with the mission's time at ``duration`` (logged, not
 answered), or ``duration + grace`` s of wall time after the start, whichever comes
@@ -47,7 +63,18 @@ from drifter.runtime.protocol import (
 )
 from drifter.runtime.runlog import RunLog
 
-__all__ = ["RunSummary", "Runtime", "RuntimeOptions"]
+__all__ = ["CLOCK_TOLERANCE", "NoDrifter", "RunSummary", "Runtime", "RuntimeOptions"]
+
+# How far [fraction of the advance] a drifter's clock may run from its sample count: t
+# advances n dt for n samples, within half a sample plus this fraction (clock drift).
+CLOCK_TOLERANCE = 0.01
+# Link events of one kind noted per run (later ones are counted only): a drifter that
+# sends nonsense for a day must not grow the record without bound.
+MAX_NOTES = 20
+
+
+class NoDrifter(ConnectionError):
+    """No drifter within the first contact: the link did not open, or no valid hello came."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +98,9 @@ class RuntimeOptions:
         Wall time past ``duration`` after which the run ends whatever the drifter sends.
     flush_every : float
         Period of the log's rewriting.
+    first_contact : float
+        Longest wait from the start for the link to open and the drifter's hello to come;
+        past it the run fails (:class:`NoDrifter`).
     """
 
     connect_timeout: float = 2.0
@@ -80,6 +110,7 @@ class RuntimeOptions:
     tick: float | None = None
     grace: float = 60.0
     flush_every: float = 10.0
+    first_contact: float = 5.0
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -144,6 +175,7 @@ class Runtime:
         self._queried = 0.0
         self._alive = 0.0  # wall time of the last valid sample (or of the connection)
         self._done = False
+        self._error: str | None = None  # why the run was refused
 
     # -- the loop ---------------------------------------------------------------------------
 
@@ -158,6 +190,8 @@ class Runtime:
                 else:
                     self._serve()
                 self._watch()
+                if self.hello is None and time.monotonic() - self._start >= self.options.first_contact:
+                    raise self._refuse(NoDrifter(self._no_drifter()))
                 if time.monotonic() - flushed >= self.options.flush_every:
                     self._write()
                     flushed = time.monotonic()
@@ -165,6 +199,22 @@ class Runtime:
             self._drop("run ended")
             self.summary.files = self._write()
         return self.summary
+
+    def _refuse(self, error: Exception) -> Exception:
+        """``error``, recorded (a link event, the record's ``error``) before it ends the run."""
+        self._error = str(error)
+        self._event("refused", self._error)
+        return error
+
+    def _no_drifter(self) -> str:
+        where = f"no drifter at {self.target.url} within {self.options.first_contact:g} s"
+        if not self.summary.counts.connects:
+            failures = [e["reason"] for e in self.summary.link_events if e["event"] == "connect failed"]
+            return f"{where}: cannot connect ({failures[-1] if failures else 'no attempt finished'})"
+        ignored = {k: v for k, v in self.summary.counts.to_dict().items() if v and k not in
+                   ("sentences", "connects", "disconnects")}
+        return (f"{where}: connected, but no valid hello (DRHLO) came (answering DRQRY); "
+                f"ignored: {ignored or 'nothing'}")
 
     def _connect(self) -> None:
         try:
@@ -206,34 +256,47 @@ class Runtime:
             self.summary.counts.unknown += 1  # a runtime's sentence sent to the runtime
 
     def _greet(self, hello: Hello) -> None:
-        if hello.version != PROTOCOL_VERSION:
-            raise ValueError(f"the drifter speaks protocol version {hello.version}, this runtime "
-                             f"{PROTOCOL_VERSION}")
+        """The first hello sets up the run (or refuses it); a later one must be the same."""
         if self.hello is not None:
-            if hello.dt != self.hello.dt:
-                raise ValueError(f"the drifter's sample time changed from {self.hello.dt:g} s to "
-                                 f"{hello.dt:g} s")
+            if hello != self.hello:  # mid-run: a corrupt hello, or another drifter
+                self.summary.counts.implausible += 1
+                self._note("hello ignored", f"the drifter's hello changed mid-run to {_described(hello)}; "
+                           f"the run keeps {_described(self.hello)}")
             return
+        if hello.version != PROTOCOL_VERSION:
+            raise self._refuse(ValueError(f"the drifter speaks protocol version {hello.version}, this "
+                                          f"runtime {PROTOCOL_VERSION}"))
         if hello.max_depth < self.max_depth:
-            raise ValueError(f"the drifter {hello.ident!r} is rated to {hello.max_depth:g} m, shallower "
-                             f"than this run goes ({self.max_depth:g} m)")
-        self.hello = hello
-        self.agent = self.make_agent(hello.dt)
-        self.agent.reset()
+            raise self._refuse(ValueError(f"the drifter {hello.ident!r} is rated to {hello.max_depth:g} m, "
+                                          f"shallower than this run goes ({self.max_depth:g} m)"))
+        try:
+            agent = self.make_agent(hello.dt)
+            agent.reset()
+        except (ValueError, ArithmeticError, MemoryError) as exc:
+            raise self._refuse(ValueError(f"cannot build the pilot for the drifter {hello.ident!r} at its "
+                                          f"sample time {hello.dt:g} s: {exc}")) from None
+        self.hello, self.agent = hello, agent
 
     def _sample(self, sample: Sample) -> None:
-        self._alive = time.monotonic()
-        if self._last is not None and sample.seq <= self._last[0]:
-            if sample.seq == self._last[0] and self._reply is not None:
-                self._send(self._reply)  # the drifter asks again: the same answer
-            else:
+        now = time.monotonic()
+        if self._last is not None:
+            seq, t, _ = self._last
+            if sample.seq == seq and sample.t == t:
+                self._alive = now
+                if self._reply is not None:
+                    self._send(self._reply)  # the drifter asks again: the same answer
+                return
+            if sample.seq <= seq or not sample.t > t:
                 self.summary.counts.stale += 1
-            return
-        if self._last is not None and not sample.t > self._last[1]:
-            self.summary.counts.stale += 1
-            return
+                return
+            doubt = self._implausible(sample, now)
+            if doubt:
+                self.summary.counts.implausible += 1
+                self._note("sample ignored", doubt)
+                return
+        self._alive = now
         self._t0 = sample.t if self._t0 is None else self._t0
-        self._last = (sample.seq, sample.t, self._alive)
+        self._last = (sample.seq, sample.t, now)
         self.summary.samples += 1
         mission_t = sample.t - self._t0
         r = self.setpoint(min(mission_t, self.duration))
@@ -242,12 +305,42 @@ class Runtime:
             self._reply = None
             self.log.add(sample, r, math.nan, self.agent)
             return
-        u_c = float(self.agent.step(sample.t, sample.depth, sample.actuator, r))
+        u_c = self._step(sample, r)
+        if not math.isfinite(u_c):
+            self._reply = None
+            self.log.add(sample, r, math.nan, self.agent)
+            return
         flags = RELEASE if getattr(self.agent, "release", False) else 0
         self._reply = encode(Command(sample.seq, u_c, flags))
         self._send(self._reply)
         self.summary.answered += 1
         self.log.add(sample, r, u_c, self.agent)
+
+    def _step(self, sample: Sample, r: float) -> float:
+        """The agent's target for ``sample``; NaN (noted) if it raises or gives none."""
+        try:
+            u_c = float(self.agent.step(sample.t, sample.depth, sample.actuator, r))
+        except Exception as exc:  # whatever the readings did to the agent, the run goes on
+            self._note("agent failed", f"sample {sample.seq}: {type(exc).__name__}: {exc}")
+            return math.nan
+        if not math.isfinite(u_c):
+            self._note("agent failed", f"sample {sample.seq}: target {u_c!r}")
+        return u_c
+
+    def _implausible(self, sample: Sample, now: float) -> str:
+        """Why ``sample`` cannot follow the last one (its clock against its seq), or ``""``."""
+        if self.hello is None:
+            return ""  # no sample time yet: order is all there is to check
+        seq, t, wall = self._last
+        n, dt, advance = sample.seq - seq, self.hello.dt, sample.t - t
+        if abs(advance - n * dt) > 0.5 * dt + CLOCK_TOLERANCE * n * dt:
+            return (f"sample {sample.seq} at t = {sample.t:.9g} s: {advance:.6g} s after sample {seq}, "
+                    f"{n} samples of {dt:g} s")
+        skipped, waited = (n - 1) * dt, now - wall
+        if skipped > waited * (1.0 + CLOCK_TOLERANCE) + self._link_timeout():
+            return (f"sample {sample.seq}: {n - 1} samples skipped ({skipped:.6g} s of the drifter's "
+                    f"clock) in {waited:.3g} s of wall clock")
+        return ""
 
     # -- link and watch ---------------------------------------------------------------------
 
@@ -292,6 +385,11 @@ class Runtime:
             return self.options.link_timeout
         return 3.0 * self.hello.dt if self.hello else 3.0
 
+    def _note(self, what: str, reason: str) -> None:
+        """A link event of a kind noted at most :data:`MAX_NOTES` times (its count tells the rest)."""
+        if sum(e["event"] == what for e in self.summary.link_events) < MAX_NOTES:
+            self._event(what, reason)
+
     def _event(self, what: str, reason: str) -> None:
         t = self._last[1] if self._last else math.nan
         self.summary.link_events.append({"wall": round(time.monotonic() - self._start, 6), "t": t,
@@ -303,7 +401,12 @@ class Runtime:
         record = {"drifter_version": __version__, "settings": self.settings,
                   "hello": asdict(self.hello) if self.hello else {}, "samples": self.summary.samples,
                   "answered": self.summary.answered, "counts": self.summary.counts.to_dict(),
-                  "link_events": self.summary.link_events, "events": events}
+                  "link_events": self.summary.link_events, "events": events, "error": self._error}
         if self.agent is not None and callable(getattr(self.agent, "settings", None)):
             record["agent"] = {k: v for k, v in self.agent.settings().items() if k != "events"}
         return self.log.write(record)
+
+
+def _described(hello: Hello) -> str:
+    return (f"version {hello.version}, dt {hello.dt:g} s, rated {hello.max_depth:g} m "
+            f"({hello.ident!r})")
