@@ -467,6 +467,23 @@ def test_a_hello_out_of_range_is_no_hello_and_the_run_fails_within_its_first_con
     listener.close()
 
 
+def test_an_absurd_first_reading_is_survived_and_never_reaches_the_estimator():
+    drifter = _FakeDrifter()
+    try:
+        with _driven(_runtime(drifter.port, "rate-mpc", 8.0)) as box:
+            drifter.accept()
+            drifter.sock.sendall(_sentence(b"DRFTR,0,0.0,1e308,0.0,00"))  # beyond the protocol's range
+            replies = [drifter.sample(0, 0.0, depth=5000.0)]  # within it, beyond any drifter
+            replies += [drifter.sample(k, float(k)) for k in range(1, 8)]
+            drifter.sock.sendall(encode(Sample(8, 8.0, 5.0, 0.0)))
+    finally:
+        drifter.close()
+    summary = box["summary"]
+    assert all(isinstance(r, Command) for r in replies) and summary.counts.malformed == 1
+    assert [(e["rule"], e["action"]) for e in summary.events] == [("range", "reject")]
+    assert all(r.target > P.u_min and not r.flags for r in replies)  # no ascent, no release
+
+
 class _Brittle:
     """The pid pilot, but its step raises at t = 3 s (as a poisoned estimator's would)."""
 

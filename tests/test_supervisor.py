@@ -86,7 +86,7 @@ def test_data_loss_holds_then_ascends():
     _feed(sup, range(11), _noisy())
     held = _feed(sup, range(11, 40), math.nan)
     assert _events(sup) == [(15.0, "data-loss", "hold")]
-    assert held[4:] == [held[3]] * 25  # the last target kept from the hold on
+    assert held[4:] == [held[4]] * 25  # one target kept from the hold on
     _feed(sup, [40], math.nan)
     assert _events(sup)[-1] == (40.0, "data-loss", "ascend")
     assert sup.step(41.0, 10.0, 0.0, 10.0) == P.u_min  # for good, even when data return
@@ -215,3 +215,93 @@ def test_faults_end_at_the_surface(fault):
     assert res.depth[-1] == 0.0 and res.depth.max() < 15.0
     events = res.meta["pilot"]["events"]
     assert events and all(set(e) == {"t", "rule", "action", "reason"} for e in events)
+
+
+class _Failing:
+    """The pid pilot, until it raises from ``t_fail`` on (as an estimator poisoned by a reading would)."""
+
+    def __init__(self, t_fail, params=P):
+        self.pilot = make_pilot("pid", params, hold=False)
+        self.name, self.dt, self.estimator, self.t_fail = "failing", 1.0, self.pilot.estimator, t_fail
+
+    def reset(self):
+        self.pilot.reset()
+
+    def step(self, t, depth, actuator, r):
+        if t >= self.t_fail:
+            raise np.linalg.LinAlgError("singular matrix")
+        return self.pilot.step(t, depth, actuator, r)
+
+
+def test_a_pilot_that_raises_is_an_ascent_that_needs_no_pilot():
+    sup = make_supervisor(_Failing(3.0), P, **QUIET)
+    commands = _feed(sup, range(10), _noisy())
+    assert commands[3:] == [P.u_min] * 7
+    assert _events(sup) == [(3.0, "pilot", "ascend")] and "LinAlgError" in sup.events[0].reason
+
+
+def test_an_ascent_goes_on_when_its_pilot_raises():
+    sup = make_supervisor(_Failing(13.0), P, mission_time=10.0, **QUIET)
+    assert _feed(sup, range(20), _noisy())[10:] == [P.u_min] * 10
+    assert _events(sup) == [(10.0, "mission", "ascend")]  # no step down, nothing more to decide
+
+
+@pytest.mark.parametrize("absurd", [1e308, 5000.0, -50.0])
+def test_a_reading_outside_the_physical_range_is_rejected_before_the_estimator(absurd):
+    sup = _supervisor(**QUIET)
+    _feed(sup, [0], absurd)
+    _feed(sup, range(1, 10), _noisy())
+    assert _events(sup) == [(0.0, "range", "reject")] and sup.mode == "pilot" and not sup.release
+    assert abs(sup.estimator.estimate()[0] - 10.0) < 0.5  # the estimator never saw it
+    _feed(sup, [10, 11], absurd)
+    assert _events(sup)[1:] == [(10.0, "range", "reject")]  # noted once a run of them
+
+
+def test_the_physical_range_is_checked_against_the_rating():
+    with pytest.raises(ValueError, match="shallower than the rated depth"):
+        _supervisor(max_reading=50.0)
+    with pytest.raises(ValueError, match="above the surface"):
+        _supervisor(min_reading=0.0)
+    assert _supervisor().settings()["supervisor"]["max_reading"] == 200.0
+
+
+def test_a_hold_sends_the_estimated_neutral_point_not_the_last_target():
+    sup = _supervisor(**QUIET)
+    sinking = _feed(sup, range(11), lambda t: 2.0 + 0.01 * t, r=20.0)  # far above the setpoint: heavy
+    lost = _feed(sup, range(11, 16), math.nan, r=20.0)
+    assert _events(sup) == [(15.0, "data-loss", "hold")]
+    neutral = sup.estimator.estimate()[3]  # when the hold began
+    held = lost[-1:] + _feed(sup, range(16, 20), math.nan, r=20.0)
+    assert sinking[-1] > neutral + 40.0 and held == [neutral] * 5
+
+
+class _Unknowing(_Failing):
+    """A pilot that never fails but estimates nothing (NaN), as a drifter's firmware may."""
+
+    def __init__(self, params):
+        super().__init__(math.inf, params)
+        self.estimator = self
+
+    def estimate(self):
+        return (math.nan,) * 4
+
+
+def test_a_hold_without_an_estimate_sends_the_known_neutral_point():
+    params = P.replace(neutral_offset=30.0, air_volume=50.0)  # the neutral point moves with depth
+    sup = make_supervisor(_Unknowing(params), params, **QUIET)
+    _feed(sup, range(11), lambda t: 10.0 + 0.01 * t, r=20.0)
+    held = _feed(sup, range(11, 20), math.nan, r=20.0)
+    assert held[4:] == [params.neutral_point(10.1)] * 5 and params.neutral_point(10.1) != 30.0
+
+
+def test_sensor_loss_while_sinking_holds_the_drifter_near_where_it_was():
+    reference = simulate(make_supervisor(make_pilot("rate-mpc", P), P), 20.0, 200.0, params=P,
+                         sensors=Sensors.default(1))
+    onset = float(reference.t[np.argmax(reference.depth > 16.8)])  # sinking at 0.2 m/s
+    lost = simulate(make_supervisor(make_pilot("rate-mpc", P), P), 20.0, onset + 40.0, params=P,
+                    sensors=Sensors.default(1), faults=[make_fault("pressure-silent", onset=onset)])
+    hold, ascend = lost.meta["pilot"]["events"][:2]
+    assert (hold["action"], ascend["action"]) == ("hold", "ascend")
+    held = (lost.t >= hold["t"]) & (lost.t < ascend["t"])
+    np.testing.assert_array_equal(lost.u_c[held], lost.est_neutral[np.argmax(held)])
+    assert lost.depth[lost.t <= ascend["t"]].max() < 20.5  # not on past the setpoint

@@ -2,8 +2,9 @@
 
 :func:`make_supervisor` wraps a pilot (``reset()``, ``step(t, depth_reading,
 actuator_reading, r) -> u_c``) and is one itself. Each step it screens the depth
-reading, steps the pilot (always, so its estimator keeps time), then checks its rules and
-sends either the pilot's target or its own safe action. Every decision is an
+reading, steps the pilot (always, so its estimator keeps time; a pilot that raises or
+gives no finite target is an ascent, and the safe actions never depend on it), then checks
+its rules and sends either the pilot's target or its own safe action. Every decision is an
 :class:`Event` (time, rule, action, reason) in :attr:`Supervisor.events`; its
 :meth:`~Supervisor.settings` carry the limits and the events, so
 :func:`drifter.simulate` records both in ``Result.meta["pilot"]``.
@@ -12,7 +13,10 @@ Safe actions, in order of severity (a decision never steps down, but for a hold 
 ends when the data return):
 
 - ``reject``: the depth reading is dropped (the pilot predicts through it);
-- ``hold``: the last target is kept (the bladder stays as it is);
+- ``hold``: the actuator to the estimated neutral point, kept for the hold (the pilot's
+  estimator's, within the end stops; if it has none, the drifter's known neutral point
+  ``params.neutral_point`` at the last valid depth): the drifter coasts to a stop where
+  it is, where the last target may have been sinking or rising it;
 - ``ascend``: the pump at full rate to the rising end stop ``u_min``, for good;
 - ``release``: ascend and drop the weight (:attr:`Supervisor.release` turns true); on
   a drifter without one (``params.drop_weight == 0``) it is an ascent.
@@ -20,12 +24,16 @@ ends when the data return):
 Rules (thresholds are :class:`SupervisorLimits`, defaults in brackets; depth readings
 are the screened ones):
 
+- **range**: a reading outside the physical range ``[min_reading, max_reading]`` [-10 m,
+  twice the rated depth] is rejected before anything sees it (no drifter is there: a
+  corrupt reading), noted once for each run of them.
 - **outlier**: a reading farther from the last valid one than ``outlier`` [1 m] plus the
   fastest the drifter can move in the time between (its terminal speed under the whole
   actuator range and the drop weight: 0.65 m/s for the paper's drifter with a 5 N
   weight) is rejected, unless ``outlier_count`` [5] in a row were (a real jump: accepted).
 - **stuck sensor**: readings that repeat exactly for ``stuck_time`` [60 s] are no data
   (a live pressure sensor always shows noise); not while ascending at the surface.
+- **pilot**: the pilot raises, or gives a target that is not a finite number: ascend.
 - **data loss**: no valid depth reading for ``data_loss`` [5 s]: hold; for
   ``data_loss_ascend`` [30 s]: ascend. The hold ends when a reading returns.
 - **envelope**: readings beyond ``depth_limit`` [95 % of the rated depth] for
@@ -59,7 +67,7 @@ from drifter.params import DrifterParams
 from drifter.physics import actuator_move
 from drifter.pilot import PilotLike
 
-__all__ = ["MODES", "Event", "Supervisor", "SupervisorLimits", "envelope", "make_supervisor"]
+__all__ = ["MODES", "Event", "Supervisor", "SupervisorLimits", "envelope", "make_supervisor", "reading_range"]
 
 PILOT, HOLD, ASCEND, RELEASE = "pilot", "hold", "ascend", "release"
 MODES = (PILOT, HOLD, ASCEND, RELEASE)  # in order of severity
@@ -95,6 +103,10 @@ class SupervisorLimits(Options):
         The ascent's check period [s] and the least rise [m] in it.
     surface_depth : float
         Depth [m] above which the drifter counts as surfaced.
+    min_reading : float
+        Shallowest depth reading [m] that can be (above the surface: negative).
+    max_reading : float or None
+        Deepest depth reading [m] that can be; None: twice the rated depth.
     """
 
     kind: ClassVar[str] = "supervisor"
@@ -112,6 +124,8 @@ class SupervisorLimits(Options):
     ascent_time: float = 180.0
     ascent_rise: float = 1.0
     surface_depth: float = 0.5
+    min_reading: float = -10.0
+    max_reading: float | None = None
 
     def validate(self) -> None:
         self.check_positive("data_loss", "data_loss_ascend", "stuck_time", "outlier", "actuator_window",
@@ -120,6 +134,10 @@ class SupervisorLimits(Options):
         self.check_positive("depth_limit_time", allow_zero=True)
         if self.depth_limit is not None:
             self.check_positive("depth_limit")
+        if not math.isfinite(self.min_reading):
+            raise ValueError(f"option 'min_reading' must be finite, got {self.min_reading!r}")
+        if self.max_reading is not None:
+            self.check_positive("max_reading")
         if self.outlier_count < 1:
             raise ValueError(f"option 'outlier_count' must be >= 1, got {self.outlier_count!r}")
         if self.data_loss_ascend < self.data_loss:
@@ -161,6 +179,7 @@ class Supervisor:
         self.dt = pilot.dt
         self.estimator = pilot.estimator
         self.depth_limit = envelope(params, limits)
+        self.max_reading = reading_range(params, limits)
         # The fastest the drifter can move [m/s]: terminal speed under the whole actuator range
         # and the drop weight (a bound, whatever the neutral point).
         force = params.k_uF * (params.u_max - params.u_min) + params.drop_weight
@@ -183,6 +202,8 @@ class Supervisor:
         self._same_since: float | None = None  # since when the raw reading repeats exactly
         self._raw = math.nan
         self._stuck = False
+        self._outside = False  # in a run of readings out of the physical range
+        self._hold: float | None = None  # the hold's target
         self._outliers = 0
         self._deep_since: float | None = None
         self._sent: float | None = None  # the last target sent
@@ -198,7 +219,7 @@ class Supervisor:
         if self._start is None:
             self._start = self._valid_t = t
         depth = self._screen(t, depth)
-        u_pilot = self.pilot.step(t, depth, actuator, r)
+        u_pilot = self._step_pilot(t, depth, actuator, r)
         self._check_actuator(t, actuator)
         self._check_depth(t, depth)
         self.watch(t)
@@ -226,17 +247,35 @@ class Supervisor:
 
     def settings(self) -> dict[str, Any]:
         """The limits (resolved), the events, and the pilot's settings."""
-        limits = {**self.limits.to_dict(), "depth_limit": self.depth_limit}
+        limits = {**self.limits.to_dict(), "depth_limit": self.depth_limit, "max_reading": self.max_reading}
         pilot = getattr(self.pilot, "settings", dict)()
         return {**pilot, "supervisor": limits,
                 "events": [dataclasses.asdict(e) for e in self.events]}
 
     # -- rules -------------------------------------------------------------------------------
 
+    def _step_pilot(self, t: float, depth: float, actuator: float, r: float) -> float:
+        """The pilot's target [unit]; NaN, and an ascent, if it raises or gives no finite number."""
+        try:
+            u = float(self.pilot.step(t, depth, actuator, r))
+        except Exception as exc:  # any failure of the pilot: the ascent needs none of it
+            self._act(t, "pilot", ASCEND, f"the pilot failed: {type(exc).__name__}: {exc}")
+            return math.nan
+        if not math.isfinite(u):
+            self._act(t, "pilot", ASCEND, f"the pilot gave no target ({u!r})")
+        return u
+
     def _screen(self, t: float, depth: float) -> float:
-        """The reading if valid, else NaN (stuck, outlier); tracks the last valid reading."""
+        """The reading if valid, else NaN (out of range, stuck, outlier); tracks the last valid one."""
         if not math.isfinite(depth):
             return math.nan
+        if not self.limits.min_reading <= depth <= self.max_reading:
+            if not self._outside:
+                self._log(t, "range", "reject", f"depth reading {depth:g} m outside the physical range "
+                          f"[{self.limits.min_reading:g}, {self.max_reading:g}] m: no data")
+            self._outside = True
+            return math.nan
+        self._outside = False
         if depth != self._raw:
             self._raw, self._same_since, self._stuck = depth, t, False
         if self._is_stuck(t, depth):
@@ -362,7 +401,22 @@ class Supervisor:
         self.release = action == RELEASE
         if action == RELEASE:
             self._ascent = None
+        if action == HOLD:
+            self._hold = self._neutral()
         self._log(t, rule, action, reason)
+
+    def _neutral(self) -> float:
+        """The estimated neutral point [unit] within the end stops (the hold's target).
+
+        The pilot's estimator's, if it has one; else the drifter's known neutral point at
+        the last valid depth (at the surface if none was).
+        """
+        p = self.params
+        neutral = float(self.estimator.estimate()[3])
+        if not math.isfinite(neutral):
+            depth = self._valid_depth if math.isfinite(self._valid_depth) else 0.0
+            neutral = p.neutral_point(depth)
+        return min(max(neutral, p.u_min), p.u_max)
 
     def _log(self, t: float, rule: str, action: str, reason: str) -> None:
         self.events.append(Event(t, rule, action, reason))
@@ -371,7 +425,7 @@ class Supervisor:
         if self.mode == PILOT:
             return u_pilot
         if self.mode == HOLD:
-            return self._sent if self._sent is not None else u_pilot
+            return self._hold
         return self.params.u_min
 
 
@@ -381,6 +435,18 @@ def envelope(params: DrifterParams, limits: SupervisorLimits) -> float:
     if not limit <= params.max_depth:
         raise ValueError(f"depth_limit {limit:g} m is beyond the rated depth {params.max_depth:g} m")
     return limit
+
+
+def reading_range(params: DrifterParams, limits: SupervisorLimits) -> float:
+    """The deepest depth reading [m] that can be: ``limits.max_reading``, by default twice the rated depth."""
+    deepest = limits.max_reading if limits.max_reading is not None else 2.0 * params.max_depth
+    if not deepest >= params.max_depth:
+        raise ValueError(f"max_reading {deepest:g} m is shallower than the rated depth "
+                         f"{params.max_depth:g} m: the envelope's readings would be refused")
+    if not limits.min_reading < 0.0:
+        raise ValueError(f"min_reading {limits.min_reading:g} m must be above the surface (< 0 m): "
+                         "readings at the surface would be refused")
+    return deepest
 
 
 def make_supervisor(pilot: PilotLike, params: DrifterParams | None = None, **limits: Any) -> Supervisor:
