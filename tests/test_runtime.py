@@ -11,6 +11,7 @@ import contextlib
 import math
 import os
 import select
+import signal
 import socket
 import subprocess
 import sys
@@ -26,6 +27,7 @@ from drifter.cli import main
 from drifter.faults import make_fault
 from drifter.io import read_toml
 from drifter.logs import read_log
+from drifter.result import Result
 from drifter.runtime import Runtime, RuntimeOptions, ServerOptions, ServerStopped, SimServer, parse_url
 from drifter.runtime.protocol import (
     Command,
@@ -548,6 +550,71 @@ def test_run_with_no_drifter_fails_within_seconds_and_says_why(tmp_path, capsys,
     err = capsys.readouterr().err
     assert f"no drifter at {url} within 5 s" in err and "cannot" in err
     assert f"no drifter at {url}" in read_toml(tmp_path / "x.toml")["error"]
+
+
+def test_a_stopped_server_gives_the_run_until_the_stop():
+    server = SimServer(P, 100.0, Sensors.default(3), options=ServerOptions(fast=True, idle_exit=0.5))
+    with served(server) as box:
+        with socket.create_connection(("127.0.0.1", server.port), timeout=5.0) as sock:
+            for sample in _samples(sock):
+                if sample.seq == 6:
+                    break  # the client leaves; no other comes
+                sock.sendall(encode(Command(sample.seq, 30.0 + sample.seq)))
+    stopped = box["stopped"]
+    assert "no client for 0.5 s" in str(stopped)
+    partial, full = stopped.result, _replayed(30.0 + np.arange(6.0), 6)
+    assert len(partial.t) == 7 and partial.meta["stopped"] == str(stopped) and partial.meta["duration"] == 6.0
+    np.testing.assert_array_equal(partial.u_c[:6], 30.0 + np.arange(6.0))
+    for column in ("depth", "velocity", "actuator", "depth_reading"):
+        np.testing.assert_array_equal(partial.series[column][:6], full.series[column][:6])
+
+
+def _replayed(commands, duration):
+    """The simulated drifter's run of ``duration`` s under ``commands``, in one process."""
+    class Replay:
+        name, dt, release, params = "replay", 1.0, False, P
+        estimator = make_pilot("pid", P).estimator
+
+        def reset(self):
+            pass
+
+        def settings(self):
+            return {}
+
+        def step(self, t, depth, actuator, r):
+            return float(commands[int(round(t))])
+
+    return simulate(Replay(), 0.0, duration, params=P, sensors=Sensors.default(3))
+
+
+@pytest.mark.parametrize("way_out", ["SIGTERM", "idle-exit", "end"])
+def test_sim_server_saves_its_run_on_every_way_out(tmp_path, way_out):
+    duration = "4" if way_out == "end" else "1000"
+    idle = ["--idle-exit", "0.5"] if way_out == "idle-exit" else []
+    server = subprocess.Popen(
+        [sys.executable, "-m", "drifter.cli", "sim-server", "--port", "0", "--fast", "--duration", duration,
+         *idle, "--out", str(tmp_path / "truth")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = int(server.stdout.readline().split("listening on 127.0.0.1:")[1].split()[0])
+        with socket.create_connection(("127.0.0.1", port), timeout=5.0) as sock:
+            for sample in _samples(sock):
+                if sample.seq == 4:
+                    break
+                sock.sendall(encode(Command(sample.seq, 10.0)))
+        if way_out == "SIGTERM":
+            time.sleep(0.3)
+            server.send_signal(signal.SIGTERM)
+        code = server.wait(20.0)
+        out, err = server.communicate()
+    finally:
+        server.kill()
+        server.stdout.close()
+        server.stderr.close()
+    assert code == {"SIGTERM": 130, "idle-exit": 0, "end": 0}[way_out], err
+    saved = Result.load(tmp_path / "truth")
+    assert len(saved.t) == 5 and list(saved.u_c[:4]) == [10.0] * 4
+    assert f"wrote {tmp_path / 'truth.csv'}" in out
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file left
 
 
 def test_the_fast_drifter_ascends_on_its_own_when_its_runtime_is_silent():

@@ -15,7 +15,8 @@ device's minimum pulse (its minimum on-time at full rate, ``params.pump_min_on``
 ``valve_min_on``) is not issued: the device could only overshoot it.
 
 This is the object the hardware runtime runs; :func:`drifter.simulate` runs it against
-the simulated plant and sensors.
+the simulated plant and sensors. A pilot's step may end its run early by raising
+:class:`StopRun` (the simulated drifter's firmware does when it is stopped).
 """
 
 from __future__ import annotations
@@ -30,10 +31,20 @@ from drifter.controllers.hold import Hold
 from drifter.estimators import Estimator, make_estimator
 from drifter.params import DrifterParams
 
-__all__ = ["DEADBAND_RANGE", "Pilot", "PilotLike", "make_pilot"]
+__all__ = ["DEADBAND_RANGE", "Pilot", "PilotLike", "StopRun", "make_pilot"]
 
 # Depth error [m] within which the pilot's deadband applies (a hold's, not a dive's).
 DEADBAND_RANGE = 0.5
+
+
+class StopRun(Exception):
+    """Raised by a pilot's step to end its run at that sample.
+
+    It leaves :func:`drifter.simulate` with ``result``: the run until then, that sample's
+    state its last row (which, as a run's last row, starts no interval).
+    """
+
+    result: Any = None  # a drifter.result.Result, set by simulate
 
 
 @runtime_checkable

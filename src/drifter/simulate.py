@@ -10,10 +10,14 @@ be the loop's; the start state must be physical (depth in ``[0, max_depth]``, sp
 most :data:`MAX_START_SPEED_FACTOR` times the terminal speed at full actuator, actuator
 within its end stops); every setpoint within ``[0, max_depth]``; and the series must fit
 in :data:`MAX_SERIES_BYTES` of memory (split a longer run, or use a longer ``dt``).
+
+A pilot may end its run early by raising :class:`drifter.pilot.StopRun` from its step:
+the exception leaves :func:`simulate` carrying the run until that sample.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 
@@ -24,7 +28,7 @@ from drifter.controllers.base import ControllerLike
 from drifter.estimators import make_estimator
 from drifter.faults import Fault, attach
 from drifter.params import DrifterParams
-from drifter.pilot import Pilot, PilotLike
+from drifter.pilot import Pilot, PilotLike, StopRun
 from drifter.plant import ActuatorState, Plant, StepReport, make_plant
 from drifter.progress import Progress, report
 from drifter.result import INTERVAL_COLUMNS, STATE_COLUMNS, Result
@@ -190,6 +194,30 @@ class _Sensed:
                 "params": self.agent.params.to_dict(), "sensors": self.sensors.settings()}
 
 
+def _stoppable(step: Callable[..., float], finish: Callable[[dict, int], Result]) -> Callable[..., float]:
+    """``step`` of what runs on board, its :class:`StopRun` given the run so far (``finish(out, k)``)."""
+
+    @functools.wraps(step)
+    def stoppable(t: float, x: np.ndarray, r: float, out: dict, k: int, *more: object) -> float:
+        try:
+            return step(t, x, r, out, k, *more)
+        except StopRun as stop:
+            stop.result = finish(out, k)
+            raise
+
+    return stoppable
+
+
+def _stopped(on_board: _TrueState | _Sensed, plant: Plant, dt: float, x0: Sequence[float] | None,
+             faults: Sequence[Fault] | None, out: dict, k: int) -> Result:
+    """The run stopped at sample ``k``: its first ``k + 1`` rows and their metadata."""
+    series = {c: v[:k + 1] for c, v in out.items()}
+    meta = _meta(on_board, plant, dt, k, x0, int(np.nansum(series["solver_failures"])))
+    if faults:
+        meta["faults"] = [fault.settings() for fault in faults]
+    return Result(series, meta)
+
+
 def _on_board(agent: object, sensors: Sensors | None, dt: float) -> _TrueState | _Sensed:
     """What runs on the drifter: a controller on the truth, or a pilot on readings."""
     if isinstance(agent, PilotLike):
@@ -268,6 +296,7 @@ def simulate(
                          "(Plant(params, sea=sea)); or give the plant by name")
     plant, sensors = attach(plant, sensors, faults, controller)
     on_board = _on_board(controller, sensors, dt)
+    on_board.step = _stoppable(on_board.step, functools.partial(_stopped, on_board, plant, dt, x0, faults))
     moving = getattr(plant, "sea", None)
     truth = plant.params
     x = check_start(x0, truth)

@@ -1,9 +1,17 @@
-"""``drifter sim-server``: the simulated drifter (exact plant, sensor models, faults) on a TCP port."""
+"""``drifter sim-server``: the simulated drifter (exact plant, sensor models, faults) on a TCP port.
+
+``--out`` saves the run on every way out: its end, ``--idle-exit``, SIGTERM or Ctrl-C (the
+run until then; exit 130 for a signal, as every command interrupted).
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from drifter.commands.common import add_command, load_params
 
@@ -34,8 +42,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--idle-exit", type=float, default=None,
                    help="stop after this long [s] without a client (none given: never)")
     p.add_argument("--out", type=Path, default=None,
-                   help="save the run (truth, readings, commands) as OUT.csv and OUT.toml "
-                        "(none given: not saved)")
+                   help="save the run (truth, readings, commands) as OUT.csv and OUT.toml, however "
+                        "the server ends: its run over, idle, SIGTERM or Ctrl-C (none given: not saved)")
     p.set_defaults(func=run)
 
 
@@ -52,12 +60,39 @@ def run(args: argparse.Namespace) -> int:
     server = SimServer(params, args.duration, sensors, faults, args.dt, options=options)
     print(f"listening on {args.host}:{server.port} ({'fast' if args.fast else 'real time'}, "
           f"dt {args.dt:g} s, faults: {', '.join(args.fault) or 'none'})", flush=True)
-    try:
-        result = server.run()
-    except ServerStopped as exc:
-        print(f"stopped: {exc}; counts {server.counts.to_dict()}")
-        return 0
+    with _signals_stop(server) as signalled:
+        try:
+            result = server.run()
+        except ServerStopped as exc:
+            why = f"{signalled[0]} received" if signalled else str(exc)
+            print(f"stopped at t = {exc.result.t[-1]:g} s: {why}; counts {server.counts.to_dict()}")
+            _save(exc.result, args.out)
+            if signalled:
+                raise KeyboardInterrupt from None  # the command line's way out for a signal
+            return 0
     print(f"run over at t = {result.t[-1]:g} s; counts {server.counts.to_dict()}")
-    if args.out is not None:
-        print("wrote " + ", ".join(str(f) for f in result.save(args.out)))
+    _save(result, args.out)
     return 0
+
+
+@contextlib.contextmanager
+def _signals_stop(server: Any) -> Iterator[list[str]]:
+    """SIGTERM and SIGINT stop ``server`` (its run then ends at its next sample, saved) rather
+    than interrupt wherever it is; yields the names of the signals received."""
+    received: list[str] = []
+
+    def stop(signum: int, frame: object) -> None:
+        received.append(signal.Signals(signum).name)
+        server.stop()
+
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield received
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _save(result: Any, out: Path | None) -> None:
+    if out is not None:
+        print("wrote " + ", ".join(str(f) for f in result.save(out)), flush=True)

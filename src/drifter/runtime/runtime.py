@@ -4,8 +4,8 @@
 asks for its hello (``DRQRY``), builds the agent at the drifter's sample time, and
 answers every sample (``DRFTR``) with a command (``DRCMD``): the agent's target for
 the readings and the setpoint at the mission's time (the drifter's clock since its
-first sample). It keeps running through what a link does, and never ends because of what the drifter
-sends:
+first sample). It keeps running through what a link does, and never ends because of
+what the drifter sends:
 
 - **garbage** of any kind is counted and ignored (:class:`~.protocol.Counts`);
 - **implausible** sentences are counted and ignored too: a hello unlike the run's (another
@@ -214,7 +214,7 @@ class Runtime:
         ignored = {k: v for k, v in self.summary.counts.to_dict().items() if v and k not in
                    ("sentences", "connects", "disconnects")}
         return (f"{where}: connected, but no valid hello (DRHLO) came (answering DRQRY); "
-                f"ignored: {ignored or 'nothing'}")
+                f"{self.summary.samples} samples, ignored: {ignored or 'nothing'}")
 
     def _connect(self) -> None:
         try:

@@ -35,6 +35,7 @@ from typing import Any
 
 from drifter.faults import Fault, Hardware, PlantFault, attach
 from drifter.params import DrifterParams
+from drifter.pilot import StopRun
 from drifter.plant import Plant
 from drifter.result import Result
 from drifter.runtime.link import LinkClosed, SocketLink
@@ -57,8 +58,12 @@ from drifter.simulate import simulate
 __all__ = ["Firmware", "ServerOptions", "ServerStopped", "SimServer"]
 
 
-class ServerStopped(Exception):
-    """The server was stopped (or idle too long) before its run's end."""
+class ServerStopped(StopRun):
+    """The server was stopped (or idle too long) before its run's end.
+
+    ``result`` is the run until then (:class:`~drifter.pilot.StopRun`), ``meta["stopped"]``
+    saying why.
+    """
 
 
 @dataclass(frozen=True)
@@ -328,7 +333,7 @@ class SimServer:
     def run(self) -> Result:
         """Serve until the run's end (then send its last sample); the truth, readings and commands.
 
-        Raises :class:`ServerStopped` if stopped or idle first.
+        Raises :class:`ServerStopped` if stopped or idle first, with the run until then.
         """
         plant_faults = [f for f in self.faults if isinstance(f, PlantFault)]
         self.firmware.hardware = Hardware(Plant(self.params), plant_faults, self.firmware)
@@ -338,6 +343,9 @@ class SimServer:
                               sensors=sensors)
             last = sensors.read(result.t[-1], result.x[-1])
             self.firmware.final(result.t[-1], last.depth, last.actuator)
+        except ServerStopped as stop:
+            stop.result.meta.update(faults=[f.settings() for f in self.faults], stopped=str(stop))
+            raise
         finally:
             self.port_link.close()
         result.meta["faults"] = [f.settings() for f in self.faults]
