@@ -257,6 +257,19 @@ def test_a_reading_outside_the_physical_range_is_rejected_before_the_estimator(a
     assert _events(sup)[1:] == [(10.0, "range", "reject")]  # noted once a run of them
 
 
+@pytest.mark.parametrize("absurd", [1e5, 900.0, -1e5])
+def test_an_actuator_reading_no_bladder_can_have_is_rejected(absurd):
+    sup = make_supervisor(make_pilot("rate-mpc", P), P)
+    u, target, commands = 0.0, None, []
+    for t in range(30):  # an actuator that follows the law, but for one reading
+        if target is not None:
+            u, _ = actuator_move(u, target, 1.0, P.valve_rate(5.0), P.k_p)
+        target = sup.step(float(t), 5.0 + 0.01 * t, absurd if t == 5 else u, 10.0)
+        commands.append(target)
+    assert _events(sup) == [(5.0, "range", "reject")] and sup.mode == "pilot" and not sup.release
+    assert min(commands) > P.u_min  # no ascent
+
+
 def test_the_physical_range_is_checked_against_the_rating():
     with pytest.raises(ValueError, match="shallower than the rated depth"):
         _supervisor(max_reading=50.0)

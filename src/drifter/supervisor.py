@@ -24,9 +24,11 @@ ends when the data return):
 Rules (thresholds are :class:`SupervisorLimits`, defaults in brackets; depth readings
 are the screened ones):
 
-- **range**: a reading outside the physical range ``[min_reading, max_reading]`` [-10 m,
-  twice the rated depth] is rejected before anything sees it (no drifter is there: a
-  corrupt reading), noted once for each run of them.
+- **range**: a depth reading outside the physical range ``[min_reading, max_reading]``
+  [-10 m, twice the rated depth], or an actuator reading farther beyond an end stop than
+  ``actuator_slack`` [0.1] of the actuator's travel, is rejected before anything sees it
+  (no drifter is there, no bladder goes there: a corrupt reading), noted once for each
+  run of them.
 - **outlier**: a reading farther from the last valid one than ``outlier`` [1 m] plus the
   fastest the drifter can move in the time between (its terminal speed under the whole
   actuator range and the drop weight: 0.65 m/s for the paper's drifter with a 5 N
@@ -107,6 +109,9 @@ class SupervisorLimits(Options):
         Shallowest depth reading [m] that can be (above the surface: negative).
     max_reading : float or None
         Deepest depth reading [m] that can be; None: twice the rated depth.
+    actuator_slack : float
+        How far an actuator reading may pass an end stop (flow-sensor drift), as a
+        fraction of the travel ``u_max - u_min``.
     """
 
     kind: ClassVar[str] = "supervisor"
@@ -126,12 +131,13 @@ class SupervisorLimits(Options):
     surface_depth: float = 0.5
     min_reading: float = -10.0
     max_reading: float | None = None
+    actuator_slack: float = 0.1
 
     def validate(self) -> None:
         self.check_positive("data_loss", "data_loss_ascend", "stuck_time", "outlier", "actuator_window",
                             "actuator_tolerance", "actuator_fraction", "mission_time", "ascent_time",
                             "ascent_rise", "surface_depth")
-        self.check_positive("depth_limit_time", allow_zero=True)
+        self.check_positive("depth_limit_time", "actuator_slack", allow_zero=True)
         if self.depth_limit is not None:
             self.check_positive("depth_limit")
         if not math.isfinite(self.min_reading):
@@ -180,6 +186,8 @@ class Supervisor:
         self.estimator = pilot.estimator
         self.depth_limit = envelope(params, limits)
         self.max_reading = reading_range(params, limits)
+        slack = limits.actuator_slack * (params.u_max - params.u_min)
+        self.actuator_range = (params.u_min - slack, params.u_max + slack)  # [unit]
         # The fastest the drifter can move [m/s]: terminal speed under the whole actuator range
         # and the drop weight (a bound, whatever the neutral point).
         force = params.k_uF * (params.u_max - params.u_min) + params.drop_weight
@@ -202,7 +210,7 @@ class Supervisor:
         self._same_since: float | None = None  # since when the raw reading repeats exactly
         self._raw = math.nan
         self._stuck = False
-        self._outside = False  # in a run of readings out of the physical range
+        self._outside: set[str] = set()  # the readings in a run out of their physical range
         self._hold: float | None = None  # the hold's target
         self._outliers = 0
         self._deep_since: float | None = None
@@ -219,6 +227,7 @@ class Supervisor:
         if self._start is None:
             self._start = self._valid_t = t
         depth = self._screen(t, depth)
+        actuator = self._screen_actuator(t, actuator)
         u_pilot = self._step_pilot(t, depth, actuator, r)
         self._check_actuator(t, actuator)
         self._check_depth(t, depth)
@@ -269,13 +278,8 @@ class Supervisor:
         """The reading if valid, else NaN (out of range, stuck, outlier); tracks the last valid one."""
         if not math.isfinite(depth):
             return math.nan
-        if not self.limits.min_reading <= depth <= self.max_reading:
-            if not self._outside:
-                self._log(t, "range", "reject", f"depth reading {depth:g} m outside the physical range "
-                          f"[{self.limits.min_reading:g}, {self.max_reading:g}] m: no data")
-            self._outside = True
+        if not self._in_range(t, "depth", depth, self.limits.min_reading, self.max_reading, "m"):
             return math.nan
-        self._outside = False
         if depth != self._raw:
             self._raw, self._same_since, self._stuck = depth, t, False
         if self._is_stuck(t, depth):
@@ -284,6 +288,22 @@ class Supervisor:
             return math.nan
         self._valid_t, self._valid_depth = t, depth
         return depth
+
+    def _screen_actuator(self, t: float, actuator: float) -> float:
+        """The actuator reading if within its physical range, else NaN (no reading)."""
+        low, high = self.actuator_range
+        if math.isfinite(actuator) and not self._in_range(t, "actuator", actuator, low, high, "units"):
+            return math.nan
+        return actuator
+
+    def _in_range(self, t: float, what: str, value: float, low: float, high: float, unit: str) -> bool:
+        """Whether the ``what`` reading lies in ``[low, high]``; the first of a run outside is an event."""
+        inside = low <= value <= high
+        if not inside and what not in self._outside:
+            self._log(t, "range", "reject", f"{what} reading {value:g} {unit} outside the physical range "
+                      f"[{low:g}, {high:g}] {unit}: no data")
+        (self._outside.discard if inside else self._outside.add)(what)
+        return inside
 
     def _is_stuck(self, t: float, depth: float) -> bool:
         o = self.limits
