@@ -521,6 +521,21 @@ def test_an_agent_that_raises_leaves_its_sample_unanswered_and_the_run_goes_on()
     assert "FloatingPointError" in failed["reason"] and box["summary"].answered == 5
 
 
+def test_a_run_that_hears_no_mission_end_says_it_ended_at_its_wall_clock_limit(tmp_path):
+    drifter = _FakeDrifter()
+    runtime = _runtime(drifter.port, "pid", 3.0, log=tmp_path / "quiet.csv",
+                       options=RuntimeOptions(grace=1.0, link_timeout=10.0))
+    try:
+        with _driven(runtime) as box:
+            drifter.accept()
+            assert drifter.sample(0, 0.0) and drifter.sample(1, 1.0)  # then silence
+    finally:
+        drifter.close()
+    ended = box["summary"].ended
+    assert ended.startswith("at the wall-clock limit (4 s") and "mission time 1 s" in ended
+    assert read_toml(tmp_path / "quiet.toml")["ended"] == ended
+
+
 def test_a_pilot_the_drifter_sample_time_cannot_build_is_refused_by_name():
     drifter = _FakeDrifter(dt=2.0)
 
@@ -705,7 +720,8 @@ def test_the_commands_end_to_end(tmp_path, capsys):
     finally:
         server.kill()
         server.stdout.close()
-    assert code == 0 and "samples 41, answered 40" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert code == 0 and "samples 41, answered 40" in out and "ended at the mission's end (t = 40 s" in out
     assert len(read_log(tmp_path / "run.csv")) == 41
     assert (tmp_path / "truth.csv").exists()
 

@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     summary = Runtime(target, make_agent, setpoint, args.duration, args.log, max_depth=deepest,
                       settings=settings).run()
     ignored = {k: v for k, v in summary.counts.to_dict().items() if v}
-    print(f"samples {summary.samples}, answered {summary.answered}; counts {ignored}")
+    print(f"samples {summary.samples}, answered {summary.answered}; counts {ignored}; ended {summary.ended}")
     for event in summary.events:
         if event["action"] != "reject":
             print(f"  t={event['t']:g} s  {event['rule']}: {event['action']} ({event['reason']})")

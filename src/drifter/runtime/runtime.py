@@ -120,7 +120,7 @@ class RuntimeOptions:
 
 @dataclass
 class RunSummary:
-    """What a run did: samples logged and answered, the counts, the supervisor's events."""
+    """What a run did: samples logged and answered, the counts, the supervisor's events, how it ended."""
 
     samples: int = 0
     answered: int = 0
@@ -128,6 +128,7 @@ class RunSummary:
     events: list[dict[str, Any]] = field(default_factory=list)
     link_events: list[dict[str, Any]] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
+    ended: str = ""  # at the mission's end, or at the wall-clock limit before it
 
 
 class Runtime:
@@ -195,10 +196,21 @@ class Runtime:
                 if time.monotonic() - flushed >= self.options.flush_every:
                     self._write()
                     flushed = time.monotonic()
+            self.summary.ended = self._ending()
         finally:
             self._drop("run ended")
             self.summary.files = self._write()
         return self.summary
+
+    def _ending(self) -> str:
+        """How the run ended: at the mission's end, or at the wall-clock limit (and the last sample)."""
+        if self._done:
+            return f"at the mission's end (t = {self.duration:g} s of the drifter's clock)"
+        last = "no sample"
+        if self._last is not None:
+            last = f"the last sample at mission time {self._last[1] - self._t0:g} s"
+        return (f"at the wall-clock limit ({self.duration + self.options.grace:g} s: duration and grace) "
+                f"before the mission's end; {last}")
 
     def _refuse(self, error: Exception) -> Exception:
         """``error``, recorded (a link event, the record's ``error``) before it ends the run."""
@@ -401,7 +413,8 @@ class Runtime:
         record = {"drifter_version": __version__, "settings": self.settings,
                   "hello": asdict(self.hello) if self.hello else {}, "samples": self.summary.samples,
                   "answered": self.summary.answered, "counts": self.summary.counts.to_dict(),
-                  "link_events": self.summary.link_events, "events": events, "error": self._error}
+                  "link_events": self.summary.link_events, "events": events, "error": self._error,
+                  "ended": self.summary.ended or None}
         if self.agent is not None and callable(getattr(self.agent, "settings", None)):
             record["agent"] = {k: v for k, v in self.agent.settings().items() if k != "events"}
         return self.log.write(record)
