@@ -536,21 +536,65 @@ def test_a_run_that_hears_no_mission_end_says_it_ended_at_its_wall_clock_limit(t
     assert read_toml(tmp_path / "quiet.toml")["ended"] == ended
 
 
-def test_a_pilot_the_drifter_sample_time_cannot_build_is_refused_by_name():
-    drifter = _FakeDrifter(dt=2.0)
+def _greeted(make_runtime, *hellos):
+    """A runtime (``make_runtime(port)``) against a drifter that says ``hellos`` in turn, the first on
+    connecting and each next one when asked, then (if the run goes on) three samples and the end."""
+    drifter = _FakeDrifter()
+    runtime = make_runtime(drifter.port)
+    try:
+        with _driven(runtime) as box:
+            drifter.sock, _ = drifter.listener.accept()
+            drifter.framer = LineFramer(drifter.counts)
+            for hello in hellos:
+                drifter.sock.sendall(encode(hello))
+                time.sleep(0.2)  # the runtime reads it, and asks again if it doubts it
+            if "error" not in box and runtime.hello is not None:
+                replies = [drifter.sample(k, float(k)) for k in range(3)]
+                drifter.sock.sendall(encode(Sample(3, 3.0, 5.0, 0.0)))
+                box["replies"] = replies
+    finally:
+        drifter.close()
+    return runtime, box
 
+
+def _agent_at(dt):
+    return make_supervisor(make_pilot("pid", P, dt=dt), P)
+
+
+def test_a_pilot_the_drifter_sample_time_cannot_build_is_refused_by_name():
     def make_agent(dt):
         raise OverflowError(f"horizon too long at dt = {dt}")
 
-    runtime = Runtime(parse_url(f"tcp://127.0.0.1:{drifter.port}"), make_agent, lambda t: 5.0, 10.0,
-                      options=RUNTIME)
-    try:
-        with _driven(runtime) as box:
-            drifter.accept()
-    finally:
-        drifter.close()
+    def make_runtime(port):
+        return Runtime(parse_url(f"tcp://127.0.0.1:{port}"), make_agent, lambda t: 5.0, 10.0, options=RUNTIME)
+
+    hello = Hello(1, 2.0, 100.0, "slow")
+    runtime, box = _greeted(make_runtime, hello, hello)
     assert isinstance(box["error"], ValueError) and "sample time 2 s" in str(box["error"])
-    assert runtime.summary.link_events[-2]["event"] == "refused"
+    events = [e["event"] for e in runtime.summary.link_events]
+    assert events[-3:] == ["hello doubted", "refused", "disconnected"]
+
+
+@pytest.mark.parametrize("hello, message", [(Hello(2, 1.0, 100.0, "next"), "protocol version 2"),
+                                            (Hello(1, 1.0, 50.0, "shallow"), "rated to 50 m")])
+def test_a_drifter_that_says_twice_what_no_run_can_be_made_with_is_refused(hello, message):
+    def make_runtime(port):
+        return Runtime(parse_url(f"tcp://127.0.0.1:{port}"), _agent_at, lambda t: 5.0, 10.0, max_depth=60.0,
+                       options=RUNTIME)
+
+    runtime, box = _greeted(make_runtime, hello, hello)
+    assert isinstance(box["error"], ValueError) and message in str(box["error"])
+    assert message in runtime.summary.link_events[-2]["reason"]
+
+
+def test_one_corrupt_first_hello_is_asked_again_and_the_run_goes_on():
+    def make_runtime(port):
+        return Runtime(parse_url(f"tcp://127.0.0.1:{port}"), _agent_at, lambda t: 5.0, 3.0, max_depth=60.0,
+                       options=RUNTIME)
+
+    runtime, box = _greeted(make_runtime, Hello(1, 1.0, 10.0, "fake"), Hello(1, 1.0, 100.0, "fake"))
+    assert all(isinstance(r, Command) for r in box["replies"]) and box["summary"].answered == 3
+    assert runtime.hello.max_depth == 100.0 and runtime.summary.link_events[1]["event"] == "hello doubted"
 
 
 @pytest.mark.parametrize("url", ["tcp://127.0.0.1:{port}", "serial:///dev/no-such-drifter"])

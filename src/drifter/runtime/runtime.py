@@ -29,9 +29,10 @@ what the drifter sends:
 
 It refuses (an exception, recorded in the log's record under ``error``) what no run can
 come of: no drifter within ``first_contact`` s of the start (the link does not open, or
-no valid hello comes: :class:`NoDrifter`), and a first hello of another protocol
-version, rated shallower than the run goes, or at a sample time the agent cannot be built
-for (``ValueError``).
+no valid hello comes: :class:`NoDrifter`), and a drifter whose hello, said twice (it is
+asked again, as one corrupt line may pass its checksum), is of another protocol version,
+rated shallower than the run goes, or at a sample time the agent cannot be built for
+(``ValueError``).
 
 The run ends at the first sample with the mission's time at ``duration`` (logged, not
 answered), or ``duration + grace`` s of wall time after the start, whichever comes
@@ -177,6 +178,7 @@ class Runtime:
         self._alive = 0.0  # wall time of the last valid sample (or of the connection)
         self._done = False
         self._error: str | None = None  # why the run was refused
+        self._doubted: tuple[Hello, ValueError] | None = None  # a first hello refused once, and why
 
     # -- the loop ---------------------------------------------------------------------------
 
@@ -223,6 +225,8 @@ class Runtime:
         if not self.summary.counts.connects:
             failures = [e["reason"] for e in self.summary.link_events if e["event"] == "connect failed"]
             return f"{where}: cannot connect ({failures[-1] if failures else 'no attempt finished'})"
+        if self._doubted is not None:
+            return f"{where}: its hello was refused ({self._doubted[1]}) and not said again when asked"
         ignored = {k: v for k, v in self.summary.counts.to_dict().items() if v and k not in
                    ("sentences", "connects", "disconnects")}
         return (f"{where}: connected, but no valid hello (DRHLO) came (answering DRQRY); "
@@ -275,19 +279,33 @@ class Runtime:
                 self._note("hello ignored", f"the drifter's hello changed mid-run to {_described(hello)}; "
                            f"the run keeps {_described(self.hello)}")
             return
+        if self._doubted is not None and hello == self._doubted[0]:
+            raise self._refuse(self._doubted[1])  # said twice: it is what the drifter is
+        problem = self._unfit(hello)
+        if problem is None:
+            try:
+                agent = self.make_agent(hello.dt)
+                agent.reset()
+            except (ValueError, ArithmeticError, MemoryError) as exc:
+                problem = ValueError(f"cannot build the pilot for the drifter {hello.ident!r} at its sample "
+                                     f"time {hello.dt:g} s: {exc}")
+            else:
+                self.hello, self.agent = hello, agent
+                return
+        # One line may be corrupt and pass its checksum: the run is refused on a hello said twice.
+        self._doubted = (hello, problem)
+        self._note("hello doubted", f"{problem}; asking again")
+        self._query()
+
+    def _unfit(self, hello: Hello) -> ValueError | None:
+        """Why no run can be made with the drifter of ``hello`` (its version, its rating), or None."""
         if hello.version != PROTOCOL_VERSION:
-            raise self._refuse(ValueError(f"the drifter speaks protocol version {hello.version}, this "
-                                          f"runtime {PROTOCOL_VERSION}"))
+            return ValueError(f"the drifter speaks protocol version {hello.version}, this runtime "
+                              f"{PROTOCOL_VERSION}")
         if hello.max_depth < self.max_depth:
-            raise self._refuse(ValueError(f"the drifter {hello.ident!r} is rated to {hello.max_depth:g} m, "
-                                          f"shallower than this run goes ({self.max_depth:g} m)"))
-        try:
-            agent = self.make_agent(hello.dt)
-            agent.reset()
-        except (ValueError, ArithmeticError, MemoryError) as exc:
-            raise self._refuse(ValueError(f"cannot build the pilot for the drifter {hello.ident!r} at its "
-                                          f"sample time {hello.dt:g} s: {exc}")) from None
-        self.hello, self.agent = hello, agent
+            return ValueError(f"the drifter {hello.ident!r} is rated to {hello.max_depth:g} m, shallower "
+                              f"than this run goes ({self.max_depth:g} m)")
+        return None
 
     def _sample(self, sample: Sample) -> None:
         now = time.monotonic()
