@@ -7,6 +7,8 @@ import pytest
 
 from drifter.controllers.base import Controller
 from drifter.params import DrifterParams
+from drifter.pilot import StopRun, make_pilot
+from drifter.sensors import Sensors
 from drifter.simulate import Result, as_setpoint, simulate
 
 
@@ -163,3 +165,34 @@ def test_save_keeps_every_dot_of_the_name(tmp_path):
     assert Result.load(tmp_path / "r3.5m").setpoint[0] == 3.5
     assert Result.load(tmp_path / "r3.7m.csv").setpoint[0] == 3.7
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)
+
+
+class _Stopping:
+    """The pid pilot, until it ends its run at ``t_stop``."""
+
+    def __init__(self, t_stop):
+        self.pilot, self.t_stop = make_pilot("pid"), t_stop
+        self.name, self.dt, self.params = "stopping", 1.0, DrifterParams()
+        self.estimator = self.pilot.estimator
+
+    def reset(self):
+        self.pilot.reset()
+
+    def step(self, t, depth, actuator, r):
+        if t >= self.t_stop:
+            raise StopRun("told to stop")
+        return self.pilot.step(t, depth, actuator, r)
+
+    def settings(self):
+        return self.pilot.settings()
+
+
+def test_a_pilot_that_stops_its_run_leaves_with_the_run_until_then():
+    full = simulate(make_pilot("pid"), 5.0, 30.0, sensors=Sensors.default(2))
+    with pytest.raises(StopRun, match="told to stop") as stop:
+        simulate(_Stopping(12.0), 5.0, 30.0, sensors=Sensors.default(2))
+    part = stop.value.result
+    assert len(part.t) == 13 and part.meta["duration"] == 12.0 and np.isnan(part.u_c[12])
+    for column in ("depth", "velocity", "actuator", "depth_reading", "u_c"):
+        np.testing.assert_array_equal(part.series[column][:12], full.series[column][:12])
+    assert part.depth[12] == full.depth[12]  # the state it stopped in
