@@ -1,10 +1,10 @@
 """The safety supervisor: a pilot around any pilot that keeps the drifter out of harm.
 
 :func:`make_supervisor` wraps a pilot (``reset()``, ``step(t, depth_reading,
-actuator_reading, r) -> u_c``) and is one itself. Each step it screens the depth
-reading, steps the pilot (always, so its estimator keeps time; a pilot that raises or
-gives no finite target is an ascent, and the safe actions never depend on it), then checks
-its rules and sends either the pilot's target or its own safe action. Every decision is an
+actuator_reading, r) -> u_c``) and is one itself. Each step it screens the readings,
+steps the pilot (always, so its estimator keeps time; a pilot that raises or gives no
+finite target is an ascent, and the safe actions never depend on it), then checks its
+rules and sends either the pilot's target or its own safe action. Every decision is an
 :class:`Event` (time, rule, action, reason) in :attr:`Supervisor.events`; its
 :meth:`~Supervisor.settings` carry the limits and the events, so
 :func:`drifter.simulate` records both in ``Result.meta["pilot"]``.
