@@ -31,7 +31,7 @@ def test_every_column_simulate_writes_has_units_and_a_long_name():
     for name in (*STATE_COLUMNS, *INTERVAL_COLUMNS, *_Sensed.columns, *SEA_COLUMNS):
         assert {"units", "long_name"} <= SERIES_ATTRS[name].keys(), name
     depths = [k for k, a in SERIES_ATTRS.items() if a.get("positive") == "down"]
-    assert sorted(depths) == ["depth", "depth_reading", "est_depth", "setpoint"]
+    assert sorted(depths) == ["depth", "depth_reading", "est_depth", "pressure_depth", "setpoint"]
 
 
 def test_netcdf_round_trip_keeps_values_units_and_meta(sensed_run, tmp_path):

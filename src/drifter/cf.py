@@ -77,6 +77,8 @@ SERIES_ATTRS: dict[str, dict[str, str]] = {
               "comment": "positive down"},
     "water_density": {"units": "kg m-3", "long_name": "in-situ density of the water at the drifter",
                       "standard_name": "sea_water_density"},
+    "pressure_depth": {**_depth("pressure at the drifter as a depth, p / (rho g)"),
+                       "comment": "what the pressure sensor reads before its faults"},
 }
 
 

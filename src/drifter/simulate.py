@@ -43,8 +43,9 @@ MAX_SERIES_BYTES = 1 << 30
 # drifter moves so fast (the paper's: 0.36 m/s at u = 460).
 MAX_START_SPEED_FACTOR = 3.0
 # Recorded in a moving or stratified sea: the water's vertical velocity [m/s, positive
-# down], its heave [m] and its in-situ density [kg/m^3] at the drifter, each sample.
-SEA_COLUMNS = ("water_velocity", "heave", "water_density")
+# down], its heave [m], its in-situ density [kg/m^3] and the pressure depth p / (rho g)
+# [m] at the drifter (what its pressure sensor reads before its faults), each sample.
+SEA_COLUMNS = ("water_velocity", "heave", "water_density", "pressure_depth")
 
 
 def as_setpoint(setpoint: Setpoint, params: DrifterParams | None = None) -> Callable[[float], float]:
@@ -157,7 +158,7 @@ class _TrueState:
     def __init__(self, controller: ControllerLike) -> None:
         self.agent = controller
 
-    def step(self, t: float, x: np.ndarray, r: float, out: dict, k: int) -> float:
+    def step(self, t: float, x: np.ndarray, r: float, out: dict, k: int, sensed: np.ndarray) -> float:
         return self.agent.step(t, x, r)
 
     def settings(self) -> dict:
@@ -176,8 +177,9 @@ class _Sensed:
         self.agent, self.sensors = pilot, sensors
         sensors.reset()
 
-    def step(self, t: float, x: np.ndarray, r: float, out: dict, k: int) -> float:
-        readings = self.sensors.read(t, x)
+    def step(self, t: float, x: np.ndarray, r: float, out: dict, k: int, sensed: np.ndarray) -> float:
+        """``sensed`` is the state as the sensors see it: its depth the pressure depth."""
+        readings = self.sensors.read(t, sensed)
         u_c = self.agent.step(t, readings.depth, readings.actuator, r)
         d, v, u, neutral = self.agent.estimator.estimate()
         for name, value in zip(self.columns, (readings.depth, readings.actuator, d, v, u, neutral),
@@ -251,7 +253,9 @@ def simulate(
         The water the drifter moves in (:class:`drifter.sea.Sea`: water motion,
         stratification); default still water of uniform density. The plant must be the
         exact one (a name, or a :class:`~drifter.plant.Plant` built with this sea). The
-        Result then also holds :data:`SEA_COLUMNS`.
+        Result then also holds :data:`SEA_COLUMNS`; the pressure sensor reads the
+        pressure depth ``pressure_depth`` (:meth:`drifter.sea.Sea.pressure_depth`), the
+        state keeps the depth below the free surface.
     faults : sequence of Fault, optional
         Faults of the plant and the sensors, each from its onset (:mod:`drifter.faults`;
         plant faults need the exact plant). A pilot whose ``release`` attribute turns true
@@ -286,13 +290,17 @@ def simulate(
         r = reference(t)
         out["t"][k], out["setpoint"][k] = t, r
         out["depth"][k], out["velocity"][k], out["actuator"][k] = x
+        sensed = x
         if moving:
             out["water_velocity"][k] = moving.velocity(t, x[0])
             out["heave"][k] = moving.heave(t, x[0])
             out["water_density"][k] = moving.density(t, x[0])
+            out["pressure_depth"][k] = pressure = moving.pressure_depth(t, x[0])
+            if pressure != x[0]:  # the pressure sensor reads the pressure, not the depth
+                sensed = np.array([pressure, x[1], x[2]])
         if k == n:
             break
-        u_c = on_board.step(t, x, r, out, k)
+        u_c = on_board.step(t, x, r, out, k, sensed)
         now = getattr(agent, "solver_failures", 0)
         step_report, switches = held.hold(u_c, t, dt)
         out["u_c"][k] = u_c

@@ -3,8 +3,10 @@
 Every controller runs through the on-board pilot (:func:`drifter.make_pilot`: the EKF
 and the hold, their defaults) on the scenario's sensors, in its sea, on the drifter as
 the scenario makes it (an unknown neutral offset, trapped air), knowing the user's
-params. Hold metrics (:func:`hold_metrics`) are of the true depth against the setpoint
-over the samples at least ``settle`` s into their mission segment:
+params. Hold metrics (:func:`hold_metrics`) are of the true pressure depth (the
+``pressure_depth`` series, :func:`measured_depth`: what the pressure sensor reads before
+its noise; the depth itself except under surface waves) against the setpoint over the
+samples at least ``settle`` s into their mission segment:
 
 - ``p95_m`` (95th percentile of ``|d - r|``), ``rmse_m``, ``max_abs_m``;
 - ``starts_per_h`` and ``energy_j_per_h`` over those samples (:mod:`drifter.energy`);
@@ -41,8 +43,8 @@ from drifter.result import Result
 from drifter.scenario import Scenario, load_scenario
 from drifter.simulate import simulate
 
-__all__ = ["PILOTS", "REFERENCES", "ScenarioRun", "best_per_scenario", "hold_mask", "hold_metrics",
-           "run_scenario", "scenario_table", "simulate_run", "tradeoff"]
+__all__ = ["PILOTS", "REFERENCES", "Passive", "ScenarioRun", "best_per_scenario", "hold_mask", "hold_metrics",
+           "measured_depth", "passive_run", "run_scenario", "scenario_table", "simulate_run", "tradeoff"]
 
 # Half-widths [m] of the depth bands field platforms hold (see the module docstring).
 REFERENCES = {"muFloat calm": 0.2, "ArduSub test": 0.3, "muFloat energetic": 0.5}
@@ -101,10 +103,19 @@ def hold_mask(result: Result, scenario: Scenario) -> np.ndarray:
     return t - begun >= scenario.settle
 
 
+def measured_depth(result: Result) -> np.ndarray:
+    """The depth a pressure sensor measures [m], per sample: ``pressure_depth`` if recorded, else ``depth``.
+
+    Under surface waves the pressure at the drifter is not that of its depth below the
+    moving surface (:meth:`drifter.sea.Sea.pressure_depth`); a float holds a pressure.
+    """
+    return np.asarray(result.series.get("pressure_depth", result.depth))
+
+
 def hold_metrics(result: Result, mask: np.ndarray, params: DrifterParams) -> dict[str, Any]:
-    """Hold metrics over the samples of ``mask`` (see the module docstring)."""
+    """Hold metrics of :func:`measured_depth` over the samples of ``mask`` (see the module docstring)."""
     n = len(result.t) - 1
-    err = np.abs(np.asarray(result.depth) - np.asarray(result.setpoint))[mask]
+    err = np.abs(measured_depth(result) - np.asarray(result.setpoint))[mask]
     if err.size == 0:
         raise ValueError("no sample to measure the hold on: the mission's segments are shorter than 'settle'")
     inner = mask[:n]
@@ -140,6 +151,56 @@ def simulate_run(run: ScenarioRun, progress: Progress | None = None) -> tuple[Re
     x0 = [0.0, 0.0, truth.neutral_point(0.0)]
     result = simulate(pilot, setpoint, scenario.duration, params=truth, x0=x0, sensors=sensors,
                       sea=scenario.sea, progress=progress)
+    return result, scenario
+
+
+@dataclass(frozen=True)
+class Passive:
+    """A drifter left alone: the actuator held at ``u`` [unit], never moved (a controller).
+
+    Attributes
+    ----------
+    params : DrifterParams
+    u : float
+        The actuator's setting [unit].
+    dt : float
+        Sample time [s].
+    """
+
+    params: DrifterParams
+    u: float
+    dt: float = 1.0
+    name: str = "passive"
+
+    def reset(self) -> None:
+        """Nothing to forget: a passive drifter keeps no state."""
+
+    def step(self, t: float, x: Any, r: float) -> float:
+        return self.u
+
+    def settings(self) -> dict[str, Any]:
+        return {"dt": self.dt, "u": self.u}
+
+
+def passive_run(scenario: str | Scenario, params: DrifterParams | None = None,
+                progress: Progress | None = None) -> tuple[Result, Scenario]:
+    """The scenario's drifter left alone at its mission's first depth: the floor of a hold.
+
+    It starts at the pressure depth of the mission's setpoint at ``t = 0``, moving with
+    the water, its actuator at the drifter's true neutral point there (trapped air and
+    hull at that pressure, the water's density) and never moved: what is left of its
+    :func:`hold_metrics` is the water's doing and its own inertia and drag against it.
+    Meant for missions that hold one depth.
+    """
+    scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    truth, sea = scenario.truth(params), scenario.sea
+    setpoint = scenario.mission.setpoint(sea, 0.0, truth)
+    target = setpoint(0.0)
+    d0 = sea.depth_of_pressure(0.0, target)
+    neutral = truth.neutral_point(target) - sea.buoyancy_force(0.0, d0, truth.hull_volume) / truth.k_uF
+    x0 = [d0, sea.velocity(0.0, d0), neutral]
+    result = simulate(Passive(truth, neutral), setpoint, scenario.duration, params=truth, x0=x0, sea=sea,
+                      progress=progress)
     return result, scenario
 
 

@@ -26,6 +26,7 @@ from drifter.plant.base import IDLE, PUMP, STOPPED, VALVE, ActuatorState, ModeLo
 from drifter.plant.integrator import integrate
 from drifter.plant.mechanics import Mechanics
 from drifter.sea import Sea
+from drifter.sea.water import G
 
 __all__ = ["Plant"]
 
@@ -91,7 +92,10 @@ class Plant:
         self.sea = sea if sea is not None and not sea.still else None
         if self.sea is not None:
             self._other = self._sea_acceleration()
+            self._net = self._sea_net()
             self._extra = lambda d: self._other(self._clock[0], d)
+            # The valve works against the pressure outside: its depth is the pressure depth.
+            self._valve_depth = (lambda t, d: d) if self.sea.water.hydrostatic else self.sea.pressure_depth
         self._min_on = {PUMP: p.pump_min_on, VALVE: p.valve_min_on}
         self._valve = (p.k_pq, p.k_dp, p.dp0)
         self._far = {PUMP: p.u_min - self._off, VALVE: p.u_max - self._off}
@@ -313,22 +317,43 @@ class Plant:
     # -- in a sea -------------------------------------------------------------------------
 
     def _sea_acceleration(self):  # noqa: ANN202 - internal closure factory
-        """``(t, d) -> (F_depth(d) + F_sea(t, d)) / m`` [m/s^2]."""
+        """``(t, d) -> (F_depth(p(t, d)) + F_sea(t, d)) / m`` [m/s^2], ``p`` the pressure depth.
+
+        Trapped air and the hull are squeezed by the pressure, not by the depth below the
+        moving surface: under swell the two differ.
+        """
         p, sea = self.params, self.sea
-        depth = (lambda d: p.depth_force(d)) if p.depth_dependent else (lambda d: 0.0)
         force, volume, m = sea.buoyancy_force, p.hull_volume, p.m
-        return lambda t, d: (depth(d) + force(t, d, volume)) / m
+        if not p.depth_dependent:
+            return lambda t, d: force(t, d, volume) / m
+        if sea.water.hydrostatic:
+            return lambda t, d: (p.depth_force(d) + force(t, d, volume)) / m
+        pressure = sea.pressure_depth
+        return lambda t, d: (p.depth_force(pressure(t, d)) + force(t, d, volume)) / m
+
+    def _sea_net(self):  # noqa: ANN202 - internal closure factory
+        """``(t, d, w) -> (k_uF w + F_depth + F_sea) / m (1 - a(t, d) / g)`` [m/s^2]: the net buoyancy.
+
+        In water accelerating at ``a`` (positive down) the pressure gradient is ``rho (g -
+        a)``, so buoyancy and weight differ by ``1 - a / g`` of their still-water
+        difference; the rest of the water's acceleration is carried by the effective mass.
+        """
+        g, other = self._g, self._other
+        if not self.sea.water.accelerates:
+            return lambda t, d, w: g * w + other(t, d)
+        acceleration = self.sea.acceleration
+        return lambda t, d, w: (g * w + other(t, d)) * (1.0 - acceleration(t, d) / G)
 
     def _rhs_sea(self, s: float, mode: int):  # noqa: ANN202 - internal closure factory
         """``d(d, v_r, u)/dt`` in the water's frame on a piece with relative-velocity sign ``s``."""
         p, clock = self.params, self._clock
-        g, c, water, other = self._g, p.k / p.m, self.sea.velocity, self._other
-        du = {PUMP: lambda d: -p.k_p, IDLE: lambda d: 0.0}.get(
-            mode, lambda d: valve_rate(d, p.k_pq, p.k_dp, p.dp0))
+        c, water, net, at = p.k / p.m, self.sea.velocity, self._net, self._valve_depth
+        du = {PUMP: lambda t, d: -p.k_p, IDLE: lambda t, d: 0.0}.get(
+            mode, lambda t, d: valve_rate(at(t, d), p.k_pq, p.k_dp, p.dp0))
 
         def rhs(tau: float, d: float, vr: float, u: float) -> tuple[float, float, float]:
             t = clock[0] + tau
-            return vr + water(t, d), g * u + other(t, d) - drag_on_branch(vr, c, s), du(d)
+            return vr + water(t, d), net(t, d, u) - drag_on_branch(vr, c, s), du(t, d)
 
         return rhs
 
@@ -343,18 +368,21 @@ class Plant:
         kpq, kdp, dp0 = p.k_pq, p.k_dp, p.dp0
         start = self._clock[0]
         if self.sea is not None:
-            water, other = self.sea.velocity, self._other
+            water, net, at = self.sea.velocity, self._net, self._valve_depth
         else:
             extra = self._extra or (lambda d: 0.0)
-            water, other = (lambda t, d: 0.0), (lambda t, d: extra(d))
+            water, at = (lambda t, d: 0.0), (lambda t, d: d)
+
+            def net(t: float, d: float, w: float) -> float:
+                return g * w + extra(d)
 
         def rhs(x: float, t: float, d: float, v: float) -> tuple[float, float, float]:
+            now = start + t
             # A trial stage far above the surface (rejected by error control) must not
             # leave the domain of sqrt: floor the pressure difference.
-            inv_f = 1.0 / valve_rate(d, kpq, kdp, dp0, floor=1e-12)
-            now = start + t
+            inv_f = 1.0 / valve_rate(at(now, d), kpq, kdp, dp0, floor=1e-12)
             return (inv_f, (v + water(now, d)) * inv_f,
-                    (g * (u0 + x) + other(now, d) - drag_on_branch(v, c, s)) * inv_f)
+                    (net(now, d, u0 + x) - drag_on_branch(v, c, s)) * inv_f)
 
         return rhs
 

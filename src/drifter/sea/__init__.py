@@ -94,6 +94,7 @@ class Sea:
             raise ValueError(f"reference_density must be a water density [kg/m^3], got {reference_density!r}")
         self.reference_density = float(reference_density)
         self._w, self._eta = self.water.velocity, self.water.heave
+        self._pressure, self._acceleration = self.water.pressure_depth, self.water.acceleration
 
     @property
     def still(self) -> bool:
@@ -111,11 +112,51 @@ class Sea:
         """The water's vertical displacement from rest [m, positive down]."""
         return self._eta(t, z) * self._taper(z)
 
+    def pressure_depth(self, t: float, z: float) -> float:
+        """The pressure at depth ``z`` [m] at time ``t`` [s] as a depth, ``p / (rho g)`` [m].
+
+        What a pressure sensor reads and what the drifter's trapped air, hull and valve
+        feel: ``z`` itself in hydrostatic water, the wave's field under surface waves
+        (:class:`~drifter.sea.water.SurfaceWaves`).
+        """
+        return self._pressure(t, z)
+
+    def depth_of_pressure(self, t: float, pressure: float) -> float:
+        """The depth [m] below the surface at which the pressure depth is ``pressure`` [m] at ``t`` [s].
+
+        The inverse of :meth:`pressure_depth` in ``z``, found by fixed-point iteration
+        (``d p / d z`` is within ``a k`` of 1 under surface waves).
+        """
+        z = pressure
+        for _ in range(100):
+            step = pressure - self.pressure_depth(t, z)
+            z += step
+            if abs(step) <= 1e-13 * (1.0 + abs(z)):
+                return max(z, 0.0)
+        raise ValueError(f"no depth has the pressure depth {pressure!r} m at t = {t!r} s")
+
+    def acceleration(self, t: float, z: float) -> float:
+        """The water's acceleration [m/s^2, positive down] at depth ``z``, in an inertial frame.
+
+        The pressure gradient is ``rho (g - a)``: the drifter's net buoyancy scales by
+        ``1 - a / g``. Only models that give one (surface waves) count; no lid applies, the
+        free surface itself accelerating.
+        """
+        return self._acceleration(t, z)
+
     def density(self, t: float, z: float) -> float:
-        """In-situ density [kg/m^3] of the water at depth ``z`` at time ``t``."""
+        """In-situ density [kg/m^3] of the water at depth ``z`` at time ``t``.
+
+        The water there keeps the potential density of its rest depth ``z - heave`` and
+        is compressed to its pressure depth.
+        """
         if self._density is None:
             return self.reference_density
-        return self._density.heaved(z, self.heave(t, z))
+        heave = self.heave(t, z)
+        if self.water.hydrostatic:
+            return self._density.heaved(z, heave)
+        pressure = self.pressure_depth(t, z)
+        return self._density.heaved(pressure, pressure - z + heave)
 
     def buoyancy_force(self, t: float, z: float, hull_volume: float) -> float:
         """Downward force [N] of the water's density on a hull of ``hull_volume`` [L]."""

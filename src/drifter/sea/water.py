@@ -7,6 +7,15 @@ stratified sea (:mod:`drifter.sea.profile`). Models compose by summation
 (:class:`WaterMotion`). They enter the drifter's dynamics through the drag, which acts on
 the velocity relative to the water (see :mod:`drifter.sea`).
 
+Two more fields are optional, and a model without them leaves them at their still-water
+values to the order considered: ``pressure_depth(t, z)``, the pressure ``p / (rho g)``
+[m] at depth ``z`` (default ``z``: hydrostatic), and ``acceleration(t, z)``, the water's
+own acceleration [m/s^2, positive down] in an inertial frame (default 0), which scales
+the drifter's net buoyancy by ``1 - acceleration / g``. Internal waves and turbulence are
+hydrostatic to that order: an internal wave's pressure perturbation is a density
+anomaly's, of order ``(drho / rho) zeta`` for a heave ``zeta``; turbulence's is ``w^2 /
+(2 g)``; their accelerations are ``a omega^2`` against ``g``.
+
 Models (each a frozen dataclass, random ones seeded and reproducible):
 
 - :class:`InternalWaves`: a heave mode ``a sin(2 pi t / T + phase) s(z)``, with
@@ -16,11 +25,12 @@ Models (each a frozen dataclass, random ones seeded and reproducible):
 - :class:`Turbulence`: mixed-layer turbulence as an Ornstein-Uhlenbeck vertical velocity
   of standard deviation ``std`` and correlation time ``correlation``, uniform over the
   mixed layer (large eddies span it) and fading below ``mixed_layer``.
-- :class:`SurfaceWaves`: a deep-water wave's orbital vertical motion in the frame of the
-  moving free surface (depth is measured below it, as a pressure sensor reads it to first
-  order, and the surface stays at depth 0): ``a omega (exp(-k z) - 1) cos(omega t +
-  phase)`` with ``k = omega^2 / g``. A parcel at the surface rides it; a deep one stays
-  put while the surface heaves over it by ``a``.
+- :class:`SurfaceWaves`: a deep-water wave, in the frame of the moving free surface (depth
+  is measured below it and the surface stays at depth 0): the water whose rest depth is
+  ``z0`` moves by ``a (exp(-k z0) - 1) sin(omega t + phase)`` relative to the surface,
+  ``k = omega^2 / g``. A parcel at the surface rides it; a deep one stays put while the
+  surface heaves over it by ``a``. Its pressure field is the one model here that is not
+  hydrostatic in the drifter's depth: see :meth:`WaterMotion.pressure_depth`.
 - :class:`Upwelling`: a steady vertical velocity (negative: upwelling).
 
 Evaluation is on plain floats (``math``): the plant calls these inside its integrator.
@@ -36,9 +46,14 @@ import numpy as np
 
 from drifter.options import OptionSet
 
-__all__ = ["G", "InternalWaves", "SurfaceWaves", "Turbulence", "Upwelling", "WaterMotion"]
+__all__ = ["G", "MAX_STEEPNESS", "InternalWaves", "SurfaceWaves", "Turbulence", "Upwelling", "WaterMotion"]
 
 G = 9.81  # gravitational acceleration [m/s^2]
+# The steepest deep-water wave (amplitude x wavenumber) before it breaks; the particle map of
+# SurfaceWaves stays one-to-one up to a k = 1, so this bound leaves it well inside.
+MAX_STEEPNESS = 0.44
+# Newton steps for a surface wave's rest depth: quadratic from a first-order start, 3 suffice.
+_NEWTON_STEPS = 8
 
 
 class _Model(OptionSet):
@@ -92,11 +107,22 @@ class InternalWaves(_Model):
 
 @dataclass(frozen=True)
 class SurfaceWaves(_Model):
-    """A deep-water surface wave's orbital vertical motion, below the moving free surface.
+    """A deep-water surface wave, below the moving free surface, with its pressure field.
 
-    The orbital motion decays as ``exp(-k z)``; measured from the free surface, which moves
-    as ``a sin(omega t + phase)``, the water at depth ``z`` moves by ``a (exp(-k z) - 1)
-    sin(omega t + phase)``.
+    The water's particles are labelled by their rest depth ``z0`` [m] below the mean
+    level. A particle's depth below the mean level is ``z0 + a exp(-k z0) sin(omega t +
+    phase)`` (positive down; ``k = omega^2 / g``), the free surface being the particle
+    ``z0 = 0``. Depth ``z`` here is measured below the free surface, where the drifter's
+    depth is measured, so the surface stays at ``z = 0``::
+
+        z = z0 + a (exp(-k z0) - 1) sin(omega t + phase)
+
+    and the water at ``z`` moves at ``a omega (exp(-k z0) - 1) cos(omega t + phase)``.
+    Its pressure depth ``p / (rho g)`` is ``z0``, the rest depth of the water there: to
+    first order in ``a k`` this is linear theory's ``p = rho g (z' + eta exp(-k z'))``
+    (``z'`` below the mean level, ``eta`` the surface's elevation), and it is exactly
+    constant along the water's paths, so the model adds no pressure signal of its own
+    to a drifter that follows the water.
 
     Attributes
     ----------
@@ -115,23 +141,71 @@ class SurfaceWaves(_Model):
     def validate(self) -> None:
         self.check_positive("amplitude", allow_zero=True)
         self.check_positive("period")
+        steepness = self.amplitude * self.wavenumber
+        if steepness > MAX_STEEPNESS:
+            raise ValueError(f"surface waves: amplitude x wavenumber is {steepness:.3g}, steeper than "
+                             f"the steepest deep-water wave (a k = {MAX_STEEPNESS}): it breaks")
+        object.__setattr__(self, "_last", [math.nan, math.nan, 0.0])  # (t, z) -> z0: not an option
 
     @property
     def wavenumber(self) -> float:
         """``k = omega^2 / g`` [1/m]."""
         return (2.0 * math.pi / self.period) ** 2 / G
 
-    def _below(self, z: float) -> float:
-        """``exp(-k z) - 1``: the orbital motion less the surface's."""
-        return math.expm1(-self.wavenumber * max(z, 0.0))
+    @property
+    def omega(self) -> float:
+        """Angular frequency ``2 pi / period`` [rad/s]."""
+        return 2.0 * math.pi / self.period
+
+    def rest_depth(self, t: float, z: float) -> float:
+        """Rest depth ``z0`` [m] below the mean level of the water at depth ``z`` [m] below the surface.
+
+        Solves ``z0 + A (exp(-k z0) - 1) = z`` (``A = a sin(omega t + phase)``) by Newton's
+        method from its first-order solution; the map is increasing for ``a k < 1``, so
+        ``z0 >= 0`` for ``z >= 0``. Above the surface (``z < 0``) the water is ``z`` itself.
+        """
+        last = self._last
+        if t == last[0] and z == last[1]:
+            return last[2]  # the plant asks velocity, force and valve at one (t, z) in turn
+        if z <= 0.0:
+            z0 = z
+        else:
+            k, lift = self.wavenumber, self.amplitude * math.sin(self.omega * t + self.phase)
+            z0 = z - lift * math.expm1(-k * z)
+            for _ in range(_NEWTON_STEPS):
+                decay = math.exp(-k * z0)
+                step = (z0 + lift * (decay - 1.0) - z) / (1.0 - lift * k * decay)
+                z0 -= step
+                if abs(step) <= 1e-15 * (1.0 + z0):
+                    break
+        last[:] = (t, z, z0)
+        return z0
+
+    def pressure_depth(self, t: float, z: float) -> float:
+        """Pressure depth ``p / (rho g)`` [m] at depth ``z`` [m] below the surface: the rest depth there."""
+        return self.rest_depth(t, z)
+
+    def _below(self, t: float, z: float) -> float:
+        """``exp(-k z0) - 1``: the orbital motion of the water at ``z`` less the surface's."""
+        return math.expm1(-self.wavenumber * max(self.rest_depth(t, z), 0.0))
 
     def heave(self, t: float, z: float) -> float:
-        omega = 2.0 * math.pi / self.period
-        return self.amplitude * self._below(z) * math.sin(omega * t + self.phase)
+        return self.amplitude * self._below(t, z) * math.sin(self.omega * t + self.phase)
 
     def velocity(self, t: float, z: float) -> float:
-        omega = 2.0 * math.pi / self.period
-        return self.amplitude * omega * self._below(z) * math.cos(omega * t + self.phase)
+        return self.amplitude * self.omega * self._below(t, z) * math.cos(self.omega * t + self.phase)
+
+    def acceleration(self, t: float, z: float) -> float:
+        """The water's acceleration [m/s^2, positive down] at ``z``, in the mean level's (inertial) frame.
+
+        ``-a omega^2 exp(-k z0) sin(omega t + phase)``: the orbit's, not the surface's frame.
+        """
+        decay = math.exp(-self.wavenumber * max(self.rest_depth(t, z), 0.0))
+        return -self.amplitude * self.omega ** 2 * decay * math.sin(self.omega * t + self.phase)
+
+    def surface(self, t: float) -> float:
+        """Depth [m, positive down] of the free surface below the mean level: ``a sin(omega t + phase)``."""
+        return self.amplitude * math.sin(self.omega * t + self.phase)
 
 
 @dataclass(frozen=True)
@@ -261,7 +335,16 @@ class WaterMotion:
     ----------
     models : sequence of models
         :class:`InternalWaves`, :class:`Turbulence`, :class:`SurfaceWaves`,
-        :class:`Upwelling`, or any object with ``velocity(t, z)`` and ``heave(t, z)``.
+        :class:`Upwelling`, or any object with ``velocity(t, z)`` and ``heave(t, z)``
+        (and, optionally, ``pressure_depth(t, z)`` and ``acceleration(t, z)``).
+
+    Attributes
+    ----------
+    velocity, heave, acceleration : callable
+        ``(t, z) -> float``: the models' sums (``acceleration``: of those that have one).
+    pressure_depth : callable
+        ``(t, z) -> p / (rho g)`` [m]: ``z`` plus the sum of each model's departure from
+        ``z``, which composes the models' pressure fields to first order.
     """
 
     def __init__(self, models: Sequence[_Model] = ()) -> None:
@@ -272,19 +355,44 @@ class WaterMotion:
                                 "(it needs velocity(t, z) and heave(t, z))")
         self.velocity: Callable[[float, float], float] = self._sum("velocity")
         self.heave: Callable[[float, float], float] = self._sum("heave")
+        self.acceleration: Callable[[float, float], float] = self._sum("acceleration")
+        self.pressure_depth: Callable[[float, float], float] = self._pressure()
+
+    def _parts(self, name: str) -> list[Callable[[float, float], float]]:
+        """The models' ``name`` fields, those that have one (the optional fields: see the module)."""
+        return [getattr(m, name) for m in self.models if callable(getattr(m, name, None))]
 
     def _sum(self, name: str) -> Callable[[float, float], float]:
-        parts = [getattr(m, name) for m in self.models]
+        parts = self._parts(name)
         if not parts:
             return lambda t, z: 0.0
         if len(parts) == 1:
             return parts[0]
         return lambda t, z: sum(f(t, z) for f in parts)
 
+    def _pressure(self) -> Callable[[float, float], float]:
+        """``p / (rho g)`` [m] at ``(t, z)``: ``z`` plus each model's departure from it (first order)."""
+        parts = self._parts("pressure_depth")
+        if not parts:
+            return lambda t, z: z
+        if len(parts) == 1:
+            return parts[0]
+        return lambda t, z: z + sum(f(t, z) - z for f in parts)
+
     @property
     def still(self) -> bool:
         """No motion at all."""
         return not self.models
+
+    @property
+    def accelerates(self) -> bool:
+        """Some model gives its own acceleration (the drifter's net buoyancy then varies with it)."""
+        return bool(self._parts("acceleration"))
+
+    @property
+    def hydrostatic(self) -> bool:
+        """The pressure depth is the depth: no model has a pressure field of its own."""
+        return not self._parts("pressure_depth")
 
     @classmethod
     def from_mapping(cls, entries: Sequence[dict]) -> WaterMotion:
