@@ -76,11 +76,16 @@ def save_scenario_plot(result: Any, mask: Any, metrics: Mapping[str, Any], path:
 
     t = np.asarray(result.t) / 60.0
     depth, r = np.asarray(result.depth), np.asarray(result.setpoint)
+    # The metrics are of the pressure depth; under surface waves it differs from the depth.
+    measured = np.asarray(result.series.get("pressure_depth", depth))
     band = metrics["p95_m"]
     fig = plt.figure(figsize=(10, 7))
     grid = fig.add_gridspec(2, 3)
     ax_d = fig.add_subplot(grid[0, :2])
-    ax_d.plot(t, depth, lw=0.8, label="depth")
+    swell = not np.array_equal(measured, depth)
+    if swell:
+        ax_d.plot(t, depth, color="C1", lw=0.6, alpha=0.7, label="depth below the surface")
+    ax_d.plot(t, measured, lw=0.8, label="pressure depth" if swell else "depth")
     ax_d.plot(t, r, "k--", lw=0.8, label="setpoint")
     ax_d.fill_between(t, r - band, r + band, where=mask, color="C2", alpha=0.2,
                       label=f"p95 band +-{band:.3g} m")
@@ -92,7 +97,7 @@ def save_scenario_plot(result: Any, mask: Any, metrics: Mapping[str, Any], path:
     ax_d.legend(loc="best", fontsize=7)
     ax_d.set_title(title)
     ax_h = fig.add_subplot(grid[0, 2])
-    err = (depth - r)[mask]
+    err = (measured - r)[mask]
     ax_h.hist(err, bins=60, color="C0")
     for i, (name, half) in enumerate((references or {}).items()):
         for sign in (-1, 1):

@@ -20,6 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="the pilot's configuration (drifter.experiments.scenarios.PILOTS)")
     p.add_argument("--estimator", default="ekf", help="the pilot's estimator")
     p.add_argument("--seed", type=int, default=None, help="sensor noise seed (none given: the scenario's)")
+    p.add_argument("--passive", action="store_true",
+                   help="no pilot: the drifter left alone at the mission's first depth, neutral there")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="controller option, e.g. horizon=30 (repeatable)")
     p.add_argument("--out", type=Path, default=Path("out/scenario"), help="output folder")
@@ -36,36 +38,50 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.name:
         raise ValueError("name a scenario (drifter scenario --list shows them)")
+    import numpy as np
+
     from drifter.experiments.scenarios import (
         PILOTS,
         REFERENCES,
         ScenarioRun,
         hold_mask,
         hold_metrics,
+        passive_run,
         simulate_run,
     )
     from drifter.io import write_json
     from drifter.report import format_value, save_scenario_plot
 
-    options = parse_options([f"{args.controller}.{item}" for item in args.set]).get(args.controller, {})
-    run = ScenarioRun(args.name, args.controller, load_params(args), args.seed,
-                      {**PILOTS[args.pilot], "estimator": args.estimator, **options})
+    params = load_params(args)
     bars = BarReporter()
     try:
-        result, scenario = simulate_run(run, progress=bars)
+        if args.passive:
+            result, scenario = passive_run(args.name, params, progress=bars)
+            label, title = "passive", "passive drifter"
+        else:
+            given = parse_options([f"{args.controller}.{item}" for item in args.set])
+            options = given.get(args.controller, {})
+            run = ScenarioRun(args.name, args.controller, params, args.seed,
+                              {**PILOTS[args.pilot], "estimator": args.estimator, **options})
+            result, scenario = simulate_run(run, progress=bars)
+            label, title = f"{args.controller}_{args.pilot}", f"{args.controller}, {args.pilot} pilot"
     finally:
         bars.close()
     mask = hold_mask(result, scenario)
-    metrics = hold_metrics(result, mask, scenario.truth(run.params))
-    stem = args.out / f"{scenario.name}_{args.controller}_{args.pilot}"
+    metrics = hold_metrics(result, mask, scenario.truth(params))
+    stem = args.out / f"{scenario.name}_{label}"
     files = result.save(stem)
     files.append(write_json(stem.with_name(stem.name + "_metrics.json"),
-                            {"scenario": scenario.to_dict(), "controller": args.controller, **metrics}))
+                            {"scenario": scenario.to_dict(), "controller": label, **metrics}))
     files.append(save_scenario_plot(result, mask, metrics, stem.with_name(stem.name + ".png"),
-                                    f"{scenario.name}: {args.controller}, {args.pilot} pilot", REFERENCES))
+                                    f"{scenario.name}: {title}", REFERENCES))
     print(f"{scenario.name}: {scenario.description}")
     for key, value in metrics.items():
         goal = scenario.goal.get(key)
         print(f"{key:16s} {format_value(value)}" + (f"   (goal <= {goal:g})" if goal is not None else ""))
+    if "pressure_depth" in result.series:  # the metrics are the pressure's; the depth below the surface too
+        below = np.percentile(np.abs(result.depth - result.setpoint)[mask], 95)
+        print(f"{'depth_p95_m':16s} {format_value(float(below))}   (depth below the moving surface, "
+              "not what the sensor reads)")
     print("wrote " + ", ".join(str(f) for f in files))
     return 0
