@@ -6,7 +6,10 @@ real instrument. A :class:`Sensors` object turns the true state into those readi
 sample by sample, seeded and reproducible; :func:`drifter.simulate` applies it between the
 plant and the pilot.
 
-Pressure sensor (:class:`PressureSensor`), applied in this order to the true depth ``d``:
+Pressure sensor (:class:`PressureSensor`), applied in this order to the true depth ``d``
+(the state's ``x[0]``; :func:`drifter.simulate` gives it the pressure depth ``p / (rho g)``
+at the drifter, :meth:`drifter.sea.Sea.pressure_depth`, which under surface waves is not
+the depth below the moving surface):
 
 1. bias ``bias`` [m] and a slow drift ``drift`` [m/h] (zero offset, ageing);
 2. a spike with probability ``spike_rate`` per reading, of ``+-spike_size`` [m]

@@ -57,7 +57,9 @@ class Plant:
         plant integrates the mechanics in the water's frame, ``(d, v_r, u)`` with ``v_r``
         the velocity relative to the water (drag on it, events on its zero crossings),
         while the actuator is stopped too; the state in and out keeps the absolute
-        velocity.
+        velocity. Trapped air, the hull and the valve feel the sea's pressure depth, and
+        the net buoyancy scales by ``1 - a / g`` in water accelerating at ``a``
+        (:mod:`drifter.sea`).
     load : float
         A constant extra downward force [N] beyond the params' (the faults of
         :mod:`drifter.faults`: buoyancy lost to an oil leak, positive; a released drop

@@ -5,28 +5,33 @@ turbulence, surface waves, upwelling) and a density profile (:mod:`drifter.sea.p
 TEOS-10). It enters the plant (:class:`drifter.plant.Plant`, ``sea=``) in two ways:
 
 - **drag on the relative velocity.** The drag acts on the drifter's velocity relative to
-  the water, ``v_r = v - w(t, d)``. The water's acceleration acts on the drifter through
-  the pressure gradient that accelerates the water and through the added mass; for a
-  drifter close to neutral both are carried by its effective mass ``m`` (the params'
-  ``m`` includes the added mass), so in the frame of the water the mechanics are those
-  of still water::
+  the water, ``v_r = v - w(t, d)``. The water's acceleration ``a(t, d)`` acts on the
+  drifter through the pressure gradient that accelerates the water, ``rho (g - a)``, and
+  through the added mass; for a drifter close to neutral both are carried by its
+  effective mass ``m`` (the params' ``m`` includes the added mass), so in the frame of the
+  water the mechanics are those of still water, the net buoyancy scaled by ``1 - a / g``::
 
       dd/dt   = v_r + w(t, d)
-      dv_r/dt = (k_uF (u - neutral_offset) + F_depth(d) + F_sea(t, d) - k v_r |v_r|) / m
+      dv_r/dt = ((k_uF (u - neutral_offset) + F_depth(p) + F_sea(t, d)) (1 - a / g) - k v_r |v_r|) / m
 
-  A neutral passive drifter therefore follows the water exactly (a Lagrangian float);
-  the term neglected is ``v_r dw/dz``, the difference between the water's acceleration
-  along the drifter's path and along the water's.
+  with ``p = pressure_depth(t, d)``. A neutral passive drifter therefore follows the
+  water exactly (a Lagrangian float); the term neglected is ``v_r dw/dz``, the difference
+  between the water's acceleration along the drifter's path and along the water's.
 - **buoyancy from density.** ``F_sea(t, d) = -(rho(t, d) - rho_ref) g V_hull`` [N,
   positive down], with ``rho(t, d)`` the in-situ density of the water at the drifter,
   heaved by the water's motion (:meth:`drifter.sea.profile.Density.heaved`), and
   ``rho_ref`` the density in which the params' neutral point holds (by default that of
   the surface water at rest). Denser water pushes the drifter up.
+- **pressure.** :meth:`Sea.pressure_depth` is the pressure at the drifter as a depth,
+  ``p / (rho g)``: the depth itself in hydrostatic water, the wave's pressure field under
+  :class:`~drifter.sea.water.SurfaceWaves`. It is what the pressure sensor reads, what
+  squeezes the trapped air and the hull (``F_depth``) and what the valve works against.
 
-The free surface is a lid for the vertical velocity: ``w`` is tapered to zero over the
-top ``surface_layer`` m (``1 - exp(-d / surface_layer)``), so a floating drifter stays
-afloat until its own buoyancy sinks it. The pressure the valve works against and the
-pressure sensor's depth are the geometric depth's (``k_dp d``), as in still water.
+Depth ``d`` is measured below the free surface, so the surface is at ``d = 0`` whatever the
+swell does (under surface waves the free surface heaves over the mean level by
+:meth:`~drifter.sea.water.SurfaceWaves.surface`). The surface is a lid for the vertical
+velocity: ``w`` is tapered to zero over the top ``surface_layer`` m (``1 - exp(-d /
+surface_layer)``), so a floating drifter stays afloat until its own buoyancy sinks it.
 """
 
 from __future__ import annotations
