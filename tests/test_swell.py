@@ -212,3 +212,18 @@ def test_the_passive_drifter_of_the_swell_scenario_holds_its_pressure():
     assert metrics["p95_m"] < 1e-6 and metrics["starts_per_h"] == 0.0 and not metrics["surfaced"]
     below = np.percentile(np.abs(result.depth - result.setpoint)[mask], 95)
     assert below == pytest.approx(0.5 * (1 - math.exp(-SWELL.wavenumber * 3.0)), rel=0.02)
+
+
+def test_the_depth_keeping_env_observes_and_rewards_the_pressure_depth():
+    from drifter.envs import DepthKeepingEnv
+
+    sea = Sea([SWELL])
+    env = DepthKeepingEnv(setpoint=3.0, duration=30.0, x0=[3.0, sea.velocity(0.0, 3.0), 0.0],
+                          sensors=Sensors.ideal(), sea=sea)
+    env.reset(seed=1)
+    for _ in range(10):
+        obs, _, _, _, info = env.step(env.action(0.0))
+        t, depth = info["t"], info["state"][0]
+        assert obs[0] == pytest.approx(sea.pressure_depth(t, depth), abs=1e-12)
+        assert info["depth_error_m"] == pytest.approx(sea.pressure_depth(t, depth) - 3.0, abs=1e-12)
+    assert abs(depth - sea.pressure_depth(t, depth)) > 0.01  # the two differ under swell

@@ -27,7 +27,8 @@ Per step ``k`` (the target held over ``[t_k, t_k + dt)``)::
 
     reward_k = -(w_depth (d_{k+1} - r_k)^2 dt + w_starts starts_k + w_energy E_k)
 
-with the true depth ``d`` [m] at the step's end, the setpoint ``r_k`` [m] shown in the
+with the true pressure depth ``d`` [m] at the step's end (the depth itself but under
+surface waves, :meth:`drifter.sea.Sea.pressure_depth`), the setpoint ``r_k`` [m] shown in the
 observation, the devices started in the step and their electrical energy ``E_k`` [J]
 (:func:`drifter.energy.sample_energy`). Weights: :class:`Reward` (defaults 1 /(m^2 s),
 0.1 a start, 0.01 /J: a metre off for a second costs as much as 10 starts or 100 J; the
@@ -239,7 +240,7 @@ class DepthKeepingEnv(gym.Env):
         self._k += 1
         energy = float(sample_energy(depth, report.pump_time, report.valve_time, report.starts,
                                      self.params, self.energy_model))
-        error = float(report.x[0]) - r
+        error = self._pressure_depth(self._k * self.dt, float(report.x[0])) - r
         w = self.reward_weights
         reward = -(w.depth * error * error * self.dt + w.starts * report.starts + w.energy * energy)
         info = {"t": self._k * self.dt, "state": report.x.copy(), "target": u_c, "starts": report.starts,
@@ -264,8 +265,14 @@ class DepthKeepingEnv(gym.Env):
             return self._setpoint
         return as_setpoint(float(rng.uniform(*self.depth_range)), self.params)
 
+    def _pressure_depth(self, t: float, depth: float) -> float:
+        """The pressure at ``depth`` [m] as a depth: what the pressure sensor reads, what the hold is of."""
+        return depth if self.sea is None else self.sea.pressure_depth(t, depth)
+
     def _observe(self) -> np.ndarray:
         t = self._k * self.dt
-        readings = self._sensors.read(t, self._held.x)
+        x = self._held.x
+        sensed = np.array([self._pressure_depth(t, float(x[0])), x[1], x[2]])
+        readings = self._sensors.read(t, sensed)
         obs = np.array([readings.depth, readings.actuator, self._reference(t)])
         return np.clip(obs, self._low, self._high)

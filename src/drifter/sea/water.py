@@ -30,7 +30,7 @@ Models (each a frozen dataclass, random ones seeded and reproducible):
   ``z0`` moves by ``a (exp(-k z0) - 1) sin(omega t + phase)`` relative to the surface,
   ``k = omega^2 / g``. A parcel at the surface rides it; a deep one stays put while the
   surface heaves over it by ``a``. Its pressure field is the one model here that is not
-  hydrostatic in the drifter's depth: see :meth:`WaterMotion.pressure_depth`.
+  hydrostatic in the drifter's depth: see :attr:`WaterMotion.pressure_depth`.
 - :class:`Upwelling`: a steady vertical velocity (negative: upwelling).
 
 Evaluation is on plain floats (``math``): the plant calls these inside its integrator.
@@ -52,7 +52,8 @@ G = 9.81  # gravitational acceleration [m/s^2]
 # The steepest deep-water wave (amplitude x wavenumber) before it breaks; the particle map of
 # SurfaceWaves stays one-to-one up to a k = 1, so this bound leaves it well inside.
 MAX_STEEPNESS = 0.44
-# Newton steps for a surface wave's rest depth: quadratic from a first-order start, 3 suffice.
+# Newton steps for a surface wave's rest depth: quadratic from a first-order start, 4 at most
+# up to the breaking steepness; 8 is a bound, not a need.
 _NEWTON_STEPS = 8
 
 
