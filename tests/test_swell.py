@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drifter import DrifterParams, make_controller, simulate
 from drifter.experiments.scenarios import hold_mask, hold_metrics, measured_depth, passive_run
@@ -178,6 +180,19 @@ def test_at_the_surface_the_drifter_rides_it_and_never_rises_through():
         x = plant.step(x, -100.0, 1.0, t=float(k))
         assert x[0] >= 0.0
     assert x[0] == 0.0 and x[1] == 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(d=st.one_of(st.just(0.0), st.floats(0.0, 30.0)), v=st.floats(-0.4, 0.4), u=st.floats(-100.0, 100.0),
+       u_c=st.floats(-200.0, 200.0), t=st.floats(0.0, 100.0), dt=st.floats(0.01, 5.0))
+def test_in_swell_the_actuator_still_never_chatters_and_the_drifter_stays_below_the_surface(d, v, u, u_c, t,
+                                                                                             dt):
+    params = P.replace(air_volume=5.0)  # the depth force at the pressure depth, integrated
+    report = Plant(params, sea=Sea([SWELL])).advance(np.array([d, v, u]), u_c, dt, t=t)
+    assert np.all(np.isfinite(report.x)) and report.x[0] >= 0.0
+    assert report.pump_time * report.valve_time == 0.0 and report.switches == 0
+    lo, hi = sorted((u, min(max(u_c, params.u_min), params.u_max)))
+    assert lo <= report.x[2] <= hi
 
 
 def test_steeper_than_breaking_is_refused():
