@@ -242,3 +242,13 @@ def test_the_depth_keeping_env_observes_and_rewards_the_pressure_depth():
         assert obs[0] == pytest.approx(sea.pressure_depth(t, depth), abs=1e-12)
         assert info["depth_error_m"] == pytest.approx(sea.pressure_depth(t, depth) - 3.0, abs=1e-12)
     assert abs(depth - sea.pressure_depth(t, depth)) > 0.01  # the two differ under swell
+
+
+def test_a_sea_with_swell_pickles_for_the_worker_processes():
+    import pickle
+
+    for water in ([InternalWaves(3.0, 600.0)], [InternalWaves(3.0, 600.0), SWELL]):
+        sea = Sea(water)
+        again = pickle.loads(pickle.dumps(sea))
+        for name in ("velocity", "heave", "pressure_depth", "acceleration"):
+            assert getattr(again, name)(2.0, 7.0) == getattr(sea, name)(2.0, 7.0), name

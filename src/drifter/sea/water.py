@@ -329,6 +329,36 @@ _MODELS: dict[str, type[_Model]] = {
 }
 
 
+# The fields of WaterMotion are module-level callables, not closures: a sea is pickled to
+# the worker processes of a campaign.
+def _zero(t: float, z: float) -> float:
+    return 0.0
+
+
+def _hydrostatic(t: float, z: float) -> float:
+    return z
+
+
+@dataclass(frozen=True)
+class _Sum:
+    """``(t, z) -> sum of parts(t, z)``."""
+
+    parts: tuple[Callable[[float, float], float], ...]
+
+    def __call__(self, t: float, z: float) -> float:
+        return sum(f(t, z) for f in self.parts)
+
+
+@dataclass(frozen=True)
+class _Departures:
+    """``(t, z) -> z + sum of (part(t, z) - z)``: pressure fields composed to first order."""
+
+    parts: tuple[Callable[[float, float], float], ...]
+
+    def __call__(self, t: float, z: float) -> float:
+        return z + sum(f(t, z) - z for f in self.parts)
+
+
 class WaterMotion:
     """The sum of water motion models (none: still water).
 
@@ -366,19 +396,19 @@ class WaterMotion:
     def _sum(self, name: str) -> Callable[[float, float], float]:
         parts = self._parts(name)
         if not parts:
-            return lambda t, z: 0.0
+            return _zero
         if len(parts) == 1:
             return parts[0]
-        return lambda t, z: sum(f(t, z) for f in parts)
+        return _Sum(tuple(parts))
 
     def _pressure(self) -> Callable[[float, float], float]:
         """``p / (rho g)`` [m] at ``(t, z)``: ``z`` plus each model's departure from it (first order)."""
         parts = self._parts("pressure_depth")
         if not parts:
-            return lambda t, z: z
+            return _hydrostatic
         if len(parts) == 1:
             return parts[0]
-        return lambda t, z: z + sum(f(t, z) - z for f in parts)
+        return _Departures(tuple(parts))
 
     @property
     def still(self) -> bool:
