@@ -11,6 +11,7 @@ import contextlib
 import math
 import os
 import select
+import signal
 import socket
 import subprocess
 import sys
@@ -26,8 +27,19 @@ from drifter.cli import main
 from drifter.faults import make_fault
 from drifter.io import read_toml
 from drifter.logs import read_log
+from drifter.result import Result
 from drifter.runtime import Runtime, RuntimeOptions, ServerOptions, ServerStopped, SimServer, parse_url
-from drifter.runtime.protocol import Command, Counts, Hello, LineFramer, Sample, Status, encode, read_messages
+from drifter.runtime.protocol import (
+    Command,
+    Counts,
+    Hello,
+    LineFramer,
+    Sample,
+    Status,
+    checksum,
+    encode,
+    read_messages,
+)
 from drifter.sensors import Sensors
 from drifter.supervisor import make_supervisor
 
@@ -295,9 +307,9 @@ def test_a_lost_link_makes_the_supervisor_act_within_a_sample_of_its_timeout():
         for k in range(6):
             assert drifter.sample(k, k * dt) is not None
         silent_from = 5 * dt
-        time.sleep(3.0)  # the link goes quiet
-        back = drifter.sample(6, silent_from + 3.0)
-        drifter.sock.sendall(encode(Sample(7, 5.2, 5.0, 0.0)))  # the mission's end
+        time.sleep(3.0)  # the link goes quiet: the drifter's samples 6 to 19 are lost
+        back = drifter.sample(20, silent_from + 3.0)
+        drifter.sock.sendall(encode(Sample(26, 5.2, 5.0, 0.0)))  # the mission's end
         thread.join(10.0)
     finally:
         drifter.close()
@@ -306,6 +318,362 @@ def test_a_lost_link_makes_the_supervisor_act_within_a_sample_of_its_timeout():
     assert 1.0 <= hold["t"] - silent_from <= 1.0 + dt
     assert 2.0 <= ascend["t"] - silent_from <= 2.0 + dt
     assert back.target == P.u_min  # the first command after the link is back: the ascent
+
+
+def _sentence(body: bytes) -> bytes:
+    """A line with a valid checksum, whatever its fields."""
+    return b"$" + body + b"*%02X\r\n" % checksum(body)
+
+
+def test_the_drifter_survives_a_command_whose_number_overflows():
+    server = SimServer(P, 5.0, Sensors.default(1), options=ServerOptions(fast=True, reply_timeout=2.0,
+                                                                         idle_exit=5.0))
+    with served(server) as box:
+        with socket.create_connection(("127.0.0.1", server.port), timeout=5.0) as sock:
+            for sample in _samples(sock):
+                if sample.t >= 5.0:
+                    break
+                overflow = _sentence(b"DRCMD,%d,1e999,00" % sample.seq)  # inf, were it read
+                sock.sendall(overflow + encode(Command(sample.seq, 20.0)))
+    np.testing.assert_array_equal(box["result"].u_c, [20.0] * 5 + [math.nan])
+    assert server.counts.malformed == 5 and server.counts.ignored() == 5
+
+
+@contextlib.contextmanager
+def _driven(runtime):
+    """``runtime`` running in a thread; yields a dict that gets its ``summary`` (or its ``error``)."""
+    box: dict = {}
+
+    def run():
+        try:
+            box["summary"] = runtime.run()
+        except Exception as exc:  # the test looks at it
+            box["error"] = exc
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    try:
+        yield box
+    finally:
+        thread.join(20.0)
+        assert not thread.is_alive()
+
+
+def _dive(drifter, n, odd):
+    """Samples 0..n-1 (t = seq s), the lines ``odd[k]`` sent before sample k; the replies; then the end."""
+    replies = []
+    for k in range(n):
+        if k in odd:
+            drifter.sock.sendall(odd[k])
+        replies.append(drifter.sample(k, float(k)))
+    drifter.sock.sendall(encode(Sample(n, float(n), 5.0, 0.0)))  # the mission's end
+    return replies
+
+
+def test_a_stray_hello_mid_run_is_counted_and_the_run_goes_on():
+    drifter = _FakeDrifter()
+    stray = encode(Hello(1, 0.5, 100.0, "other")) + encode(Hello(2, 1.0, 100.0, "next"))
+    try:
+        with _driven(_runtime(drifter.port, "pid", 10.0)) as box:
+            drifter.accept()
+            replies = _dive(drifter, 10, {4: stray, 6: encode(Hello(1, 1.0, 100.0, "fake"))})
+    finally:
+        drifter.close()
+    summary = box["summary"]
+    assert all(isinstance(r, Command) for r in replies) and summary.answered == 10
+    assert summary.counts.implausible == 2  # the same hello again is no news
+    ignored = [e for e in summary.link_events if e["event"] == "hello ignored"]
+    assert len(ignored) == 2 and "version 2" in ignored[1]["reason"]
+
+
+def test_a_sample_whose_clock_disagrees_with_its_seq_is_ignored(tmp_path):
+    drifter = _FakeDrifter()
+    odd = {3: encode(Sample(3, 1e9, 5.0, 0.0)),  # a clock 31 years ahead of its seq
+           6: _sentence(b"DRFTR,6,1e300,5.0,0.0,00"),  # beyond the protocol's range
+           8: _sentence(b"DRFTR,8,1e999,5.0,0.0,00")}  # inf
+    try:
+        with _driven(_runtime(drifter.port, "pid", 10.0, log=tmp_path / "t.csv")) as box:
+            drifter.accept()
+            replies = _dive(drifter, 10, odd)
+    finally:
+        drifter.close()
+    summary = box["summary"]
+    assert all(isinstance(r, Command) for r in replies) and summary.answered == 10
+    assert summary.counts.implausible == 1 and summary.counts.malformed == 2
+    np.testing.assert_array_equal(read_log(tmp_path / "t.csv").t, np.arange(11.0))
+
+
+def test_a_sample_whose_seq_leaps_is_ignored_and_the_ascent_still_goes_out():
+    drifter = _FakeDrifter()
+    odd = {3: encode(Sample(4_000_000_000, 3.0, 5.0, 0.0)),  # a seq its clock cannot have reached
+           5: _sentence(b"DRFTR,%d,5.0,5.0,0.0,00" % 10**30)}  # beyond 32 bits
+    try:
+        with _driven(_runtime(drifter.port, "pid", 12.0, limits={"mission_time": 8.0})) as box:
+            drifter.accept()
+            replies = _dive(drifter, 12, odd)
+    finally:
+        drifter.close()
+    summary = box["summary"]
+    assert all(isinstance(r, Command) for r in replies) and summary.answered == 12
+    assert summary.counts.implausible == 1 and summary.counts.malformed == 1
+    assert [r.target for r in replies[8:]] == [P.u_min] * 4  # the mission's ascent, sent
+
+
+def test_a_drifter_that_sends_only_stale_samples_is_taken_as_lost():
+    drifter = _FakeDrifter()
+    options = RuntimeOptions(grace=15.0, link_timeout=1.0, reconnect_delay=0.05)
+    try:
+        with _driven(_runtime(drifter.port, "pid", 6.0, options=options)) as box:
+            drifter.accept()
+            assert all(drifter.sample(k, float(k)) for k in range(3))
+            drifter.sock.settimeout(0.1)
+            end = time.monotonic() + 5.0
+            with contextlib.suppress(OSError):  # the runtime closes the link: a reset or an end
+                while time.monotonic() < end:
+                    drifter.sock.sendall(encode(Sample(1, 1.0, 5.0, 0.0)))  # old, again and again
+                    with contextlib.suppress(TimeoutError):
+                        if drifter.sock.recv(4096) == b"":
+                            break
+            assert time.monotonic() < end  # dropped: the link watchdog saw no valid sample
+            drifter.sock.close()
+            drifter.accept()
+            assert all(drifter.sample(k, float(k)) for k in range(3, 6))
+            drifter.sock.sendall(encode(Sample(6, 6.0, 5.0, 0.0)))
+    finally:
+        drifter.close()
+    summary = box["summary"]
+    assert summary.counts.connects == 2 and summary.answered == 6 and summary.counts.stale > 0
+
+
+def test_a_hello_out_of_range_is_no_hello_and_the_run_fails_within_its_first_contact():
+    listener = socket.create_server(("127.0.0.1", 0))
+    port = listener.getsockname()[1]
+
+    def drifter():  # answers every query with a hello of dt 1e300 s
+        sock, _ = listener.accept()
+        with sock:
+            hello = _sentence(b"DRHLO,1,1e300,100.0,far")
+            sock.sendall(hello)
+            with contextlib.suppress(OSError):
+                while sock.recv(4096):
+                    sock.sendall(hello)
+
+    thread = threading.Thread(target=drifter, daemon=True)
+    thread.start()
+    runtime = _runtime(port, "pid", 10.0, options=RuntimeOptions(grace=15.0, first_contact=2.0))
+    start = time.monotonic()
+    with pytest.raises(ConnectionError, match="no valid hello") as error:
+        runtime.run()
+    assert time.monotonic() - start < 4.0 and "malformed" in str(error.value)
+    thread.join(5.0)
+    listener.close()
+
+
+def test_an_absurd_first_reading_is_survived_and_never_reaches_the_estimator():
+    drifter = _FakeDrifter()
+    try:
+        with _driven(_runtime(drifter.port, "rate-mpc", 8.0)) as box:
+            drifter.accept()
+            drifter.sock.sendall(_sentence(b"DRFTR,0,0.0,1e308,0.0,00"))  # beyond the protocol's range
+            replies = [drifter.sample(0, 0.0, depth=5000.0)]  # within it, beyond any drifter
+            replies += [drifter.sample(k, float(k)) for k in range(1, 8)]
+            drifter.sock.sendall(encode(Sample(8, 8.0, 5.0, 0.0)))
+    finally:
+        drifter.close()
+    summary = box["summary"]
+    assert all(isinstance(r, Command) for r in replies) and summary.counts.malformed == 1
+    assert [(e["rule"], e["action"]) for e in summary.events] == [("range", "reject")]
+    assert all(r.target > P.u_min and not r.flags for r in replies)  # no ascent, no release
+
+
+class _Brittle:
+    """The pid pilot, but its step raises at t = 3 s (as a poisoned estimator's would)."""
+
+    def __init__(self, dt):
+        self.pilot = make_pilot("pid", P, dt=dt)
+        self.name, self.dt, self.estimator = "brittle", dt, self.pilot.estimator
+
+    def reset(self):
+        self.pilot.reset()
+
+    def step(self, t, depth, actuator, r):
+        if t == 3.0:
+            raise FloatingPointError("overflow in the estimator")
+        return self.pilot.step(t, depth, actuator, r)
+
+
+def test_an_agent_that_raises_leaves_its_sample_unanswered_and_the_run_goes_on():
+    drifter = _FakeDrifter()
+    runtime = Runtime(parse_url(f"tcp://127.0.0.1:{drifter.port}"), _Brittle, lambda t: 5.0, 6.0,
+                      options=RUNTIME)
+    try:
+        with _driven(runtime) as box:
+            drifter.accept()
+            replies = []
+            for k in range(6):
+                drifter.sock.sendall(encode(Sample(k, float(k), 5.0, 0.0)))
+                replies.append(drifter.command(k, timeout=0.5 if k == 3 else 5.0))
+            drifter.sock.sendall(encode(Sample(6, 6.0, 5.0, 0.0)))
+    finally:
+        drifter.close()
+    assert [r is None for r in replies] == [False, False, False, True, False, False]
+    (failed,) = [e for e in box["summary"].link_events if e["event"] == "agent failed"]
+    assert "FloatingPointError" in failed["reason"] and box["summary"].answered == 5
+
+
+def test_a_run_that_hears_no_mission_end_says_it_ended_at_its_wall_clock_limit(tmp_path):
+    drifter = _FakeDrifter()
+    runtime = _runtime(drifter.port, "pid", 3.0, log=tmp_path / "quiet.csv",
+                       options=RuntimeOptions(grace=1.0, link_timeout=10.0))
+    try:
+        with _driven(runtime) as box:
+            drifter.accept()
+            assert drifter.sample(0, 0.0) and drifter.sample(1, 1.0)  # then silence
+    finally:
+        drifter.close()
+    ended = box["summary"].ended
+    assert ended.startswith("at the wall-clock limit (4 s") and "mission time 1 s" in ended
+    assert read_toml(tmp_path / "quiet.toml")["ended"] == ended
+
+
+def _greeted(make_runtime, *hellos):
+    """A runtime (``make_runtime(port)``) against a drifter that says ``hellos`` in turn, the first on
+    connecting and each next one when asked, then (if the run goes on) three samples and the end."""
+    drifter = _FakeDrifter()
+    runtime = make_runtime(drifter.port)
+    try:
+        with _driven(runtime) as box:
+            drifter.sock, _ = drifter.listener.accept()
+            drifter.framer = LineFramer(drifter.counts)
+            for hello in hellos:
+                drifter.sock.sendall(encode(hello))
+                time.sleep(0.2)  # the runtime reads it, and asks again if it doubts it
+            if "error" not in box and runtime.hello is not None:
+                replies = [drifter.sample(k, float(k)) for k in range(3)]
+                drifter.sock.sendall(encode(Sample(3, 3.0, 5.0, 0.0)))
+                box["replies"] = replies
+    finally:
+        drifter.close()
+    return runtime, box
+
+
+def _agent_at(dt):
+    return make_supervisor(make_pilot("pid", P, dt=dt), P)
+
+
+def test_a_pilot_the_drifter_sample_time_cannot_build_is_refused_by_name():
+    def make_agent(dt):
+        raise OverflowError(f"horizon too long at dt = {dt}")
+
+    def make_runtime(port):
+        return Runtime(parse_url(f"tcp://127.0.0.1:{port}"), make_agent, lambda t: 5.0, 10.0, options=RUNTIME)
+
+    hello = Hello(1, 2.0, 100.0, "slow")
+    runtime, box = _greeted(make_runtime, hello, hello)
+    assert isinstance(box["error"], ValueError) and "sample time 2 s" in str(box["error"])
+    events = [e["event"] for e in runtime.summary.link_events]
+    assert events[-3:] == ["hello doubted", "refused", "disconnected"]
+
+
+@pytest.mark.parametrize("hello, message", [(Hello(2, 1.0, 100.0, "next"), "protocol version 2"),
+                                            (Hello(1, 1.0, 50.0, "shallow"), "rated to 50 m")])
+def test_a_drifter_that_says_twice_what_no_run_can_be_made_with_is_refused(hello, message):
+    def make_runtime(port):
+        return Runtime(parse_url(f"tcp://127.0.0.1:{port}"), _agent_at, lambda t: 5.0, 10.0, max_depth=60.0,
+                       options=RUNTIME)
+
+    runtime, box = _greeted(make_runtime, hello, hello)
+    assert isinstance(box["error"], ValueError) and message in str(box["error"])
+    assert message in runtime.summary.link_events[-2]["reason"]
+
+
+def test_one_corrupt_first_hello_is_asked_again_and_the_run_goes_on():
+    def make_runtime(port):
+        return Runtime(parse_url(f"tcp://127.0.0.1:{port}"), _agent_at, lambda t: 5.0, 3.0, max_depth=60.0,
+                       options=RUNTIME)
+
+    runtime, box = _greeted(make_runtime, Hello(1, 1.0, 10.0, "fake"), Hello(1, 1.0, 100.0, "fake"))
+    assert all(isinstance(r, Command) for r in box["replies"]) and box["summary"].answered == 3
+    assert runtime.hello.max_depth == 100.0 and runtime.summary.link_events[1]["event"] == "hello doubted"
+
+
+@pytest.mark.parametrize("url", ["tcp://127.0.0.1:{port}", "serial:///dev/no-such-drifter"])
+def test_run_with_no_drifter_fails_within_seconds_and_says_why(tmp_path, capsys, url):
+    with socket.create_server(("127.0.0.1", 0)) as closed:
+        port = closed.getsockname()[1]
+    url = url.format(port=port)
+    start = time.monotonic()
+    code = main(["run", "--connect", url, "--controller", "pid", "--setpoint", "5", "--duration", "1",
+                 "--log", str(tmp_path / "x.csv")])
+    assert code == 1 and time.monotonic() - start < 10.0
+    err = capsys.readouterr().err
+    assert f"no drifter at {url} within 5 s" in err and "cannot" in err
+    assert f"no drifter at {url}" in read_toml(tmp_path / "x.toml")["error"]
+
+
+def test_a_stopped_server_gives_the_run_until_the_stop():
+    server = SimServer(P, 100.0, Sensors.default(3), options=ServerOptions(fast=True, idle_exit=0.5))
+    with served(server) as box:
+        with socket.create_connection(("127.0.0.1", server.port), timeout=5.0) as sock:
+            for sample in _samples(sock):
+                if sample.seq == 6:
+                    break  # the client leaves; no other comes
+                sock.sendall(encode(Command(sample.seq, 30.0 + sample.seq)))
+    stopped = box["stopped"]
+    assert "no client for 0.5 s" in str(stopped)
+    partial, full = stopped.result, _replayed(30.0 + np.arange(6.0), 6)
+    assert len(partial.t) == 7 and partial.meta["stopped"] == str(stopped) and partial.meta["duration"] == 6.0
+    np.testing.assert_array_equal(partial.u_c[:6], 30.0 + np.arange(6.0))
+    for column in ("depth", "velocity", "actuator", "depth_reading"):
+        np.testing.assert_array_equal(partial.series[column][:6], full.series[column][:6])
+
+
+def _replayed(commands, duration):
+    """The simulated drifter's run of ``duration`` s under ``commands``, in one process."""
+    class Replay:
+        name, dt, release, params = "replay", 1.0, False, P
+        estimator = make_pilot("pid", P).estimator
+
+        def reset(self):
+            pass
+
+        def settings(self):
+            return {}
+
+        def step(self, t, depth, actuator, r):
+            return float(commands[int(round(t))])
+
+    return simulate(Replay(), 0.0, duration, params=P, sensors=Sensors.default(3))
+
+
+@pytest.mark.parametrize("way_out", ["SIGTERM", "idle-exit", "end"])
+def test_sim_server_saves_its_run_on_every_way_out(tmp_path, way_out):
+    duration = "4" if way_out == "end" else "1000"
+    idle = ["--idle-exit", "0.5"] if way_out == "idle-exit" else []
+    server = subprocess.Popen(
+        [sys.executable, "-m", "drifter.cli", "sim-server", "--port", "0", "--fast", "--duration", duration,
+         *idle, "--out", str(tmp_path / "truth")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = int(server.stdout.readline().split("listening on 127.0.0.1:")[1].split()[0])
+        with socket.create_connection(("127.0.0.1", port), timeout=5.0) as sock:
+            for sample in _samples(sock):
+                if sample.seq == 4:
+                    break
+                sock.sendall(encode(Command(sample.seq, 10.0)))
+        if way_out == "SIGTERM":
+            time.sleep(0.3)
+            server.send_signal(signal.SIGTERM)
+        code = server.wait(20.0)
+        out, err = server.communicate()
+    finally:
+        server.kill()
+        server.stdout.close()
+        server.stderr.close()
+    assert code == {"SIGTERM": 130, "idle-exit": 0, "end": 0}[way_out], err
+    saved = Result.load(tmp_path / "truth")
+    assert len(saved.t) == 5 and list(saved.u_c[:4]) == [10.0] * 4
+    assert f"wrote {tmp_path / 'truth.csv'}" in out
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file left
 
 
 def test_the_fast_drifter_ascends_on_its_own_when_its_runtime_is_silent():
@@ -396,7 +764,8 @@ def test_the_commands_end_to_end(tmp_path, capsys):
     finally:
         server.kill()
         server.stdout.close()
-    assert code == 0 and "samples 41, answered 40" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert code == 0 and "samples 41, answered 40" in out and "ended at the mission's end (t = 40 s" in out
     assert len(read_log(tmp_path / "run.csv")) == 41
     assert (tmp_path / "truth.csv").exists()
 

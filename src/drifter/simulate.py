@@ -10,10 +10,14 @@ be the loop's; the start state must be physical (depth in ``[0, max_depth]``, sp
 most :data:`MAX_START_SPEED_FACTOR` times the terminal speed at full actuator, actuator
 within its end stops); every setpoint within ``[0, max_depth]``; and the series must fit
 in :data:`MAX_SERIES_BYTES` of memory (split a longer run, or use a longer ``dt``).
+
+A pilot may end its run early by raising :class:`drifter.pilot.StopRun` from its step:
+the exception leaves :func:`simulate` carrying the run until that sample.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 
@@ -24,7 +28,7 @@ from drifter.controllers.base import ControllerLike
 from drifter.estimators import make_estimator
 from drifter.faults import Fault, attach
 from drifter.params import DrifterParams
-from drifter.pilot import Pilot, PilotLike
+from drifter.pilot import Pilot, PilotLike, StopRun
 from drifter.plant import ActuatorState, Plant, StepReport, make_plant
 from drifter.progress import Progress, report
 from drifter.result import INTERVAL_COLUMNS, STATE_COLUMNS, Result
@@ -43,8 +47,9 @@ MAX_SERIES_BYTES = 1 << 30
 # drifter moves so fast (the paper's: 0.36 m/s at u = 460).
 MAX_START_SPEED_FACTOR = 3.0
 # Recorded in a moving or stratified sea: the water's vertical velocity [m/s, positive
-# down], its heave [m] and its in-situ density [kg/m^3] at the drifter, each sample.
-SEA_COLUMNS = ("water_velocity", "heave", "water_density")
+# down], its heave [m], its in-situ density [kg/m^3] and the pressure depth p / (rho g)
+# [m] at the drifter (what its pressure sensor reads before its faults), each sample.
+SEA_COLUMNS = ("water_velocity", "heave", "water_density", "pressure_depth")
 
 
 def as_setpoint(setpoint: Setpoint, params: DrifterParams | None = None) -> Callable[[float], float]:
@@ -157,7 +162,7 @@ class _TrueState:
     def __init__(self, controller: ControllerLike) -> None:
         self.agent = controller
 
-    def step(self, t: float, x: np.ndarray, r: float, out: dict, k: int) -> float:
+    def step(self, t: float, x: np.ndarray, r: float, out: dict, k: int, sensed: np.ndarray) -> float:
         return self.agent.step(t, x, r)
 
     def settings(self) -> dict:
@@ -176,8 +181,9 @@ class _Sensed:
         self.agent, self.sensors = pilot, sensors
         sensors.reset()
 
-    def step(self, t: float, x: np.ndarray, r: float, out: dict, k: int) -> float:
-        readings = self.sensors.read(t, x)
+    def step(self, t: float, x: np.ndarray, r: float, out: dict, k: int, sensed: np.ndarray) -> float:
+        """``sensed`` is the state as the sensors see it: its depth the pressure depth."""
+        readings = self.sensors.read(t, sensed)
         u_c = self.agent.step(t, readings.depth, readings.actuator, r)
         d, v, u, neutral = self.agent.estimator.estimate()
         for name, value in zip(self.columns, (readings.depth, readings.actuator, d, v, u, neutral),
@@ -188,6 +194,30 @@ class _Sensed:
     def settings(self) -> dict:
         return {"pilot": {"name": self.agent.name, **self.agent.settings()},
                 "params": self.agent.params.to_dict(), "sensors": self.sensors.settings()}
+
+
+def _stoppable(step: Callable[..., float], finish: Callable[[dict, int], Result]) -> Callable[..., float]:
+    """``step`` of what runs on board, its :class:`StopRun` given the run so far (``finish(out, k)``)."""
+
+    @functools.wraps(step)
+    def stoppable(t: float, x: np.ndarray, r: float, out: dict, k: int, *more: object) -> float:
+        try:
+            return step(t, x, r, out, k, *more)
+        except StopRun as stop:
+            stop.result = finish(out, k)
+            raise
+
+    return stoppable
+
+
+def _stopped(on_board: _TrueState | _Sensed, plant: Plant, dt: float, x0: Sequence[float] | None,
+             faults: Sequence[Fault] | None, out: dict, k: int) -> Result:
+    """The run stopped at sample ``k``: its first ``k + 1`` rows and their metadata."""
+    series = {c: v[:k + 1] for c, v in out.items()}
+    meta = _meta(on_board, plant, dt, k, x0, int(np.nansum(series["solver_failures"])))
+    if faults:
+        meta["faults"] = [fault.settings() for fault in faults]
+    return Result(series, meta)
 
 
 def _on_board(agent: object, sensors: Sensors | None, dt: float) -> _TrueState | _Sensed:
@@ -251,7 +281,9 @@ def simulate(
         The water the drifter moves in (:class:`drifter.sea.Sea`: water motion,
         stratification); default still water of uniform density. The plant must be the
         exact one (a name, or a :class:`~drifter.plant.Plant` built with this sea). The
-        Result then also holds :data:`SEA_COLUMNS`.
+        Result then also holds :data:`SEA_COLUMNS`; the pressure sensor reads the
+        pressure depth ``pressure_depth`` (:meth:`drifter.sea.Sea.pressure_depth`), the
+        state keeps the depth below the free surface.
     faults : sequence of Fault, optional
         Faults of the plant and the sensors, each from its onset (:mod:`drifter.faults`;
         plant faults need the exact plant). A pilot whose ``release`` attribute turns true
@@ -268,6 +300,7 @@ def simulate(
                          "(Plant(params, sea=sea)); or give the plant by name")
     plant, sensors = attach(plant, sensors, faults, controller)
     on_board = _on_board(controller, sensors, dt)
+    on_board.step = _stoppable(on_board.step, functools.partial(_stopped, on_board, plant, dt, x0, faults))
     moving = getattr(plant, "sea", None)
     truth = plant.params
     x = check_start(x0, truth)
@@ -286,13 +319,17 @@ def simulate(
         r = reference(t)
         out["t"][k], out["setpoint"][k] = t, r
         out["depth"][k], out["velocity"][k], out["actuator"][k] = x
+        sensed = x
         if moving:
             out["water_velocity"][k] = moving.velocity(t, x[0])
             out["heave"][k] = moving.heave(t, x[0])
             out["water_density"][k] = moving.density(t, x[0])
+            out["pressure_depth"][k] = pressure = moving.pressure_depth(t, x[0])
+            if pressure != x[0]:  # the pressure sensor reads the pressure, not the depth
+                sensed = np.array([pressure, x[1], x[2]])
         if k == n:
             break
-        u_c = on_board.step(t, x, r, out, k)
+        u_c = on_board.step(t, x, r, out, k, sensed)
         now = getattr(agent, "solver_failures", 0)
         step_report, switches = held.hold(u_c, t, dt)
         out["u_c"][k] = u_c

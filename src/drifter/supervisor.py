@@ -1,9 +1,10 @@
 """The safety supervisor: a pilot around any pilot that keeps the drifter out of harm.
 
 :func:`make_supervisor` wraps a pilot (``reset()``, ``step(t, depth_reading,
-actuator_reading, r) -> u_c``) and is one itself. Each step it screens the depth
-reading, steps the pilot (always, so its estimator keeps time), then checks its rules and
-sends either the pilot's target or its own safe action. Every decision is an
+actuator_reading, r) -> u_c``) and is one itself. Each step it screens the readings,
+steps the pilot (always, so its estimator keeps time; a pilot that raises or gives no
+finite target is an ascent, and the safe actions never depend on it), then checks its
+rules and sends either the pilot's target or its own safe action. Every decision is an
 :class:`Event` (time, rule, action, reason) in :attr:`Supervisor.events`; its
 :meth:`~Supervisor.settings` carry the limits and the events, so
 :func:`drifter.simulate` records both in ``Result.meta["pilot"]``.
@@ -12,7 +13,10 @@ Safe actions, in order of severity (a decision never steps down, but for a hold 
 ends when the data return):
 
 - ``reject``: the depth reading is dropped (the pilot predicts through it);
-- ``hold``: the last target is kept (the bladder stays as it is);
+- ``hold``: the actuator to the estimated neutral point, kept for the hold (the pilot's
+  estimator's, within the end stops; if it has none, the drifter's known neutral point
+  ``params.neutral_point`` at the last valid depth): the drifter coasts to a stop where
+  it is, where the last target may have been sinking or rising it;
 - ``ascend``: the pump at full rate to the rising end stop ``u_min``, for good;
 - ``release``: ascend and drop the weight (:attr:`Supervisor.release` turns true); on
   a drifter without one (``params.drop_weight == 0``) it is an ascent.
@@ -20,12 +24,18 @@ ends when the data return):
 Rules (thresholds are :class:`SupervisorLimits`, defaults in brackets; depth readings
 are the screened ones):
 
+- **range**: a depth reading outside the physical range ``[min_reading, max_reading]``
+  [-10 m, twice the rated depth], or an actuator reading farther beyond an end stop than
+  ``actuator_slack`` [0.1] of the actuator's travel, is rejected before anything sees it
+  (no drifter is there, no bladder goes there: a corrupt reading), noted once for each
+  run of them.
 - **outlier**: a reading farther from the last valid one than ``outlier`` [1 m] plus the
   fastest the drifter can move in the time between (its terminal speed under the whole
   actuator range and the drop weight: 0.65 m/s for the paper's drifter with a 5 N
   weight) is rejected, unless ``outlier_count`` [5] in a row were (a real jump: accepted).
 - **stuck sensor**: readings that repeat exactly for ``stuck_time`` [60 s] are no data
   (a live pressure sensor always shows noise); not while ascending at the surface.
+- **pilot**: the pilot raises, or gives a target that is not a finite number: ascend.
 - **data loss**: no valid depth reading for ``data_loss`` [5 s]: hold; for
   ``data_loss_ascend`` [30 s]: ascend. The hold ends when a reading returns.
 - **envelope**: readings beyond ``depth_limit`` [95 % of the rated depth] for
@@ -59,7 +69,7 @@ from drifter.params import DrifterParams
 from drifter.physics import actuator_move
 from drifter.pilot import PilotLike
 
-__all__ = ["MODES", "Event", "Supervisor", "SupervisorLimits", "envelope", "make_supervisor"]
+__all__ = ["MODES", "Event", "Supervisor", "SupervisorLimits", "envelope", "make_supervisor", "reading_range"]
 
 PILOT, HOLD, ASCEND, RELEASE = "pilot", "hold", "ascend", "release"
 MODES = (PILOT, HOLD, ASCEND, RELEASE)  # in order of severity
@@ -95,6 +105,13 @@ class SupervisorLimits(Options):
         The ascent's check period [s] and the least rise [m] in it.
     surface_depth : float
         Depth [m] above which the drifter counts as surfaced.
+    min_reading : float
+        Shallowest depth reading [m] that can be (above the surface: negative).
+    max_reading : float or None
+        Deepest depth reading [m] that can be; None: twice the rated depth.
+    actuator_slack : float
+        How far an actuator reading may pass an end stop (flow-sensor drift), as a
+        fraction of the travel ``u_max - u_min``.
     """
 
     kind: ClassVar[str] = "supervisor"
@@ -112,14 +129,21 @@ class SupervisorLimits(Options):
     ascent_time: float = 180.0
     ascent_rise: float = 1.0
     surface_depth: float = 0.5
+    min_reading: float = -10.0
+    max_reading: float | None = None
+    actuator_slack: float = 0.1
 
     def validate(self) -> None:
         self.check_positive("data_loss", "data_loss_ascend", "stuck_time", "outlier", "actuator_window",
                             "actuator_tolerance", "actuator_fraction", "mission_time", "ascent_time",
                             "ascent_rise", "surface_depth")
-        self.check_positive("depth_limit_time", allow_zero=True)
+        self.check_positive("depth_limit_time", "actuator_slack", allow_zero=True)
         if self.depth_limit is not None:
             self.check_positive("depth_limit")
+        if not math.isfinite(self.min_reading):
+            raise ValueError(f"option 'min_reading' must be finite, got {self.min_reading!r}")
+        if self.max_reading is not None:
+            self.check_positive("max_reading")
         if self.outlier_count < 1:
             raise ValueError(f"option 'outlier_count' must be >= 1, got {self.outlier_count!r}")
         if self.data_loss_ascend < self.data_loss:
@@ -161,6 +185,9 @@ class Supervisor:
         self.dt = pilot.dt
         self.estimator = pilot.estimator
         self.depth_limit = envelope(params, limits)
+        self.max_reading = reading_range(params, limits)
+        slack = limits.actuator_slack * (params.u_max - params.u_min)
+        self.actuator_range = (params.u_min - slack, params.u_max + slack)  # [unit]
         # The fastest the drifter can move [m/s]: terminal speed under the whole actuator range
         # and the drop weight (a bound, whatever the neutral point).
         force = params.k_uF * (params.u_max - params.u_min) + params.drop_weight
@@ -183,6 +210,8 @@ class Supervisor:
         self._same_since: float | None = None  # since when the raw reading repeats exactly
         self._raw = math.nan
         self._stuck = False
+        self._outside: set[str] = set()  # the readings in a run out of their physical range
+        self._hold: float | None = None  # the hold's target
         self._outliers = 0
         self._deep_since: float | None = None
         self._sent: float | None = None  # the last target sent
@@ -198,7 +227,8 @@ class Supervisor:
         if self._start is None:
             self._start = self._valid_t = t
         depth = self._screen(t, depth)
-        u_pilot = self.pilot.step(t, depth, actuator, r)
+        actuator = self._screen_actuator(t, actuator)
+        u_pilot = self._step_pilot(t, depth, actuator, r)
         self._check_actuator(t, actuator)
         self._check_depth(t, depth)
         self.watch(t)
@@ -226,16 +256,29 @@ class Supervisor:
 
     def settings(self) -> dict[str, Any]:
         """The limits (resolved), the events, and the pilot's settings."""
-        limits = {**self.limits.to_dict(), "depth_limit": self.depth_limit}
+        limits = {**self.limits.to_dict(), "depth_limit": self.depth_limit, "max_reading": self.max_reading}
         pilot = getattr(self.pilot, "settings", dict)()
         return {**pilot, "supervisor": limits,
                 "events": [dataclasses.asdict(e) for e in self.events]}
 
     # -- rules -------------------------------------------------------------------------------
 
+    def _step_pilot(self, t: float, depth: float, actuator: float, r: float) -> float:
+        """The pilot's target [unit]; NaN, and an ascent, if it raises or gives no finite number."""
+        try:
+            u = float(self.pilot.step(t, depth, actuator, r))
+        except Exception as exc:  # any failure of the pilot: the ascent needs none of it
+            self._act(t, "pilot", ASCEND, f"the pilot failed: {type(exc).__name__}: {exc}")
+            return math.nan
+        if not math.isfinite(u):
+            self._act(t, "pilot", ASCEND, f"the pilot gave no target ({u!r})")
+        return u
+
     def _screen(self, t: float, depth: float) -> float:
-        """The reading if valid, else NaN (stuck, outlier); tracks the last valid reading."""
+        """The reading if valid, else NaN (out of range, stuck, outlier); tracks the last valid one."""
         if not math.isfinite(depth):
+            return math.nan
+        if not self._in_range(t, "depth", depth, self.limits.min_reading, self.max_reading, "m"):
             return math.nan
         if depth != self._raw:
             self._raw, self._same_since, self._stuck = depth, t, False
@@ -245,6 +288,22 @@ class Supervisor:
             return math.nan
         self._valid_t, self._valid_depth = t, depth
         return depth
+
+    def _screen_actuator(self, t: float, actuator: float) -> float:
+        """The actuator reading if within its physical range, else NaN (no reading)."""
+        low, high = self.actuator_range
+        if math.isfinite(actuator) and not self._in_range(t, "actuator", actuator, low, high, "units"):
+            return math.nan
+        return actuator
+
+    def _in_range(self, t: float, what: str, value: float, low: float, high: float, unit: str) -> bool:
+        """Whether the ``what`` reading lies in ``[low, high]``; the first of a run outside is an event."""
+        inside = low <= value <= high
+        if not inside and what not in self._outside:
+            self._log(t, "range", "reject", f"{what} reading {value:g} {unit} outside the physical range "
+                      f"[{low:g}, {high:g}] {unit}: no data")
+        (self._outside.discard if inside else self._outside.add)(what)
+        return inside
 
     def _is_stuck(self, t: float, depth: float) -> bool:
         o = self.limits
@@ -362,7 +421,22 @@ class Supervisor:
         self.release = action == RELEASE
         if action == RELEASE:
             self._ascent = None
+        if action == HOLD:
+            self._hold = self._neutral()
         self._log(t, rule, action, reason)
+
+    def _neutral(self) -> float:
+        """The estimated neutral point [unit] within the end stops (the hold's target).
+
+        The pilot's estimator's, if it has one; else the drifter's known neutral point at
+        the last valid depth (at the surface if none was).
+        """
+        p = self.params
+        neutral = float(self.estimator.estimate()[3])
+        if not math.isfinite(neutral):
+            depth = self._valid_depth if math.isfinite(self._valid_depth) else 0.0
+            neutral = p.neutral_point(depth)
+        return min(max(neutral, p.u_min), p.u_max)
 
     def _log(self, t: float, rule: str, action: str, reason: str) -> None:
         self.events.append(Event(t, rule, action, reason))
@@ -371,7 +445,7 @@ class Supervisor:
         if self.mode == PILOT:
             return u_pilot
         if self.mode == HOLD:
-            return self._sent if self._sent is not None else u_pilot
+            return self._hold
         return self.params.u_min
 
 
@@ -381,6 +455,18 @@ def envelope(params: DrifterParams, limits: SupervisorLimits) -> float:
     if not limit <= params.max_depth:
         raise ValueError(f"depth_limit {limit:g} m is beyond the rated depth {params.max_depth:g} m")
     return limit
+
+
+def reading_range(params: DrifterParams, limits: SupervisorLimits) -> float:
+    """The deepest depth reading [m] that can be: ``limits.max_reading``, by default twice the rated depth."""
+    deepest = limits.max_reading if limits.max_reading is not None else 2.0 * params.max_depth
+    if not deepest >= params.max_depth:
+        raise ValueError(f"max_reading {deepest:g} m is shallower than the rated depth "
+                         f"{params.max_depth:g} m: the envelope's readings would be refused")
+    if not limits.min_reading < 0.0:
+        raise ValueError(f"min_reading {limits.min_reading:g} m must be above the surface (< 0 m): "
+                         "readings at the surface would be refused")
+    return deepest
 
 
 def make_supervisor(pilot: PilotLike, params: DrifterParams | None = None, **limits: Any) -> Supervisor:
