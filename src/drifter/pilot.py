@@ -81,18 +81,18 @@ class Pilot:
         Holds once a dive has arrived (:mod:`drifter.planner`); None: the controller holds.
     pulse_factor : float
         Smallest move the controller's targets make, in documented minimum pulses of the
-        device (the planner's own when there is one): a safe move ends on its target.
+        device: a dive's last corrections are small, so below the planner's safe moves.
     """
 
     def __init__(self, controller: ControllerLike, estimator: Estimator, params: DrifterParams,
                  follow: float = 1.0, deadband: float = 0.0, planner: HoldPlanner | None = None,
-                 pulse_factor: float = 1.5) -> None:
+                 pulse_factor: float = 0.9) -> None:
         if not (math.isfinite(follow) and follow > 0):
             raise ValueError(f"pilot: follow must be > 0 units, got {follow!r}")
         if not (math.isfinite(deadband) and deadband >= 0):
             raise ValueError(f"pilot: deadband must be >= 0 units, got {deadband!r}")
         self.follow, self.deadband = float(follow), float(deadband)
-        self.pulse_factor = planner.options.pulse_factor if planner is not None else float(pulse_factor)
+        self.pulse_factor = float(pulse_factor)
         if abs(controller.dt - estimator.dt) > 1e-9 * controller.dt:
             raise ValueError(f"controller dt = {controller.dt:g} s and estimator dt = "
                              f"{estimator.dt:g} s differ")
@@ -145,7 +145,8 @@ class Pilot:
         """Whether the planner holds at this sample; a hold that ends restarts the controller."""
         if self.planner is None or self._u_c is None:
             return False
-        holding = self.planner.engage(t, float(self.x_hat[0]) - r, float(self.x_hat[1]), r)
+        holding = self.planner.engage(t, float(self.x_hat[0]) - r, float(self.x_hat[1]),
+                                      self.estimator.net_std(), r)
         if self._holding and not holding:
             restart = getattr(self.controller, "restart", None)
             if callable(restart):
@@ -160,7 +161,8 @@ class Pilot:
         d = max(d, 0.0)
         low, high = max(d - 0.5, 0.0), d + 0.5
         slope = (est.neutral_point(high) - est.neutral_point(low)) / (high - low)
-        return Forecast(d, v, u, est.neutral_point(d), slope, est.net_std(), est.water_forecast)
+        return Forecast(d, v, u, est.neutral_point(d), slope, est.net_std(), est.water_forecast,
+                        est.push_forecast)
 
     def _smallest(self, move: float, r: float) -> float:
         """The smallest move [unit] issued: a safe one (:func:`drifter.planner.safe_move`), and
@@ -171,7 +173,8 @@ class Pilot:
         """
         depth = float(self.x_hat[0])
         near = abs(depth - r) <= DEADBAND_RANGE
-        return max(safe_move(self.params, move, depth, self.pulse_factor, 0.0), self.deadband if near else 0.0)
+        least = safe_move(self.params, move, depth, self.pulse_factor, 0.0)
+        return max(least, self.deadband if near else 0.0)
 
     def settings(self) -> dict[str, Any]:
         """The controller's and the estimator's effective options."""

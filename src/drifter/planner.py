@@ -20,12 +20,10 @@ with as few starts as the band allows:
   point, its slope with depth, the water's forecast velocity) at the neutral point's
   estimate and at one standard deviation either side; the plan kept is the one with the
   longest time inside the band per start in the worst of the three.
-- **The band adapts on line.** With ``starts_per_hour`` set, the band follows the
-  measured starts rate to that budget. Without it (the default), the band is ``exchange``
-  times the measured starts per hour: each start per hour buys that much tolerance, one
-  exchange rate for every water, so still water holds millimetres with a few dozen starts
-  an hour and moving water widens the band until its starts are paid for. The band stays
-  within ``[band_min, band_max]``.
+- **A budget the user sets.** With ``starts_per_hour`` set, the band adapts on line to
+  the starts measured over the last ``window`` s of the hold (those of its first
+  ``settle`` s, the arrival, not counted), within ``[band_min, band_max]``: as tight as the
+  budget allows. Without it (the default) the band is ``band``.
 
 The pilot (:class:`drifter.pilot.Pilot`) hands over to the planner once a dive has
 arrived (within ``capture`` bands, slower than ``capture_speed``) and back to its
@@ -37,6 +35,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -59,10 +58,7 @@ class PlannerOptions(OptionSet):
     band_min, band_max : float
         Range of the adapted half-width [m].
     starts_per_hour : float or None
-        Budget of starts per hour of hold; ``None``: the band is ``exchange`` times the
-        measured starts per hour.
-    exchange : float
-        Half-width bought by one start per hour [m h].
+        Budget of starts per hour of hold; ``None``: the band stays ``band``.
     pulse_factor : float
         Smallest move, in documented minimum pulses of the device that makes it.
     smallest_move : float
@@ -70,10 +66,14 @@ class PlannerOptions(OptionSet):
     horizon : float
         Forecast horizon of a plan [s].
     lookahead : float
-        The planner acts when the forecast leaves the band within this time [s].
-    capture, capture_speed : float
+        The planner acts when the forecast leaves the band, widened by ``tolerance``
+        bands, within this time [s].
+    tolerance : float
+        Excursion past the band [in bands] the drifter may make before the planner acts:
+        a drifter turned at the band's edge is not planned for again.
+    capture, capture_speed, capture_std : float
         The hold begins within ``capture`` bands of the setpoint at a speed below
-        ``capture_speed`` [m/s].
+        ``capture_speed`` [m/s], once the net actuator is known to ``capture_std`` [unit].
     min_hold : float
         A hold begins only with a plan that holds the band this long [s] in its nominal
         forecast (until then the controller acts).
@@ -83,29 +83,34 @@ class PlannerOptions(OptionSet):
         Exponent of the band's multiplicative update at each plan.
     window : float
         Time [s] over which the starts per hour are measured.
+    settle : float
+        Time [s] from the hold's beginning whose starts the budget does not count.
     """
 
-    band: float = 0.02
+    band: float = 0.025
     band_min: float = 0.004
-    band_max: float = 0.3
+    band_max: float = 0.15
     starts_per_hour: float | None = None
-    exchange: float = 8e-4
     pulse_factor: float = 1.5
     smallest_move: float = 0.05
     horizon: float = 600.0
     lookahead: float = 2.0
+    tolerance: float = 0.0
     capture: float = 2.0
     capture_speed: float = 0.005
+    capture_std: float = 0.5
     min_hold: float = 20.0
     release: float = 4.0
     release_min: float = 0.1
     adapt_gain: float = 0.3
     window: float = 1800.0
+    settle: float = 120.0
 
     def validate(self) -> None:
-        self.check_positive("band", "band_min", "band_max", "exchange", "pulse_factor", "horizon",
-                            "lookahead", "capture", "capture_speed", "min_hold", "release", "release_min", "window")
-        self.check_positive("smallest_move", "adapt_gain", allow_zero=True)
+        self.check_positive("band", "band_min", "band_max", "pulse_factor", "horizon",
+                            "lookahead", "capture", "capture_speed", "capture_std", "min_hold", "release",
+                            "release_min", "window")
+        self.check_positive("smallest_move", "adapt_gain", "tolerance", "settle", allow_zero=True)
         if not self.band_min <= self.band <= self.band_max:
             raise ValueError(f"options must satisfy band_min <= band <= band_max, got {self.band_min}, "
                              f"{self.band}, {self.band_max}")
@@ -132,6 +137,9 @@ class Forecast:
     water : callable
         ``water(taus) -> (w, dw)``: the water's forecast velocity [m/s] and rate [m/s^2]
         ``taus`` [s] ahead (arrays).
+    push : callable
+        ``push(taus) -> shift``: the forecast shift of the neutral point [unit] by the
+        water's push (array).
     """
 
     depth: float
@@ -141,6 +149,7 @@ class Forecast:
     slope: float
     neutral_std: float
     water: Any
+    push: Any
 
 
 def safe_move(params: DrifterParams, move: float, depth: float, factor: float, smallest: float) -> float:
@@ -195,7 +204,7 @@ class HoldPlanner:
     def settings(self) -> dict[str, Any]:
         return self.options.to_dict()
 
-    def engage(self, t: float, error: float, velocity: float, r: float) -> bool:
+    def engage(self, t: float, error: float, velocity: float, neutral_std: float, r: float) -> bool:
         """Whether the planner holds at this sample (it begins and ends holds here)."""
         o = self.options
         if r != self._r:
@@ -203,7 +212,8 @@ class HoldPlanner:
             self._starts.clear()
         if self.engaged and abs(error) > max(o.release * self.band, o.release_min):
             self.engaged = False
-        elif not self.engaged and abs(error) <= o.capture * self.band and abs(velocity) <= o.capture_speed:
+        elif (not self.engaged and abs(error) <= o.capture * self.band and abs(velocity) <= o.capture_speed
+              and neutral_std <= o.capture_std):
             self.engaged, self._pending, self._fresh = True, 0.0, True
             self._since = t if math.isnan(self._since) else self._since
         return self.engaged
@@ -214,26 +224,34 @@ class HoldPlanner:
         fresh, self._fresh = self._fresh, False
         # A hold begins on the controller's last command: kept only if it holds the band.
         wait = o.min_hold if fresh else o.lookahead
-        if not self._pending and self._exit(state, command, r, wait) > wait:
+        if not self._pending and not self._needs_plan(state, command, r, wait):
             return None
         target, pulse = self._plan(state, command, r, fresh)
         if target is None:
             # No safe plan holds the band: the controller takes over.
             self.engaged, self._pending = False, 0.0
             return None
-        self._pending = -math.copysign(1.0, target - command) if pulse else 0.0
+        self._pending = -math.copysign(1.0, target - state.actuator) if pulse else 0.0
         self._record(t)
         return target
 
     # -- planning ----------------------------------------------------------------------
 
-    def _exit(self, state: Forecast, command: float, r: float, within: float) -> float:
-        """Time [s] until the forecast leaves the band with the actuator left at ``command``
-        (looked at ``within`` s ahead and a sample more)."""
-        steps = int(math.ceil(within / self.dt)) + 1
-        first = np.array([command])
-        inside, leaves = self._forecast(state, first, first, r, steps, np.zeros(1))
-        return float(leaves[0])
+    def _needs_plan(self, state: Forecast, command: float, r: float, wait: float) -> bool:
+        """Whether the actuator left at ``command`` lets the drifter leave the band within ``wait`` s.
+
+        Leaving is being outside the band widened by ``tolerance`` (outside it now:
+        further out than now) and moving away.
+        """
+        edge = max(self.band * (1.0 + self.options.tolerance), abs(state.depth - r))
+        steps = int(math.ceil(wait / self.dt)) + 1
+        last = abs(state.depth - r)
+        for e in self._errors(state, np.array([command]), np.array([command]), r, steps, np.zeros(1)):
+            now = abs(float(e[0]))
+            if now > edge and now > last:
+                return True
+            last = now
+        return False
 
     def _plan(self, state: Forecast, command: float, r: float, fresh: bool) -> tuple[float | None, bool]:
         """The best target and whether it is the first move of a pulse (None: no safe plan, or
@@ -243,38 +261,49 @@ class HoldPlanner:
         if first.size == 0:
             return None, False
         steps = int(math.ceil(self.options.horizon / self.dt))
-        nominal, _ = self._forecast(state, first, second, r, steps, np.zeros(first.size))
+        nominal = self._forecast(state, first, second, r, steps, np.zeros(first.size))
         worst = nominal
         for shift in (-state.neutral_std, state.neutral_std):
-            inside, _ = self._forecast(state, first, second, r, steps, np.full(first.size, shift))
-            worst = np.minimum(worst, inside)
+            shifted = self._forecast(state, first, second, r, steps, np.full(first.size, shift))
+            worst = np.minimum(worst, shifted)
         # The nominal forecast decides between plans the uncertain ones cannot tell apart.
         score = (worst + _NOMINAL * nominal) / starts
         best = int(np.argmax(score))
-        if fresh and nominal[best] < self.options.min_hold:
+        if score[best] <= 0.0 or (fresh and nominal[best] < self.options.min_hold):
             return None, False
         target = float(min(max(first[best], p.u_min), p.u_max))
         return target, bool(starts[best] > 1)
 
     def _candidates(self, state: Forecast, command: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Plans as (first target, second target, starts); a single move's second is its first."""
+        """Plans as (first target, second target, starts); a single move's second is its first.
+
+        A move is safe from where the actuator is (a device may still be running toward
+        ``command``), a pulse's second move from where its first has brought the actuator
+        by the next sample.
+        """
         o, p = self.options, self.params
-        targets = np.clip(state.neutral + _NET, p.u_min, p.u_max)
-        safe = self._safe(targets - command, state.depth)
+        # Settings around the neutral point as the water's push moves it now.
+        centre = state.neutral + float(state.push(np.zeros(1))[0])
+        targets = np.clip(centre + _NET, p.u_min, p.u_max)
+        here = state.actuator
+        safe = self._safe(targets - here, state.depth)
         if self._pending:
             # A pulse's second move: the return, opposite to the first.
-            keep = safe & (np.sign(targets - command) == self._pending)
+            keep = safe & (np.sign(targets - here) == self._pending)
             return targets[keep], targets[keep], np.ones(int(keep.sum()))
         singles = targets[safe]
         kick_min = max(safe_move(p, -1.0, state.depth, o.pulse_factor, o.smallest_move),
                        safe_move(p, 1.0, state.depth, o.pulse_factor, o.smallest_move))
         firsts, seconds = [singles], [singles]
         kicks = kick_min * _KICKS[kick_min * _KICKS <= max(20.0, 2.0 * kick_min)]
+        rates = {-1.0: p.k_p, 1.0: p.valve_rate(max(state.depth, 0.0))}
         for kick in np.concatenate([-kicks, kicks]):
-            u1 = command + kick
+            u1 = here + kick
             if not p.u_min <= u1 <= p.u_max:
                 continue
-            back = targets[self._safe(targets - u1, state.depth) & (np.sign(targets - u1) == -np.sign(kick))]
+            sign = math.copysign(1.0, kick)
+            reach = here + sign * min(abs(kick), rates[sign] * self.dt)
+            back = targets[self._safe(targets - reach, state.depth) & (np.sign(targets - reach) == -sign)]
             firsts.append(np.full(back.size, u1))
             seconds.append(back)
         first, second = np.concatenate(firsts), np.concatenate(seconds)
@@ -289,28 +318,39 @@ class HoldPlanner:
         return np.where(moves < 0.0, -moves >= down, moves >= up)
 
     def _forecast(self, state: Forecast, first: np.ndarray, second: np.ndarray, r: float, steps: int,
-                  shift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Time inside the band, and the time of first leaving it [s], per plan.
+                  shift: np.ndarray) -> np.ndarray:
+        """Time [s] inside the band over ``steps`` samples, per plan (see :meth:`_errors`).
+
+        A plan whose depth error exceeds the release (beyond the error now) ends there.
+        """
+        far = max(self.options.release * self.band, self.options.release_min) + abs(state.depth - r)
+        inside = np.zeros(first.size)
+        for e in self._errors(state, first, second, r, steps, shift):
+            inside += self.dt * (np.abs(e) <= self.band)
+            if np.all(np.abs(e) > far):
+                break
+        return inside
+
+    def _errors(self, state: Forecast, first: np.ndarray, second: np.ndarray, r: float, steps: int,
+                shift: np.ndarray) -> Iterator[np.ndarray]:
+        """The forecast depth errors [m] at each of ``steps`` samples ahead, per plan.
 
         Each plan holds ``first`` over the first sample and ``second`` after it; the
-        actuator runs toward a target at the device's full rate; a plan leaves the band
-        when it is outside and moving away (outside the band now: further out than now). ``shift`` [unit] moves
+        actuator runs toward a target at the device's full rate. ``shift`` [unit] moves
         the neutral point (the forecast at its uncertainty). The mean actuator over each
-        sample drives a semi-implicit step of the still-water model in moving water.
+        sample drives a semi-implicit step of the still-water model, with the water's
+        forecast velocity and push.
         """
         p, h = self.params, self.dt
-        # A drifter already outside the band leaves it when it goes further out.
-        band = max(self.band, abs(state.depth - r))
         n = first.size
         d = np.full(n, state.depth)
         v = np.full(n, state.velocity)
         u = np.full(n, state.actuator)
         neutral0 = state.neutral + shift
         valve = p.valve_rate(max(state.depth, 0.0))
-        w, dw = state.water(h * (np.arange(steps) + 0.5))
-        inside = np.zeros(n)
-        leaves = np.full(n, steps * h)
-        alive = np.ones(n, dtype=bool)
+        taus = h * (np.arange(steps) + 0.5)
+        w, dw = state.water(taus)
+        push = state.push(taus)
         g, drag = p.k_uF / p.m, p.k / p.m
         for j in range(steps):
             target = first if j == 0 else second
@@ -320,32 +360,28 @@ class HoldPlanner:
             u_end = u + np.sign(gap) * rate * run
             mean = u_end - (u_end - u) * run / (2.0 * h)
             rel = v - w[j]
-            a = g * (mean - neutral0 - state.slope * (d - state.depth)) - drag * rel * np.abs(rel) + dw[j]
+            net = mean - neutral0 - push[j] - state.slope * (d - state.depth)
+            a = g * net - drag * rel * np.abs(rel) + dw[j]
             v_new = v + a * h
-            d_new = d + 0.5 * (v + v_new) * h
-            up = d_new < 0.0
-            d_new[up], v_new[up] = 0.0, 0.0
-            e = d_new - r
-            out = np.abs(e) > band
-            gone = alive & out & (e * (d_new - d) > 0.0)
-            leaves[gone] = (j + 1) * h
-            alive &= ~gone
-            inside += h * ~(np.abs(e) > self.band)
-            d, v, u = d_new, v_new, u_end
-        return inside, leaves
+            d = d + 0.5 * (v + v_new) * h
+            v = np.where(d < 0.0, 0.0, v_new)
+            d = np.maximum(d, 0.0)
+            u = u_end
+            yield d - r
 
     # -- the band ----------------------------------------------------------------------
 
     def _record(self, t: float) -> None:
-        """Count a start at ``t`` and adapt the band to the measured starts per hour."""
+        """Count a start at ``t`` and adapt the band to the budget (see the module docstring)."""
         o = self.options
+        if o.starts_per_hour is None or t < self._since + o.settle:
+            return
         self._starts.append(t)
-        while self._starts and self._starts[0] < t - o.window:
+        while self._starts[0] < t - o.window:
             self._starts.popleft()
-        span = t - max(self._since, t - o.window)
+        span = t - max(self._since + o.settle, t - o.window)
         if len(self._starts) < 4 or span <= 0.0:
             return
         rate = 3600.0 * len(self._starts) / span
-        wanted = self.band * rate / o.starts_per_hour if o.starts_per_hour else o.exchange * rate
-        factor = min(max((wanted / self.band) ** o.adapt_gain, 0.8), 1.25)
+        factor = min(max((rate / o.starts_per_hour) ** o.adapt_gain, 0.8), 1.25)
         self.band = min(max(self.band * factor, o.band_min), o.band_max)

@@ -163,6 +163,11 @@ class Estimator(ABC):
         """Standard deviation [unit] of the net actuator (actuator less neutral point); 0 if unknown."""
         return 0.0
 
+    def push_forecast(self, taus: np.ndarray) -> np.ndarray:
+        """The water's push on the neutral point [unit] ``taus`` [s] ahead, beyond the water's
+        velocity (:meth:`water_forecast`): none here."""
+        return np.zeros_like(np.asarray(taus, dtype=float))
+
     def water_forecast(self, taus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The water's velocity [m/s, down] and its rate [m/s^2] ``taus`` [s] ahead: still water here."""
         taus = np.asarray(taus, dtype=float)

@@ -27,8 +27,8 @@ from drifter.physics import actuator_move, air_force, drag, hull_force
 __all__ = ["EKF", "EKFOptions"]
 
 # Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL, -, -, m/s, m/s, rad/s.
-_STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5, 1e-5, 1e-6)
-_WATER_MODELS = ("none", "ou", "waves")
+_STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5, 1e-5, 1e-6, 1e-3, 1e-3, 1e-3)
+_WATER_MODELS = ("none", "ou", "waves", "push")
 _MAX_SUBSTEP = 0.5  # [s]
 
 
@@ -58,6 +58,11 @@ class EKFOptions(GaussianOptions):
         ``(w, q)`` at the frequency ``2 pi / wave_period``, itself a state: internal
         waves). The drag then acts on the velocity relative to the water, and the neutral
         point the estimator reports carries the water's push (see :meth:`EKF.estimate`).
+        ``"push"``: the water's push on a drifter that holds its depth (drag of the water
+        flowing past, its acceleration, isopycnals heaving past) as a shift of the neutral
+        point [unit], an oscillator ``(p, q)`` at the frequency ``2 pi / wave_period``
+        (internal waves) plus an Ornstein-Uhlenbeck part of std ``push_std`` and
+        correlation ``water_correlation`` (turbulence).
     water_std : float
         Prior (and, for ``"ou"``, stationary) std of the water's velocity [m/s].
     water_correlation : float
@@ -68,6 +73,12 @@ class EKFOptions(GaussianOptions):
         Relative prior std of the waves' frequency (0: the period is known).
     water_drift : float
         Random walk of the waves' ``(w, q)`` [m/s/sqrt(s)] (their amplitude and phase wander).
+    push_std : float
+        Prior std of the push oscillator [unit].
+    push_random : float
+        Stationary std of the push's random part [unit].
+    push_drift : float
+        Random walk of the push oscillator ``(p, q)`` [unit/sqrt(s)].
     lead : float
         Time [s] ahead at which the reported neutral point predicts the water's push: an
         actuator move acts on the depth through two integrations, so a lead lets the
@@ -86,20 +97,25 @@ class EKFOptions(GaussianOptions):
     wave_period: float = 600.0
     wave_period_std: float = 0.3
     water_drift: float = 1e-4
+    push_std: float = 2.0
+    push_random: float = 0.3
+    push_drift: float = 0.01
     lead: float = 0.0
 
     def validate(self) -> None:
         super().validate()
-        self.check_positive("air_std", "mechanics_std", "water_std", "water_correlation", "wave_period")
-        self.check_positive("air_drift", "mechanics_drift", "wave_period_std", "water_drift", "lead",
-                            allow_zero=True)
+        self.check_positive("air_std", "mechanics_std", "water_std", "water_correlation", "wave_period",
+                            "push_std", "push_random")
+        self.check_positive("air_drift", "mechanics_drift", "wave_period_std", "water_drift", "push_drift",
+                            "lead", allow_zero=True)
         if self.water not in _WATER_MODELS:
             raise ValueError(f"option 'water' must be one of {_WATER_MODELS}, got {self.water!r}")
 
 
 # Indices of the full model state: depth, velocity, actuator, offset, air, gain, drag, the
-# water's velocity, its quadrature (waves: dw/dt / omega) and the waves' frequency.
-D, V, U, B, AIR, GAIN, DRAG, W, WQ, OMEGA = range(10)
+# water's velocity, its quadrature (waves: dw/dt / omega), the waves' frequency, and the
+# push [unit]: its oscillator and its random part.
+D, V, U, B, AIR, GAIN, DRAG, W, WQ, OMEGA, PC, PQ, PR = range(13)
 
 
 class EKF(GaussianEstimator):
@@ -112,11 +128,12 @@ class EKF(GaussianEstimator):
         super()._setup()
         o, p = self.options, self.params
         # The filter's states: a subset of the full model state, in this order.
-        water = {"none": [], "ou": [W], "waves": [W, WQ] + [OMEGA] * (o.wave_period_std > 0)}[o.water]
+        omega = [OMEGA] * (o.wave_period_std > 0)
+        water = {"none": [], "ou": [W], "waves": [W, WQ] + omega, "push": [PC, PQ, PR] + omega}[o.water]
         self._states = [D, V, U, B] + [AIR] * o.estimate_air + [GAIN, DRAG] * o.estimate_mechanics + water
         self.n = len(self._states)
         omega = 2.0 * math.pi / o.wave_period
-        self._defaults = [0.0, 0.0, 0.0, 0.0, p.air_volume, 1.0, 1.0, 0.0, 0.0, omega]
+        self._defaults = [0.0, 0.0, 0.0, 0.0, p.air_volume, 1.0, 1.0, 0.0, 0.0, omega, 0.0, 0.0, 0.0]
         self._consts = (p.m, p.k, p.k_uF, p.k_p, p.k_dp, p.hull_volume, p.hull_compressibility)
         self._mins = (p.valve_min_on, p.pump_min_on)
 
@@ -130,7 +147,8 @@ class EKF(GaussianEstimator):
         omega = self._defaults[OMEGA]
         extra = {AIR: (self.params.air_volume, o.air_std**2), GAIN: (1.0, o.mechanics_std**2),
                  DRAG: (1.0, o.mechanics_std**2), W: (0.0, o.water_std**2), WQ: (0.0, o.water_std**2),
-                 OMEGA: (omega, (o.wave_period_std * omega) ** 2)}
+                 OMEGA: (omega, (o.wave_period_std * omega) ** 2), PC: (0.0, o.push_std**2),
+                 PQ: (0.0, o.push_std**2), PR: (0.0, o.push_random**2)}
         for state in self._states[4:]:
             mean = np.append(mean, extra[state][0])
             var = np.append(var, extra[state][1])
@@ -155,7 +173,7 @@ class EKF(GaussianEstimator):
         nxt = self._step(full, u_c, dt)
         F = np.eye(self.n)
         # The states the model moves (depth, velocity, actuator, the water's): their rows.
-        rows = [i for i, state in enumerate(self._states) if state in (D, V, U, W, WQ)]
+        rows = [i for i, state in enumerate(self._states) if state in (D, V, U, W, WQ, PC, PQ, PR)]
         floored = nxt[D] == 0.0
         for j, state in enumerate(self._states):
             h = _STEPS[state]
@@ -193,14 +211,16 @@ class EKF(GaussianEstimator):
         o = self.options
         if state == W and o.water == "ou":
             return o.water_std**2 * -math.expm1(-2.0 * dt / o.water_correlation)
+        if state == PR:
+            return o.push_random**2 * -math.expm1(-2.0 * dt / o.water_correlation)
         rate = {AIR: o.air_drift, GAIN: o.mechanics_drift, DRAG: o.mechanics_drift, W: o.water_drift,
-                WQ: o.water_drift, OMEGA: 1e-6}[state]
+                WQ: o.water_drift, OMEGA: 1e-6, PC: o.push_drift, PQ: o.push_drift}[state]
         return rate * rate * dt
 
     def _water(self, x: list[float], tau: float) -> tuple[float, float]:
         """The water's velocity [m/s] and its rate [m/s^2] ``tau`` s after the state ``x``."""
         kind = self.options.water
-        if kind == "none":
+        if kind in ("none", "push"):
             return 0.0, 0.0
         w, q, omega = x[W], x[WQ], x[OMEGA]
         if kind == "ou":
@@ -208,6 +228,26 @@ class EKF(GaussianEstimator):
             return w * decay, -w * decay / self.options.water_correlation
         c, s = math.cos(omega * tau), math.sin(omega * tau)
         return w * c + q * s, omega * (q * c - w * s)
+
+    def _push(self, x: list[float], tau: float) -> float:
+        """The push on the neutral point [unit] ``tau`` s after the state ``x`` (``"push"`` only)."""
+        if self.options.water != "push":
+            return 0.0
+        c, s = math.cos(x[OMEGA] * tau), math.sin(x[OMEGA] * tau)
+        return x[PC] * c + x[PQ] * s + x[PR] * math.exp(-tau / self.options.water_correlation)
+
+    def net_std(self) -> float:
+        """Standard deviation [unit] of the net actuator: actuator less neutral point and push."""
+        grad = np.zeros(self.n)
+        grad[2], grad[3] = 1.0, -1.0
+        for i, state in enumerate(self._states):
+            if state in (PC, PR):
+                grad[i] = -1.0
+        return math.sqrt(max(float(grad @ self.P @ grad), 0.0))
+
+    def push_forecast(self, taus: np.ndarray) -> np.ndarray:
+        full = self._full(self.x)
+        return np.array([self._push(full, float(tau)) for tau in np.ravel(taus)])
 
     def water_forecast(self, taus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         full = self._full(self.x)
@@ -227,6 +267,8 @@ class EKF(GaussianEstimator):
         d, v, u, neutral = super().estimate()
         if self.options.water == "none":
             return d, v, u, neutral
+        if self.options.water == "push":
+            return d, v, u, neutral + self._push(self._full(self.x), self.options.lead)
         m, k, k_uF = self._consts[:3]
         full = self._full(self.x)
         k_uF, k = k_uF * full[GAIN], k * full[DRAG]
@@ -248,11 +290,11 @@ class EKF(GaussianEstimator):
         n = max(1, math.ceil(dt / _MAX_SUBSTEP - 1e-9))
         h = dt / n
         air = max(a, 0.0)
-        water = self._water
+        water, push = self._water, self._push
 
         def accel(t: float, d: float, v: float) -> float:
             ut = u + rate * min(t, run)
-            force = k_uF * (ut - b) + air_force(d, k_dp, air) + hull_force(d, k_dp, hull, gamma)
+            force = k_uF * (ut - b - push(x, t)) + air_force(d, k_dp, air) + hull_force(d, k_dp, hull, gamma)
             w, dw = water(x, t)
             return (force - drag(v - w, k)) / m + dw
 
@@ -271,12 +313,17 @@ class EKF(GaussianEstimator):
                 d, v = 0.0, 0.0
             t += h
         w, q = x[W], x[WQ]
+        pc, ps, pr = x[PC], x[PQ], x[PR]
+        if self.options.water == "push":
+            c, s = math.cos(x[OMEGA] * dt), math.sin(x[OMEGA] * dt)
+            pc, ps = pc * c + ps * s, ps * c - pc * s
+            pr *= math.exp(-dt / self.options.water_correlation)
         if self.options.water == "ou":
             w *= math.exp(-dt / self.options.water_correlation)
         elif self.options.water == "waves":
             c, s = math.cos(x[OMEGA] * dt), math.sin(x[OMEGA] * dt)
             w, q = w * c + q * s, q * c - w * s
-        return [d, v, u_end, b, a, gain, drag_factor, w, q, x[OMEGA]]
+        return [d, v, u_end, b, a, gain, drag_factor, w, q, x[OMEGA], pc, ps, pr]
 
 
 def _bound(state: int, value: float, omega: float) -> float:
