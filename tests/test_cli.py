@@ -67,3 +67,19 @@ def test_every_subcommand_help_shows_defaults(module, capsys):
         if action.default is None and not action.required:
             assert "default" in action.help or "none given" in action.help, action.option_strings
     assert "(default: None)" not in text
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["-h"], []])
+def test_top_level_help_lists_every_command(argv, capsys):
+    # A '%' in a subcommand's summary ("95 % intervals") must print as itself, not be read as a
+    # format code by argparse.
+    if argv:
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        assert exit_info.value.code == 0
+    else:
+        assert main(argv) == 2
+    text = capsys.readouterr().out
+    assert "usage: drifter" in text and "95 % intervals" in text and "%%" not in text
+    for module in __import__("drifter.commands", fromlist=["COMMANDS"]).COMMANDS:
+        assert module.replace("_", "-") in text

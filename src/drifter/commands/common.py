@@ -25,8 +25,12 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
 
 def add_command(subparsers: argparse._SubParsersAction, name: str, help: str,
                 description: str | None = None, params: bool = True) -> argparse.ArgumentParser:
-    """A subparser with the house help format and, unless ``params=False``, ``--params``."""
-    parser = subparsers.add_parser(name, help=help, description=description or help,
+    """A subparser with the house help format and, unless ``params=False``, ``--params``.
+
+    ``help`` is plain text: argparse %-formats a subcommand's summary in ``drifter --help``,
+    so a literal ``%`` ("95 % intervals") is escaped here rather than by every caller.
+    """
+    parser = subparsers.add_parser(name, help=help.replace("%", "%%"), description=description or help,
                                    formatter_class=HelpFormatter)
     if params:
         parser.add_argument("--params", type=Path, default=None,
