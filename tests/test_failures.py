@@ -36,11 +36,30 @@ def _nan(*args):
     return QPResult(np.full_like(res.z, np.nan), True, "optimal", res.duals)
 
 
+def _huge(*args):
+    # "optimal", finite, and a billion units past every bound.
+    res = _daqp(*args)
+    return QPResult(np.where(np.arange(res.z.size) % 2, 1e9, -1e9), True, "optimal", res.duals)
+
+
+def _short(*args):
+    res = _daqp(*args)
+    return QPResult(res.z[:-1], True, "optimal", res.duals)
+
+
+def _long(*args):
+    res = _daqp(*args)
+    return QPResult(np.append(res.z, 0.0), True, "optimal", res.duals)
+
+
 FAULTS = {
     "fault-raise": _raises,
     "fault-infeasible": lambda *a: QPResult(None, False, "infeasible"),
     "fault-iterations": lambda *a: QPResult(None, False, "iteration limit"),
     "fault-nan": _nan,
+    "fault-huge": _huge,
+    "fault-short": _short,
+    "fault-long": _long,
 }
 for _name, _backend in FAULTS.items():
     register_backend(_name, _backend)
@@ -95,6 +114,30 @@ def test_one_nan_answer_does_not_poison_the_incremental_mpcs(name):
         res = simulate(ctrl, 5.0, 400.0)
     assert res.meta["solver_failures"] == 1
     assert abs(res.depth[-1] - 5.0) < 0.02 * 5.0
+
+
+class _HugeSometimes:
+    """DAQP, but a seeded ``share`` of the answers are "optimal" at +-1e9."""
+
+    def __init__(self, share: float, seed: int = 0) -> None:
+        self.share, self.rng = share, np.random.default_rng(seed)
+
+    def __call__(self, *args):
+        return _huge(*args) if self.rng.random() < self.share else _daqp(*args)
+
+
+def test_rate_mpc_dives_through_a_third_of_its_answers_out_of_bounds():
+    # Used as answers, 30 % of them at +-1e9 kept rate-mpc at the surface for a 15 m dive;
+    # refused and held, the other 70 % take it down.
+    register_backend("huge-30pct", _HugeSometimes(0.3))
+    ctrl = make_controller("rate-mpc", P, qp_solver="huge-30pct")
+    with pytest.warns(SolverFailureWarning, match="outside its bounds"):
+        res = simulate(ctrl, 15.0, 800.0)
+    n = len(res.t) - 1
+    # a step fails when any of its solves (it may iterate) is refused
+    assert 0.3 * n < res.meta["solver_failures"] < 0.6 * n
+    late = res.depth[res.t >= 400.0]
+    assert late.min() > 12.0 and abs(late.mean() - 15.0) < 1.0
 
 
 def test_rate_nlp_never_applies_a_failed_ipopt_answer():

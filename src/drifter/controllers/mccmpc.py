@@ -58,7 +58,8 @@ fixes the model:
    reversal: hundreds of "switches" that no real valve could make and that say
    nothing about the controller. (Only ``_step`` applies it; :meth:`solve` is eq. 22-23.)
 
-If a QP fails (an exception, infeasible, an iteration limit, a non-finite answer), the
+If a QP fails (an exception, infeasible, an iteration limit, an answer that
+does not solve the problem: :class:`~drifter.controllers.qp.DenseQP`), the
 step holds the actuator (case c, ``u_c = x3``, which needs no solver), under the failure
 policy of :meth:`drifter.controllers.base.Controller.solver_failed`: counted, warned once
 per run, warm starts dropped. A step never raises for a solver failure and never returns NaN.

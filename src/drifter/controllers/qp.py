@@ -10,8 +10,11 @@ the rows of ``A`` (DAQP's layout). A missing side is ``-inf`` / ``inf``
 every step with new data; it warm-starts each solve from the previous multipliers (or
 from ones the caller shifted) and reports every way a solve can fail the same way:
 ``QPResult.ok`` false with a status, for an exception in the solver, an infeasible
-problem, an iteration limit, or a "solved" answer that is not finite. After a failure
-the warm start is dropped. What a controller then does is its failure policy
+problem, an iteration limit, or a "solved" answer that does not answer the problem: not
+finite, not of length ``n``, outside the bounds by more than :data:`FEASIBILITY_TOL`, or
+not a KKT point within :data:`STATIONARITY_TOL` (checked with the backend's multipliers
+when it gives them, else with least-squares multipliers of the active bounds). After a
+failure the warm start is dropped. What a controller then does is its failure policy
 (:meth:`drifter.controllers.base.Controller.solver_failed`).
 
 Backends are small adapters in a registry (the qpsolvers pattern): DAQP, the default,
@@ -28,7 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "FEASIBILITY_TOL",
     "INFINITY",
+    "STATIONARITY_TOL",
     "Backend",
     "DenseQP",
     "QPResult",
@@ -38,6 +43,14 @@ __all__ = [
 ]
 
 INFINITY = np.inf
+
+# A "solved" answer may miss a bound ``b`` by at most FEASIBILITY_TOL * (1 + |b|). The
+# backends meet bounds to 1e-6 or better (DAQP's primal tolerance, quadprog and proxsuite
+# tighter); 1e-5 leaves them margin and still refuses any answer a controller could not use.
+FEASIBILITY_TOL = 1e-5
+# The gradient ``H z + f`` an answer's multipliers leave unbalanced, relative to
+# 1 + max(|H z|, |f|) (infinity norms). Active-set and interior backends leave 1e-9 or less.
+STATIONARITY_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -145,8 +158,9 @@ class DenseQP:
             return self._failed(f"{self.solver} raised {type(exc).__name__}: {exc}")
         if not result.ok:
             return self._failed(result.status)
-        if result.z is None or not np.isfinite(result.z).all():
-            return self._failed(f"{self.solver} reported {result.status} with a non-finite solution")
+        wrong = _wrong_answer(result, H, f, A, lower, upper)
+        if wrong:
+            return self._failed(f"{self.solver} reported {result.status} with {wrong}")
         self.duals = result.duals if self.warm_start else None
         return result
 
@@ -161,6 +175,66 @@ class DenseQP:
     def _failed(self, status: str) -> QPResult:
         self.duals = None
         return QPResult(None, False, status)
+
+
+def _wrong_answer(result: QPResult, H: np.ndarray, f: np.ndarray, A: np.ndarray, lower: np.ndarray,
+                  upper: np.ndarray) -> str | None:
+    """What makes a "solved" answer not a solution of this problem (``None``: it is one)."""
+    n = f.shape[0]
+    z = None if result.z is None else np.asarray(result.z, dtype=float)
+    if z is None or z.shape != (n,):
+        shape = "none" if z is None else (f"length {z.size}" if z.ndim == 1 else f"shape {z.shape}")
+        return f"a wrong solution ({shape} for {n} variables)"
+    if not np.isfinite(z).all():
+        return "a non-finite solution"
+    c = np.concatenate([z, A @ z])
+    # A finite c against a missing (infinite) bound gives -inf here, never NaN.
+    to_upper, to_lower = upper - c, c - lower
+    near = FEASIBILITY_TOL * (1.0 + np.minimum(np.abs(lower), np.abs(upper)))
+    out = np.flatnonzero((to_upper < -near) | (to_lower < -near))
+    if out.size:
+        i = out[np.argmax(np.maximum(-to_upper, -to_lower)[out])]
+        return (f"a wrong solution: constraint {i} at {c[i]:.6g} lies outside its bounds "
+                f"[{lower[i]:.6g}, {upper[i]:.6g}] (tolerance {FEASIBILITY_TOL:g} relative)")
+    return _not_stationary(z, c, result.duals, H, f, A, (to_upper <= near, to_lower <= near), (lower, upper))
+
+
+def _not_stationary(z: np.ndarray, c: np.ndarray, duals: np.ndarray | None, H: np.ndarray, f: np.ndarray,
+                    A: np.ndarray, met: tuple[np.ndarray, np.ndarray],
+                    bounds: tuple[np.ndarray, np.ndarray]) -> str | None:
+    """The KKT check of a feasible ``z``: ``H z + f + [I; A]' lam = 0`` with each multiplier
+    on the side of a bound that ``z`` meets (``met``: at the upper, at the lower bound; DAQP's
+    sign, positive at the upper bound)."""
+    gradient = H @ z + f
+    scale = 1.0 + max(np.abs(gradient - f).max(initial=0.0), np.abs(f).max(initial=0.0))
+    at_upper, at_lower = met
+    if duals is None:
+        lam = _active_multipliers(gradient, A, at_upper | at_lower)
+    else:
+        lam = np.asarray(duals, dtype=float)
+        if lam.shape != c.shape:
+            return f"multipliers of shape {lam.shape} for {c.size} constraints"
+        tol = STATIONARITY_TOL * scale
+        wrong_side = ((lam > tol) & ~at_upper) | ((lam < -tol) & ~at_lower)
+        if wrong_side.any():
+            i = int(np.flatnonzero(wrong_side)[0])
+            return (f"a multiplier {lam[i]:.3g} on constraint {i}, at {c[i]:.6g}, which does not meet "
+                    f"that bound of [{bounds[0][i]:.6g}, {bounds[1][i]:.6g}]")
+    residual = np.abs(gradient + lam[: z.size] + A.T @ lam[z.size:]).max(initial=0.0)
+    if not residual <= STATIONARITY_TOL * scale:
+        return (f"not a minimum: the gradient is unbalanced by {residual:.3g} "
+                f"(tolerance {STATIONARITY_TOL:g} x {scale:.3g})")
+    return None
+
+
+def _active_multipliers(gradient: np.ndarray, A: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """Least-squares multipliers of the active constraints for a backend that gives none:
+    what balances the gradient best; an inactive constraint's multiplier is 0."""
+    lam = np.zeros(active.size)
+    if active.any():
+        rows = np.vstack([np.eye(gradient.size), A])[active]
+        lam[active] = np.linalg.lstsq(rows.T, -gradient, rcond=None)[0]
+    return lam
 
 
 def solve_qp(H: np.ndarray, f: np.ndarray, A: np.ndarray, lb: np.ndarray, ub: np.ndarray,

@@ -53,7 +53,8 @@ full-rate probe on their first full-rate command.
 
 Deviations and choices (see ``docs/rate_mpc.md``)
 -------------------------------------------------
-- A failed solve (an exception, infeasible, an iteration limit, a non-finite answer)
+- A failed solve (an exception, infeasible, an iteration limit, an answer that
+  does not solve the problem: :class:`~drifter.controllers.qp.DenseQP`)
   holds the actuator under the failure policy of
   :meth:`drifter.controllers.base.Controller.solver_failed`, and the next step starts
   from scratch (no previous prediction, no warm start): a bad answer never seeds the next.
