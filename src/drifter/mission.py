@@ -39,7 +39,11 @@ import numpy as np
 from drifter.io import read_toml
 from drifter.params import DrifterParams
 
-__all__ = ["MISSIONS", "Mission", "Segment", "load_mission", "mission_names"]
+__all__ = ["MAX_MISSION_SEGMENTS", "MISSIONS", "Mission", "Segment", "load_mission", "mission_names"]
+
+# The most segments a mission may run, over all its repeats: its schedule is a list of
+# them. 100,000 is a 10 min yoyo leg for two years; a billion repeats grew memory at 50 MB/s.
+MAX_MISSION_SEGMENTS = 100_000
 
 _SEGMENT_KEYS = ("depth", "isopycnal", "duration", "ramp", "start")
 _MISSION_KEYS = ("name", "segments", "repeat", "description", "timeout")
@@ -116,6 +120,10 @@ class Mission:
             raise ValueError(f"mission {self.name!r} has no segments")
         if isinstance(self.repeat, bool) or not isinstance(self.repeat, int) or self.repeat < 1:
             raise ValueError(f"mission {self.name!r}: 'repeat' must be an integer >= 1, got {self.repeat!r}")
+        if self.repeat * len(self.segments) > MAX_MISSION_SEGMENTS:
+            raise ValueError(f"mission {self.name!r}: 'repeat' = {self.repeat:,} of {len(self.segments)} "
+                             f"segment(s) runs more than {MAX_MISSION_SEGMENTS:,} segments "
+                             "(drifter.mission.MAX_MISSION_SEGMENTS)")
         if self.timeout is not None:
             if isinstance(self.timeout, bool) or not (isinstance(self.timeout, (int, float))
                                                       and math.isfinite(self.timeout) and self.timeout > 0):

@@ -6,6 +6,9 @@ becomes ``3``, a ``float`` option given ``2`` becomes ``2.0``) and checked; a va
 is not of that kind, or an unknown option, is a ``ValueError`` naming it and the known
 ones. :meth:`Options.to_dict` gives every effective value, so an object rebuilt from it
 behaves the same.
+
+Every sample time ``dt`` lies in ``[MIN_TIME_STEP, MAX_DT]``; :meth:`OptionSet.check_time_step`
+holds any other time step (a knot spacing) to :data:`MIN_TIME_STEP` too.
 """
 
 from __future__ import annotations
@@ -19,7 +22,17 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 
-__all__ = ["OptionSet", "Options"]
+__all__ = ["MAX_DT", "MIN_TIME_STEP", "OptionSet", "Options"]
+
+# The shortest time step [s] of anything stepped in time (a sample time, a knot spacing):
+# the work of a simulated second grows as its inverse, and 1e-9 s steps hang a run. No
+# depth loop of a drifter samples faster than 100 Hz.
+MIN_TIME_STEP = 0.01
+# The longest sample time [s]. The controllers' and estimators' models are resolved in
+# substeps of at most 0.5 s, so a step's work grows with dt; a drifter moves through its
+# whole speed range in seconds, and a loop that samples less than once a minute does not
+# control its depth.
+MAX_DT = 60.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,7 +44,11 @@ class OptionSet:
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             object.__setattr__(self, f.name, _coerce(type(self), f.name, getattr(self, f.name)))
+        self._check_shared()
         self.validate()
+
+    def _check_shared(self) -> None:
+        """Checks every option set of a kind makes before its own :meth:`validate`."""
 
     def validate(self) -> None:
         """Checks of the subclass (ranges, relations); raise ``ValueError``."""
@@ -44,6 +61,14 @@ class OptionSet:
             if not ok:
                 bound = ">= 0" if allow_zero else "> 0"
                 raise ValueError(f"option {name!r} must be finite and {bound}, got {value!r}")
+
+    def check_time_step(self, *names: str) -> None:
+        """Each option in ``names`` is a finite time step [s] of at least :data:`MIN_TIME_STEP`."""
+        for name in names:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= MIN_TIME_STEP):
+                raise ValueError(f"option {name!r} must be a finite time step of at least "
+                                 f"{MIN_TIME_STEP:g} s (drifter.options.MIN_TIME_STEP), got {value!r}")
 
     @classmethod
     def known(cls) -> list[str]:
@@ -75,9 +100,12 @@ class Options(OptionSet):
 
     dt: float = 1.0
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        self.check_positive("dt")
+    def _check_shared(self) -> None:
+        # before the subclass's validate, which may derive sizes from dt
+        self.check_time_step("dt")
+        if self.dt > MAX_DT:
+            raise ValueError(f"option 'dt' must be at most {MAX_DT:g} s (drifter.options.MAX_DT), "
+                             f"got {self.dt!r}")
 
 
 def _coerce(cls: type, name: str, value: Any) -> Any:

@@ -32,7 +32,7 @@ from drifter.sea import Sea
 from drifter.sensors import Sensors
 
 __all__ = ["MAX_SERIES_BYTES", "MAX_START_SPEED_FACTOR", "SEA_COLUMNS", "Setpoint", "ZeroOrderHold",
-           "as_setpoint", "simulate"]
+           "as_setpoint", "check_series_fits", "simulate"]
 
 Setpoint = float | Callable[[float], float] | Sequence[tuple[float, float]]
 
@@ -110,6 +110,13 @@ def _check_memory(n: int, columns: int) -> None:
         raise ValueError(f"the run has {n + 1:,} samples, whose series would take {need / 2**30:.3g} GiB "
                          f"(limit {MAX_SERIES_BYTES / 2**30:.3g} GiB, drifter.simulate.MAX_SERIES_BYTES): "
                          "split it into shorter runs or use a longer dt")
+
+
+def check_series_fits(duration: float, dt: float) -> None:
+    """Refuse, before any run, a run of ``duration`` s at ``dt`` s whose series could pass
+    :data:`MAX_SERIES_BYTES` (counted with every column a run may record)."""
+    widest = STATE_COLUMNS + INTERVAL_COLUMNS + _Sensed.columns + SEA_COLUMNS
+    _check_memory(int(round(duration / dt)), len(widest))
 
 
 class ZeroOrderHold:

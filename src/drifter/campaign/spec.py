@@ -48,8 +48,9 @@ from drifter.pilot import Pilot, make_pilot
 from drifter.plant import plant_names
 from drifter.scenario import Scenario, load_scenario
 from drifter.sensors import Sensors
+from drifter.simulate import check_series_fits
 
-__all__ = ["SCHEME", "CampaignSpec", "Run", "Settings", "spec_difference"]
+__all__ = ["MAX_RUNS", "SCHEME", "CampaignSpec", "Run", "Settings", "spec_difference"]
 
 # Version of the run_id hash and of the random draws: part of every run_id, so a change
 # of either can never pass rows of the old kind off as rows of the new.
@@ -57,6 +58,10 @@ SCHEME = 1
 SENSORS = ("default", "ideal")
 DERIVED = ("on_board", "scheme")  # what the canonical form adds to the [campaign] table
 NO_ESTIMATOR = "none"
+# The most runs a campaign may hold: each is enumerated and hashed when the campaign
+# starts (about 30 us and 300 bytes a run, so 30 s and 300 MB at this limit), and a
+# billion seeds were a MemoryError while the spec was read. Split a larger study.
+MAX_RUNS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -96,6 +101,12 @@ class Settings(Options):
         if self.window >= self.duration:
             raise ValueError(f"window ({self.window:g} s) must be shorter than duration "
                              f"({self.duration:g} s)")
+        if self.duration < self.dt:
+            raise ValueError(f"duration ({self.duration:g} s) must be at least dt ({self.dt:g} s)")
+        try:
+            check_series_fits(self.duration, self.dt)
+        except ValueError as exc:
+            raise ValueError(f"campaign.duration / campaign.dt: {exc}") from None
         _one_of("plant", self.plant, plant_names())
         _one_of("sensors", self.sensors, SENSORS)
         _one_of("estimator", self.estimator, [*estimator_names(), NO_ESTIMATOR])
@@ -187,10 +198,13 @@ class CampaignSpec:
         scenarios = _scenarios(table.get("scenarios", []))
         # Dives, scenarios or both: setpoints may be left out only when scenarios are given.
         dives = "setpoints" in table or not scenarios
+        setpoints = _setpoints(table.get("setpoints"), drifter) if dives else ()
+        seeds = _seeds(table.get("seeds", 1))
+        _check_runs(len(controllers) * (len(setpoints) + len(scenarios)), len(seeds))
         return cls(
             controllers=controllers,
-            setpoints=_setpoints(table.get("setpoints"), drifter) if dives else (),
-            seeds=_seeds(table.get("seeds", 1)),
+            setpoints=setpoints,
+            seeds=seeds,
             scenarios=scenarios,
             settings=_settings(table),
             perturb=_perturb(_table(table, "perturb")),
@@ -203,6 +217,11 @@ class CampaignSpec:
         object.__setattr__(self, "on_board_settings", settings)
         # Loaded once: a bad scenario fails here; its whole content enters its runs' ids.
         object.__setattr__(self, "_scenarios", {name: load_scenario(name) for name in self.scenarios})
+        for name, scenario in self._scenarios.items():
+            try:  # a scenario runs for its mission's time
+                check_series_fits(scenario.duration, self.settings.dt)
+            except ValueError as exc:
+                raise ValueError(f"campaign.scenarios: {name!r}: {exc}") from None
 
     def scenario(self, name: str) -> Scenario:
         """The loaded scenario ``name`` (one of :attr:`scenarios`)."""
@@ -373,10 +392,20 @@ def _scenarios(value: Any) -> tuple[str, ...]:
     return tuple(names)
 
 
+def _check_runs(cases: int, seeds: int) -> None:
+    """``cases`` (controllers x (setpoints + scenarios)) times ``seeds`` within :data:`MAX_RUNS`."""
+    if cases * seeds > MAX_RUNS:
+        raise ValueError(f"the campaign has {cases:,} cases x {seeds:,} seeds = {cases * seeds:,} runs, "
+                         f"more than {MAX_RUNS:,} (drifter.campaign.spec.MAX_RUNS): split it")
+
+
 def _seeds(value: Any) -> tuple[int, ...]:
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
             raise ValueError(f"campaign.seeds must be >= 1 (seeds 0 .. seeds - 1), got {value}")
+        if value > MAX_RUNS:  # before the range is made
+            raise ValueError(f"campaign.seeds = {value:,} is more runs than {MAX_RUNS:,} "
+                             "(drifter.campaign.spec.MAX_RUNS)")
         return tuple(range(value))
     seeds = _list(value, "seeds")
     if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):

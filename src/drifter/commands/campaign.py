@@ -57,6 +57,11 @@ def run(args: argparse.Namespace) -> int:
           f"({rate:.3g} runs/s); {summary.done_before} were already done, "
           f"{summary.done_before + summary.ran} of {summary.total} are")
     print(f"results: {args.out / 'results.parquet'}")
+    if summary.ran and summary.errors == summary.ran:
+        # nothing came of this campaign: a script must not take it for results
+        print(f"drifter campaign: every run failed ({summary.errors} of {summary.ran}): their rows hold "
+              "the error", file=sys.stderr)
+        return 1
     if summary.errors:
         print(f"drifter campaign: {summary.errors} runs failed: their rows hold the error", file=sys.stderr)
     return 0

@@ -29,10 +29,11 @@ from functools import lru_cache
 import numpy as np
 
 from drifter.controllers.base import ControllerOptions
-from drifter.controllers.qp import DenseQP, QPResult
+from drifter.controllers.qp import MAX_QP_VARIABLES, DenseQP, QPResult
 from drifter.params import DrifterParams
 
 __all__ = [
+    "MAX_HORIZON",
     "MIN_MOVE",
     "CondensedCost",
     "IncrementalMPCOptions",
@@ -47,10 +48,22 @@ __all__ = [
 ]
 
 
+# The longest prediction horizon [samples]. Its work is Np x Nc a step, and the paper's
+# drifter comes to rest from full speed in about 100 s: 2000 samples is over half an
+# hour at 1 Hz, while 1e8 (refused) asked for terabytes.
+MAX_HORIZON = 2000
+
 def check_horizons(Np: int, Nc: int, R: float) -> None:
-    """``1 <= Nc <= Np`` samples and a move weight ``R > 0``, else ``ValueError``."""
+    """``1 <= Nc <= Np <= MAX_HORIZON`` samples, ``Nc <= MAX_QP_VARIABLES`` and a move weight
+    ``R > 0``, else ``ValueError``."""
     if not 1 <= Nc <= Np:
         raise ValueError(f"horizons must satisfy 1 <= Nc <= Np, got Np={Np}, Nc={Nc}")
+    if Np > MAX_HORIZON:
+        raise ValueError(f"option 'Np' must be at most {MAX_HORIZON} samples "
+                         f"(drifter.controllers.incremental.MAX_HORIZON), got {Np}")
+    if Nc > MAX_QP_VARIABLES:
+        raise ValueError(f"option 'Nc' (the QP's variables) must be at most {MAX_QP_VARIABLES} "
+                         f"(drifter.controllers.qp.MAX_QP_VARIABLES), got {Nc}")
     if not (math.isfinite(R) and R > 0):
         raise ValueError(f"move weight R must be a positive finite number, got {R!r}")
 

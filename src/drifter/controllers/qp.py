@@ -33,6 +33,7 @@ import numpy as np
 __all__ = [
     "FEASIBILITY_TOL",
     "INFINITY",
+    "MAX_QP_VARIABLES",
     "STATIONARITY_TOL",
     "Backend",
     "DenseQP",
@@ -51,6 +52,10 @@ FEASIBILITY_TOL = 1e-5
 # The gradient ``H z + f`` an answer's multipliers leave unbalanced, relative to
 # 1 + max(|H z|, |f|) (infinity norms). Active-set and interior backends leave 1e-9 or less.
 STATIONARITY_TOL = 1e-6
+# The most variables a controller's QP may have (checked when its options are read). A
+# dense QP holds H (n x n) and rows (a few n x n) and a solve costs about n^3: at 1000
+# variables tens of MB and about a second a step, past which no loop keeps up.
+MAX_QP_VARIABLES = 1000
 
 
 @dataclass(frozen=True)

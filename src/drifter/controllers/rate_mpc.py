@@ -74,7 +74,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drifter.controllers.base import Controller, ControllerOptions, register_controller
-from drifter.controllers.qp import INFINITY, DenseQP
+from drifter.controllers.qp import INFINITY, MAX_QP_VARIABLES, DenseQP
 from drifter.controllers.rate_learning import OnlineEstimator
 from drifter.controllers.rate_model import Prediction, predict
 from drifter.physics import valve_rate
@@ -150,6 +150,10 @@ class RateMPCOptions(ControllerOptions):
             object.__setattr__(self, "horizon", max(2, int(round(25.0 / self.dt))))
         if self.horizon < 2:
             raise ValueError(f"option 'horizon' must be >= 2 samples, got {self.horizon!r}")
+        if self.horizon + self.coarse + 1 > MAX_QP_VARIABLES:  # the rates and one slack
+            raise ValueError(f"options 'horizon' + 'coarse' + 1 (the QP's variables) must be at most "
+                             f"{MAX_QP_VARIABLES} (drifter.controllers.qp.MAX_QP_VARIABLES), got "
+                             f"{self.horizon} + {self.coarse} + 1")
         if self.coarse < 0 or self.cold_iterations < 1:
             raise ValueError("options 'coarse' must be >= 0 and 'cold_iterations' >= 1, got "
                              f"{self.coarse!r}, {self.cold_iterations!r}")

@@ -197,6 +197,7 @@ class Turbulence(_Model):
     def validate(self) -> None:
         self.check_positive("std", allow_zero=True)
         self.check_positive("correlation", "step", "fade")
+        self.check_time_step("step")  # knots closer than that make a run's work unbounded
         if self.mixed_layer is not None:
             self.check_positive("mixed_layer")
         object.__setattr__(self, "_cache", {})  # the generated knots: not an option

@@ -1,0 +1,107 @@
+"""What drifter refuses when it reads an input (docs/refusals.md): at once, with the key and
+the limit named, never a traceback, a hang or a silent wrong answer."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from drifter import DrifterParams, make_controller
+from drifter.campaign.spec import MAX_RUNS, CampaignSpec
+from drifter.cli import main
+from drifter.controllers.incremental import MAX_HORIZON
+from drifter.controllers.qp import MAX_QP_VARIABLES
+from drifter.io import write_toml
+from drifter.mission import MAX_MISSION_SEGMENTS, Mission
+from drifter.options import MAX_DT, MIN_TIME_STEP
+from drifter.sea import Turbulence
+from drifter.simulate import MAX_SERIES_BYTES
+
+
+def _campaign(**table):
+    return CampaignSpec.from_mapping({"campaign": {"controllers": ["pid"], "setpoints": [3.0],
+                                                   "estimator": "none", **table}})
+
+
+def _refused_fast(build, *words):
+    start = time.perf_counter()
+    with pytest.raises(ValueError) as error:
+        build()
+    assert time.perf_counter() - start < 5.0, "refused only after the work was tried"
+    for word in words:
+        assert word in str(error.value), str(error.value)
+    return str(error.value)
+
+
+# -- 12: sizes -----------------------------------------------------------------------------
+
+
+def test_a_billion_seeds_are_refused_when_the_spec_is_read():
+    _refused_fast(lambda: _campaign(seeds=1_000_000_000), "campaign.seeds", "MAX_RUNS", f"{MAX_RUNS:,}")
+
+
+def test_a_campaign_of_more_runs_than_the_limit_is_refused():
+    setpoints = [float(r) for r in range(1, 11)]
+    _refused_fast(lambda: _campaign(setpoints=setpoints, seeds=MAX_RUNS // 10 + 1), "runs", "MAX_RUNS")
+
+
+def test_a_billion_repeats_of_a_mission_are_refused_at_once():
+    _refused_fast(lambda: Mission.from_mapping({"segments": [{"depth": 5.0, "duration": 60.0}],
+                                                "repeat": 1_000_000_000}),
+                  "'repeat'", "MAX_MISSION_SEGMENTS", f"{MAX_MISSION_SEGMENTS:,}")
+
+
+@pytest.mark.parametrize("name, options, key, limit", [
+    ("mpc", {"Np": 100_000_000}, "Np", "MAX_HORIZON"),
+    ("mccmpc", {"Np": MAX_HORIZON + 1, "Nc": 10}, "Np", "MAX_HORIZON"),
+    ("mpc", {"Np": MAX_HORIZON, "Nc": MAX_QP_VARIABLES + 1}, "Nc", "MAX_QP_VARIABLES"),
+    ("rate-mpc", {"horizon": 100_000_000}, "horizon", "MAX_QP_VARIABLES"),
+    ("rate-nlp", {"horizon": MAX_QP_VARIABLES, "coarse": 15}, "horizon", "MAX_QP_VARIABLES"),
+])
+def test_a_horizon_past_the_limit_is_refused_when_the_controller_is_made(name, options, key, limit):
+    _refused_fast(lambda: make_controller(name, DrifterParams(), **options), key, limit)
+
+
+def test_the_largest_horizons_allowed_still_build():
+    make_controller("mpc", DrifterParams(), Np=MAX_HORIZON, Nc=10)
+    make_controller("rate-mpc", DrifterParams(), horizon=MAX_QP_VARIABLES - 16, coarse=15)
+
+
+@pytest.mark.parametrize("dt", [MAX_DT * 1.01, 1e6, MIN_TIME_STEP / 2, 1e-9])
+def test_a_sample_time_out_of_range_is_refused_by_every_option_set(dt):
+    for build in (lambda: make_controller("pid", DrifterParams(), dt=dt),
+                  lambda: _campaign(dt=dt, duration=max(800.0, 4 * dt), window=max(200.0, dt))):
+        _refused_fast(build, "'dt'", "MAX_DT" if dt > 1 else "MIN_TIME_STEP")
+
+
+def test_a_turbulence_knot_step_below_the_shortest_time_step_is_refused():
+    _refused_fast(lambda: Turbulence(step=1e-9), "'step'", "MIN_TIME_STEP")
+
+
+def test_a_campaign_run_longer_than_the_series_limit_is_refused_when_read():
+    _refused_fast(lambda: _campaign(duration=1e12), "campaign", "MAX_SERIES_BYTES")
+    n = MAX_SERIES_BYTES // (8 * 30)  # fits: under the limit by the widest run's columns
+    _campaign(duration=float(n // 2))
+
+
+def test_a_campaign_whose_every_run_failed_exits_1(tmp_path, capsys):
+    # end stops drawn below the neutral offset: no such drifter can be built (each run raises)
+    table = {"controllers": ["pid"], "setpoints": [3.0], "duration": 60.0, "window": 20.0,
+             "estimator": "none", "drifter": {"neutral_offset": 300.0}, "perturb": {"u_max": 0.5}}
+    spec = CampaignSpec.from_mapping({"campaign": {**table, "seeds": 40}})
+    doomed = [s for s in spec.seeds if spec.draws(s)["u_max"] <= 300.0][:3]
+    write_toml(tmp_path / "spec.toml", {"campaign": {**table, "seeds": doomed}})
+    argv = ["campaign", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "c"), "--workers", "1",
+            "--quiet"]
+    assert len(doomed) == 3 and main(argv) == 1
+    err = capsys.readouterr().err
+    assert "every run failed" in err and "3" in err
+
+
+def test_simulate_refuses_a_dt_past_the_limit_on_the_command_line(tmp_path, capsys):
+    assert main(["simulate", "--setpoint", "3", "--dt", "1e6", "--duration", "2e6",
+                 "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "MAX_DT" in err
+
