@@ -105,3 +105,48 @@ def test_simulate_refuses_a_dt_past_the_limit_on_the_command_line(tmp_path, caps
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "MAX_DT" in err
 
+
+
+# -- 13: names that become file names ------------------------------------------------------
+
+
+def _scenario_file(folder, name):
+    path = folder / "mine.toml"
+    write_toml(path, {"scenario": {"name": name, "settle": 0.0,
+                                   "mission": {"segments": [{"depth": 2.0, "duration": 30.0}]}}})
+    return path
+
+
+@pytest.mark.parametrize("name", ["../../escaped/pwn", "/tmp/drifter-escaped-pwn", "a/b", "..", ".hidden",
+                                  "x" * 65, "tab\there", ""])
+def test_a_scenario_name_that_is_no_file_name_is_refused(tmp_path, capsys, name):
+    path = _scenario_file(tmp_path, name)
+    out = tmp_path / "deep" / "out"
+    assert main(["scenario", str(path), "--controller", "pid", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'name'" in err
+    written = [p for p in tmp_path.rglob("*") if p.is_file() and p != path]
+    assert written == [] and not (tmp_path / "escaped").exists()
+
+
+@pytest.mark.parametrize("name", ["my-sea", "Sea_2.v1", "coastal sea"])
+def test_a_plain_scenario_name_writes_under_out(tmp_path, name):
+    out = tmp_path / "out"
+    path = _scenario_file(tmp_path, name)
+    assert main(["scenario", str(path), "--controller", "pid", "--out", str(out)]) == 0
+    files = sorted(p for p in tmp_path.rglob("*") if p.is_file() and p.name != "mine.toml")
+    assert files and all(out in p.parents for p in files)
+    assert any(p.name.startswith(f"{name}_pid_") for p in files)
+
+
+def test_a_campaign_refuses_a_scenario_whose_name_is_a_path(tmp_path):
+    path = _scenario_file(tmp_path, "../x")
+    _refused_fast(lambda: _campaign(scenarios=[str(path)], estimator="ekf"), "campaign.scenarios", "'name'")
+
+
+@pytest.mark.parametrize("name", ["../up", "/abs", "a/b", "..", ""])
+def test_an_output_name_from_an_input_stays_in_its_folder(tmp_path, name):
+    from drifter.commands.common import output_in
+
+    _refused_fast(lambda: output_in(tmp_path, name), "not a plain file name")
+    assert output_in(tmp_path, "pid_r3") == tmp_path / "pid_r3"

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,11 +42,15 @@ from drifter.params import DrifterParams
 from drifter.sea import Sea
 from drifter.sensors import Sensors
 
-__all__ = ["SCENARIO_DIR", "Scenario", "load_scenario", "scenario_names", "scenario_paths"]
+__all__ = ["NAME_PATTERN", "SCENARIO_DIR", "Scenario", "load_scenario", "scenario_names", "scenario_paths"]
 
 SCENARIO_DIR = Path(__file__).parent / "data" / "scenarios"
 _KEYS = ("name", "description", "mission", "settle", "goal", "drifter", "sensors", "sea")
 _GOALS = ("p95_m", "rmse_m", "starts_per_h")
+# A scenario's name becomes part of file names (drifter scenario's outputs): letters,
+# digits, spaces and ``._+-``, at most 64, starting with a letter or digit. No separator,
+# no ``..``, no absolute path, so every output stays in the folder it is written to.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9 ._+-]{0,63}")
 
 
 @dataclass(frozen=True)
@@ -76,6 +81,10 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
+            raise ValueError(f"scenario 'name' {self.name!r} is not a plain name: letters, digits, spaces "
+                             "and ._+- only, at most 64, the first a letter or digit "
+                             "(drifter.scenario.NAME_PATTERN; it becomes a file name)")
         if not (math.isfinite(self.settle) and self.settle >= 0):
             raise ValueError(f"scenario {self.name!r}: 'settle' must be >= 0 s, got {self.settle!r}")
         bad = sorted(set(self.goal) - set(_GOALS))

@@ -10,7 +10,8 @@ from typing import Any
 
 from drifter.params import DrifterParams
 
-__all__ = ["HelpFormatter", "add_command", "load_params", "needs_extra", "options_file", "parse_options"]
+__all__ = ["HelpFormatter", "add_command", "load_params", "needs_extra", "options_file", "output_in",
+           "parse_options"]
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -36,6 +37,14 @@ def add_command(subparsers: argparse._SubParsersAction, name: str, help: str,
         parser.add_argument("--params", type=Path, default=None,
                             help="drifter TOML with a [drifter] table (default: the paper's drifter)")
     return parser
+
+
+def output_in(out: Path, name: str) -> Path:
+    """``out / name`` for an output whose ``name`` comes from an input (a scenario's name, a
+    controller's): refused unless it is one plain file name, so the output stays in ``out``."""
+    if Path(name).name != name or name in ("", ".", ".."):
+        raise ValueError(f"output name {name!r} is not a plain file name: it would be written outside {out}")
+    return out / name
 
 
 def load_params(args: argparse.Namespace) -> DrifterParams:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, parse_options
+from drifter.commands.common import add_command, load_params, output_in, parse_options
 from drifter.commands.reporter import BarReporter
 
 
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         bars.close()
     mask = hold_mask(result, scenario)
     metrics = hold_metrics(result, mask, scenario.truth(run.params))
-    stem = args.out / f"{scenario.name}_{args.controller}_{args.pilot}"
+    stem = output_in(args.out, f"{scenario.name}_{args.controller}_{args.pilot}")
     files = result.save(stem)
     files.append(write_json(stem.with_name(stem.name + "_metrics.json"),
                             {"scenario": scenario.to_dict(), "controller": args.controller, **metrics}))

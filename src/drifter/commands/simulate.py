@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, options_file, parse_options
+from drifter.commands.common import add_command, load_params, options_file, output_in, parse_options
 from drifter.commands.reporter import BarReporter
 
 
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
                                      options=options, progress=reporter)
     finally:
         reporter.close()
-    files = write_single_run(result, metrics, args.out / f"{args.controller}_r{args.setpoint:g}")
+    files = write_single_run(result, metrics, output_in(args.out, f"{args.controller}_r{args.setpoint:g}"))
     for name, value in metrics.items():
         print(f"{name:18s} {format_value(value)}")
     for key in ("settling_time", "overshoot", "steady_rmse"):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, needs_extra
+from drifter.commands.common import add_command, load_params, needs_extra, output_in
 from drifter.commands.reporter import BarReporter
 
 CHOICES = ("mccmpc", "mpc", "mpc-conservative", "dobc")
@@ -96,6 +96,9 @@ def run_optuna(args: argparse.Namespace) -> int:
         table = {**DEFAULT_TUNING, "controllers": [controller], "drifter": load_params(args).to_dict()}
         spec = CampaignSpec.from_mapping({"campaign": table})
     space = dict(parse_range(item) for item in args.param) or None
+    # checked before the trials run: the name comes from the command line
+    best = output_in(args.out, f"{controller}.toml")
+    trials_path = output_in(args.out, f"{controller}_trials.csv")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     reporter = BarReporter()
     try:
@@ -104,9 +107,8 @@ def run_optuna(args: argparse.Namespace) -> int:
                        seed=args.seed, progress=reporter)
     finally:
         reporter.close()
-    best = args.out / f"{controller}.toml"
     write_toml(best, {controller: outcome.best_options})
-    trials = write_rows_csv(args.out / f"{controller}_trials.csv", outcome.trials)
+    trials = write_rows_csv(trials_path, outcome.trials)
     sets = " ".join(f"--set {k}={v}" for k, v in outcome.best_options.items())
     print(f"study {outcome.study}: {len(outcome.trials)} trials, best objective {outcome.best_value:.6g}")
     print(f"best options: {outcome.best_options}")
