@@ -3,6 +3,8 @@ the limit named, never a traceback, a hang or a silent wrong answer."""
 
 from __future__ import annotations
 
+import os
+import stat
 import time
 
 import pytest
@@ -150,3 +152,33 @@ def test_an_output_name_from_an_input_stays_in_its_folder(tmp_path, name):
 
     _refused_fast(lambda: output_in(tmp_path, name), "not a plain file name")
     assert output_in(tmp_path, "pid_r3") == tmp_path / "pid_r3"
+
+
+# -- 14: outputs follow the umask -----------------------------------------------------------
+
+
+@pytest.fixture(params=[0o022, 0o027, 0o077])
+def umask(request):
+    previous = os.umask(request.param)
+    yield request.param
+    os.umask(previous)
+
+
+def test_written_files_and_report_folders_follow_the_umask(tmp_path, umask):
+    from drifter.experiments.reproduce.folder import staged_folder
+    from drifter.io import atomic_path, write_json
+
+    assert stat.S_IMODE(write_json(tmp_path / "a.json", {"x": 1}).stat().st_mode) == 0o666 & ~umask
+    with atomic_path(tmp_path / "b.png") as tmp:
+        tmp.write_bytes(b"png")
+    assert stat.S_IMODE((tmp_path / "b.png").stat().st_mode) == 0o666 & ~umask
+    with staged_folder(tmp_path / "report") as folder:
+        write_json(folder / "report.md", "done")
+    assert stat.S_IMODE((tmp_path / "report").stat().st_mode) == 0o777 & ~umask
+    assert stat.S_IMODE((tmp_path / "report" / "report.md").stat().st_mode) == 0o666 & ~umask
+
+
+def test_a_simulate_output_can_be_shared(tmp_path, umask):
+    assert main(["simulate", "--setpoint", "3", "--duration", "20", "--out", str(tmp_path / "out")]) == 0
+    for path in (tmp_path / "out").iterdir():
+        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, path

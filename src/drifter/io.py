@@ -4,7 +4,9 @@ Every writer in drifter goes through :func:`atomic_write` or :func:`atomic_path`
 data go to a uniquely named temporary file in the target's folder, are flushed and
 fsynced, and the file is renamed over the target. An interrupted run leaves the old
 file or the new one, never a truncated one, and two processes writing the same file
-never collide on a temporary name.
+never collide on a temporary name. The temporary file is private while written (``mkstemp``
+makes it 0600); before the rename it takes the mode an ordinary ``open`` would have given
+(:func:`follow_umask`), so a report can be shared as the user's umask says.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import tomli_w
 __all__ = [
     "atomic_path",
     "atomic_write",
+    "follow_umask",
     "jsonable",
     "read_toml",
     "tomlable",
@@ -34,6 +37,24 @@ __all__ = [
     "write_rows_csv",
     "write_toml",
 ]
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where the system tells it."""
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0o022)  # elsewhere: the only way to read it is to set it (and set it back)
+    os.umask(mask)
+    return mask
+
+
+def follow_umask(path: str | Path) -> None:
+    """Give ``path`` the mode a plain ``open`` or ``mkdir`` would have: 0666 for a file and
+    0777 for a folder, less the umask (temporary files and folders are made private)."""
+    path = Path(path)
+    os.chmod(path, (0o777 if path.is_dir() else 0o666) & ~_umask())
 
 
 @contextlib.contextmanager
@@ -53,6 +74,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         yield tmp
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
+        follow_umask(tmp)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

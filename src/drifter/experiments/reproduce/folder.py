@@ -15,6 +15,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from drifter.io import follow_umask
+
 __all__ = ["check_target", "staged_folder"]
 
 # A folder holding one of these (or nothing) is a report folder ``reproduce`` may replace.
@@ -44,6 +46,7 @@ def staged_folder(out: str | Path) -> Iterator[Path]:
     try:
         yield staging
         check_target(out)
+        follow_umask(staging)  # mkdtemp made it private
         _replace(staging, out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
