@@ -83,3 +83,52 @@ def test_top_level_help_lists_every_command(argv, capsys):
     assert "usage: drifter" in text and "95 % intervals" in text and "%%" not in text
     for module in __import__("drifter.commands", fromlist=["COMMANDS"]).COMMANDS:
         assert module.replace("_", "-") in text
+
+
+@pytest.mark.parametrize("module", ["sensing", "scenarios", "fault_table"])
+def test_a_study_introduction_prints_as_whole_plain_sentences(module):
+    # what drifter sensing-study, scenarios and fault-table print first: no Sphinx markup,
+    # and a paragraph that announces a list ends with the list, not with its colon
+    from drifter.report import introduction
+
+    doc = __import__(f"drifter.experiments.{module}", fromlist=["__doc__"]).__doc__
+    text = introduction(doc)
+    for markup in (":func:", ":meth:", ":mod:", ":class:", ":data:", "``", "**", "`"):
+        assert markup not in text, (markup, text)
+    assert text.rstrip().endswith((".", ")")), text[-80:]
+
+
+@pytest.mark.parametrize("rst, plain", [
+    (":func:`drifter.make_pilot`", "drifter.make_pilot"),
+    (":class:`~drifter.estimators.ekf.EKFOptions` ``water = \"ou\"``", 'EKFOptions water = "ou"'),
+    (":mod:`the sea <drifter.sea>`", "the sea"),
+    ("the **detection** and ``x0 = [0, 0, 1]``", "the detection and x0 = [0, 0, 1]"),
+    ("2 * 3 and *not* markup", "2 * 3 and not markup"),
+])
+def test_plain_text_strips_sphinx_markup(rst, plain):
+    from drifter.report import plain_text
+
+    assert plain_text(rst) == plain
+
+
+def test_a_progress_bar_without_a_count_shows_its_time_and_an_empty_task_none(capsys):
+    from drifter.commands.reporter import BarReporter
+
+    bars = BarReporter()
+    bars("figures", 0, None)
+    bars.close()
+    bars("nothing to do", 0, 0)
+    bars.close()
+    err = capsys.readouterr().err
+    assert "figures" in err and "0it" not in err and "nothing to do" not in err
+
+
+def test_the_campaign_summary_line_is_a_whole_sentence(tmp_path, capsys):
+    from drifter.io import write_toml
+
+    spec = tmp_path / "spec.toml"
+    write_toml(spec, {"campaign": {"controllers": ["pid"], "setpoints": [3.0], "duration": 60.0,
+                                   "window": 20.0, "estimator": "none"}})
+    assert main(["campaign", str(spec), "--out", str(tmp_path / "c"), "--workers", "1", "--quiet"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.endswith("1 of 1 runs of the campaign done"), first

@@ -1,15 +1,50 @@
-"""Tables and figures from results: Markdown tables, figure files, the standard result plot."""
+"""Tables and figures from results: Markdown tables, figure files, the standard result plot;
+docstring text made fit for a terminal."""
 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from drifter.io import atomic_path
 
-__all__ = ["format_value", "markdown_table", "save_figure", "save_result_plot"]
+__all__ = ["format_value", "introduction", "markdown_table", "plain_text", "save_figure", "save_result_plot"]
+
+# :role:`target`, :role:`title <target>`, :role:`~a.b.name`; ``literal``; **strong**; *emphasis*
+# (a lone * between spaces, as in 2 * 3, is no markup).
+_ROLE = re.compile(r":[a-z:]+:`([^`<]*?)\s*(?:<[^`>]*>)?`")
+_LITERAL = re.compile(r"``(.+?)``", re.S)
+_STRONG = re.compile(r"\*\*(\S(?:.*?\S)?)\*\*", re.S)
+_EMPHASIS = re.compile(r"(?<![\w*])\*(\S(?:[^*]*?\S)?)\*(?![\w*])")
+
+
+def plain_text(rst: str) -> str:
+    """reStructuredText markup as a terminal shows it: roles by their text (``~a.b.c`` as
+    ``c``), literals, strong and emphasis without their marks."""
+
+    def role(match: re.Match[str]) -> str:
+        text = match.group(1)
+        return text.rsplit(".", 1)[-1] if text.startswith("~") else text
+
+    text = _ROLE.sub(role, rst)
+    text = _LITERAL.sub(r"\1", text)
+    text = _STRONG.sub(r"\1", text)
+    return _EMPHASIS.sub(r"\1", text)
+
+
+def introduction(doc: str) -> str:
+    """The paragraph after a module docstring's title, as plain text; a paragraph that ends
+    with a colon brings the list it announces along (so no sentence is cut)."""
+    paragraphs = doc.strip().split("\n\n")
+    taken = paragraphs[1:2]
+    for paragraph in paragraphs[2:]:
+        if not taken[-1].rstrip().endswith(":"):
+            break
+        taken.append(paragraph)
+    return plain_text("\n\n".join(taken))
 
 
 def format_value(value: Any, digits: int = 4) -> str:

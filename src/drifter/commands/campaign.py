@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     rate = summary.ran / summary.elapsed_s if summary.elapsed_s > 0 else float("nan")
     print(f"{summary.ran} runs ({summary.errors} failed) in {summary.elapsed_s:.1f} s on {summary.where} "
           f"({rate:.3g} runs/s); {summary.done_before} were already done, "
-          f"{summary.done_before + summary.ran} of {summary.total} are")
+          f"{summary.done_before + summary.ran} of {summary.total} runs of the campaign done")
     print(f"results: {args.out / 'results.parquet'}")
     if summary.ran and summary.errors == summary.ran:
         # nothing came of this campaign: a script must not take it for results

@@ -34,7 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from drifter.experiments import fault_table as ft
     from drifter.io import write_json, write_rows_csv
-    from drifter.report import markdown_table
+    from drifter.report import introduction, markdown_table
 
     base = ft.Scenario("pid", None)
     if args.params is not None:
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         rows = ft.fault_table(args.controllers, [None, *args.faults], base, args.workers, bars)
     finally:
         bars.close()
-    print(ft.__doc__.split("\n\n")[1] + "\n")
+    print(introduction(ft.__doc__) + "\n")
     print(markdown_table(ft.matrix(rows)) + "\n")
     print(markdown_table(rows, COLUMNS) + "\n")
     unsafe = [r for r in rows if r["outcome"] != "surfaced"]

@@ -9,11 +9,16 @@ from tqdm import tqdm
 
 __all__ = ["BarReporter"]
 
+# A task without a total: its name and time, and the count once something is done.
+_UNSIZED = "{desc}: {elapsed}{postfix}"
+
 
 class BarReporter:
     """One tqdm bar per task on stderr; a new task closes the bar of the previous one.
 
-    ``enabled=False`` reports nothing (``--quiet``).
+    A task of unknown size shows its name, the count done (once there is one) and the time
+    it has taken, not an empty bar; a task of nothing to do shows nothing. ``enabled=False``
+    reports nothing (``--quiet``).
     """
 
     def __init__(self, enabled: bool = True) -> None:
@@ -27,13 +32,18 @@ class BarReporter:
             return
         if task != self._task:
             self.close()
+            if total == 0:
+                return
             self._task = task
             self._bar = tqdm(total=total, desc=task, file=sys.stderr, leave=True,
-                             dynamic_ncols=True, mininterval=0.5)
+                             dynamic_ncols=True, mininterval=0.5,
+                             bar_format=_UNSIZED if total is None else None)
         bar = self._bar
         if total is not None and bar.total != total:
             bar.total = total
         bar.update(done - bar.n)
+        if total is None and done:
+            bar.set_postfix_str(f"{done} done", refresh=False)
         if total is not None and done >= total:
             self.close()
 

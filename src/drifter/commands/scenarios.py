@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from drifter.controllers import controller_names
     from drifter.experiments import scenarios as study
-    from drifter.report import markdown_table
+    from drifter.report import introduction, markdown_table
     from drifter.scenario import scenario_names
 
     names = args.scenarios or scenario_names()
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
             tables["tradeoff"] = study.tradeoff(progress=bars)
     finally:
         bars.close()
-    print(study.__doc__.split("\n\n")[1] + "\n")
+    print(introduction(study.__doc__) + "\n")
     print("## every controller in every scenario\n\n" + markdown_table(tables["scenarios"], COLUMNS) + "\n")
     best = study.best_per_scenario(tables["scenarios"])
     print("best (smallest p95, not surfacing): " + ", ".join(f"{s}: {c}" for s, c in best.items()))

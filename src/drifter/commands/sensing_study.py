@@ -27,7 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from drifter.experiments import sensing
-    from drifter.report import markdown_table
+    from drifter.report import introduction, markdown_table
 
     t0 = time.perf_counter()
     bars = BarReporter()
@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
             tables["timing"] = sensing.timing()
     finally:
         bars.close()
-    print(sensing.__doc__.split("\n\n")[1] + "\n")
+    print(introduction(sensing.__doc__) + "\n")
     print("## goals\n\n" + markdown_table(sensing.summary(tables["goals"])) + "\n")
     print("## goal runs\n\n" + markdown_table(tables["goals"], GOAL_COLUMNS) + "\n")
     for name, rows in tables.items():
