@@ -1,5 +1,6 @@
 import argparse
 import json
+import re
 
 import numpy as np
 import pytest
@@ -132,3 +133,45 @@ def test_the_campaign_summary_line_is_a_whole_sentence(tmp_path, capsys):
     assert main(["campaign", str(spec), "--out", str(tmp_path / "c"), "--workers", "1", "--quiet"]) == 0
     first = capsys.readouterr().out.splitlines()[0]
     assert first.endswith("1 of 1 runs of the campaign done"), first
+
+
+def _commands_without_params():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return sorted(name for name, p in sub.choices.items()
+                  if not any("--params" in a.option_strings for a in p._actions))
+
+
+def test_the_readme_names_every_command_that_takes_no_params():
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    sentence = next(p for p in readme.split("\n\n") if "--params my.toml" in p and "`--help`" in p)
+    named = sorted(set(re.findall(r"`(?:drifter )?([a-z-]+)` takes? no `--params`", sentence)))
+    assert named == _commands_without_params() == ["campaign-report", "sensing-study"], sentence
+
+
+def test_campaign_params_is_the_drifter_of_a_spec_without_one(tmp_path, capsys):
+    from drifter.io import read_toml, write_toml
+
+    mine = tmp_path / "mine.toml"
+    write_toml(mine, {"drifter": {"k": 20.0}})
+    table = {"controllers": ["pid"], "setpoints": [3.0], "duration": 60.0, "window": 20.0,
+             "estimator": "none"}
+    write_toml(tmp_path / "spec.toml", {"campaign": table})
+    argv = ["campaign", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "c"), "--workers", "1",
+            "--quiet", "--params", str(mine)]
+    assert main(argv) == 0
+    assert read_toml(tmp_path / "c" / "spec.toml")["campaign"]["drifter"]["k"] == 20.0
+    write_toml(tmp_path / "spec.toml", {"campaign": {**table, "drifter": {"k": 30.0}}})
+    assert main([*argv, "--new"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "[campaign.drifter]" in err and "--params" in err
+
+
+def test_the_readme_first_command_output_is_ignored_by_git():
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    ignored = (root / ".gitignore").read_text().split()
+    assert "report/" in ignored and "drifter reproduce" in (root / "README.md").read_text()

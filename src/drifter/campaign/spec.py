@@ -170,9 +170,20 @@ class CampaignSpec:
     # -- parsing -----------------------------------------------------------------------
 
     @classmethod
-    def load(cls, path: str | Path) -> CampaignSpec:
-        """Read a spec file; any problem is a ``ValueError`` naming the file and the key."""
+    def load(cls, path: str | Path, drifter: DrifterParams | None = None) -> CampaignSpec:
+        """Read a spec file; any problem is a ``ValueError`` naming the file and the key.
+
+        ``drifter``: the drifter of a spec that has no ``[campaign.drifter]`` table (one
+        with such a table is refused: the drifter would be given twice).
+        """
         data = read_toml(path)
+        if drifter is not None:
+            table = data.get("campaign")
+            if isinstance(table, dict) and "drifter" in table:
+                raise ValueError(f"{path} has a [campaign.drifter] table: give the drifter there or "
+                                 "by --params, not both")
+            if isinstance(table, dict):
+                data["campaign"] = {**table, "drifter": drifter.to_dict()}
         try:
             return cls.from_mapping(data)
         except ValueError as exc:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from drifter.commands.common import add_command, needs_extra
+from drifter.commands.common import add_command, load_params, needs_extra
 from drifter.commands.reporter import BarReporter
 
 DESCRIPTION = """\
@@ -20,6 +20,9 @@ The spec format, the columns and running on a cluster: docs/campaigns.md."""
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(subparsers, "campaign", "Monte Carlo campaign of a spec: resumable, local or on Dask",
                     DESCRIPTION, params=False)
+    p.add_argument("--params", type=Path, default=None,
+                   help="drifter TOML with a [drifter] table: the drifter of a spec without a "
+                        "[campaign.drifter] table (none given: the spec's, or the paper's)")
     p.add_argument("spec", type=Path, metavar="SPEC.toml", help="the campaign spec")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="the campaign folder")
     where = p.add_mutually_exclusive_group()
@@ -44,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     for name in ("batch", "workers"):
         if getattr(args, name) is not None and getattr(args, name) < 1:
             raise ValueError(f"--{name} must be >= 1, got {getattr(args, name)}")
-    spec = CampaignSpec.load(args.spec)
+    spec = CampaignSpec.load(args.spec, load_params(args) if args.params else None)
     reporter = BarReporter(enabled=not args.quiet)
     try:
         summary = run_campaign(spec, args.out, workers=args.workers, dask=args.dask,
