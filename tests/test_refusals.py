@@ -182,3 +182,81 @@ def test_a_simulate_output_can_be_shared(tmp_path, umask):
     assert main(["simulate", "--setpoint", "3", "--duration", "20", "--out", str(tmp_path / "out")]) == 0
     for path in (tmp_path / "out").iterdir():
         assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, path
+
+
+# -- 17: messages that name what was wrong ----------------------------------------------------
+
+
+def _one_line_error(capsys, argv, *words, code=1):
+    assert main(argv) == code
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    for word in words:
+        assert word in err, err
+    return err
+
+
+def test_table_refuses_a_setpoint_that_is_no_dive_before_running(capsys):
+    err = _one_line_error(capsys, ["table", "--controllers", "pid", "--setpoints", "0"], "--setpoints",
+                          "max_depth")
+    assert "np.float64" not in err
+
+
+@pytest.mark.parametrize("command", [["scenario", "still"], ["scenarios"], ["experiment", "--out", "x"]])
+def test_a_negative_seed_names_the_option(capsys, command):
+    with pytest.raises(SystemExit) as exit_info:
+        main([*command, "--seed", "-1"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "--seed" in err and ">= 0" in err
+
+
+def _log(path, t, depth, actuator):
+    path.write_text("t,depth,actuator\n" + "".join(f"{a!r},{d!r},{u!r}\n" for a, d, u in
+                                                    zip(t, depth, actuator, strict=True)))
+    return path
+
+
+def test_identify_refuses_a_log_that_never_moves_in_words(tmp_path, capsys):
+    t = [float(k) for k in range(300)]
+    log = _log(tmp_path / "still.csv", t, [5.0] * 300, [10.0] * 300)
+    _one_line_error(capsys, ["identify", str(log), "-o", str(tmp_path / "p.toml"), "--no-plot"],
+                    "depth is the same at every sample", "never moves")
+
+
+def test_identify_refuses_a_log_whose_samples_are_closer_than_the_limit(tmp_path, capsys):
+    from drifter.logs import MIN_SPACING
+
+    t = [k * 1e-300 for k in range(300)]
+    log = _log(tmp_path / "tiny.csv", t, [5.0 + 0.01 * k for k in range(300)],
+               [10.0 + k for k in range(300)])
+    _one_line_error(capsys, ["identify", str(log), "-o", str(tmp_path / "p.toml"), "--no-plot"],
+                    "'t'", "MIN_SPACING", f"{MIN_SPACING:g}")
+
+
+def test_a_scenario_goal_that_is_no_number_names_the_key(tmp_path):
+    from drifter.scenario import load_scenario
+
+    path = tmp_path / "goal.toml"
+    write_toml(path, {"scenario": {"mission": "hold-10m-1h", "goal": {"p95_m": "x"}}})
+    _refused_fast(lambda: load_scenario(path), "goal", "p95_m", "'x'")
+
+
+def test_a_toml_nested_past_the_limit_is_a_clear_error(tmp_path, capsys):
+    from drifter.io import MAX_TOML_DEPTH
+
+    deep = tmp_path / "deep.toml"
+    deep.write_text("[drifter]\nk = " + "[" * 500 + "]" * 500 + "\n")
+    _one_line_error(capsys, ["simulate", "--setpoint", "3", "--params", str(deep), "--out", str(tmp_path)],
+                    str(deep), "MAX_TOML_DEPTH")
+    nested = tmp_path / "nested.toml"
+    nested.write_text("[drifter]\nk = " + "[" * (MAX_TOML_DEPTH + 1) + "]" * (MAX_TOML_DEPTH + 1) + "\n")
+    _one_line_error(capsys, ["simulate", "--setpoint", "3", "--params", str(nested), "--out",
+                             str(tmp_path)], "MAX_TOML_DEPTH")
+
+
+def test_simulate_says_not_settled_in_words_as_table_does(tmp_path, capsys):
+    assert main(["simulate", "--setpoint", "30", "--duration", "20", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "not settled within 20 s" in out
+    assert not any(line.split()[-1] == "inf" for line in out.splitlines() if line.strip())

@@ -27,6 +27,7 @@ import numpy as np
 import tomli_w
 
 __all__ = [
+    "MAX_TOML_DEPTH",
     "atomic_path",
     "atomic_write",
     "follow_umask",
@@ -55,6 +56,12 @@ def follow_umask(path: str | Path) -> None:
     0777 for a folder, less the umask (temporary files and folders are made private)."""
     path = Path(path)
     os.chmod(path, (0o777 if path.is_dir() else 0o666) & ~_umask())
+
+
+# The deepest nesting of tables and arrays a TOML input may have. drifter's deepest file
+# (a campaign spec's [campaign.options.NAME] or a scenario's sea) nests 4; Python's
+# parser overflows its stack a few hundred deep, and every reader here recurses.
+MAX_TOML_DEPTH = 32
 
 
 @contextlib.contextmanager
@@ -109,12 +116,32 @@ def write_toml(path: str | Path, data: Mapping[str, Any]) -> Path:
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file; a syntax error is a ``ValueError`` naming the file."""
+    """Read a TOML file; a syntax error or a nesting deeper than :data:`MAX_TOML_DEPTH` is a
+    ``ValueError`` naming the file."""
+    too_deep = (f"{path}: tables and arrays nested deeper than {MAX_TOML_DEPTH} "
+                "(drifter.io.MAX_TOML_DEPTH)")
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ValueError(too_deep) from None
+    if _depth(data) > MAX_TOML_DEPTH:
+        raise ValueError(too_deep)
+    return data
+
+
+def _depth(value: Any) -> int:
+    """How deep tables and arrays nest in ``value`` (a scalar: 0), without recursion."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        item, level = stack.pop()
+        children = item.values() if isinstance(item, dict) else item if isinstance(item, list) else None
+        if children is not None:
+            deepest = max(deepest, level + 1)
+            stack.extend((child, level + 1) for child in children)
+    return deepest
 
 
 def jsonable(value: Any) -> Any:

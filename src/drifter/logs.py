@@ -61,7 +61,7 @@ import numpy as np
 
 from drifter.io import atomic_write
 
-__all__ = ["FLIP_DEPTH", "OPTIONAL", "REQUIRED", "DrifterLog", "LogError", "LogWarning",
+__all__ = ["FLIP_DEPTH", "MIN_SPACING", "OPTIONAL", "REQUIRED", "DrifterLog", "LogError", "LogWarning",
            "read_log", "write_log"]
 
 REQUIRED = ("t", "depth", "actuator")
@@ -71,6 +71,9 @@ OPTIONAL = ("pump", "valve", "velocity")
 FLIP_DEPTH = 0.5
 # Fewest samples a log must keep to be of any use to a fit.
 _MIN_ROWS = 5
+# The closest two samples of a log may be [s]: closer ones are a unit slip ('t' in
+# microseconds read as seconds, or the reverse), and 1e-300 s steps overflowed the fits.
+MIN_SPACING = 1e-6
 # Cells that mean "no value" in a required column (compared in lower case).
 _MISSING = ("", "nan")
 
@@ -174,6 +177,12 @@ def validate(log: DrifterLog) -> None:
         i = int(bad[0])
         raise LogError(f"{log.name}: time 't' is not strictly increasing at {log.where(i + 1)} "
                        f"(t = {float(log.t[i]):g} then {float(log.t[i + 1]):g})")
+    close = np.flatnonzero(np.diff(log.t) < MIN_SPACING)
+    if close.size:
+        i = int(close[0])
+        raise LogError(f"{log.name}: time 't' steps by {float(log.t[i + 1] - log.t[i]):.3g} s at "
+                       f"{log.where(i + 1)}, less than {MIN_SPACING:g} s (drifter.logs.MIN_SPACING): "
+                       "is 't' in seconds?")
     median = float(np.median(log.depth))
     if median < -FLIP_DEPTH:
         above = int(np.sum(log.depth < 0.0))

@@ -110,7 +110,7 @@ def settling_time(
     t, y = _arrays(t, y)
     width = absolute if absolute is not None else band * _step_size(y, r, y0)
     if not width > 0:
-        raise ValueError(f"settling band must be > 0 m, got {width!r} (zero step?)")
+        raise ValueError(f"settling band must be > 0 m, got {float(width):g} m (zero step?)")
     if not (math.isfinite(hold) and hold >= 0):
         raise ValueError(f"hold time must be >= 0 s, got {hold!r}")
     outside = np.flatnonzero(np.abs(y - r) > width)

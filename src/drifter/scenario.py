@@ -117,7 +117,7 @@ class Scenario:
                    sea=Sea.from_mapping(values.get("sea", {}), base),
                    sensors=Sensors.from_mapping(values.get("sensors", {})),
                    drifter=dict(values.get("drifter", {})), settle=float(values.get("settle", 600.0)),
-                   goal={k: float(v) for k, v in values.get("goal", {}).items()},
+                   goal=_goals(name, values.get("goal", {})),
                    description=str(values.get("description", "")))
 
     def to_dict(self) -> dict[str, Any]:
@@ -125,6 +125,19 @@ class Scenario:
         return {"name": self.name, "description": self.description, "mission": self.mission.to_dict(),
                 "settle": self.settle, "goal": dict(self.goal), "drifter": dict(self.drifter),
                 "sensors": self.sensors.settings(), "sea": self.sea.to_dict()}
+
+
+def _goals(name: str, table: Any) -> dict[str, float]:
+    """The ``goal`` table: each bound a positive number [its metric's unit]."""
+    if not isinstance(table, Mapping):
+        raise ValueError(f"scenario {name!r}: 'goal' must be a table of bounds, got {table!r}")
+    goals = {}
+    for key, value in table.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                math.isfinite(value) and value > 0):
+            raise ValueError(f"scenario {name!r}: goal {key!r} must be a positive number, got {value!r}")
+        goals[key] = float(value)
+    return goals
 
 
 def scenario_paths() -> dict[str, Path]:

@@ -11,7 +11,7 @@ from typing import Any
 from drifter.params import DrifterParams
 
 __all__ = ["HelpFormatter", "add_command", "load_params", "needs_extra", "options_file", "output_in",
-           "parse_options"]
+           "parse_options", "seed"]
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -37,6 +37,18 @@ def add_command(subparsers: argparse._SubParsersAction, name: str, help: str,
         parser.add_argument("--params", type=Path, default=None,
                             help="drifter TOML with a [drifter] table (default: the paper's drifter)")
     return parser
+
+
+def seed(text: str) -> int:
+    """An argparse ``type`` for a seed: an integer >= 0 (what NumPy's generators take), so a
+    bad one is a usage error naming its option."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
 
 
 def output_in(out: Path, name: str) -> Path:

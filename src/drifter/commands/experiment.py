@@ -6,7 +6,7 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params
+from drifter.commands.common import add_command, load_params, seed
 from drifter.commands.reporter import BarReporter
 from drifter.params import DrifterParams
 
@@ -20,7 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="TOML of the simulated drifter ([drifter]; default: the paper's)")
     p.add_argument("--noise", type=float, default=0.01, help="depth noise std [m]")
     p.add_argument("--actuator-noise", type=float, default=0.0, help="actuator noise std [unit]")
-    p.add_argument("--seed", type=int, default=0, help="noise seed")
+    p.add_argument("--seed", type=seed, default=0, help="noise seed")
     p.add_argument("--levels", type=float, nargs="+", default=[40.0, 80.0, 120.0, 160.0, 200.0],
                    help="constant actuator outputs of the dives [unit]")
     p.add_argument("--max-depth", type=float, default=20.0, help="dive reversal depth [m]")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, output_in, parse_options
+from drifter.commands.common import add_command, load_params, output_in, parse_options, seed
 from drifter.commands.reporter import BarReporter
 
 
@@ -19,7 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--pilot", default="default", choices=("default", "moving-water"),
                    help="the pilot's configuration (drifter.experiments.scenarios.PILOTS)")
     p.add_argument("--estimator", default="ekf", help="the pilot's estimator")
-    p.add_argument("--seed", type=int, default=None, help="sensor noise seed (none given: the scenario's)")
+    p.add_argument("--seed", type=seed, default=None, help="sensor noise seed (none given: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="controller option, e.g. horizon=30 (repeatable)")
     p.add_argument("--out", type=Path, default=Path("out/scenario"), help="output folder")

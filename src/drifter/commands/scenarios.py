@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, write_tables
+from drifter.commands.common import add_command, load_params, seed, write_tables
 from drifter.commands.reporter import BarReporter
 
 COLUMNS = ["scenario", "controller", "pilot", "p95_m", "rmse_m", "max_abs_m", "starts_per_h",
@@ -19,7 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--scenarios", nargs="+", default=None, help="scenario names (none given: every one)")
     p.add_argument("--controllers", nargs="+", default=None,
                    help="controller names (none given: every one but rate-nlp)")
-    p.add_argument("--seed", type=int, default=None, help="sensor noise seed (none given: each scenario's)")
+    p.add_argument("--seed", type=seed, default=None, help="sensor noise seed (none given: each scenario's)")
     p.add_argument("--tradeoff", action="store_true",
                    help="also the p95 error against starts per hour in the internal-wave and turbulence seas")
     p.add_argument("--out", type=Path, default=None,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from drifter.commands.common import add_command, load_params, options_file, output_in, parse_options
@@ -30,10 +31,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _shown(name: str, value: object, duration: float) -> str:
+    """A metric as printed: a time never reached says so in words, as drifter table does
+    (the JSON keeps null)."""
+    if value == math.inf and name.startswith(("settling", "rise")):
+        return f"not {'settled' if name.startswith('settling') else 'reached'} within {duration:g} s"
+    from drifter.report import format_value
+
+    return format_value(value)
+
+
 def run(args: argparse.Namespace) -> int:
     from drifter.experiments.single import single_run, write_single_run
     from drifter.metrics import DEFINITIONS
-    from drifter.report import format_value
 
     options = {**options_file(args.options, args.controller),
                **parse_options([f"{args.controller}.{item}" for item in args.set]).get(args.controller, {})}
@@ -46,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         reporter.close()
     files = write_single_run(result, metrics, output_in(args.out, f"{args.controller}_r{args.setpoint:g}"))
     for name, value in metrics.items():
-        print(f"{name:18s} {format_value(value)}")
+        print(f"{name:18s} {_shown(name, value, args.duration)}")
     for key in ("settling_time", "overshoot", "steady_rmse"):
         print(f"  {key}: {DEFINITIONS[key]}")
     print("wrote " + ", ".join(str(f) for f in files))

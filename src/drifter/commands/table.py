@@ -37,9 +37,14 @@ def run(args: argparse.Namespace) -> int:
     from drifter.report import markdown_table
 
     options = parse_options(args.set)
+    params = load_params(args)
+    for r in args.setpoints:  # before any dive: each starts at rest at the surface
+        if not 0.0 < r <= params.max_depth:
+            raise ValueError(f"--setpoints: {r:g} m is not a dive depth in (0, max_depth = "
+                             f"{params.max_depth:g}] m")
     reporter = BarReporter()
     try:
-        rows, settings = run_table(args.controllers, args.setpoints, args.duration, load_params(args),
+        rows, settings = run_table(args.controllers, args.setpoints, args.duration, params,
                                    args.window, options, paper=args.paper, progress=reporter)
     finally:
         reporter.close()

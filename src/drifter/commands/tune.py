@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, needs_extra, output_in
+from drifter.commands.common import add_command, load_params, needs_extra, output_in, seed
 from drifter.commands.reporter import BarReporter
 
 CHOICES = ("mccmpc", "mpc", "mpc-conservative", "dobc")
@@ -43,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="local worker processes of a trial (default: all cores)")
     optuna.add_argument("--dask", default=None, metavar="ADDRESS",
                         help="run each trial's campaign on a Dask cluster (default: local processes)")
-    optuna.add_argument("--seed", type=int, default=0, help="seed of the sampler")
+    optuna.add_argument("--seed", type=seed, default=0, help="seed of the sampler")
     optuna.add_argument("--out", type=Path, default=Path("out/tune"),
                         help="folder for CONTROLLER.toml (the best options) and CONTROLLER_trials.csv")
     p.set_defaults(func=run)

@@ -165,6 +165,10 @@ def identify(
         found.refuse(dict.fromkeys(("k", "k_uF"), f"the drifter never dives in the logs (fewer "
                                    f"than {MIN_DIVE_SAMPLES} samples deeper than "
                                    f"{MIN_DIVE_DEPTH:g} m)"))
+    elif all(float(np.ptp(log.depth)) == 0.0 for log in logs):
+        # no motion at all: the fit would have no speed to bound its initial states by
+        found.refuse(dict.fromkeys(("k", "k_uF"), "the depth is the same at every sample of every "
+                                   "log: the drifter never moves"))
     else:
         # The identified rates place the actuator's stops inside samples for the simulation.
         rates = base.replace(**{n: found.values[n] for n in ("k_p", "k_pq", "dp0")})
