@@ -164,3 +164,59 @@ def test_dive_from_above_the_valve_cut_off_is_refused():
         minimum_time(3.0, 0.02, CLOSED_NEAR_SURFACE)
     with pytest.raises(ValueError, match="cannot start sinking"):
         limits.limit_table([3.0], CLOSED_NEAR_SURFACE, d0=0.5)
+
+
+@pytest.mark.parametrize("r", [50.0, 100.0])
+def test_deep_rest_limits_coast_at_the_end_stop_and_the_plant_confirms(r):
+    # Below about 48 m the valve fills the bladder (u = u_max) before the brake: the first
+    # arc ends in a coast at the end stop. The shooting solve used to refuse such dives.
+    res = minimum_time(r, None, P, cache=False)
+    assert res.agree and abs(res.T - res.T_direct) < 0.1
+    path = simulate_arcs(res.arcs, 1, [0.0, 0.0, 0.0], P)
+    assert path.u_range[1] == pytest.approx(P.u_max, abs=1e-9) and path.u_range[0] >= P.u_min
+    plant, x = Plant(P), np.zeros(3)
+    for i, tau in enumerate(res.arcs):
+        x = plant.step(x, P.u_max if i % 2 == 0 else P.u_min, tau)
+    assert x[0] == pytest.approx(r, abs=2e-3)
+    assert abs(x[1]) < 1e-3 and abs(x[2]) < 1e-2
+
+
+def test_a_deep_band_limit_agrees_and_an_ascent_from_depth_coasts_at_the_other_stop():
+    res = minimum_time(80.0, 0.05, P, cache=False)
+    assert res.agree and abs(res.T - res.T_direct) < 0.1
+    up = minimum_time(2.0, None, P, d0=100.0, cache=False)
+    assert up.agree and abs(up.T - up.T_direct) < 0.1
+
+
+@pytest.mark.parametrize("edge", [None, 40.0])
+def test_arc_gradients_match_finite_differences_through_an_end_stop(edge):
+    # The first arc fills the bladder to u_max and coasts there (crossing 40 m while it
+    # coasts); the pump arc leaves the stop.
+    tau = np.array([200.0, 60.0, 5.0])
+    path = simulate_arcs(tau, 1, [0.0, 0.0, 0.0], P, edge)
+    assert path.u_range[1] == pytest.approx(P.u_max, abs=1e-9)
+    h = 1e-5
+    for i in range(tau.size):
+        e = np.zeros(tau.size)
+        e[i] = h
+        hi = simulate_arcs(tau + e, 1, [0.0, 0.0, 0.0], P, edge)
+        lo = simulate_arcs(tau - e, 1, [0.0, 0.0, 0.0], P, edge)
+        assert np.allclose(path.dx[:, i], (hi.x - lo.x) / (2 * h), rtol=1e-5, atol=1e-5)
+        if edge is not None:
+            assert path.dt_edge[i] == pytest.approx((hi.t_edge - lo.t_edge) / (2 * h), abs=1e-5)
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"r": 100.5}, "max_depth"), ({"r": 1e9}, "max_depth"), ({"r": 3.0, "d0": 150.0}, "max_depth"),
+])
+def test_a_limit_beyond_the_rated_depth_is_refused_at_once(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        minimum_time(**kwargs, cache=False)
+
+
+def test_drifter_limits_refuses_a_setpoint_beyond_the_rating_in_one_line(capsys):
+    from drifter.cli import main
+
+    assert main(["limits", "1e9", "--workers", "1"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "max_depth" in err

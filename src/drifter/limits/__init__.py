@@ -44,9 +44,11 @@ as ``T_direct``; ``agree`` says whether both converged and agree within ``tol`` 
 default), and a disagreement is warned about. Results are deterministic and cached, in
 memory and as files (``docs/limits.md``).
 
-Deviations and assumptions: the shooting solve assumes the actuator never reaches its end
-stops (checked: it raises if it does; dives to 10 m use ``u`` up to about 130 of 460) and a
-fixed arc sequence (checked against the direct solve, which has no such assumption).
+Deviations and assumptions: the shooting solve assumes a fixed arc sequence (checked against
+the direct solve, which has no such assumption); an arc that drives the actuator into an
+end stop goes on at the stop, coasting (dives to 10 m use ``u`` up to about 130 of 460;
+below about 48 m the valve fills the bladder to ``u_max`` before the brake). Setpoints and
+start depths are within ``[0, max_depth]``, as for :func:`drifter.simulate`.
 """
 
 from __future__ import annotations
@@ -150,7 +152,7 @@ def _minimum_time_cached(r: float, band: float | None, p: DrifterParams, d0: flo
 def _compute(r: float, band: float | None, p: DrifterParams, d0: float, tol: float) -> LimitResult:
     direct = solve_direct(r, band, p, d0)
     first = first_device(r, d0)
-    guess = arcs_from_direct(direct, first, 3 if band is None else 5)
+    guess = arcs_from_direct(direct, first, 3 if band is None else 5, p)
     shoot = solve_shooting(r, band, p, d0, guess=guess)
     agree = bool(direct["success"] and shoot["success"] and abs(shoot["T"] - direct["T"]) <= tol)
     if not agree:

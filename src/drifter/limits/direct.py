@@ -11,6 +11,7 @@ off zero by a tiny floor, for IPOPT's derivatives.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,6 +32,15 @@ class DirectSettings:
     ----------
     n1, n2 : int
         Intervals of phase 1 (approach) and phase 2 (stay in the band, come to rest).
+    h1_max : float
+        Longest phase-1 interval [s]: a solution on ``n1`` intervals longer than this is
+        solved again on more (in steps of 40, so that few problems are built). Moves up
+        to ``n1 * h1_max`` = 108 s keep ``n1`` (every dive to 10 m). On 120 intervals a
+        dive to 40 m misses the shooting value by more than the 0.1 s cross-check, and the
+        valve filling the bladder to its stop on a deeper dive is a kink the
+        piecewise-constant control meets only at a node, which costs up to a fraction of
+        an interval (50 m: 243.19 s on 120 intervals, 243.10 on 240, against 243.05 s by
+        shooting).
     h2_max : float
         Longest phase-2 interval [s]: the band holds at the nodes, so the nodes must be
         dense (the velocity time constant is about 2 s) for the path between them to stay
@@ -51,6 +61,7 @@ class DirectSettings:
 
     n1: int = 120
     n2: int = 80
+    h1_max: float = 0.9
     h2_max: float = 1.0
     reg: float = 1e-5
     substeps: int = 4
@@ -93,7 +104,7 @@ def solve_direct(
     band: float | None = None,
     params: DrifterParams | None = None,
     d0: float = 0.0,
-    n1: int = SETTINGS.n1,
+    n1: int | None = None,
     n2: int = SETTINGS.n2,
 ) -> dict[str, Any]:
     """Free-final-time optimal control by multiple shooting in CasADi, solved with IPOPT.
@@ -108,7 +119,8 @@ def solve_direct(
     d0 : float
         Start depth [m], at rest with ``u = 0``.
     n1, n2 : int
-        Intervals of phase 1 and (band only) phase 2.
+        Intervals of phase 1 and (band only) phase 2; ``n1`` None: ``SETTINGS.n1``, or
+        more for a long move (intervals of at most ``SETTINGS.h1_max``).
 
     Returns
     -------
@@ -118,9 +130,18 @@ def solve_direct(
     """
     p = params or DrifterParams()
     check_problem(r, band, d0, p)
+    Tg = guess_duration(r, d0, p)
+    out = _solve(p, r, band, d0, n1 or SETTINGS.n1, n2, Tg)
+    if n1 is None and out["T"] > SETTINGS.n1 * SETTINGS.h1_max:
+        out = _solve(p, r, band, d0, 40 * math.ceil(out["T"] / SETTINGS.h1_max / 40), n2, Tg)
+    return out
+
+
+def _solve(p: DrifterParams, r: float, band: float | None, d0: float, n1: int, n2: int,
+           Tg: float) -> dict[str, Any]:
+    """One solve of the direct problem on ``n1`` (+ ``n2``) intervals from the guess duration ``Tg``."""
     nlp = _direct_nlp(p, band is not None, n1, n2)
     opti, par, phases = nlp["opti"], nlp["par"], nlp["phases"]
-    Tg = guess_duration(r, d0, p)
     opti.set_value(par, [r, half_width(r, band, d0), d0, Tg])
     _set_initial(opti, phases, r, d0, Tg)
     try:

@@ -126,6 +126,10 @@ def check_problem(r: float, band: float | None, d0: float, params: DrifterParams
         raise ValueError(f"setpoint r must be finite and >= 0 m, got {r!r}")
     if not (math.isfinite(d0) and d0 >= 0):
         raise ValueError(f"start depth d0 must be finite and >= 0 m, got {d0!r}")
+    for name, depth in (("setpoint r", r), ("start depth d0", d0)):
+        if depth > params.max_depth:
+            raise ValueError(f"{name} = {depth:g} m is beyond the drifter's rated depth "
+                             f"(max_depth = {params.max_depth:g} m)")
     if r == d0:
         raise ValueError(f"setpoint r ({r}) equals the start depth: the minimum time is 0")
     if band is not None and not (0.0 < band < 1.0):

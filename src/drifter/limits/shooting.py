@@ -2,10 +2,16 @@
 
 The control is bang-bang (valve wide open, pump on, alternately, starting with the valve
 for a dive); each arc is integrated with scipy on the laws of :mod:`drifter.physics`
-(:mod:`drifter.limits.model`). The rest problem (3 arcs: valve, pump, valve) is a square
-root-finding problem; the band problem (5 arcs) minimises the band-entry time with SLSQP
-under the constraints that every local extremum of ``d`` after the entry (the zeros of
-``v``) and the final depth are in the band and the final state is at rest: the band holds
+(:mod:`drifter.limits.model`). An arc whose device drives the actuator into its end stop
+(the valve filling the bladder to ``u_max`` on a dive deeper than about 48 m, the pump
+emptying it to ``u_min`` on a long ascent) goes on at the stop: the device runs, the
+actuator stays, the drifter coasts. That is the time-optimal control there (the actuator
+pressed against the bound it pushes towards), and the same arc sequence still holds.
+
+The rest problem (3 arcs: valve, pump, valve) is a square root-finding problem; the band
+problem (5 arcs) minimises the band-entry time with SLSQP under the constraints that every
+local extremum of ``d`` after the entry (the zeros of ``v``) and the final depth are in the
+band (its shallow half cut at the surface) and the final state is at rest: the band holds
 on the continuous path. Both use exact derivatives w.r.t. the arc durations (see
 :func:`simulate_arcs`).
 """
@@ -66,12 +72,14 @@ class ShootingSettings:
 SETTINGS = ShootingSettings()
 
 
-def _sens_rhs(params: DrifterParams, device: int, n: int):
+def _sens_rhs(params: DrifterParams, device: int, n: int, stopped: bool = False):
     """Full-rate arc of ``device`` with the sensitivities to ``n`` arc durations.
 
     The state is ``[d, v, u, S (3 x n, row-major)]``, ``S = dx/dtau``; within an arc
     ``dS/dt = J(x) S`` with ``J`` the Jacobian of the arc's right-hand side (continuous
-    across ``v = 0``: ``d(v|v|)/dv = 2|v|``, so no restart is needed there).
+    across ``v = 0``: ``d(v|v|)/dv = 2|v|``, so no restart is needed there). ``stopped``:
+    the actuator is at the end stop the device drives it to, so ``u`` and its
+    sensitivities stay.
     """
     p = params
     c_u = p.k_uF / p.m
@@ -81,13 +89,33 @@ def _sens_rhs(params: DrifterParams, device: int, n: int):
         drate = physics.valve_rate_slope(d, p.k_pq, p.k_dp, p.dp0) if device == VALVE else 0.0
         s_d, s_v, s_u = y[3:3 + n], y[3 + n:3 + 2 * n], y[3 + 2 * n:]
         out = np.empty_like(y)
-        out[0], out[1], out[2] = v, physics.acceleration(v, u, p.m, p.k, p.k_uF), device_rate(p, device, d)
+        out[0], out[1] = v, physics.acceleration(v, u, p.m, p.k, p.k_uF)
         out[3:3 + n] = s_v
         out[3 + n:3 + 2 * n] = c_u * s_u - physics.drag_slope(v, p.k / p.m) * s_v
-        out[3 + 2 * n:] = drate * s_d
+        if stopped:
+            out[2], out[3 + 2 * n:] = 0.0, 0.0
+        else:
+            out[2], out[3 + 2 * n:] = device_rate(p, device, d), drate * s_d
         return out
 
     return rhs
+
+
+def _stop(params: DrifterParams, device: int) -> float:
+    """The end stop [unit] ``device`` drives the actuator towards."""
+    return params.u_max if device == VALVE else params.u_min
+
+
+def _at_stop(params: DrifterParams, device: int, u: float) -> bool:
+    return u >= params.u_max if device == VALVE else u <= params.u_min
+
+
+def _field(params: DrifterParams, device: int, x: np.ndarray, stopped: bool) -> np.ndarray:
+    """:func:`~drifter.limits.model.arc_field`, with ``du/dt = 0`` when at the device's stop."""
+    f = arc_field(params, device, x)
+    if stopped:
+        f[2] = 0.0
+    return f
 
 
 @dataclass
@@ -97,7 +125,7 @@ class ArcPath:
     ``turns``: ``(time, state (3,), dstate/dtau (3, n))`` at the zeros of ``v``;
     ``t_edge`` and ``dt_edge`` (n,): first crossing of the edge depth (inf, zeros if none);
     ``x`` (3,) and ``dx`` (3, n): the final state; ``u_range``: the lowest and highest
-    actuator value [unit] on the path.
+    actuator value [unit] on the path (within the end stops: an arc stops at them).
     """
 
     turns: list[tuple[float, np.ndarray, np.ndarray]]
@@ -116,7 +144,9 @@ def simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
     ``S = dx/dtau`` (variational equation within an arc) and the switching-time formula:
     at the end ``s_k`` of arc ``k`` the field jumps from ``f_k`` to ``f_{k+1}``, which adds
     ``(f_k - f_{k+1})(x(s_k))`` to the columns ``i <= k`` (duration ``i`` moves every later
-    switch). Exact gradients replace finite differences in the optimiser.
+    switch). Exact gradients replace finite differences in the optimiser. Reaching an end
+    stop is a state event ``u = u_stop``: its time moves with the durations, and the same
+    jump rule applies there (the field loses ``du/dt``), which zeroes ``du/dtau`` from then on.
 
     Parameters
     ----------
@@ -132,11 +162,28 @@ def simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
     """
     n = len(arcs)
     y = np.concatenate([np.asarray(x0, dtype=float), np.zeros(3 * n)])
-    t = 0.0
-    device = first
-    turns: list[tuple[float, np.ndarray, np.ndarray]] = []
-    t_edge, dt_edge = math.inf, np.zeros(n)
-    u_lo = u_hi = y[2]
+    path = ArcPath([], math.inf, np.zeros(n), y[:3], y[3:].reshape(3, n), (float(y[2]), float(y[2])))
+    t, device = 0.0, first
+    for j, tau in enumerate(arcs):
+        stopped = _at_stop(params, device, y[2])
+        end = t + max(float(tau), 0.0)
+        while t < end:
+            y, t, stopped = _integrate(params, device, n, stopped, y, t, end, edge, path)
+        # Switch j: the field jumps (the end of the last arc is the end time, field -> 0).
+        after = np.zeros(3)
+        if j < n - 1:
+            after = _field(params, -device, y[:3], _at_stop(params, -device, y[2]))
+        jump = _field(params, device, y[:3], stopped) - after
+        y[3:].reshape(3, n)[:, :j + 1] += jump[:, None]
+        device = -device
+    path.x, path.dx = y[:3].copy(), y[3:].reshape(3, n).copy()
+    return path
+
+
+def _integrate(params: DrifterParams, device: int, n: int, stopped: bool, y: np.ndarray, t: float,
+               end: float, edge: float | None, path: ArcPath) -> tuple[np.ndarray, float, bool]:
+    """One piece of an arc from ``t`` towards ``end`` [s]: to ``end``, or to the end stop
+    (then stopped, the state-event jump applied). Records turns, the edge and ``u``'s range."""
 
     def v_zero(_t: float, s: np.ndarray) -> float:
         return s[1]
@@ -144,27 +191,30 @@ def simulate_arcs(arcs: Sequence[float], first: int, x0: Sequence[float],
     def at_edge(_t: float, s: np.ndarray) -> float:
         return s[0] - (edge if edge is not None else -1.0)
 
-    for j, tau in enumerate(arcs):
-        tau = max(float(tau), 0.0)
-        if tau > 0.0:
-            sol = solve_ivp(_sens_rhs(params, device, n), (t, t + tau), y, method="DOP853",
-                            rtol=SETTINGS.rtol, atol=SETTINGS.atol, events=(v_zero, at_edge))
-            turns += [(float(te), ye[:3], ye[3:].reshape(3, n)) for te, ye in
-                      zip(sol.t_events[0], sol.y_events[0], strict=True) if te > t]
-            if edge is not None and math.isinf(t_edge) and sol.t_events[1].size:
-                ye = sol.y_events[1][0]
-                t_edge = float(sol.t_events[1][0])
-                dt_edge = -ye[3:3 + n] / ye[1]
-            y = sol.y[:, -1].copy()
-            u_lo, u_hi = min(u_lo, sol.y[2].min()), max(u_hi, sol.y[2].max())
-            t += tau
-        # Switch j: the field jumps (the end of the last arc is the end time, field -> 0).
-        after = arc_field(params, -device, y[:3]) if j < n - 1 else np.zeros(3)
-        jump = arc_field(params, device, y[:3]) - after
-        y[3:].reshape(3, n)[:, :j + 1] += jump[:, None]
-        device = -device
-    return ArcPath(turns, t_edge, dt_edge, y[:3].copy(), y[3:].reshape(3, n).copy(),
-                   (float(u_lo), float(u_hi)))
+    def at_stop(_t: float, s: np.ndarray) -> float:
+        return s[2] - _stop(params, device)
+
+    at_stop.terminal = True
+    events = (v_zero, at_edge) if stopped else (v_zero, at_edge, at_stop)
+    sol = solve_ivp(_sens_rhs(params, device, n, stopped), (t, end), y, method="DOP853",
+                    rtol=SETTINGS.rtol, atol=SETTINGS.atol, events=events)
+    path.turns += [(float(te), ye[:3], ye[3:].reshape(3, n)) for te, ye in
+                   zip(sol.t_events[0], sol.y_events[0], strict=True) if te > t]
+    if edge is not None and math.isinf(path.t_edge) and sol.t_events[1].size:
+        ye = sol.y_events[1][0]
+        path.t_edge = float(sol.t_events[1][0])
+        path.dt_edge = -ye[3:3 + n] / ye[1]
+    y = sol.y[:, -1].copy()
+    lo, hi = path.u_range
+    path.u_range = (min(lo, float(sol.y[2].min())), max(hi, float(sol.y[2].max())))
+    if stopped or sol.status != 1:  # to the end of the arc
+        return y, end, stopped
+    # At the stop at t_s: dt_s/dtau = -S_u / (du/dt), and S += (f_before - f_after) dt_s/dtau.
+    y[2] = _stop(params, device)
+    S = y[3:].reshape(3, n)
+    before = _field(params, device, y[:3], False)
+    S += np.outer(before - _field(params, device, y[:3], True), -S[2] / before[2])
+    return y, float(sol.t[-1]), True
 
 
 def solve_shooting(
@@ -188,11 +238,6 @@ def solve_shooting(
     -------
     dict
         ``T`` [s] (the limit), ``arcs``, ``T_end`` [s], ``success``, ``x_end`` (3,).
-
-    Raises
-    ------
-    RuntimeError
-        If the solution runs the actuator into an end stop, which the arc model excludes.
     """
     p = params or DrifterParams()
     check_problem(r, band, d0, p)
@@ -208,9 +253,6 @@ def solve_shooting(
     else:
         arcs, success, T = _shoot_band(g, first, x0, r, half_width(r, band, d0), d0, p)
     path = simulate_arcs(arcs, first, x0, p)
-    if path.u_range[0] < p.u_min or path.u_range[1] > p.u_max:
-        raise RuntimeError("bang-bang shooting reached an actuator end stop; "
-                           "the arc model assumes it does not")
     return {"T": T, "arcs": tuple(float(a) for a in arcs), "T_end": float(arcs.sum()),
             "success": success, "x_end": path.x}
 
@@ -231,8 +273,13 @@ def _shoot_rest(g: np.ndarray, first: int, x0: list[float], r: float,
 
 def _shoot_band(g: np.ndarray, first: int, x0: list[float], r: float, width: float, d0: float,
                 p: DrifterParams) -> tuple[np.ndarray, bool, float]:
-    """Minimise the band-entry time over 5 arc durations (SLSQP); returns arcs, ok, T."""
+    """Minimise the band-entry time over 5 arc durations (SLSQP); returns arcs, ok, T.
+
+    The band's shallow half is cut at the surface (``d >= 0``): a wide band near the
+    surface would otherwise let the path turn above it.
+    """
     edge = r - width if r > d0 else r + width
+    above = min(width, r)  # the half-width above r, to the surface at most
 
     def evaluate(tau: np.ndarray) -> tuple[tuple[float, np.ndarray], ...]:
         path = simulate_arcs(tau, first, x0, p, edge)
@@ -244,7 +291,7 @@ def _shoot_band(g: np.ndarray, first: int, x0: list[float], r: float, width: flo
         ext = [(s[0], ds[0]) for te, s, ds in path.turns if te >= t_in] + [(x[0], dx[0])]
         depth = np.array([e[0] for e in ext])
         ddepth = np.array([e[1] for e in ext])
-        ineq = width - np.abs(depth - r)
+        ineq = np.where(depth >= r, width, above) - np.abs(depth - r)
         dineq = -np.sign(depth - r)[:, None] * ddepth
         # Pad to a fixed length: SLSQP needs a constant number of constraints.
         order = np.argsort(ineq, kind="stable")[:6]
@@ -300,19 +347,36 @@ def _default_arcs(r: float, d0: float, p: DrifterParams, n: int) -> np.ndarray:
     return np.asarray(shares) * T
 
 
-def arcs_from_direct(direct: dict[str, Any], first: int, n: int) -> np.ndarray:
-    """Durations [s] of ``n`` alternating arcs read off a direct solution (coasts dropped).
+# Both devices on for less than this fraction of an interval that starts at an end stop
+# (within _AT_STOP units): a coast there (IPOPT's interior point leaves them at 1e-6 or
+# so, not at 0).
+_COAST = 0.01
+_AT_STOP = 1e-3
+
+
+def arcs_from_direct(direct: dict[str, Any], first: int, n: int,
+                     params: DrifterParams | None = None) -> np.ndarray:
+    """Durations [s] of ``n`` alternating arcs read off a direct solution.
 
     The initial guess of :func:`solve_shooting` from :func:`drifter.limits.solve_direct`'s
-    ``t``, ``valve`` and ``pump``; missing arcs are 0.5 s, every arc at least 0.05 s.
+    ``t``, ``valve`` and ``pump``; missing arcs are 0.5 s, every arc at least 0.05 s. An
+    interval at an end stop of ``params`` (default the paper's drifter) with both devices
+    (almost) off is a coast there (the direct solve lets the device go once the actuator
+    is at the stop) and counts whole to the current arc.
     """
+    p = params or DrifterParams()
     h = np.diff(direct["t"])
+    u = direct["x"][:-1, 2]
+    stopped = (u >= p.u_max - _AT_STOP) | (u <= p.u_min + _AT_STOP)
     device_time = np.where(first > 0, direct["valve"], direct["pump"]) * h
     other_time = np.where(first > 0, direct["pump"], direct["valve"]) * h
     arcs: list[float] = []
     current = 0  # index parity: even = first device
     acc = 0.0
-    for dev, oth in zip(device_time, other_time, strict=True):
+    for step, dev, oth, at_stop in zip(h, device_time, other_time, stopped, strict=True):
+        if at_stop and dev + oth < _COAST * step:  # a coast: the device's residue is no switch
+            acc += step
+            continue
         on_first, on_other = dev > 1e-6, oth > 1e-6
         if (current % 2 == 0 and on_other and not on_first) or (
                 current % 2 == 1 and on_first and not on_other):
