@@ -4,6 +4,7 @@ the limit named, never a traceback, a hang or a silent wrong answer."""
 from __future__ import annotations
 
 import os
+import re
 import stat
 import time
 
@@ -260,3 +261,41 @@ def test_simulate_says_not_settled_in_words_as_table_does(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "not settled within 20 s" in out
     assert not any(line.split()[-1] == "inf" for line in out.splitlines() if line.strip())
+
+
+# -- the page ---------------------------------------------------------------------------------
+
+
+def _page_limits():
+    from pathlib import Path
+
+    page = (Path(__file__).parents[1] / "docs" / "refusals.md").read_text()
+    return re.findall(r"^\| `(drifter\.[\w.]+)\.([A-Z_]+)` \| `?([^|`]+?)`? \|", page, re.M)
+
+
+def test_the_refusals_page_states_every_limit_as_its_constant():
+    import importlib
+
+    rows = _page_limits()
+    assert len(rows) >= 13
+    for module, name, shown in rows:
+        value = getattr(importlib.import_module(module), name)
+        if isinstance(value, re.Pattern):
+            assert shown == value.pattern, name
+        else:
+            assert float(shown) == value, (name, shown, value)
+
+
+def test_every_limit_constant_is_on_the_refusals_page():
+    import importlib
+
+    listed = {(module, name) for module, name, _ in _page_limits()}
+    not_limits = {"MIN_MOVE"}  # a controller option's default, not a refusal
+    for module in ("drifter.options", "drifter.simulate", "drifter.controllers.incremental",
+                   "drifter.controllers.qp", "drifter.campaign.spec", "drifter.mission", "drifter.io",
+                   "drifter.logs"):
+        names = [n for n in dir(importlib.import_module(module)) if n.startswith(("MAX_", "MIN_"))
+                 or n.endswith("_TOL")]
+        for name in names:
+            if name in getattr(importlib.import_module(module), "__all__", []) and name not in not_limits:
+                assert (module, name) in listed, f"{module}.{name} is not on docs/refusals.md"
