@@ -99,6 +99,12 @@ def test_a_study_introduction_prints_as_whole_plain_sentences(module):
     assert text.rstrip().endswith((".", ")")), text[-80:]
 
 
+def test_a_title_alone_has_no_introduction():
+    from drifter.report import introduction
+
+    assert introduction("``drifter x``: one line.\n") == ""
+
+
 @pytest.mark.parametrize("rst, plain", [
     (":func:`drifter.make_pilot`", "drifter.make_pilot"),
     (":class:`~drifter.estimators.ekf.EKFOptions` ``water = \"ou\"``", 'EKFOptions water = "ou"'),

@@ -40,6 +40,8 @@ def introduction(doc: str) -> str:
     with a colon brings the list it announces along (so no sentence is cut)."""
     paragraphs = doc.strip().split("\n\n")
     taken = paragraphs[1:2]
+    if not taken:  # a title alone
+        return ""
     for paragraph in paragraphs[2:]:
         if not taken[-1].rstrip().endswith(":"):
             break
