@@ -1,5 +1,6 @@
 import argparse
 import json
+import re
 
 import numpy as np
 import pytest
@@ -67,3 +68,116 @@ def test_every_subcommand_help_shows_defaults(module, capsys):
         if action.default is None and not action.required:
             assert "default" in action.help or "none given" in action.help, action.option_strings
     assert "(default: None)" not in text
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["-h"], []])
+def test_top_level_help_lists_every_command(argv, capsys):
+    # A '%' in a subcommand's summary ("95 % intervals") must print as itself, not be read as a
+    # format code by argparse.
+    if argv:
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        assert exit_info.value.code == 0
+    else:
+        assert main(argv) == 2
+    text = capsys.readouterr().out
+    assert "usage: drifter" in text and "95 % intervals" in text and "%%" not in text
+    for module in __import__("drifter.commands", fromlist=["COMMANDS"]).COMMANDS:
+        assert module.replace("_", "-") in text
+
+
+@pytest.mark.parametrize("module", ["sensing", "scenarios", "fault_table"])
+def test_a_study_introduction_prints_as_whole_plain_sentences(module):
+    # what drifter sensing-study, scenarios and fault-table print first: no Sphinx markup,
+    # and a paragraph that announces a list ends with the list, not with its colon
+    from drifter.report import introduction
+
+    doc = __import__(f"drifter.experiments.{module}", fromlist=["__doc__"]).__doc__
+    text = introduction(doc)
+    for markup in (":func:", ":meth:", ":mod:", ":class:", ":data:", "``", "**", "`"):
+        assert markup not in text, (markup, text)
+    assert text.rstrip().endswith((".", ")")), text[-80:]
+
+
+def test_a_title_alone_has_no_introduction():
+    from drifter.report import introduction
+
+    assert introduction("``drifter x``: one line.\n") == ""
+
+
+@pytest.mark.parametrize("rst, plain", [
+    (":func:`drifter.make_pilot`", "drifter.make_pilot"),
+    (":class:`~drifter.estimators.ekf.EKFOptions` ``water = \"ou\"``", 'EKFOptions water = "ou"'),
+    (":mod:`the sea <drifter.sea>`", "the sea"),
+    ("the **detection** and ``x0 = [0, 0, 1]``", "the detection and x0 = [0, 0, 1]"),
+    ("2 * 3 and *not* markup", "2 * 3 and not markup"),
+])
+def test_plain_text_strips_sphinx_markup(rst, plain):
+    from drifter.report import plain_text
+
+    assert plain_text(rst) == plain
+
+
+def test_a_progress_bar_without_a_count_shows_its_time_and_an_empty_task_none(capsys):
+    from drifter.commands.reporter import BarReporter
+
+    bars = BarReporter()
+    bars("figures", 0, None)
+    bars.close()
+    bars("nothing to do", 0, 0)
+    bars.close()
+    err = capsys.readouterr().err
+    assert "figures" in err and "0it" not in err and "nothing to do" not in err
+
+
+def test_the_campaign_summary_line_is_a_whole_sentence(tmp_path, capsys):
+    from drifter.io import write_toml
+
+    spec = tmp_path / "spec.toml"
+    write_toml(spec, {"campaign": {"controllers": ["pid"], "setpoints": [3.0], "duration": 60.0,
+                                   "window": 20.0, "estimator": "none"}})
+    assert main(["campaign", str(spec), "--out", str(tmp_path / "c"), "--workers", "1", "--quiet"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.endswith("1 of 1 runs of the campaign done"), first
+
+
+def _commands_without_params():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return sorted(name for name, p in sub.choices.items()
+                  if not any("--params" in a.option_strings for a in p._actions))
+
+
+def test_the_readme_names_every_command_that_takes_no_params():
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    sentence = next(p for p in readme.split("\n\n") if "--params my.toml" in p and "`--help`" in p)
+    named = sorted(set(re.findall(r"`(?:drifter )?([a-z-]+)` takes? no `--params`", sentence)))
+    assert named == _commands_without_params() == ["campaign-report", "sensing-study"], sentence
+
+
+def test_campaign_params_is_the_drifter_of_a_spec_without_one(tmp_path, capsys):
+    from drifter.io import read_toml, write_toml
+
+    mine = tmp_path / "mine.toml"
+    write_toml(mine, {"drifter": {"k": 20.0}})
+    table = {"controllers": ["pid"], "setpoints": [3.0], "duration": 60.0, "window": 20.0,
+             "estimator": "none"}
+    write_toml(tmp_path / "spec.toml", {"campaign": table})
+    argv = ["campaign", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "c"), "--workers", "1",
+            "--quiet", "--params", str(mine)]
+    assert main(argv) == 0
+    assert read_toml(tmp_path / "c" / "spec.toml")["campaign"]["drifter"]["k"] == 20.0
+    write_toml(tmp_path / "spec.toml", {"campaign": {**table, "drifter": {"k": 30.0}}})
+    assert main([*argv, "--new"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "[campaign.drifter]" in err and "--params" in err
+
+
+def test_the_readme_first_command_output_is_ignored_by_git():
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    ignored = (root / ".gitignore").read_text().split()
+    assert "report/" in ignored and "drifter reproduce" in (root / "README.md").read_text()

@@ -4,7 +4,9 @@ Every writer in drifter goes through :func:`atomic_write` or :func:`atomic_path`
 data go to a uniquely named temporary file in the target's folder, are flushed and
 fsynced, and the file is renamed over the target. An interrupted run leaves the old
 file or the new one, never a truncated one, and two processes writing the same file
-never collide on a temporary name.
+never collide on a temporary name. The temporary file is private while written (``mkstemp``
+makes it 0600); before the rename it takes the mode an ordinary ``open`` would have given
+(:func:`follow_umask`), so a report can be shared as the user's umask says.
 """
 
 from __future__ import annotations
@@ -25,8 +27,10 @@ import numpy as np
 import tomli_w
 
 __all__ = [
+    "MAX_TOML_DEPTH",
     "atomic_path",
     "atomic_write",
+    "follow_umask",
     "jsonable",
     "read_toml",
     "tomlable",
@@ -34,6 +38,30 @@ __all__ = [
     "write_rows_csv",
     "write_toml",
 ]
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where the system tells it."""
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0o022)  # elsewhere: the only way to read it is to set it (and set it back)
+    os.umask(mask)
+    return mask
+
+
+def follow_umask(path: str | Path) -> None:
+    """Give ``path`` the mode a plain ``open`` or ``mkdir`` would have: 0666 for a file and
+    0777 for a folder, less the umask (temporary files and folders are made private)."""
+    path = Path(path)
+    os.chmod(path, (0o777 if path.is_dir() else 0o666) & ~_umask())
+
+
+# The deepest nesting of tables and arrays a TOML input may have. drifter's deepest file
+# (a campaign spec's [campaign.options.NAME] or a scenario's sea) nests 4; Python's
+# parser overflows its stack a few hundred deep, and every reader here recurses.
+MAX_TOML_DEPTH = 32
 
 
 @contextlib.contextmanager
@@ -53,6 +81,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         yield tmp
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
+        follow_umask(tmp)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -87,12 +116,32 @@ def write_toml(path: str | Path, data: Mapping[str, Any]) -> Path:
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file; a syntax error is a ``ValueError`` naming the file."""
+    """Read a TOML file; a syntax error or a nesting deeper than :data:`MAX_TOML_DEPTH` is a
+    ``ValueError`` naming the file."""
+    too_deep = (f"{path}: tables and arrays nested deeper than {MAX_TOML_DEPTH} "
+                "(drifter.io.MAX_TOML_DEPTH)")
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ValueError(too_deep) from None
+    if _depth(data) > MAX_TOML_DEPTH:
+        raise ValueError(too_deep)
+    return data
+
+
+def _depth(value: Any) -> int:
+    """How deep tables and arrays nest in ``value`` (a scalar: 0), without recursion."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        item, level = stack.pop()
+        children = item.values() if isinstance(item, dict) else item if isinstance(item, list) else None
+        if children is not None:
+            deepest = max(deepest, level + 1)
+            stack.extend((child, level + 1) for child in children)
+    return deepest
 
 
 def jsonable(value: Any) -> Any:

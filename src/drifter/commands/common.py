@@ -10,7 +10,8 @@ from typing import Any
 
 from drifter.params import DrifterParams
 
-__all__ = ["HelpFormatter", "add_command", "load_params", "needs_extra", "options_file", "parse_options"]
+__all__ = ["HelpFormatter", "add_command", "load_params", "needs_extra", "options_file", "output_in",
+           "parse_options", "seed"]
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -25,13 +26,37 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
 
 def add_command(subparsers: argparse._SubParsersAction, name: str, help: str,
                 description: str | None = None, params: bool = True) -> argparse.ArgumentParser:
-    """A subparser with the house help format and, unless ``params=False``, ``--params``."""
-    parser = subparsers.add_parser(name, help=help, description=description or help,
+    """A subparser with the house help format and, unless ``params=False``, ``--params``.
+
+    ``help`` is plain text: argparse %-formats a subcommand's summary in ``drifter --help``,
+    so a literal ``%`` ("95 % intervals") is escaped here rather than by every caller.
+    """
+    parser = subparsers.add_parser(name, help=help.replace("%", "%%"), description=description or help,
                                    formatter_class=HelpFormatter)
     if params:
         parser.add_argument("--params", type=Path, default=None,
                             help="drifter TOML with a [drifter] table (default: the paper's drifter)")
     return parser
+
+
+def seed(text: str) -> int:
+    """An argparse ``type`` for a seed: an integer >= 0 (what NumPy's generators take), so a
+    bad one is a usage error naming its option."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
+def output_in(out: Path, name: str) -> Path:
+    """``out / name`` for an output whose ``name`` comes from an input (a scenario's name, a
+    controller's): refused unless it is one plain file name, so the output stays in ``out``."""
+    if Path(name).name != name or name in ("", ".", ".."):
+        raise ValueError(f"output name {name!r} is not a plain file name: it would be written outside {out}")
+    return out / name
 
 
 def load_params(args: argparse.Namespace) -> DrifterParams:

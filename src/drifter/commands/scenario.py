@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, parse_options
+from drifter.commands.common import add_command, load_params, output_in, parse_options, seed
 from drifter.commands.reporter import BarReporter
 
 
@@ -19,7 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--pilot", default="default", choices=("default", "moving-water"),
                    help="the pilot's configuration (drifter.experiments.scenarios.PILOTS)")
     p.add_argument("--estimator", default="ekf", help="the pilot's estimator")
-    p.add_argument("--seed", type=int, default=None, help="sensor noise seed (none given: the scenario's)")
+    p.add_argument("--seed", type=seed, default=None, help="sensor noise seed (none given: the scenario's)")
     p.add_argument("--passive", action="store_true",
                    help="no pilot: the drifter left alone at the mission's first depth, neutral there")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         bars.close()
     mask = hold_mask(result, scenario)
     metrics = hold_metrics(result, mask, scenario.truth(params))
-    stem = args.out / f"{scenario.name}_{label}"
+    stem = output_in(args.out, f"{scenario.name}_{label}")
     files = result.save(stem)
     files.append(write_json(stem.with_name(stem.name + "_metrics.json"),
                             {"scenario": scenario.to_dict(), "controller": label, **metrics}))

@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, write_tables
+from drifter.commands.common import add_command, load_params, seed, write_tables
 from drifter.commands.reporter import BarReporter
 
 COLUMNS = ["scenario", "controller", "pilot", "p95_m", "rmse_m", "max_abs_m", "starts_per_h",
@@ -19,7 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--scenarios", nargs="+", default=None, help="scenario names (none given: every one)")
     p.add_argument("--controllers", nargs="+", default=None,
                    help="controller names (none given: every one but rate-nlp)")
-    p.add_argument("--seed", type=int, default=None, help="sensor noise seed (none given: each scenario's)")
+    p.add_argument("--seed", type=seed, default=None, help="sensor noise seed (none given: each scenario's)")
     p.add_argument("--tradeoff", action="store_true",
                    help="also the p95 error against starts per hour in the internal-wave and turbulence seas")
     p.add_argument("--out", type=Path, default=None,
@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from drifter.controllers import controller_names
     from drifter.experiments import scenarios as study
-    from drifter.report import markdown_table
+    from drifter.report import introduction, markdown_table
     from drifter.scenario import scenario_names
 
     names = args.scenarios or scenario_names()
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
             tables["tradeoff"] = study.tradeoff(progress=bars)
     finally:
         bars.close()
-    print(study.__doc__.split("\n\n")[1] + "\n")
+    print(introduction(study.__doc__) + "\n")
     print("## every controller in every scenario\n\n" + markdown_table(tables["scenarios"], COLUMNS) + "\n")
     best = study.best_per_scenario(tables["scenarios"])
     print("best (smallest p95, not surfacing): " + ", ".join(f"{s}: {c}" for s, c in best.items()))
