@@ -44,7 +44,7 @@ import numpy as np
 from drifter.options import OptionSet
 from drifter.params import DrifterParams
 
-__all__ = ["Forecast", "HoldPlanner", "PlannerOptions", "safe_move"]
+__all__ = ["BAND_RANGE", "CYCLE", "Forecast", "HoldPlanner", "PlannerOptions", "default_band", "safe_move"]
 
 
 @dataclass(frozen=True)
@@ -53,8 +53,12 @@ class PlannerOptions(OptionSet):
 
     Attributes
     ----------
-    band : float
-        Initial half-width of the band [m].
+    band : float or None
+        Half-width of the band [m] (the initial one under a budget); ``None``: the band
+        the device's smallest kick needs for about 30 starts an hour, ``CYCLE`` times the
+        velocity kick of the smallest pulse (a pump pulse of the smallest safe move held
+        for a sample, ``k_uF / m`` times that move times ``dt``), within ``BAND_RANGE``:
+        25 mm for a drifter whose pump runs at least 0.2 s, the floor for an ideal one.
     band_min, band_max : float
         Range of the adapted half-width [m].
     starts_per_hour : float or None
@@ -87,7 +91,7 @@ class PlannerOptions(OptionSet):
         Time [s] from the hold's beginning whose starts the budget does not count.
     """
 
-    band: float = 0.025
+    band: float | None = None
     band_min: float = 0.004
     band_max: float = 0.15
     starts_per_hour: float | None = None
@@ -111,7 +115,7 @@ class PlannerOptions(OptionSet):
                             "lookahead", "capture", "capture_speed", "capture_std", "min_hold", "release",
                             "release_min", "window")
         self.check_positive("smallest_move", "adapt_gain", "tolerance", "settle", allow_zero=True)
-        if not self.band_min <= self.band <= self.band_max:
+        if self.band is not None and not self.band_min <= self.band <= self.band_max:
             raise ValueError(f"options must satisfy band_min <= band <= band_max, got {self.band_min}, "
                              f"{self.band}, {self.band_max}")
         if self.starts_per_hour is not None:
@@ -165,6 +169,16 @@ def safe_move(params: DrifterParams, move: float, depth: float, factor: float, s
 _NET = np.concatenate([-np.geomspace(0.003, 40.0, 24)[::-1], [0.0], np.geomspace(0.003, 40.0, 24)])
 _KICKS = np.geomspace(1.0, 40.0, 10)
 _NOMINAL = 0.1
+# The default band: seconds of the smallest kick's velocity, and its range [m].
+CYCLE = 24.0
+BAND_RANGE = (0.015, 0.05)
+
+
+def default_band(params: DrifterParams, dt: float, pulse_factor: float = 1.5,
+                 smallest: float = 0.05) -> float:
+    """The default half-width [m] of the band (see :class:`PlannerOptions` ``band``)."""
+    kick = params.k_uF / params.m * safe_move(params, -1.0, 0.0, pulse_factor, smallest) * dt
+    return min(max(CYCLE * kick, BAND_RANGE[0]), BAND_RANGE[1])
 
 
 class HoldPlanner:
@@ -193,7 +207,9 @@ class HoldPlanner:
         self.reset()
 
     def reset(self) -> None:
-        self.band = self.options.band
+        o = self.options
+        self.band = o.band if o.band is not None else default_band(self.params, self.dt, o.pulse_factor,
+                                                                   o.smallest_move)
         self.engaged = False
         self._r: float | None = None
         self._starts: deque[float] = deque()  # times of the hold's moves [s]

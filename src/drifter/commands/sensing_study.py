@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     bars = BarReporter()
     try:
-        tables = {"goals": sensing.goal_runs(progress=bars)}
+        tables = {"goals": sensing.goal_runs(progress=bars), "budgets": sensing.budget_runs(progress=bars)}
         if not args.quick:
             tables["controllers"] = sensing.controller_table(progress=bars)
             tables["ascents"] = sensing.ascents(progress=bars)
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bars.close()
     print(introduction(sensing.__doc__) + "\n")
-    print("## goals\n\n" + markdown_table(sensing.summary(tables["goals"])) + "\n")
+    print("## goals\n\n" + markdown_table(sensing.summary(tables["goals"], tables["budgets"])) + "\n")
     print("## goal runs\n\n" + markdown_table(tables["goals"], GOAL_COLUMNS) + "\n")
     for name, rows in tables.items():
         if name != "goals":

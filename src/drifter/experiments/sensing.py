@@ -44,12 +44,14 @@ from drifter.sensors import Sensors
 from drifter.simulate import simulate
 
 __all__ = [
+    "BUDGETS",
     "LEARN_MECHANICS",
     "OFFSETS",
     "RunSpec",
     "ascents",
     "controller_table",
     "goal_runs",
+    "budget_runs",
     "hold_tradeoff",
     "model_error_runs",
     "run",
@@ -155,7 +157,7 @@ def goal_runs(setpoints: Sequence[float] = (3.0, 10.0), offsets: Sequence[float]
     """
     base = DrifterParams()
     real_known = base.replace(**REAL_ACTUATOR)
-    real_truth = {k: 1.25 * v for k, v in REAL_ACTUATOR.items()}
+    real_truth = _longer(REAL_ACTUATOR)
     specs = []
     for r, b, seed in itertools.product(setpoints, offsets, seeds):
         sensors = Sensors.default(seed)
@@ -226,20 +228,43 @@ def model_error_runs(spread: float = 0.2, r: float = 10.0, offset: float = 30.0,
 
 
 def hold_tradeoff(r: float = 10.0, offset: float = 30.0, real: bool = True,
-                  bands: Sequence[float] = (0.005, 0.01, 0.015, 0.02, 0.03, 0.04),
-                  pushes: Sequence[float] = (0.005,), progress: Progress | None = None
-                  ) -> list[dict[str, Any]]:
-    """p95 error against starts per hour over the hold's ``band`` and ``push`` (rate-mpc, EKF)."""
+                  bands: Sequence[float] = (0.004, 0.008, 0.015, 0.025, 0.04),
+                  progress: Progress | None = None) -> list[dict[str, Any]]:
+    """p95 error against starts per hour over the hold planner's fixed ``band`` (rate-mpc, EKF)."""
     base = DrifterParams()
     known = base.replace(**REAL_ACTUATOR) if real else base
-    truth = base.replace(neutral_offset=offset, **(REAL_ACTUATOR if real else {}))
-    specs = [RunSpec("rate-mpc", r, truth, known, hold={"band": band, "push": push})
-             for band in bands for push in pushes]
+    truth = base.replace(neutral_offset=offset, **(_longer(REAL_ACTUATOR) if real else {}))
+    specs = [RunSpec("rate-mpc", r, truth, known, hold={"band": band, "band_min": band, "band_max": band})
+             for band in bands]
     rows = map_jobs(run, specs, progress=progress, task="hold trade-off")
     for spec, row in zip(specs, rows, strict=True):
-        row.update({"band_mm": 1e3 * spec.hold["band"], "push": spec.hold["push"],
-                    "actuator": "real" if real else "ideal"})
+        row.update({"band_mm": 1e3 * spec.hold["band"], "actuator": "real" if real else "ideal"})
     return sorted(rows, key=lambda row: row["starts_per_h"])
+
+
+# Starts budgets [1/h] of the budget goals, and what each must give (real actuators, still water).
+BUDGETS = {20.0: ("p95_mm", 40.0), 120.0: ("p95_mm", 12.0)}
+
+
+def budget_runs(budgets: Sequence[float] = tuple(BUDGETS), r: float = 10.0, offset: float = 30.0,
+                progress: Progress | None = None) -> list[dict[str, Any]]:
+    """The real actuator's hold under a starts budget (:func:`drifter.make_pilot` ``starts_per_hour``).
+
+    Runs of 2 h, measured over the second hour (the band adapts during the first).
+    """
+    base = DrifterParams()
+    truth = base.replace(neutral_offset=offset, **_longer(REAL_ACTUATOR))
+    specs = [RunSpec("rate-mpc", r, truth, base.replace(**REAL_ACTUATOR), hold={"starts_per_hour": budget},
+                     duration=7200.0, hold_window=3600.0) for budget in budgets]
+    rows = map_jobs(run, specs, progress=progress, task="budgets")
+    for spec, row in zip(specs, rows, strict=True):
+        row["budget_per_h"] = spec.hold["starts_per_hour"]
+    return rows
+
+
+def _longer(on_times: dict[str, float]) -> dict[str, float]:
+    """The plant's minimum on-times: 25 % longer than the pilot's documented ones."""
+    return {k: 1.25 * v for k, v in on_times.items()}
 
 
 def timing(steps: int = 600, controller: str = "rate-mpc") -> list[dict[str, Any]]:
@@ -283,8 +308,9 @@ def estimator_settings() -> dict[str, Any]:
     return make_estimator("ekf").settings()
 
 
-def summary(goal: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The goals, judged on the goal runs: one row per goal with the measured worst case."""
+def summary(goal: Sequence[dict[str, Any]], budgets: Sequence[dict[str, Any]] = ()) -> list[dict[str, Any]]:
+    """The goals, judged on the goal runs (and the budget runs): one row per goal with the
+    measured worst case."""
     def rows(actuator: str, names: Sequence[str]) -> list[dict[str, Any]]:
         return [g for g in goal if g["actuator"] == actuator and g["controller"] in names]
 
@@ -300,4 +326,11 @@ def summary(goal: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     ):
         worst = max(row[key] for row in sel) if sel else math.nan
         out.append({"goal": label, "worst": worst, "met": bool(worst <= limit)})
+    for row in budgets:
+        budget = row["budget_per_h"]
+        key, limit = BUDGETS.get(budget, ("p95_mm", math.inf))
+        out.append({"goal": f"budget {budget:g}/h: {key} <= {limit:g}", "worst": row[key],
+                    "met": bool(row[key] <= limit)})
+        out.append({"goal": f"budget {budget:g}/h: starts per hour <= {1.1 * budget:g}",
+                    "worst": row["starts_per_h"], "met": bool(row["starts_per_h"] <= 1.1 * budget)})
     return out

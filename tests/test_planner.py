@@ -1,0 +1,93 @@
+"""The hold planner: safe moves, holds that repeat their command, few starts, a starts budget."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drifter import DrifterParams, simulate
+from drifter.energy import starts_per_hour
+from drifter.pilot import make_pilot
+from drifter.planner import Forecast, HoldPlanner, PlannerOptions, default_band, safe_move
+from drifter.sensors import Sensors
+
+# The pilot's documented minimum on-times; the plant's are 25 % longer.
+DOCUMENTED = {"pump_min_on": 0.2, "valve_min_on": 0.05}
+TRUE = {k: 1.25 * v for k, v in DOCUMENTED.items()}
+
+
+def _hold(duration: float = 1800.0, **pilot_options):
+    known = DrifterParams(**DOCUMENTED)
+    truth = DrifterParams(neutral_offset=30.0, **TRUE)
+    pilot = make_pilot("rate-mpc", known, **pilot_options)
+    res = simulate(pilot, 10.0, duration, params=truth, x0=[0.0, 0.0, 30.0], sensors=Sensors.default(0))
+    return res, pilot
+
+
+@pytest.fixture(scope="module")
+def real_hold():
+    return _hold()
+
+
+def _still(*_):
+    return np.zeros(1), np.zeros(1)
+
+
+def test_safe_move_is_the_documented_pulse_times_the_factor():
+    p = DrifterParams(**DOCUMENTED)
+    assert safe_move(p, -1.0, 10.0, 1.5, 0.0) == pytest.approx(1.5 * p.k_p * 0.2)
+    assert safe_move(p, 1.0, 10.0, 1.5, 0.0) == pytest.approx(1.5 * p.valve_rate(10.0) * 0.05)
+    assert safe_move(p, 1.0, 50.0, 1.5, 0.0) > safe_move(p, 1.0, 10.0, 1.5, 0.0)  # the valve speeds up
+    assert safe_move(DrifterParams(), -1.0, 10.0, 1.5, 0.05) == 0.05  # an ideal device: the floor
+
+
+def test_every_move_of_a_hold_ends_on_its_target_with_longer_on_times(real_hold):
+    res, _ = real_hold
+    hold = res.t[:-1] >= 600.0
+    still = (res.pump_time[:-1] == 0.0) & (res.valve_time[:-1] == 0.0) & hold
+    # Where no device ran over an interval the actuator sits on the last target: no overshoot.
+    previous = res.u_c[:-1][np.nonzero(still)[0] - 1]
+    assert np.max(np.abs(res.actuator[:-1][still] - previous)) < 1e-9
+
+
+def test_a_still_water_hold_with_real_actuators_costs_few_starts(real_hold):
+    res, _ = real_hold
+    window = res.t >= 600.0
+    p95 = np.percentile(np.abs(res.depth[window] - 10.0), 95)
+    assert p95 <= 0.03
+    assert starts_per_hour(res, 600.0) <= 45.0
+
+
+def test_a_hold_repeats_its_command_between_moves(real_hold):
+    res, _ = real_hold
+    k = np.nonzero(res.t[:-1] >= 600.0)[0]
+    moves = np.count_nonzero(np.diff(res.u_c[k]) != 0.0)
+    # Each move is one start; between moves the command is the same to the bit.
+    assert moves == pytest.approx(np.nansum(res.starts[k[1:]]), abs=2)
+    assert moves < 0.02 * k.size
+
+
+def test_a_starts_budget_is_kept_by_widening_the_band():
+    res, pilot = _hold(3600.0, starts_per_hour=12.0)
+    assert starts_per_hour(res, 1800.0) <= 12.0 * 1.5
+    assert pilot.planner.band > default_band(pilot.params, pilot.dt)
+
+
+def test_the_forecast_of_a_held_actuator_is_the_double_integrator():
+    p = DrifterParams()
+    planner = HoldPlanner(p, 1.0)
+    net = 0.01  # [unit]: slow enough that drag is negligible
+    state = Forecast(10.0, 0.0, 30.0 + net, 30.0, 0.0, 0.0, _still, lambda taus: np.zeros(len(taus)))
+    command = np.array([30.0 + net])
+    errors = np.array([e[0] for e in planner._errors(state, command, command, 10.0, 100, np.zeros(1))])
+    t = np.arange(1, 101.0)
+    assert errors == pytest.approx(0.5 * p.k_uF / p.m * net * t**2, rel=1e-3)
+
+
+def test_planner_options_are_checked():
+    with pytest.raises(ValueError, match="unknown option"):
+        PlannerOptions.from_mapping("hold", {"bandwidth": 0.1})
+    with pytest.raises(ValueError, match="band_min <= band <= band_max"):
+        PlannerOptions(band=0.5)
+    with pytest.raises(ValueError, match="starts_per_hour"):
+        PlannerOptions(starts_per_hour=0.0)
