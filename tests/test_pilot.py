@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from drifter import DrifterParams, make_controller, make_estimator, make_pilot, simulate
-from drifter.controllers.hold import Hold
 from drifter.energy import actuator_energy, starts_per_hour
+from drifter.planner import HoldPlanner
 from drifter.sensors import Sensors
 
 P = DrifterParams()
@@ -31,7 +31,7 @@ def test_make_pilot_checks_its_parts():
     with pytest.raises(ValueError, match="controller options"):
         make_pilot(make_controller("pid", P), P, kp=1.0)
     pilot = make_pilot("rate-mpc", P)
-    assert isinstance(pilot.controller, Hold)
+    assert isinstance(pilot.planner, HoldPlanner)
     assert pilot.settings()["controller"]["adapt_mechanics"] is False  # rate-mpc's pilot default
     assert pilot.settings()["estimator"]["name"] == "ekf"
 

@@ -29,8 +29,8 @@ def real_hold():
     return _hold()
 
 
-def _still(*_):
-    return np.zeros(1), np.zeros(1)
+def _still(taus):
+    return np.zeros(len(taus)), np.zeros(len(taus))
 
 
 def test_safe_move_is_the_documented_pulse_times_the_factor():
@@ -73,15 +73,18 @@ def test_a_starts_budget_is_kept_by_widening_the_band():
     assert pilot.planner.band > default_band(pilot.params, pilot.dt)
 
 
-def test_the_forecast_of_a_held_actuator_is_the_double_integrator():
+def test_the_forecast_of_a_held_actuator_is_the_fall_against_quadratic_drag():
     p = DrifterParams()
     planner = HoldPlanner(p, 1.0)
-    net = 0.01  # [unit]: slow enough that drag is negligible
+    net = 2.0  # [unit] heavy, from rest
     state = Forecast(10.0, 0.0, 30.0 + net, 30.0, 0.0, 0.0, _still, lambda taus: np.zeros(len(taus)))
     command = np.array([30.0 + net])
-    errors = np.array([e[0] for e in planner._errors(state, command, command, 10.0, 100, np.zeros(1))])
-    t = np.arange(1, 101.0)
-    assert errors == pytest.approx(0.5 * p.k_uF / p.m * net * t**2, rel=1e-3)
+    errors = np.array([e[0] for e in planner._errors(state, command, command, 10.0, 200, np.zeros(1))])
+    # m v' = k_uF net - k v^2 from rest: d(t) = (m / k) ln cosh(t sqrt(k_uF net k) / m).
+    t = np.arange(1, 201.0)
+    exact = p.m / p.k * np.log(np.cosh(t * np.sqrt(p.k_uF * net * p.k) / p.m))
+    # The forecast steps drag explicitly at the sample time: first order, within 1 % here.
+    assert errors == pytest.approx(exact, rel=1e-2)
 
 
 def test_planner_options_are_checked():

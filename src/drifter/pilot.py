@@ -185,11 +185,6 @@ class Pilot:
                 "estimator": {"name": self.estimator.name, **self.estimator.settings()}}
 
 
-# Every move the pilot issues is safe (it ends on its target), so a Gaussian estimator
-# trusts its model of a move to 1 %.
-_SAFE_MOVES = {"move_error": 0.01}
-
-
 def _first_command(actuator: float) -> float:
     # Before any command the actuator "held" its own reading (0 if the reading is missing).
     value = float(actuator)
@@ -229,8 +224,7 @@ def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = 
             options["starts_per_hour"] = starts_per_hour
         planner = HoldPlanner(params, controller.dt, **options)
     if isinstance(estimator, str):
-        options = {**(_SAFE_MOVES if estimator in ("ekf", "kf") else {}), **(estimator_options or {})}
-        estimator = make_estimator(estimator, params, dt=controller.dt, **options)
+        estimator = make_estimator(estimator, params, dt=controller.dt, **(estimator_options or {}))
     elif estimator_options:
         raise ValueError("estimator options are for an estimator given by name")
     return Pilot(controller, estimator, params, follow, deadband, planner)

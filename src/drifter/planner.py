@@ -111,11 +111,12 @@ class PlannerOptions(OptionSet):
     settle: float = 120.0
 
     def validate(self) -> None:
-        self.check_positive("band", "band_min", "band_max", "pulse_factor", "horizon",
+        self.check_positive("band_min", "band_max", "pulse_factor", "horizon",
                             "lookahead", "capture", "capture_speed", "capture_std", "min_hold", "release",
                             "release_min", "window")
         self.check_positive("smallest_move", "adapt_gain", "tolerance", "settle", allow_zero=True)
-        if self.band is not None and not self.band_min <= self.band <= self.band_max:
+        band = self.band
+        if band is not None and not (math.isfinite(band) and self.band_min <= band <= self.band_max):
             raise ValueError(f"options must satisfy band_min <= band <= band_max, got {self.band_min}, "
                              f"{self.band}, {self.band_max}")
         if self.starts_per_hour is not None:
