@@ -83,8 +83,9 @@ class PlannerOptions(OptionSet):
         forecast (until then the controller acts).
     release, release_min : float
         The hold ends beyond ``release`` bands and ``release_min`` [m] of the setpoint.
-    adapt_gain : float
-        Exponent of the band's multiplicative update at each plan.
+    adapt_gain, adapt_time : float
+        The band's logarithm moves by ``adapt_gain`` times that of the measured starts
+        rate over the budget per ``adapt_time`` [s].
     window : float
         Time [s] over which the starts per hour are measured.
     settle : float
@@ -106,14 +107,15 @@ class PlannerOptions(OptionSet):
     min_hold: float = 20.0
     release: float = 4.0
     release_min: float = 0.1
-    adapt_gain: float = 0.3
+    adapt_gain: float = 0.5
+    adapt_time: float = 300.0
     window: float = 1800.0
     settle: float = 120.0
 
     def validate(self) -> None:
         self.check_positive("band_min", "band_max", "pulse_factor", "horizon",
                             "lookahead", "capture", "capture_speed", "capture_std", "min_hold", "release",
-                            "release_min", "window")
+                            "release_min", "window", "adapt_time")
         self.check_positive("smallest_move", "adapt_gain", "tolerance", "settle", allow_zero=True)
         band = self.band
         if band is not None and not (math.isfinite(band) and self.band_min <= band <= self.band_max):
@@ -215,6 +217,7 @@ class HoldPlanner:
         self._r: float | None = None
         self._starts: deque[float] = deque()  # times of the hold's moves [s]
         self._since = math.nan  # when the hold began [s]
+        self._adapted = math.nan  # when the band last adapted [s]
         self._pending = 0.0  # sign of a pulse's return due at the next sample (0: none)
         self._fresh = False  # a hold just began
 
@@ -389,16 +392,22 @@ class HoldPlanner:
     # -- the band ----------------------------------------------------------------------
 
     def _record(self, t: float) -> None:
-        """Count a start at ``t`` and adapt the band to the budget (see the module docstring)."""
+        """Count a start at ``t`` and adapt the band to the budget (see the module docstring).
+
+        The rate is that of the starts counted in the window, between its first and last;
+        the band's logarithm moves toward the budget at ``adapt_gain`` per ``adapt_time`` s.
+        """
         o = self.options
         if o.starts_per_hour is None or t < self._since + o.settle:
             return
         self._starts.append(t)
         while self._starts[0] < t - o.window:
             self._starts.popleft()
-        span = t - max(self._since + o.settle, t - o.window)
-        if len(self._starts) < 4 or span <= 0.0:
+        if len(self._starts) < 5:
+            self._adapted = t
             return
-        rate = 3600.0 * len(self._starts) / span
-        factor = min(max((rate / o.starts_per_hour) ** o.adapt_gain, 0.8), 1.25)
+        rate = 3600.0 * (len(self._starts) - 1) / max(t - self._starts[0], self.dt)
+        weight = min((t - self._adapted) / o.adapt_time, 1.0)
+        self._adapted = t
+        factor = (rate / o.starts_per_hour) ** (o.adapt_gain * weight)
         self.band = min(max(self.band * factor, o.band_min), o.band_max)
