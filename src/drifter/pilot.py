@@ -6,7 +6,9 @@ measured from the estimated neutral point, the controller computes its target in
 coordinate, and the pilot returns the absolute target in the reading's units, within the
 end stops. The controller never sees a NaN: the estimator predicts through a gap.
 
-Starts: when the controller leaves the actuator as it is (:attr:`Hold.changed
+Starts: once a dive has arrived, the hold planner (:mod:`drifter.planner`, the default
+``hold=True``) holds the depth with few starts, every move a safe one. Without it, when
+the controller leaves the actuator as it is (:attr:`Hold.changed
 <drifter.controllers.hold.Hold.changed>` False), the pilot repeats its last target
 rather than re-deriving one from noisy estimates, unless the estimated neutral point has
 moved by more than ``follow`` units since (moving water pushes the drifter: the pilot then
@@ -199,9 +201,12 @@ def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = 
 
     ``params`` is the drifter as the pilot knows it: the estimator's model (its
     ``neutral_offset`` the prior of the offset) and, with the neutral point at 0 (the
-    controller works in net actuator units), the controller's. ``hold`` wraps the
-    controller in :class:`~drifter.controllers.hold.Hold` (few starts once settled; a dict
-    gives its options; False: the controller alone). ``controller_options`` go to
+    controller works in net actuator units), the controller's. ``hold`` gives the hold to
+    a :class:`~drifter.planner.HoldPlanner` once a dive has arrived (few starts; a dict
+    gives its :class:`~drifter.planner.PlannerOptions`; False: the controller alone).
+    ``starts_per_hour`` [1/h] sets the planner's budget (its band adapts to it).
+    ``estimator_options`` go to :func:`~drifter.estimators.make_estimator` when
+    ``estimator`` is a name. ``controller_options`` go to
     :func:`~drifter.controllers.make_controller` when ``controller`` is a name, over the
     controller's ``pilot_defaults`` (rate-mpc: ``adapt_mechanics=False``). ``follow``
     and ``deadband`` [unit]: see :class:`Pilot`.

@@ -17,13 +17,14 @@ with as few starts as the band allows:
   in still water a slow limit cycle, the drifter held slightly heavy, kicked up by one
   pump pulse at the band's lower edge and returned by the valve, its apex at the upper
   edge). Each is forecast ``horizon`` s ahead on the estimator's model (its neutral
-  point, its slope with depth, the water's forecast velocity) at the neutral point's
+  point, its slope with depth, the water's forecast velocity and push) at the neutral point's
   estimate and at one standard deviation either side; the plan kept is the one with the
   longest time inside the band per start in the worst of the three.
 - **A budget the user sets.** With ``starts_per_hour`` set, the band adapts on line to
   the starts measured over the last ``window`` s of the hold (those of its first
   ``settle`` s, the arrival, not counted), within ``[band_min, band_max]``: as tight as the
-  budget allows. Without it (the default) the band is ``band``.
+  budget allows. Without it (the default) the band is ``band``, by default
+  :func:`default_band`: what the device's smallest kick needs for about 30 starts an hour.
 
 The pilot (:class:`drifter.pilot.Pilot`) hands over to the planner once a dive has
 arrived (within ``capture`` bands, slower than ``capture_speed``) and back to its
@@ -246,7 +247,7 @@ class HoldPlanner:
         wait = o.min_hold if fresh else o.lookahead
         if not self._pending and not self._needs_plan(state, command, r, wait):
             return None
-        target, pulse = self._plan(state, command, r, fresh)
+        target, pulse = self._plan(state, r, fresh)
         if target is None:
             # No safe plan holds the band: the controller takes over.
             self.engaged, self._pending = False, 0.0
@@ -273,11 +274,11 @@ class HoldPlanner:
             last = now
         return False
 
-    def _plan(self, state: Forecast, command: float, r: float, fresh: bool) -> tuple[float | None, bool]:
+    def _plan(self, state: Forecast, r: float, fresh: bool) -> tuple[float | None, bool]:
         """The best target and whether it is the first move of a pulse (None: no safe plan, or
         at the hold's first plan none that holds ``min_hold``)."""
         p = self.params
-        first, second, starts = self._candidates(state, command)
+        first, second, starts = self._candidates(state)
         if first.size == 0:
             return None, False
         steps = int(math.ceil(self.options.horizon / self.dt))
@@ -294,12 +295,12 @@ class HoldPlanner:
         target = float(min(max(first[best], p.u_min), p.u_max))
         return target, bool(starts[best] > 1)
 
-    def _candidates(self, state: Forecast, command: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _candidates(self, state: Forecast) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Plans as (first target, second target, starts); a single move's second is its first.
 
         A move is safe from where the actuator is (a device may still be running toward
-        ``command``), a pulse's second move from where its first has brought the actuator
-        by the next sample.
+        the last command), a pulse's second move from where its first has brought the
+        actuator by the next sample.
         """
         o, p = self.options, self.params
         # Settings around the neutral point as the water's push moves it now.
