@@ -154,3 +154,20 @@ def test_the_ekf_jacobian_does_not_difference_across_the_surface():
     est.x, est._held = np.array([hi + 1e-9, -0.27, 0.0, 0.0, 0.0]), 0.0
     est._predict(1.0, 0.0)
     assert np.sqrt(est.P[1, 1]) < 0.5  # m/s
+
+
+def test_the_push_model_lets_a_controller_hold_in_internal_waves():
+    # Internal waves push a drifter held at 10 m by a few units at the waves' period; the
+    # EKF's "push" oscillator carries that push, so rate-mpc meets it (no hold planner).
+    from drifter.scenario import load_scenario
+
+    scenario = load_scenario("internal-waves")
+    truth = scenario.truth()
+    p95 = {}
+    for water in ("none", "push"):
+        pilot = make_pilot("rate-mpc", DrifterParams(), hold=False, estimator_options={"water": water})
+        res = simulate(pilot, 10.0, 1500.0, params=truth, x0=[0.0, 0.0, truth.neutral_point(0.0)],
+                       sensors=scenario.sensors, sea=scenario.sea)
+        p95[water] = np.percentile(np.abs(res.depth[900:] - 10.0), 95)
+    assert p95["push"] <= 0.03
+    assert p95["push"] < 0.5 * p95["none"]

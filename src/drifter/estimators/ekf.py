@@ -26,7 +26,8 @@ from drifter.physics import actuator_move, air_force, drag, hull_force
 
 __all__ = ["EKF", "EKFOptions"]
 
-# Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL, -, -, m/s, m/s, rad/s.
+# Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL, -, -, m/s, m/s, rad/s,
+# unit, unit, unit.
 _STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5, 1e-5, 1e-6, 1e-3, 1e-3, 1e-3)
 _WATER_MODELS = ("none", "ou", "waves", "push")
 _MAX_SUBSTEP = 0.5  # [s]
@@ -61,8 +62,9 @@ class EKFOptions(GaussianOptions):
         ``"push"``: the water's push on a drifter that holds its depth (drag of the water
         flowing past, its acceleration, isopycnals heaving past) as a shift of the neutral
         point [unit], an oscillator ``(p, q)`` at the frequency ``2 pi / wave_period``
-        (internal waves) plus an Ornstein-Uhlenbeck part of std ``push_std`` and
-        correlation ``water_correlation`` (turbulence).
+        (internal waves) plus an Ornstein-Uhlenbeck part of std ``push_random`` and
+        correlation ``water_correlation`` (turbulence). Reported as the estimated neutral
+        point's shift (:meth:`EKF.estimate`) and forecast by :meth:`EKF.push_forecast`.
     water_std : float
         Prior (and, for ``"ou"``, stationary) std of the water's velocity [m/s].
     water_correlation : float
