@@ -173,6 +173,7 @@ def safe_move(params: DrifterParams, move: float, depth: float, factor: float, s
 _NET = np.concatenate([-np.geomspace(0.003, 40.0, 24)[::-1], [0.0], np.geomspace(0.003, 40.0, 24)])
 _KICKS = np.geomspace(1.0, 40.0, 10)
 _NOMINAL = 0.1
+_TOP = 96  # plans whose worst case is forecast
 # The default band: seconds of the smallest kick's velocity, and its range [m].
 CYCLE = 24.0
 BAND_RANGE = (0.015, 0.05)
@@ -283,14 +284,16 @@ class HoldPlanner:
             return None, False
         steps = int(math.ceil(self.options.horizon / self.dt))
         nominal = self._forecast(state, first, second, r, steps, np.zeros(first.size))
-        worst = nominal
+        # The worst case of the neutral point's uncertainty, for the best plans by the nominal.
+        top = np.argsort(-nominal / starts)[:_TOP]
+        worst = nominal[top]
         for shift in (-state.neutral_std, state.neutral_std):
-            shifted = self._forecast(state, first, second, r, steps, np.full(first.size, shift))
+            shifted = self._forecast(state, first[top], second[top], r, steps, np.full(top.size, shift))
             worst = np.minimum(worst, shifted)
         # The nominal forecast decides between plans the uncertain ones cannot tell apart.
-        score = (worst + _NOMINAL * nominal) / starts
-        best = int(np.argmax(score))
-        if score[best] <= 0.0 or (fresh and nominal[best] < self.options.min_hold):
+        score = (worst + _NOMINAL * nominal[top]) / starts[top]
+        best = int(top[np.argmax(score)])
+        if score.max() <= 0.0 or (fresh and nominal[best] < self.options.min_hold):
             return None, False
         target = float(min(max(first[best], p.u_min), p.u_max))
         return target, bool(starts[best] > 1)
@@ -373,13 +376,20 @@ class HoldPlanner:
         w, dw = state.water(taus)
         push = state.push(taus)
         g, drag = p.k_uF / p.m, p.k / p.m
+        moving = True  # a device still runs toward its target in some plan
+        mean = u
         for j in range(steps):
-            target = first if j == 0 else second
-            gap = target - u
-            rate = np.where(gap < 0.0, p.k_p, valve)
-            run = np.minimum(np.abs(gap) / rate, h)
-            u_end = u + np.sign(gap) * rate * run
-            mean = u_end - (u_end - u) * run / (2.0 * h)
+            if moving:
+                target = first if j == 0 else second
+                gap = target - u
+                rate = np.where(gap < 0.0, p.k_p, valve)
+                run = np.minimum(np.abs(gap) / rate, h)
+                u_end = u + np.sign(gap) * rate * run
+                mean = u_end - (u_end - u) * run / (2.0 * h)
+                u = u_end
+                moving = j == 0 or bool(np.any(u != second))
+            else:
+                mean = u
             rel = v - w[j]
             net = mean - neutral0 - push[j] - state.slope * (d - state.depth)
             a = g * net - drag * rel * np.abs(rel) + dw[j]
@@ -387,7 +397,6 @@ class HoldPlanner:
             d = d + 0.5 * (v + v_new) * h
             v = np.where(d < 0.0, 0.0, v_new)
             d = np.maximum(d, 0.0)
-            u = u_end
             yield d - r
 
     # -- the band ----------------------------------------------------------------------
