@@ -14,10 +14,11 @@ samples at least ``settle`` s into their mission segment:
   was deeper than 0.5 m (a mission's own 0 m segment does not count).
 
 Pilots (:data:`PILOTS`): ``"default"`` is :func:`drifter.make_pilot`'s defaults (an EKF
-for still water, the relay hold); ``"moving-water"`` carries the water's velocity in the
+for still water, the hold planner); ``"moving-water"`` carries the water's velocity in the
 EKF as an Ornstein-Uhlenbeck state (:class:`~drifter.estimators.ekf.EKFOptions` ``water =
-"ou"``), so the neutral point it reports carries the water's push, and issues no move
-smaller than 1 unit (``deadband``): one start per unit of push followed.
+"ou"``), so the neutral point it reports carries the water's push, lets the controller
+hold (no planner: its still-water plans chase the push), and issues no move smaller than
+1 unit (``deadband``): one start per unit of push followed.
 
 Reference lines (field platforms, for the tables and plots): UW-APL's muFloat holds about
 +-0.2 m in calm and +-0.5 m in energetic water; ArduSub's depth-hold test demands +-0.3 m
@@ -50,7 +51,7 @@ REFERENCES = {"muFloat calm": 0.2, "ArduSub test": 0.3, "muFloat energetic": 0.5
 # Pilot configurations (see the module docstring): make_pilot options, and the EKF's.
 PILOTS: dict[str, dict[str, Any]] = {
     "default": {},
-    "moving-water": {"estimator_options": {"water": "ou"}, "deadband": 1.0},
+    "moving-water": {"estimator_options": {"water": "ou"}, "deadband": 1.0, "hold": False},
 }
 
 
