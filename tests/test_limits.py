@@ -102,6 +102,15 @@ def test_bad_input(kwargs, match):
         minimum_time(**kwargs)
 
 
+def _central_differences(tau, edge, h=1e-5):
+    """Per arc duration: the paths with that duration moved by +h and -h, and h."""
+    for i in range(tau.size):
+        e = np.zeros(tau.size)
+        e[i] = h
+        yield i, simulate_arcs(tau + e, 1, [0.0, 0.0, 0.0], P, edge), simulate_arcs(
+            tau - e, 1, [0.0, 0.0, 0.0], P, edge), h
+
+
 @pytest.mark.parametrize("edge", [0.95, 2.0])
 def test_arc_gradients_match_finite_differences(edge):
     # The exact derivatives w.r.t. the arc durations (variational equation + switching
@@ -109,12 +118,7 @@ def test_arc_gradients_match_finite_differences(edge):
     # crossing time (edge 0.95 m: crossed in the third arc) and turning-point depths.
     tau = np.array([20.9, 5.0, 17.0, 0.8, 0.3])
     path = simulate_arcs(tau, 1, [0.0, 0.0, 0.0], P, edge)
-    h = 1e-5
-    for i in range(tau.size):
-        e = np.zeros(tau.size)
-        e[i] = h
-        hi = simulate_arcs(tau + e, 1, [0.0, 0.0, 0.0], P, edge)
-        lo = simulate_arcs(tau - e, 1, [0.0, 0.0, 0.0], P, edge)
+    for i, hi, lo, h in _central_differences(tau, edge):
         fd = (hi.x - lo.x) / (2 * h)
         assert np.allclose(path.dx[:, i], fd, rtol=1e-5, atol=1e-6)
         if np.isfinite(path.t_edge):
@@ -195,12 +199,7 @@ def test_arc_gradients_match_finite_differences_through_an_end_stop(edge):
     tau = np.array([200.0, 60.0, 5.0])
     path = simulate_arcs(tau, 1, [0.0, 0.0, 0.0], P, edge)
     assert path.u_range[1] == pytest.approx(P.u_max, abs=1e-9)
-    h = 1e-5
-    for i in range(tau.size):
-        e = np.zeros(tau.size)
-        e[i] = h
-        hi = simulate_arcs(tau + e, 1, [0.0, 0.0, 0.0], P, edge)
-        lo = simulate_arcs(tau - e, 1, [0.0, 0.0, 0.0], P, edge)
+    for i, hi, lo, h in _central_differences(tau, edge):
         assert np.allclose(path.dx[:, i], (hi.x - lo.x) / (2 * h), rtol=1e-5, atol=1e-5)
         if edge is not None:
             assert path.dt_edge[i] == pytest.approx((hi.t_edge - lo.t_edge) / (2 * h), abs=1e-5)

@@ -49,15 +49,17 @@ RUNTIME = RuntimeOptions(grace=15.0)
 
 
 @contextlib.contextmanager
-def served(server: SimServer):
-    """``server`` running in a thread; yields a dict that gets its ``result`` (or ``stopped``)."""
+def _in_thread(fn, key, caught, stop=None):
+    """``fn()`` running in a thread; yields a dict that gets its return under ``key`` (or
+    the exception of type ``caught`` under ``"stopped"``/``"error"``); ``stop`` ends it."""
     box: dict = {}
+    name = "stopped" if caught is ServerStopped else "error"
 
     def run():
         try:
-            box["result"] = server.run()
-        except ServerStopped as exc:
-            box["stopped"] = exc
+            box[key] = fn()
+        except caught as exc:  # the test looks at it
+            box[name] = exc
 
     thread = threading.Thread(target=run, daemon=True)
     thread.start()
@@ -65,9 +67,15 @@ def served(server: SimServer):
         yield box
     finally:
         thread.join(20.0)
-        server.stop()
-        thread.join(5.0)
+        if stop is not None:
+            stop()
+            thread.join(5.0)
         assert not thread.is_alive()
+
+
+def served(server: SimServer):
+    """``server`` running in a thread; yields a dict that gets its ``result`` (or ``stopped``)."""
+    return _in_thread(server.run, "result", ServerStopped, server.stop)
 
 
 def _runtime(port, controller="pid", duration=30.0, log=None, setpoint=5.0, limits=None, options=RUNTIME,
@@ -339,24 +347,9 @@ def test_the_drifter_survives_a_command_whose_number_overflows():
     assert server.counts.malformed == 5 and server.counts.ignored() == 5
 
 
-@contextlib.contextmanager
 def _driven(runtime):
     """``runtime`` running in a thread; yields a dict that gets its ``summary`` (or its ``error``)."""
-    box: dict = {}
-
-    def run():
-        try:
-            box["summary"] = runtime.run()
-        except Exception as exc:  # the test looks at it
-            box["error"] = exc
-
-    thread = threading.Thread(target=run, daemon=True)
-    thread.start()
-    try:
-        yield box
-    finally:
-        thread.join(20.0)
-        assert not thread.is_alive()
+    return _in_thread(runtime.run, "summary", Exception)
 
 
 def _dive(drifter, n, odd):

@@ -248,10 +248,14 @@ class EKF(GaussianEstimator):
         return math.sqrt(max(float(grad @ self.P @ grad), 0.0))
 
     def push_forecast(self, taus: np.ndarray) -> np.ndarray:
+        if self.options.water != "push":
+            return super().push_forecast(taus)
         full = self._full(self.x)
         return np.array([self._push(full, float(tau)) for tau in np.ravel(taus)])
 
     def water_forecast(self, taus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.options.water in ("none", "push"):
+            return super().water_forecast(taus)
         full = self._full(self.x)
         motion = np.array([self._water(full, float(tau)) for tau in np.ravel(taus)]).reshape(-1, 2)
         return motion[:, 0], motion[:, 1]
