@@ -171,3 +171,33 @@ def test_the_push_model_lets_a_controller_hold_in_internal_waves():
         p95[water] = np.percentile(np.abs(res.depth[900:] - 10.0), 95)
     assert p95["push"] <= 0.03
     assert p95["push"] < 0.5 * p95["none"]
+
+
+def test_the_waves_heave_of_the_isopycnals_keeps_the_water_velocity_in_phase():
+    # In stratified internal waves the drifter's buoyancy changes with the heave (the
+    # isopycnals move past it): the "waves" EKF that carries that push per metre of heave
+    # tracks the water's true velocity; without it the filter takes the push for velocity
+    # and lags. Truth: the sea's velocity at the drifter.
+    from drifter.scenario import load_scenario
+
+    scenario = load_scenario("internal-waves")
+    truth = scenario.truth()
+    error = {}
+    for heave in (False, True):
+        pilot = make_pilot("rate-mpc", DrifterParams(), hold=False, deadband=2.0,
+                           estimator_options={"water": "waves", "heave": heave})
+        seen: list[float] = []
+        step = pilot.step
+
+        def record(t, depth, actuator, r, step=step, seen=seen, pilot=pilot):  # noqa: ANN001, ANN202
+            out = step(t, depth, actuator, r)
+            seen.append(float(pilot.estimator.water_forecast(np.zeros(1))[0][0]))
+            return out
+
+        pilot.step = record
+        res = simulate(pilot, 10.0, 1500.0, params=truth, x0=[0.0, 0.0, truth.neutral_point(0.0)],
+                       sensors=scenario.sensors, sea=scenario.sea)
+        w = np.array([scenario.sea.velocity(t, d) for t, d in zip(res.t[:-1], res.depth[:-1], strict=True)])
+        error[heave] = np.sqrt(np.mean((np.array(seen) - w)[900:] ** 2))
+    assert error[True] <= 0.005  # m/s, of waves of 31 mm/s
+    assert error[True] < 0.5 * error[False]

@@ -27,8 +27,8 @@ from drifter.physics import actuator_move, air_force, drag, hull_force
 __all__ = ["EKF", "EKFOptions"]
 
 # Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL, -, -, m/s, m/s, rad/s,
-# unit, unit, unit.
-_STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5, 1e-5, 1e-6, 1e-3, 1e-3, 1e-3)
+# unit, unit, unit, unit/m.
+_STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5, 1e-5, 1e-6, 1e-3, 1e-3, 1e-3, 1e-3)
 _WATER_MODELS = ("none", "ou", "waves", "push")
 _MAX_SUBSTEP = 0.5  # [s]
 
@@ -65,6 +65,13 @@ class EKFOptions(GaussianOptions):
         (internal waves) plus an Ornstein-Uhlenbeck part of std ``push_random`` and
         correlation ``water_correlation`` (turbulence). Reported as the estimated neutral
         point's shift (:meth:`EKF.estimate`) and forecast by :meth:`EKF.push_forecast`.
+    heave : bool
+        With ``water = "waves"``: the isopycnals the waves heave past the drifter, a push
+        on the neutral point of ``c eta`` [unit], ``eta = -q / omega`` the waves' heave
+        [m] and ``c`` [unit/m] (the stratification's buoyancy per metre of heave, unknown
+        to the pilot) a state of prior std ``heave_std``. In stratified water the
+        drifter's buoyancy changes with the heave: without it the filter takes that push
+        for water velocity, and its waves lag the true ones.
     water_std : float
         Prior (and, for ``"ou"``, stationary) std of the water's velocity [m/s].
     water_correlation : float
@@ -81,6 +88,8 @@ class EKFOptions(GaussianOptions):
         Stationary std of the push's random part [unit].
     push_drift : float
         Random walk of the push oscillator ``(p, q)`` [unit/sqrt(s)].
+    heave_std : float
+        Prior std of the push per metre of heave [unit/m].
     lead : float
         Time [s] ahead at which the reported neutral point predicts the water's push: an
         actuator move acts on the depth through two integrations, so a lead lets the
@@ -102,22 +111,26 @@ class EKFOptions(GaussianOptions):
     push_std: float = 2.0
     push_random: float = 0.3
     push_drift: float = 0.01
+    heave: bool = False
+    heave_std: float = 1.0
     lead: float = 0.0
 
     def validate(self) -> None:
         super().validate()
         self.check_positive("air_std", "mechanics_std", "water_std", "water_correlation", "wave_period",
-                            "push_std", "push_random")
+                            "push_std", "push_random", "heave_std")
         self.check_positive("air_drift", "mechanics_drift", "wave_period_std", "water_drift", "push_drift",
                             "lead", allow_zero=True)
         if self.water not in _WATER_MODELS:
             raise ValueError(f"option 'water' must be one of {_WATER_MODELS}, got {self.water!r}")
+        if self.heave and self.water != "waves":
+            raise ValueError(f"option 'heave' needs water = 'waves', got water = {self.water!r}")
 
 
 # Indices of the full model state: depth, velocity, actuator, offset, air, gain, drag, the
-# water's velocity, its quadrature (waves: dw/dt / omega), the waves' frequency, and the
-# push [unit]: its oscillator and its random part.
-D, V, U, B, AIR, GAIN, DRAG, W, WQ, OMEGA, PC, PQ, PR = range(13)
+# water's velocity, its quadrature (waves: dw/dt / omega), the waves' frequency, the push
+# [unit]: its oscillator and its random part, and the push per metre of the waves' heave.
+D, V, U, B, AIR, GAIN, DRAG, W, WQ, OMEGA, PC, PQ, PR, HEAVE = range(14)
 
 
 class EKF(GaussianEstimator):
@@ -131,11 +144,12 @@ class EKF(GaussianEstimator):
         o, p = self.options, self.params
         # The filter's states: a subset of the full model state, in this order.
         omega = [OMEGA] * (o.wave_period_std > 0)
-        water = {"none": [], "ou": [W], "waves": [W, WQ] + omega, "push": [PC, PQ, PR] + omega}[o.water]
+        waves = [W, WQ] + [HEAVE] * o.heave + omega
+        water = {"none": [], "ou": [W], "waves": waves, "push": [PC, PQ, PR] + omega}[o.water]
         self._states = [D, V, U, B] + [AIR] * o.estimate_air + [GAIN, DRAG] * o.estimate_mechanics + water
         self.n = len(self._states)
         omega = 2.0 * math.pi / o.wave_period
-        self._defaults = [0.0, 0.0, 0.0, 0.0, p.air_volume, 1.0, 1.0, 0.0, 0.0, omega, 0.0, 0.0, 0.0]
+        self._defaults = [0.0, 0.0, 0.0, 0.0, p.air_volume, 1.0, 1.0, 0.0, 0.0, omega, 0.0, 0.0, 0.0, 0.0]
         self._consts = (p.m, p.k, p.k_uF, p.k_p, p.k_dp, p.hull_volume, p.hull_compressibility)
         self._mins = (p.valve_min_on, p.pump_min_on)
 
@@ -150,7 +164,7 @@ class EKF(GaussianEstimator):
         extra = {AIR: (self.params.air_volume, o.air_std**2), GAIN: (1.0, o.mechanics_std**2),
                  DRAG: (1.0, o.mechanics_std**2), W: (0.0, o.water_std**2), WQ: (0.0, o.water_std**2),
                  OMEGA: (omega, (o.wave_period_std * omega) ** 2), PC: (0.0, o.push_std**2),
-                 PQ: (0.0, o.push_std**2), PR: (0.0, o.push_random**2)}
+                 PQ: (0.0, o.push_std**2), PR: (0.0, o.push_random**2), HEAVE: (0.0, o.heave_std**2)}
         for state in self._states[4:]:
             mean = np.append(mean, extra[state][0])
             var = np.append(var, extra[state][1])
@@ -216,7 +230,7 @@ class EKF(GaussianEstimator):
         if state == PR:
             return o.push_random**2 * -math.expm1(-2.0 * dt / o.water_correlation)
         rate = {AIR: o.air_drift, GAIN: o.mechanics_drift, DRAG: o.mechanics_drift, W: o.water_drift,
-                WQ: o.water_drift, OMEGA: 1e-6, PC: o.push_drift, PQ: o.push_drift}[state]
+                WQ: o.water_drift, OMEGA: 1e-6, PC: o.push_drift, PQ: o.push_drift, HEAVE: 1e-4}[state]
         return rate * rate * dt
 
     def _water(self, x: list[float], tau: float) -> tuple[float, float]:
@@ -232,23 +246,32 @@ class EKF(GaussianEstimator):
         return w * c + q * s, omega * (q * c - w * s)
 
     def _push(self, x: list[float], tau: float) -> float:
-        """The push on the neutral point [unit] ``tau`` s after the state ``x`` (``"push"`` only)."""
-        if self.options.water != "push":
+        """The push on the neutral point [unit] ``tau`` s after the state ``x`` beyond the water's
+        velocity: ``"push"``, and the waves' heave with ``heave``."""
+        o = self.options
+        if o.water != "push" and not o.heave:
             return 0.0
         c, s = math.cos(x[OMEGA] * tau), math.sin(x[OMEGA] * tau)
+        if o.heave:
+            return -x[HEAVE] * (x[WQ] * c - x[W] * s) / x[OMEGA]  # c eta, eta = -q / omega turned by tau
         return x[PC] * c + x[PQ] * s + x[PR] * math.exp(-tau / self.options.water_correlation)
 
     def net_std(self) -> float:
         """Standard deviation [unit] of the net actuator: actuator less neutral point and push."""
         grad = np.zeros(self.n)
         grad[2], grad[3] = 1.0, -1.0
+        full = self._full(self.x)
         for i, state in enumerate(self._states):
             if state in (PC, PR):
                 grad[i] = -1.0
+            elif state == HEAVE:  # the push c eta, eta = -q / omega
+                grad[i] = full[WQ] / full[OMEGA]
+            elif state == WQ and self.options.heave:
+                grad[i] = full[HEAVE] / full[OMEGA]
         return math.sqrt(max(float(grad @ self.P @ grad), 0.0))
 
     def push_forecast(self, taus: np.ndarray) -> np.ndarray:
-        if self.options.water != "push":
+        if self.options.water != "push" and not self.options.heave:
             return super().push_forecast(taus)
         full = self._full(self.x)
         return np.array([self._push(full, float(tau)) for tau in np.ravel(taus)])
@@ -280,7 +303,7 @@ class EKF(GaussianEstimator):
         k_uF, k = k_uF * full[GAIN], k * full[DRAG]
         w, dw = self._water(full, self.options.lead)
         push = m * dw - k * (v - w) * abs(v - w) + k * v * abs(v)
-        return d, v, u, neutral - push / k_uF
+        return d, v, u, neutral - push / k_uF + self._push(full, self.options.lead)
 
     def _step(self, x: list[float], u_c: float, dt: float) -> list[float]:
         """The model over ``dt``: the full state after it (offset, air, factors unchanged)."""
@@ -329,7 +352,7 @@ class EKF(GaussianEstimator):
         elif self.options.water == "waves":
             c, s = math.cos(x[OMEGA] * dt), math.sin(x[OMEGA] * dt)
             w, q = w * c + q * s, q * c - w * s
-        return [d, v, u_end, b, a, gain, drag_factor, w, q, x[OMEGA], pc, ps, pr]
+        return [d, v, u_end, b, a, gain, drag_factor, w, q, x[OMEGA], pc, ps, pr, x[HEAVE]]
 
 
 def _bound(state: int, value: float, omega: float) -> float:
