@@ -4,7 +4,8 @@ A real drifter has no velocity sensor. Its computer reads a depth (from pressure
 actuator setting (from a flow sensor or the bladder's volume), each with the faults of a
 real instrument. A :class:`Sensors` object turns the true state into those readings,
 sample by sample, seeded and reproducible; :func:`drifter.simulate` applies it between the
-plant and the pilot.
+plant and the pilot. Its ``seed`` alone fixes its draws; a run's seed reseeds it on the run's
+stream of the sensors (:meth:`Sensors.reseeded`, :mod:`drifter.seeding`).
 
 Pressure sensor (:class:`PressureSensor`), applied in this order to the true depth ``d``
 (the state's ``x[0]``; :func:`drifter.simulate` gives it the pressure depth ``p / (rho g)``
@@ -37,6 +38,8 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
+
+from drifter.seeding import generator
 
 __all__ = ["FlowSensor", "PressureSensor", "Readings", "Sensors"]
 
@@ -158,12 +161,18 @@ class Sensors:
     pressure : PressureSensor
     flow : FlowSensor
     seed : int
-        Seed of the random faults; :meth:`reset` restarts the same sequence.
+        Seed of the random faults (their base on a run's stream); :meth:`reset` restarts the
+        same sequence.
+    stream : numpy.random.SeedSequence, optional
+        A run's stream of the sensors (:meth:`reseeded`): the draws are then
+        ``default_rng(child(stream, seed))`` (:func:`drifter.seeding.generator`); none:
+        ``default_rng(seed)``.
     """
 
     pressure: PressureSensor = field(default_factory=PressureSensor)
     flow: FlowSensor = field(default_factory=FlowSensor)
     seed: int = 0
+    stream: np.random.SeedSequence | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.reset()
@@ -201,12 +210,19 @@ class Sensors:
         return cls(parts["pressure"], parts["flow"], int(values.get("seed", base.seed)))
 
     def with_seed(self, seed: int) -> Sensors:
-        """The same sensors with another seed."""
+        """The same sensors with another (base) seed."""
         return replace(self, seed=seed)
+
+    def reseeded(self, stream: np.random.SeedSequence | None) -> Sensors:
+        """The same sensors drawing from a run's ``stream`` (with their seed as its base).
+
+        ``None``: their own seed's draws again. See :mod:`drifter.seeding`.
+        """
+        return replace(self, stream=stream)
 
     def reset(self) -> None:
         """Restart the random sequence and empty the latency buffer."""
-        self._rng = np.random.default_rng(self.seed)
+        self._rng = generator(self.seed, self.stream)
         self._delay: deque[float] = deque()
 
     def read(self, t: float, x: Any) -> Readings:

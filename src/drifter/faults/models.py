@@ -4,7 +4,8 @@ Every fault starts at its ``onset`` [s] (the drifter's clock) and lasts to the e
 the run. Plant faults change what the devices do with the target and the force on
 the drifter (:class:`Actuation`, applied by :class:`drifter.faults.Hardware`); sensor
 faults change the readings after the sensor models of :mod:`drifter.sensors`
-(applied by :class:`drifter.faults.FaultySensors`). Random faults are seeded.
+(applied by :class:`drifter.faults.FaultySensors`). Random faults are seeded; a run's seed
+reseeds them on the run's streams of its faults (:mod:`drifter.seeding`).
 
 Plant faults
 ------------
@@ -32,7 +33,8 @@ Sensor faults
 :class:`PressureDrift`
     The depth reading drifts by ``rate`` [m/h] from the onset (positive reads deeper).
 :class:`PressureSpikes`
-    A spike of ``+-size`` [m] with probability ``rate`` per reading (seeded).
+    A spike of ``+-size`` [m] with probability ``rate`` per reading (seeded; reseeded by
+    a run's seed).
 :class:`PressureSilent`
     No depth reading at all (NaN).
 :class:`FlowDead`
@@ -49,6 +51,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from drifter.seeding import generator
 from drifter.sensors import Readings
 
 __all__ = [
@@ -243,13 +246,27 @@ class PressureDrift(SensorFault):
 
 @dataclass
 class PressureSpikes(SensorFault):
-    """Spikes of ``+-size`` [m] with probability ``rate`` per reading, seeded by ``seed``."""
+    """Spikes of ``+-size`` [m] with probability ``rate`` per reading, seeded by ``seed``.
+
+    Drawn from ``default_rng(seed)``, or, reseeded on a run's stream (:meth:`reseeded`),
+    from ``default_rng(child(stream, seed))`` (:func:`drifter.seeding.generator`).
+
+    Attributes
+    ----------
+    rate : float
+        Probability of a spike, per reading.
+    size : float
+        Magnitude of a spike [m], sign random.
+    seed : int
+        Seed of the spikes (their base on a run's stream).
+    """
 
     name: ClassVar[str] = "pressure-spikes"
     rate: float = 0.05
     size: float = 2.0
     seed: int = 0
     _rng: Any = field(default=None, init=False, repr=False)
+    _stream: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -257,8 +274,15 @@ class PressureSpikes(SensorFault):
         self.size = _check("size", self.size)
         self.reset()
 
+    def reseeded(self, stream: np.random.SeedSequence | None) -> PressureSpikes:
+        """The same fault drawing from a run's ``stream`` (``seed`` as its base); ``None``: its own."""
+        new = dataclasses.replace(self)
+        new._stream = stream
+        new.reset()
+        return new
+
     def reset(self) -> None:
-        self._rng = np.random.default_rng(self.seed)
+        self._rng = generator(self.seed, self._stream)
 
     def corrupt(self, t: float, readings: Readings) -> Readings:
         if self._rng.random() >= self.rate:

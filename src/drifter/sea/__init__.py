@@ -32,14 +32,21 @@ swell does (under surface waves the free surface heaves over the mean level by
 :meth:`~drifter.sea.water.SurfaceWaves.surface`). The surface is a lid for the vertical
 velocity: ``w`` is tapered to zero over the top ``surface_layer`` m (``1 - exp(-d /
 surface_layer)``), so a floating drifter stays afloat until its own buoyancy sinks it.
+
+The water's random motion (turbulence) is seeded in its model; :meth:`Sea.reseeded` gives
+the same sea on a run's stream, so another run's seed draws other water
+(:mod:`drifter.seeding`).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from drifter.sea.profile import PROFILES, Density, Profile, profile_names
 from drifter.sea.water import G, InternalWaves, SurfaceWaves, Turbulence, Upwelling, WaterMotion
@@ -98,8 +105,26 @@ class Sea:
         if not (math.isfinite(reference_density) and 900.0 < reference_density < 1100.0):
             raise ValueError(f"reference_density must be a water density [kg/m^3], got {reference_density!r}")
         self.reference_density = float(reference_density)
+        self._bind()
+
+    def _bind(self) -> None:
+        """The water's fields, looked up once (the plant calls them inside its integrator)."""
         self._w, self._eta = self.water.velocity, self.water.heave
         self._pressure, self._acceleration = self.water.pressure_depth, self.water.acceleration
+
+    def reseeded(self, stream: np.random.SeedSequence) -> Sea:
+        """The same sea, its random water models on their streams of ``stream``.
+
+        :meth:`WaterMotion.reseeded`: each random model on ``child(stream, name, rank)``,
+        its own seed the base. A sea that draws nothing is returned as it is (``self``).
+        """
+        water = self.water.reseeded(stream)
+        if water is self.water:
+            return self
+        sea = copy.copy(self)  # the profile and its tabulated density are shared
+        sea.water = water
+        sea._bind()
+        return sea
 
     @property
     def still(self) -> bool:

@@ -16,7 +16,8 @@ hydrostatic to that order: an internal wave's pressure perturbation is a density
 anomaly's, of order ``(drho / rho) zeta`` for a heave ``zeta``; turbulence's is ``w^2 /
 (2 g)``; their accelerations are ``a omega^2`` against ``g``.
 
-Models (each a frozen dataclass, random ones seeded and reproducible):
+Models (each a frozen dataclass, random ones seeded and reproducible; a run's seed reseeds
+them on the run's streams of the sea, :meth:`WaterMotion.reseeded`, :mod:`drifter.seeding`):
 
 - :class:`InternalWaves`: a heave mode ``a sin(2 pi t / T + phase) s(z)``, with
   ``s(z) = 1`` or, with ``decay`` set, ``s(z) = 1 - exp(-z / decay)`` (zero at the
@@ -38,6 +39,7 @@ Evaluation is on plain floats (``math``): the plant calls these inside its integ
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -45,6 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drifter.options import OptionSet
+from drifter.seeding import generator, reseed_each
 
 __all__ = ["G", "MAX_STEEPNESS", "InternalWaves", "SurfaceWaves", "Turbulence", "Upwelling", "WaterMotion"]
 
@@ -246,6 +249,10 @@ class Turbulence(_Model):
     ``fade`` m; with ``mixed_layer`` None it is the same at every depth. No heave:
     turbulence mixes the layer rather than moving density surfaces.
 
+    The knots are drawn from ``default_rng(seed)``, or, reseeded on a run's stream
+    (:meth:`reseeded`), from ``default_rng(child(stream, seed))``
+    (:func:`drifter.seeding.generator`).
+
     Attributes
     ----------
     std : float
@@ -253,7 +260,7 @@ class Turbulence(_Model):
     correlation : float
         Correlation time [s].
     seed : int
-        Seed of the realization.
+        Seed of the realization (its base on a run's stream).
     step : float
         Knot spacing [s] (well below ``correlation``).
     mixed_layer : float or None
@@ -276,6 +283,16 @@ class Turbulence(_Model):
         if self.mixed_layer is not None:
             self.check_positive("mixed_layer")
         object.__setattr__(self, "_cache", {})  # the generated knots: not an option
+        object.__setattr__(self, "_stream", None)  # a run's stream (reseeded): not an option
+
+    def reseeded(self, stream: np.random.SeedSequence | None) -> Turbulence:
+        """The same turbulence drawing its knots from a run's ``stream`` (``seed`` as its base).
+
+        ``None``: the seed's own realization again. See :mod:`drifter.seeding`.
+        """
+        new = dataclasses.replace(self)
+        object.__setattr__(new, "_stream", stream)
+        return new
 
     def _block(self, b: int) -> list[float]:
         """Knots ``b * _BLOCK`` to ``(b + 1) * _BLOCK`` (inclusive): generated in order from the seed."""
@@ -286,7 +303,7 @@ class Turbulence(_Model):
         if b < start:  # asked back in time: regenerate from the start, as deterministic
             cache.clear()
             start, last = 0, None
-        rng = cache.get("rng") if start else np.random.default_rng(self.seed)
+        rng = cache.get("rng") if start else generator(self.seed, self._stream)
         phi = math.exp(-self.step / self.correlation)
         scale = self.std * math.sqrt(1.0 - phi * phi)
         for k in range(start, b + 1):
@@ -328,6 +345,12 @@ _MODELS: dict[str, type[_Model]] = {
     "surface_waves": SurfaceWaves,
     "upwelling": Upwelling,
 }
+
+
+def _model_name(model: object) -> str:
+    """A model's name in a scenario file (``"turbulence"``), or its class's name."""
+    names = {cls: name for name, cls in _MODELS.items()}
+    return names.get(type(model), type(model).__name__)
 
 
 # The fields of WaterMotion are module-level callables, not closures: a sea is pickled to
@@ -426,6 +449,18 @@ class WaterMotion:
         """The pressure depth is the depth: no model has a pressure field of its own."""
         return not self._parts("pressure_depth")
 
+    def reseeded(self, stream: np.random.SeedSequence) -> WaterMotion:
+        """The same motion, each random model on its stream ``child(stream, name, rank)``.
+
+        ``name`` is the model's name (``"turbulence"``), ``rank`` its place among the
+        models of that name; a model that draws nothing is kept, and so is the whole motion
+        (``self``) when none does. See :mod:`drifter.seeding`.
+        """
+        models = reseed_each(self.models, stream, _model_name)
+        if all(a is b for a, b in zip(models, self.models, strict=True)):
+            return self
+        return WaterMotion(models)
+
     @classmethod
     def from_mapping(cls, entries: Sequence[dict]) -> WaterMotion:
         """Models from ``[{"model": "internal_waves", "amplitude": 3.0, ...}, ...]`` (a TOML array)."""
@@ -440,8 +475,7 @@ class WaterMotion:
 
     def to_list(self) -> list[dict]:
         """The inverse of :meth:`from_mapping`."""
-        names = {cls: name for name, cls in _MODELS.items()}
-        return [{"model": names.get(type(m), type(m).__name__), **m.to_dict()} for m in self.models]
+        return [{"model": _model_name(m), **m.to_dict()} for m in self.models]
 
     def __repr__(self) -> str:
         return f"WaterMotion({list(self.models)!r})"
