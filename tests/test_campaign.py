@@ -7,14 +7,13 @@ import signal
 import subprocess
 import sys
 import time
-import zlib
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import xarray as xr
 
-from drifter import DrifterParams, make_estimator, make_pilot, simulate
+from drifter import DrifterParams, make_estimator, make_pilot, seeding, simulate
 from drifter.campaign.report import campaign_report, wilson
 from drifter.campaign.runner import run_campaign, run_in_memory
 from drifter.campaign.spec import CampaignSpec
@@ -89,11 +88,12 @@ def test_rows_equal_simulate_of_the_same_configuration(tmp_path):
     known = DrifterParams()
     for row in rows:
         seed = row["seed"]
-        u = np.random.default_rng([seed, zlib.crc32(b"k")]).uniform(-1, 1)
+        u = np.random.default_rng(seeding.child(seed, "perturb", "k")).uniform(-1, 1)
         assert row["param_k"] == 30.0 * (1 + 0.2 * u)
         truth = known.replace(k=row["param_k"], k_uF=row["param_k_uF"])
         pilot = make_pilot(row["controller"], known, make_estimator("ekf", known), hold=True)
-        result = simulate(pilot, 3.0, 150.0, params=truth, x0=[0.0, 0.0, 0.0], sensors=Sensors.default(seed))
+        sensors = seeding.seed_run(seed, sensors=Sensors.default()).sensors
+        result = simulate(pilot, 3.0, 150.0, params=truth, x0=[0.0, 0.0, 0.0], sensors=sensors)
         for name, value in summarize(result, 3.0, window=50.0).items():
             assert row[name] == value, name
         assert row["rmse_m"] == math.sqrt(np.mean((result.depth - 3.0) ** 2))
@@ -222,8 +222,9 @@ def test_missing_spec_file_with_results_is_refused(tmp_path):
 
 
 def test_report_rates_and_intervals(tmp_path):
-    spec = make_spec(controllers=["pid", "dobc"], setpoints=[2.0, 4.0], seeds=6,
+    spec = make_spec(controllers=["pid", "dobc"], setpoints=[2.0, 4.0], seeds=8,
                      drifter={"neutral_offset": 300.0}, perturb={"u_max": 0.5})
+    assert any(spec.draws(s)["u_max"] <= 300.0 for s in spec.seeds)  # a failed run to report
     run_campaign(spec, tmp_path, workers=2)
     files = campaign_report(tmp_path)
     assert {f.name for f in files} >= {"rates.csv", "metrics.csv", "report.md", "ecdf_settling_2pct_s.png"}
@@ -295,9 +296,10 @@ def test_a_scenario_is_a_case_of_the_campaign(tmp_path):
     for row in (r for r in rows if r["scenario"]):
         truth = scenario.truth(known.replace(k=row["param_k"]))
         pilot = make_pilot("mccmpc", known, make_estimator("ekf", known), hold=True)
+        seeded = seeding.seed_run(row["seed"], sensors=scenario.sensors, sea=scenario.sea)
+        assert seeded.sea is scenario.sea  # internal waves draw nothing
         result = simulate(pilot, scenario.mission.setpoint(scenario.sea, 0.0, truth), scenario.duration,
-                          params=truth, x0=[0.0, 0.0, 10.0], sensors=scenario.sensors.with_seed(row["seed"]),
-                          sea=scenario.sea)
+                          params=truth, x0=[0.0, 0.0, 10.0], sensors=seeded.sensors, sea=scenario.sea)
         hold = hold_metrics(result, hold_mask(result, scenario), truth)
         assert row["steady_p95_m"] == hold["p95_m"] and row["starts_per_h"] == hold["starts_per_h"]
         assert math.isnan(row["setpoint"]) and row["settling_2pct_s"] is None

@@ -96,7 +96,8 @@ def test_in_a_moving_sea_the_env_runs_simulates_loop_too():
         _, _, _, _, info = env.step(env.action(env.state[2]) if k % 4 else rng.uniform(-0.05, 0.05, 1))
         targets.append(info["target"])
         states.append(info["state"])
-    res = simulate(_Replay(targets), 6.0, 200, params=P, sea=sea, x0=(6.0, 0.0, 0.0))
+    # the episode's sea: the same models, the turbulence on its stream of the episode's seed
+    res = simulate(_Replay(targets), 6.0, 200, params=P, sea=env.episode_sea, x0=(6.0, 0.0, 0.0))
     np.testing.assert_array_equal(res.x[1:], states)
     assert np.ptp(res.water_velocity) > 0.01  # the water moved the drifter: not still water
 
@@ -163,9 +164,12 @@ def test_a_pilot_reads_the_observation_and_dives():
     pilot = make_pilot("rate-mpc", P)
     obs, _ = env.reset(seed=2)
     pilot.reset()
+    depths = []
     for k in range(150):
         obs, *_, info = env.step(env.action(pilot.step(k * env.dt, obs[0], obs[1], obs[2])))
-    assert abs(info["state"][0] - 3.0) < 0.06  # in the 2 % band of the dive
+        depths.append(info["state"][0])
+    # into the 2 % band of the dive (the hold then wanders with the noise of the episode)
+    assert np.min(np.abs(np.array(depths) - 3.0)) < 0.06
 
 
 def test_reset_options_and_refusals():

@@ -203,7 +203,8 @@ def test_table_refuses_a_setpoint_that_is_no_dive_before_running(capsys):
     assert "np.float64" not in err
 
 
-@pytest.mark.parametrize("command", [["scenario", "still"], ["scenarios"], ["experiment", "--out", "x"]])
+@pytest.mark.parametrize("command", [["scenario", "still"], ["scenarios"], ["experiment", "--out", "x"],
+                                     ["sim-server", "--port", "0"]])
 def test_a_negative_seed_names_the_option(capsys, command):
     with pytest.raises(SystemExit) as exit_info:
         main([*command, "--seed", "-1"])

@@ -30,6 +30,7 @@ from drifter.campaign.spec import CampaignSpec, Run
 from drifter.controllers.base import SolverFailureWarning
 from drifter.metrics import summarize
 from drifter.result import Result
+from drifter.seeding import seed_run
 from drifter.simulate import simulate
 
 __all__ = ["DEFINITIONS", "METRICS", "Batch", "BatchResult", "batch_size", "batches", "metrics_of",
@@ -67,7 +68,10 @@ class BatchResult:
 
 
 def simulate_run(spec: CampaignSpec, run: Run) -> Result:
-    """The closed-loop run of ``run``: its controller on the drifter and sensors of its seed."""
+    """The closed-loop run of ``run``: its controller on the drifter, sensors and sea of its seed.
+
+    A scenario's sensors and sea are reseeded by the run's seed (:func:`drifter.seeding.seed_run`).
+    """
     s = spec.settings
     truth = spec.truth(run.seed)
     sensors = spec.sensors(run.seed)
@@ -75,9 +79,10 @@ def simulate_run(spec: CampaignSpec, run: Run) -> Result:
     if run.scenario:
         scenario = spec.scenario(run.scenario)
         truth = scenario.truth(truth)
-        sensors = None if sensors is None else scenario.sensors.with_seed(run.seed)
-        setpoint = scenario.mission.setpoint(scenario.sea, 0.0, truth)
-        duration, sea = scenario.duration, scenario.sea
+        seeded = seed_run(run.seed, sensors=None if sensors is None else scenario.sensors, sea=scenario.sea)
+        sensors, sea = seeded.sensors, seeded.sea
+        setpoint = scenario.mission.setpoint(sea, 0.0, truth)
+        duration = scenario.duration
     x0 = [0.0, 0.0, truth.neutral_point(0.0)]
     return simulate(spec.on_board(run.controller), setpoint, duration, params=truth, x0=x0,
                     dt=s.dt, plant=s.plant, sensors=sensors, sea=sea)

@@ -5,18 +5,24 @@ The campaign is the product ``controllers x (setpoints + scenarios) x seeds``: a
 run is a dive from rest at the surface (neutral, ``x0 = [0, 0, truth.neutral_point(0)]``)
 to its setpoint; a scenario run (:mod:`drifter.scenario`) is the scenario's mission in its
 sea, for its duration, on the drifter of the seed with the scenario's changes
-(``[scenario.drifter]``) and the scenario's sensors seeded by the run's seed.
+(``[scenario.drifter]``), with the scenario's sensors and sea reseeded by the run's seed.
 
-Random draws, all from the run's seed (numpy's ``default_rng``):
+Random draws, all from the run's one sequence ``SeedSequence(seed)``, each part on its own
+stream of it (:mod:`drifter.seeding`; ``child`` keys a stream by the part's name):
 
 - the plant: each perturbed parameter ``p`` with relative half-width ``f`` is
-  ``base_p * (1 + f * U)``, ``U = default_rng([seed, crc32(p)]).uniform(-1, 1)``: a
-  parameter's draw depends on the seed and its name alone (adding a parameter to the
+  ``base_p * (1 + f * U)``, ``U = default_rng(child(seed, "perturb", p)).uniform(-1, 1)``:
+  a parameter's draw depends on the seed and its name alone (adding a parameter to the
   perturbation leaves the others' draws as they were);
-- the sensors' noise: :meth:`drifter.sensors.Sensors.default` with that seed.
+- the sensors' noise: :meth:`drifter.sensors.Sensors.default` (a scenario's: its own
+  sensors) on the stream ``child(seed, "sensors")``;
+- a scenario's sea: each random water model (turbulence) on ``child(seed, "sea", model,
+  rank)``, its own ``seed`` in the scenario file the base of its draws.
 
-The same seed gives the same drifter and the same noise to every controller and
-setpoint (common random numbers: controllers are compared on the same drifters).
+Another seed draws another drifter, other noise and other water; the same seed gives the
+same drifter, the same noise and the same water to every controller and setpoint (common
+random numbers: controllers are compared on the same drifters in the same seas), and
+reproduces a run bit for bit.
 
 Every run has a ``run_id``: a hash of its full configuration (controller, setpoint,
 seed, run settings, base drifter, perturbation, and the effective options of everything
@@ -29,7 +35,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +52,7 @@ from drifter.params import DrifterParams
 from drifter.pilot import Pilot, make_pilot
 from drifter.plant import plant_names
 from drifter.scenario import Scenario, load_scenario
+from drifter.seeding import PERTURB, child, seed_run
 from drifter.sensors import Sensors
 from drifter.simulate import check_series_fits
 
@@ -54,7 +60,7 @@ __all__ = ["MAX_RUNS", "SCHEME", "CampaignSpec", "Run", "Settings", "spec_differ
 
 # Version of the run_id hash and of the random draws: part of every run_id, so a change
 # of either can never pass rows of the old kind off as rows of the new.
-SCHEME = 1
+SCHEME = 2
 SENSORS = ("default", "ideal")
 DERIVED = ("on_board", "scheme")  # what the canonical form adds to the [campaign] table
 NO_ESTIMATOR = "none"
@@ -80,7 +86,7 @@ class Settings(Options):
     plant : str
         Plant variant (:func:`drifter.plant.make_plant`).
     sensors : str
-        ``"default"`` (:meth:`Sensors.default`, seeded by the run's seed) or ``"ideal"``.
+        ``"default"`` (:meth:`Sensors.default`, reseeded by the run's seed) or ``"ideal"``.
     estimator : str
         The pilot's estimator (:func:`drifter.make_estimator`), or ``"none"``: the
         controller is given the true state (the paper's setting; sensors ``"ideal"``).
@@ -271,10 +277,15 @@ class CampaignSpec:
         return self.drifter.replace(**self.draws(seed))
 
     def sensors(self, seed: int) -> Sensors | None:
-        """The sensors of ``seed`` (``None``: the true state, for ``estimator = "none"``)."""
+        """The sensors of ``seed`` (``None``: the true state, for ``estimator = "none"``).
+
+        :meth:`Sensors.default` on the run's stream of the sensors, or :meth:`Sensors.ideal`.
+        """
         if self.settings.estimator == NO_ESTIMATOR:
             return None
-        return Sensors.default(seed) if self.settings.sensors == "default" else Sensors.ideal()
+        if self.settings.sensors == "ideal":
+            return Sensors.ideal()
+        return seed_run(seed, sensors=Sensors.default()).sensors
 
     def on_board(self, controller: str) -> ControllerLike | Pilot:
         """A fresh controller (or pilot) of ``controller``, knowing the base drifter."""
@@ -348,7 +359,8 @@ def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def _uniform(seed: int, name: str) -> float:
-    return float(np.random.default_rng([seed, zlib.crc32(name.encode())]).uniform(-1.0, 1.0))
+    """``U`` of parameter ``name`` in run ``seed``: uniform on [-1, 1) from its own stream."""
+    return float(np.random.default_rng(child(seed, PERTURB, name)).uniform(-1.0, 1.0))
 
 
 def _one_of(key: str, value: str, choices: Sequence[str]) -> None:

@@ -45,7 +45,7 @@ def dataset(spec: CampaignSpec, rows: Sequence[Mapping[str, Any]],
         "run_id": ("run", [row["run_id"] for row in kept], {"long_name": "campaign run id"}),
         "controller": ("run", [row["controller"] for row in kept], {"long_name": "controller"}),
         "seed": ("run", np.array([row["seed"] for row in kept], dtype=np.int32),
-                 {"long_name": "seed of the drifter's draws and its sensors' noise"}),
+                 {"long_name": "seed of the run's draws: drifter, sensors' noise, sea"}),
     }
     if spec.scenarios:
         coords["scenario"] = ("run", [row["scenario"] for row in kept],

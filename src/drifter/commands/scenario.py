@@ -19,7 +19,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--pilot", default="default", choices=("default", "moving-water"),
                    help="the pilot's configuration (drifter.experiments.scenarios.PILOTS)")
     p.add_argument("--estimator", default="ekf", help="the pilot's estimator")
-    p.add_argument("--seed", type=seed, default=None, help="sensor noise seed (none given: the scenario's)")
+    p.add_argument("--seed", type=seed, default=None,
+                   help="the run's seed, reseeding the sensors' noise and the sea's random motion "
+                        "(none given: the scenario's own seeds)")
     p.add_argument("--passive", action="store_true",
                    help="no pilot: the drifter left alone at the mission's first depth, neutral there")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

@@ -19,7 +19,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--scenarios", nargs="+", default=None, help="scenario names (none given: every one)")
     p.add_argument("--controllers", nargs="+", default=None,
                    help="controller names (none given: every one but rate-nlp)")
-    p.add_argument("--seed", type=seed, default=None, help="sensor noise seed (none given: each scenario's)")
+    p.add_argument("--seed", type=seed, default=None,
+                   help="the runs' seed, reseeding the sensors' noise and the sea's random motion "
+                        "(none given: each scenario's own seeds)")
     p.add_argument("--tradeoff", action="store_true",
                    help="also the p95 error against starts per hour in the internal-wave and turbulence seas")
     p.add_argument("--out", type=Path, default=None,

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from drifter.commands.common import add_command, load_params
+from drifter.commands.common import add_command, load_params, seed
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -34,7 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--dt", type=float, default=1.0, help="sample time [s]")
     p.add_argument("--sensors", choices=("default", "ideal"), default="default",
                    help="default: 1 cm depth noise, 2 mm resolution, 0.5 unit flow noise; ideal: the truth")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sensors' noise")
+    p.add_argument("--seed", type=seed, default=None,
+                   help="the run's seed, reseeding the sensors' noise and the random faults "
+                        "(none given: their own seeds, the sensors' 0)")
     p.add_argument("--reply-timeout", type=float, default=None,
                    help="longest wait for a command [s] (none given: 10 s with --fast, else dt/2)")
     p.add_argument("--link-timeout", type=float, default=10.0,
@@ -50,11 +52,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from drifter.faults import make_fault
     from drifter.runtime import ServerOptions, ServerStopped, SimServer
+    from drifter.seeding import seed_run
     from drifter.sensors import Sensors
 
     params = load_params(args)
-    sensors = Sensors.default(args.seed) if args.sensors == "default" else Sensors(seed=args.seed)
+    sensors = Sensors.default() if args.sensors == "default" else Sensors.ideal()
     faults = [make_fault(name, onset=args.fault_onset) for name in args.fault]
+    if args.seed is not None:
+        sensors, _, faults = seed_run(args.seed, sensors=sensors, faults=faults)
     options = ServerOptions(host=args.host, port=args.port, fast=args.fast, reply_timeout=args.reply_timeout,
                             link_timeout=args.link_timeout, idle_exit=args.idle_exit)
     server = SimServer(params, args.duration, sensors, faults, args.dt, options=options)

@@ -44,10 +44,14 @@ of one of ``missions`` drawn for the episode from its generator (the episode the
 that mission's length unless ``duration`` is given; ``info["mission"]`` names it), or
 ``setpoint`` (any form :func:`drifter.simulate.as_setpoint` takes), or without either a
 dive to a depth drawn uniformly from ``depth_range``.
-``reset(options={"setpoint": ..., "x0": ...})`` overrides them for one episode. The
-sensors' seed and the drawn depth come from the episode's generator: an episode is
-fixed by the seed of its ``reset`` and the actions. The sea's own random motion
-(turbulence) is seeded in the sea: every episode meets the same water.
+``reset(options={"setpoint": ..., "x0": ...})`` overrides them for one episode.
+
+Seeds: each episode draws one seed from its generator (``np_random``, seeded by
+``reset(seed=...)``), and its ``SeedSequence`` (:mod:`drifter.seeding`) reseeds the
+sensors' noise and the sea's random motion (turbulence), each on its own stream, their
+own seeds the base (:attr:`DepthKeepingEnv.episode_sea` is the episode's sea); the drawn
+mission or depth come from the generator after it. An episode is fixed by the seed of its
+``reset`` and the actions, and another seed meets other noise and other water.
 """
 
 from __future__ import annotations
@@ -65,6 +69,7 @@ from drifter.mission import Mission, load_mission
 from drifter.params import DrifterParams
 from drifter.plant import make_plant
 from drifter.sea import Sea
+from drifter.seeding import seed_run
 from drifter.sensors import Sensors
 from drifter.simulate import Setpoint, ZeroOrderHold, as_setpoint, check_start
 
@@ -133,7 +138,8 @@ class DepthKeepingEnv(gym.Env):
         Without either, each episode dives to a depth drawn from ``depth_range``.
     sea : Sea, optional
         The water (:class:`drifter.sea.Sea`: its motion and stratification); still water by
-        default. A mission that keeps an isopycnal needs one with a density profile.
+        default. Each episode reseeds its random motion (:attr:`episode_sea`). A mission
+        that keeps an isopycnal needs one with a density profile.
     depth_range : (float, float)
         Bounds [m] of the drawn dive depth.
     duration : float, optional
@@ -149,6 +155,13 @@ class DepthKeepingEnv(gym.Env):
     reward : Reward, optional
     energy : EnergyModel, optional
         The actuator's energy model of the reward.
+
+    Attributes
+    ----------
+    episode_sea : Sea or None
+        The sea of the current episode: ``sea`` with its random water models on the
+        episode's streams (``sea`` itself before the first reset, or when nothing in it is
+        random).
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
@@ -183,6 +196,7 @@ class DepthKeepingEnv(gym.Env):
         for m in (self.mission, *self.missions):
             if m is not None:
                 m.setpoint(sea, self._x0[0], p)  # refuses what the mission cannot run in
+        self.episode_sea = sea
         self._plant = make_plant("exact", p, sea=sea)
         self._mid, self._half = 0.5 * (p.u_max + p.u_min), 0.5 * (p.u_max - p.u_min)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
@@ -215,7 +229,11 @@ class DepthKeepingEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         rng = self.np_random
-        self._sensors = self.sensors.with_seed(int(rng.integers(2**63)))
+        seeded = seed_run(int(rng.integers(2**63)), sensors=self.sensors, sea=self.sea)
+        self._sensors = seeded.sensors
+        if seeded.sea is not self.episode_sea:  # another realization of the water: its own plant
+            self.episode_sea = seeded.sea
+            self._plant = make_plant("exact", self.params, sea=seeded.sea)
         x = check_start(options["x0"], self.params) if "x0" in options else self._x0.copy()
         drawn = self.missions[int(rng.integers(len(self.missions)))] if self.missions else None
         self._reference = self._episode_setpoint(options.get("setpoint"), float(x[0]), rng, drawn)
@@ -260,14 +278,14 @@ class DepthKeepingEnv(gym.Env):
             return as_setpoint(setpoint, self.params)
         mission = drawn or self.mission
         if mission is not None:
-            return as_setpoint(mission.setpoint(self.sea, d0, self.params), self.params)
+            return as_setpoint(mission.setpoint(self.episode_sea, d0, self.params), self.params)
         if self._setpoint is not None:
             return self._setpoint
         return as_setpoint(float(rng.uniform(*self.depth_range)), self.params)
 
     def _pressure_depth(self, t: float, depth: float) -> float:
         """The pressure at ``depth`` [m] as a depth: what the pressure sensor reads, what the hold is of."""
-        return depth if self.sea is None else self.sea.pressure_depth(t, depth)
+        return depth if self.episode_sea is None else self.episode_sea.pressure_depth(t, depth)
 
     def _observe(self) -> np.ndarray:
         t = self._k * self.dt

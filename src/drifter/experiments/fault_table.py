@@ -5,7 +5,9 @@ at rest at the surface and holds ``setpoint`` (10 m) through the EKF pilot with 
 hold, on the default sensors (1 cm depth noise, 2 mm resolution, 0.5 unit flow noise),
 under the supervisor with its default limits but for the mission time (``mission_time``
 800 s: every dive ends with an ascent). Each preset fault of :mod:`drifter.faults`
-starts at ``onset`` (200 s); the run lasts ``duration`` (1,200 s).
+starts at ``onset`` (200 s); the run lasts ``duration`` (1,200 s). The sensors' noise is
+that of their seed 1 and a random fault's that of its own seed; a scenario's ``seed``
+reseeds both on their streams of that run seed (:func:`drifter.seeding.seed_run`).
 
 Per run: the fault's **detection** (the first decision of the supervisor from the
 onset on, other than the mission's end: its delay [s], rule and action; none when the
@@ -27,11 +29,15 @@ from drifter.progress import Progress
 __all__ = ["Scenario", "fault_table", "matrix", "run_scenario"]
 
 SURFACE = 0.5  # m: the end state counts as surfaced above this true depth
+SENSOR_SEED = 1  # the sensors' own seed (the base of their stream in a seeded run)
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """One fault (None: no fault) on one supervised controller; times in s, depths in m."""
+    """One fault (None: no fault) on one supervised controller; times in s, depths in m.
+
+    ``seed``: the run's seed, reseeding the sensors and the fault (None: their own seeds).
+    """
 
     controller: str
     fault: str | None
@@ -39,7 +45,7 @@ class Scenario:
     onset: float = 200.0
     mission_time: float = 800.0
     duration: float = 1200.0
-    seed: int = 1
+    seed: int | None = None
     params: DrifterParams = field(default_factory=lambda: DrifterParams(drop_weight=5.0))
 
 
@@ -47,6 +53,7 @@ def run_scenario(scenario: Scenario) -> dict[str, Any]:
     """Simulate ``scenario``; its row of the table."""
     from drifter.faults import make_fault
     from drifter.pilot import make_pilot
+    from drifter.seeding import seed_run
     from drifter.sensors import Sensors
     from drifter.simulate import simulate
     from drifter.supervisor import make_supervisor
@@ -54,8 +61,10 @@ def run_scenario(scenario: Scenario) -> dict[str, Any]:
     s, p = scenario, scenario.params
     supervisor = make_supervisor(make_pilot(s.controller, p), p, mission_time=s.mission_time)
     faults = [make_fault(s.fault, onset=s.onset)] if s.fault else None
-    result = simulate(supervisor, s.setpoint, s.duration, params=p, sensors=Sensors.default(s.seed),
-                      faults=faults)
+    sensors = Sensors.default(SENSOR_SEED)
+    if s.seed is not None:
+        sensors, _, faults = seed_run(s.seed, sensors=sensors, faults=faults)
+    result = simulate(supervisor, s.setpoint, s.duration, params=p, sensors=sensors, faults=faults)
     events = result.meta["pilot"]["events"]
     seen = next((e for e in events if e["t"] >= s.onset and e["rule"] != "mission"), None)
     released = next((e["t"] for e in events if e["action"] == "release"), None)

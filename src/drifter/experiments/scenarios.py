@@ -41,6 +41,7 @@ from drifter.pilot import make_pilot
 from drifter.progress import Progress
 from drifter.result import Result
 from drifter.scenario import Scenario, load_scenario
+from drifter.seeding import seed_run
 from drifter.simulate import simulate
 
 __all__ = ["PILOTS", "REFERENCES", "Passive", "ScenarioRun", "best_per_scenario", "hold_mask", "hold_metrics",
@@ -68,7 +69,9 @@ class ScenarioRun:
     params : DrifterParams
         The user's drifter (the pilot's knowledge).
     seed : int or None
-        Seed of the sensors (None: the scenario's).
+        The run's seed: the scenario's sensors and its sea's random water models are
+        reseeded on their streams of it, their own seeds the base
+        (:func:`drifter.seeding.seed_run`). None: the scenario's own seeds, as they are.
     pilot : str or dict
         A name in :data:`PILOTS`, or options of :func:`drifter.make_pilot` beyond the
         controller (``estimator``, ``hold``, ``follow``, ``deadband``, controller options)
@@ -141,12 +144,14 @@ def simulate_run(run: ScenarioRun, progress: Progress | None = None) -> tuple[Re
     """The run's result and its scenario."""
     scenario = load_scenario(run.scenario)
     truth = scenario.truth(run.params)
-    sensors = scenario.sensors if run.seed is None else scenario.sensors.with_seed(run.seed)
+    sensors, sea = scenario.sensors, scenario.sea
+    if run.seed is not None:
+        sensors, sea, _ = seed_run(run.seed, sensors=sensors, sea=sea)
     pilot = make_pilot(run.controller, run.params, **run.pilot_options)
-    setpoint = scenario.mission.setpoint(scenario.sea, 0.0, truth)
+    setpoint = scenario.mission.setpoint(sea, 0.0, truth)
     x0 = [0.0, 0.0, truth.neutral_point(0.0)]
     result = simulate(pilot, setpoint, scenario.duration, params=truth, x0=x0, sensors=sensors,
-                      sea=scenario.sea, progress=progress)
+                      sea=sea, progress=progress)
     return result, scenario
 
 
