@@ -124,14 +124,15 @@ class Pilot:
         p = self.params
         held = self._u_c if self._u_c is not None else _first_command(actuator)
         self.x_hat = self.estimator.update(t, depth, actuator, held)
-        self.neutral = self.estimator.estimate()[3]
+        estimate = self.estimator.estimate()
+        self.neutral = estimate[3]
         if self._hold(t, r):
-            target = self.planner.step(t, r, self._forecast(), self._u_c)
+            target = self.planner.step(t, r, self._forecast(estimate), self._u_c)
             if target is not None:
                 self._u_c, self._at = target, self.neutral
             if self.planner.engaged:
                 return self._u_c
-            self._holding = False
+            self._end_hold()  # no safe plan holds the band
         u_rel = self.controller.step(t, self.x_hat, r)
         if self._u_c is not None and not getattr(self.controller, "changed", True):
             if abs(self.neutral - self._at) <= self.follow:
@@ -150,16 +151,21 @@ class Pilot:
         holding = self.planner.engage(t, float(self.x_hat[0]) - r, float(self.x_hat[1]),
                                       self.estimator.net_std(), r)
         if self._holding and not holding:
-            restart = getattr(self.controller, "restart", None)
-            if callable(restart):
-                restart()
+            self._end_hold()
         self._holding = holding
         return holding
 
-    def _forecast(self) -> Forecast:
-        """The estimator's state as the planner forecasts from it."""
+    def _end_hold(self) -> None:
+        """The controller takes over from the planner: from the state as it is now."""
+        self._holding = False
+        restart = getattr(self.controller, "restart", None)
+        if callable(restart):
+            restart()
+
+    def _forecast(self, estimate: tuple[float, float, float, float]) -> Forecast:
+        """The estimator's state (its ``estimate()``) as the planner forecasts from it."""
         est = self.estimator
-        d, v, u, _ = est.estimate()
+        d, v, u, _ = estimate
         d = max(d, 0.0)
         low, high = max(d - 0.5, 0.0), d + 0.5
         slope = (est.neutral_point(high) - est.neutral_point(low)) / (high - low)
