@@ -78,6 +78,7 @@ def test_draws_depend_on_the_seed_and_the_parameter_alone():
     assert [alone.draws(s)["k"] for s in spec.seeds] == list(draws[:, 0])
 
 
+@pytest.mark.slow
 def test_rows_equal_simulate_of_the_same_configuration(tmp_path):
     spec = CampaignSpec.from_mapping({"campaign": {
         "controllers": ["mccmpc", "pid"], "setpoints": [3.0], "seeds": [0, 7], "duration": 150.0,
@@ -100,6 +101,7 @@ def test_rows_equal_simulate_of_the_same_configuration(tmp_path):
         assert row["status"] == "ok" and row["message"] == "" and row["wall_s"] > 0
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill_ends_with_every_run_once(tmp_path):
     spec_path = tmp_path / "spec.toml"
     write_toml(spec_path, {"campaign": {"controllers": ["pid"], "setpoints": [2.0, 4.0, 6.0], "seeds": 20,
@@ -273,6 +275,7 @@ def test_imap_jobs_yields_every_result():
     assert list(imap_jobs(abs, [-3, -1], workers=1)) == [3, 1]
 
 
+@pytest.mark.slow
 def test_a_scenario_is_a_case_of_the_campaign(tmp_path):
     from drifter.experiments.scenarios import hold_mask, hold_metrics
     from drifter.scenario import load_scenario

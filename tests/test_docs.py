@@ -28,6 +28,7 @@ DOCS = ROOT / "docs"
 _PYTHON_BLOCK = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
 
 
+@pytest.mark.slow
 def test_site_builds_without_warnings(tmp_path):
     cmd = [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-E", "-q", "-b", "html", str(DOCS),
            str(tmp_path / "site")]
@@ -45,6 +46,7 @@ def _blocks(path: Path) -> list[str]:
 _PAGES = [p for p in (ROOT / "README.md", *sorted(DOCS.glob("*.md"))) if _blocks(p)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page", _PAGES, ids=[p.name for p in _PAGES])
 def test_python_examples_of_the_pages_run(page, tmp_path, monkeypatch):
     blocks = _blocks(page)

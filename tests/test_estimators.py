@@ -156,6 +156,7 @@ def test_the_ekf_jacobian_does_not_difference_across_the_surface():
     assert np.sqrt(est.P[1, 1]) < 0.5  # m/s
 
 
+@pytest.mark.slow
 def test_the_push_model_lets_a_controller_hold_in_internal_waves():
     # Internal waves push a drifter held at 10 m by a few units at the waves' period; the
     # EKF's "push" oscillator carries that push, so rate-mpc meets it (no hold planner).
@@ -173,6 +174,7 @@ def test_the_push_model_lets_a_controller_hold_in_internal_waves():
     assert p95["push"] < 0.5 * p95["none"]
 
 
+@pytest.mark.slow
 def test_the_waves_heave_of_the_isopycnals_keeps_the_water_velocity_in_phase():
     # In stratified internal waves the drifter's buoyancy changes with the heave (the
     # isopycnals move past it): the "waves" EKF that carries that push per metre of heave

@@ -20,6 +20,7 @@ def _hammer(args: tuple[str, int]) -> int:
     return tag
 
 
+@pytest.mark.slow
 def test_two_processes_writing_one_file_never_collide(tmp_path):
     target = tmp_path / "shared.txt"
     with multiprocessing.get_context("fork").Pool(2) as pool:

@@ -170,6 +170,7 @@ def test_dive_from_above_the_valve_cut_off_is_refused():
         limits.limit_table([3.0], CLOSED_NEAR_SURFACE, d0=0.5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("r", [50.0, 100.0])
 def test_deep_rest_limits_coast_at_the_end_stop_and_the_plant_confirms(r):
     # Below about 48 m the valve fills the bladder (u = u_max) before the brake: the first
@@ -185,6 +186,7 @@ def test_deep_rest_limits_coast_at_the_end_stop_and_the_plant_confirms(r):
     assert abs(x[1]) < 1e-3 and abs(x[2]) < 1e-2
 
 
+@pytest.mark.slow
 def test_a_deep_band_limit_agrees_and_an_ascent_from_depth_coasts_at_the_other_stop():
     res = minimum_time(80.0, 0.05, P, cache=False)
     assert res.agree and abs(res.T - res.T_direct) < 0.1

@@ -192,6 +192,7 @@ def _write_often(args):
         cache.store(request, result, folder)
 
 
+@pytest.mark.slow
 def test_concurrent_writers_never_show_a_partial_file(tmp_path):
     request = limits._request(2.0, None, P, 0.0, 0.1)
     result = _fake_result().to_dict()

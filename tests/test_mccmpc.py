@@ -140,6 +140,7 @@ def test_literal_reading_runs_without_errors_or_nan():
     assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.u_c[:-1]))
 
 
+@pytest.mark.slow
 def test_defaults_are_what_the_tuning_procedure_picks():
     """``drifter tune mccmpc`` (Sec. IV-B procedure) must reproduce the module's defaults."""
     from drifter.controllers.mccmpc import MCCMPCOptions

@@ -98,6 +98,7 @@ def test_every_built_in_scenario_loads_and_a_users_own_is_found(tmp_path, monkey
         load_scenario(own)
 
 
+@pytest.mark.slow
 def test_a_scenario_run_measures_its_hold(tmp_path):
     path = tmp_path / "short.toml"
     path.write_text('[scenario]\nsettle = 300.0\n'
@@ -118,6 +119,7 @@ def test_a_scenario_run_measures_its_hold(tmp_path):
     assert row["p95_m"] == metrics["p95_m"] and row["pilot"] == "default"
 
 
+@pytest.mark.slow
 def test_the_scenario_commands_write_and_print(tmp_path, capsys):
     from drifter.cli import main
 

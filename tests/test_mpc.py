@@ -34,6 +34,7 @@ def test_conservative_submodel_moves_no_faster_than_the_valve():
     assert np.all(moves <= rates + 1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["mpc", "mpc-conservative"])
 def test_defaults_are_what_the_sweep_picks(name):
     """``drifter tune mpc`` / ``mpc-conservative`` must give the defaults (on a sub-grid)."""

@@ -67,6 +67,7 @@ def test_a_hold_repeats_its_command_between_moves(real_hold):
     assert moves < 0.02 * k.size
 
 
+@pytest.mark.slow
 def test_a_starts_budget_is_kept_by_widening_the_band():
     res, pilot = _hold(3600.0, starts_per_hour=12.0)
     assert starts_per_hour(res, 1800.0) <= 12.0 * 1.5

@@ -118,6 +118,7 @@ def test_issued_targets_respect_rate_bounds():
         assert move <= P.valve_rate(x[0]) * rec.dt + tol
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("r", [3.0, 10.0])
 def test_dive_settles_within_two_seconds_of_the_limit(r):
     """Settling (2 % band) within T* + 2 s, read at the 1 Hz samples.
@@ -135,6 +136,7 @@ def test_dive_settles_within_two_seconds_of_the_limit(r):
     assert np.abs(res.depth[-50:] - r).max() < 1e-4
 
 
+@pytest.mark.slow
 def test_robust_to_twenty_percent_model_error():
     keys = ("k", "k_uF", "k_p", "k_pq")
     for signs in itertools.product((-1, 1), repeat=4):
@@ -145,6 +147,7 @@ def test_robust_to_twenty_percent_model_error():
         assert overshoot(res.depth, 3.0) <= 2.0, signs
 
 
+@pytest.mark.slow
 def test_nlp_reference_settles_alike():
     r = 3.0
     qp = simulate(make_controller("rate-mpc", P), r, 100)

@@ -40,6 +40,7 @@ def runs(tmp_path_factory):
     return a, out / "report.md"
 
 
+@pytest.mark.slow
 def test_folder_holds_every_table_and_figure(runs):
     report, _ = runs
     out = report.parent
@@ -61,11 +62,13 @@ def test_folder_holds_every_table_and_figure(runs):
         assert (out / path).is_file(), path
 
 
+@pytest.mark.slow
 def test_no_partial_folder_left_beside_the_report(runs):
     for report in runs:
         assert [p.name for p in report.parent.parent.iterdir()] == ["report"]
 
 
+@pytest.mark.slow
 def test_csv_numbers_are_those_in_report(runs):
     report, _ = runs
     text = report.read_text()
@@ -79,6 +82,7 @@ def test_csv_numbers_are_those_in_report(runs):
             assert shown in text, (row["controller"], key)
 
 
+@pytest.mark.slow
 def test_reruns_give_the_same_numbers_and_verdicts(runs):
     report, _ = runs
     out = report.parent
@@ -93,6 +97,7 @@ def test_reruns_give_the_same_numbers_and_verdicts(runs):
     assert again == json.loads((out / "verdicts.json").read_text())
 
 
+@pytest.mark.slow
 def test_caveats_come_first(runs):
     report, _ = runs
     head = report.read_text().split("## Verdicts")[0]
@@ -108,6 +113,7 @@ def test_quick_leaves_out_exactly_the_other_depths():
     assert "r = 1, 2, 4, 5, 6, 7, 8, 9 m" in line
 
 
+@pytest.mark.slow
 def test_every_rule_is_printed_with_its_verdict(runs):
     report, _ = runs
     table = report.read_text().split("## Verdicts")[1].split("## Settings")[0]
@@ -119,6 +125,7 @@ def test_every_rule_is_printed_with_its_verdict(runs):
     assert any(v["verdict"] == "not comparable" for v in verdicts)
 
 
+@pytest.mark.slow
 def test_settings_list_every_effective_option_and_why(runs):
     report, _ = runs
     section = report.read_text().split("## Settings")[1].split("## Metric")[0]
@@ -132,6 +139,7 @@ def test_settings_list_every_effective_option_and_why(runs):
     assert options["mccmpc"]["Np"] == PAPER_PROCEDURE_PICKS["mccmpc"]["Np"]
 
 
+@pytest.mark.slow
 def test_response_figures_are_named_after_the_paper(runs):
     report, _ = runs
     text = report.read_text()
@@ -142,6 +150,7 @@ def test_response_figures_are_named_after_the_paper(runs):
     assert "Fig. 7: MCCMPC tuning" in text and "{'" not in text  # no Python dicts
 
 
+@pytest.mark.slow
 def test_params_reach_every_stage(runs):
     paper, heavier = (r.parent for r in runs)
     options = tomllib.loads((heavier / "options.toml").read_text())["drifter"]
@@ -155,6 +164,7 @@ def test_params_reach_every_stage(runs):
     assert not np.allclose(default["cost_qp"], changed["cost_qp"])
 
 
+@pytest.mark.slow
 def test_table_1d_runs_the_dives_on_the_sensors(runs):
     report_md = runs[0]
     text = report_md.read_text()

@@ -301,6 +301,7 @@ def test_garbage_sent_to_the_drifter_is_counted_and_the_commands_still_hold():
     assert server.counts.connects == 2
 
 
+@pytest.mark.slow
 def test_a_lost_link_makes_the_supervisor_act_within_a_sample_of_its_timeout():
     dt = 0.2
     drifter = _FakeDrifter(dt)
@@ -412,6 +413,7 @@ def test_a_sample_whose_seq_leaps_is_ignored_and_the_ascent_still_goes_out():
     assert [r.target for r in replies[8:]] == [P.u_min] * 4  # the mission's ascent, sent
 
 
+@pytest.mark.slow
 def test_a_drifter_that_sends_only_stale_samples_is_taken_as_lost():
     drifter = _FakeDrifter()
     options = RuntimeOptions(grace=15.0, link_timeout=1.0, reconnect_delay=0.05)
@@ -438,6 +440,7 @@ def test_a_drifter_that_sends_only_stale_samples_is_taken_as_lost():
     assert summary.counts.connects == 2 and summary.answered == 6 and summary.counts.stale > 0
 
 
+@pytest.mark.slow
 def test_a_hello_out_of_range_is_no_hello_and_the_run_fails_within_its_first_contact():
     listener = socket.create_server(("127.0.0.1", 0))
     port = listener.getsockname()[1]
@@ -514,6 +517,7 @@ def test_an_agent_that_raises_leaves_its_sample_unanswered_and_the_run_goes_on()
     assert "FloatingPointError" in failed["reason"] and box["summary"].answered == 5
 
 
+@pytest.mark.slow
 def test_a_run_that_hears_no_mission_end_says_it_ended_at_its_wall_clock_limit(tmp_path):
     drifter = _FakeDrifter()
     runtime = _runtime(drifter.port, "pid", 3.0, log=tmp_path / "quiet.csv",
@@ -590,6 +594,7 @@ def test_one_corrupt_first_hello_is_asked_again_and_the_run_goes_on():
     assert runtime.hello.max_depth == 100.0 and runtime.summary.link_events[1]["event"] == "hello doubted"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("url", ["tcp://127.0.0.1:{port}", "serial:///dev/no-such-drifter"])
 def test_run_with_no_drifter_fails_within_seconds_and_says_why(tmp_path, capsys, url):
     with socket.create_server(("127.0.0.1", 0)) as closed:

@@ -36,6 +36,7 @@ def _noisy(seed=0):
     return lambda t: 10.0 + 0.01 * rng.standard_normal()
 
 
+@pytest.mark.slow
 def test_with_nothing_wrong_the_supervisor_passes_the_pilot_through_bit_for_bit():
     pilot = make_pilot("rate-mpc", P)
     plain = simulate(pilot, 10.0, 400.0, params=P, sensors=Sensors.default(2))
