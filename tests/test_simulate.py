@@ -196,3 +196,10 @@ def test_a_pilot_that_stops_its_run_leaves_with_the_run_until_then():
     for column in ("depth", "velocity", "actuator", "depth_reading", "u_c"):
         np.testing.assert_array_equal(part.series[column][:12], full.series[column][:12])
     assert part.depth[12] == full.depth[12]  # the state it stopped in
+
+
+def test_map_groups_gives_each_group_its_results_in_order():
+    from drifter.parallel import map_groups
+
+    out = map_groups([(abs, [-3, 2, -1]), (str, [7]), (abs, [])], workers=2)
+    assert out == [[3, 2, 1], ["7"], []]

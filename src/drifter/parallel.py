@@ -14,12 +14,12 @@ import multiprocessing
 import multiprocessing.pool
 import os
 import signal
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, TypeVar
 
 from drifter.progress import Progress, track
 
-__all__ = ["cpu_count", "imap_jobs", "map_jobs"]
+__all__ = ["cpu_count", "imap_jobs", "map_groups", "map_jobs"]
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -50,6 +50,7 @@ def map_jobs(
     isolate: bool = False,
     context: str | None = None,
     env: dict[str, str] | None = None,
+    chunksize: int | None = None,
 ) -> list[R]:
     """``[fn(job) for job in jobs]``, on up to ``workers`` processes (default: all cores).
 
@@ -71,14 +72,43 @@ def map_jobs(
     env : dict, optional
         Environment variables the workers start with (e.g. single-threaded BLAS: a
         spawned worker reads them before its first import).
+    chunksize : int, optional
+        Jobs handed to a worker at a time; by default a quarter of each worker's share
+        (1 balances jobs of unequal cost best).
     """
     jobs = list(jobs)
     n = min(len(jobs), max(1, workers or cpu_count()))
     if n <= 1 and not isolate:
         return list(track(map(fn, jobs), task, progress, len(jobs)))
     with _pool(max(n, 1), context, env) as pool:
-        chunk = max(1, len(jobs) // (4 * max(n, 1)))
+        chunk = chunksize or max(1, len(jobs) // (4 * max(n, 1)))
         return list(track(pool.imap(fn, jobs, chunksize=chunk), task, progress, len(jobs)))
+
+
+def map_groups(
+    groups: Sequence[tuple[Callable[[Any], Any], Sequence[Any]]],
+    workers: int | None = None,
+    progress: Progress | None = None,
+    task: str = "jobs",
+) -> list[list[Any]]:
+    """``[[fn(job) for job in jobs] for fn, jobs in groups]`` on one pool.
+
+    The groups' jobs share the workers, handed out one at a time in the groups' order: no
+    group waits for the last job of another (put the dearest jobs first). Arguments as
+    for :func:`map_jobs`.
+    """
+    calls = [(fn, job) for fn, jobs in groups for job in jobs]
+    results = map_jobs(_call, calls, workers, progress, task, chunksize=1)
+    out, start = [], 0
+    for _, jobs in groups:
+        out.append(results[start:start + len(jobs)])
+        start += len(jobs)
+    return out
+
+
+def _call(call: tuple[Callable[[Any], Any], Any]) -> Any:
+    fn, job = call
+    return fn(job)
 
 
 def imap_jobs(

@@ -21,7 +21,7 @@ from drifter.result import Result
 from drifter.sensors import Sensors
 from drifter.simulate import simulate
 
-__all__ = ["DiveProtocol", "dive", "dive_table", "run_dives", "with_paper"]
+__all__ = ["DiveProtocol", "dive", "dive_job", "dive_jobs", "dive_table", "run_dives", "with_paper"]
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,8 @@ def dive(
     return result, summarize(result, r, window=protocol.window)
 
 
-def _dive_job(job: tuple[str, float, DrifterParams, DiveProtocol, dict | None]) -> tuple[dict, Result]:
+def dive_job(job: tuple[str, float, DrifterParams, DiveProtocol, dict | None]) -> tuple[dict, Result]:
+    """One job of :func:`dive_jobs`: its (metrics row, Result)."""
     controller, r, params, protocol, options = job
     result, metrics = dive(controller, r, params, protocol, options)
     return {"controller": controller, "r_m": r, **metrics}, result
@@ -95,10 +96,17 @@ def run_dives(
 
     ``options`` maps a controller name to its ``make_controller`` options.
     """
+    return map_jobs(dive_job, dive_jobs(controllers, setpoints, params, protocol, options), workers, progress,
+                    "dives")
+
+
+def dive_jobs(controllers: Sequence[str], setpoints: Sequence[float], params: DrifterParams | None = None,
+              protocol: DiveProtocol = DiveProtocol(),
+              options: dict[str, dict[str, Any]] | None = None) -> list[tuple[Any, ...]]:
+    """The jobs of :func:`run_dives` (same arguments) for :func:`dive_job`, to run beside other jobs."""
     params = params or DrifterParams()
     options = options or {}
-    jobs = [(c, float(r), params, protocol, options.get(c)) for c in controllers for r in setpoints]
-    return map_jobs(_dive_job, jobs, workers, progress, "dives")
+    return [(c, float(r), params, protocol, options.get(c)) for c in controllers for r in setpoints]
 
 
 def dive_table(*args: Any, **kwargs: Any) -> list[dict[str, Any]]:

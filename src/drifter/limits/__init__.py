@@ -74,6 +74,9 @@ from drifter.progress import Progress
 
 __all__ = [
     "LimitResult",
+    "limit_job",
+    "limit_jobs",
+    "limit_rows",
     "limit_table",
     "minimum_time",
     "solve_direct",
@@ -170,7 +173,8 @@ def _compute(r: float, band: float | None, p: DrifterParams, d0: float, tol: flo
 _BANDS = (("rest", None), ("2pct", 0.02), ("5pct", 0.05))
 
 
-def _limit_job(job: tuple[float, float | None, DrifterParams, float]) -> LimitResult:
+def limit_job(job: tuple[float, float | None, DrifterParams, float]) -> LimitResult:
+    """One job of :func:`limit_jobs`: its limit (cached)."""
     r, band, p, d0 = job
     return minimum_time(r, band, p, d0)
 
@@ -205,11 +209,27 @@ def limit_table(
         ``valve_open_reach_s`` (the first time ``r`` is reached with the valve wide open from
         the surface; dives only).
     """
+    jobs = limit_jobs(setpoints, params, d0)
+    return limit_rows(setpoints, map_jobs(limit_job, jobs, workers, progress, "limits"), params, d0)
+
+
+def limit_jobs(setpoints: Sequence[float], params: DrifterParams | None = None,
+               d0: float = 0.0) -> list[tuple[float, float | None, DrifterParams, float]]:
+    """The jobs of :func:`limit_table` for :func:`limit_job`, to run beside other jobs.
+
+    Raises ``ValueError`` for a setpoint out of range, before any work starts.
+    """
     p = params or DrifterParams()
     jobs = [(float(r), band, p, float(d0)) for r in setpoints for _, band in _BANDS]
-    for r, band, _, start in jobs:  # refuse a bad setpoint before any work starts
+    for r, band, _, start in jobs:
         check_problem(r, band, start, p)
-    results = map_jobs(_limit_job, jobs, workers, progress, "limits")
+    return jobs
+
+
+def limit_rows(setpoints: Sequence[float], results: Sequence[LimitResult],
+               params: DrifterParams | None = None, d0: float = 0.0) -> list[dict[str, Any]]:
+    """The rows of :func:`limit_table` from the results of its :func:`limit_jobs` (in their order)."""
+    p = params or DrifterParams()
     rows = []
     for k, r in enumerate(setpoints):
         res = {key: results[3 * k + j] for j, (key, _) in enumerate(_BANDS)}

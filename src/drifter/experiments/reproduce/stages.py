@@ -1,6 +1,6 @@
 """The computations of ``drifter reproduce``, each with the same drifter parameters.
 
-Dives and limits run on all cores; the Fig. 7 tuning procedure runs on all cores; the
+Dives and limits run on all cores, their jobs on one pool; the Fig. 7 tuning procedure runs on all cores; the
 compute times are measured last, alone, in a fresh process, so that nothing else loads
 the machine while they are timed.
 """
@@ -12,10 +12,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from drifter.controllers import make_controller
-from drifter.experiments.dives import run_dives, with_paper
+from drifter.experiments.dives import dive_job, dive_jobs, with_paper
 from drifter.experiments.reproduce.config import CONTROLLERS, ReproduceConfig
 from drifter.experiments.tuning import PAPER_PROCEDURE_PICKS, TUNE_R
-from drifter.parallel import cpu_count, map_jobs
+from drifter.parallel import map_groups, map_jobs
 from drifter.params import DrifterParams
 from drifter.progress import Progress, report
 from drifter.result import Result
@@ -66,14 +66,7 @@ class Run:
 def run_stages(config: ReproduceConfig, params: DrifterParams, progress: Progress | None) -> Run:
     """Run every stage with ``params``: dives, limits, the tuning procedure, compute times."""
     dt = config.protocol.dt
-    dives = run_dives(CONTROLLERS, config.setpoints, params, config.protocol,
-                      options=PAPER_PROCEDURE_PICKS, workers=config.workers, progress=progress)
-    sensed = []
-    if config.sensed:
-        protocol = dataclasses.replace(config.protocol, sensors=Sensors.default(0))
-        sensed = run_dives(CONTROLLERS, config.setpoints, params, protocol, options=PAPER_PROCEDURE_PICKS,
-                           workers=config.workers, progress=progress)
-    limits = _limits(config, params, progress)
+    dives, sensed, limits = _dives_and_limits(config, params, progress)
     pick, curves = _tuning(config, params, progress)
     report(progress, "compute time (measured alone)", 0, None)
     return Run(
@@ -90,11 +83,19 @@ def run_stages(config: ReproduceConfig, params: DrifterParams, progress: Progres
     )
 
 
-def _limits(config: ReproduceConfig, params: DrifterParams,
-            progress: Progress | None) -> list[dict[str, Any]]:
-    from drifter.limits import limit_table
+def _dives_and_limits(config: ReproduceConfig, params: DrifterParams, progress: Progress | None) -> tuple[
+        list[tuple[dict[str, Any], Result]], list[tuple[dict[str, Any], Result]], list[dict[str, Any]]]:
+    """The dives (ideal, and on sensors) and the limits T* per setpoint, their jobs sharing the
+    workers (the dearest first: the limits, then the dives on sensors)."""
+    from drifter.limits import limit_job, limit_jobs, limit_rows
 
-    return limit_table(config.setpoints, params, progress=progress, workers=config.workers or cpu_count())
+    sensed = (dataclasses.replace(config.protocol, sensors=Sensors.default(0)),) if config.sensed else ()
+    groups = [(limit_job, limit_jobs(config.setpoints, params))]
+    groups += [(dive_job, dive_jobs(CONTROLLERS, config.setpoints, params, protocol, PAPER_PROCEDURE_PICKS))
+               for protocol in (*sensed, config.protocol)]
+    results = map_groups(groups, config.workers, progress, "dives and limits")
+    limits = limit_rows(config.setpoints, results[0], params)
+    return results[-1], (results[1] if config.sensed else []), limits
 
 
 def _tuning(config: ReproduceConfig, params: DrifterParams,
