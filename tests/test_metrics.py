@@ -108,3 +108,33 @@ def test_summarize_hold_defaults_to_the_steady_window():
     assert math.isinf(metrics.summarize(res, 10.0, window=200.0)["settling_2pct_s"])
     assert metrics.summarize(res, 10.0, window=100.0)["settling_2pct_s"] == pytest.approx(823.0)
     assert metrics.summarize(res, 10.0, window=200.0, hold=0.0)["settling_2pct_s"] == pytest.approx(823.0)
+
+
+def test_surfaced_is_one_definition_for_a_dive_and_a_mission():
+    dive = np.array([0.0, 0.5, 2.0, 3.0, 1.0, 0.0])
+    assert metrics.surfaced(dive, 3.0)  # deeper than 0.3 m, then back at 0 while asked for 3 m
+    assert not metrics.surfaced(dive[:5], 3.0)
+    assert not metrics.surfaced(np.zeros(5), 3.0)  # never left: it did not come back
+    assert not metrics.surfaced(np.array([0.0, 0.2, 0.0]), 3.0)  # never deeper than 10 % of r
+    # A 20 m dive counts from 1 m: 10 % of the setpoint, at most 1 m.
+    assert metrics.surfaced(np.array([0.0, 1.5, 0.0]), 20.0)
+    # A mission's own surface segment (setpoint <= 0.5 m) is no surfacing; the same depths
+    # under a deep setpoint are.
+    depths = np.array([0.0, 5.0, 10.0, 5.0, 0.0, 0.0])
+    assert not metrics.surfaced(depths, np.array([10.0, 10.0, 10.0, 0.0, 0.0, 0.0]))
+    assert metrics.surfaced(depths, np.full(6, 10.0))
+    # summarize and the hold metrics use it
+    from drifter.params import DrifterParams
+    from drifter.result import Result
+
+    result = Result({"t": np.arange(6.0), "depth": depths, "setpoint": np.full(6, 10.0),
+                     "starts": np.zeros(6), "u_c": np.zeros(6), "actuator": np.zeros(6),
+                     "pump_time": np.zeros(6), "valve_time": np.zeros(6)}, {})
+    assert metrics.hold_metrics(result, np.ones(6, bool), DrifterParams())["surfaced"]
+
+
+def test_timing_statistics_of_known_samples():
+    stats = metrics.timing_statistics(np.arange(1.0, 101.0))
+    assert stats["median_s"] == 50.5 and stats["p99_s"] == pytest.approx(99.01)
+    with pytest.raises(ValueError, match="no compute time"):
+        metrics.timing_statistics([])

@@ -28,7 +28,11 @@ from drifter.params import DrifterParams
 
 __all__ = [
     "DEFINITIONS",
+    "STEADY_WINDOW",
+    "SURFACE_SETPOINT",
     "actuator_travel",
+    "hold_metrics",
+    "measured_depth",
     "overshoot",
     "rise_time",
     "settling_time",
@@ -38,6 +42,7 @@ __all__ = [
     "summarize",
     "surfaced",
     "switch_count",
+    "timing_statistics",
 ]
 
 DEFINITIONS = {
@@ -58,8 +63,15 @@ DEFINITIONS = {
                      "it was stopped or the other one ran"),
     "energy": ("electrical energy of the actuator over the run [J]: pump hydraulic work over its "
                "efficiency, motor and solenoid power, start costs (drifter.energy.EnergyModel)"),
-    "surfaced": "the drifter rose back to the surface (d = 0) after having been deeper than 10 % of r",
+    "surfaced": ("the drifter came back to the surface (d = 0) after having been deeper than 10 % of its "
+                 "setpoint (at most 1 m), at a sample whose setpoint was deeper than 0.5 m"),
 }
+
+# The steady window W [s] at the end of a run, and the hold time of the settling times.
+STEADY_WINDOW = 200.0
+# A setpoint [m] this shallow or shallower asks for the surface: coming back there is no fault.
+SURFACE_SETPOINT = 0.5
+_DEEP_MAX = 1.0  # m: "having been deeper" needs at most this depth, whatever the setpoint
 
 
 def _arrays(t: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -160,14 +172,14 @@ def _window(t: np.ndarray, window: float) -> np.ndarray:
     return t >= t[-1] - window
 
 
-def steady_rmse(t: Any, y: Any, r: float, window: float = 200.0) -> float:
+def steady_rmse(t: Any, y: Any, r: float, window: float = STEADY_WINDOW) -> float:
     """Steady-state RMS error [m] over the last ``window`` seconds: ``sqrt(mean((y - r)^2))``."""
     t, y = _arrays(t, y)
     inside = _window(t, window)
     return float(np.sqrt(np.mean((y[inside] - r) ** 2)))
 
 
-def steady_peak_to_peak(t: Any, y: Any, window: float = 200.0) -> float:
+def steady_peak_to_peak(t: Any, y: Any, window: float = STEADY_WINDOW) -> float:
     """Steady-state peak-to-peak [m] over the last ``window`` seconds."""
     t, y = _arrays(t, y)
     inside = y[_window(t, window)]
@@ -185,7 +197,7 @@ def actuator_travel(result: Any) -> float:
 
 
 def summarize(
-    result: Any, r: float | None = None, window: float = 200.0, y0: float | None = None,
+    result: Any, r: float | None = None, window: float = STEADY_WINDOW, y0: float | None = None,
     hold: float | None = None,
 ) -> dict[str, float]:
     """All metrics of a single-setpoint run, as a flat dict (units: s, %, m, count, unit).
@@ -228,14 +240,80 @@ def _plant_params(result: Any) -> DrifterParams:
     return DrifterParams.from_dict(params) if params else DrifterParams()
 
 
-def steady_p95(t: Any, y: Any, r: float, window: float = 200.0) -> float:
+def steady_p95(t: Any, y: Any, r: float, window: float = STEADY_WINDOW) -> float:
     """95th percentile [m] of ``|y - r|`` over the last ``window`` seconds."""
     t, y = _arrays(t, y)
     return float(np.percentile(np.abs(y[_window(t, window)] - r), 95))
 
 
-def surfaced(y: Any, r: float) -> bool:
-    """The response reached the surface (0) after having been deeper than 10 % of ``r``."""
+def surfaced(y: Any, r: Any) -> bool:
+    """Whether the drifter came back to the surface while its setpoint was not there.
+
+    ``y`` [m] the depths, ``r`` [m] the setpoint (a number, or one per sample): true
+    when ``y <= 0`` at a sample whose setpoint is deeper than :data:`SURFACE_SETPOINT`,
+    after the first sample deeper than 10 % of its setpoint (at most 1 m). A drifter that
+    never left the surface did not come back to it: false.
+    """
     y = np.asarray(y, dtype=float)
-    deep = np.flatnonzero(y > 0.1 * r) if r > 0 else np.array([], dtype=int)
-    return bool(deep.size and np.any(y[deep[0]:] <= 0.0))
+    r = np.broadcast_to(np.asarray(r, dtype=float), y.shape)
+    deep = np.flatnonzero(y > np.minimum(0.1 * r, _DEEP_MAX)) if np.any(r > 0) else np.array([], dtype=int)
+    if deep.size == 0:
+        return False
+    later = slice(int(deep[0]), None)
+    return bool(np.any((y[later] <= 0.0) & (r[later] > SURFACE_SETPOINT)))
+
+
+def timing_statistics(seconds: Any) -> dict[str, float]:
+    """Median and 99th percentile [s] of per-step compute times ``seconds`` [s] (1-D)."""
+    values = np.asarray(seconds, dtype=float)
+    if values.size == 0:
+        raise ValueError("no compute time to take statistics of")
+    return {"median_s": float(np.median(values)), "p99_s": float(np.percentile(values, 99))}
+
+
+def measured_depth(result: Any) -> np.ndarray:
+    """The depth a pressure sensor measures [m], per sample: ``pressure_depth`` if recorded, else ``depth``.
+
+    Under surface waves the pressure at the drifter is not that of its depth below the
+    moving surface (:meth:`drifter.sea.Sea.pressure_depth`); a float holds a pressure.
+    """
+    return np.asarray(result.series.get("pressure_depth", result.depth))
+
+
+def hold_metrics(result: Any, mask: np.ndarray, params: DrifterParams) -> dict[str, Any]:
+    """Metrics of a hold: of :func:`measured_depth` against the setpoint over the samples of ``mask``.
+
+    Parameters
+    ----------
+    result : Result
+    mask : ndarray of bool, shape (n,)
+        The samples of the hold (one per sample of ``result``).
+    params : DrifterParams
+        The drifter as it is (its actuator's energy).
+
+    Returns
+    -------
+    dict
+        ``p95_m`` (95th percentile of ``|d - r|``), ``rmse_m``, ``max_abs_m``;
+        ``starts_per_h`` and ``energy_j_per_h`` over the intervals the masked samples
+        begin; ``hold_h`` those intervals' length [h]; ``surfaced`` (:func:`surfaced`,
+        of the whole run).
+    """
+    from drifter.result import Result
+
+    n = len(result.t) - 1
+    err = np.abs(measured_depth(result) - np.asarray(result.setpoint))[mask]
+    if err.size == 0:
+        raise ValueError("no sample to measure the hold on: the hold is shorter than a sample")
+    inner = np.asarray(mask)[:n]
+    hours = float(np.sum(np.diff(result.t)[inner])) / 3600.0
+    part = Result({k: np.asarray(v)[:n][inner] for k, v in result.series.items()}, result.meta)
+    return {
+        "p95_m": float(np.percentile(err, 95)),
+        "rmse_m": float(np.sqrt(np.mean(err**2))),
+        "max_abs_m": float(err.max()),
+        "starts_per_h": float(np.nansum(np.asarray(result.starts)[:n][inner])) / max(hours, 1e-12),
+        "energy_j_per_h": actuator_energy(part, params) / max(hours, 1e-12),
+        "surfaced": surfaced(result.depth, result.setpoint),
+        "hold_h": hours,
+    }

@@ -13,6 +13,7 @@ import numpy as np
 
 from drifter.controllers.mccmpc import MCCMPC
 from drifter.controllers.nlp import ComplementarityNLP
+from drifter.metrics import timing_statistics
 from drifter.params import DrifterParams
 from drifter.plant import Plant
 from drifter.progress import Progress, report
@@ -78,8 +79,8 @@ def compute_time_comparison(
         out["cost_nlp"][k], out["nlp_ok"][k] = nsol.cost, nsol.ok
         report(progress, "NLP on the same steps", k + 1, n)
     for name in ("mccmpc", "nlp"):
-        out[f"{name}_median_s"] = float(np.median(out[f"{name}_s"]))
-        out[f"{name}_p99_s"] = float(np.percentile(out[f"{name}_s"], 99))
+        stats = timing_statistics(out[f"{name}_s"])
+        out[f"{name}_median_s"], out[f"{name}_p99_s"] = stats["median_s"], stats["p99_s"]
     out["ratio_median"] = out["nlp_median_s"] / out["mccmpc_median_s"]
     out["method"] = method
     return out

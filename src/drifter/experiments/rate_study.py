@@ -33,7 +33,7 @@ import numpy as np
 from drifter.controllers import make_controller
 from drifter.controllers.base import Controller
 from drifter.limits import minimum_time
-from drifter.metrics import overshoot, settling_time
+from drifter.metrics import STEADY_WINDOW, overshoot, settling_time, timing_statistics
 from drifter.params import DrifterParams
 from drifter.progress import Progress, report
 from drifter.result import Result
@@ -94,16 +94,16 @@ def _dive(name: str, r: float, params: DrifterParams, truth: DrifterParams | Non
 
 def _step_metrics(t: np.ndarray, y: np.ndarray, r: float, y0: float) -> dict[str, float]:
     return {
-        "settling_2pct_s": settling_time(t, y, r, 0.02, y0),
-        "settling_5pct_s": settling_time(t, y, r, 0.05, y0),
+        "settling_2pct_s": settling_time(t, y, r, 0.02, y0, hold=STEADY_WINDOW),
+        "settling_5pct_s": settling_time(t, y, r, 0.05, y0, hold=STEADY_WINDOW),
         "overshoot_pct": overshoot(y, r, y0),
         "final_error_m": float(abs(y[-1] - r)),
     }
 
 
 def _timing(times: np.ndarray) -> dict[str, float]:
-    return {"step_median_ms": 1e3 * float(np.median(times)),
-            "step_p99_ms": 1e3 * float(np.percentile(times, 99))}
+    stats = timing_statistics(times)
+    return {"step_median_ms": 1e3 * stats["median_s"], "step_p99_ms": 1e3 * stats["p99_s"]}
 
 
 def settling_vs_limit(
@@ -181,8 +181,9 @@ def side_by_side(
             m = _step_metrics(results[0][0].t, results[0][0].depth, float(r), 0.0)
             row[f"{tag}_settling_2pct_s"] = m["settling_2pct_s"]
             row[f"{tag}_overshoot_pct"] = m["overshoot_pct"]
-            row[f"{tag}_median_ms"] = min(1e3 * float(np.median(t)) for _, t in results)
-            row[f"{tag}_p99_ms"] = min(1e3 * float(np.percentile(t, 99)) for _, t in results)
+            stats = [timing_statistics(t) for _, t in results]
+            row[f"{tag}_median_ms"] = min(1e3 * s["median_s"] for s in stats)
+            row[f"{tag}_p99_ms"] = min(1e3 * s["p99_s"] for s in stats)
         row["ratio_median"] = row["nlp_median_ms"] / row["qp_median_ms"]
         rows.append(row)
         report(progress, "rate-mpc vs rate-nlp", i + 1, len(setpoints))

@@ -10,8 +10,9 @@ samples at least ``settle`` s into their mission segment:
 
 - ``p95_m`` (95th percentile of ``|d - r|``), ``rmse_m``, ``max_abs_m``;
 - ``starts_per_h`` and ``energy_j_per_h`` over those samples (:mod:`drifter.energy`);
-- ``surfaced``: once below 1 m, the drifter came back to the surface while its setpoint
-  was deeper than 0.5 m (a mission's own 0 m segment does not count).
+- ``surfaced`` (:func:`drifter.metrics.surfaced`): once deeper than 10 % of its setpoint
+  (at most 1 m), the drifter came back to the surface while its setpoint was deeper than
+  0.5 m (a mission's own 0 m segment does not count).
 
 Pilots (:data:`PILOTS`): ``"default"`` is :func:`drifter.make_pilot`'s defaults (an EKF
 for still water, the hold planner); ``"moving-water"`` carries the water's velocity in the
@@ -34,7 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from drifter.energy import actuator_energy
+from drifter import metrics
+from drifter.metrics import measured_depth
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
 from drifter.pilot import make_pilot
@@ -102,42 +104,11 @@ def hold_mask(result: Result, scenario: Scenario) -> np.ndarray:
     return t - begun >= scenario.settle
 
 
-def measured_depth(result: Result) -> np.ndarray:
-    """The depth a pressure sensor measures [m], per sample: ``pressure_depth`` if recorded, else ``depth``.
-
-    Under surface waves the pressure at the drifter is not that of its depth below the
-    moving surface (:meth:`drifter.sea.Sea.pressure_depth`); a float holds a pressure.
-    """
-    return np.asarray(result.series.get("pressure_depth", result.depth))
-
-
 def hold_metrics(result: Result, mask: np.ndarray, params: DrifterParams) -> dict[str, Any]:
-    """Hold metrics of :func:`measured_depth` over the samples of ``mask`` (see the module docstring)."""
-    n = len(result.t) - 1
-    err = np.abs(measured_depth(result) - np.asarray(result.setpoint))[mask]
-    if err.size == 0:
+    """:func:`drifter.metrics.hold_metrics` over the samples of ``mask`` (see the module docstring)."""
+    if not np.any(mask):
         raise ValueError("no sample to measure the hold on: the mission's segments are shorter than 'settle'")
-    inner = mask[:n]
-    hours = float(np.sum(np.diff(result.t)[inner])) / 3600.0
-    part = Result({k: np.asarray(v)[:n][inner] for k, v in result.series.items()}, result.meta)
-    return {
-        "p95_m": float(np.percentile(err, 95)),
-        "rmse_m": float(np.sqrt(np.mean(err**2))),
-        "max_abs_m": float(err.max()),
-        "starts_per_h": float(np.nansum(np.asarray(result.starts)[:n][inner])) / max(hours, 1e-12),
-        "energy_j_per_h": actuator_energy(part, params) / max(hours, 1e-12),
-        "surfaced": _surfaced(result),
-        "hold_h": hours,
-    }
-
-
-def _surfaced(result: Result) -> bool:
-    depth, r = np.asarray(result.depth), np.asarray(result.setpoint)
-    below = np.nonzero(depth > 1.0)[0]
-    if below.size == 0:
-        return bool(np.any(r > 0.5))  # never left the surface though asked to
-    later = slice(int(below[0]), None)
-    return bool(np.any((depth[later] <= 0.0) & (r[later] > 0.5)))
+    return metrics.hold_metrics(result, mask, params)
 
 
 def simulate_run(run: ScenarioRun, progress: Progress | None = None) -> tuple[Result, Scenario]:

@@ -29,12 +29,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-import numpy as np
-
 from drifter.controllers import make_controller
-from drifter.energy import actuator_energy, starts_per_hour
 from drifter.estimators import make_estimator
-from drifter.metrics import overshoot, settling_time
+from drifter.metrics import STEADY_WINDOW, hold_metrics, overshoot, settling_time, timing_statistics
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
 from drifter.pilot import make_pilot
@@ -122,21 +119,17 @@ def run(spec: RunSpec) -> dict[str, Any]:
     """The metrics of one run (see the module docstring)."""
     res = simulate_spec(spec)
     t, d = res.t, res.depth
-    window = t >= t[-1] - spec.hold_window
-    err = d[window] - spec.r
-    hours = spec.hold_window / 3600.0
-    since = t[-1] - spec.hold_window
-    tail = Result({k: v[window] for k, v in res.series.items()}, res.meta)
+    hold = hold_metrics(res, t >= t[-1] - spec.hold_window, spec.truth)
     return {
         "controller": spec.controller, "estimator": spec.estimator or "true state", "r_m": spec.r,
         "offset": spec.truth.neutral_offset,
-        "settling_5pct_s": settling_time(t, d, spec.r, 0.05, spec.d0),
+        "settling_5pct_s": settling_time(t, d, spec.r, 0.05, spec.d0, hold=STEADY_WINDOW),
         "overshoot_pct": overshoot(d, spec.r, spec.d0),
         "min_depth_m": float(d[1:].min()),
-        "rmse_mm": 1e3 * float(np.sqrt(np.mean(err**2))),
-        "p95_mm": 1e3 * float(np.percentile(np.abs(err), 95)),
-        "starts_per_h": starts_per_hour(res, since),
-        "energy_j_per_h": actuator_energy(tail, spec.truth) / hours,
+        "rmse_mm": 1e3 * hold["rmse_m"],
+        "p95_mm": 1e3 * hold["p95_m"],
+        "starts_per_h": hold["starts_per_h"],
+        "energy_j_per_h": hold["energy_j_per_h"],
         "solver_failures": res.meta["solver_failures"],
     }
 
@@ -296,8 +289,8 @@ def timing(steps: int = 600, controller: str = "rate-mpc") -> list[dict[str, Any
             held = u_c
         row = {"estimator": est}
         for key, values in times.items():
-            row[f"{key}_median_ms"] = 1e3 * float(np.median(values))
-            row[f"{key}_p99_ms"] = 1e3 * float(np.percentile(values, 99))
+            stats = timing_statistics(values)
+            row[f"{key}_median_ms"], row[f"{key}_p99_ms"] = 1e3 * stats["median_s"], 1e3 * stats["p99_s"]
         row["pilot_overhead_ms"] = row["pilot_median_ms"] - row["controller_median_ms"]
         rows.append(row)
     return rows
