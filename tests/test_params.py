@@ -69,3 +69,15 @@ def test_limits_order():
 def test_non_number_refused():
     with pytest.raises(ParameterError, match="'m'"):
         DrifterParams(m="20")
+
+
+def test_the_corners_of_a_spread_are_every_combination_once():
+    from drifter.params import MECHANICS, corners
+
+    plants = corners(0.2)
+    assert len(plants) == 2 ** len(MECHANICS)
+    assert len({tuple(sorted(c.items())) for c in plants}) == len(plants)
+    assert all(set(c.values()) <= {0.8, 1.2} for c in plants)
+    base = DrifterParams()
+    hot = base.scaled(plants[-1])
+    assert hot.k == base.k * 1.2 and hot.k_uF == base.k_uF * 1.2 and hot.m == base.m

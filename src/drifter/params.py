@@ -8,6 +8,7 @@ and printed in eq. (25)-(26). Load your own drifter with
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -16,7 +17,10 @@ from typing import Any
 from drifter import physics
 from drifter.io import read_toml, write_toml
 
-__all__ = ["DrifterParams", "ParameterError"]
+__all__ = ["MECHANICS", "DrifterParams", "ParameterError", "corners"]
+
+# The mechanics the model-error studies spread: drag, buoyancy gain, pump and valve rates.
+MECHANICS = ("k", "k_uF", "k_p", "k_pq")
 
 
 class ParameterError(ValueError):
@@ -177,6 +181,10 @@ class DrifterParams:
         """A copy with some values changed (validated like any other)."""
         return self.from_dict({**self.to_dict(), **changes})
 
+    def scaled(self, factors: dict[str, float]) -> DrifterParams:
+        """A copy with each parameter of ``factors`` multiplied by its factor (a perturbed drifter)."""
+        return self.replace(**{name: getattr(self, name) * f for name, f in factors.items()})
+
     def to_toml(self, path: str | Path) -> None:
         """Write a ``[drifter]`` table with every parameter."""
         write_toml(path, {"drifter": self.to_dict()})
@@ -202,3 +210,12 @@ class DrifterParams:
                 f"(positive down), got {r!r}"
             )
         return r
+
+
+def corners(spread: float, names: tuple[str, ...] = MECHANICS) -> list[dict[str, float]]:
+    """The factors ``1 +- spread`` of ``names``, every combination (``2 ** len(names)`` corners).
+
+    For :meth:`DrifterParams.scaled`: the plants a model-error study runs a controller on.
+    """
+    return [{name: 1.0 + spread * sign for name, sign in zip(names, signs, strict=True)}
+            for signs in itertools.product((-1, 1), repeat=len(names))]

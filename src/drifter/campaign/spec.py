@@ -270,11 +270,15 @@ class CampaignSpec:
     def draws(self, seed: int) -> dict[str, float]:
         """The perturbed parameters of the drifter of ``seed`` (see the module docstring)."""
         base = self.drifter.to_dict()
-        return {name: base[name] * (1.0 + f * _uniform(seed, name)) for name, f in self.perturb.items()}
+        return {name: base[name] * factor for name, factor in self.factors(seed).items()}
+
+    def factors(self, seed: int) -> dict[str, float]:
+        """The factors ``1 + f U`` of the drifter of ``seed`` on the base drifter's parameters."""
+        return {name: 1.0 + f * _uniform(seed, name) for name, f in self.perturb.items()}
 
     def truth(self, seed: int) -> DrifterParams:
         """The simulated drifter of ``seed``: the base drifter with its draws."""
-        return self.drifter.replace(**self.draws(seed))
+        return self.drifter.scaled(self.factors(seed))
 
     def sensors(self, seed: int) -> Sensors | None:
         """The sensors of ``seed`` (``None``: the true state, for ``estimator = "none"``).

@@ -22,7 +22,6 @@ while it runs, so other load shows up in it (the p99 above all).
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from collections.abc import Sequence
@@ -34,7 +33,7 @@ from drifter.controllers import make_controller
 from drifter.controllers.base import Controller
 from drifter.limits import minimum_time
 from drifter.metrics import STEADY_WINDOW, overshoot, settling_time, timing_statistics
-from drifter.params import DrifterParams
+from drifter.params import DrifterParams, corners
 from drifter.progress import Progress, report
 from drifter.result import Result
 from drifter.simulate import simulate
@@ -210,14 +209,12 @@ def robustness_matrix(
         final error and ``ok`` (settled, overshoot <= 2 %).
     """
     p = params or DrifterParams()
-    keys = ("k", "k_uF", "k_p", "k_pq")
-    corners = list(itertools.product((-1, 1), repeat=len(keys)))
+    plants = corners(spread)
     rows = []
-    n, i = len(setpoints) * len(corners), 0
+    n, i = len(setpoints) * len(plants), 0
     for r in setpoints:
-        for signs in corners:
-            factors = {k: 1.0 + spread * s for k, s in zip(keys, signs, strict=True)}
-            truth = p.replace(**{k: getattr(p, k) * f for k, f in factors.items()})
+        for factors in plants:
+            truth = p.scaled(factors)
             res, _ = _dive("rate-mpc", float(r), p, truth=truth, duration=duration,
                            options=options)
             m = _step_metrics(res.t, res.depth, float(r), 0.0)

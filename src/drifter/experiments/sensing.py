@@ -33,7 +33,7 @@ from drifter.controllers import make_controller
 from drifter.estimators import make_estimator
 from drifter.metrics import STEADY_WINDOW, hold_metrics, overshoot, settling_time, timing_statistics
 from drifter.parallel import map_jobs
-from drifter.params import DrifterParams
+from drifter.params import MECHANICS, DrifterParams, corners
 from drifter.pilot import make_pilot
 from drifter.progress import Progress
 from drifter.result import Result
@@ -206,16 +206,14 @@ def model_error_runs(spread: float = 0.2, r: float = 10.0, offset: float = 30.0,
     mechanics (:data:`LEARN_MECHANICS`, ``learn`` True).
     """
     base = DrifterParams()
-    keys = ("k", "k_uF", "k_p", "k_pq")
     specs = []
-    for learning, signs in itertools.product(learn, itertools.product((-1, 1), repeat=len(keys))):
-        truth = base.replace(neutral_offset=offset, **{k: getattr(base, k) * (1 + spread * s)
-                                                        for k, s in zip(keys, signs, strict=True)})
+    for learning, factors in itertools.product(learn, corners(spread)):
+        truth = base.scaled(factors).replace(neutral_offset=offset)
         est, ctrl = LEARN_MECHANICS if learning else ({}, {})
         specs.append(RunSpec("rate-mpc", r, truth, estimator_options=est, controller_options=ctrl))
     rows = map_jobs(run, specs, progress=progress, task="model error")
     for spec, row in zip(specs, rows, strict=True):
-        row.update({f"{k}_factor": getattr(spec.truth, k) / getattr(base, k) for k in keys})
+        row.update({f"{k}_factor": getattr(spec.truth, k) / getattr(base, k) for k in MECHANICS})
         row["learns_mechanics"] = bool(spec.controller_options)
     return rows
 
