@@ -5,9 +5,11 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from drifter.controllers import make_controller
 from drifter.controllers.base import Controller
 from drifter.params import DrifterParams
 from drifter.pilot import StopRun, make_pilot
+from drifter.plant import Plant
 from drifter.sensors import Sensors
 from drifter.simulate import Result, as_setpoint, simulate
 
@@ -31,7 +33,7 @@ class _ToyPlant:
     name = "toy"
     params = DrifterParams()
 
-    def advance(self, x, u_c, dt, actuator=None):
+    def advance(self, x, u_c, dt, actuator=None, t=0.0):
         mode = int(np.sign(u_c - x[2]))
         moved = abs(u_c - x[2])
         x = np.array([x[0] + u_c * dt, 0.0, u_c])
@@ -196,3 +198,35 @@ def test_a_pilot_that_stops_its_run_leaves_with_the_run_until_then():
     for column in ("depth", "velocity", "actuator", "depth_reading", "u_c"):
         np.testing.assert_array_equal(part.series[column][:12], full.series[column][:12])
     assert part.depth[12] == full.depth[12]  # the state it stopped in
+
+
+_P = DrifterParams()
+
+
+class _Recording(Plant):
+    """The exact plant, recording the times the loop gives it."""
+
+    def __init__(self, params=None):
+        super().__init__(params)
+        self.times = []
+
+    def advance(self, x, u_c, dt, actuator=None, t=0.0):
+        self.times.append(t)
+        return super().advance(x, u_c, dt, actuator, t=t)
+
+
+def test_every_plant_is_given_the_samples_start_time():
+    plant = _Recording(_P)
+    simulate(make_controller("pid", _P, dt=0.5), 3.0, 5.0, dt=0.5, plant=plant)
+    assert plant.times == [k * 0.5 for k in range(10)]
+
+
+def test_a_plant_whose_step_takes_no_time_is_refused_before_the_run():
+    class Untimed:
+        name, params = "untimed", _P
+
+        def advance(self, x, u_c, dt, actuator=None):
+            raise AssertionError("never called")
+
+    with pytest.raises(TypeError, match=r"takes no t: a plant's step is advance\(x, u_c, dt, actuator=None"):
+        simulate(make_controller("pid", _P), 3.0, 5.0, plant=Untimed())

@@ -18,6 +18,7 @@ the exception leaves :func:`simulate` carrying the run until that sample.
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 from collections.abc import Callable, Sequence
 
@@ -36,7 +37,7 @@ from drifter.sea import Sea
 from drifter.sensors import Sensors
 
 __all__ = ["MAX_SERIES_BYTES", "MAX_START_SPEED_FACTOR", "SEA_COLUMNS", "Setpoint", "ZeroOrderHold",
-           "as_setpoint", "check_series_fits", "simulate"]
+           "as_setpoint", "check_plant", "check_series_fits", "simulate"]
 
 Setpoint = float | Callable[[float], float] | Sequence[tuple[float, float]]
 
@@ -109,6 +110,24 @@ def check_start(x0: Sequence[float] | None, params: DrifterParams) -> np.ndarray
     return x
 
 
+def check_plant(plant: object) -> None:
+    """``plant`` has the plant's step, ``advance(x, u_c, dt, actuator=None, t=0.0)``, else a ``TypeError``.
+
+    Every step of the loop takes the time: the plant's ``advance`` is given the sample's
+    start ``t`` [s] as a keyword (a still-water plant may ignore it).
+    """
+    advance = getattr(plant, "advance", None)
+    if not callable(advance):
+        raise TypeError(f"{type(plant).__name__} is not a plant: it has no advance(x, u_c, dt, actuator, t)")
+    try:
+        parameters = inspect.signature(advance).parameters.values()
+    except (TypeError, ValueError):
+        return  # no signature to read (a builtin): the call itself will tell
+    if not any(p.name == "t" or p.kind is p.VAR_KEYWORD for p in parameters):
+        raise TypeError(f"{type(plant).__name__}.advance takes no t: a plant's step is "
+                        "advance(x, u_c, dt, actuator=None, t=0.0), t [s] the sample's start")
+
+
 def _check_memory(n: int, columns: int) -> None:
     need = (n + 1) * 8 * columns
     if need > MAX_SERIES_BYTES:
@@ -130,6 +149,8 @@ class ZeroOrderHold:
     Parameters
     ----------
     plant : Plant
+        Any object with the plant's step, ``advance(x, u_c, dt, actuator=None, t=0.0) ->
+        StepReport`` (``t`` [s] the sample's start; :func:`check_plant`).
     x : ndarray, shape (3,)
         The start state ``[depth m, velocity m/s, actuator unit]`` (checked by the caller,
         :func:`check_start`), every device stopped.
@@ -141,10 +162,10 @@ class ZeroOrderHold:
     """
 
     def __init__(self, plant: Plant, x: np.ndarray) -> None:
+        check_plant(plant)
         self.plant, self.x = plant, x
         self._actuator: ActuatorState | None = None  # the devices at the sample boundary (None: stopped)
         self._active = 0  # last device that ran (+1 valve, -1 pump): a reversal is a switch
-        self._timed = getattr(plant, "sea", None) is not None
 
     def hold(self, u_c: float, t: float, dt: float) -> tuple[StepReport, int]:
         """Hold the target ``u_c`` [unit] over ``[t, t + dt)`` [s]; the plant's report and the switches.
@@ -152,9 +173,7 @@ class ZeroOrderHold:
         A device started in this sample against the one that ran last (in an earlier
         sample) is a reversal too: ``switches`` counts it, the report alone cannot.
         """
-        # Only a sea's plant needs the time (a plant of one's own keeps its 4-argument advance).
-        report = (self.plant.advance(self.x, u_c, dt, self._actuator, t=t) if self._timed
-                  else self.plant.advance(self.x, u_c, dt, self._actuator))
+        report = self.plant.advance(self.x, u_c, dt, self._actuator, t=t)
         switches = report.switches + (self._active * report.first_mode < 0)
         self._actuator, self._active = report.actuator, report.last_mode or self._active
         self.x = report.x

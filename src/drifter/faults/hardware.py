@@ -1,8 +1,8 @@
 """The drifter's hardware in a simulation: the plant with its faults and its drop weight, the
 sensors with theirs.
 
-:class:`Hardware` wraps a plant (``advance(x, u_c, dt, actuator)``, as the closed loop
-calls it once a sample, in order: the ``k``-th call covers ``[k dt, (k + 1) dt)``). At
+:class:`Hardware` wraps a plant (``advance(x, u_c, dt, actuator, t)``, as the closed loop
+calls it once a sample, ``t = k dt`` the start of the ``k``-th sample). At
 each sample it applies the plant faults active then (:class:`~drifter.faults.models.Actuation`):
 a dead pump or a valve stuck closed leaves the actuator where it is when asked to move
 that way; a valve stuck open drives it toward the sinking end stop unless the pump runs,
