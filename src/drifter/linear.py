@@ -41,6 +41,7 @@ import numpy as np
 from drifter.controllers.pid import PIDOptions
 from drifter.model import discretize, jacobian
 from drifter.params import DrifterParams
+from drifter.physics import SIGMOID_STEEPNESS
 
 if TYPE_CHECKING:
     import control
@@ -48,7 +49,7 @@ if TYPE_CHECKING:
 __all__ = ["BRANCHES", "KS", "branch_matrices", "pid_transfer_function", "state_space"]
 
 BRANCHES = ("valve", "pump", "hold")
-KS = 100.0  # the paper's sigmoid steepness (eq. 14)
+KS = SIGMOID_STEEPNESS  # the paper's sigmoid steepness (eq. 14): drifter.physics.SIGMOID_STEEPNESS
 STATES = ("depth", "velocity", "actuator")
 _INPUT = {"valve": "valve_target", "pump": "pump_target", "hold": "target"}
 

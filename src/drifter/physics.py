@@ -32,9 +32,16 @@ from typing import Any
 import numpy as np
 
 P_ATM = 0.101325  # atmospheric pressure [MPa]
+G = 9.81  # gravitational acceleration [m/s^2]
+# Steepness ks of the paper's sigmoid S(x) = tanh(ks x / 2) standing for sgn x (eq. 14-15)
+# [1/unit in the actuator terms, s/m in the drag]: the smoothed plant's and the controllers'
+# models' default.
+SIGMOID_STEEPNESS = 100.0
 
 __all__ = [
+    "G",
     "P_ATM",
+    "SIGMOID_STEEPNESS",
     "acceleration",
     "actuator_move",
     "air_force",

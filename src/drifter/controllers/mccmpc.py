@@ -84,6 +84,7 @@ from drifter.controllers.incremental import (
     single_input_phi,
 )
 from drifter.model import discretize, discretize_chain, jacobian
+from drifter.physics import SIGMOID_STEEPNESS
 
 __all__ = ["MCCMPC", "MCCMPCOptions", "StepProblem", "StepSolution"]
 
@@ -187,7 +188,8 @@ class MCCMPCOptions(IncrementalMPCOptions):
     Attributes
     ----------
     ks : float
-        Sigmoid steepness of eq. (14) [1/unit; s/m in the drag term]. Paper: 100.
+        Sigmoid steepness of eq. (14) [1/unit; s/m in the drag term]; default
+        :data:`drifter.physics.SIGMOID_STEEPNESS` (the paper's 100).
     literal : bool
         The printed reading (full eq. 15 linearized at ``u(k-1)``, no rate limits).
     rate_margin : float
@@ -197,7 +199,7 @@ class MCCMPCOptions(IncrementalMPCOptions):
     Np: int = 70
     Nc: int = 10
     R: float = 1.0
-    ks: float = 100.0
+    ks: float = SIGMOID_STEEPNESS
     literal: bool = False
     rate_margin: float = 0.02
 

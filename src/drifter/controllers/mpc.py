@@ -47,11 +47,12 @@ from drifter.controllers.incremental import (
 )
 from drifter.controllers.qp import QPResult
 from drifter.model import discretize_chain, jacobian
+from drifter.physics import SIGMOID_STEEPNESS
 
 __all__ = ["ConservativeMPCOptions", "ConventionalMPC", "ConservativeMPC", "MPCOptions"]
 
 VALVE, PUMP = 1, -1
-KS = 100.0  # sigmoid steepness of the smoothed submodels (the paper's)
+KS = SIGMOID_STEEPNESS  # sigmoid steepness of the smoothed submodels (the paper's)
 
 
 @dataclass(frozen=True)

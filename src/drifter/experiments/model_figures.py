@@ -30,6 +30,7 @@ import numpy as np
 from drifter.io import atomic_write
 from drifter.model import sigmoid
 from drifter.params import DrifterParams
+from drifter.physics import SIGMOID_STEEPNESS
 from drifter.plant import make_plant
 from drifter.progress import Progress, report
 from drifter.report import save_figure
@@ -74,7 +75,7 @@ def open_loop_responses(
     dt: float = 0.05,
     depth0: float = 10.0,
     params: DrifterParams | None = None,
-    ks: float = 100.0,
+    ks: float = SIGMOID_STEEPNESS,
     progress: Progress | None = None,
 ) -> dict[tuple[str, str], dict[str, np.ndarray]]:
     """Open-loop responses to each input signal, per plant (Fig. 5).

@@ -21,12 +21,11 @@ import math
 import numpy as np
 
 from drifter.params import DrifterParams
-from drifter.physics import drag_on_branch, valve_rate
+from drifter.physics import G, drag_on_branch, valve_rate
 from drifter.plant.base import IDLE, PUMP, STOPPED, VALVE, ActuatorState, ModeLog, StepReport, start_state
 from drifter.plant.integrator import integrate
 from drifter.plant.mechanics import Mechanics
 from drifter.sea import Sea
-from drifter.sea.water import G
 
 __all__ = ["Plant"]
 

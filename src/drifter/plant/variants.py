@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from drifter.params import DrifterParams
-from drifter.physics import acceleration, drag_sigmoid, project_surface, valve_rate
+from drifter.physics import SIGMOID_STEEPNESS, acceleration, drag_sigmoid, project_surface, valve_rate
 from drifter.plant.base import IDLE, PUMP, VALVE, ActuatorState, ModeLog, StepReport, start_state
 from drifter.plant.exact import Plant
 from drifter.plant.integrator import dp5_step
@@ -149,7 +149,8 @@ class SigmoidPlant(Plant):
     ----------
     params : DrifterParams, optional
     ks : float
-        Sigmoid steepness (paper: 100) [1/unit in the actuator, s/m in the drag].
+        Sigmoid steepness [1/unit in the actuator, s/m in the drag]; default
+        :data:`drifter.physics.SIGMOID_STEEPNESS` (the paper's 100).
     rtol, atol : float
         Tolerances of the adaptive Dormand-Prince 5(4) integrator.
     """
@@ -159,7 +160,7 @@ class SigmoidPlant(Plant):
     def __init__(
         self,
         params: DrifterParams | None = None,
-        ks: float = 100.0,
+        ks: float = SIGMOID_STEEPNESS,
         rtol: float = 1e-8,
         atol: float = 1e-9,
     ) -> None:

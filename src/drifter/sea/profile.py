@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from drifter.physics import G
+
 __all__ = ["PROFILES", "Density", "Profile", "profile_names"]
 
 _CSV_COLUMNS = ("depth_m", "temperature_c", "salinity_psu")
@@ -102,7 +104,7 @@ class Profile:
         z = np.asarray(z, dtype=float)
         lo, hi = np.maximum(z - 0.5, 0.0), z + 0.5
         drho = self.density(hi, potential=True) - self.density(lo, potential=True)
-        return np.sqrt(np.maximum(9.81 * drho / (hi - lo) / self.density(z), 0.0))
+        return np.sqrt(np.maximum(G * drho / (hi - lo) / self.density(z), 0.0))
 
     @classmethod
     def from_csv(cls, path: str | Path, latitude: float = 45.0, longitude: float = 0.0) -> Profile:

@@ -47,11 +47,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from drifter.options import OptionSet
+from drifter.physics import G
 from drifter.seeding import generator, reseed_each
 
 __all__ = ["G", "MAX_STEEPNESS", "InternalWaves", "SurfaceWaves", "Turbulence", "Upwelling", "WaterMotion"]
 
-G = 9.81  # gravitational acceleration [m/s^2]
 # The steepest deep-water wave (amplitude x wavenumber) before it breaks; the particle map of
 # SurfaceWaves stays one-to-one up to a k = 1, so this bound leaves it well inside.
 MAX_STEEPNESS = 0.44
