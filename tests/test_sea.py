@@ -157,7 +157,7 @@ def test_simulate_records_the_water_and_a_hold_in_waves():
 def test_sea_from_mapping_refuses_unknown_keys_and_models():
     with pytest.raises(ValueError, match="unknown key"):
         Sea.from_mapping({"waves": []})
-    with pytest.raises(ValueError, match="unknown model"):
+    with pytest.raises(ValueError, match="unknown water model"):
         WaterMotion.from_mapping([{"model": "tsunami"}])
     with pytest.raises(ValueError, match="unknown option"):
         WaterMotion.from_mapping([{"model": "turbulence", "sigma": 0.1}])

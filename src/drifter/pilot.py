@@ -16,6 +16,10 @@ moves the actuator with it, one start per ``follow`` units); and a move smaller 
 device's minimum pulse (its minimum on-time at full rate, ``params.pump_min_on`` /
 ``valve_min_on``) is not issued: the device could only overshoot it.
 
+The pilot's own options (``follow``, ``deadband``, its range, the pulse factor) are one
+:class:`PilotOptions`; named configurations of :func:`make_pilot` (an estimator's options,
+the hold, the deadband) are the presets of :data:`PRESETS`.
+
 This is the object the hardware runtime runs; :func:`drifter.simulate` runs it against
 the simulated plant and sensors. A pilot's step may end its run early by raising
 :class:`StopRun` (the simulated drifter's firmware does when it is stopped).
@@ -23,20 +27,56 @@ the simulated plant and sensors. A pilot's step may end its run early by raising
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import Any, Protocol, runtime_checkable
+from collections.abc import Mapping
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 from drifter.controllers.base import ControllerLike, make_controller
 from drifter.estimators import Estimator, make_estimator
+from drifter.options import OptionSet
 from drifter.params import DrifterParams
 from drifter.planner import Forecast, HoldPlanner, safe_move
+from drifter.registry import Registry
 
-__all__ = ["DEADBAND_RANGE", "Pilot", "PilotLike", "StopRun", "make_pilot"]
+__all__ = ["DEADBAND_RANGE", "PRESETS", "Pilot", "PilotLike", "PilotOptions", "StopRun", "make_pilot",
+           "pilot_preset_names", "register_pilot_preset"]
 
-# Depth error [m] within which the pilot's deadband applies (a hold's, not a dive's).
+# Depth error [m] within which the pilot's deadband applies (a hold's, not a dive's): the
+# default of PilotOptions.deadband_range.
 DEADBAND_RANGE = 0.5
+
+
+@dataclasses.dataclass(frozen=True)
+class PilotOptions(OptionSet):
+    """The pilot's own options (see the module docstring); unknown keys are refused by name.
+
+    Attributes
+    ----------
+    follow : float
+        Change of the estimated neutral point [unit] after which a held actuator follows it.
+    deadband : float
+        Smallest move [unit] the pilot issues within ``deadband_range`` of the setpoint
+        (besides the device's minimum pulse): each move is a start, so in moving water a
+        deadband trades steadiness for starts.
+    deadband_range : float
+        Depth error [m] within which the deadband applies (a hold's, not a dive's).
+    pulse_factor : float
+        Smallest move the controller's targets make, in documented minimum pulses of the
+        device: a dive's last corrections are small, so below the planner's safe moves.
+    """
+
+    kind: ClassVar[str] = "pilot"
+    follow: float = 1.0
+    deadband: float = 0.0
+    deadband_range: float = DEADBAND_RANGE
+    pulse_factor: float = 0.9
+
+    def validate(self) -> None:
+        self.check_positive("follow")
+        self.check_positive("deadband", "deadband_range", "pulse_factor", allow_zero=True)
 
 
 class StopRun(Exception):
@@ -73,28 +113,27 @@ class Pilot:
     estimator : Estimator
     params : DrifterParams
         The drifter (its end stops bound the absolute target).
-    follow : float
-        Change of the estimated neutral point [unit] after which a held actuator follows it.
-    deadband : float
-        Smallest move [unit] the pilot issues within :data:`DEADBAND_RANGE` of the setpoint
-        (besides the device's minimum pulse): each move is a start, so in moving water a
-        deadband trades steadiness for starts.
+    follow, deadband : float, optional
+        :class:`PilotOptions` [unit], over ``options``.
     planner : HoldPlanner, optional
         Holds once a dive has arrived (:mod:`drifter.planner`); None: the controller holds.
-    pulse_factor : float
-        Smallest move the controller's targets make, in documented minimum pulses of the
-        device: a dive's last corrections are small, so below the planner's safe moves.
+    pulse_factor : float, optional
+        :class:`PilotOptions`, over ``options``.
+    options : PilotOptions or mapping, optional
+        The pilot's options (default :class:`PilotOptions`'s).
+
+    Attributes
+    ----------
+    options : PilotOptions
+        The effective options; ``follow``, ``deadband``, ``deadband_range`` and
+        ``pulse_factor`` read them.
     """
 
     def __init__(self, controller: ControllerLike, estimator: Estimator, params: DrifterParams,
-                 follow: float = 1.0, deadband: float = 0.0, planner: HoldPlanner | None = None,
-                 pulse_factor: float = 0.9) -> None:
-        if not (math.isfinite(follow) and follow > 0):
-            raise ValueError(f"pilot: follow must be > 0 units, got {follow!r}")
-        if not (math.isfinite(deadband) and deadband >= 0):
-            raise ValueError(f"pilot: deadband must be >= 0 units, got {deadband!r}")
-        self.follow, self.deadband = float(follow), float(deadband)
-        self.pulse_factor = float(pulse_factor)
+                 follow: float | None = None, deadband: float | None = None,
+                 planner: HoldPlanner | None = None, pulse_factor: float | None = None,
+                 options: PilotOptions | Mapping[str, Any] | None = None) -> None:
+        self.options = _pilot_options(options, follow=follow, deadband=deadband, pulse_factor=pulse_factor)
         if abs(controller.dt - estimator.dt) > 1e-9 * controller.dt:
             raise ValueError(f"controller dt = {controller.dt:g} s and estimator dt = "
                              f"{estimator.dt:g} s differ")
@@ -114,6 +153,22 @@ class Pilot:
         self._at = math.nan  # the neutral point when the last target was issued
         self.x_hat = np.full(3, math.nan)
         self.neutral = math.nan
+
+    @property
+    def follow(self) -> float:
+        return self.options.follow
+
+    @property
+    def deadband(self) -> float:
+        return self.options.deadband
+
+    @property
+    def deadband_range(self) -> float:
+        return self.options.deadband_range
+
+    @property
+    def pulse_factor(self) -> float:
+        return self.options.pulse_factor
 
     @property
     def solver_failures(self) -> int:
@@ -176,19 +231,20 @@ class Pilot:
         """The smallest move [unit] issued: a safe one (:func:`drifter.planner.safe_move`), and
         near the setpoint the deadband.
 
-        Far from the setpoint (beyond :data:`DEADBAND_RANGE`) every safe move goes out: a
+        Far from the setpoint (beyond ``deadband_range``) every safe move goes out: a
         controller that starts a dive with small moves must not be held at the surface.
         """
+        options = self.options
         depth = float(self.x_hat[0])
-        near = abs(depth - r) <= DEADBAND_RANGE
-        least = safe_move(self.params, move, depth, self.pulse_factor, 0.0)
-        return max(least, self.deadband if near else 0.0)
+        near = abs(depth - r) <= options.deadband_range
+        least = safe_move(self.params, move, depth, options.pulse_factor, 0.0)
+        return max(least, options.deadband if near else 0.0)
 
     def settings(self) -> dict[str, Any]:
-        """The controller's and the estimator's effective options."""
+        """The pilot's, the controller's and the estimator's effective options."""
         controller = getattr(self.controller, "settings", lambda: {"dt": self.controller.dt})()
         hold = self.planner.settings() if self.planner is not None else False
-        return {"follow": self.follow, "deadband": self.deadband, "hold": hold,
+        return {**self.options.to_dict(), "hold": hold,
                 "controller": {"name": self.controller.name, **controller},
                 "estimator": {"name": self.estimator.name, **self.estimator.settings()}}
 
@@ -199,10 +255,35 @@ def _first_command(actuator: float) -> float:
     return value if math.isfinite(value) else 0.0
 
 
+def _pilot_options(options: PilotOptions | Mapping[str, Any] | None = None,
+                   **given: float | None) -> PilotOptions:
+    """``options`` (a :class:`PilotOptions`, a mapping of them, or None: the defaults) with
+    the ``given`` ones that are not None over them; an unknown key is a ``ValueError`` naming it."""
+    base = options.to_dict() if isinstance(options, PilotOptions) else dict(options or {})
+    values = {**base, **{k: v for k, v in given.items() if v is not None}}
+    if isinstance(options, PilotOptions) and values == base:
+        return options
+    return PilotOptions.from_mapping("pilot", values)
+
+
+def _estimator_options(options: OptionSet | Mapping[str, Any] | None, dt: float) -> dict[str, Any]:
+    """An estimator's options as keywords of :func:`~drifter.estimators.make_estimator`, less
+    ``dt`` (the pilot's; a different one is a ``ValueError``)."""
+    values = options.to_dict() if isinstance(options, OptionSet) else dict(options or {})
+    given = values.pop("dt", dt)
+    if abs(float(given) - dt) > 1e-9 * dt:
+        raise ValueError(f"estimator options: dt = {given!r} s, but the pilot runs at its controller's "
+                         f"dt = {dt:g} s")
+    return values
+
+
 def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = None,
                estimator: str | Estimator = "ekf", hold: bool | dict[str, Any] = True,
-               follow: float = 1.0, deadband: float = 0.0, starts_per_hour: float | None = None,
-               estimator_options: dict[str, Any] | None = None, **controller_options: Any) -> Pilot:
+               follow: float | None = None, deadband: float | None = None,
+               starts_per_hour: float | None = None,
+               estimator_options: OptionSet | Mapping[str, Any] | None = None,
+               pilot_options: PilotOptions | Mapping[str, Any] | None = None,
+               **controller_options: Any) -> Pilot:
     """The on-board loop of ``controller`` (a name or a controller) over ``estimator``.
 
     ``params`` is the drifter as the pilot knows it: the estimator's model (its
@@ -211,12 +292,15 @@ def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = 
     a :class:`~drifter.planner.HoldPlanner` once a dive has arrived (few starts; a dict
     gives its :class:`~drifter.planner.PlannerOptions`; False: the controller alone).
     ``starts_per_hour`` [1/h] sets the planner's budget (its band adapts to it).
-    ``estimator_options`` go to :func:`~drifter.estimators.make_estimator` when
-    ``estimator`` is a name. ``controller_options`` go to
-    :func:`~drifter.controllers.make_controller` when ``controller`` is a name, over the
-    controller's ``pilot_defaults`` (rate-mpc: ``adapt_mechanics=False``). ``follow``
-    and ``deadband`` [unit]: see :class:`Pilot`.
+    ``estimator_options`` (a mapping, or the estimator's options object, e.g. an
+    :class:`~drifter.estimators.ekf.EKFOptions`; its ``dt`` must be the controller's) go
+    to :func:`~drifter.estimators.make_estimator` when ``estimator`` is a name.
+    ``controller_options`` go to :func:`~drifter.controllers.make_controller` when
+    ``controller`` is a name, over the controller's ``pilot_defaults`` (rate-mpc:
+    ``adapt_mechanics=False``). ``pilot_options`` are the :class:`PilotOptions`, and
+    ``follow`` and ``deadband`` [unit], when given, go over them.
     """
+    options = _pilot_options(pilot_options, follow=follow, deadband=deadband)
     params = params if params is not None else DrifterParams()
     if isinstance(controller, str):
         from drifter.controllers.base import controller_class
@@ -230,12 +314,44 @@ def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = 
         raise TypeError(f"{type(controller).__name__} is not a controller")
     planner = None
     if hold is not False or starts_per_hour is not None:
-        options = {} if hold in (True, False) else dict(hold)
+        planning = {} if hold in (True, False) else dict(hold)
         if starts_per_hour is not None:
-            options["starts_per_hour"] = starts_per_hour
-        planner = HoldPlanner(params, controller.dt, **options)
+            planning["starts_per_hour"] = starts_per_hour
+        planner = HoldPlanner(params, controller.dt, **planning)
     if isinstance(estimator, str):
-        estimator = make_estimator(estimator, params, dt=controller.dt, **(estimator_options or {}))
+        estimator = make_estimator(estimator, params, dt=controller.dt,
+                                   **_estimator_options(estimator_options, controller.dt))
     elif estimator_options:
         raise ValueError("estimator options are for an estimator given by name")
-    return Pilot(controller, estimator, params, follow, deadband, planner)
+    return Pilot(controller, estimator, params, planner=planner, options=options)
+
+
+# Named configurations of make_pilot: its keywords beyond the controller (the estimator and its
+# options, the hold, the pilot's options).
+PRESETS: Registry[dict[str, Any]] = Registry("pilot preset")
+
+
+def register_pilot_preset(name: str, options: Mapping[str, Any], *, replace: bool = False) -> None:
+    """Name a configuration of :func:`make_pilot`: ``make_pilot(controller, params, **PRESETS[name])``.
+
+    ``options`` are :func:`make_pilot`'s keywords beyond ``controller`` and ``params``
+    (``estimator``, ``estimator_options``, ``hold``, ``starts_per_hour``, ``follow``,
+    ``deadband``, ``pilot_options``, controller options). A name registered twice is a
+    ``ValueError`` unless ``replace=True``.
+    """
+    clash = [key for key in ("controller", "params") if key in options]
+    if clash:
+        raise ValueError(f"pilot preset {name!r}: {clash} are not a preset's (make_pilot takes them apart)")
+    PRESETS.register(name, dict(options), replace=replace)
+
+
+def pilot_preset_names() -> list[str]:
+    """Names of the pilot presets (:data:`PRESETS`)."""
+    return PRESETS.names()
+
+
+# The default pilot: make_pilot's defaults (an EKF for still water, the hold planner).
+register_pilot_preset("default", {})
+# Moving water: the EKF carries the water's velocity as an Ornstein-Uhlenbeck state, the
+# controller holds (no planner), and no move under 1 unit is issued (one start per unit of push).
+register_pilot_preset("moving-water", {"estimator_options": {"water": "ou"}, "deadband": 1.0, "hold": False})

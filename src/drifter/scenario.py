@@ -19,6 +19,9 @@ A scenario is a TOML file with a ``[scenario]`` table::
     profile = "open-ocean"
     water = [{ model = "internal_waves", amplitude = 3.0, period = 600.0 }]
 
+A ``water`` entry's ``model`` is a built-in water model's name or one registered
+(:func:`drifter.sea.water.register_water_model`) before the scenario is loaded.
+
 The pilot knows the user's params (not the scenario's ``[scenario.drifter]``): the
 neutral offset, trapped air and the sea are for it to meet. Each run starts neutral at
 the surface. Built-in scenarios live in the package (:func:`scenario_names`); a path to

@@ -11,14 +11,16 @@ from drifter.commands.reporter import BarReporter
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from drifter.controllers import controller_names
+    from drifter.estimators import estimator_names
+    from drifter.pilot import pilot_preset_names
 
     p = add_command(subparsers, "scenario", "one controller in one scenario (sea, sensors, mission)")
     p.add_argument("name", nargs="?", help="a scenario name (see --list) or a scenario TOML file")
     p.add_argument("--list", action="store_true", help="name every known scenario and its mission")
     p.add_argument("--controller", default="rate-mpc", help=f"one of: {', '.join(controller_names())}")
-    p.add_argument("--pilot", default="default", choices=("default", "moving-water"),
-                   help="the pilot's configuration (drifter.experiments.scenarios.PILOTS)")
-    p.add_argument("--estimator", default="ekf", help="the pilot's estimator")
+    p.add_argument("--pilot", default="default", choices=pilot_preset_names(),
+                   help="the pilot's configuration (a preset of drifter.pilot.PRESETS)")
+    p.add_argument("--estimator", default="ekf", choices=estimator_names(), help="the pilot's estimator")
     p.add_argument("--seed", type=seed, default=None,
                    help="the run's seed, reseeding the sensors' noise and the sea's random motion "
                         "(none given: the scenario's own seeds)")

@@ -12,14 +12,14 @@ from drifter.commands.reporter import BarReporter
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from drifter.controllers import controller_names
+    from drifter.plant import plant_names
 
     p = add_command(subparsers, "simulate", "one closed-loop run: series, metrics, plot")
     p.add_argument("--controller", default="pid", help=f"one of: {', '.join(controller_names())}")
     p.add_argument("--setpoint", type=float, required=True, help="depth setpoint [m]")
     p.add_argument("--duration", type=float, default=800.0, help="simulated time [s]")
     p.add_argument("--dt", type=float, default=1.0, help="sample time [s]")
-    p.add_argument("--plant", default="exact", choices=("exact", "sgn", "sigmoid"),
-                   help="plant variant")
+    p.add_argument("--plant", default="exact", choices=plant_names(), help="plant variant")
     p.add_argument("--window", type=float, default=200.0, help="steady-state window [s]")
     p.add_argument("--options", type=Path, default=None, metavar="FILE",
                    help="TOML of controller options, a table per controller ([mccmpc] R = 0.5; what "

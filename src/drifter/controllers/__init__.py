@@ -3,6 +3,7 @@
 
 from drifter.controllers import dobc, mccmpc, mpc, pid, rate_mpc  # noqa: F401  (importing registers them)
 from drifter.controllers.base import (
+    REGISTRY,
     Controller,
     ControllerLike,
     ControllerOptions,
@@ -16,6 +17,7 @@ from drifter.controllers.base import (
 register_controller("rate-nlp", target="drifter.controllers.rate_nlp:RateNLP")
 
 __all__ = [
+    "REGISTRY",
     "Controller",
     "ControllerLike",
     "ControllerOptions",

@@ -23,7 +23,6 @@ touches a plant object, so the same controller runs against any simulator or har
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 import warnings
 from abc import ABC, abstractmethod
@@ -34,8 +33,10 @@ import numpy as np
 
 from drifter.options import Options
 from drifter.params import DrifterParams
+from drifter.registry import Registry
 
 __all__ = [
+    "REGISTRY",
     "Controller",
     "ControllerLike",
     "ControllerOptions",
@@ -208,47 +209,37 @@ class Controller(ABC):
         """Forget what the next solve would start from (a failed answer must not seed it)."""
 
 
-_REGISTRY: dict[str, Callable[..., Controller] | str] = {}
+# The controllers by name; importing drifter.controllers registers the built-in ones.
+REGISTRY: Registry[Callable[..., Controller]] = Registry("controller", builtins="drifter.controllers")
 
 
-def register_controller(name: str, target: str | None = None) -> Callable[[Any], Any]:
-    """Register a controller class or factory for :func:`make_controller`.
+def register_controller(name: str, target: str | None = None, *,
+                        replace: bool = False) -> Callable[[Any], Any]:
+    """Register a controller class or factory for :func:`make_controller` (:data:`REGISTRY`).
 
     As a decorator: ``@register_controller("pid")``. With ``target="module:attr"`` the
     module is imported only when the controller is first made (heavy dependencies such
-    as CasADi stay unloaded until then).
+    as CasADi stay unloaded until then). A name registered twice is a ``ValueError``
+    unless ``replace=True``.
+
+    The factory is called as ``factory(params, **options)`` (``params`` a
+    :class:`~drifter.params.DrifterParams`) and returns a controller
+    (:class:`ControllerLike`).
     """
-    if name in _REGISTRY:
-        raise ValueError(f"controller name {name!r} is already registered")
     if target is not None:
-        _REGISTRY[name] = target
+        REGISTRY.register(name, target, replace=replace)
         return lambda factory: factory
-
-    def decorate(factory: Callable[..., Controller]) -> Callable[..., Controller]:
-        _REGISTRY[name] = factory
-        return factory
-
-    return decorate
+    return REGISTRY.register(name, replace=replace)
 
 
 def controller_names() -> list[str]:
     """Names accepted by :func:`make_controller`, sorted."""
-    _load_builtin()
-    return sorted(_REGISTRY)
+    return sorted(REGISTRY.names())
 
 
 def controller_class(name: str) -> Callable[..., Controller]:
     """The class (or factory) registered as ``name``."""
-    _load_builtin()
-    try:
-        factory = _REGISTRY[name]
-    except KeyError:
-        raise ValueError(f"unknown controller {name!r}; available: {', '.join(sorted(_REGISTRY))}") from None
-    if isinstance(factory, str):
-        module, _, attr = factory.partition(":")
-        factory = getattr(importlib.import_module(module), attr)
-        _REGISTRY[name] = factory
-    return factory
+    return REGISTRY.get(name)
 
 
 def make_controller(name: str, params: DrifterParams | Mapping[str, float] | None = None,
@@ -264,7 +255,3 @@ def make_controller(name: str, params: DrifterParams | Mapping[str, float] | Non
         params = DrifterParams.from_dict(dict(params))
     return factory(params if params is not None else DrifterParams(), **options)
 
-
-def _load_builtin() -> None:
-    # Importing the package registers the built-in controllers exactly once.
-    import drifter.controllers  # noqa: F401

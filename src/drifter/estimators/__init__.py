@@ -8,6 +8,7 @@ and a finite-difference velocity). The interface is :class:`Estimator`
 """
 
 from drifter.estimators.base import (
+    REGISTRY,
     Estimator,
     EstimatorOptions,
     GaussianEstimator,
@@ -22,6 +23,7 @@ register_estimator("kf", "drifter.estimators.kf:KF")
 register_estimator("raw", "drifter.estimators.raw:RawReadings")
 
 __all__ = [
+    "REGISTRY",
     "Estimator",
     "EstimatorOptions",
     "GaussianEstimator",

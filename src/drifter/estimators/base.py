@@ -22,7 +22,6 @@ Before the first depth reading the depth is the surface with the variance of
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 import warnings
 from abc import ABC, abstractmethod
@@ -33,8 +32,10 @@ import numpy as np
 
 from drifter.options import Options
 from drifter.params import DrifterParams
+from drifter.registry import Registry
 
 __all__ = [
+    "REGISTRY",
     "Estimator",
     "EstimatorOptions",
     "EstimatorWarning",
@@ -348,19 +349,23 @@ class GaussianEstimator(Estimator):
         return float(self.x[3]) - self.params.depth_force(depth) / self.params.k_uF
 
 
-_REGISTRY: dict[str, Callable[..., Estimator] | str] = {}
+# The estimators by name; importing drifter.estimators registers the built-in ones.
+REGISTRY: Registry[Callable[..., Estimator]] = Registry("estimator", builtins="drifter.estimators")
 
 
-def register_estimator(name: str, target: str) -> None:
-    """Make ``module:Class`` available to :func:`make_estimator` as ``name`` (imported when first made)."""
-    if name in _REGISTRY:
-        raise ValueError(f"estimator name {name!r} is already registered")
-    _REGISTRY[name] = target
+def register_estimator(name: str, target: str | Callable[..., Estimator], *, replace: bool = False) -> None:
+    """Make an estimator available to :func:`make_estimator` as ``name`` (:data:`REGISTRY`).
+
+    ``target`` is a class or factory, called as ``target(params, **options)``, or
+    ``"module:Class"`` (imported when first made). A name registered twice is a
+    ``ValueError`` unless ``replace=True``.
+    """
+    REGISTRY.register(name, target, replace=replace)
 
 
 def estimator_names() -> list[str]:
     """Names accepted by :func:`make_estimator`, sorted."""
-    return sorted(_REGISTRY)
+    return sorted(REGISTRY.names())
 
 
 def make_estimator(name: str, params: DrifterParams | None = None, **options: Any) -> Estimator:
@@ -368,12 +373,4 @@ def make_estimator(name: str, params: DrifterParams | None = None, **options: An
 
     An unknown name or option is a ``ValueError`` naming the known ones.
     """
-    try:
-        factory = _REGISTRY[name]
-    except KeyError:
-        raise ValueError(f"unknown estimator {name!r}; available: {', '.join(estimator_names())}") from None
-    if isinstance(factory, str):
-        module, _, attr = factory.partition(":")
-        factory = getattr(importlib.import_module(module), attr)
-        _REGISTRY[name] = factory
-    return factory(params if params is not None else DrifterParams(), **options)
+    return REGISTRY.make(name, params if params is not None else DrifterParams(), **options)

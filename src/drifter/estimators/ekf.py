@@ -24,12 +24,20 @@ from drifter.estimators.base import GaussianEstimator, GaussianOptions
 from drifter.estimators.kf import process_noise
 from drifter.physics import actuator_move, air_force, drag, hull_force
 
-__all__ = ["EKF", "EKFOptions"]
+__all__ = ["EKF", "WATER_OPTIONS", "EKFOptions", "water_options_for"]
 
 # Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL, -, -, m/s, m/s, rad/s,
 # unit, unit, unit, unit/m.
 _STEPS = (1e-4, 1e-5, 1e-3, 1e-3, 1e-2, 1e-4, 1e-4, 1e-5, 1e-5, 1e-6, 1e-3, 1e-3, 1e-3, 1e-3)
-_WATER_MODELS = ("none", "ou", "waves", "push")
+# The EKF's water options, and the sea's water models (drifter.sea.water) each is built to
+# carry. Any other water (surface waves, upwelling, a model of one's own) none carries: the
+# filter sees its push as a disturbance of the neutral point.
+WATER_OPTIONS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "ou": ("turbulence",),
+    "waves": ("internal_waves",),
+    "push": ("internal_waves", "turbulence"),
+}
 _MAX_SUBSTEP = 0.5  # [s]
 
 
@@ -65,6 +73,11 @@ class EKFOptions(GaussianOptions):
         (internal waves) plus an Ornstein-Uhlenbeck part of std ``push_random`` and
         correlation ``water_correlation`` (turbulence). Reported as the estimated neutral
         point's shift (:meth:`EKF.estimate`) and forecast by :meth:`EKF.push_forecast`.
+        Which of the sea's water models each carries: :data:`WATER_OPTIONS`; the others
+        (surface waves, upwelling, a model registered with
+        :func:`drifter.sea.water.register_water_model`) none does, and the filter sees
+        their push as a disturbance of the neutral point (its random walk
+        ``offset_drift``; with ``"push"``, also the push's random part).
     heave : bool
         With ``water = "waves"``: the isopycnals the waves heave past the drifter, a push
         on the neutral point of ``c eta`` [unit], ``eta = -q / omega`` the waves' heave
@@ -121,10 +134,45 @@ class EKFOptions(GaussianOptions):
                             "push_std", "push_random", "heave_std")
         self.check_positive("air_drift", "mechanics_drift", "wave_period_std", "water_drift", "push_drift",
                             "lead", allow_zero=True)
-        if self.water not in _WATER_MODELS:
-            raise ValueError(f"option 'water' must be one of {_WATER_MODELS}, got {self.water!r}")
+        if self.water not in WATER_OPTIONS:
+            raise ValueError(_unknown_water(self.water))
         if self.heave and self.water != "waves":
             raise ValueError(f"option 'heave' needs water = 'waves', got water = {self.water!r}")
+
+
+def water_options_for(model: str) -> list[str]:
+    """The EKF's ``water`` options built to carry the sea's water model ``model`` (its name).
+
+    Empty for a model none carries (surface waves, upwelling, a model of one's own): the
+    filter sees its push as a disturbance. An unknown name is a ``ValueError``.
+
+    Examples
+    --------
+    >>> water_options_for("turbulence")
+    ['ou', 'push']
+    >>> water_options_for("surface_waves")
+    []
+    """
+    from drifter.sea.water import REGISTRY
+
+    if model not in REGISTRY:
+        REGISTRY.get(model)  # the error naming the known ones
+    return [option for option, carried in WATER_OPTIONS.items() if model in carried]
+
+
+def _unknown_water(water: str) -> str:
+    """The error of a ``water`` option the EKF does not have; a sea's model name is told what carries it."""
+    from drifter.sea.water import REGISTRY
+
+    message = f"option 'water' must be one of {tuple(WATER_OPTIONS)}, got {water!r}"
+    if water in REGISTRY:
+        carriers = water_options_for(water)
+        if carriers:
+            return (f"{message}: {water!r} is a sea's water model; the EKF's water options that carry it: "
+                    f"{', '.join(repr(c) for c in carriers)}")
+        return (f"{message}: {water!r} is a sea's water model the EKF does not carry (it sees its push "
+                "as a disturbance of the neutral point; drifter.estimators.ekf.WATER_OPTIONS)")
+    return message
 
 
 # Indices of the full model state: depth, velocity, actuator, offset, air, gain, drag, the

@@ -13,12 +13,13 @@ samples at least ``settle`` s into their mission segment:
 - ``surfaced``: once below 1 m, the drifter came back to the surface while its setpoint
   was deeper than 0.5 m (a mission's own 0 m segment does not count).
 
-Pilots (:data:`PILOTS`): ``"default"`` is :func:`drifter.make_pilot`'s defaults (an EKF
-for still water, the hold planner); ``"moving-water"`` carries the water's velocity in the
-EKF as an Ornstein-Uhlenbeck state (:class:`~drifter.estimators.ekf.EKFOptions` ``water =
-"ou"``), so the neutral point it reports carries the water's push, lets the controller
-hold (no planner: its still-water plans chase the push), and issues no move smaller than
-1 unit (``deadband``): one start per unit of push followed.
+Pilots (:data:`PILOTS`, the presets of :data:`drifter.pilot.PRESETS`): ``"default"`` is
+:func:`drifter.make_pilot`'s defaults (an EKF for still water, the hold planner);
+``"moving-water"`` carries the water's velocity in the EKF as an Ornstein-Uhlenbeck state
+(:class:`~drifter.estimators.ekf.EKFOptions` ``water = "ou"``), so the neutral point it
+reports carries the water's push, lets the controller hold (no planner: its still-water
+plans chase the push), and issues no move smaller than 1 unit (``deadband``): one start
+per unit of push followed.
 
 Reference lines (field platforms, for the tables and plots): UW-APL's muFloat holds about
 +-0.2 m in calm and +-0.5 m in energetic water; ArduSub's depth-hold test demands +-0.3 m
@@ -37,6 +38,7 @@ import numpy as np
 from drifter.energy import actuator_energy
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
+from drifter.pilot import PRESETS as PILOTS
 from drifter.pilot import make_pilot
 from drifter.progress import Progress
 from drifter.result import Result
@@ -49,11 +51,6 @@ __all__ = ["PILOTS", "REFERENCES", "Passive", "ScenarioRun", "best_per_scenario"
 
 # Half-widths [m] of the depth bands field platforms hold (see the module docstring).
 REFERENCES = {"muFloat calm": 0.2, "ArduSub test": 0.3, "muFloat energetic": 0.5}
-# Pilot configurations (see the module docstring): make_pilot options, and the EKF's.
-PILOTS: dict[str, dict[str, Any]] = {
-    "default": {},
-    "moving-water": {"estimator_options": {"water": "ou"}, "deadband": 1.0, "hold": False},
-}
 
 
 @dataclass(frozen=True)
@@ -73,9 +70,10 @@ class ScenarioRun:
         reseeded on their streams of it, their own seeds the base
         (:func:`drifter.seeding.seed_run`). None: the scenario's own seeds, as they are.
     pilot : str or dict
-        A name in :data:`PILOTS`, or options of :func:`drifter.make_pilot` beyond the
-        controller (``estimator``, ``hold``, ``follow``, ``deadband``, controller options)
-        and ``estimator_options`` (the estimator's).
+        A name in :data:`PILOTS` (:func:`drifter.pilot.register_pilot_preset` adds one),
+        or options of :func:`drifter.make_pilot` beyond the controller (``estimator``,
+        ``hold``, ``follow``, ``deadband``, ``pilot_options``, controller options) and
+        ``estimator_options`` (the estimator's).
     """
 
     scenario: str

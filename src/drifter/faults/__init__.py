@@ -10,7 +10,7 @@ its documented magnitude (``docs/hardware.md``).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 from drifter.faults.hardware import FaultySensors, Hardware, attach
 from drifter.faults.models import (
@@ -28,11 +28,14 @@ from drifter.faults.models import (
     SensorFault,
     ValveStuck,
 )
+from drifter.registry import Registry
 
 __all__ = [
     "PRESETS",
+    "REGISTRY",
     "Actuation",
     "Fault",
+    "FaultPreset",
     "FaultySensors",
     "Hardware",
     "PlantFault",
@@ -40,10 +43,37 @@ __all__ = [
     "attach",
     "fault_names",
     "make_fault",
+    "register_fault",
 ]
 
-# name: (what it is, the model, its options)
-PRESETS: dict[str, tuple[str, Callable[..., Fault], dict[str, Any]]] = {
+
+class FaultPreset(NamedTuple):
+    """A named fault: a model and its documented magnitudes.
+
+    Attributes
+    ----------
+    description : str
+        What the fault is, in words.
+    model : callable
+        The fault's class (or factory), called as ``model(onset=..., **options)``.
+    options : dict
+        Its magnitudes (each in the model's units).
+    """
+
+    description: str
+    model: Callable[..., Fault]
+    options: dict[str, Any]
+
+    def __call__(self, onset: float = 0.0, **options: Any) -> Fault:
+        """The fault from ``onset`` [s], ``options`` over the preset's magnitudes."""
+        return self.model(onset=onset, **{**self.options, **options})
+
+
+# The presets by name (make_fault); register_fault adds one.
+REGISTRY: Registry[FaultPreset] = Registry("fault")
+PRESETS = REGISTRY  # PRESETS[name] is a FaultPreset: (description, model, options)
+
+for _name, _preset in {
     "pump-dead": ("the pump moves no oil", PumpFault, {"factor": 0.0}),
     "pump-weak": ("the pump at half its rate (-50 % flow)", PumpFault, {"factor": 0.5}),
     "valve-stuck-open": ("the valve never closes: oil flows back into the bladder", ValveStuck,
@@ -60,21 +90,31 @@ PRESETS: dict[str, tuple[str, Callable[..., Fault], dict[str, Any]]] = {
     "pressure-silent": ("no depth reading at all", PressureSilent, {}),
     "flow-dead": ("the flow sensor stops: the actuator reading stays at its value at the onset",
                   FlowDead, {}),
-}
+}.items():
+    REGISTRY.register(_name, FaultPreset(*_preset))
+del _name, _preset
+
+
+def register_fault(name: str, model: Callable[..., Fault], description: str = "", *,
+                   replace: bool = False, **options: Any) -> None:
+    """Make ``model`` with the magnitudes ``options`` available to :func:`make_fault` as ``name``.
+
+    ``model`` is a fault class (a :class:`PlantFault` or a :class:`SensorFault`) or a
+    factory, called as ``model(onset=..., **options)``. A name registered twice is a
+    ``ValueError`` unless ``replace=True``.
+    """
+    REGISTRY.register(name, FaultPreset(description, model, dict(options)), replace=replace)
 
 
 def fault_names() -> list[str]:
     """Names accepted by :func:`make_fault`."""
-    return list(PRESETS)
+    return REGISTRY.names()
 
 
 def make_fault(name: str, onset: float = 0.0, **options: Any) -> Fault:
     """The preset fault ``name`` from ``onset`` [s]; ``options`` override the preset's magnitudes."""
+    preset = REGISTRY.get(name)
     try:
-        _, model, preset = PRESETS[name]
-    except KeyError:
-        raise ValueError(f"unknown fault {name!r}; known faults: {', '.join(fault_names())}") from None
-    try:
-        return model(onset=onset, **{**preset, **options})
+        return preset(onset=onset, **options)
     except TypeError as exc:
         raise ValueError(f"bad option for fault {name!r}: {exc}") from None

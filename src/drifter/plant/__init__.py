@@ -39,15 +39,19 @@ Choices where the paper is silent (see ``docs/plant.md``)
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from drifter.params import DrifterParams
 from drifter.plant.base import IDLE, PUMP, VALVE, ActuatorState, StepReport
 from drifter.plant.exact import Plant
 from drifter.plant.variants import SgnPlant, SigmoidPlant
+from drifter.registry import Registry
 from drifter.sea import Sea
 
 __all__ = [
     "IDLE",
     "PUMP",
+    "REGISTRY",
     "VALVE",
     "ActuatorState",
     "Plant",
@@ -56,14 +60,31 @@ __all__ = [
     "StepReport",
     "make_plant",
     "plant_names",
+    "register_plant",
 ]
 
-_PLANTS: dict[str, type[Plant]] = {"exact": Plant, "sgn": SgnPlant, "sigmoid": SigmoidPlant}
+# The plants by name (make_plant); register_plant adds one.
+REGISTRY: Registry[Callable[..., Plant]] = Registry("plant")
+REGISTRY.register("exact", Plant)
+REGISTRY.register("sgn", SgnPlant)
+REGISTRY.register("sigmoid", SigmoidPlant)
+
+
+def register_plant(name: str, target: str | Callable[..., Plant], *, replace: bool = False) -> None:
+    """Make a plant available to :func:`make_plant` (and ``simulate(plant=name)``) as ``name``.
+
+    ``target`` is a class or factory, called as ``target(params, **options)``, or
+    ``"module:Class"`` (imported when first made). Its objects speak the plant's
+    interface: ``name``, ``params`` and ``advance(x, u_c, dt, actuator=None, t=0.0) ->
+    StepReport`` (:class:`Plant`). A name registered twice is a ``ValueError`` unless
+    ``replace=True``.
+    """
+    REGISTRY.register(name, target, replace=replace)
 
 
 def plant_names() -> list[str]:
     """Names accepted by :func:`make_plant`."""
-    return list(_PLANTS)
+    return REGISTRY.names()
 
 
 def make_plant(name: str, params: DrifterParams | None = None, sea: Sea | None = None,
@@ -71,19 +92,20 @@ def make_plant(name: str, params: DrifterParams | None = None, sea: Sea | None =
     """A plant by name: ``"exact"`` (reference), ``"sgn"`` (eq. 8, RK4) or ``"sigmoid"`` (eq. 15).
 
     ``sea`` is the water the drifter moves in (:class:`drifter.sea.Sea`; the exact plant
-    only). ``options`` go to the constructor (exact: ``rtol``, ``atol``; sgn: ``h``;
-    sigmoid: ``ks``, ``rtol``, ``atol``). An unknown name or option raises ``ValueError``.
+    only, or a registered plant that takes ``sea``). ``options`` go to the constructor
+    (exact: ``rtol``, ``atol``; sgn: ``h``; sigmoid: ``ks``, ``rtol``, ``atol``). An
+    unknown name or option raises ``ValueError``.
     """
-    try:
-        cls = _PLANTS[name]
-    except KeyError:
-        raise ValueError(f"unknown plant {name!r}; known plants: {plant_names()}") from None
+    cls = REGISTRY.get(name)
     if sea is not None and not sea.still:
-        if cls is not Plant:
+        if cls in (SgnPlant, SigmoidPlant):
             raise ValueError(f"plant {name!r} is the paper's still water; a moving or stratified sea "
                              "needs the 'exact' plant")
         options = {**options, "sea": sea}
     try:
         return cls(params, **options)
     except TypeError as exc:
+        if "sea" in options and "'sea'" in str(exc):
+            raise ValueError(f"plant {name!r} takes no sea; a moving or stratified sea needs a plant "
+                             "built with one (the 'exact' plant)") from None
         raise ValueError(f"bad option for plant {name!r}: {exc}") from None

@@ -1,7 +1,8 @@
 """The sea a drifter moves in: water motion and stratification.
 
 A :class:`Sea` composes a water motion (:mod:`drifter.sea.water`: internal waves,
-turbulence, surface waves, upwelling) and a density profile (:mod:`drifter.sea.profile`,
+turbulence, surface waves, upwelling, and any model of one's own registered with
+:func:`~drifter.sea.water.register_water_model`) and a density profile (:mod:`drifter.sea.profile`,
 TEOS-10). It enters the plant (:class:`drifter.plant.Plant`, ``sea=``) in two ways:
 
 - **drag on the relative velocity.** The drag acts on the drifter's velocity relative to
@@ -49,7 +50,17 @@ from typing import Any
 import numpy as np
 
 from drifter.sea.profile import PROFILES, Density, Profile, profile_names
-from drifter.sea.water import G, InternalWaves, SurfaceWaves, Turbulence, Upwelling, WaterMotion
+from drifter.sea.water import (
+    G,
+    InternalWaves,
+    SurfaceWaves,
+    Turbulence,
+    Upwelling,
+    WaterModel,
+    WaterMotion,
+    register_water_model,
+    water_model_names,
+)
 
 __all__ = [
     "PROFILES",
@@ -60,8 +71,11 @@ __all__ = [
     "SurfaceWaves",
     "Turbulence",
     "Upwelling",
+    "WaterModel",
     "WaterMotion",
     "profile_names",
+    "register_water_model",
+    "water_model_names",
 ]
 
 _KEYS = ("water", "profile", "reference_density", "surface_layer", "max_depth")

@@ -41,16 +41,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from drifter.options import OptionSet
 from drifter.physics import G
+from drifter.registry import Registry
 from drifter.seeding import generator, reseed_each
 
-__all__ = ["G", "MAX_STEEPNESS", "InternalWaves", "SurfaceWaves", "Turbulence", "Upwelling", "WaterMotion"]
+__all__ = ["G", "MAX_STEEPNESS", "REGISTRY", "InternalWaves", "SurfaceWaves", "Turbulence", "Upwelling",
+           "WaterModel", "WaterMotion", "register_water_model", "water_model_names"]
 
 # The steepest deep-water wave (amplitude x wavenumber) before it breaks; the particle map of
 # SurfaceWaves stays one-to-one up to a k = 1, so this bound leaves it well inside.
@@ -60,18 +64,40 @@ MAX_STEEPNESS = 0.44
 _NEWTON_STEPS = 8
 
 
-class _Model(OptionSet):
-    """A water motion model: ``velocity(t, z)`` and ``heave(t, z)``."""
+class WaterModel(OptionSet, ABC):
+    """Base of every water motion model: a frozen dataclass of its options and its fields.
 
+    A model of one's own subclasses it as a frozen dataclass, its options the fields (each
+    with its default; checks in :meth:`~drifter.options.OptionSet.validate`), defines
+    :meth:`velocity` (and, where it moves density surfaces, :meth:`heave`), and is
+    registered by name (:func:`register_water_model`) so that a scenario's or a sea's
+    mapping names it (``water = [{ model = "seiche", period = 3600.0 }]``). Optional:
+    ``pressure_depth(t, z)`` and ``acceleration(t, z)`` (see the module docstring), and
+    ``reseeded(stream)`` for a random model (:mod:`drifter.seeding`). A model must be
+    defined at a module's top level: a campaign pickles its sea to worker processes.
+
+    The pilot's estimators carry none of a user's models: the EKF's ``water`` option
+    models turbulence and internal waves (:data:`drifter.estimators.ekf.WATER_OPTIONS`)
+    and sees any other water as a disturbance.
+    """
+
+    kind: ClassVar[str] = "water model"
+
+    @abstractmethod
     def velocity(self, t: float, z: float) -> float:
-        raise NotImplementedError
+        """The water's vertical velocity [m/s, positive down] at time ``t`` [s] and depth ``z`` [m]."""
 
     def heave(self, t: float, z: float) -> float:
-        raise NotImplementedError
+        """The water's vertical displacement from rest [m, positive down] at ``(t, z)``; default 0.
+
+        The displacement of the density surfaces: a model that moves none (a steady flow
+        balanced by mixing, turbulence) leaves it at 0.
+        """
+        return 0.0
 
 
 @dataclass(frozen=True)
-class InternalWaves(_Model):
+class InternalWaves(WaterModel):
     """One internal-wave heave mode.
 
     Attributes
@@ -110,7 +136,7 @@ class InternalWaves(_Model):
 
 
 @dataclass(frozen=True)
-class SurfaceWaves(_Model):
+class SurfaceWaves(WaterModel):
     """A deep-water surface wave, below the moving free surface, with its pressure field.
 
     The water's particles are labelled by their rest depth ``z0`` [m] below the mean
@@ -213,7 +239,7 @@ class SurfaceWaves(_Model):
 
 
 @dataclass(frozen=True)
-class Upwelling(_Model):
+class Upwelling(WaterModel):
     """A steady vertical velocity ``w`` [m/s, positive down: downwelling; negative: upwelling].
 
     The density surfaces stay in place (the flow is balanced by mixing): no heave.
@@ -238,7 +264,7 @@ _BLOCK = 4096
 
 
 @dataclass(frozen=True)
-class Turbulence(_Model):
+class Turbulence(WaterModel):
     """Mixed-layer turbulence: an Ornstein-Uhlenbeck vertical velocity.
 
     ``w`` is drawn exactly on knots ``step`` s apart, ``w_{k+1} = phi w_k + std sqrt(1 -
@@ -339,18 +365,61 @@ class Turbulence(_Model):
         return 0.0
 
 
-_MODELS: dict[str, type[_Model]] = {
-    "internal_waves": InternalWaves,
-    "turbulence": Turbulence,
-    "surface_waves": SurfaceWaves,
-    "upwelling": Upwelling,
-}
+# The water models by name, as a scenario's or a sea's mapping names them.
+REGISTRY: Registry[type[WaterModel]] = Registry("water model")
+REGISTRY.register("internal_waves", InternalWaves)
+REGISTRY.register("turbulence", Turbulence)
+REGISTRY.register("surface_waves", SurfaceWaves)
+REGISTRY.register("upwelling", Upwelling)
+
+
+def register_water_model(name: str, cls: type[WaterModel] | str, *, replace: bool = False) -> None:
+    """Make the water model ``cls`` known as ``name`` in mappings (:meth:`WaterMotion.from_mapping`).
+
+    Parameters
+    ----------
+    name : str
+        The ``model`` key of its entries (``water = [{ model = "seiche", ... }]``).
+    cls : type or str
+        A subclass of :class:`WaterModel` (a frozen dataclass), or ``"module:Class"``
+        (imported when first used).
+    replace : bool
+        Replace a model of that name; otherwise a name registered twice is a ``ValueError``.
+
+    Examples
+    --------
+    >>> import math
+    >>> from dataclasses import dataclass
+    >>> from drifter.sea.water import REGISTRY, WaterModel, WaterMotion, register_water_model
+    >>> @dataclass(frozen=True)
+    ... class Seiche(WaterModel):
+    ...     amplitude: float = 0.5    # heave [m]
+    ...     period: float = 3600.0    # [s]
+    ...     def heave(self, t, z):
+    ...         return self.amplitude * math.sin(2 * math.pi * t / self.period)
+    ...     def velocity(self, t, z):
+    ...         omega = 2 * math.pi / self.period
+    ...         return self.amplitude * omega * math.cos(omega * t)
+    >>> register_water_model("seiche-example", Seiche)
+    >>> WaterMotion.from_mapping([{"model": "seiche-example", "period": 1800.0}]).to_list()
+    [{'model': 'seiche-example', 'amplitude': 0.5, 'period': 1800.0}]
+    >>> REGISTRY.remove("seiche-example")  # (the example leaves the registry as it was)
+    """
+    if not isinstance(cls, str) and not (isinstance(cls, type) and issubclass(cls, WaterModel)
+                                         and dataclasses.is_dataclass(cls)):
+        raise TypeError(f"water model {name!r}: {cls!r} is not a WaterModel dataclass "
+                        "(subclass drifter.sea.water.WaterModel as a frozen dataclass)")
+    REGISTRY.register(name, cls, replace=replace)
+
+
+def water_model_names() -> list[str]:
+    """Names of the known water models (built-in first, then those registered)."""
+    return REGISTRY.names()
 
 
 def _model_name(model: object) -> str:
     """A model's name in a scenario file (``"turbulence"``), or its class's name."""
-    names = {cls: name for name, cls in _MODELS.items()}
-    return names.get(type(model), type(model).__name__)
+    return REGISTRY.name_of(model) or type(model).__name__
 
 
 # The fields of WaterMotion are module-level callables, not closures: a sea is pickled to
@@ -402,7 +471,7 @@ class WaterMotion:
         ``z``, which composes the models' pressure fields to first order.
     """
 
-    def __init__(self, models: Sequence[_Model] = ()) -> None:
+    def __init__(self, models: Sequence[WaterModel] = ()) -> None:
         self.models = tuple(models)
         for model in self.models:
             if not (callable(getattr(model, "velocity", None)) and callable(getattr(model, "heave", None))):
@@ -468,9 +537,7 @@ class WaterMotion:
         for entry in entries:
             entry = dict(entry)
             name = entry.pop("model", None)
-            if name not in _MODELS:
-                raise ValueError(f"water motion: unknown model {name!r}; known: {sorted(_MODELS)}")
-            models.append(_MODELS[name].from_mapping(name, entry))
+            models.append(REGISTRY.get(name).from_mapping(name, entry))
         return cls(models)
 
     def to_list(self) -> list[dict]:
