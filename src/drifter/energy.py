@@ -14,18 +14,21 @@ motor 2 W while running, 1 J per pump start; solenoid 1 W while open, 0.5 J per 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
+from drifter.options import OptionSet
 from drifter.params import DrifterParams
 
 __all__ = ["EnergyModel", "actuator_energy", "sample_energy", "starts_per_hour"]
 
 
 @dataclass(frozen=True)
-class EnergyModel:
-    """Energy of the actuator's devices (see the module docstring).
+class EnergyModel(OptionSet):
+    """Energy of the actuator's devices (see the module docstring); an unknown option is refused by name.
 
     Attributes
     ----------
@@ -41,18 +44,17 @@ class EnergyModel:
         Energy of one valve opening [J].
     """
 
+    kind: ClassVar[str] = "energy model"
     pump_efficiency: float = 0.22
     pump_power: float = 2.0
     pump_start: float = 1.0
     valve_power: float = 1.0
     valve_start: float = 0.5
 
-    def __post_init__(self) -> None:
+    def validate(self) -> None:
         if not 0.0 < self.pump_efficiency <= 1.0:
-            raise ValueError(f"pump_efficiency must be in (0, 1], got {self.pump_efficiency!r}")
-        for name in ("pump_power", "pump_start", "valve_power", "valve_start"):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+            raise ValueError(f"option 'pump_efficiency' must be in (0, 1], got {self.pump_efficiency!r}")
+        self.check_positive("pump_power", "pump_start", "valve_power", "valve_start", allow_zero=True)
 
 
 def _samples(result: object) -> tuple[np.ndarray, ...]:
@@ -63,7 +65,7 @@ def _samples(result: object) -> tuple[np.ndarray, ...]:
 
 def sample_energy(depth: np.ndarray | float, pump_time: np.ndarray | float, valve_time: np.ndarray | float,
                   starts: np.ndarray | float, params: DrifterParams | None = None,
-                  model: EnergyModel | None = None) -> np.ndarray:
+                  model: EnergyModel | Mapping[str, Any] | None = None) -> np.ndarray:
     """Electrical energy [J] of the actuator in each sample (arrays of equal shape, or floats).
 
     ``depth`` [m] at the sample's start, ``pump_time`` and ``valve_time`` [s] in it,
@@ -71,7 +73,7 @@ def sample_energy(depth: np.ndarray | float, pump_time: np.ndarray | float, valv
     pump start, only the valve a valve start; in a sample with both, one of each.
     """
     p = params or DrifterParams()
-    m = model or EnergyModel()
+    m = EnergyModel.of(model)
     depth, pump, valve, starts = (np.asarray(a, dtype=float) for a in (depth, pump_time, valve_time, starts))
     ml_per_unit = p.k_uF / p.k_dp
     dp = np.maximum(p.k_dp * depth + p.dp0, 0.0)  # [MPa]; MPa x mL = J
@@ -84,7 +86,7 @@ def sample_energy(depth: np.ndarray | float, pump_time: np.ndarray | float, valv
 
 
 def actuator_energy(result: object, params: DrifterParams | None = None,
-                    model: EnergyModel | None = None) -> float:
+                    model: EnergyModel | Mapping[str, Any] | None = None) -> float:
     """Electrical energy [J] the actuator used over a run (:class:`drifter.result.Result`).
 
     The sum of :func:`sample_energy` over the run's samples.

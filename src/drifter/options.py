@@ -1,5 +1,8 @@
-"""Validated, frozen option sets: the one style of defaults for controllers and estimators.
+"""Validated, frozen option sets: the one style of defaults, every options object of drifter.
 
+Controllers, estimators, the pilot (:class:`~drifter.pilot.PilotOptions`), the
+supervisor, the planner, the runtime and the simulated drifter's server, the energy
+model, the environment's reward and the water models all take their options this way.
 An options class is a frozen dataclass whose fields are the options, each with its
 default. Values are converted to the annotated type (an ``int`` option given ``3.0``
 becomes ``3``, a ``float`` option given ``2`` becomes ``2.0``) and checked; a value that
@@ -82,6 +85,19 @@ class OptionSet:
             raise ValueError(f"unknown option(s) {unknown} for {cls.kind} {owner!r}; "
                              f"known: {', '.join(cls.known())}")
         return cls(**values)
+
+    @classmethod
+    def of(cls, value: OptionSet | Mapping[str, Any] | None = None, owner: str | None = None) -> Self:
+        """``value`` as options of this class: an instance as it is, a mapping through
+        :meth:`from_mapping` (an unknown key named), None the defaults."""
+        if value is None:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, Mapping):
+            return cls.from_mapping(owner or cls.kind, value)
+        raise TypeError(f"{cls.kind} options must be a {cls.__name__} or a mapping, "
+                        f"got {type(value).__name__}")
 
     def to_dict(self) -> dict[str, Any]:
         """Every option with its effective value."""

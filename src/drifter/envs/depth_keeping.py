@@ -57,15 +57,16 @@ mission or depth come from the generator after it. An episode is fixed by the se
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
 from drifter.energy import EnergyModel, sample_energy
 from drifter.mission import Mission, load_mission
+from drifter.options import OptionSet
 from drifter.params import DrifterParams
 from drifter.plant import make_plant
 from drifter.sea import Sea
@@ -81,8 +82,8 @@ _HOLD = 1e-9  # a target this close to the actuator (fraction of the span) holds
 
 
 @dataclass(frozen=True)
-class Reward:
-    """Weights of the reward (see the module docstring).
+class Reward(OptionSet):
+    """Weights of the reward (see the module docstring); an unknown weight is refused by name.
 
     Attributes
     ----------
@@ -94,11 +95,12 @@ class Reward:
         Per joule of actuator energy [1/J].
     """
 
+    kind: ClassVar[str] = "reward"
     depth: float = 1.0
     starts: float = 0.1
     energy: float = 0.01
 
-    def __post_init__(self) -> None:
+    def validate(self) -> None:
         for name in ("depth", "starts", "energy"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -152,9 +154,11 @@ class DepthKeepingEnv(gym.Env):
     sensors : Sensors, optional
         The sensor models (:meth:`Sensors.default` by default); each episode reseeds
         them. Dropouts are refused: a missing reading has no place in a Box.
-    reward : Reward, optional
-    energy : EnergyModel, optional
-        The actuator's energy model of the reward.
+    reward : Reward or mapping, optional
+        The reward's weights (a mapping: of :class:`Reward`'s; default its defaults).
+    energy : EnergyModel or mapping, optional
+        The actuator's energy model of the reward (a mapping: of
+        :class:`~drifter.energy.EnergyModel`'s options).
 
     Attributes
     ----------
@@ -170,7 +174,8 @@ class DepthKeepingEnv(gym.Env):
                  mission: Mission | str | None = None, sea: Sea | None = None,
                  depth_range: tuple[float, float] = (1.0, 10.0), duration: float | None = None,
                  dt: float = 1.0, x0: Sequence[float] | None = None, sensors: Sensors | None = None,
-                 reward: Reward | None = None, energy: EnergyModel | None = None,
+                 reward: Reward | Mapping[str, float] | None = None,
+                 energy: EnergyModel | Mapping[str, float] | None = None,
                  missions: Sequence[Mission | str] | None = None) -> None:
         self.params = p = params or DrifterParams()
         if sum(x is not None for x in (setpoint, mission, missions)) > 1:
@@ -190,7 +195,7 @@ class DepthKeepingEnv(gym.Env):
             raise ValueError(f"depth_range must be (low, high), got {depth_range!r}")
         self.sensors = _without_dropouts(sensors or Sensors.default())
         self.dt, self.steps, self.depth_range = float(dt), int(round(duration / dt)), (low, high)
-        self.reward_weights, self.energy_model = reward or Reward(), energy or EnergyModel()
+        self.reward_weights, self.energy_model = Reward.of(reward), EnergyModel.of(energy)
         self._setpoint = None if setpoint is None else as_setpoint(setpoint, p)
         self._x0 = check_start(x0, p)
         for m in (self.mission, *self.missions):

@@ -43,12 +43,13 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from drifter._version import __version__
+from drifter.options import OptionSet
 from drifter.runtime.link import Link, LinkClosed, Target, open_link
 from drifter.runtime.protocol import (
     PROTOCOL_VERSION,
@@ -79,8 +80,8 @@ class NoDrifter(ConnectionError):
 
 
 @dataclass(frozen=True)
-class RuntimeOptions:
-    """How the runtime treats its link (times in s of wall clock).
+class RuntimeOptions(OptionSet):
+    """How the runtime treats its link (times in s of wall clock); an unknown option is refused by name.
 
     Attributes
     ----------
@@ -104,6 +105,7 @@ class RuntimeOptions:
         past it the run fails (:class:`NoDrifter`).
     """
 
+    kind: ClassVar[str] = "runtime"
     connect_timeout: float = 2.0
     reconnect_delay: float = 0.5
     link_timeout: float | None = None
@@ -113,7 +115,7 @@ class RuntimeOptions:
     flush_every: float = 10.0
     first_contact: float = 5.0
 
-    def __post_init__(self) -> None:
+    def validate(self) -> None:
         for name, value in asdict(self).items():
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ValueError(f"runtime option {name!r} must be finite and > 0, got {value!r}")
@@ -150,19 +152,21 @@ class Runtime:
         The CSV log (its record beside it as ``.toml``).
     max_depth : float
         The deepest setpoint; a drifter whose hello rates it shallower is refused.
-    options : RuntimeOptions
+    options : RuntimeOptions or mapping, optional
+        How the link is treated (a mapping: of :class:`RuntimeOptions`'s; default its defaults).
     settings : dict, optional
         Recorded in the log's record (what was run).
     """
 
     def __init__(self, target: Target, make_agent: Callable[[float], Any], setpoint: Callable[[float], float],
                  duration: float, log: Path | None = None, max_depth: float = 0.0,
-                 options: RuntimeOptions | None = None, settings: dict[str, Any] | None = None) -> None:
+                 options: RuntimeOptions | Mapping[str, Any] | None = None,
+                 settings: dict[str, Any] | None = None) -> None:
         if not (math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be finite and > 0 s, got {duration!r}")
         self.target, self.make_agent, self.setpoint = target, make_agent, setpoint
         self.duration, self.max_depth = float(duration), max_depth
-        self.options = options or RuntimeOptions()
+        self.options = RuntimeOptions.of(options)
         self.settings = settings or {}
         self.log = RunLog(log)
         self.summary = RunSummary()

@@ -29,11 +29,12 @@ import select
 import socket
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from drifter.faults import Fault, Hardware, PlantFault, attach
+from drifter.options import OptionSet
 from drifter.params import DrifterParams
 from drifter.pilot import StopRun
 from drifter.plant import Plant
@@ -67,8 +68,8 @@ class ServerStopped(StopRun):
 
 
 @dataclass(frozen=True)
-class ServerOptions:
-    """How the simulated drifter serves.
+class ServerOptions(OptionSet):
+    """How the simulated drifter serves; an unknown option is refused by name.
 
     Attributes
     ----------
@@ -89,6 +90,7 @@ class ServerOptions:
         The drifter's name in its hello.
     """
 
+    kind: ClassVar[str] = "sim-server"
     host: str = "127.0.0.1"
     port: int = 0
     fast: bool = False
@@ -97,7 +99,7 @@ class ServerOptions:
     idle_exit: float | None = None
     ident: str = "sim-drifter"
 
-    def __post_init__(self) -> None:
+    def validate(self) -> None:
         for name in ("reply_timeout", "link_timeout", "idle_exit"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
@@ -202,7 +204,8 @@ class Firmware:
         The drifter (its end stops: the autonomous ascent's target).
     dt : float
         Sample time [s].
-    options : ServerOptions
+    options : ServerOptions or mapping, optional
+        How it serves (a mapping: of :class:`ServerOptions`'s; default its defaults).
     """
 
     name = "firmware"
@@ -308,17 +311,19 @@ class SimServer:
         Sample time [s].
     x0 : sequence of 3 floats, optional
         Start state (default at rest at the surface, actuator 0).
-    options : ServerOptions
+    options : ServerOptions or mapping, optional
+        How it serves (a mapping: of :class:`ServerOptions`'s; default its defaults).
     """
 
     def __init__(self, params: DrifterParams | None = None, duration: float = 86400.0,
                  sensors: Sensors | None = None, faults: Sequence[Fault] | None = None, dt: float = 1.0,
-                 x0: Sequence[float] | None = None, options: ServerOptions | None = None) -> None:
+                 x0: Sequence[float] | None = None,
+                 options: ServerOptions | Mapping[str, Any] | None = None) -> None:
         self.params = params if params is not None else DrifterParams()
         self.duration, self.dt, self.x0 = duration, dt, x0
         self.sensors = sensors if sensors is not None else Sensors.default()
         self.faults = list(faults or ())
-        self.options = options or ServerOptions()
+        self.options = ServerOptions.of(options)
         self._stop = threading.Event()
         hello = Hello(PROTOCOL_VERSION, dt, self.params.max_depth, self.options.ident)
         self.port_link = _Port(self.options, hello, self._stop)
