@@ -4,6 +4,8 @@
   depends on the draw; locally each run draws new ones.
 - Tests never write into the user's physical-limit cache: the whole session (module
   fixtures included) writes into a temporary folder, and every test into its own.
+- Every test leaves drifter's registries as it found them: what a test or a page's example
+  registers (a controller, a water model of its own) is gone after it.
 """
 
 import os
@@ -26,3 +28,22 @@ def pytest_configure(config: pytest.Config) -> None:
 @pytest.fixture(autouse=True)
 def _isolated_cache(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("DRIFTER_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+
+
+@pytest.fixture(autouse=True)
+def _registries_restored():
+    from drifter.controllers.base import REGISTRY as controllers
+    from drifter.estimators.base import REGISTRY as estimators
+    from drifter.faults import REGISTRY as faults
+    from drifter.pilot import PRESETS as pilots
+    from drifter.plant import REGISTRY as plants
+    from drifter.sea.water import REGISTRY as water
+
+    registries = (controllers, estimators, faults, pilots, plants, water)
+    for registry in registries:
+        registry.names()  # the built-ins registered first
+    saved = [dict(registry._entries) for registry in registries]
+    yield
+    for registry, entries in zip(registries, saved, strict=True):
+        registry._entries.clear()
+        registry._entries.update(entries)

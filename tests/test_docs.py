@@ -54,7 +54,9 @@ def test_python_examples_of_the_pages_run(page, tmp_path, monkeypatch):
     monkeypatch.setattr("matplotlib.pyplot.show", lambda *a, **k: None)
     namespace = {"__name__": "__example__"}  # a page's examples run in order, as in one session
     for code in blocks:
-        exec(compile(code, page.name, "exec"), namespace)
+        # as written: not under this module's __future__ imports (a dataclass in an example
+        # reads its annotations as a user's script would)
+        exec(compile(code, page.name, "exec", dont_inherit=True), namespace)
 
 
 def _modules() -> list[str]:

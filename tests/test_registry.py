@@ -25,7 +25,6 @@ from drifter.plant import Plant, make_plant, plant_names, register_plant
 from drifter.registry import Registry, UnknownName
 from drifter.scenario import load_scenario
 from drifter.sea import Sea
-from drifter.sea.water import REGISTRY as WATER
 from drifter.sea.water import WaterModel, WaterMotion, register_water_model, water_model_names
 from drifter.sensors import Sensors
 
@@ -126,33 +125,16 @@ def test_the_command_line_choices_are_the_registries_names():
     assert choices("sim-server", "--fault") == choices("fault-table", "--faults") == fault_names()
 
 
-@pytest.fixture
-def registered():
-    """Register into drifter's registries for one test, and take it out again."""
-    added = []
-
-    def add(registry, name):
-        added.append((registry, name))
-
-    yield add
-    for registry, name in added:
-        if name in registry:
-            registry.remove(name)
-
-
 class _Gentle(PID):
     name = "gentle-pid"
 
 
-def test_a_users_controller_estimator_plant_and_fault_are_made_by_name(registered):
+def test_a_users_controller_estimator_plant_and_fault_are_made_by_name():
+    # (tests/conftest.py takes every registration out again after each test)
     register_controller("gentle-pid")(_Gentle)
-    registered(CONTROLLERS, "gentle-pid")
     register_estimator("kf-too", "drifter.estimators.kf:KF")
-    registered(ESTIMATORS, "kf-too")
     register_plant("reference", Plant)
-    registered(PLANTS, "reference")
     register_fault("pump-third", PumpFault, "the pump at a third of its rate", factor=1 / 3)
-    registered(FAULTS, "pump-third")
     assert "gentle-pid" in controller_names() and "kf-too" in estimator_names()
     assert isinstance(make_controller("gentle-pid", P, kp=1.0), _Gentle)
     assert make_estimator("kf-too", P).name == "kf"
@@ -164,9 +146,8 @@ def test_a_users_controller_estimator_plant_and_fault_are_made_by_name(registere
     np.testing.assert_array_equal(ours.depth, theirs.depth)
 
 
-def test_a_pilot_preset_of_ones_own_runs_through_make_pilot(registered):
+def test_a_pilot_preset_of_ones_own_runs_through_make_pilot():
     register_pilot_preset("wide-deadband", {"deadband": 2.0, "hold": False})
-    registered(PRESETS, "wide-deadband")
     pilot = make_pilot("pid", P, **PRESETS["wide-deadband"])
     assert pilot.deadband == 2.0 and pilot.planner is None
     with pytest.raises(ValueError, match="not a preset's"):
@@ -195,9 +176,8 @@ class Seiche(WaterModel):
 
 
 @pytest.fixture
-def seiche(registered):
+def seiche():
     register_water_model("seiche", Seiche)
-    registered(WATER, "seiche")
     return Seiche
 
 
@@ -254,3 +234,8 @@ def test_the_ekf_says_which_water_models_it_carries(seiche):
         make_estimator("ekf", P, water="turbulence")
     with pytest.raises(ValueError, match="must be one of"):
         EKFOptions(water="fog")
+
+
+def test_registrations_do_not_outlive_their_test():
+    assert "gentle-pid" not in controller_names() and "reference" not in plant_names()
+    assert "seiche" not in water_model_names() and "wide-deadband" not in pilot_preset_names()

@@ -9,32 +9,19 @@ unless ``replace=True``.
 
 Every registry of drifter, and what adds to it:
 
-========================================  ================================================
+=========================================  ================================================
+registry                                   added to by
+=========================================  ================================================
 :data:`drifter.controllers.base.REGISTRY`  :func:`~drifter.controllers.register_controller`
 :data:`drifter.estimators.base.REGISTRY`   :func:`~drifter.estimators.register_estimator`
 :data:`drifter.plant.REGISTRY`             :func:`~drifter.plant.register_plant`
 :data:`drifter.faults.REGISTRY`            :func:`~drifter.faults.register_fault`
 :data:`drifter.sea.water.REGISTRY`         :func:`~drifter.sea.water.register_water_model`
 :data:`drifter.pilot.PRESETS`              :func:`~drifter.pilot.register_pilot_preset`
-========================================  ================================================
+=========================================  ================================================
 
 The command line's choices are the registries' names, so an entry registered before the
 parser is built (an import in one's own entry script) is offered there too.
-
-Examples
---------
->>> from drifter.registry import Registry
->>> shapes = Registry("shape")
->>> shapes.register("unit", dict)
->>> shapes.register("fraction", "fractions:Fraction")    # imported when first asked for
->>> shapes.names()
-['unit', 'fraction']
->>> shapes.make("fraction", 3, 4)
-Fraction(3, 4)
->>> shapes.get("circle")
-Traceback (most recent call last):
-...
-drifter.registry.UnknownName: unknown shape 'circle'; known: unit, fraction
 """
 
 from __future__ import annotations
@@ -72,6 +59,21 @@ class Registry(Generic[T]):
     :meth:`names` keeps the order of registration; a caller that wants them sorted sorts
     them. ``name in registry``, ``iter(registry)`` (the names), ``len(registry)`` and
     ``registry[name]`` (:meth:`get`) work as on a mapping.
+
+    Examples
+    --------
+    >>> from drifter.registry import Registry
+    >>> shapes = Registry("shape")
+    >>> shapes.register("unit", dict)
+    >>> shapes.register("fraction", "fractions:Fraction")    # imported when first asked for
+    >>> shapes.names()
+    ['unit', 'fraction']
+    >>> shapes.make("fraction", 3, 4)
+    Fraction(3, 4)
+    >>> shapes.get("circle")
+    Traceback (most recent call last):
+    ...
+    drifter.registry.UnknownName: unknown shape 'circle'; known: unit, fraction
     """
 
     def __init__(self, kind: str, builtins: str | None = None) -> None:
