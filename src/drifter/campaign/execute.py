@@ -30,8 +30,7 @@ from drifter.campaign.spec import CampaignSpec, Run
 from drifter.controllers.base import SolverFailureWarning
 from drifter.metrics import summarize
 from drifter.result import Result
-from drifter.seeding import seed_run
-from drifter.simulate import simulate
+from drifter.runs import execute
 
 __all__ = ["DEFINITIONS", "METRICS", "Batch", "BatchResult", "batch_size", "batches", "metrics_of",
            "run_batch", "run_one", "scenario_metrics_of", "simulate_run"]
@@ -72,20 +71,7 @@ def simulate_run(spec: CampaignSpec, run: Run) -> Result:
 
     A scenario's sensors and sea are reseeded by the run's seed (:func:`drifter.seeding.seed_run`).
     """
-    s = spec.settings
-    truth = spec.truth(run.seed)
-    sensors = spec.sensors(run.seed)
-    setpoint, duration, sea = run.setpoint, s.duration, None
-    if run.scenario:
-        scenario = spec.scenario(run.scenario)
-        truth = scenario.truth(truth)
-        seeded = seed_run(run.seed, sensors=None if sensors is None else scenario.sensors, sea=scenario.sea)
-        sensors, sea = seeded.sensors, seeded.sea
-        setpoint = scenario.mission.setpoint(sea, 0.0, truth)
-        duration = scenario.duration
-    x0 = [0.0, 0.0, truth.neutral_point(0.0)]
-    return simulate(spec.on_board(run.controller), setpoint, duration, params=truth, x0=x0,
-                    dt=s.dt, plant=s.plant, sensors=sensors, sea=sea)
+    return execute(spec.run_spec(run))
 
 
 def metrics_of(result: Result, setpoint: float, window: float) -> dict[str, Any]:

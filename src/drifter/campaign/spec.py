@@ -42,15 +42,15 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from drifter.controllers import controller_names, make_controller
+from drifter.controllers import controller_names
 from drifter.controllers.base import ControllerLike, controller_class
-from drifter.controllers.hold import Hold
-from drifter.estimators import estimator_names, make_estimator
+from drifter.estimators import estimator_names
 from drifter.io import jsonable, read_toml, tomlable
 from drifter.options import Options
 from drifter.params import DrifterParams
-from drifter.pilot import Pilot, make_pilot
+from drifter.pilot import Pilot
 from drifter.plant import plant_names
+from drifter.runs import Agent, RunSpec
 from drifter.scenario import Scenario, load_scenario
 from drifter.seeding import PERTURB, child, seed_run
 from drifter.sensors import Sensors
@@ -285,21 +285,42 @@ class CampaignSpec:
 
         :meth:`Sensors.default` on the run's stream of the sensors, or :meth:`Sensors.ideal`.
         """
+        base = self._sensors()
+        return None if base is None else seed_run(seed, sensors=base).sensors
+
+    def _sensors(self) -> Sensors | None:
+        """The sensors before a run's seed draws their noise."""
         if self.settings.estimator == NO_ESTIMATOR:
             return None
-        if self.settings.sensors == "ideal":
-            return Sensors.ideal()
-        return seed_run(seed, sensors=Sensors.default()).sensors
+        return Sensors.ideal() if self.settings.sensors == "ideal" else Sensors.default()
+
+    def agent(self, controller: str) -> Agent:
+        """What steers a run of ``controller``: alone on the true state, or in the on-board pilot."""
+        s = self.settings
+        options = dict(self.options.get(controller, {}))
+        if s.estimator == NO_ESTIMATOR:
+            return Agent(controller, options, hold=s.hold)
+        return Agent(controller, options, pilot={"estimator": s.estimator, "hold": s.hold})
 
     def on_board(self, controller: str) -> ControllerLike | Pilot:
         """A fresh controller (or pilot) of ``controller``, knowing the base drifter."""
-        s, known = self.settings, self.drifter
-        options = dict(self.options.get(controller, {}))
-        if s.estimator == NO_ESTIMATOR:
-            agent = make_controller(controller, known, dt=s.dt, **options)
-            return Hold(agent) if s.hold else agent
-        estimator = make_estimator(s.estimator, known, dt=s.dt)
-        return make_pilot(controller, known, estimator, hold=s.hold, dt=s.dt, **options)
+        return self.agent(controller).build(self.drifter, self.settings.dt)
+
+    def run_spec(self, run: Run) -> RunSpec:
+        """The run of ``run``: its controller on the drifter, sensors and sea of its seed.
+
+        A scenario's drifter changes, sensors (unless the true state is given), sea and
+        mission replace the campaign's; the run's seed draws the sensors' noise and the sea.
+        """
+        s, sensors = self.settings, self._sensors()
+        truth, agent = self.truth(run.seed), self.agent(run.controller)
+        if not run.scenario:
+            return RunSpec(agent, run.setpoint, s.duration, truth, self.drifter, sensors, dt=s.dt,
+                           plant=s.plant, seed=run.seed)
+        scenario = self.scenario(run.scenario)
+        return RunSpec(agent, scenario.mission, scenario.duration, scenario.truth(truth), self.drifter,
+                       None if sensors is None else scenario.sensors, scenario.sea, dt=s.dt, plant=s.plant,
+                       seed=run.seed)
 
     def _on_board_settings(self, controller: str) -> dict[str, Any]:
         settings = self.on_board(controller).settings()

@@ -10,16 +10,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from drifter.controllers import make_controller
-from drifter.estimators import make_estimator
 from drifter.metrics import summarize
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
-from drifter.pilot import make_pilot
 from drifter.progress import Progress
 from drifter.result import Result
+from drifter.runs import Agent, RunSpec, execute
 from drifter.sensors import Sensors
-from drifter.simulate import simulate
 
 __all__ = ["DiveProtocol", "dive", "dive_job", "dive_jobs", "dive_table", "run_dives", "with_paper"]
 
@@ -57,6 +54,18 @@ class DiveProtocol:
     estimator: str = "ekf"
     hold: bool = False
 
+    def run_spec(self, controller: str, r: float, params: DrifterParams,
+                 options: dict[str, Any] | None = None) -> RunSpec:
+        """The dive of ``controller`` to ``r`` [m] on ``params`` (known to it), from ``x0 = [0, 0, 0]``.
+
+        With sensors the controller, with its own defaults (as the paper tuned it), runs in
+        the pilot over the readings.
+        """
+        pilot = None if self.sensors is None else {"estimator": self.estimator, "hold": self.hold}
+        agent = Agent(controller, options or {}, pilot, pilot_defaults=False)
+        return RunSpec(agent, r, self.duration, params, sensors=self.sensors, x0=(0.0, 0.0, 0.0), dt=self.dt,
+                       plant=self.plant)
+
 
 def dive(
     controller: str,
@@ -66,13 +75,7 @@ def dive(
     options: dict[str, Any] | None = None,
 ) -> tuple[Result, dict[str, float]]:
     """One dive of ``controller`` (a registered name) to ``r`` [m]: the run and its metrics."""
-    params = params or DrifterParams()
-    ctrl = make_controller(controller, params, dt=protocol.dt, **(options or {}))
-    if protocol.sensors is not None:
-        estimator = make_estimator(protocol.estimator, params, dt=protocol.dt)
-        ctrl = make_pilot(ctrl, params, estimator, hold=protocol.hold)
-    result = simulate(ctrl, r, protocol.duration, params=params, dt=protocol.dt, plant=protocol.plant,
-                      sensors=protocol.sensors)
+    result = execute(protocol.run_spec(controller, r, params or DrifterParams(), options))
     return result, summarize(result, r, window=protocol.window)
 
 

@@ -52,19 +52,14 @@ class Scenario:
 def run_scenario(scenario: Scenario) -> dict[str, Any]:
     """Simulate ``scenario``; its row of the table."""
     from drifter.faults import make_fault
-    from drifter.pilot import make_pilot
-    from drifter.seeding import seed_run
+    from drifter.runs import Agent, RunSpec, execute
     from drifter.sensors import Sensors
-    from drifter.simulate import simulate
-    from drifter.supervisor import make_supervisor
 
     s, p = scenario, scenario.params
-    supervisor = make_supervisor(make_pilot(s.controller, p), p, mission_time=s.mission_time)
-    faults = [make_fault(s.fault, onset=s.onset)] if s.fault else None
+    agent = Agent(s.controller, pilot={}, supervisor={"mission_time": s.mission_time})
+    faults = (make_fault(s.fault, onset=s.onset),) if s.fault else ()
     sensors = Sensors.default(SENSOR_SEED)
-    if s.seed is not None:
-        sensors, _, faults = seed_run(s.seed, sensors=sensors, faults=faults)
-    result = simulate(supervisor, s.setpoint, s.duration, params=p, sensors=sensors, faults=faults)
+    result = execute(RunSpec(agent, s.setpoint, s.duration, p, sensors=sensors, faults=faults, seed=s.seed))
     events = result.meta["pilot"]["events"]
     seen = next((e for e in events if e["t"] >= s.onset and e["rule"] != "mission"), None)
     released = next((e["t"] for e in events if e["action"] == "release"), None)

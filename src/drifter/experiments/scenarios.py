@@ -41,11 +41,10 @@ from drifter.metrics import measured_depth
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
 from drifter.pilot import PRESETS as PILOTS
-from drifter.pilot import make_pilot
 from drifter.progress import Progress
 from drifter.result import Result
+from drifter.runs import Agent, RunSpec, execute
 from drifter.scenario import Scenario, load_scenario
-from drifter.seeding import seed_run
 from drifter.simulate import simulate
 
 __all__ = ["PILOTS", "REFERENCES", "Passive", "ScenarioRun", "best_per_scenario", "hold_mask", "hold_metrics",
@@ -93,6 +92,14 @@ class ScenarioRun:
     def pilot_name(self) -> str:
         return self.pilot if isinstance(self.pilot, str) else "custom"
 
+    def run_spec(self, scenario: Scenario | None = None) -> RunSpec:
+        """The run: the pilot knowing the user's params, on the scenario's drifter, sensors and
+        sea, through its mission from rest at the surface (neutral there)."""
+        scenario = scenario or load_scenario(self.scenario)
+        agent = Agent(self.controller, pilot=self.pilot_options)
+        return RunSpec(agent, scenario.mission, scenario.duration, scenario.truth(self.params), self.params,
+                       scenario.sensors, scenario.sea, seed=self.seed)
+
 
 def hold_mask(result: Result, scenario: Scenario) -> np.ndarray:
     """Samples at least ``scenario.settle`` s into their mission segment (bool, per sample)."""
@@ -112,16 +119,7 @@ def hold_metrics(result: Result, mask: np.ndarray, params: DrifterParams) -> dic
 def simulate_run(run: ScenarioRun, progress: Progress | None = None) -> tuple[Result, Scenario]:
     """The run's result and its scenario."""
     scenario = load_scenario(run.scenario)
-    truth = scenario.truth(run.params)
-    sensors, sea = scenario.sensors, scenario.sea
-    if run.seed is not None:
-        sensors, sea, _ = seed_run(run.seed, sensors=sensors, sea=sea)
-    pilot = make_pilot(run.controller, run.params, **run.pilot_options)
-    setpoint = scenario.mission.setpoint(sea, 0.0, truth)
-    x0 = [0.0, 0.0, truth.neutral_point(0.0)]
-    result = simulate(pilot, setpoint, scenario.duration, params=truth, x0=x0, sensors=sensors,
-                      sea=sea, progress=progress)
-    return result, scenario
+    return execute(run.run_spec(scenario), progress), scenario
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from drifter.controllers import make_controller
 from drifter.estimators import make_estimator
 from drifter.metrics import STEADY_WINDOW, hold_metrics, overshoot, settling_time, timing_statistics
 from drifter.parallel import map_jobs
@@ -37,14 +36,14 @@ from drifter.params import MECHANICS, DrifterParams, corners
 from drifter.pilot import make_pilot
 from drifter.progress import Progress
 from drifter.result import Result
+from drifter.runs import Agent, RunSpec, execute
 from drifter.sensors import Sensors
-from drifter.simulate import simulate
 
 __all__ = [
     "BUDGETS",
     "LEARN_MECHANICS",
     "OFFSETS",
-    "RunSpec",
+    "StudyRun",
     "ascents",
     "controller_table",
     "goal_runs",
@@ -61,8 +60,8 @@ REAL_ACTUATOR = {"pump_min_on": 0.2, "valve_min_on": 0.05}
 
 
 @dataclass(frozen=True)
-class RunSpec:
-    """One run of the study.
+class StudyRun:
+    """One run of the study: a view of a :class:`drifter.runs.RunSpec` (:meth:`run_spec`).
 
     Attributes
     ----------
@@ -102,20 +101,25 @@ class RunSpec:
     duration: float = 1800.0
     hold_window: float = 1200.0
 
+    def run_spec(self) -> RunSpec:
+        """The run: on the true state, the controller knows the drifter and its offset (both
+        taken as 0); through the pilot, the offset is unknown to it."""
+        if self.estimator is None:
+            truth = self.truth.replace(neutral_offset=0.0)
+            return RunSpec(Agent(self.controller, self.controller_options), self.r, self.duration, truth,
+                           self.known.replace(neutral_offset=0.0), x0=(self.d0, 0.0, 0.0))
+        pilot = {"estimator": self.estimator, "hold": self.hold, "estimator_options": self.estimator_options}
+        return RunSpec(Agent(self.controller, self.controller_options, pilot), self.r, self.duration,
+                       self.truth, self.known, self.sensors,
+                       x0=(self.d0, 0.0, self.truth.neutral_point(self.d0)))
 
-def simulate_spec(spec: RunSpec) -> Result:
+
+def simulate_spec(spec: StudyRun) -> Result:
     """The run of ``spec``."""
-    x0 = [spec.d0, 0.0, spec.truth.neutral_point(spec.d0)]
-    if spec.estimator is None:
-        ctrl = make_controller(spec.controller, spec.known.replace(neutral_offset=0.0))
-        truth = spec.truth.replace(neutral_offset=0.0)
-        return simulate(ctrl, spec.r, spec.duration, params=truth, x0=[spec.d0, 0.0, 0.0])
-    pilot = make_pilot(spec.controller, spec.known, spec.estimator, hold=spec.hold,
-                       estimator_options=spec.estimator_options, **spec.controller_options)
-    return simulate(pilot, spec.r, spec.duration, params=spec.truth, x0=x0, sensors=spec.sensors)
+    return execute(spec.run_spec())
 
 
-def run(spec: RunSpec) -> dict[str, Any]:
+def run(spec: StudyRun) -> dict[str, Any]:
     """The metrics of one run (see the module docstring)."""
     res = simulate_spec(spec)
     t, d = res.t, res.depth
@@ -155,8 +159,8 @@ def goal_runs(setpoints: Sequence[float] = (3.0, 10.0), offsets: Sequence[float]
     for r, b, seed in itertools.product(setpoints, offsets, seeds):
         sensors = Sensors.default(seed)
         for name in controllers:
-            specs.append(RunSpec(name, r, base.replace(neutral_offset=b), sensors=sensors))
-        specs.append(RunSpec("rate-mpc", r, base.replace(neutral_offset=b, **real_truth), real_known,
+            specs.append(StudyRun(name, r, base.replace(neutral_offset=b), sensors=sensors))
+        specs.append(StudyRun("rate-mpc", r, base.replace(neutral_offset=b, **real_truth), real_known,
                              sensors=sensors))
     rows = map_jobs(run, specs, progress=progress, task="goal runs")
     limits = {r: _limit(r, base) for r in setpoints}
@@ -175,7 +179,7 @@ def controller_table(setpoints: Sequence[float] = (3.0, 10.0), offset: float = 3
 
     names = controllers or [n for n in controller_names() if n != "rate-nlp"]
     truth = DrifterParams(neutral_offset=offset)
-    specs = [RunSpec(name, r, truth, estimator=est, hold=est != "raw")
+    specs = [StudyRun(name, r, truth, estimator=est, hold=est != "raw")
              for r in setpoints for name in names for est in ("ekf", "raw", None)]
     return map_jobs(run, specs, progress=progress, task="controller table")
 
@@ -187,7 +191,7 @@ def ascents(controllers: Sequence[str] | None = None, offset: float = 30.0, seed
 
     names = controllers or [n for n in controller_names() if n != "rate-nlp"]
     truth = DrifterParams(neutral_offset=offset)
-    specs = [RunSpec(name, 2.0, truth, sensors=Sensors.default(seed), d0=10.0, duration=600.0,
+    specs = [StudyRun(name, 2.0, truth, sensors=Sensors.default(seed), d0=10.0, duration=600.0,
                      hold_window=300.0) for name in names for seed in seeds]
     return map_jobs(run, specs, progress=progress, task="ascents")
 
@@ -210,7 +214,7 @@ def model_error_runs(spread: float = 0.2, r: float = 10.0, offset: float = 30.0,
     for learning, factors in itertools.product(learn, corners(spread)):
         truth = base.scaled(factors).replace(neutral_offset=offset)
         est, ctrl = LEARN_MECHANICS if learning else ({}, {})
-        specs.append(RunSpec("rate-mpc", r, truth, estimator_options=est, controller_options=ctrl))
+        specs.append(StudyRun("rate-mpc", r, truth, estimator_options=est, controller_options=ctrl))
     rows = map_jobs(run, specs, progress=progress, task="model error")
     for spec, row in zip(specs, rows, strict=True):
         row.update({f"{k}_factor": getattr(spec.truth, k) / getattr(base, k) for k in MECHANICS})
@@ -225,7 +229,7 @@ def hold_tradeoff(r: float = 10.0, offset: float = 30.0, real: bool = True,
     base = DrifterParams()
     known = base.replace(**REAL_ACTUATOR) if real else base
     truth = base.replace(neutral_offset=offset, **(_longer(REAL_ACTUATOR) if real else {}))
-    specs = [RunSpec("rate-mpc", r, truth, known, hold={"band": band, "band_min": band, "band_max": band})
+    specs = [StudyRun("rate-mpc", r, truth, known, hold={"band": band, "band_min": band, "band_max": band})
              for band in bands]
     rows = map_jobs(run, specs, progress=progress, task="hold trade-off")
     for spec, row in zip(specs, rows, strict=True):
@@ -245,7 +249,7 @@ def budget_runs(budgets: Sequence[float] = tuple(BUDGETS), r: float = 10.0, offs
     """
     base = DrifterParams()
     truth = base.replace(neutral_offset=offset, **_longer(REAL_ACTUATOR))
-    specs = [RunSpec("rate-mpc", r, truth, base.replace(**REAL_ACTUATOR), hold={"starts_per_hour": budget},
+    specs = [StudyRun("rate-mpc", r, truth, base.replace(**REAL_ACTUATOR), hold={"starts_per_hour": budget},
                      duration=7200.0, hold_window=3600.0) for budget in budgets]
     rows = map_jobs(run, specs, progress=progress, task="budgets")
     for spec, row in zip(specs, rows, strict=True):
@@ -266,7 +270,7 @@ def timing(steps: int = 600, controller: str = "rate-mpc") -> list[dict[str, Any
         pilot = make_pilot(controller, DrifterParams(), est, hold=False)
         inner, estimator = pilot.controller, pilot.estimator
         times = {"estimator": [], "controller": [], "pilot": []}
-        spec = RunSpec(controller, 10.0, truth, estimator=est, hold=False, duration=float(steps))
+        spec = StudyRun(controller, 10.0, truth, estimator=est, hold=False, duration=float(steps))
         res = simulate_spec(replace(spec))
         readings = list(zip(res.t[:-1], res.depth_reading[:-1], res.actuator_reading[:-1], res.u_c[:-1],
                             strict=True))
