@@ -122,8 +122,9 @@ class RunSpec:
         surface, the actuator at the true drifter's neutral point there.
     dt : float
         Sample time [s].
-    plant : str
-        The plant variant (:func:`drifter.plant.make_plant`).
+    plant : str or Plant
+        The plant variant (:func:`drifter.plant.make_plant`), or a plant object (built on
+        ``truth``, and with ``sea`` in moving water).
     seed : int or None
         The run's seed (see the module docstring).
     """
@@ -138,7 +139,7 @@ class RunSpec:
     faults: Sequence[Any] = ()
     x0: Sequence[float] | None = None
     dt: float = 1.0
-    plant: str = "exact"
+    plant: Any = "exact"
     seed: int | None = None
 
     @property

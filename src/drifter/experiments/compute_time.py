@@ -15,10 +15,35 @@ from drifter.controllers.mccmpc import MCCMPC
 from drifter.controllers.nlp import ComplementarityNLP
 from drifter.metrics import timing_statistics
 from drifter.params import DrifterParams
-from drifter.plant import Plant
 from drifter.progress import Progress, report
+from drifter.runs import RunSpec, execute
 
 __all__ = ["compute_time_comparison"]
+
+
+class _Timed:
+    """MCCMPC in the loop, each step timed (problem build + three cases), its state and memory kept."""
+
+    def __init__(self, ctrl: MCCMPC, out: dict[str, np.ndarray]) -> None:
+        self.ctrl, self.out = ctrl, out
+        self.name, self.params, self.dt = ctrl.name, ctrl.params, ctrl.dt
+        self.steps: list[tuple[np.ndarray, Any]] = []
+
+    def reset(self) -> None:
+        """The controller is fresh (warmed up on a solve it did not commit)."""
+
+    def step(self, t: float, x: np.ndarray, r: float) -> float:
+        ctrl, k = self.ctrl, len(self.steps)
+        x = np.array(x, dtype=float)
+        memory = ctrl.memory()
+        t0 = time.perf_counter()
+        sol = ctrl.solve(ctrl.problem(x, r))
+        t1 = time.perf_counter()
+        self.steps.append((x, memory))
+        ctrl.commit(x, sol)
+        self.out["t"][k], self.out["mccmpc_s"][k] = t, t1 - t0
+        self.out["cost_qp"][k] = min(sol.costs.values())
+        return sol.u_c
 
 
 def compute_time_comparison(
@@ -50,26 +75,16 @@ def compute_time_comparison(
     params = params or DrifterParams()
     ctrl = MCCMPC(params, **(controller_options or {}))
     nlp = ComplementarityNLP(ctrl.Nc, method)
-    plant = Plant(params)
-    x = np.zeros(3)
     n = int(round(duration / ctrl.dt))
     out = {k: np.zeros(n) for k in ("t", "mccmpc_s", "nlp_s", "cost_qp", "cost_nlp")}
     out["nlp_ok"] = np.zeros(n, dtype=bool)
     # One untimed call of each first: caches, lazy imports and CasADi's first-call setup.
+    x = np.zeros(3)
     nlp.solve(ctrl.problem(x, setpoint))
     ctrl.solve(ctrl.problem(x, setpoint))
-    steps = []
-    for k in range(n):
-        memory = ctrl.memory()
-        t0 = time.perf_counter()
-        sol = ctrl.solve(ctrl.problem(x, setpoint))
-        t1 = time.perf_counter()
-        steps.append((x, memory))
-        ctrl.commit(x, sol)
-        out["t"][k] = k * ctrl.dt
-        out["mccmpc_s"][k] = t1 - t0
-        out["cost_qp"][k] = min(sol.costs.values())
-        x = plant.step(x, sol.u_c, ctrl.dt)
+    timed = _Timed(ctrl, out)
+    execute(RunSpec(timed, setpoint, n * ctrl.dt, params, x0=(0.0, 0.0, 0.0), dt=ctrl.dt))
+    steps = timed.steps
     for k, (x, memory) in enumerate(steps):
         ctrl.restore(memory)
         t0 = time.perf_counter()

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drifter.controllers.open_loop import OpenLoop
 from drifter.io import atomic_write
 from drifter.model import sigmoid
 from drifter.params import DrifterParams
@@ -34,6 +35,7 @@ from drifter.physics import SIGMOID_STEEPNESS
 from drifter.plant import make_plant
 from drifter.progress import Progress, report
 from drifter.report import save_figure
+from drifter.runs import RunSpec, execute
 
 __all__ = [
     "SIGNALS",
@@ -95,20 +97,14 @@ def open_loop_responses(
         plant = make_plant(plant_name, params, **options)
         for signal_name, signal in signals.items():
             report(progress, "Fig. 5 responses", len(out), total)
-            states = np.empty((n + 1, 3))
-            u_c = np.full(n + 1, np.nan)
-            x = np.array([depth0, 0.0, 0.0])
-            states[0] = x
-            for k in range(n):
-                u_c[k] = signal(t[k])
-                x = plant.step(x, u_c[k], dt)
-                states[k + 1] = x
+            inputs = OpenLoop(params, lambda time, x, signal=signal: signal(time), dt)
+            res = execute(RunSpec(inputs, 0.0, duration, params, x0=(depth0, 0.0, 0.0), dt=dt, plant=plant))
             out[(signal_name, plant_name)] = {
                 "t": t,
-                "u_c": u_c,
-                "depth": states[:, 0],
-                "velocity": states[:, 1],
-                "actuator": states[:, 2],
+                "u_c": np.asarray(res.u_c),
+                "depth": np.asarray(res.depth),
+                "velocity": np.asarray(res.velocity),
+                "actuator": np.asarray(res.actuator),
             }
     report(progress, "Fig. 5 responses", total, total)
     return out

@@ -41,10 +41,13 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from drifter.controllers.open_loop import OpenLoop
 from drifter.logs import DrifterLog
 from drifter.params import DrifterParams
+from drifter.pilot import StopRun
 from drifter.plant import Plant
 from drifter.progress import Progress, report
+from drifter.runs import RunSpec, execute
 
 __all__ = ["identification_check", "run_hold", "run_protocol", "run_schedule"]
 
@@ -59,29 +62,38 @@ def run_schedule(
     x0: Sequence[float] = (0.0, 0.0, 0.0),
     max_time: float = 7200.0,
 ) -> dict[str, np.ndarray]:
-    """Run open-loop phases on ``plant``; returns true series ``t, depth, velocity,
-    actuator, pump, valve`` (flags: the device ran in the interval starting there).
+    """Run open-loop phases on ``plant`` through the loop; returns true series ``t, depth,
+    velocity, actuator, pump, valve`` (flags: the device ran in the interval starting there).
+
+    Each phase holds its target until its test is true (a phase may end at once); the run
+    ends after the last phase, or at ``max_time`` [s].
     """
-    x = np.array(x0, dtype=float)
-    rows = {c: [] for c in ("t", "depth", "velocity", "actuator", "pump", "valve")}
-    t = 0.0
-    for target, done in phases:
-        t_start = t
-        while not done(t - t_start, x) and t < max_time:
-            step = plant.advance(x, target(t - t_start, x), dt)
-            _append(rows, t, x, step.pump_time > 0, step.valve_time > 0)
-            x, t = step.x, t + dt
-    _append(rows, t, x, False, False)
-    return {c: np.array(v, dtype=float) for c, v in rows.items()}
+    schedule = _Schedule(phases, max_time)
+    inputs = OpenLoop(plant.params, schedule, dt)
+    try:
+        result = execute(RunSpec(inputs, 0.0, max_time, plant.params, x0=tuple(x0), dt=dt, plant=plant))
+    except StopRun as stop:
+        result = stop.result
+    return {"t": np.asarray(result.t, dtype=float), "depth": np.asarray(result.depth, dtype=float),
+            "velocity": np.asarray(result.velocity, dtype=float),
+            "actuator": np.asarray(result.actuator, dtype=float),
+            "pump": (np.nan_to_num(np.asarray(result.pump_time, dtype=float)) > 0).astype(float),
+            "valve": (np.nan_to_num(np.asarray(result.valve_time, dtype=float)) > 0).astype(float)}
 
 
-def _append(rows: dict, t: float, x: np.ndarray, pump: bool, valve: bool) -> None:
-    rows["t"].append(t)
-    rows["depth"].append(x[0])
-    rows["velocity"].append(x[1])
-    rows["actuator"].append(x[2])
-    rows["pump"].append(float(pump))
-    rows["valve"].append(float(valve))
+class _Schedule:
+    """The phases as an open-loop input ``(t, x) -> u_c``; raises StopRun after the last."""
+
+    def __init__(self, phases: Sequence[Phase], max_time: float) -> None:
+        self.phases, self.max_time = list(phases), max_time
+        self.k, self.start = 0, 0.0
+
+    def __call__(self, t: float, x: np.ndarray) -> float:
+        while self.k < len(self.phases) and self.phases[self.k][1](t - self.start, x):
+            self.k, self.start = self.k + 1, t
+        if self.k == len(self.phases) or t >= self.max_time:
+            raise StopRun
+        return self.phases[self.k][0](t - self.start, x)
 
 
 def _hold(u_c: float) -> Callable[[float, np.ndarray], float]:

@@ -36,7 +36,7 @@ from drifter.metrics import STEADY_WINDOW, overshoot, settling_time, timing_stat
 from drifter.params import DrifterParams, corners
 from drifter.progress import Progress, report
 from drifter.result import Result
-from drifter.simulate import simulate
+from drifter.runs import RunSpec, execute
 
 __all__ = [
     "PROFILE",
@@ -87,7 +87,8 @@ def _dive(name: str, r: float, params: DrifterParams, truth: DrifterParams | Non
           duration: float = 300.0, x0: Sequence[float] | None = None,
           options: dict[str, Any] | None = None) -> tuple[Result, np.ndarray]:
     ctrl = TimedController(make_controller(name, params, **(options or {})))
-    res = simulate(ctrl, r, duration, params=truth or params, x0=x0)
+    start = (0.0, 0.0, 0.0) if x0 is None else tuple(x0)
+    res = execute(RunSpec(ctrl, r, duration, truth or params, params, x0=start))
     return res, np.asarray(ctrl.times)
 
 
@@ -272,7 +273,7 @@ def profile_run(
     """
     p = params or DrifterParams()
     ctrl = TimedController(make_controller(controller, p))
-    res = simulate(ctrl, list(profile), duration, params=p)
+    res = execute(RunSpec(ctrl, list(profile), duration, p, x0=(0.0, 0.0, 0.0)))
     rows = []
     for i, (t0, r) in enumerate(profile):
         t1 = profile[i + 1][0] if i + 1 < len(profile) else duration

@@ -45,7 +45,6 @@ from drifter.progress import Progress
 from drifter.result import Result
 from drifter.runs import Agent, RunSpec, execute
 from drifter.scenario import Scenario, load_scenario
-from drifter.simulate import simulate
 
 __all__ = ["PILOTS", "REFERENCES", "Passive", "ScenarioRun", "best_per_scenario", "hold_mask", "hold_metrics",
            "measured_depth", "passive_run", "run_scenario", "scenario_table", "simulate_run", "tradeoff"]
@@ -167,8 +166,8 @@ def passive_run(scenario: str | Scenario, params: DrifterParams | None = None,
     d0 = sea.depth_of_pressure(0.0, target)
     neutral = truth.neutral_point(target) - sea.buoyancy_force(0.0, d0, truth.hull_volume) / truth.k_uF
     x0 = [d0, sea.velocity(0.0, d0), neutral]
-    result = simulate(Passive(truth, neutral), setpoint, scenario.duration, params=truth, x0=x0, sea=sea,
-                      progress=progress)
+    result = execute(RunSpec(Passive(truth, neutral), setpoint, scenario.duration, truth, sea=sea, x0=x0),
+                     progress)
     return result, scenario
 
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from drifter.controllers import make_controller
 from drifter.io import write_json
 from drifter.metrics import DEFINITIONS, summarize
 from drifter.params import DrifterParams
 from drifter.progress import Progress
 from drifter.report import save_result_plot
-from drifter.simulate import Result, simulate
+from drifter.result import Result
+from drifter.runs import Agent, RunSpec, execute
 
 __all__ = ["single_run", "write_single_run"]
 
@@ -28,9 +28,9 @@ def single_run(
     progress: Progress | None = None,
 ) -> tuple[Result, dict[str, float]]:
     """A dive of ``controller`` from rest at the surface to ``setpoint`` [m], and its metrics."""
-    params = params or DrifterParams()
-    ctrl = make_controller(controller, params, dt=dt, **(options or {}))
-    result = simulate(ctrl, setpoint, duration, params=params, dt=dt, plant=plant, progress=progress)
+    spec = RunSpec(Agent(controller, options or {}), setpoint, duration, params or DrifterParams(),
+                   x0=(0.0, 0.0, 0.0), dt=dt, plant=plant)
+    result = execute(spec, progress)
     return result, summarize(result, setpoint, window=window)
 
 

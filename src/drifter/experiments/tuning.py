@@ -46,12 +46,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from drifter.controllers import make_controller
 from drifter.metrics import summarize
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
 from drifter.progress import Progress
-from drifter.simulate import Result, simulate
+from drifter.runs import Agent, RunSpec, execute
+from drifter.simulate import Result
 
 __all__ = [
     "ASCENTS",
@@ -103,8 +103,7 @@ def _dive(job: tuple) -> tuple[dict, Result]:
     """
     name, options, r, duration, params, *rest = job
     d0 = rest[0] if rest else 0.0
-    ctrl = make_controller(name, params, **options)
-    result = simulate(ctrl, r, duration, params=params, x0=(d0, 0.0, 0.0))
+    result = execute(RunSpec(Agent(name, options), r, duration, params, x0=(d0, 0.0, 0.0)))
     m = summarize(result, r, window=min(100.0, duration / 2))
     m["min_depth_m"] = float(result.depth.min())
     return m, result
