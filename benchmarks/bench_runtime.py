@@ -24,8 +24,8 @@ import numpy as np
 from drifter import DrifterParams, make_pilot
 from drifter.runtime import Runtime, RuntimeOptions, ServerOptions, SimServer, parse_url
 from drifter.runtime.protocol import Command, Counts, Hello, LineFramer, Sample, encode, read_messages
+from drifter.safety.supervisor import make_supervisor
 from drifter.sensors import Sensors
-from drifter.supervisor import make_supervisor
 
 P = DrifterParams()
 

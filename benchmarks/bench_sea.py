@@ -21,10 +21,10 @@ import tracemalloc
 import numpy as np
 
 from drifter.experiments.scenarios import ScenarioRun, simulate_run
+from drifter.missions.scenario import load_scenario
 from drifter.params import DrifterParams
 from drifter.pilot import make_pilot
 from drifter.plant import Plant
-from drifter.scenario import load_scenario
 from drifter.sea import InternalWaves, Sea, Turbulence
 from drifter.sensors import Sensors
 from drifter.simulate import simulate

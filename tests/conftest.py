@@ -34,9 +34,9 @@ def _isolated_cache(tmp_path_factory, monkeypatch):
 def _registries_restored():
     from drifter.controllers.base import REGISTRY as controllers
     from drifter.estimators.base import REGISTRY as estimators
-    from drifter.faults import REGISTRY as faults
     from drifter.pilot import PRESETS as pilots
     from drifter.plant import REGISTRY as plants
+    from drifter.safety.faults import REGISTRY as faults
     from drifter.sea.water import REGISTRY as water
 
     registries = (controllers, estimators, faults, pilots, plants, water)

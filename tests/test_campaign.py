@@ -277,8 +277,7 @@ def test_imap_jobs_yields_every_result():
 
 @pytest.mark.slow
 def test_a_scenario_is_a_case_of_the_campaign(tmp_path):
-    from drifter.experiments.scenarios import hold_mask, hold_metrics
-    from drifter.scenario import load_scenario
+    from drifter.missions.scenario import hold_mask, hold_metrics, load_scenario
 
     sea = tmp_path / "sea.toml"
     sea.write_text('[scenario]\nsettle = 100.0\n'

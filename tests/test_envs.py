@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env
 from drifter import DrifterParams, make_pilot, simulate
 from drifter.energy import actuator_energy
 from drifter.envs import ENV_ID, DepthKeepingEnv, PumpHoldValve
-from drifter.mission import MISSIONS
+from drifter.missions.mission import MISSIONS
 from drifter.sea import InternalWaves, Sea, Turbulence
 from drifter.sensors import PressureSensor, Sensors
 

@@ -160,7 +160,7 @@ def test_the_ekf_jacobian_does_not_difference_across_the_surface():
 def test_the_push_model_lets_a_controller_hold_in_internal_waves():
     # Internal waves push a drifter held at 10 m by a few units at the waves' period; the
     # EKF's "push" oscillator carries that push, so rate-mpc meets it (no hold planner).
-    from drifter.scenario import load_scenario
+    from drifter.missions.scenario import load_scenario
 
     scenario = load_scenario("internal-waves")
     truth = scenario.truth()
@@ -180,7 +180,7 @@ def test_the_waves_heave_of_the_isopycnals_keeps_the_water_velocity_in_phase():
     # isopycnals move past it): the "waves" EKF that carries that push per metre of heave
     # tracks the water's true velocity; without it the filter takes the push for velocity
     # and lags. Truth: the sea's velocity at the drifter.
-    from drifter.scenario import load_scenario
+    from drifter.missions.scenario import load_scenario
 
     scenario = load_scenario("internal-waves")
     truth = scenario.truth()

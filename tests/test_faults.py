@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from drifter import DrifterParams, make_controller, make_pilot, simulate
-from drifter.faults import FaultySensors, Hardware, attach, fault_names, make_fault
 from drifter.plant import Plant, make_plant
+from drifter.safety.faults import FaultySensors, Hardware, attach, fault_names, make_fault
 from drifter.sensors import Sensors
 
 P = DrifterParams(drop_weight=5.0)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from drifter import DrifterParams
-from drifter.experiments.scenarios import ScenarioRun, hold_mask, hold_metrics, run_scenario, simulate_run
-from drifter.mission import MISSIONS, Mission, Segment, load_mission
-from drifter.scenario import load_scenario, scenario_names
+from drifter.experiments.scenarios import ScenarioRun, run_scenario, simulate_run
+from drifter.missions.mission import MISSIONS, Mission, Segment, load_mission
+from drifter.missions.scenario import hold_mask, hold_metrics, load_scenario, scenario_names
 from drifter.sea import InternalWaves, Sea
 
 

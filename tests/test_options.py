@@ -13,7 +13,7 @@ from drifter.estimators.ekf import EKFOptions
 from drifter.options import OptionSet
 from drifter.pilot import DEADBAND_RANGE, Pilot, PilotOptions
 from drifter.runtime import RuntimeOptions, ServerOptions
-from drifter.supervisor import SupervisorLimits
+from drifter.safety.supervisor import SupervisorLimits
 
 P = DrifterParams()
 

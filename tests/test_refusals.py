@@ -16,7 +16,7 @@ from drifter.cli import main
 from drifter.controllers.incremental import MAX_HORIZON
 from drifter.controllers.qp import MAX_QP_VARIABLES
 from drifter.io import write_toml
-from drifter.mission import MAX_MISSION_SEGMENTS, Mission
+from drifter.missions.mission import MAX_MISSION_SEGMENTS, Mission
 from drifter.options import MAX_DT, MIN_TIME_STEP
 from drifter.sea import Turbulence
 from drifter.simulate import MAX_SERIES_BYTES
@@ -237,7 +237,7 @@ def test_identify_refuses_a_log_whose_samples_are_closer_than_the_limit(tmp_path
 
 
 def test_a_scenario_goal_that_is_no_number_names_the_key(tmp_path):
-    from drifter.scenario import load_scenario
+    from drifter.missions.scenario import load_scenario
 
     path = tmp_path / "goal.toml"
     write_toml(path, {"scenario": {"mission": "hold-10m-1h", "goal": {"p95_m": "x"}}})
@@ -293,8 +293,8 @@ def test_every_limit_constant_is_on_the_refusals_page():
     listed = {(module, name) for module, name, _ in _page_limits()}
     not_limits = {"MIN_MOVE"}  # a controller option's default, not a refusal
     for module in ("drifter.options", "drifter.simulate", "drifter.controllers.incremental",
-                   "drifter.controllers.qp", "drifter.campaign.spec", "drifter.mission", "drifter.io",
-                   "drifter.logs"):
+                   "drifter.controllers.qp", "drifter.campaign.spec", "drifter.missions.mission",
+                   "drifter.io", "drifter.logs"):
         names = [n for n in dir(importlib.import_module(module)) if n.startswith(("MAX_", "MIN_"))
                  or n.endswith("_TOL")]
         for name in names:

@@ -17,13 +17,13 @@ from drifter.controllers.pid import PID
 from drifter.estimators import REGISTRY as ESTIMATORS
 from drifter.estimators import estimator_names, register_estimator
 from drifter.estimators.ekf import WATER_OPTIONS, EKFOptions, water_options_for
-from drifter.faults import REGISTRY as FAULTS
-from drifter.faults import PumpFault, fault_names, make_fault, register_fault
+from drifter.missions.scenario import load_scenario
 from drifter.pilot import PRESETS, pilot_preset_names, register_pilot_preset
 from drifter.plant import REGISTRY as PLANTS
 from drifter.plant import Plant, make_plant, plant_names, register_plant
 from drifter.registry import Registry, UnknownName
-from drifter.scenario import load_scenario
+from drifter.safety.faults import REGISTRY as FAULTS
+from drifter.safety.faults import PumpFault, fault_names, make_fault, register_fault
 from drifter.sea import Sea
 from drifter.sea.water import WaterModel, WaterMotion, register_water_model, water_model_names
 from drifter.sensors import Sensors

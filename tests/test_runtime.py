@@ -24,7 +24,6 @@ import pytest
 
 from drifter import DrifterParams, controller_names, make_pilot, simulate
 from drifter.cli import main
-from drifter.faults import make_fault
 from drifter.io import read_toml
 from drifter.logs import read_log
 from drifter.result import Result
@@ -40,8 +39,9 @@ from drifter.runtime.protocol import (
     encode,
     read_messages,
 )
+from drifter.safety.faults import make_fault
+from drifter.safety.supervisor import make_supervisor
 from drifter.sensors import Sensors
-from drifter.supervisor import make_supervisor
 
 P = DrifterParams(drop_weight=5.0)
 FAST = ServerOptions(fast=True, idle_exit=5.0)

@@ -11,7 +11,7 @@ from drifter.campaign.execute import simulate_run
 from drifter.campaign.runner import run_in_memory
 from drifter.campaign.spec import CampaignSpec
 from drifter.envs import DepthKeepingEnv
-from drifter.faults import make_fault
+from drifter.safety.faults import make_fault
 from drifter.sea import InternalWaves, Sea, Turbulence
 from drifter.sensors import Sensors
 
@@ -116,7 +116,7 @@ def test_a_scenario_run_of_a_seed_reseeds_its_sea_and_one_without_keeps_the_scen
     from drifter import DrifterParams, make_pilot, simulate
     from drifter.experiments.scenarios import ScenarioRun
     from drifter.experiments.scenarios import simulate_run as scenario_run
-    from drifter.scenario import load_scenario
+    from drifter.missions.scenario import load_scenario
 
     path = tmp_path / "churn.toml"
     path.write_text('[scenario]\nsettle = 60.0\n'

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from drifter import DrifterParams, make_pilot, simulate
-from drifter.faults import make_fault
 from drifter.physics import actuator_move
+from drifter.safety.faults import make_fault
+from drifter.safety.supervisor import make_supervisor
 from drifter.sensors import Sensors
-from drifter.supervisor import make_supervisor
 
 P = DrifterParams(drop_weight=5.0)
 QUIET = {"actuator_tolerance": 1e9}  # rules other than the actuator's, on made-up actuator readings

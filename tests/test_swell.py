@@ -14,7 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from drifter import DrifterParams, make_controller, simulate
-from drifter.experiments.scenarios import hold_mask, hold_metrics, measured_depth, passive_run
+from drifter.experiments.scenarios import measured_depth, passive_run
+from drifter.missions.scenario import hold_mask, hold_metrics
 from drifter.plant import Plant
 from drifter.sea import InternalWaves, Sea, SurfaceWaves
 from drifter.sensors import Sensors

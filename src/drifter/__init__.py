@@ -12,8 +12,8 @@ from drifter.params import DrifterParams
 from drifter.pilot import make_pilot
 from drifter.plant import Plant, make_plant
 from drifter.result import Result
+from drifter.safety.supervisor import make_supervisor
 from drifter.simulate import simulate
-from drifter.supervisor import make_supervisor
 
 __all__ = [
     "ControllerLike",

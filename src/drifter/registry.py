@@ -15,7 +15,7 @@ registry                                   added to by
 :data:`drifter.controllers.base.REGISTRY`  :func:`~drifter.controllers.register_controller`
 :data:`drifter.estimators.base.REGISTRY`   :func:`~drifter.estimators.register_estimator`
 :data:`drifter.plant.REGISTRY`             :func:`~drifter.plant.register_plant`
-:data:`drifter.faults.REGISTRY`            :func:`~drifter.faults.register_fault`
+:data:`drifter.safety.faults.REGISTRY`     :func:`~drifter.safety.faults.register_fault`
 :data:`drifter.sea.water.REGISTRY`         :func:`~drifter.sea.water.register_water_model`
 :data:`drifter.pilot.PRESETS`              :func:`~drifter.pilot.register_pilot_preset`
 =========================================  ================================================

@@ -9,7 +9,7 @@ A run seeded by ``seed`` (an integer >= 0) has one sequence, :func:`run_sequence
 - the sensors' noise (:class:`~drifter.sensors.Sensors`): ``child(run, "sensors")``;
 - each random water model (:class:`~drifter.sea.Turbulence`): ``child(run, "sea", model,
   rank)``;
-- each random fault (:class:`~drifter.faults.models.PressureSpikes`): ``child(run,
+- each random fault (:class:`~drifter.safety.faults.models.PressureSpikes`): ``child(run,
   "faults", fault, rank)``.
 
 ``model`` is the water model's name in a scenario file (``"turbulence"``), ``fault`` the

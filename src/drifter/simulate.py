@@ -27,12 +27,12 @@ import numpy as np
 from drifter._version import __version__
 from drifter.controllers.base import ControllerLike
 from drifter.estimators import make_estimator
-from drifter.faults import Fault, attach
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, PilotLike, StopRun
 from drifter.plant import ActuatorState, Plant, StepReport, make_plant
 from drifter.progress import Progress, report
 from drifter.result import INTERVAL_COLUMNS, STATE_COLUMNS, Result
+from drifter.safety.faults import Fault, attach
 from drifter.sea import Sea
 from drifter.sensors import Sensors
 
@@ -311,7 +311,7 @@ def simulate(
         pressure depth ``pressure_depth`` (:meth:`drifter.sea.Sea.pressure_depth`), the
         state keeps the depth below the free surface.
     faults : sequence of Fault, optional
-        Faults of the plant and the sensors, each from its onset (:mod:`drifter.faults`;
+        Faults of the plant and the sensors, each from its onset (:mod:`drifter.safety.faults`;
         plant faults need the exact plant). A pilot whose ``release`` attribute turns true
         drops the drifter's weight (``params.drop_weight``) from that sample on.
     """

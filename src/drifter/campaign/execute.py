@@ -7,7 +7,7 @@ every metric of :data:`METRICS`, ``status``
 run's wall-clock time [s]) and ``drifter_version``. A run that raises is a row with its
 error and no metrics, never a lost batch.
 
-A scenario run's metrics are those of its hold (:func:`drifter.experiments.scenarios.hold_metrics`,
+A scenario run's metrics are those of its hold (:func:`drifter.missions.scenario.hold_metrics`,
 over the samples ``settle`` s into their mission segment): ``steady_rmse_m``,
 ``steady_p95_m``, ``starts_per_h`` and ``surfaced`` are the hold's, ``energy_j`` and
 ``rmse_m`` (against the mission's setpoint) the whole run's; the dive metrics (settling,
@@ -28,7 +28,9 @@ import numpy as np
 from drifter._version import __version__
 from drifter.campaign.spec import CampaignSpec, Run
 from drifter.controllers.base import SolverFailureWarning
+from drifter.energy import actuator_energy
 from drifter.metrics import summarize
+from drifter.missions.scenario import hold_mask, hold_metrics
 from drifter.result import Result
 from drifter.seeding import seed_run
 from drifter.simulate import simulate
@@ -98,9 +100,6 @@ def metrics_of(result: Result, setpoint: float, window: float) -> dict[str, Any]
 
 def scenario_metrics_of(result: Result, spec: CampaignSpec, run: Run) -> dict[str, Any]:
     """Every metric of :data:`METRICS` of a scenario run (see the module docstring)."""
-    from drifter.energy import actuator_energy
-    from drifter.experiments.scenarios import hold_mask, hold_metrics
-
     scenario = spec.scenario(run.scenario)
     truth = scenario.truth(spec.truth(run.seed))
     hold = hold_metrics(result, hold_mask(result, scenario), truth)

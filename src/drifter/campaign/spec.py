@@ -3,7 +3,7 @@
 A spec is a TOML file with one table, ``[campaign]`` (the format: ``docs/campaigns.md``).
 The campaign is the product ``controllers x (setpoints + scenarios) x seeds``: a setpoint
 run is a dive from rest at the surface (neutral, ``x0 = [0, 0, truth.neutral_point(0)]``)
-to its setpoint; a scenario run (:mod:`drifter.scenario`) is the scenario's mission in its
+to its setpoint; a scenario run (:mod:`drifter.missions.scenario`) is the scenario's mission in its
 sea, for its duration, on the drifter of the seed with the scenario's changes
 (``[scenario.drifter]``), with the scenario's sensors and sea reseeded by the run's seed.
 
@@ -47,11 +47,11 @@ from drifter.controllers.base import ControllerLike, controller_class
 from drifter.controllers.hold import Hold
 from drifter.estimators import estimator_names, make_estimator
 from drifter.io import jsonable, read_toml, tomlable
+from drifter.missions.scenario import Scenario, load_scenario
 from drifter.options import Options
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, make_pilot
 from drifter.plant import plant_names
-from drifter.scenario import Scenario, load_scenario
 from drifter.seeding import PERTURB, child, seed_run
 from drifter.sensors import Sensors
 from drifter.simulate import check_series_fits
@@ -146,7 +146,7 @@ class CampaignSpec:
     seeds : tuple of int
         Seeds (each >= 0) of the drifters and their noise.
     scenarios : tuple of str
-        Scenario names or TOML files (:func:`drifter.scenario.load_scenario`).
+        Scenario names or TOML files (:func:`drifter.missions.scenario.load_scenario`).
     settings : Settings
     perturb : dict
         Parameter name -> relative half-width ``f`` in ``[0, 1)`` of its uniform draw.

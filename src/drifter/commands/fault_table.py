@@ -15,7 +15,7 @@ COLUMNS = ["fault", "controller", "detected_s", "rule", "action", "surfaced_s", 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from drifter.controllers import controller_names
-    from drifter.faults import fault_names
+    from drifter.safety.faults import fault_names
 
     p = add_command(subparsers, "fault-table", "every fault against every supervised controller: "
                     "detection time and outcome", params=False)

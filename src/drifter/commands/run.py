@@ -7,7 +7,7 @@ from pathlib import Path
 
 from drifter.commands.common import add_command, load_params, parse_options
 from drifter.params import DrifterParams
-from drifter.supervisor import Supervisor
+from drifter.safety.supervisor import Supervisor
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -24,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     goal = p.add_mutually_exclusive_group(required=True)
     goal.add_argument("--setpoint", type=float, help="depth setpoint [m] (none given: --mission)")
     goal.add_argument("--mission", help="a built-in mission or a TOML file with a [mission] table "
-                      "(drifter.mission; none given: --setpoint)")
+                      "(drifter.missions.mission; none given: --setpoint)")
     p.add_argument("--duration", type=float, required=True, help="mission time [s] of the drifter's clock")
     p.add_argument("--log", type=Path, required=True, metavar="LOG.csv",
                    help="the log (its record beside it as LOG.toml)")
@@ -39,10 +39,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from drifter.controllers import controller_names
     from drifter.estimators import estimator_names
-    from drifter.mission import load_mission
+    from drifter.missions.mission import load_mission
     from drifter.pilot import make_pilot
     from drifter.runtime import Runtime, parse_url
-    from drifter.supervisor import SupervisorLimits, envelope, make_supervisor
+    from drifter.safety.supervisor import SupervisorLimits, envelope, make_supervisor
 
     for kind, name, known in (("controller", args.controller, controller_names()),
                               ("estimator", args.estimator, estimator_names())):

@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from drifter.scenario import load_scenario, scenario_names
+    from drifter.missions.scenario import load_scenario, scenario_names
 
     if args.list:
         for name in scenario_names():
@@ -48,12 +48,11 @@ def run(args: argparse.Namespace) -> int:
         PILOTS,
         REFERENCES,
         ScenarioRun,
-        hold_mask,
-        hold_metrics,
         passive_run,
         simulate_run,
     )
     from drifter.io import write_json
+    from drifter.missions.scenario import hold_mask, hold_metrics
     from drifter.report import format_value, save_scenario_plot
 
     params = load_params(args)

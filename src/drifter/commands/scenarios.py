@@ -32,8 +32,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from drifter.controllers import controller_names
     from drifter.experiments import scenarios as study
+    from drifter.missions.scenario import scenario_names
     from drifter.report import introduction, markdown_table
-    from drifter.scenario import scenario_names
 
     names = args.scenarios or scenario_names()
     controllers = args.controllers or [c for c in controller_names() if c != "rate-nlp"]

@@ -17,7 +17,7 @@ from drifter.commands.common import add_command, load_params, seed
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from drifter.faults import fault_names
+    from drifter.safety.faults import fault_names
 
     p = add_command(subparsers, "sim-server", "serve the simulated drifter over the line protocol",
                     description="Serve the exact plant with the sensor models over the line protocol "
@@ -50,8 +50,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from drifter.faults import make_fault
     from drifter.runtime import ServerOptions, ServerStopped, SimServer
+    from drifter.safety.faults import make_fault
     from drifter.seeding import seed_run
     from drifter.sensors import Sensors
 

@@ -39,7 +39,7 @@ Episodes
 ``duration`` s (truncated after ``round(duration / dt)`` steps; never terminated: a drifter
 has no terminal state); by default the mission's length, or 600 s. Each starts at ``x0``
 (default at rest at the surface, actuator 0) with the setpoint of the ``mission``
-(:mod:`drifter.mission`: holds, ramps, isopycnals, its first ramp from ``x0``'s depth), or
+(:mod:`drifter.missions.mission`: holds, ramps, isopycnals, its first ramp from ``x0``'s depth), or
 of one of ``missions`` drawn for the episode from its generator (the episode then lasts
 that mission's length unless ``duration`` is given; ``info["mission"]`` names it), or
 ``setpoint`` (any form :func:`drifter.simulate.as_setpoint` takes), or without either a
@@ -65,7 +65,7 @@ import gymnasium as gym
 import numpy as np
 
 from drifter.energy import EnergyModel, sample_energy
-from drifter.mission import Mission, load_mission
+from drifter.missions.mission import Mission, load_mission
 from drifter.options import OptionSet
 from drifter.params import DrifterParams
 from drifter.plant import make_plant
@@ -132,8 +132,8 @@ class DepthKeepingEnv(gym.Env):
     setpoint : float, callable or sequence of (t_start, depth), optional
         The setpoint [m] of every episode (:func:`drifter.simulate.as_setpoint`).
     mission : Mission or str, optional
-        The mission of every episode (a :class:`~drifter.mission.Mission`, a built-in's
-        name or a TOML file, :func:`drifter.mission.load_mission`); not with ``setpoint``.
+        The mission of every episode (a :class:`~drifter.missions.mission.Mission`, a built-in's
+        name or a TOML file, :func:`drifter.missions.mission.load_mission`); not with ``setpoint``.
     missions : sequence of Mission or str, optional
         Missions to draw each episode's from (uniformly); not with ``mission`` or
         ``setpoint``.

@@ -4,7 +4,7 @@ Scenario (:class:`Scenario`): the drifter (the paper's, with a 5 N drop weight) 
 at rest at the surface and holds ``setpoint`` (10 m) through the EKF pilot with its
 hold, on the default sensors (1 cm depth noise, 2 mm resolution, 0.5 unit flow noise),
 under the supervisor with its default limits but for the mission time (``mission_time``
-800 s: every dive ends with an ascent). Each preset fault of :mod:`drifter.faults`
+800 s: every dive ends with an ascent). Each preset fault of :mod:`drifter.safety.faults`
 starts at ``onset`` (200 s); the run lasts ``duration`` (1,200 s). The sensors' noise is
 that of their seed 1 and a random fault's that of its own seed; a scenario's ``seed``
 reseeds both on their streams of that run seed (:func:`drifter.seeding.seed_run`).
@@ -51,12 +51,12 @@ class Scenario:
 
 def run_scenario(scenario: Scenario) -> dict[str, Any]:
     """Simulate ``scenario``; its row of the table."""
-    from drifter.faults import make_fault
     from drifter.pilot import make_pilot
+    from drifter.safety.faults import make_fault
+    from drifter.safety.supervisor import make_supervisor
     from drifter.seeding import seed_run
     from drifter.sensors import Sensors
     from drifter.simulate import simulate
-    from drifter.supervisor import make_supervisor
 
     s, p = scenario, scenario.params
     supervisor = make_supervisor(make_pilot(s.controller, p), p, mission_time=s.mission_time)

@@ -1,12 +1,13 @@
-"""``drifter scenario`` and ``drifter scenarios``: controllers in the seas of :mod:`drifter.scenario`.
+"""``drifter scenario`` and ``drifter scenarios``: controllers in the seas of :mod:`~drifter.missions`.
 
 Every controller runs through the on-board pilot (:func:`drifter.make_pilot`: the EKF
 and the hold, their defaults) on the scenario's sensors, in its sea, on the drifter as
 the scenario makes it (an unknown neutral offset, trapped air), knowing the user's
-params. Hold metrics (:func:`hold_metrics`) are of the true pressure depth (the
-``pressure_depth`` series, :func:`measured_depth`: what the pressure sensor reads before
-its noise; the depth itself except under surface waves) against the setpoint over the
-samples at least ``settle`` s into their mission segment:
+params. Hold metrics (:func:`~drifter.missions.scenario.hold_metrics`) are of the true
+pressure depth (the ``pressure_depth`` series, :func:`measured_depth`: what the pressure
+sensor reads before its noise; the depth itself except under surface waves) against the
+setpoint over the samples at least ``settle`` s into their mission segment
+(:func:`~drifter.missions.scenario.hold_mask`):
 
 - ``p95_m`` (95th percentile of ``|d - r|``), ``rmse_m``, ``max_abs_m``;
 - ``starts_per_h`` and ``energy_j_per_h`` over those samples (:mod:`drifter.energy`);
@@ -34,17 +35,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
-from drifter import metrics
 from drifter.metrics import measured_depth
+from drifter.missions.scenario import Scenario, hold_mask, hold_metrics, load_scenario
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
 from drifter.pilot import PRESETS as PILOTS
 from drifter.pilot import make_pilot
 from drifter.progress import Progress
 from drifter.result import Result
-from drifter.scenario import Scenario, load_scenario
 from drifter.seeding import seed_run
 from drifter.simulate import simulate
 
@@ -62,7 +60,7 @@ class ScenarioRun:
     Attributes
     ----------
     scenario : str
-        A scenario name or TOML path (:func:`drifter.scenario.load_scenario`).
+        A scenario name or TOML path (:func:`drifter.missions.scenario.load_scenario`).
     controller : str
         A controller name.
     params : DrifterParams
@@ -92,21 +90,6 @@ class ScenarioRun:
     @property
     def pilot_name(self) -> str:
         return self.pilot if isinstance(self.pilot, str) else "custom"
-
-
-def hold_mask(result: Result, scenario: Scenario) -> np.ndarray:
-    """Samples at least ``scenario.settle`` s into their mission segment (bool, per sample)."""
-    t = np.asarray(result.t)
-    starts = np.array([s for s, _ in scenario.mission.schedule()])
-    begun = starts[np.maximum(np.searchsorted(starts, t, side="right") - 1, 0)]
-    return t - begun >= scenario.settle
-
-
-def hold_metrics(result: Result, mask: np.ndarray, params: DrifterParams) -> dict[str, Any]:
-    """:func:`drifter.metrics.hold_metrics` over the samples of ``mask`` (see the module docstring)."""
-    if not np.any(mask):
-        raise ValueError("no sample to measure the hold on: the mission's segments are shorter than 'settle'")
-    return metrics.hold_metrics(result, mask, params)
 
 
 def simulate_run(run: ScenarioRun, progress: Progress | None = None) -> tuple[Result, Scenario]:
@@ -159,7 +142,8 @@ def passive_run(scenario: str | Scenario, params: DrifterParams | None = None,
     It starts at the pressure depth of the mission's setpoint at ``t = 0``, moving with
     the water, its actuator at the drifter's true neutral point there (trapped air and
     hull at that pressure, the water's density) and never moved: what is left of its
-    :func:`hold_metrics` is the water's doing and its own inertia and drag against it.
+    :func:`~drifter.missions.scenario.hold_metrics` is the water's doing and its own
+    inertia and drag against it.
     Meant for missions that hold one depth.
     """
     scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)

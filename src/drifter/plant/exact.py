@@ -61,7 +61,7 @@ class Plant:
         (:mod:`drifter.sea`).
     load : float
         A constant extra downward force [N] beyond the params' (the faults of
-        :mod:`drifter.faults`: buoyancy lost to an oil leak, positive; a released drop
+        :mod:`drifter.safety.faults`: buoyancy lost to an oil leak, positive; a released drop
         weight, ``-params.drop_weight``). It shifts the neutral point by ``load / k_uF``
         units, so the closed forms still apply; the neutral point may then lie beyond the
         end stops (a drifter that floats or sinks whatever its bladder does).

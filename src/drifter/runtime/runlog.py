@@ -23,7 +23,7 @@ from typing import Any
 
 from drifter.io import atomic_write, write_toml
 from drifter.runtime.protocol import Sample, Status
-from drifter.supervisor import MODES
+from drifter.safety.supervisor import MODES
 
 __all__ = ["COLUMNS", "RunLog"]
 

@@ -19,7 +19,7 @@ what the drifter sends:
   taken as lost: it is closed and opened again every ``reconnect_delay`` s; the agent
   keeps its state (the drifter went on);
 - **data loss**: while no sample comes, the supervisor's time rules are checked every
-  ``tick`` s at the drifter's estimated clock (:meth:`~drifter.supervisor.Supervisor.watch`),
+  ``tick`` s at the drifter's estimated clock (:meth:`~drifter.safety.supervisor.Supervisor.watch`),
   so it acts within a tick of its data-loss timeout; its decision is what the next
   command carries;
 - a repeated sample (the drifter sent it again after a reconnect) is answered with the
@@ -143,7 +143,7 @@ class Runtime:
         Where the drifter is (:func:`~.link.parse_url`).
     make_agent : callable
         ``make_agent(dt) -> pilot`` for the drifter's sample time ``dt`` [s] (a
-        supervisor from :func:`drifter.supervisor.make_supervisor`).
+        supervisor from :func:`drifter.safety.supervisor.make_supervisor`).
     setpoint : callable
         Depth setpoint [m] at the mission's time [s].
     duration : float

@@ -33,7 +33,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from drifter.faults import Fault, Hardware, PlantFault, attach
 from drifter.options import OptionSet
 from drifter.params import DrifterParams
 from drifter.pilot import StopRun
@@ -53,6 +52,7 @@ from drifter.runtime.protocol import (
     encode,
     read_messages,
 )
+from drifter.safety.faults import Fault, Hardware, PlantFault, attach
 from drifter.sensors import Sensors
 from drifter.simulate import simulate
 

@@ -123,7 +123,7 @@ class Mission:
         if self.repeat * len(self.segments) > MAX_MISSION_SEGMENTS:
             raise ValueError(f"mission {self.name!r}: 'repeat' = {self.repeat:,} of {len(self.segments)} "
                              f"segment(s) runs more than {MAX_MISSION_SEGMENTS:,} segments "
-                             "(drifter.mission.MAX_MISSION_SEGMENTS)")
+                             "(drifter.missions.mission.MAX_MISSION_SEGMENTS)")
         if self.timeout is not None:
             if isinstance(self.timeout, bool) or not (isinstance(self.timeout, (int, float))
                                                       and math.isfinite(self.timeout) and self.timeout > 0):

@@ -2,8 +2,8 @@
 
 ``simulate(..., faults=[make_fault("pump-dead", onset=300)])`` runs the loop on a
 drifter whose pump dies 300 s in; ``drifter sim-server --fault pump-dead`` serves one.
-The models are in :mod:`drifter.faults.models`, how they act on the plant and the
-sensors in :mod:`drifter.faults.hardware`; each named preset below is one model with
+The models are in :mod:`drifter.safety.faults.models`, how they act on the plant and the
+sensors in :mod:`drifter.safety.faults.hardware`; each named preset below is one model with
 its documented magnitude (``docs/hardware.md``).
 """
 
@@ -12,8 +12,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
-from drifter.faults.hardware import FaultySensors, Hardware, attach
-from drifter.faults.models import (
+from drifter.registry import Registry
+from drifter.safety.faults.hardware import FaultySensors, Hardware, attach
+from drifter.safety.faults.models import (
     Actuation,
     BatteryDrain,
     Fault,
@@ -28,7 +29,6 @@ from drifter.faults.models import (
     SensorFault,
     ValveStuck,
 )
-from drifter.registry import Registry
 
 __all__ = [
     "PRESETS",

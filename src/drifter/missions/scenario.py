@@ -37,17 +37,24 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
+from drifter import metrics
 from drifter.io import read_toml
-from drifter.mission import Mission, load_mission
+from drifter.missions.mission import Mission, load_mission
 from drifter.params import DrifterParams
 from drifter.sea import Sea
 from drifter.sensors import Sensors
 
-__all__ = ["NAME_PATTERN", "SCENARIO_DIR", "Scenario", "load_scenario", "scenario_names", "scenario_paths"]
+if TYPE_CHECKING:
+    from drifter.result import Result
 
-SCENARIO_DIR = Path(__file__).parent / "data" / "scenarios"
+__all__ = ["NAME_PATTERN", "SCENARIO_DIR", "Scenario", "hold_mask", "hold_metrics", "load_scenario",
+           "scenario_names", "scenario_paths"]
+
+SCENARIO_DIR = Path(__file__).parent / "data"
 _KEYS = ("name", "description", "mission", "settle", "goal", "drifter", "sensors", "sea")
 _GOALS = ("p95_m", "rmse_m", "starts_per_h")
 # A scenario's name becomes part of file names (drifter scenario's outputs): letters,
@@ -87,7 +94,7 @@ class Scenario:
         if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
             raise ValueError(f"scenario 'name' {self.name!r} is not a plain name: letters, digits, spaces "
                              "and ._+- only, at most 64, the first a letter or digit "
-                             "(drifter.scenario.NAME_PATTERN; it becomes a file name)")
+                             "(drifter.missions.scenario.NAME_PATTERN; it becomes a file name)")
         if not (math.isfinite(self.settle) and self.settle >= 0):
             raise ValueError(f"scenario {self.name!r}: 'settle' must be >= 0 s, got {self.settle!r}")
         bad = sorted(set(self.goal) - set(_GOALS))
@@ -174,3 +181,22 @@ def load_scenario(source: str | Path) -> Scenario:
         return Scenario.from_mapping({"name": path.stem, **data["scenario"]}, base=path.parent)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
+
+
+def hold_mask(result: Result, scenario: Scenario) -> np.ndarray:
+    """Samples at least ``scenario.settle`` s into their mission segment (bool, per sample)."""
+    t = np.asarray(result.t)
+    starts = np.array([s for s, _ in scenario.mission.schedule()])
+    begun = starts[np.maximum(np.searchsorted(starts, t, side="right") - 1, 0)]
+    return t - begun >= scenario.settle
+
+
+def hold_metrics(result: Result, mask: np.ndarray, params: DrifterParams) -> dict[str, Any]:
+    """:func:`drifter.metrics.hold_metrics` over the samples of ``mask`` (a scenario's :func:`hold_mask`).
+
+    A mask with no sample is a ``ValueError`` that says why: the mission's segments are
+    shorter than the scenario's ``settle``.
+    """
+    if not np.any(mask):
+        raise ValueError("no sample to measure the hold on: the mission's segments are shorter than 'settle'")
+    return metrics.hold_metrics(result, mask, params)

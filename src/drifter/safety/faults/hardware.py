@@ -3,7 +3,7 @@ sensors with theirs.
 
 :class:`Hardware` wraps a plant (``advance(x, u_c, dt, actuator, t)``, as the closed loop
 calls it once a sample, ``t = k dt`` the start of the ``k``-th sample). At
-each sample it applies the plant faults active then (:class:`~drifter.faults.models.Actuation`):
+each sample it applies the plant faults active then (:class:`~drifter.safety.faults.models.Actuation`):
 a dead pump or a valve stuck closed leaves the actuator where it is when asked to move
 that way; a valve stuck open drives it toward the sinking end stop unless the pump runs,
 and slows the pump by its own flow; a weak pump or a run-down battery runs the exact
@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from drifter.faults.models import Actuation, PlantFault, SensorFault
 from drifter.plant import PUMP, VALVE, ActuatorState, Plant, StepReport
+from drifter.safety.faults.models import Actuation, PlantFault, SensorFault
 from drifter.sensors import Readings, Sensors
 
 __all__ = ["FaultySensors", "Hardware", "attach"]
@@ -152,7 +152,7 @@ def attach(plant: Plant, sensors: Sensors | None, faults: Sequence[Any] | None,
     sensor_faults = [f for f in faults if isinstance(f, SensorFault)]
     unknown = [f for f in faults if not isinstance(f, (PlantFault, SensorFault))]
     if unknown:
-        raise TypeError(f"not a fault: {unknown[0]!r} (see drifter.faults)")
+        raise TypeError(f"not a fault: {unknown[0]!r} (see drifter.safety.faults)")
     releasable = hasattr(agent, "release") and plant.params.drop_weight > 0.0
     if not isinstance(plant, Hardware) and (plant_faults or releasable):
         plant = Hardware(plant, plant_faults, agent)

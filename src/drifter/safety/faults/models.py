@@ -2,9 +2,9 @@
 
 Every fault starts at its ``onset`` [s] (the drifter's clock) and lasts to the end of
 the run. Plant faults change what the devices do with the target and the force on
-the drifter (:class:`Actuation`, applied by :class:`drifter.faults.Hardware`); sensor
+the drifter (:class:`Actuation`, applied by :class:`drifter.safety.faults.Hardware`); sensor
 faults change the readings after the sensor models of :mod:`drifter.sensors`
-(applied by :class:`drifter.faults.FaultySensors`). Random faults are seeded; a run's seed
+(applied by :class:`drifter.safety.faults.FaultySensors`). Random faults are seeded; a run's seed
 reseeds them on the run's streams of its faults (:mod:`drifter.seeding`).
 
 Plant faults
