@@ -9,10 +9,10 @@ import pytest
 
 from drifter.campaign.runner import run_in_memory
 from drifter.campaign.spec import CampaignSpec
-from drifter.campaign.tune import Objective, Range, parse_range, tune
 from drifter.cli import main
 from drifter.io import read_toml
 from drifter.result import Result
+from drifter.tuning.study import Objective, Range, parse_range, tune
 
 # PID on the true state: the RMSE falls with the gain while the actuator's travel grows with
 # it, so their weighted sum has one minimum inside the range.

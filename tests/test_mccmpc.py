@@ -144,7 +144,7 @@ def test_literal_reading_runs_without_errors_or_nan():
 def test_defaults_are_what_the_tuning_procedure_picks():
     """``drifter tune mccmpc`` (Sec. IV-B procedure) must reproduce the module's defaults."""
     from drifter.controllers.mccmpc import MCCMPCOptions
-    from drifter.experiments.tuning import NC_RANGE, NP_RANGE, R_GRID, tune_mccmpc
+    from drifter.tuning.grid import NC_RANGE, NP_RANGE, R_GRID, tune_mccmpc
 
     defaults = MCCMPCOptions()
     best, rows, _ = tune_mccmpc(P, progress=False)

@@ -39,7 +39,7 @@ def test_conservative_submodel_moves_no_faster_than_the_valve():
 def test_defaults_are_what_the_sweep_picks(name):
     """``drifter tune mpc`` / ``mpc-conservative`` must give the defaults (on a sub-grid)."""
     from drifter.controllers import make_controller
-    from drifter.experiments.tuning import MPC_GRID, tune_mpc
+    from drifter.tuning.grid import MPC_GRID, tune_mpc
 
     # The full grid (100 settings x 4 runs, ~25 s per variant) is ``drifter tune``'s;
     # here the sub-grid around the picks, still with the paper's largest Np (30), which

@@ -16,9 +16,9 @@ from drifter.experiments.reproduce import ReproduceConfig, reproduce
 from drifter.experiments.reproduce.claims import judge
 from drifter.experiments.reproduce.config import CONTROLLERS, DISPLAY
 from drifter.experiments.reproduce.stages import _timing_job
-from drifter.experiments.tuning import PAPER_PROCEDURE_PICKS
 from drifter.params import DrifterParams
 from drifter.report import format_value
+from drifter.tuning.grid import PAPER_PROCEDURE_PICKS
 
 CONFIG = ReproduceConfig(setpoints=(3.0,), figure_setpoints=(3.0,), protocol=DiveProtocol(duration=300.0),
                          tuning_duration=200.0, compute_duration=20.0)

@@ -1,7 +1,7 @@
 """The paper's own tuning procedure (dives only, Np 20..30) picks the settings reproduce uses."""
 
-from drifter.experiments.tuning import PAPER_MPC_GRID, PAPER_PROCEDURE_PICKS, tune_mccmpc, tune_mpc
 from drifter.params import DrifterParams
+from drifter.tuning.grid import PAPER_MPC_GRID, PAPER_PROCEDURE_PICKS, tune_mccmpc, tune_mpc
 
 
 def test_paper_mccmpc_procedure_picks_what_reproduce_runs():

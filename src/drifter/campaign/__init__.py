@@ -6,8 +6,9 @@
 - :mod:`~drifter.campaign.store`: the results folder (committed Parquet batches, the
   trajectories, the lock);
 - :mod:`~drifter.campaign.runner`: a campaign run to the end, on local processes or Dask;
-- :mod:`~drifter.campaign.report`: tables and figures of a campaign's results;
-- :mod:`~drifter.campaign.tune`: Optuna tuning of a controller on a campaign objective.
+- :mod:`~drifter.campaign.report`: tables and figures of a campaign's results.
+
+Optuna tuning of a controller on a campaign objective is :mod:`drifter.tuning.study`.
 
 Needs the ``campaign`` extra (``pip install 'drifter[campaign]'``).
 """

@@ -54,8 +54,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("give WHAT to tune by the paper's procedures or --optuna CONTROLLER (one of them)")
     if args.optuna is not None:
         return run_optuna(args)
-    from drifter.experiments import tuning
     from drifter.report import markdown_table
+    from drifter.tuning import grid
 
     params = load_params(args)
     reporter = BarReporter()
@@ -63,15 +63,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"## drifter tune {name}\n")
         try:
             if name == "mccmpc":
-                best, rows, _ = tuning.tune_mccmpc(params, paper=args.paper, progress=reporter)
+                best, rows, _ = grid.tune_mccmpc(params, paper=args.paper, progress=reporter)
             elif name == "dobc":
-                rows, best = tuning.tune_dobc(params, progress=reporter), None
+                rows, best = grid.tune_dobc(params, progress=reporter), None
             else:
-                best, rows = tuning.tune_mpc(name, params, paper=args.paper, progress=reporter)
+                best, rows = grid.tune_mpc(name, params, paper=args.paper, progress=reporter)
         finally:
             reporter.close()
         print(markdown_table(rows))
-        print("\n" + tuning.describe(name, args.paper, rows))
+        print("\n" + grid.describe(name, args.paper, rows))
         if best is not None:
             print(f"picked: {best}\n")
     return 0
@@ -82,7 +82,7 @@ def run_optuna(args: argparse.Namespace) -> int:
         import optuna
 
         from drifter.campaign.spec import CampaignSpec
-        from drifter.campaign.tune import Objective, parse_range, tune
+        from drifter.tuning.study import Objective, parse_range, tune
     from drifter.io import write_rows_csv, write_toml
 
     controller = args.optuna

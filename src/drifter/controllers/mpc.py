@@ -60,7 +60,7 @@ class MPCOptions(IncrementalMPCOptions):
     """Options of ``"mpc"``: those of every incremental MPC
     (:class:`~drifter.controllers.incremental.IncrementalMPCOptions`).
 
-    The defaults are the picks of ``drifter tune mpc`` (:func:`drifter.experiments.tuning.tune_mpc`):
+    The defaults are the picks of ``drifter tune mpc`` (:func:`drifter.tuning.grid.tune_mpc`):
     the best ``(Np, Nc, R)`` of the grid ``Np in {20, 25, 30, 60, 90}`` (the paper's 20-30
     widened: with ``Np <= 30`` every setting surfaces on an ascent from 10 m to 2 m),
     ``Nc in [3, 10]``, ``R in [0.2, 1]``, judged on dives and ascents.

@@ -12,10 +12,10 @@ from typing import Any
 
 from drifter.controllers import make_controller
 from drifter.experiments.dives import DiveProtocol, dive_table, with_paper
-from drifter.experiments.tuning import PAPER_PROCEDURE_PICKS
 from drifter.params import DrifterParams
 from drifter.progress import Progress
 from drifter.report import markdown_table
+from drifter.tuning.grid import PAPER_PROCEDURE_PICKS
 
 __all__ = ["COLUMNS", "CONTROLLERS", "run_table", "settings_table"]
 
@@ -54,7 +54,7 @@ def run_table(
         ``make_controller`` options per controller name (on top of ``paper``'s).
     paper : bool
         Start from the settings the paper's own tuning procedure picks
-        (:data:`~drifter.experiments.tuning.PAPER_PROCEDURE_PICKS`) instead of the defaults.
+        (:data:`~drifter.tuning.grid.PAPER_PROCEDURE_PICKS`) instead of the defaults.
 
     Returns
     -------

@@ -24,7 +24,7 @@ from drifter.experiments.reproduce.verdicts import (
     Verdict,
     mm,
 )
-from drifter.experiments.tuning import OVERSHOOT_OK
+from drifter.tuning.grid import OVERSHOOT_OK
 
 __all__ = ["STEADY_CLAIMS"]
 

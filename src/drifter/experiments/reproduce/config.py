@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, fields
 
 from drifter.experiments.dives import DiveProtocol
 from drifter.experiments.paper import PAPER_CONTROLLERS
-from drifter.experiments.tuning import DURATION as TUNING_DURATION
+from drifter.tuning.grid import DURATION as TUNING_DURATION
 
 __all__ = ["CONTROLLERS", "DISPLAY", "EXTRA_CONTROLLERS", "ReproduceConfig"]
 

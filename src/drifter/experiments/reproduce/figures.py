@@ -55,7 +55,7 @@ def _tuning_figure(folder: Path, run: Run) -> Figure:
     import matplotlib.pyplot as plt
     from matplotlib import colormaps
 
-    from drifter.experiments.tuning import TUNE_R
+    from drifter.tuning.grid import TUNE_R
 
     fig, ax = plt.subplots(figsize=(9, 5))
     stages = {"1 ": ("Blues", "-"), "2 ": ("Oranges", "--")}

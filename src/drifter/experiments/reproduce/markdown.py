@@ -15,9 +15,9 @@ from drifter.experiments.reproduce import tables
 from drifter.experiments.reproduce.figures import Figure
 from drifter.experiments.reproduce.stages import Run
 from drifter.experiments.reproduce.verdicts import VERDICTS, Verdict
-from drifter.experiments.tuning import PAPER_PROCEDURE_PICKS
 from drifter.io import atomic_write, tomlable, write_json, write_rows_csv, write_toml
 from drifter.metrics import DEFINITIONS
+from drifter.tuning.grid import PAPER_PROCEDURE_PICKS
 
 __all__ = ["compute_summary", "write_data", "write_markdown"]
 

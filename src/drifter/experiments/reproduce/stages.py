@@ -14,12 +14,12 @@ from typing import Any
 from drifter.controllers import make_controller
 from drifter.experiments.dives import dive_job, dive_jobs, with_paper
 from drifter.experiments.reproduce.config import CONTROLLERS, ReproduceConfig
-from drifter.experiments.tuning import PAPER_PROCEDURE_PICKS, TUNE_R
 from drifter.parallel import map_groups, map_jobs
 from drifter.params import DrifterParams
 from drifter.progress import Progress, report
 from drifter.result import Result
 from drifter.sensors import Sensors
+from drifter.tuning.grid import PAPER_PROCEDURE_PICKS, TUNE_R
 
 __all__ = ["Run", "run_stages"]
 
@@ -102,7 +102,7 @@ def _tuning(config: ReproduceConfig, params: DrifterParams,
             progress: Progress | None) -> tuple[dict[str, Any], list[tuple[str, Result]]]:
     """The paper's Sec. IV-B procedure (dives only, ``Np`` 20..30): its pick and the curves of
     Fig. 7 (the R steps, the Np steps, the final pick)."""
-    from drifter.experiments.tuning import tune_mccmpc
+    from drifter.tuning.grid import tune_mccmpc
 
     best, _, curves = tune_mccmpc(params, TUNE_R, config.tuning_duration, progress, paper=True)
     tag = f"Np={best['Np']} Nc={best['Nc']} R={best['R']:g}"

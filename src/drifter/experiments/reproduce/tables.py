@@ -11,8 +11,8 @@ from typing import Any
 
 from drifter.experiments.paper import PAPER_CONTROLLERS
 from drifter.experiments.reproduce.config import CONTROLLERS, EXTRA_CONTROLLERS
-from drifter.experiments.tuning import PAPER_MPC_GRID, PAPER_NP_RANGE
 from drifter.report import format_value, markdown_table
+from drifter.tuning.grid import PAPER_MPC_GRID, PAPER_NP_RANGE
 
 __all__ = ["WHY", "rmse_table", "sensed_table", "settings_table", "settling_table", "transient_table"]
 
