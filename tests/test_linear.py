@@ -58,7 +58,9 @@ def test_pid_transfer_function_is_drifters_pid():
     depths = rng.uniform(0.0, 6.0, 40)
     r = 3.0
     u = [pid.step(k * 1.0, np.array([d, 0.0, 0.0]), r) for k, d in enumerate(depths)]
-    resp = control.forced_response(pid_transfer_function(), T=np.arange(40.0), U=r - depths)
+    o = PIDOptions()  # the controller's gains, as make_controller gave them
+    resp = control.forced_response(pid_transfer_function(o.kp, o.ki, o.kd, o.dt), T=np.arange(40.0),
+                                   U=r - depths)
     # The controller's derivative is zero on its first sample; the transfer function's is
     # kd e_0 / dt there (a zero past): they differ only at k = 0.
     np.testing.assert_allclose(resp.outputs[1:], u[1:], rtol=1e-12, atol=1e-12)
@@ -66,7 +68,8 @@ def test_pid_transfer_function_is_drifters_pid():
 
 def _valve_loop(ki: float) -> control.TransferFunction:
     plant = state_space("valve", (3.0, 0.0, 0.0), P, dt=1.0)
-    return control.feedback(pid_transfer_function(PIDOptions(ki=ki)) * plant, 1)
+    o = PIDOptions(ki=ki)
+    return control.feedback(pid_transfer_function(o.kp, o.ki, o.kd, o.dt) * plant, 1)
 
 
 def test_pid_at_rest_on_the_valve_branch_is_unstable_just_past_the_routh_bound():

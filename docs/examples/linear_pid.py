@@ -17,12 +17,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from drifter import DrifterParams  # noqa: E402
+from drifter.controllers.pid import PIDOptions  # noqa: E402
 from drifter.linear import pid_transfer_function, state_space  # noqa: E402
 from drifter.report import save_figure  # noqa: E402
 
 params = DrifterParams()
 plant = state_space("valve", [3.0, 0.0, 0.0], params, dt=1.0)  # at rest at 3 m, ZOH at 1 Hz
-pid = pid_transfer_function()  # the paper's gains: kp 2.3, ki 0.01, kd 10
+gains = PIDOptions()  # the paper's gains: kp 2.3, ki 0.01, kd 10, at dt = 1 s
+pid = pid_transfer_function(gains.kp, gains.ki, gains.kd, gains.dt)
 loop = pid * plant  # depth error [m] -> depth [m], the loop opened at the error
 closed = control.feedback(loop, 1)
 

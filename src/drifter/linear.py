@@ -26,7 +26,8 @@ branch; both are outside a linear model, and inside the exact plant
 mechanics are a double integrator.
 
 :func:`pid_transfer_function` is drifter's PID (:mod:`drifter.controllers.pid`) as a
-discrete transfer function, for loop analysis on a branch.
+discrete transfer function, for loop analysis on a branch; the caller gives its gains
+and sample time (a ``PIDOptions``' ``kp, ki, kd, dt``), so this module needs no controller.
 
 Needs python-control: ``pip install 'drifter[control]'``.
 """
@@ -38,7 +39,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from drifter.controllers.pid import PIDOptions
 from drifter.model import discretize, jacobian
 from drifter.params import DrifterParams
 from drifter.physics import SIGMOID_STEEPNESS
@@ -127,19 +127,38 @@ def state_space(branch: str, x: Sequence[float], params: DrifterParams | None = 
     return control.ss(Ad, Bd, C, D, dt, **labels)
 
 
-def pid_transfer_function(options: PIDOptions | None = None) -> control.TransferFunction:
+def pid_transfer_function(kp: float, ki: float, kd: float, dt: float) -> control.TransferFunction:
     """drifter's PID as a discrete transfer function from depth error [m] to target [unit].
 
     ``u_k = kp e_k + ki I_k + kd (e_k - e_{k-1}) / dt`` with ``I_k = I_{k-1} + e_k dt``
     (:class:`~drifter.controllers.pid.PID`: forward-Euler integral, backward-difference
-    derivative), i.e. ``C(z) = kp + ki dt z / (z - 1) + kd (z - 1) / (dt z)`` at the
-    options' ``dt``; the paper's gains by default. Anti-windup and derivative on
-    measurement are not in it (saturation is not linear; the latter changes no pole).
+    derivative), i.e. ``C(z) = kp + ki dt z / (z - 1) + kd (z - 1) / (dt z)``. Anti-windup
+    and derivative on measurement are not in it (saturation is not linear; the latter
+    changes no pole).
+
+    Parameters
+    ----------
+    kp, ki, kd : float
+        The gains: ``kp`` [unit/m], ``ki`` [unit/(m s)], ``kd`` [unit s/m] (the paper's:
+        2.3, 0.01, 10, the defaults of :class:`~drifter.controllers.pid.PIDOptions`).
+    dt : float
+        Sample time [s] (the paper's: 1).
+
+    Examples
+    --------
+    >>> from drifter.controllers.pid import PIDOptions
+    >>> from drifter.linear import pid_transfer_function
+    >>> o = PIDOptions()                       # the paper's gains
+    >>> pid = pid_transfer_function(o.kp, o.ki, o.kd, o.dt)
+    >>> pid.dt, [round(float(c), 2) for c in pid.num[0][0]]
+    (1.0, [12.31, -22.3, 10.0])
     """
     import control
 
-    o = options or PIDOptions()
-    T = o.dt
-    num = (o.kp * np.array([1.0, -1.0, 0.0]) + o.ki * T * np.array([1.0, 0.0, 0.0])
-           + o.kd / T * np.array([1.0, -2.0, 1.0]))
+    if not (np.isfinite([kp, ki, kd]).all() and np.isfinite(dt) and dt > 0):
+        raise ValueError(f"the PID needs finite gains and a sample time dt > 0 s, got kp={kp!r}, "
+                         f"ki={ki!r}, kd={kd!r}, dt={dt!r}")
+    T = dt
+    num = (kp * np.array([1.0, -1.0, 0.0]) + ki * T * np.array([1.0, 0.0, 0.0])
+           + kd / T * np.array([1.0, -2.0, 1.0]))
     return control.tf(num, [1.0, -1.0, 0.0], T, inputs="error", outputs="target", name="pid")
