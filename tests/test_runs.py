@@ -40,7 +40,7 @@ def test_a_controller_alone_is_given_the_true_state():
 
 def test_a_mission_is_flown_in_the_run_sea():
     # An isopycnal's depth moves with the internal waves: the setpoint is the mission's in this sea.
-    from drifter.scenario import load_scenario
+    from drifter.missions.scenario import load_scenario
 
     scenario = load_scenario("isopycnal")
     truth = scenario.truth(P)

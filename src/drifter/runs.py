@@ -87,7 +87,7 @@ class Agent:
                                          **self.options)
             agent = make_pilot(controller, known, **pilot)
         if self.supervisor is not None:
-            from drifter.supervisor import make_supervisor
+            from drifter.safety.supervisor import make_supervisor
 
             agent = make_supervisor(agent, known, **self.supervisor)
         return agent
