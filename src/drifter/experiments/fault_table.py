@@ -25,6 +25,7 @@ from typing import Any
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
 from drifter.progress import Progress
+from drifter.runs import Agent, RunSpec, execute
 
 __all__ = ["Scenario", "fault_table", "matrix", "run_scenario"]
 
@@ -48,18 +49,22 @@ class Scenario:
     seed: int | None = None
     params: DrifterParams = field(default_factory=lambda: DrifterParams(drop_weight=5.0))
 
+    def run_spec(self) -> RunSpec:
+        """The run: the default pilot under the supervisor, on sensors of their own seed, the
+        fault (if any) from its onset."""
+        from drifter.safety.faults import make_fault
+        from drifter.sensors import Sensors
+
+        agent = Agent(self.controller, pilot={}, supervisor={"mission_time": self.mission_time})
+        faults = (make_fault(self.fault, onset=self.onset),) if self.fault else ()
+        return RunSpec(agent, self.setpoint, self.duration, self.params, sensors=Sensors.default(SENSOR_SEED),
+                       faults=faults, seed=self.seed)
+
 
 def run_scenario(scenario: Scenario) -> dict[str, Any]:
     """Simulate ``scenario``; its row of the table."""
-    from drifter.runs import Agent, RunSpec, execute
-    from drifter.safety.faults import make_fault
-    from drifter.sensors import Sensors
-
-    s, p = scenario, scenario.params
-    agent = Agent(s.controller, pilot={}, supervisor={"mission_time": s.mission_time})
-    faults = (make_fault(s.fault, onset=s.onset),) if s.fault else ()
-    sensors = Sensors.default(SENSOR_SEED)
-    result = execute(RunSpec(agent, s.setpoint, s.duration, p, sensors=sensors, faults=faults, seed=s.seed))
+    s = scenario
+    result = execute(s.run_spec())
     events = result.meta["pilot"]["events"]
     seen = next((e for e in events if e["t"] >= s.onset and e["rule"] != "mission"), None)
     released = next((e["t"] for e in events if e["action"] == "release"), None)
