@@ -38,6 +38,7 @@ from drifter.params import DrifterParams
 from drifter.pilot import StopRun
 from drifter.plant import Plant
 from drifter.result import Result
+from drifter.runs import RunSpec, execute
 from drifter.runtime.link import LinkClosed, SocketLink
 from drifter.runtime.protocol import (
     PROTOCOL_VERSION,
@@ -54,7 +55,6 @@ from drifter.runtime.protocol import (
 )
 from drifter.safety.faults import Fault, Hardware, PlantFault, attach
 from drifter.sensors import Sensors
-from drifter.simulate import simulate
 
 __all__ = ["Firmware", "ServerOptions", "ServerStopped", "SimServer"]
 
@@ -344,8 +344,11 @@ class SimServer:
         self.firmware.hardware = Hardware(Plant(self.params), plant_faults, self.firmware)
         plant, sensors = attach(self.firmware.hardware, self.sensors, self.faults, self.firmware)
         try:
-            result = simulate(self.firmware, 0.0, self.duration, x0=self.x0, dt=self.dt, plant=plant,
-                              sensors=sensors)
+            start = (0.0, 0.0, 0.0) if self.x0 is None else tuple(self.x0)
+            # The faults are attached above: the firmware's hardware is the plant they act through.
+            spec = RunSpec(self.firmware, 0.0, self.duration, self.params, sensors=sensors, x0=start,
+                           dt=self.dt, plant=plant)
+            result = execute(spec)
             last = sensors.read(result.t[-1], result.x[-1])
             self.firmware.final(result.t[-1], last.depth, last.actuator)
         except ServerStopped as stop:
