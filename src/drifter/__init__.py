@@ -8,7 +8,8 @@ The names most runs need are here: the drifter (:class:`DrifterParams`), what it
 (:class:`Sea`, :class:`Sensors`, :func:`make_fault`, :class:`Plant`, :func:`make_plant`),
 what flies it (:func:`make_controller`, :func:`make_estimator`, :func:`make_pilot`,
 :func:`make_supervisor`), what it is sent to do (:class:`Mission`, :func:`load_scenario`),
-the run (:func:`simulate`, :class:`Result`) and its measures (:func:`summarize`).
+the run (:class:`RunSpec` with its :class:`Agent`, built by :func:`execute`; the loop
+:func:`simulate`; :class:`Result`) and its measures (:func:`summarize`).
 """
 
 from drifter._version import __version__
@@ -20,22 +21,26 @@ from drifter.params import DrifterParams
 from drifter.pilot import make_pilot
 from drifter.plant import Plant, make_plant
 from drifter.result import Result
+from drifter.runs import Agent, RunSpec, execute
 from drifter.safety import make_fault, make_supervisor
 from drifter.sea import Sea
 from drifter.sensors import Sensors
 from drifter.simulate import simulate
 
 __all__ = [
+    "Agent",
     "ControllerLike",
     "DrifterParams",
     "Mission",
     "Plant",
     "Result",
+    "RunSpec",
     "Sea",
     "Sensors",
     "__version__",
     "controller_names",
     "estimator_names",
+    "execute",
     "load_scenario",
     "make_controller",
     "make_estimator",
