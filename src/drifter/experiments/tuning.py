@@ -1,45 +1,4 @@
 """The code lives in :mod:`drifter.tuning.grid` now; this module re-exports its public names."""
 
-from drifter.tuning.grid import (
-    ASCENT_OVERSHOOT_OK,
-    ASCENTS,
-    DURATION,
-    MPC_GRID,
-    MPC_OVERSHOOT_MAX,
-    NC_RANGE,
-    NP_RANGE,
-    OVERSHOOT_OK,
-    PAPER_MPC_GRID,
-    PAPER_NP_RANGE,
-    PAPER_PROCEDURE_PICKS,
-    R_GRID,
-    SWITCHES_OK,
-    TUNE_R,
-    describe,
-    mccmpc_tuning_curves,
-    tune_dobc,
-    tune_mccmpc,
-    tune_mpc,
-)
-
-__all__ = [
-    "ASCENTS",
-    "ASCENT_OVERSHOOT_OK",
-    "DURATION",
-    "MPC_GRID",
-    "MPC_OVERSHOOT_MAX",
-    "NC_RANGE",
-    "NP_RANGE",
-    "OVERSHOOT_OK",
-    "PAPER_MPC_GRID",
-    "PAPER_NP_RANGE",
-    "PAPER_PROCEDURE_PICKS",
-    "R_GRID",
-    "SWITCHES_OK",
-    "TUNE_R",
-    "describe",
-    "mccmpc_tuning_curves",
-    "tune_dobc",
-    "tune_mccmpc",
-    "tune_mpc",
-]
+from drifter.tuning.grid import *  # noqa: F403
+from drifter.tuning.grid import __all__  # noqa: F401
