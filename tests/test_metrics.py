@@ -138,3 +138,13 @@ def test_timing_statistics_of_known_samples():
     assert stats["median_s"] == 50.5 and stats["p99_s"] == pytest.approx(99.01)
     with pytest.raises(ValueError, match="no compute time"):
         metrics.timing_statistics([])
+
+
+def test_the_endurance_of_a_hold_is_the_battery_over_its_energy_per_hour():
+    from drifter.energy import EnergyModel, endurance_hours
+
+    assert endurance_hours(3600.0) == EnergyModel().battery_wh  # 1 W of actuator: battery_wh hours
+    assert endurance_hours(7200.0, {"battery_wh": 50.0}) == 25.0
+    assert endurance_hours(0.0) == math.inf
+    with pytest.raises(ValueError, match="battery_wh"):
+        EnergyModel(battery_wh=0.0)

@@ -10,6 +10,9 @@ power while open). One actuator unit displaces ``k_uF / k_dp`` mL (the buoyancy
 Defaults (assumptions to set from one's own hardware): efficiency 0.22, the APEX
 float's measured budget (about 37 J per mL pumped at 800 dbar: 8 J of hydraulic work);
 motor 2 W while running, 1 J per pump start; solenoid 1 W while open, 0.5 J per opening.
+The endurance of a hold (:func:`endurance_hours`) is that of a battery whose usable energy
+for the actuator is ``battery_wh``, 100 Wh by default (an assumption: a small drifter's
+10 Ah pack at 10 V, all of it for the actuator; the sensors and the computer draw too).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import numpy as np
 from drifter.options import OptionSet
 from drifter.params import DrifterParams
 
-__all__ = ["EnergyModel", "actuator_energy", "sample_energy", "starts_per_hour"]
+__all__ = ["EnergyModel", "actuator_energy", "endurance_hours", "sample_energy", "starts_per_hour"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,8 @@ class EnergyModel(OptionSet):
         Holding power of the open solenoid [W].
     valve_start : float
         Energy of one valve opening [J].
+    battery_wh : float
+        Usable battery energy for the actuator [Wh] (an assumption, see the module docstring).
     """
 
     kind: ClassVar[str] = "energy model"
@@ -50,11 +55,13 @@ class EnergyModel(OptionSet):
     pump_start: float = 1.0
     valve_power: float = 1.0
     valve_start: float = 0.5
+    battery_wh: float = 100.0
 
     def validate(self) -> None:
         if not 0.0 < self.pump_efficiency <= 1.0:
             raise ValueError(f"option 'pump_efficiency' must be in (0, 1], got {self.pump_efficiency!r}")
         self.check_positive("pump_power", "pump_start", "valve_power", "valve_start", allow_zero=True)
+        self.check_positive("battery_wh")
 
 
 def _samples(result: object) -> tuple[np.ndarray, ...]:
@@ -83,6 +90,18 @@ def sample_energy(depth: np.ndarray | float, pump_time: np.ndarray | float, valv
     valve_starts = np.where(both, np.maximum(starts - 1.0, 0.0), np.where(valve > 0, starts, 0.0))
     return (hydraulic / m.pump_efficiency + m.pump_power * pump + m.pump_start * pump_starts
             + m.valve_power * valve + m.valve_start * valve_starts)
+
+
+def endurance_hours(energy_j_per_h: float, model: EnergyModel | Mapping[str, Any] | None = None) -> float:
+    """Hours [h] the battery (``model.battery_wh``) lasts at ``energy_j_per_h`` [J/h] of actuator use.
+
+    ``inf`` when the actuator uses nothing.
+    """
+    rate = float(energy_j_per_h)
+    if not (rate >= 0.0):
+        raise ValueError(f"energy per hour must be >= 0 J/h, got {energy_j_per_h!r}")
+    battery = 3600.0 * EnergyModel.of(model).battery_wh
+    return battery / rate if rate > 0.0 else float("inf")
 
 
 def actuator_energy(result: object, params: DrifterParams | None = None,

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from drifter.energy import actuator_energy, starts_per_hour
+from drifter.energy import actuator_energy, endurance_hours, starts_per_hour
 from drifter.params import DrifterParams
 
 __all__ = [
@@ -296,8 +296,9 @@ def hold_metrics(result: Any, mask: np.ndarray, params: DrifterParams) -> dict[s
     dict
         ``p95_m`` (95th percentile of ``|d - r|``), ``rmse_m``, ``max_abs_m``;
         ``starts_per_h`` and ``energy_j_per_h`` over the intervals the masked samples
-        begin; ``hold_h`` those intervals' length [h]; ``surfaced`` (:func:`surfaced`,
-        of the whole run).
+        begin; ``endurance_h``, the hours the battery lasts at that energy
+        (:func:`drifter.energy.endurance_hours`); ``hold_h`` those intervals' length [h];
+        ``surfaced`` (:func:`surfaced`, of the whole run).
     """
     from drifter.result import Result
 
@@ -308,12 +309,14 @@ def hold_metrics(result: Any, mask: np.ndarray, params: DrifterParams) -> dict[s
     inner = np.asarray(mask)[:n]
     hours = float(np.sum(np.diff(result.t)[inner])) / 3600.0
     part = Result({k: np.asarray(v)[:n][inner] for k, v in result.series.items()}, result.meta)
+    energy = actuator_energy(part, params) / max(hours, 1e-12)
     return {
         "p95_m": float(np.percentile(err, 95)),
         "rmse_m": float(np.sqrt(np.mean(err**2))),
         "max_abs_m": float(err.max()),
         "starts_per_h": float(np.nansum(np.asarray(result.starts)[:n][inner])) / max(hours, 1e-12),
-        "energy_j_per_h": actuator_energy(part, params) / max(hours, 1e-12),
+        "energy_j_per_h": energy,
+        "endurance_h": endurance_hours(energy),
         "surfaced": surfaced(result.depth, result.setpoint),
         "hold_h": hours,
     }

@@ -121,3 +121,11 @@ def write_tables(out: Path | None, tables: dict[str, list[dict[str, Any]]], pref
     for name, rows in tables.items():
         write_json(out / f"{prefix}{name}.json", rows)
         write_rows_csv(out / f"{prefix}{name}.csv", rows)
+
+
+def endurance_note() -> str:
+    """What ``endurance_h`` means, with the battery it assumes."""
+    from drifter.energy import EnergyModel
+
+    return (f"endurance_h: the hours a {EnergyModel().battery_wh:g} Wh battery lasts at the hold's actuator "
+            "energy (EnergyModel.battery_wh, an assumption: the actuator alone)")

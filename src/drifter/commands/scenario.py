@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, output_in, parse_options, seed
+from drifter.commands.common import add_command, endurance_note, load_params, output_in, parse_options, seed
 from drifter.commands.reporter import BarReporter
 
 
@@ -86,5 +86,6 @@ def run(args: argparse.Namespace) -> int:
         below = np.percentile(np.abs(result.depth - result.setpoint)[mask], 95)
         print(f"{'depth_p95_m':16s} {format_value(float(below))}   (depth below the moving surface, "
               "not what the sensor reads)")
+    print(endurance_note())
     print("wrote " + ", ".join(str(f) for f in files))
     return 0

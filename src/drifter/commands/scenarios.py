@@ -6,11 +6,11 @@ import argparse
 import time
 from pathlib import Path
 
-from drifter.commands.common import add_command, load_params, seed, write_tables
+from drifter.commands.common import add_command, endurance_note, load_params, seed, write_tables
 from drifter.commands.reporter import BarReporter
 
 COLUMNS = ["scenario", "controller", "pilot", "p95_m", "rmse_m", "max_abs_m", "starts_per_h",
-           "energy_j_per_h", "surfaced", "goal_met", "error"]
+           "energy_j_per_h", "endurance_h", "surfaced", "goal_met", "error"]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -52,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     print("best (smallest p95, not surfacing): " + ", ".join(f"{s}: {c}" for s, c in best.items()))
     bands = ", ".join(f"{k} +-{v:g} m" for k, v in study.REFERENCES.items())
     print(f"reference bands (half-widths): {bands}")
+    print(endurance_note())
     if "tradeoff" in tables:
         print("\n## p95 against starts per hour\n\n" + markdown_table(tables["tradeoff"]) + "\n")
     print(f"wall time {time.perf_counter() - t0:.0f} s")

@@ -6,13 +6,13 @@ import argparse
 import time
 from pathlib import Path
 
-from drifter.commands.common import add_command, write_tables
+from drifter.commands.common import add_command, endurance_note, write_tables
 from drifter.commands.reporter import BarReporter
 
 GOAL_COLUMNS = ["controller", "actuator", "r_m", "offset", "settling_5pct_s", "T_5pct_s", "overshoot_pct",
-                "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h"]
+                "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h", "endurance_h"]
 TABLE_COLUMNS = ["controller", "estimator", "r_m", "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h",
-                 "overshoot_pct", "min_depth_m"]
+                 "endurance_h", "overshoot_pct", "min_depth_m"]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -48,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
         if name != "goals":
             columns = TABLE_COLUMNS if name in ("controllers", "ascents") else None
             print(f"## {name.replace('_', ' ')}\n\n" + markdown_table(rows, columns) + "\n")
+    print(endurance_note())
     print(f"EKF options: {sensing.estimator_settings()}")
     print(f"wall time {time.perf_counter() - t0:.0f} s")
     write_tables(args.out, tables, "sensing_")

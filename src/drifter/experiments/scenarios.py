@@ -184,7 +184,8 @@ def _recorded(run: ScenarioRun) -> dict[str, Any]:
     try:
         return {**run_scenario(run), "error": ""}
     except (ValueError, RuntimeError, ArithmeticError) as exc:
-        metrics = dict.fromkeys(("p95_m", "rmse_m", "max_abs_m", "starts_per_h", "energy_j_per_h"), math.nan)
+        names = ("p95_m", "rmse_m", "max_abs_m", "starts_per_h", "energy_j_per_h", "endurance_h")
+        metrics = dict.fromkeys(names, math.nan)
         return {"scenario": run.scenario, "controller": run.controller, "pilot": run.pilot_name, **metrics,
                 "surfaced": True, "error": f"{type(exc).__name__}: {exc}"}
 
@@ -207,6 +208,6 @@ def tradeoff(scenarios: Sequence[str] = ("internal-waves", "turbulence"), contro
     runs = [ScenarioRun(s, controller, params, pilot={**PILOTS["moving-water"], "deadband": band})
             for s in scenarios for band in deadbands]
     rows = map_jobs(run_scenario, runs, progress=progress, task="trade-off")
-    keys = ("scenario", "controller", "p95_m", "starts_per_h", "energy_j_per_h")
+    keys = ("scenario", "controller", "p95_m", "starts_per_h", "energy_j_per_h", "endurance_h")
     return [{"deadband_unit": run.pilot["deadband"], **{k: row[k] for k in keys}}
             for run, row in zip(runs, rows, strict=True)]

@@ -134,6 +134,7 @@ def run(spec: StudyRun) -> dict[str, Any]:
         "p95_mm": 1e3 * hold["p95_m"],
         "starts_per_h": hold["starts_per_h"],
         "energy_j_per_h": hold["energy_j_per_h"],
+        "endurance_h": hold["endurance_h"],
         "solver_failures": res.meta["solver_failures"],
     }
 
