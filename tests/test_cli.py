@@ -181,3 +181,11 @@ def test_the_readme_first_command_output_is_ignored_by_git():
     root = Path(__file__).parents[1]
     ignored = (root / ".gitignore").read_text().split()
     assert "report/" in ignored and "drifter reproduce" in (root / "README.md").read_text()
+
+
+def test_the_tradeoff_figure_is_written_whole(tmp_path):
+    from drifter.report import save_tradeoff
+
+    path = save_tradeoff({"still": ([30.0, 120.0, 20.0], [0.02, 0.01, 0.03]),
+                          "waves": ([60.0, 300.0], [0.05, 0.02])}, tmp_path / "t.png", "trade-off")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and not list(tmp_path.glob("*.tmp*"))

@@ -9,9 +9,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from drifter.io import atomic_path
 
-__all__ = ["format_value", "introduction", "markdown_table", "plain_text", "save_figure", "save_result_plot"]
+__all__ = ["format_value", "introduction", "markdown_table", "plain_text", "save_figure", "save_result_plot",
+           "save_tradeoff"]
 
 # :role:`target`, :role:`title <target>`, :role:`~a.b.name`; ``literal``; **strong**; *emphasis*
 # (a lone * between spaces, as in 2 * 3, is no markup).
@@ -83,6 +86,39 @@ def save_figure(fig: Any, path: str | Path, dpi: int = 110) -> Path:
     finally:
         plt.close(fig)
     return path
+
+
+def save_tradeoff(curves: dict[str, tuple[Sequence[float], Sequence[float]]], path: str | Path,
+                  title: str = "") -> Path:
+    """p95 error [m] against starts per hour, one curve per water: one image file.
+
+    ``curves`` maps a label to ``(starts_per_h, p95_m)``, points of equal length; they are
+    drawn in order of starts (log-log: the trade-off spans decades).
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for label, (starts, p95) in curves.items():
+        order = np.argsort(np.asarray(starts, dtype=float))
+        x, y = np.asarray(starts, dtype=float)[order], 1e3 * np.asarray(p95, dtype=float)[order]
+        ax.plot(x, y, "o-", label=label)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):  # plain numbers at 1-2-3-5 steps: no crowded minor labels
+        low, high = axis.get_view_interval()
+        steps = [m * 10.0**e for e in range(-3, 6) for m in (1, 2, 3, 5) if low <= m * 10.0**e <= high]
+        axis.set_major_locator(FixedLocator(steps))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("starts per hour of hold [1/h]")
+    ax.set_ylabel("p95 of |d - r| [mm]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
 
 
 def save_result_plot(result: Any, path: str | Path, title: str = "", until: float | None = None) -> Path:

@@ -56,5 +56,19 @@ def run(args: argparse.Namespace) -> int:
     if "tradeoff" in tables:
         print("\n## p95 against starts per hour\n\n" + markdown_table(tables["tradeoff"]) + "\n")
     print(f"wall time {time.perf_counter() - t0:.0f} s")
+    if args.out is not None and "tradeoff" in tables:
+        print(f"wrote {_tradeoff_figure(tables['tradeoff'], args.out / 'tradeoff.png')}")
     write_tables(args.out, tables)
     return 0
+
+
+def _tradeoff_figure(rows: list, path: Path) -> Path:
+    """The moving-water pilot's trade-off over its deadband, one curve per scenario."""
+    from drifter.report import save_tradeoff
+
+    curves: dict = {}
+    for row in rows:
+        starts, p95 = curves.setdefault(f"{row['scenario']} (moving-water pilot, deadbands)", ([], []))
+        starts.append(row["starts_per_h"])
+        p95.append(row["p95_m"])
+    return save_tradeoff(curves, path, "Moving water's trade-off (drifter scenarios --tradeoff)")

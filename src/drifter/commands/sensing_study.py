@@ -52,4 +52,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"EKF options: {sensing.estimator_settings()}")
     print(f"wall time {time.perf_counter() - t0:.0f} s")
     write_tables(args.out, tables, "sensing_")
+    if args.out is not None and "hold_tradeoff" in tables:
+        print(f"wrote {_tradeoff_figure(tables, args.out / 'hold_tradeoff.png')}")
     return 0
+
+
+def _tradeoff_figure(tables: dict, path: Path) -> Path:
+    """The still-water hold of the real actuator: fixed bands, and the budgets' adapted bands."""
+    from drifter.report import save_tradeoff
+
+    def curve(rows: list) -> tuple[list, list]:
+        return [r["starts_per_h"] for r in rows], [1e-3 * r["p95_mm"] for r in rows]
+
+    curves = {"still water, real actuator: fixed bands": curve(tables["hold_tradeoff"]),
+              "still water, real actuator: starts budgets": curve(tables["budgets"])}
+    return save_tradeoff(curves, path, "The hold's trade-off (drifter sensing-study)")
