@@ -65,26 +65,3 @@ def test_the_hold_leaves_the_actuator_still_between_reversals():
     assert np.abs(res.depth[900:] - 5.0).max() < 0.03
     assert actuator_energy(res, P) > 0.0
 
-
-class _Dropping(HoldPlanner):
-    """A planner that engages, then finds no safe plan at its step (the hold ends there)."""
-
-    def engage(self, t, error, velocity, neutral_std, r):  # noqa: ANN001, ANN201
-        self.engaged = True
-        return True
-
-    def step(self, t, r, state, command):  # noqa: ANN001, ANN201
-        self.engaged = False
-        return None
-
-
-def test_a_hold_the_planner_ends_in_its_step_restarts_the_controller():
-    # The controller takes over from the state as it is, not from a plan made before the hold.
-    controller = make_controller("pid", P)
-    restarts = []
-    controller.restart = lambda: restarts.append(True)
-    pilot = make_pilot(controller, P, hold=False)
-    pilot.planner = _Dropping(P, pilot.dt)
-    pilot.step(0.0, 0.0, 30.0, 5.0)  # the first command: no hold before it
-    pilot.step(1.0, 0.0, 30.0, 5.0)
-    assert restarts == [True]

@@ -187,7 +187,9 @@ class Pilot:
                 self._u_c, self._at = target, self.neutral
             if self.planner.engaged:
                 return self._u_c
-            self._end_hold()  # no safe plan holds the band
+            # No safe plan holds the band: the controller goes on from its own state (restarting
+            # it here measured worse: 36 -> 93 starts an hour, real actuator at 3 m).
+            self._holding = False
         u_rel = self.controller.step(t, self.x_hat, r)
         if self._u_c is not None and not getattr(self.controller, "changed", True):
             if abs(self.neutral - self._at) <= self.follow:

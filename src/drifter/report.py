@@ -92,17 +92,15 @@ def save_tradeoff(curves: dict[str, tuple[Sequence[float], Sequence[float]]], pa
                   title: str = "") -> Path:
     """p95 error [m] against starts per hour, one curve per water: one image file.
 
-    ``curves`` maps a label to ``(starts_per_h, p95_m)``, points of equal length; they are
-    drawn in order of starts (log-log: the trade-off spans decades).
+    ``curves`` maps a label to ``(starts_per_h, p95_m)``, points of equal length, joined
+    in their order (that of the setting swept); log-log: the trade-off spans decades.
     """
     import matplotlib.pyplot as plt
     from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for label, (starts, p95) in curves.items():
-        order = np.argsort(np.asarray(starts, dtype=float))
-        x, y = np.asarray(starts, dtype=float)[order], 1e3 * np.asarray(p95, dtype=float)[order]
-        ax.plot(x, y, "o-", label=label)
+        ax.plot(np.asarray(starts, dtype=float), 1e3 * np.asarray(p95, dtype=float), "o-", label=label)
     ax.set_xscale("log")
     ax.set_yscale("log")
     for axis in (ax.xaxis, ax.yaxis):  # plain numbers at 1-2-3-5 steps: no crowded minor labels
