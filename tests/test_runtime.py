@@ -353,6 +353,19 @@ def _driven(runtime):
     return _in_thread(runtime.run, "summary", Exception)
 
 
+def _odd_dive(n, odd, **runtime):
+    """A pid run of ``n`` samples against a drifter that sends ``odd`` (see :func:`_dive`): its
+    summary and the replies."""
+    drifter = _FakeDrifter()
+    try:
+        with _driven(_runtime(drifter.port, "pid", float(n), **runtime)) as box:
+            drifter.accept()
+            replies = _dive(drifter, n, odd)
+    finally:
+        drifter.close()
+    return box["summary"], replies
+
+
 def _dive(drifter, n, odd):
     """Samples 0..n-1 (t = seq s), the lines ``odd[k]`` sent before sample k; the replies; then the end."""
     replies = []
@@ -365,15 +378,8 @@ def _dive(drifter, n, odd):
 
 
 def test_a_stray_hello_mid_run_is_counted_and_the_run_goes_on():
-    drifter = _FakeDrifter()
     stray = encode(Hello(1, 0.5, 100.0, "other")) + encode(Hello(2, 1.0, 100.0, "next"))
-    try:
-        with _driven(_runtime(drifter.port, "pid", 10.0)) as box:
-            drifter.accept()
-            replies = _dive(drifter, 10, {4: stray, 6: encode(Hello(1, 1.0, 100.0, "fake"))})
-    finally:
-        drifter.close()
-    summary = box["summary"]
+    summary, replies = _odd_dive(10, {4: stray, 6: encode(Hello(1, 1.0, 100.0, "fake"))})
     assert all(isinstance(r, Command) for r in replies) and summary.answered == 10
     assert summary.counts.implausible == 2  # the same hello again is no news
     ignored = [e for e in summary.link_events if e["event"] == "hello ignored"]
@@ -381,33 +387,19 @@ def test_a_stray_hello_mid_run_is_counted_and_the_run_goes_on():
 
 
 def test_a_sample_whose_clock_disagrees_with_its_seq_is_ignored(tmp_path):
-    drifter = _FakeDrifter()
     odd = {3: encode(Sample(3, 1e9, 5.0, 0.0)),  # a clock 31 years ahead of its seq
            6: _sentence(b"DRFTR,6,1e300,5.0,0.0,00"),  # beyond the protocol's range
            8: _sentence(b"DRFTR,8,1e999,5.0,0.0,00")}  # inf
-    try:
-        with _driven(_runtime(drifter.port, "pid", 10.0, log=tmp_path / "t.csv")) as box:
-            drifter.accept()
-            replies = _dive(drifter, 10, odd)
-    finally:
-        drifter.close()
-    summary = box["summary"]
+    summary, replies = _odd_dive(10, odd, log=tmp_path / "t.csv")
     assert all(isinstance(r, Command) for r in replies) and summary.answered == 10
     assert summary.counts.implausible == 1 and summary.counts.malformed == 2
     np.testing.assert_array_equal(read_log(tmp_path / "t.csv").t, np.arange(11.0))
 
 
 def test_a_sample_whose_seq_leaps_is_ignored_and_the_ascent_still_goes_out():
-    drifter = _FakeDrifter()
     odd = {3: encode(Sample(4_000_000_000, 3.0, 5.0, 0.0)),  # a seq its clock cannot have reached
            5: _sentence(b"DRFTR,%d,5.0,5.0,0.0,00" % 10**30)}  # beyond 32 bits
-    try:
-        with _driven(_runtime(drifter.port, "pid", 12.0, limits={"mission_time": 8.0})) as box:
-            drifter.accept()
-            replies = _dive(drifter, 12, odd)
-    finally:
-        drifter.close()
-    summary = box["summary"]
+    summary, replies = _odd_dive(12, odd, limits={"mission_time": 8.0})
     assert all(isinstance(r, Command) for r in replies) and summary.answered == 12
     assert summary.counts.implausible == 1 and summary.counts.malformed == 1
     assert [r.target for r in replies[8:]] == [P.u_min] * 4  # the mission's ascent, sent

@@ -25,6 +25,7 @@ import numpy as np
 
 from drifter.energy import actuator_energy, endurance_hours, starts_per_hour
 from drifter.params import DrifterParams
+from drifter.result import Result
 
 __all__ = [
     "DEFINITIONS",
@@ -300,8 +301,6 @@ def hold_metrics(result: Any, mask: np.ndarray, params: DrifterParams) -> dict[s
         (:func:`drifter.energy.endurance_hours`); ``hold_h`` those intervals' length [h];
         ``surfaced`` (:func:`surfaced`, of the whole run).
     """
-    from drifter.result import Result
-
     n = len(result.t) - 1
     err = np.abs(measured_depth(result) - np.asarray(result.setpoint))[mask]
     if err.size == 0:
