@@ -9,9 +9,17 @@ with as few starts as the band allows:
   ``f(d) valve_min_on`` for the valve) and at least ``smallest_move``: such a move ends
   exactly on its target even when the true on-time is longer than documented, so the
   actuator is known exactly and the estimator's model of it stays right.
-- **Holding repeats the previous command**: the planner acts only when the forecast
-  depth, with the actuator left as it is, leaves the band within ``lookahead`` s
-  (outside the band and moving away from it).
+- **Holding repeats the previous command**: each sample the planner forecasts how long the
+  actuator left as it is keeps the drifter inside the band (its *hold*, below); it plans
+  only when that is less than ``replan`` s, and it moves only when the best plan's hold in
+  its worst case beats leaving the actuator as it is by more than ``gain`` s. A move
+  takes tens of seconds to show in the depth, so a drifter just turned back toward the
+  band is not moved again, and estimate noise alone starts nothing.
+- **A forecast's hold** is its time inside the band until it is lost: past ``excursion``
+  bands once inside, beyond the release before (a drifter outside the band coming back),
+  or outside the band for more than ``recover`` s. In moving water a fixed actuator holds
+  only for a while; a hold that ends at its first loss prefers the move that keeps the
+  drifter inside the longest over one that swings it across the band and back.
 - **One plan per action**: candidates are single moves and pulses (a move now and one
   back at the next sample, which is how a small net change is made of two safe moves:
   in still water a slow limit cycle, the drifter held slightly heavy, kicked up by one
@@ -19,7 +27,7 @@ with as few starts as the band allows:
   edge). Each is forecast ``horizon`` s ahead on the estimator's model (its neutral
   point, its slope with depth, the water's forecast velocity and push) at the neutral point's
   estimate and at one standard deviation either side; the plan kept is the one with the
-  longest time inside the band per start in the worst of the three.
+  longest hold per start in the worst of the three.
 - **A budget the user sets.** With ``starts_per_hour`` set, the band adapts on line to
   the starts measured over the last ``window`` s of the hold (those of its first
   ``settle`` s, the arrival, not counted), within ``[band_min, band_max]``: as tight as the
@@ -70,12 +78,16 @@ class PlannerOptions(OptionSet):
         Smallest move [unit] whatever the device (an ideal one has no minimum pulse).
     horizon : float
         Forecast horizon of a plan [s].
-    lookahead : float
-        The planner acts when the forecast leaves the band, widened by ``tolerance``
-        bands, within this time [s].
-    tolerance : float
-        Excursion past the band [in bands] the drifter may make before the planner acts:
-        a drifter turned at the band's edge is not planned for again.
+    replan : float
+        The planner plans when the actuator left as it is holds the band for less than
+        this [s] (a forecast's hold: see the module docstring).
+    gain : float
+        A move is made only when its worst-case hold beats that of leaving the actuator
+        as it is by more than this [s].
+    excursion : float
+        A forecast that has entered the band holds until it goes past this many bands.
+    recover : float
+        A forecast holds while outside the band for at most this long [s].
     capture, capture_speed, capture_std : float
         The hold begins within ``capture`` bands of the setpoint at a speed below
         ``capture_speed`` [m/s], once the net actuator is known to ``capture_std`` [unit].
@@ -100,8 +112,10 @@ class PlannerOptions(OptionSet):
     pulse_factor: float = 1.5
     smallest_move: float = 0.05
     horizon: float = 600.0
-    lookahead: float = 2.0
-    tolerance: float = 0.0
+    replan: float = 10.0
+    gain: float = 5.0
+    excursion: float = 2.0
+    recover: float = 60.0
     capture: float = 2.0
     capture_speed: float = 0.005
     capture_std: float = 0.5
@@ -114,10 +128,12 @@ class PlannerOptions(OptionSet):
     settle: float = 120.0
 
     def validate(self) -> None:
-        self.check_positive("band_min", "band_max", "pulse_factor", "horizon",
-                            "lookahead", "capture", "capture_speed", "capture_std", "min_hold", "release",
+        self.check_positive("band_min", "band_max", "pulse_factor", "horizon", "replan", "recover",
+                            "capture", "capture_speed", "capture_std", "min_hold", "release",
                             "release_min", "window", "adapt_time")
-        self.check_positive("smallest_move", "adapt_gain", "tolerance", "settle", allow_zero=True)
+        self.check_positive("smallest_move", "adapt_gain", "gain", "settle", allow_zero=True)
+        if self.excursion < 1.0:
+            raise ValueError(f"hold option 'excursion' must be >= 1 band, got {self.excursion!r}")
         band = self.band
         if band is not None and not (math.isfinite(band) and self.band_min <= band <= self.band_max):
             raise ValueError(f"options must satisfy band_min <= band <= band_max, got {self.band_min}, "
@@ -173,6 +189,7 @@ def safe_move(params: DrifterParams, move: float, depth: float, factor: float, s
 _NET = np.concatenate([-np.geomspace(0.003, 40.0, 24)[::-1], [0.0], np.geomspace(0.003, 40.0, 24)])
 _KICKS = np.geomspace(1.0, 40.0, 10)
 _NOMINAL = 0.1
+_TIE = 1e-6  # [s/unit]: between equal plans, the smaller move
 _TOP = 96  # plans whose worst case is forecast
 # The default band: seconds of the smallest kick's velocity, and its range [m].
 CYCLE = 24.0
@@ -241,17 +258,24 @@ class HoldPlanner:
         return self.engaged
 
     def step(self, t: float, r: float, state: Forecast, command: float) -> float | None:
-        """The new absolute actuator target [unit], or None to leave ``command`` as it is."""
+        """The new absolute actuator target [unit], or None to leave ``command`` as it is.
+
+        A hold's first plan must hold ``min_hold`` s in its nominal forecast, or the hold
+        does not begin (the controller goes on); later the planner keeps the hold and
+        leaves the actuator as it is when no move is worth a start.
+        """
         o = self.options
         fresh, self._fresh = self._fresh, False
-        # A hold begins on the controller's last command: kept only if it holds the band.
-        wait = o.min_hold if fresh else o.lookahead
-        if not self._pending and not self._needs_plan(state, command, r, wait):
+        steps = int(math.ceil(o.horizon / self.dt))
+        need = o.min_hold if fresh else o.replan
+        stay = np.array([command])
+        if not self._pending and self._forecast(state, stay, stay, r, steps, np.zeros(1), need)[0] >= need:
             return None
-        target, pulse = self._plan(state, r, fresh)
+        staying = 0.0 if self._pending else float(self._forecast(state, stay, stay, r, steps, np.zeros(1))[0])
+        target, pulse = self._plan(state, r, fresh, staying)
         if target is None:
-            # No safe plan holds the band: the controller takes over.
-            self.engaged, self._pending = False, 0.0
+            if fresh:
+                self.engaged = False
             return None
         self._pending = -math.copysign(1.0, target - state.actuator) if pulse else 0.0
         self._record(t)
@@ -259,30 +283,18 @@ class HoldPlanner:
 
     # -- planning ----------------------------------------------------------------------
 
-    def _needs_plan(self, state: Forecast, command: float, r: float, wait: float) -> bool:
-        """Whether the actuator left at ``command`` lets the drifter leave the band within ``wait`` s.
+    def _plan(self, state: Forecast, r: float, fresh: bool, staying: float) -> tuple[float | None, bool]:
+        """The best target and whether it is the first move of a pulse (None: leave the
+        actuator, whose hold is ``staying`` [s], as it is; at the hold's first plan, no
+        plan holds ``min_hold``).
 
-        Leaving is being outside the band widened by ``tolerance`` (outside it now:
-        further out than now) and moving away.
+        A pulse's return is always made (``staying`` is 0 then).
         """
-        edge = max(self.band * (1.0 + self.options.tolerance), abs(state.depth - r))
-        steps = int(math.ceil(wait / self.dt)) + 1
-        last = abs(state.depth - r)
-        for e in self._errors(state, np.array([command]), np.array([command]), r, steps, np.zeros(1)):
-            now = abs(float(e[0]))
-            if now > edge and now > last:
-                return True
-            last = now
-        return False
-
-    def _plan(self, state: Forecast, r: float, fresh: bool) -> tuple[float | None, bool]:
-        """The best target and whether it is the first move of a pulse (None: no safe plan, or
-        at the hold's first plan none that holds ``min_hold``)."""
-        p = self.params
+        o, p = self.options, self.params
         first, second, starts = self._candidates(state)
         if first.size == 0:
             return None, False
-        steps = int(math.ceil(self.options.horizon / self.dt))
+        steps = int(math.ceil(o.horizon / self.dt))
         nominal = self._forecast(state, first, second, r, steps, np.zeros(first.size))
         # The worst case of the neutral point's uncertainty, for the best plans by the nominal.
         top = np.argsort(-nominal / starts)[:_TOP]
@@ -290,10 +302,14 @@ class HoldPlanner:
         for shift in (-state.neutral_std, state.neutral_std):
             shifted = self._forecast(state, first[top], second[top], r, steps, np.full(top.size, shift))
             worst = np.minimum(worst, shifted)
-        # The nominal forecast decides between plans the uncertain ones cannot tell apart.
-        score = (worst + _NOMINAL * nominal[top]) / starts[top]
-        best = int(top[np.argmax(score)])
-        if score.max() <= 0.0 or (fresh and nominal[best] < self.options.min_hold):
+        # The nominal forecast decides between plans the uncertain ones cannot tell apart,
+        # then the smaller move (no extreme target where no plan holds).
+        score = (worst + _NOMINAL * nominal[top]) / starts[top] - _TIE * np.abs(first[top] - state.actuator)
+        k = int(np.argmax(score))
+        best = int(top[k])
+        if fresh and nominal[best] < o.min_hold:
+            return None, False
+        if not self._pending and worst[k] / starts[best] <= staying + o.gain:
             return None, False
         target = float(min(max(first[best], p.u_min), p.u_max))
         return target, bool(starts[best] > 1)
@@ -342,16 +358,23 @@ class HoldPlanner:
         return np.where(moves < 0.0, -moves >= down, moves >= up)
 
     def _forecast(self, state: Forecast, first: np.ndarray, second: np.ndarray, r: float, steps: int,
-                  shift: np.ndarray) -> np.ndarray:
-        """Time [s] inside the band over ``steps`` samples, per plan (see :meth:`_errors`).
-
-        A plan whose depth error exceeds the release (beyond the error now) ends there.
-        """
-        far = max(self.options.release * self.band, self.options.release_min) + abs(state.depth - r)
+                  shift: np.ndarray, enough: float = math.inf) -> np.ndarray:
+        """Each plan's hold [s] over ``steps`` samples (see the module docstring and :meth:`_errors`),
+        the forecast cut short once every plan holds ``enough`` s."""
+        o, band = self.options, self.band
+        far = max(o.release * band, o.release_min)
         inside = np.zeros(first.size)
+        outside = np.zeros(first.size)
+        entered = np.zeros(first.size, dtype=bool)
+        holding = np.ones(first.size, dtype=bool)
         for e in self._errors(state, first, second, r, steps, shift):
-            inside += self.dt * (np.abs(e) <= self.band)
-            if np.all(np.abs(e) > far):
+            error = np.abs(e)
+            within = error <= band
+            entered |= within
+            outside = np.where(within, 0.0, outside + self.dt)
+            holding &= (error <= np.where(entered, o.excursion * band, far)) & (outside <= o.recover)
+            inside += self.dt * (within & holding)
+            if not holding.any() or inside.min() >= enough:
                 break
         return inside
 
