@@ -121,7 +121,7 @@ def test_every_estimator_speaks_the_interface(name):
 
 
 def test_unknown_estimator_names_the_known_ones():
-    with pytest.raises(ValueError, match="ekf, kf, raw"):
+    with pytest.raises(ValueError, match="ekf, ekf-bank, kf, raw"):
         make_estimator("ukf")
 
 

@@ -95,3 +95,48 @@ def test_planner_options_are_checked():
         PlannerOptions(band=0.5)
     with pytest.raises(ValueError, match="starts_per_hour"):
         PlannerOptions(starts_per_hour=0.0)
+
+
+def _at_rest(planner: HoldPlanner, net: float, error: float = 0.0) -> Forecast:
+    """A drifter at rest ``error`` m from 10 m, ``net`` units heavy, in still water, known exactly."""
+    return Forecast(10.0 + error, 0.0, 30.0 + net, 30.0, 0.0, 0.0, _still, lambda taus: np.zeros(len(taus)))
+
+
+def test_a_hold_that_the_forecast_keeps_inside_moves_nothing():
+    planner = HoldPlanner(DrifterParams(), 1.0, band=0.02)
+    planner.engage(0.0, 0.0, 0.0, 0.0, 10.0)
+    planner._fresh = False
+    # Neutral at the setpoint: the actuator left as it is holds the band for the whole horizon.
+    assert planner.step(1.0, 10.0, _at_rest(planner, 0.0), 30.0) is None
+
+
+def test_a_drifter_leaving_the_band_is_moved_and_the_move_holds_longer_than_staying():
+    planner = HoldPlanner(DrifterParams(), 1.0, band=0.02)
+    planner.engage(0.0, 0.0, 0.0, 0.0, 10.0)
+    planner._fresh = False
+    state = _at_rest(planner, 2.0, error=0.015)  # heavy, near the lower edge
+    steps = int(planner.options.horizon)
+    stay = planner._forecast(state, np.array([32.0]), np.array([32.0]), 10.0, steps, np.zeros(1))[0]
+    assert stay < planner.options.replan
+    target = planner.step(1.0, 10.0, state, 32.0)
+    assert target is not None and target < 32.0  # lighter: toward the band
+    held = planner._forecast(state, np.array([target]), np.array([target]), 10.0, steps, np.zeros(1))[0]
+    assert held > stay + planner.options.gain
+
+
+def test_a_forecast_holds_until_its_first_loss():
+    planner = HoldPlanner(DrifterParams(), 1.0, band=0.02, excursion=1.0)
+    # 2 units heavy from rest at the setpoint: it sinks out of the band and never returns, so
+    # its hold is the time to the band's edge, d(t) = 0.02 m (quadratic drag, from rest).
+    p = planner.params
+    hold = planner._forecast(_at_rest(planner, 2.0), np.array([32.0]), np.array([32.0]), 10.0, 600, np.zeros(1))[0]
+    t = np.arange(1, 601.0)
+    depth = p.m / p.k * np.log(np.cosh(t * np.sqrt(p.k_uF * 2.0 * p.k) / p.m))
+    assert hold == pytest.approx(np.count_nonzero(depth <= 0.02), abs=1.0)
+
+
+def test_new_planner_options_are_checked():
+    with pytest.raises(ValueError, match="excursion"):
+        PlannerOptions(excursion=0.5)
+    with pytest.raises(ValueError, match="replan"):
+        PlannerOptions(replan=0.0)

@@ -96,11 +96,11 @@ def test_a_registry_decorates_and_says_what_a_lazy_entry_lacks():
 
 def test_the_public_functions_are_the_registries():
     assert controller_names() == sorted(CONTROLLERS.names())
-    assert estimator_names() == sorted(ESTIMATORS.names()) == ["ekf", "kf", "raw"]
+    assert estimator_names() == sorted(ESTIMATORS.names()) == ["ekf", "ekf-bank", "kf", "raw"]
     assert plant_names() == PLANTS.names() == ["exact", "sgn", "sigmoid"]
     assert fault_names() == FAULTS.names() and fault_names()[0] == "pump-dead"
     assert water_model_names() == ["internal_waves", "turbulence", "surface_waves", "upwelling"]
-    assert pilot_preset_names() == ["default", "moving-water"]
+    assert pilot_preset_names() == ["default", "moving-water", "waves"]
     from drifter.experiments.scenarios import PILOTS
 
     assert PILOTS is PRESETS

@@ -138,7 +138,10 @@ def _coerce(cls: type, name: str, value: Any) -> Any:
             return float(value)
         if kind is str and isinstance(value, str):
             return value
-    expected = " or ".join(k.__name__ for k in kinds)
+        if typing.get_origin(kind) is tuple and isinstance(value, (list, tuple)):
+            if all(isinstance(item, str) for item in value):  # tuple[str, ...]: names
+                return tuple(value)
+    expected = " or ".join(getattr(k, "__name__", str(k)) for k in kinds)
     raise ValueError(f"option {name!r} must be {expected}, got {value!r}")
 
 

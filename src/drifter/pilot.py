@@ -357,3 +357,6 @@ register_pilot_preset("default", {})
 # Moving water: the EKF carries the water's velocity as an Ornstein-Uhlenbeck state, the
 # controller holds (no planner), and no move under 1 unit is issued (one start per unit of push).
 register_pilot_preset("moving-water", {"estimator_options": {"water": "ou"}, "deadband": 1.0, "hold": False})
+# Internal waves: the EKF carries the waves as an oscillator with the isopycnals' heave, and
+# the hold planner plans its moves against their forecast push.
+register_pilot_preset("waves", {"estimator_options": {"water": "waves", "heave": True}})

@@ -263,6 +263,12 @@ class GaussianEstimator(Estimator):
     ``u`` is the absolute actuator setting (the flow sensor's reading), ``b`` the neutral
     offset at the surface [unit]. Subclasses implement :meth:`_predict` (mean and
     covariance over an interval).
+
+    Attributes
+    ----------
+    log_likelihood : float
+        Log density of the last update's depth reading under its prediction (0 without
+        one; a gated reading counts at the gate's bound): how well the model foresaw it.
     """
 
     Options: ClassVar[type[EstimatorOptions]] = GaussianOptions
@@ -276,6 +282,7 @@ class GaussianEstimator(Estimator):
         self.x = np.zeros(self.n)
         self.P = np.zeros((self.n, self.n))
         self._streak = [0, 0]  # consecutive rejections per sensor
+        self.log_likelihood = 0.0
 
     @property
     def covariance(self) -> np.ndarray:
@@ -296,8 +303,10 @@ class GaussianEstimator(Estimator):
                 index = 0 if channel == DEPTH else 2
                 mean[index], var[index] = value, self._r[channel]
         self.x, self.P = mean, np.diag(var)
+        self.log_likelihood = 0.0
 
     def _advance(self, dt: float, u_c: float, depth: float, actuator: float) -> None:
+        self.log_likelihood = 0.0
         self._predict(dt, u_c)
         if not math.isnan(depth):
             self._fuse(DEPTH, 0, depth)
@@ -324,6 +333,10 @@ class GaussianEstimator(Estimator):
         o = self.options
         s = P[index, index] + self._r[channel]
         innovation = value - self.x[index]
+        if channel == DEPTH:
+            # The reading's predictive log density (a gated one at the gate's bound): what
+            # a bank of models weighs them by (drifter.estimators.bank).
+            self.log_likelihood -= 0.5 * (min(innovation * innovation / s, o.gate**2) + math.log(2.0 * math.pi * s))
         trusted_again = self._streak[channel] >= o.max_rejections
         if innovation * innovation > o.gate**2 * s and not trusted_again:
             self._streak[channel] += 1

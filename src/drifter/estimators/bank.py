@@ -1,0 +1,143 @@
+"""A bank of EKFs for still and moving water: the one whose forecasts fit the readings leads.
+
+A drifter's pilot does not know beforehand whether the water it holds in moves. An EKF
+for still water (``water = "none"``) is the sharpest there; one that carries the water's
+motion (``"waves"`` with the heave, ``"ou"``) is right in moving water but, in still
+water, spends its extra states on noise, and its forecasts wander. The bank runs one EKF
+per water model on the same readings and weighs each by how well it foresaw the depth
+readings: the sum of their predictive log densities
+(:attr:`~drifter.estimators.base.GaussianEstimator.log_likelihood`), forgotten over
+``memory`` s. The leader is the one estimate the pilot sees (its state, neutral point and
+forecasts); another model takes the lead once its weight exceeds the leader's by
+``margin`` (nats), so two models that fit alike do not trade the lead on noise.
+
+This is model selection, not a blend: every member stays a consistent filter, and a
+forecast from the leader is one model's, never an average of two motions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+
+from drifter.estimators.base import Estimator
+from drifter.estimators.ekf import EKF, EKFOptions, WATER_OPTIONS
+
+__all__ = ["BankOptions", "EKFBank"]
+
+
+@dataclasses.dataclass(frozen=True)
+class BankOptions(EKFOptions):
+    """Options of :class:`EKFBank`: every :class:`~drifter.estimators.ekf.EKFOptions` (given to
+    each member, less ``water`` and ``heave``), and
+
+    Attributes
+    ----------
+    models : tuple of str
+        The members' ``water`` options, the first the leader at the start (``"waves"``
+        carries the heave).
+    memory : float
+        Forgetting time [s] of a member's weight.
+    margin : float
+        Weight [nats] by which a member must beat the leader to take the lead.
+    """
+
+    models: tuple[str, ...] = ("none", "waves")
+    memory: float = 300.0
+    margin: float = 20.0
+
+    def validate(self) -> None:
+        super().validate()
+        self.check_positive("memory", "margin")
+        models = tuple(self.models)
+        unknown = [m for m in models if m not in WATER_OPTIONS]
+        if not models or unknown or len(set(models)) != len(models):
+            raise ValueError(f"bank option 'models' must be distinct water options of the EKF "
+                             f"({sorted(WATER_OPTIONS)}), got {list(models)}")
+        if self.water != "none" or self.heave:
+            raise ValueError("a bank's members take their water from 'models': leave 'water' and 'heave' unset")
+
+
+class EKFBank(Estimator):
+    """EKFs for several waters on the same readings; the best-fitting one leads (module docstring).
+
+    Attributes
+    ----------
+    members : dict of str to EKF
+        The filters, by water model.
+    leader : str
+        The water model of the filter that leads.
+    weights : dict of str to float
+        Each member's forgotten log-likelihood [nats].
+    """
+
+    name: ClassVar[str] = "ekf-bank"
+    Options = BankOptions
+
+    def _setup(self) -> None:
+        o = self.options
+        shared = {f.name: getattr(o, f.name) for f in dataclasses.fields(EKFOptions)
+                  if f.name not in ("water", "heave")}
+        self.members = {m: EKF(self.params, **shared, water=m, heave=m == "waves") for m in o.models}
+
+    def _reset(self) -> None:
+        for member in self.members.values():
+            member.reset()
+        self.leader = self.options.models[0]
+        self.weights = dict.fromkeys(self.members, 0.0)
+
+    @property
+    def lead(self) -> EKF:
+        """The filter that leads."""
+        return self.members[self.leader]
+
+    def _start(self, t: float, depth: float, actuator: float) -> None:
+        for member in self.members.values():
+            member.update(t, depth, actuator, 0.0 if math.isnan(actuator) else actuator)
+
+    def _advance(self, dt: float, u_c: float, depth: float, actuator: float) -> None:
+        t = self._t + dt
+        forget = math.exp(-dt / self.options.memory)
+        for name, member in self.members.items():
+            member.update(t, depth, actuator, u_c)
+            self.weights[name] = forget * self.weights[name] + member.log_likelihood
+        best = max(self.weights, key=self.weights.get)
+        if self.weights[best] > self.weights[self.leader] + self.options.margin:
+            self.leader = best
+
+    @property
+    def rejected(self) -> int:
+        return self.lead.rejected
+
+    @rejected.setter
+    def rejected(self, value: int) -> None:  # Estimator.reset sets it
+        pass
+
+    @property
+    def restarts(self) -> int:
+        return sum(member.restarts for member in self.members.values())
+
+    @restarts.setter
+    def restarts(self, value: int) -> None:
+        pass
+
+    def estimate(self) -> tuple[float, float, float, float]:
+        return self.lead.estimate()
+
+    def _neutral(self, depth: float) -> float:
+        return self.lead.neutral_point(depth)
+
+    def net_std(self) -> float:
+        return self.lead.net_std()
+
+    def push_forecast(self, taus: np.ndarray) -> np.ndarray:
+        return self.lead.push_forecast(taus)
+
+    def water_forecast(self, taus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.lead.water_forecast(taus)
+
+    def settings(self) -> dict[str, Any]:
+        return {**super().settings(), "models": list(self.options.models)}
