@@ -274,8 +274,8 @@ class HoldPlanner:
         staying = 0.0 if self._pending else float(self._forecast(state, stay, stay, r, steps, np.zeros(1))[0])
         target, pulse = self._plan(state, r, fresh, staying)
         if target is None:
-            if fresh:
-                self.engaged = False
+            if fresh or self._pending:  # no hold to begin, or no safe return of a pulse
+                self.engaged, self._pending = False, 0.0
             return None
         self._pending = -math.copysign(1.0, target - state.actuator) if pulse else 0.0
         self._record(t)
