@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from drifter import DrifterParams, make_estimator, make_pilot, simulate

@@ -129,7 +129,8 @@ def test_a_forecast_holds_until_its_first_loss():
     # 2 units heavy from rest at the setpoint: it sinks out of the band and never returns, so
     # its hold is the time to the band's edge, d(t) = 0.02 m (quadratic drag, from rest).
     p = planner.params
-    hold = planner._forecast(_at_rest(planner, 2.0), np.array([32.0]), np.array([32.0]), 10.0, 600, np.zeros(1))[0]
+    held = np.array([32.0])
+    hold = planner._forecast(_at_rest(planner, 2.0), held, held, 10.0, 600, np.zeros(1))[0]
     t = np.arange(1, 601.0)
     depth = p.m / p.k * np.log(np.cosh(t * np.sqrt(p.k_uF * 2.0 * p.k) / p.m))
     assert hold == pytest.approx(np.count_nonzero(depth <= 0.02), abs=1.0)

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from drifter.estimators.base import Estimator
-from drifter.estimators.ekf import EKF, EKFOptions, WATER_OPTIONS
+from drifter.estimators.ekf import EKF, WATER_OPTIONS, EKFOptions
 
 __all__ = ["BankOptions", "EKFBank"]
 
@@ -58,7 +58,8 @@ class BankOptions(EKFOptions):
             raise ValueError(f"bank option 'models' must be distinct water options of the EKF "
                              f"({sorted(WATER_OPTIONS)}), got {list(models)}")
         if self.water != "none" or self.heave:
-            raise ValueError("a bank's members take their water from 'models': leave 'water' and 'heave' unset")
+            raise ValueError("a bank's members take their water from 'models': "
+                             "leave 'water' and 'heave' unset")
 
 
 class EKFBank(Estimator):

@@ -336,7 +336,8 @@ class GaussianEstimator(Estimator):
         if channel == DEPTH:
             # The reading's predictive log density (a gated one at the gate's bound): what
             # a bank of models weighs them by (drifter.estimators.bank).
-            self.log_likelihood -= 0.5 * (min(innovation * innovation / s, o.gate**2) + math.log(2.0 * math.pi * s))
+            squared = min(innovation * innovation / s, o.gate**2)
+            self.log_likelihood -= 0.5 * (squared + math.log(2.0 * math.pi * s))
         trusted_again = self._streak[channel] >= o.max_rejections
         if innovation * innovation > o.gate**2 * s and not trusted_again:
             self._streak[channel] += 1
