@@ -268,10 +268,13 @@ class HoldPlanner:
         fresh, self._fresh = self._fresh, False
         steps = int(math.ceil(o.horizon / self.dt))
         need = o.min_hold if fresh else o.replan
-        stay = np.array([command])
-        if not self._pending and self._forecast(state, stay, stay, r, steps, np.zeros(1), need)[0] >= need:
-            return None
-        staying = 0.0 if self._pending else float(self._forecast(state, stay, stay, r, steps, np.zeros(1))[0])
+        staying = 0.0
+        if not self._pending:
+            # Cut short once it holds `need`; short of that, it is the whole hold.
+            stay = np.array([command])
+            staying = float(self._forecast(state, stay, stay, r, steps, np.zeros(1), need)[0])
+            if staying >= need:
+                return None
         target, pulse = self._plan(state, r, fresh, staying)
         if target is None:
             if fresh or self._pending:  # no hold to begin, or no safe return of a pulse
