@@ -300,7 +300,7 @@ class HoldPlanner:
         steps = int(math.ceil(o.horizon / self.dt))
         nominal = self._forecast(state, first, second, r, steps, np.zeros(first.size))
         # The worst case of the neutral point's uncertainty, for the best plans by the nominal.
-        top = np.argsort(-nominal / starts)[:_TOP]
+        top = np.argsort(-nominal / starts, kind="stable")[:_TOP]
         worst = nominal[top]
         for shift in (-state.neutral_std, state.neutral_std):
             shifted = self._forecast(state, first[top], second[top], r, steps, np.full(top.size, shift))

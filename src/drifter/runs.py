@@ -25,7 +25,10 @@ from drifter.params import DrifterParams
 from drifter.progress import Progress
 from drifter.result import Result
 
-__all__ = ["Agent", "RunSpec", "execute"]
+__all__ = ["BACKENDS", "Agent", "RunSpec", "execute"]
+
+# How a pilot runs: the Python objects, or the same pilot as generated C (drifter.embedded).
+BACKENDS = ("python", "c")
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,10 @@ class Agent:
     hold : bool
         The controller alone wrapped in the hold (:class:`drifter.controllers.hold.Hold`:
         few starts once settled). The pilot's hold is its ``hold`` option.
+    backend : str
+        With a pilot: ``"python"``, or ``"c"``: the same pilot as generated C built on the
+        host (:func:`drifter.embedded.compiled`; the controllers of
+        :data:`drifter.embedded.CONTROLLERS`).
     """
 
     controller: str = "rate-mpc"
@@ -61,8 +68,13 @@ class Agent:
     pilot_defaults: bool = True
     supervisor: Mapping[str, Any] | None = None
     hold: bool = False
+    backend: str = "python"
 
     def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"agent: backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.backend == "c" and self.pilot is None:
+            raise ValueError("agent: backend 'c' runs the on-board pilot; give 'pilot' options too")
         if self.pilot is None and self.supervisor is not None:
             raise ValueError("agent: the supervisor watches a pilot; give 'pilot' options too")
         if self.pilot is not None and self.hold:
@@ -86,6 +98,10 @@ class Agent:
             controller = make_controller(self.controller, known.replace(neutral_offset=0.0), dt=dt,
                                          **self.options)
             agent = make_pilot(controller, known, **pilot)
+        if self.backend == "c":
+            from drifter.embedded import compiled
+
+            agent = compiled(agent)
         if self.supervisor is not None:
             from drifter.safety.supervisor import make_supervisor
 

@@ -51,7 +51,7 @@ from drifter.options import Options
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot
 from drifter.plant import plant_names
-from drifter.runs import Agent, RunSpec
+from drifter.runs import BACKENDS, Agent, RunSpec
 from drifter.seeding import PERTURB, child, seed_run
 from drifter.sensors import Sensors
 from drifter.simulate import check_series_fits
@@ -92,6 +92,9 @@ class Settings(Options):
         controller is given the true state (the paper's setting; sensors ``"ideal"``).
     hold : bool
         Wrap the controller in the hold (:class:`drifter.controllers.hold.Hold`).
+    backend : str
+        ``"python"``, or ``"c"``: the pilot as generated C built on the host
+        (:mod:`drifter.embedded`; needs an estimator and a C compiler).
     """
 
     kind: ClassVar[str] = "campaign setting"
@@ -101,6 +104,14 @@ class Settings(Options):
     sensors: str = "default"
     estimator: str = "ekf"
     hold: bool = True
+    backend: str = "python"
+
+    def to_dict(self) -> dict[str, Any]:
+        # The Python backend is left out, so campaigns from before the C backend keep their run_ids.
+        values = super().to_dict()
+        if values["backend"] == "python":
+            del values["backend"]
+        return values
 
     def validate(self) -> None:
         self.check_positive("duration", "window")
@@ -116,6 +127,9 @@ class Settings(Options):
         _one_of("plant", self.plant, plant_names())
         _one_of("sensors", self.sensors, SENSORS)
         _one_of("estimator", self.estimator, [*estimator_names(), NO_ESTIMATOR])
+        _one_of("backend", self.backend, BACKENDS)
+        if self.backend == "c" and self.estimator == NO_ESTIMATOR:
+            raise ValueError('backend = "c" runs the on-board pilot: give it an estimator')
         if self.estimator == NO_ESTIMATOR and self.sensors != "ideal":
             raise ValueError('estimator = "none" gives the controller the true state: sensors must be '
                              '"ideal"')
@@ -300,7 +314,7 @@ class CampaignSpec:
         options = dict(self.options.get(controller, {}))
         if s.estimator == NO_ESTIMATOR:
             return Agent(controller, options, hold=s.hold)
-        return Agent(controller, options, pilot={"estimator": s.estimator, "hold": s.hold})
+        return Agent(controller, options, pilot={"estimator": s.estimator, "hold": s.hold}, backend=s.backend)
 
     def on_board(self, controller: str) -> ControllerLike | Pilot:
         """A fresh controller (or pilot) of ``controller``, knowing the base drifter."""

@@ -20,6 +20,7 @@ COMMANDS = (
     "experiment",
     "identify",
     "run",
+    "export_c",
     "sim_server",
     "fault_table",
     "campaign",

@@ -1,0 +1,51 @@
+"""The MCCMPC controller's constants for the generated C (``drifter_mccmpc.h``).
+
+:func:`constants` reads a :class:`~drifter.controllers.mccmpc.MCCMPC`'s effective options and
+its model of the drifter into the ``DRIFTER_MCCMPC_*`` macros of ``drifter_config.h``, and
+sizes the QP workspace (``DRIFTER_QP_NMAX``, ``DRIFTER_QP_MMAX``: ``Nc`` moves and ``Nc``
+position rows). The C implements the default reading (``literal=False``); any QP backend is
+accepted, the C has its own solver (the QPs are strictly convex: one solution).
+"""
+
+from __future__ import annotations
+
+from drifter.controllers.mccmpc import MCCMPC
+
+__all__ = ["SOURCES", "constants"]
+
+SOURCES: tuple[str, ...] = ("drifter_mccmpc.h", "drifter_mccmpc.c", "drifter_qp.h", "drifter_qp.c")
+
+# The drifter's parameters the controller's model reads, by their DrifterParams names.
+_PARAMS = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "dp0", "u_min", "u_max", "max_depth")
+
+
+def constants(controller: object) -> dict[str, float | int | bool]:
+    """The ``drifter_config.h`` macros of ``controller`` (an :class:`MCCMPC`).
+
+    Raises
+    ------
+    ValueError
+        ``controller`` is not an MCCMPC, or it runs a configuration the C does not
+        implement (``literal=True``).
+    """
+    if not isinstance(controller, MCCMPC):
+        raise ValueError(f"the C MCCMPC ports drifter.controllers.mccmpc.MCCMPC, got "
+                         f"{type(controller).__name__} ({getattr(controller, 'name', '?')!r})")
+    o, p = controller.options, controller.params
+    if o.literal:
+        raise ValueError("mccmpc option literal=True (the printed reading) has no C version; "
+                         "the C implements literal=False")
+    values: dict[str, float | int | bool] = {
+        "DRIFTER_MCCMPC_NP": int(o.Np),
+        "DRIFTER_MCCMPC_NC": int(o.Nc),
+        "DRIFTER_MCCMPC_DT": float(o.dt),
+        "DRIFTER_MCCMPC_R": float(o.R),
+        "DRIFTER_MCCMPC_KS": float(o.ks),
+        "DRIFTER_MCCMPC_MIN_MOVE": float(o.min_move),
+        "DRIFTER_MCCMPC_RATE_MARGIN": float(o.rate_margin),
+        "DRIFTER_QP_NMAX": int(o.Nc),
+        "DRIFTER_QP_MMAX": int(o.Nc),
+    }
+    for name in _PARAMS:
+        values[f"DRIFTER_MCCMPC_{name.upper()}"] = float(getattr(p, name))
+    return values

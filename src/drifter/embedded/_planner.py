@@ -1,0 +1,104 @@
+"""The C hold planner's configuration: the ``DRIFTER_PLANNER_*`` constants of a
+:class:`~drifter.planner.HoldPlanner`.
+
+The C (``csrc/drifter_planner.c``) is the planner in still water: the water's forecast
+velocity, its rate and its push are zero (the pilot's estimator is the still-water EKF, which
+this module cannot see; the pilot's configuration checks it). Every option of
+:class:`~drifter.planner.PlannerOptions` is ported, the starts budget included. The planner's
+constant arrays (the net settings, the kicks) are written as NumPy computes them, and the
+sizes of the C's working memory (the plans of one sample, the ring of start times) are the
+largest the planner can need.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drifter import planner as hold
+
+__all__ = ["SOURCES", "constants"]
+
+SOURCES: tuple[str, ...] = ("drifter_planner.h", "drifter_planner.c")
+
+_PREFIX = "DRIFTER_PLANNER_"
+# The drifter's parameters the planner reads (its device rates and on-times, end stops, mechanics).
+_PARAMS = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "dp0", "u_min", "u_max", "pump_min_on", "valve_min_on")
+_OPTIONS = ("band_min", "band_max", "pulse_factor", "smallest_move", "replan", "gain", "excursion", "recover",
+            "capture", "capture_speed", "capture_std", "min_hold", "release", "release_min", "adapt_gain",
+            "adapt_time", "window", "settle")
+
+
+def _kick_count(planner: hold.HoldPlanner) -> int:
+    """The most kicks a sample's plans can have: those of the smallest ``kick_min``.
+
+    ``kick_min`` (the larger of the smallest pump and valve moves) is at least the pump's,
+    and the valve's at the surface (its rate grows with depth); the kicks kept, ``kick_min
+    * _KICKS <= max(20, 2 kick_min)``, are fewer the larger ``kick_min`` is.
+    """
+    o, p = planner.options, planner.params
+    least = max(hold.safe_move(p, -1.0, 0.0, o.pulse_factor, o.smallest_move),
+                hold.safe_move(p, 1.0, 0.0, o.pulse_factor, o.smallest_move))
+    kicks = np.asarray(hold._KICKS, dtype=float)
+    count = int(np.count_nonzero(least * kicks <= max(20.0, 2.0 * least)))
+    # One more against the rounding of single precision at the limit.
+    return min(count + 1, kicks.size)
+
+
+def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ...]]:
+    """The ``DRIFTER_PLANNER_*`` macros of ``planner``, a :class:`~drifter.planner.HoldPlanner`.
+
+    Parameters
+    ----------
+    planner : HoldPlanner
+        The pilot's planner (``make_pilot(...).planner``): its params, sample time and
+        effective options.
+
+    Returns
+    -------
+    dict
+        Macro name -> value (the arrays as tuples), for :func:`drifter.embedded.build.write_config`.
+
+    Raises
+    ------
+    ValueError
+        For another planner, or a horizon or sample time the C cannot size.
+    """
+    if type(planner) is not hold.HoldPlanner:
+        raise ValueError(f"the C planner is drifter.planner.HoldPlanner; {type(planner).__name__} is not "
+                         f"implemented in C")
+    o, p, dt = planner.options, planner.params, float(planner.dt)
+    steps = int(math.ceil(o.horizon / dt))
+    if not (math.isfinite(dt) and dt > 0.0 and steps >= 1):
+        raise ValueError(f"planner sample time dt = {dt!r} s with horizon = {o.horizon!r} s is not "
+                         f"implemented in C")
+    net = tuple(float(x) for x in np.asarray(hold._NET, dtype=float))
+    kicks = tuple(float(x) for x in np.asarray(hold._KICKS, dtype=float))
+    budget = o.starts_per_hour is not None
+    band = o.band if o.band is not None else hold.default_band(p, dt, o.pulse_factor, o.smallest_move)
+    values: dict[str, float | int | bool | tuple[float, ...]] = {
+        "DT": dt,
+        "STEPS": steps,
+        "DEFAULT_BAND": o.band is None,
+        "BAND": float(band),
+        "CYCLE": float(hold.CYCLE),
+        "BAND_LOW": float(hold.BAND_RANGE[0]),
+        "BAND_HIGH": float(hold.BAND_RANGE[1]),
+        "BUDGET": budget,
+        "STARTS_PER_HOUR": float(o.starts_per_hour) if budget else 0.0,
+        "NET": net,
+        "NET_N": len(net),
+        "KICKS": kicks,
+        "KICKS_N": len(kicks),
+        "NOMINAL": float(hold._NOMINAL),
+        "TIE": float(hold._TIE),
+        "TOP": int(hold._TOP),
+        # Single moves and, per kick, the returns: each at most one per net setting.
+        "PLANS": len(net) * (1 + 2 * _kick_count(planner)),
+        # Times of the moves within the window: at most one a sample.
+        "RING": int(math.floor(o.window / dt)) + 2 if budget else 1,
+    }
+    values.update({name.upper(): float(getattr(o, name)) for name in _OPTIONS})
+    values.update({name.upper(): float(getattr(p, name)) for name in _PARAMS})
+    return {_PREFIX + name: value for name, value in values.items()}

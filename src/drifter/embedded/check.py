@@ -1,0 +1,105 @@
+"""An exported pilot checked: the C against the Python pilot on the host, and on the STM32F405.
+
+:func:`python_pilot` rebuilds the Python pilot an exported directory was generated from
+(its manifest's effective options); :func:`check` records the readings of a closed-loop
+run of it (a dive and hold, :mod:`drifter.embedded.readings`), replays them into the C
+pilot built on the host and, when the cross tools are installed, on the emulated
+STM32F405 (:mod:`drifter.embedded.target`), and reports the differences and the costs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drifter.embedded import _MANIFEST, load
+from drifter.embedded.readings import DIVE, record, replay
+from drifter.params import DrifterParams
+from drifter.pilot import Pilot, make_pilot
+
+__all__ = ["CheckReport", "check", "python_pilot"]
+
+
+def python_pilot(directory: str | os.PathLike) -> Pilot:
+    """The Python pilot whose C ``directory`` holds (rebuilt from its manifest's options)."""
+    manifest = json.loads((Path(directory) / _MANIFEST).read_text())
+    s = manifest["settings"]
+    controller = {k: v for k, v in s["controller"].items() if k not in ("name",)}
+    estimator = {k: v for k, v in s["estimator"].items() if k not in ("name",)}
+    pilot_options = {k: s[k] for k in ("follow", "deadband", "deadband_range", "pulse_factor")}
+    hold = s["hold"] if s["hold"] is not False else False
+    pilot = make_pilot(s["controller"]["name"], DrifterParams.from_dict(manifest["params"]),
+                       estimator=s["estimator"]["name"], hold=hold, estimator_options=estimator,
+                       pilot_options=pilot_options, **controller)
+    if pilot.settings() != s:
+        raise ValueError(f"{directory}: the manifest's pilot could not be rebuilt exactly")
+    return pilot
+
+
+@dataclass
+class CheckReport:
+    """What :func:`check` measured.
+
+    Attributes
+    ----------
+    name, precision : str
+    samples : int
+        Readings replayed.
+    host_vs_python : float
+        Largest difference [unit] of the host-built C pilot's targets from the Python pilot's.
+    target : object or None
+        The STM32F405 run's :class:`~drifter.embedded.target.TargetReport` (None: the tools
+        are missing, ``missing`` says which).
+    """
+
+    name: str
+    precision: str
+    samples: int
+    host_vs_python: float
+    target: Any = None
+    missing: str = ""
+    notes: list[str] = field(default_factory=list)
+
+    def lines(self) -> list[str]:
+        out = [f"pilot {self.name} ({self.precision}), {self.samples} recorded samples",
+               f"  host C vs Python: largest difference {self.host_vs_python:.3g} unit"]
+        if self.target is None:
+            out.append(f"  STM32F405 (QEMU netduinoplus2): not run: {self.missing}")
+        else:
+            out += [f"  {line}" for line in self.target.lines()]
+        return out
+
+    def __str__(self) -> str:
+        return "\n".join(self.lines())
+
+
+def check(directory: str | os.PathLike, duration: float | None = None, seed: int = 0,
+          target: bool = True) -> CheckReport:
+    """Run the exported ``directory`` on recorded readings on the host and (``target``) the STM32F405.
+
+    The readings are those a closed-loop run of the Python pilot (:func:`python_pilot`, a
+    dive to 10 m held ``duration`` s, default 1,500; sensors seeded with ``seed``) gave it.
+    """
+    from drifter.embedded import target as stm32
+
+    reference = python_pilot(directory)
+    readings = record(reference, duration=DIVE[0] if duration is None else duration, seed=seed)
+    c = load(directory)
+    host = replay(c, readings)
+    python = readings["target"]
+    finite = np.isfinite(python)
+    report = CheckReport(reference.name, c.precision, int(readings["t"].size),
+                         float(np.max(np.abs(host[finite] - python[finite]))))
+    if not target:
+        return report
+    missing = stm32.missing_tools_message()
+    if missing:
+        report.missing = missing
+        return report
+    report.target = stm32.check_target(directory, readings)
+    return report

@@ -1,0 +1,375 @@
+/* drifter_ekf: the extended Kalman filter of drifter.estimators.ekf.EKF (still water), see drifter_ekf.h.
+ *
+ * The numerics follow the Python line by line (drifter.estimators.base.GaussianEstimator,
+ * drifter.estimators.ekf.EKF, drifter.physics): the same formulas in the same order, so that
+ * in double precision the two differ by rounding alone. Python's max(a, b) and min(a, b)
+ * are written out as comparisons (py_max, py_min): they keep the first argument on a tie or a
+ * NaN, unlike fmax and fmin. Where the C departs from the Python it is said below.
+ */
+#include "drifter_ekf.h"
+
+#define D_ 0 /* state indices */
+#define V_ 1
+#define U_ 2
+#define B_ 3
+
+/* Python's max(a, b): b only when b > a. */
+static drifter_real py_max(drifter_real a, drifter_real b) { return b > a ? b : a; }
+
+/* Python's min(a, b): b only when b < a. */
+static drifter_real py_min(drifter_real a, drifter_real b) { return b < a ? b : a; }
+
+/* drifter.physics.air_force [N] at `depth` [m] of the air trapped at the surface (its k_dp V0). */
+static drifter_real air_force(drifter_real depth)
+{
+    return DR(DRIFTER_EKF_AIR_COEF) *
+           (DR(1.0) - DR(DRIFTER_EKF_P_ATM) / (DR(DRIFTER_EKF_P_ATM) + DR(DRIFTER_EKF_K_DP) * depth));
+}
+
+/* drifter.physics.hull_force [N] at `depth` [m] (its coefficient 1e3 k_dp^2 V_h gamma). */
+static drifter_real hull_force(drifter_real depth) { return DR(DRIFTER_EKF_HULL_COEF) * depth; }
+
+/* drifter.physics.valve_rate [unit/s] at `depth` [m]. */
+static drifter_real valve_rate(drifter_real depth)
+{
+    drifter_real q = DR(DRIFTER_EKF_K_DP) * depth + DR(DRIFTER_EKF_DP0);
+    return DR(DRIFTER_EKF_K_PQ) * DR_SQRT(q > DR(0.0) ? q : DR(0.0));
+}
+
+/* drifter.physics.actuator_move: the actuator's end over dt and the time its device ran; *move is
+ * the signed move (u_end - u, as the law forms it). */
+static drifter_real actuator_move(drifter_real u, drifter_real u_c, drifter_real dt, drifter_real up_rate,
+                                  drifter_real down_rate, drifter_real up_min, drifter_real down_min,
+                                  drifter_real *run, drifter_real *move)
+{
+    drifter_real gap = u_c - u, rate, least;
+    *move = DR(0.0);
+    if (gap == DR(0.0)) {
+        *run = DR(0.0);
+        return u;
+    }
+    if (gap > DR(0.0)) {
+        rate = up_rate;
+        least = up_min;
+    } else {
+        rate = down_rate;
+        least = down_min;
+    }
+    if (rate <= DR(0.0)) {
+        *run = dt;
+        return u;
+    }
+    *run = py_min(py_max(DR_FABS(gap) / rate, least), dt);
+    *move = DR_COPYSIGN(rate * *run, gap);
+    return u + *move;
+}
+
+/* The model's acceleration [m/s^2] at time t into the step (EKF._step's accel). */
+static drifter_real accel(drifter_real t, drifter_real d, drifter_real v, drifter_real u, drifter_real rate,
+                          drifter_real run, drifter_real b)
+{
+    drifter_real ut = u + rate * py_min(t, run);
+    drifter_real force = DR(DRIFTER_EKF_K_UF) * (ut - b) + air_force(d) + hull_force(d);
+    return (force - DR(DRIFTER_EKF_K) * v * DR_FABS(v)) / DR(DRIFTER_EKF_M);
+}
+
+/* EKF._step: the model over dt from x = [d, v, u, b] under the target u_c; end = [d, v, u] after it
+ * (b does not move). inc = the same as increments from x (what DRIFTER_EKF_INCREMENTS differences):
+ * the sums of the RK4 steps' increments, the surface's floor setting them back to -x. */
+static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_real dt, int new_target,
+                 drifter_real end[3], drifter_real inc[3])
+{
+    drifter_real d = x[D_], v = x[V_], u = x[U_], b = x[B_];
+    drifter_real up = valve_rate(py_max(d, DR(0.0)));
+    drifter_real run, move, u_end, rate, h, t = DR(0.0), dd = DR(0.0), dv = DR(0.0);
+    /* A new target starts a device (it runs its minimum on-time); an old one not yet reached
+     * is the same run going on. */
+    drifter_real up_min = new_target ? DR(DRIFTER_EKF_VALVE_MIN_ON) : DR(0.0);
+    drifter_real down_min = new_target ? DR(DRIFTER_EKF_PUMP_MIN_ON) : DR(0.0);
+    /* Python's 1e-9 keeps dt = 0.5 n from taking n + 1 sub-steps; float's rounding of dt needs
+     * a wider margin (a few dozen of its epsilons), double keeps Python's. */
+    const drifter_real slack = DR(64.0) * DR_EPS > DR(1e-9) ? DR(64.0) * DR_EPS : DR(1e-9);
+    int n, i;
+    u_end = actuator_move(u, u_c, dt, up, DR(DRIFTER_EKF_K_P), up_min, down_min, &run, &move);
+    rate = run > DR(0.0) ? (u_end - u) / run : DR(0.0);
+    n = (int)DR_CEIL(dt / DR(DRIFTER_EKF_MAX_SUBSTEP) - slack);
+    if (n < 1)
+        n = 1;
+    h = dt / (drifter_real)n;
+    for (i = 0; i < n; i++) {
+        drifter_real a1, a2, a3, a4, d2, v2, d3, v3, d4, v4, step_d, step_v;
+        a1 = accel(t, d, v, u, rate, run, b);
+        d2 = d + DR(0.5) * h * v;
+        v2 = v + DR(0.5) * h * a1;
+        a2 = accel(t + DR(0.5) * h, d2, v2, u, rate, run, b);
+        d3 = d + DR(0.5) * h * v2;
+        v3 = v + DR(0.5) * h * a2;
+        a3 = accel(t + DR(0.5) * h, d3, v3, u, rate, run, b);
+        d4 = d + h * v3;
+        v4 = v + h * a3;
+        a4 = accel(t + h, d4, v4, u, rate, run, b);
+        step_d = h * (v + DR(2.0) * v2 + DR(2.0) * v3 + v4) / DR(6.0);
+        step_v = h * (a1 + DR(2.0) * a2 + DR(2.0) * a3 + a4) / DR(6.0);
+        d += step_d;
+        v += step_v;
+        dd += step_d;
+        dv += step_v;
+        if (d < DR(0.0)) { /* the surface: a rising drifter stops there */
+            d = DR(0.0);
+            v = DR(0.0);
+            dd = -x[D_];
+            dv = -x[V_];
+        }
+        t += h;
+    }
+    end[D_] = d;
+    end[V_] = v;
+    end[U_] = u_end;
+    inc[D_] = dd;
+    inc[V_] = dv;
+    inc[U_] = move;
+}
+
+/* GaussianEstimator._start: the prior, with the readings (NaN: missing) for depth and actuator. */
+static void start(drifter_ekf *e, drifter_real depth, drifter_real actuator)
+{
+    int i, j;
+    drifter_real var[DRIFTER_EKF_N];
+    e->x[D_] = DR(0.0);
+    e->x[V_] = DR(0.0);
+    e->x[U_] = DR(0.0);
+    e->x[B_] = DR(DRIFTER_EKF_NEUTRAL_OFFSET);
+    var[D_] = DR(DRIFTER_EKF_PRIOR_DEPTH_VAR);
+    var[V_] = DR(DRIFTER_EKF_VELOCITY_VAR);
+    var[U_] = DR(DRIFTER_EKF_PRIOR_ACTUATOR_VAR);
+    var[B_] = DR(DRIFTER_EKF_PRIOR_OFFSET_VAR);
+    if (!DR_ISNAN(depth)) {
+        e->x[D_] = depth;
+        var[D_] = DR(DRIFTER_EKF_R_DEPTH);
+    }
+    if (!DR_ISNAN(actuator)) {
+        e->x[U_] = actuator;
+        var[U_] = DR(DRIFTER_EKF_R_ACTUATOR);
+    }
+    for (i = 0; i < DRIFTER_EKF_N; i++)
+        for (j = 0; j < DRIFTER_EKF_N; j++)
+            e->P[i][j] = i == j ? var[i] : DR(0.0);
+    e->log_likelihood = DR(0.0);
+}
+
+/* EKF._predict: mean and covariance over dt under u_c. Returns 0 when they are not finite (Python's
+ * FloatingPointError), the filter then left as it was but for `held`. */
+static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
+{
+    static const drifter_real steps[DRIFTER_EKF_N] = {
+        DR(DRIFTER_EKF_STEP_DEPTH), DR(DRIFTER_EKF_STEP_VELOCITY), DR(DRIFTER_EKF_STEP_ACTUATOR),
+        DR(DRIFTER_EKF_STEP_OFFSET)};
+    drifter_real nxt[3], ninc[3], F[DRIFTER_EKF_N][DRIFTER_EKF_N], FP[DRIFTER_EKF_N][DRIFTER_EKF_N];
+    drifter_real P[DRIFTER_EKF_N][DRIFTER_EKF_N], Q[DRIFTER_EKF_N][DRIFTER_EKF_N];
+    drifter_real net, accel_noise, qa, mean0, move;
+    int new_target = u_c != e->held; /* NaN held (no interval yet): new */
+    int floored, i, j, k, ok = 1;
+    const drifter_real *x = e->x;
+    step(x, u_c, dt, new_target, nxt, ninc);
+    for (i = 0; i < DRIFTER_EKF_N; i++)
+        for (j = 0; j < DRIFTER_EKF_N; j++)
+            F[i][j] = i == j ? DR(1.0) : DR(0.0);
+    floored = nxt[D_] == DR(0.0);
+    for (j = 0; j < DRIFTER_EKF_N; j++) {
+        drifter_real bumped[DRIFTER_EKF_N], moved[3], minc[3], h = steps[j], bump = h;
+        int side;
+        for (side = 0; side < 2; side++) {
+            bump = side == 0 ? h : -h;
+            for (k = 0; k < DRIFTER_EKF_N; k++)
+                bumped[k] = x[k];
+            bumped[j] += bump;
+            step(bumped, u_c, dt, new_target, moved, minc);
+            /* A difference across the surface's floor is no derivative: bump the other way. */
+            if ((moved[D_] == DR(0.0)) == floored)
+                break;
+        }
+        /* The rows of the states the model moves: depth, velocity, actuator (the offset's stays 1). */
+        for (i = 0; i < 3; i++) {
+#if DRIFTER_EKF_INCREMENTS
+            drifter_real realised = bumped[j] - x[j];
+            F[i][j] = ((i == j ? realised : DR(0.0)) + (minc[i] - ninc[i])) / realised;
+#else
+            F[i][j] = (moved[i] - nxt[i]) / bump;
+#endif
+        }
+    }
+    e->held = u_c;
+    /* process_noise(dt, accel noise, actuator_drift, offset_drift), then the EKF's terms. */
+    net = x[U_] - x[B_];
+    accel_noise = DR(DRIFTER_EKF_ACCEL_NOISE) +
+                  DR(DRIFTER_EKF_MODEL_ERROR) * (DR(DRIFTER_EKF_K) * x[V_] * x[V_] + DR(DRIFTER_EKF_K_UF) * DR_FABS(net)) /
+                      DR(DRIFTER_EKF_M);
+    qa = accel_noise * accel_noise;
+    for (i = 0; i < DRIFTER_EKF_N; i++)
+        for (j = 0; j < DRIFTER_EKF_N; j++)
+            Q[i][j] = DR(0.0);
+    Q[0][0] = qa * DR_POW(dt, DR(3.0)) / DR(3.0);
+    Q[0][1] = qa * DR_POW(dt, DR(2.0)) / DR(2.0);
+    Q[1][0] = Q[0][1];
+    Q[1][1] = qa * dt;
+    move = DR(DRIFTER_EKF_MOVE_ERROR) * (nxt[U_] - x[U_]);
+    Q[2][2] = DR(DRIFTER_EKF_ACTUATOR_DRIFT2) * dt + DR_POW(move, DR(2.0));
+    Q[3][3] = DR(DRIFTER_EKF_OFFSET_DRIFT2) * dt +
+              DR(DRIFTER_EKF_OFFSET_PER_METRE2) * py_max(DR_FABS(x[V_]) - DR(DRIFTER_EKF_HOLD_SPEED), DR(0.0)) * dt;
+    mean0 = nxt[D_];
+    if (mean0 <= DR(0.0)) {
+        /* At the surface the model's floor hides whether the drifter is about to leave: keep the
+         * velocity uncertain, so that leaving is taken for motion, not for a wrong offset. */
+        Q[1][1] += DR(DRIFTER_EKF_VELOCITY_VAR) * dt;
+    }
+    /* P = F P F^T + Q, its upper triangle mirrored: symmetric by construction. */
+    for (i = 0; i < DRIFTER_EKF_N; i++)
+        for (j = 0; j < DRIFTER_EKF_N; j++) {
+            drifter_real sum = DR(0.0);
+            for (k = 0; k < DRIFTER_EKF_N; k++)
+                sum += F[i][k] * e->P[k][j];
+            FP[i][j] = sum;
+        }
+    for (i = 0; i < DRIFTER_EKF_N; i++)
+        for (j = i; j < DRIFTER_EKF_N; j++) {
+            drifter_real sum = DR(0.0);
+            for (k = 0; k < DRIFTER_EKF_N; k++)
+                sum += FP[i][k] * F[j][k];
+            P[i][j] = sum + Q[i][j];
+            P[j][i] = P[i][j];
+            ok = ok && DR_ISFINITE(P[i][j]);
+        }
+    for (i = 0; i < 3; i++)
+        ok = ok && DR_ISFINITE(nxt[i]);
+    if (!ok)
+        return 0;
+    e->x[D_] = nxt[D_];
+    e->x[V_] = nxt[V_];
+    e->x[U_] = nxt[U_];
+    for (i = 0; i < DRIFTER_EKF_N; i++)
+        for (j = 0; j < DRIFTER_EKF_N; j++)
+            e->P[i][j] = P[i][j];
+    return 1;
+}
+
+/* GaussianEstimator._fuse: the scalar update of state `index` by a reading of sensor `channel`
+ * (0 depth, 1 actuator), with gating. The covariance in Joseph form, (I - K e^T) P (I - K e^T)^T
+ * + r K K^T, upper triangle mirrored: Python's P - K P[index] in exact arithmetic, but it keeps P
+ * symmetric and positive in float. */
+static void fuse(drifter_ekf *e, int channel, int index, drifter_real value)
+{
+    const drifter_real r = channel == 0 ? DR(DRIFTER_EKF_R_DEPTH) : DR(DRIFTER_EKF_R_ACTUATOR);
+    drifter_real s = e->P[index][index] + r;
+    drifter_real innovation = value - e->x[index];
+    drifter_real gain[DRIFTER_EKF_N], M[DRIFTER_EKF_N][DRIFTER_EKF_N];
+    int trusted_again, a, b;
+    if (channel == 0) {
+        /* The reading's predictive log density, a gated one at the gate's bound. */
+        drifter_real squared = py_min(innovation * innovation / s, DR(DRIFTER_EKF_GATE2));
+        e->log_likelihood -= DR(0.5) * (squared + DR_LOG(DR(DRIFTER_EKF_TWO_PI) * s));
+    }
+    trusted_again = e->streak[channel] >= DRIFTER_EKF_MAX_REJECTIONS;
+    if (innovation * innovation > DR(DRIFTER_EKF_GATE2) * s && !trusted_again) {
+        e->streak[channel] += 1;
+        e->rejected += 1;
+        return;
+    }
+    if (trusted_again) {
+        e->P[index][index] += innovation * innovation; /* trust again: widen, then fuse */
+        s = e->P[index][index] + r;
+    }
+    e->streak[channel] = 0;
+    for (a = 0; a < DRIFTER_EKF_N; a++)
+        gain[a] = e->P[a][index] / s;
+    for (a = 0; a < DRIFTER_EKF_N; a++)
+        e->x[a] = e->x[a] + gain[a] * innovation;
+    for (a = 0; a < DRIFTER_EKF_N; a++)
+        for (b = 0; b < DRIFTER_EKF_N; b++)
+            M[a][b] = e->P[a][b] - gain[a] * e->P[index][b];
+    for (a = 0; a < DRIFTER_EKF_N; a++)
+        for (b = a; b < DRIFTER_EKF_N; b++) {
+            e->P[a][b] = M[a][b] - M[a][index] * gain[b] + r * gain[a] * gain[b];
+            e->P[b][a] = e->P[a][b];
+        }
+}
+
+/* EKF._neutral: the estimated neutral point [unit] at `depth` [m]. */
+static drifter_real neutral(const drifter_ekf *e, drifter_real depth)
+{
+    drifter_real force = air_force(depth) + hull_force(depth);
+    return e->x[B_] - force / DR(DRIFTER_EKF_K_UF);
+}
+
+void drifter_ekf_init(drifter_ekf *e)
+{
+    int i, j;
+    for (i = 0; i < DRIFTER_EKF_N; i++) {
+        e->x[i] = DR(0.0);
+        for (j = 0; j < DRIFTER_EKF_N; j++)
+            e->P[i][j] = DR(0.0);
+    }
+    e->t = DR(0.0);
+    e->held = DR_NAN;
+    e->log_likelihood = DR(0.0);
+    e->started = 0;
+    e->streak[0] = 0;
+    e->streak[1] = 0;
+    e->rejected = 0;
+    e->restarts = 0;
+    e->refused = 0;
+}
+
+void drifter_ekf_estimate(const drifter_ekf *e, drifter_real out[4])
+{
+    out[0] = e->x[D_];
+    out[1] = e->x[V_];
+    out[2] = e->x[U_];
+    out[3] = neutral(e, py_max(e->x[D_], DR(0.0)));
+}
+
+void drifter_ekf_update(drifter_ekf *e, drifter_real t, drifter_real depth, drifter_real actuator,
+                        drifter_real held, drifter_real x_hat[3])
+{
+    drifter_real est[4];
+    /* A reading that is not finite is missing (base._reading). */
+    depth = DR_ISFINITE(depth) ? depth : DR_NAN;
+    actuator = DR_ISFINITE(actuator) ? actuator : DR_NAN;
+    if (!(DR_ISFINITE(t) && DR_ISFINITE(held)) || (e->started && !(t - e->t > DR(0.0)))) {
+        e->refused += 1;
+    } else {
+        if (!e->started) {
+            start(e, depth, actuator);
+        } else {
+            e->log_likelihood = DR(0.0);
+            if (predict(e, t - e->t, held)) {
+                if (!DR_ISNAN(depth))
+                    fuse(e, 0, D_, depth);
+                if (!DR_ISNAN(actuator))
+                    fuse(e, 1, U_, actuator);
+            } else {
+                /* A diverged filter starts again from its prior at these readings. */
+                e->restarts += 1;
+                start(e, depth, actuator);
+            }
+        }
+        e->t = t;
+        e->started = 1;
+    }
+    drifter_ekf_estimate(e, est);
+    x_hat[0] = py_max(est[0], DR(0.0));
+    x_hat[1] = est[1];
+    x_hat[2] = est[2] - est[3];
+}
+
+drifter_real drifter_ekf_neutral_point(const drifter_ekf *e, drifter_real depth)
+{
+    return neutral(e, depth);
+}
+
+drifter_real drifter_ekf_net_std(const drifter_ekf *e)
+{
+    /* grad = d(u - b): Python's grad @ P @ grad, its zero terms dropped (they are exact). */
+    const drifter_real (*P)[DRIFTER_EKF_N] = e->P;
+    drifter_real var = (P[2][2] - P[3][2]) - (P[2][3] - P[3][3]);
+    return DR_SQRT(py_max(var, DR(0.0)));
+}

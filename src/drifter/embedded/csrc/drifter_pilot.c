@@ -1,0 +1,131 @@
+/* drifter: the on-board pilot, from readings to an actuator target (drifter.pilot.Pilot.step).
+ *
+ * The estimator fuses the readings with the target held over the last interval; once a dive
+ * has arrived the hold planner holds the depth with few starts; otherwise the controller acts
+ * on the state measured from the estimated neutral point, and the pilot returns the absolute
+ * target within the end stops. Every parameter is a constant of drifter_config.h. */
+#include "drifter_pilot.h"
+
+static drifter_real clip(drifter_real x, drifter_real lo, drifter_real hi) {
+    return x < lo ? lo : (x > hi ? hi : x);
+}
+
+/* The smallest move [unit] of the device that makes `move` (its sign) at `depth` [m]. */
+static drifter_real pilot_safe_move(drifter_real move, drifter_real depth, drifter_real factor,
+                                    drifter_real smallest) {
+    drifter_real pulse;
+    if (move < DR(0.0)) {
+        pulse = DR(DRIFTER_K_P) * DR(DRIFTER_PUMP_MIN_ON);
+    } else {
+        drifter_real q = DR(DRIFTER_K_DP) * DR_FMAX(depth, DR(0.0)) + DR(DRIFTER_DP0);
+        pulse = DR(DRIFTER_K_PQ) * DR_SQRT(q > DR(0.0) ? q : DR(0.0)) * DR(DRIFTER_VALVE_MIN_ON);
+    }
+    return DR_FMAX(factor * pulse, smallest);
+}
+
+/* The smallest move issued: a safe one, and near the setpoint the deadband. */
+static drifter_real smallest_move(const drifter_pilot *p, drifter_real move, drifter_real r) {
+    drifter_real depth = p->x_hat[0];
+    int near = DR_FABS(depth - r) <= DR(DRIFTER_PILOT_DEADBAND_RANGE);
+    drifter_real least = pilot_safe_move(move, depth, DR(DRIFTER_PILOT_PULSE_FACTOR), DR(0.0));
+    return DR_FMAX(least, near ? DR(DRIFTER_PILOT_DEADBAND) : DR(0.0));
+}
+
+void drifter_pilot_init(drifter_pilot *p) {
+    drifter_controller_init(&p->controller);
+    drifter_ekf_init(&p->estimator);
+#if DRIFTER_PILOT_HOLD
+    drifter_planner_init(&p->planner);
+#endif
+    p->holding = 0;
+    p->has_command = 0;
+    p->command = DR(0.0);
+    p->at = DR_NAN;
+    p->x_hat[0] = p->x_hat[1] = p->x_hat[2] = DR_NAN;
+    p->neutral = DR_NAN;
+}
+
+#if DRIFTER_PILOT_HOLD
+/* Whether the planner holds at this sample; a hold that ends restarts the controller. */
+static int pilot_hold(drifter_pilot *p, drifter_real t, drifter_real r) {
+    int holding;
+    if (!p->has_command) {
+        return 0;
+    }
+    holding = drifter_planner_engage(&p->planner, t, p->x_hat[0] - r, p->x_hat[1],
+                                     drifter_ekf_net_std(&p->estimator), r);
+    if (p->holding && !holding) {
+        p->holding = 0;
+        drifter_controller_restart(&p->controller);
+    }
+    p->holding = holding;
+    return holding;
+}
+
+/* The estimator's state as the planner forecasts from it (still water). */
+static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4], drifter_forecast *f) {
+    const drifter_ekf *e = &p->estimator;
+    drifter_real d = DR_FMAX(estimate[0], DR(0.0));
+    drifter_real low = DR_FMAX(d - DR(0.5), DR(0.0));
+    drifter_real high = d + DR(0.5);
+    f->depth = d;
+    f->velocity = estimate[1];
+    f->actuator = estimate[2];
+    f->neutral = drifter_ekf_neutral_point(e, d);
+    f->slope = (drifter_ekf_neutral_point(e, high) - drifter_ekf_neutral_point(e, low)) / (high - low);
+    f->neutral_std = drifter_ekf_net_std(e);
+}
+#endif
+
+drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real depth_m,
+                                drifter_real actuator_unit, drifter_real setpoint_m) {
+    const drifter_real r = setpoint_m;
+    drifter_real estimate[4];
+    drifter_real held, u_rel, u_c;
+    if (p->has_command) {
+        held = p->command;
+    } else {  /* before any command the actuator held its own reading (0 if missing) */
+        held = DR_ISFINITE(actuator_unit) ? actuator_unit : DR(0.0);
+    }
+    drifter_ekf_update(&p->estimator, t, depth_m, actuator_unit, held, p->x_hat);
+    drifter_ekf_estimate(&p->estimator, estimate);
+    p->neutral = estimate[3];
+#if DRIFTER_PILOT_HOLD
+    if (pilot_hold(p, t, r)) {
+        drifter_forecast forecast;
+        drifter_real target;
+        pilot_forecast(p, estimate, &forecast);
+        if (drifter_planner_step(&p->planner, t, r, &forecast, p->command, &target)) {
+            p->command = target;
+            p->at = p->neutral;
+        }
+        if (p->planner.engaged) {
+            return p->command;
+        }
+        /* No safe plan holds the band: the controller goes on from its own state. */
+        p->holding = 0;
+    }
+#endif
+    u_rel = drifter_controller_step(&p->controller, t, p->x_hat, r);
+    if (p->has_command && !drifter_controller_changed(&p->controller)) {
+        if (DR_FABS(p->neutral - p->at) <= DR(DRIFTER_PILOT_FOLLOW)) {
+            return p->command;  /* leave the actuator as it is: no start from estimate noise */
+        }
+        u_rel = p->command - p->at;  /* the same push from the moved neutral point */
+    }
+    u_c = clip(u_rel + p->neutral, DR(DRIFTER_U_MIN), DR(DRIFTER_U_MAX));
+    if (p->has_command) {
+        drifter_real move = u_c - p->command;
+        if (DR(0.0) < DR_FABS(move) && DR_FABS(move) < smallest_move(p, move, r)) {
+            return p->command;  /* a move the device cannot make, or too small */
+        }
+    }
+    p->command = u_c;
+    p->at = p->neutral;
+    p->has_command = 1;
+    return u_c;
+}
+
+const char *drifter_pilot_version(void) {
+    return DRIFTER_VERSION_STRING;
+}

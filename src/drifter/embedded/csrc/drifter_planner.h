@@ -1,0 +1,60 @@
+/* drifter: the hold planner (drifter.planner.HoldPlanner) in still water.
+ *
+ * Moves planned against the forecast of the estimator's still-water model, so that a hold
+ * costs few starts: every move a safe one, the actuator left as it is while it holds the
+ * band, single moves and pulses forecast at the neutral point's estimate and one standard
+ * deviation either side, the plan kept the one with the longest hold per start in the worst
+ * of the three. With a starts budget (DRIFTER_PLANNER_BUDGET) the band adapts to the starts
+ * measured over the last DRIFTER_PLANNER_WINDOW s of the hold.
+ *
+ * All the working memory (the plans, the ring of start times) lives in drifter_planner,
+ * sized by the macros of drifter_config.h: nothing is allocated and nothing large is on the
+ * stack. */
+#ifndef DRIFTER_PLANNER_H
+#define DRIFTER_PLANNER_H
+
+#include "drifter_common.h"
+
+/* What the planner forecasts from: the estimator's state at one sample (still water: the
+ * water's forecast velocity, its rate and its push are zero). */
+typedef struct {
+    drifter_real depth;       /* estimated depth [m], >= 0 */
+    drifter_real velocity;    /* estimated velocity [m/s, positive down] */
+    drifter_real actuator;    /* estimated actuator [unit] (absolute) */
+    drifter_real neutral;     /* estimated static neutral point [unit] at depth */
+    drifter_real slope;       /* its change with depth [unit/m] */
+    drifter_real neutral_std; /* std [unit] of the net actuator */
+} drifter_forecast;
+
+typedef struct {
+    drifter_real band;   /* the current half-width [m] */
+    int engaged;         /* the planner holds */
+    int has_r;           /* a setpoint has been seen */
+    drifter_real r;      /* the setpoint of the current hold [m] */
+    drifter_real since;  /* when the hold began [s] (NaN: none) */
+    drifter_real adapted; /* when the band last adapted [s] */
+    drifter_real pending; /* sign of a pulse's return due at the next sample (0: none) */
+    int fresh;           /* a hold just began */
+    /* The times [s] of the hold's moves in the budget's window: a ring. */
+    drifter_real ring[DRIFTER_PLANNER_RING];
+    int ring_head, ring_count;
+    /* The plans of one sample: first and second targets, nominal hold; the best ones. */
+    drifter_real first[DRIFTER_PLANNER_PLANS];
+    drifter_real second[DRIFTER_PLANNER_PLANS];
+    drifter_real nominal[DRIFTER_PLANNER_PLANS];
+    int top[DRIFTER_PLANNER_TOP];
+} drifter_planner;
+
+/* reset(): the initial band, no hold. */
+void drifter_planner_init(drifter_planner *p);
+
+/* engage(t, error, velocity, neutral_std, r): whether the planner holds at this sample. */
+int drifter_planner_engage(drifter_planner *p, drifter_real t, drifter_real error, drifter_real velocity,
+                           drifter_real neutral_std, drifter_real r);
+
+/* step(t, r, state, command): 1 and the new absolute actuator target [unit] in *target, or 0
+ * to leave the actuator as it is (*target untouched). */
+int drifter_planner_step(drifter_planner *p, drifter_real t, drifter_real r, const drifter_forecast *state,
+                         drifter_real command, drifter_real *target);
+
+#endif /* DRIFTER_PLANNER_H */

@@ -1,0 +1,82 @@
+"""The exported C pilot: its files and API, and its equality with the Python pilot on recorded readings."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from drifter import embedded
+from drifter.embedded import build
+from drifter.embedded.check import python_pilot
+from drifter.embedded.readings import record, replay
+from drifter.params import DrifterParams
+from drifter.pilot import make_pilot
+
+pytestmark = pytest.mark.skipif(build.compiler() is None,
+                                reason="no C compiler: install one (apt-get install gcc) to test the C pilot")
+
+
+@pytest.fixture(scope="module")
+def rate_mpc_dir(tmp_path_factory):
+    return embedded.export("rate-mpc", tmp_path_factory.mktemp("rate_mpc"))
+
+
+@pytest.fixture(scope="module")
+def readings():
+    return record(make_pilot("rate-mpc"), duration=600.0, seed=3)
+
+
+def test_export_writes_the_header_with_the_api(rate_mpc_dir):
+    header = (rate_mpc_dir / "drifter_pilot.h").read_text()
+    config = (rate_mpc_dir / "drifter_config.h").read_text()
+    assert "typedef double drifter_real;" in (rate_mpc_dir / "drifter_common.h").read_text()
+    assert "void drifter_pilot_init(drifter_pilot *p);" in header
+    step = (r"drifter_real drifter_pilot_step\(drifter_pilot \*p, drifter_real t, drifter_real depth_m,\s+"
+            r"drifter_real actuator_unit, drifter_real setpoint_m\);")
+    assert re.search(step, header)
+    assert repr(DrifterParams().k_uF) in config  # the parameters it was generated from
+
+
+def test_sources_have_no_dynamic_memory(rate_mpc_dir):
+    for path in rate_mpc_dir.glob("*.[ch]"):
+        code = re.sub(r"/\*.*?\*/", "", path.read_text(), flags=re.S)
+        assert not re.search(r"\b(malloc|calloc|realloc|free)\s*\(", code), path.name
+
+
+def test_builds_with_plain_c99_and_the_header_as_cpp(rate_mpc_dir, tmp_path):
+    cc = build.compiler()
+    objects = subprocess.run([cc, "-std=c99", "-O2", "-c", *map(str, rate_mpc_dir.glob("*.c"))],
+                             cwd=tmp_path, capture_output=True, text=True)
+    assert objects.returncode == 0, objects.stderr
+    cxx = shutil.which("c++")
+    if cxx:
+        main = tmp_path / "use.cpp"
+        main.write_text('#include "drifter_pilot.h"\nint main() { drifter_pilot p; drifter_pilot_init(&p); '
+                        "return drifter_pilot_step(&p, 0.0, 0.0, 0.0, 5.0) > 1e9; }\n")
+        done = subprocess.run([cxx, "-I", str(rate_mpc_dir), "-fsyntax-only", str(main)], capture_output=True,
+                              text=True)
+        assert done.returncode == 0, done.stderr
+
+
+def test_c_pilot_equals_python_on_recorded_readings(rate_mpc_dir, readings):
+    c = embedded.load(rate_mpc_dir)
+    python = readings["target"]
+    ok = np.isfinite(python)
+    assert np.max(np.abs(replay(c, readings)[ok] - python[ok])) <= 1e-6
+
+
+def test_manifest_rebuilds_the_python_pilot(rate_mpc_dir):
+    assert python_pilot(rate_mpc_dir).settings() == make_pilot("rate-mpc").settings()
+
+
+def test_unsupported_pilots_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="pid"):
+        embedded.export("pid", tmp_path)
+    with pytest.raises(ValueError, match="water"):
+        embedded.export_pilot(make_pilot("rate-mpc", estimator_options={"water": "waves"}), tmp_path)
+    with pytest.raises(ValueError, match="precision"):
+        embedded.export("rate-mpc", tmp_path, precision="half")

@@ -1,0 +1,253 @@
+"""The C estimator (``csrc/drifter_ekf.c``) against the Python EKF it ports, on recorded readings.
+
+The readings are recorded from closed-loop runs of ``make_pilot("rate-mpc")`` with noisy
+sensors (what its EKF was given: time, depth, actuator, the held target); the C and a fresh
+Python EKF are fed the same sequence and their outputs compared sample by sample: ``x_hat``
+(what ``update`` returns), ``estimate()``, ``net_std()`` and ``neutral_point(10 m)``.
+
+In double precision depth, velocity and the actuator agree to about 1e-11 and the hold to
+1e-13; the neutral point (and so the net actuator) to 5e-8 unit in the dive: the finite-
+difference Jacobian turns a rounding difference of the depth (the C's Joseph-form update,
+NumPy's FMA matrix products) into 1e-10 of a derivative, and the offset's learning in a dive
+carries it on. Python's own EKF differs from itself by 3e-8 on these readings between
+OpenBLAS's FMA and non-FMA kernels (``OPENBLAS_CORETYPE``), so below that the two cannot be
+brought. The tolerance asserted there is the pilot's, 1e-6 unit.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from drifter.embedded import _ekf, build
+from drifter.estimators import make_estimator
+from drifter.params import DrifterParams
+from drifter.pilot import make_pilot
+from drifter.sensors import Sensors
+from drifter.simulate import simulate
+
+pytestmark = pytest.mark.skipif(
+    build.compiler() is None, reason="no C compiler (set $CC, or apt-get install gcc): the C EKF not built")
+
+# A flat interface for ctypes: run a whole sequence, write the outputs of each sample.
+SHIM = r"""
+#include "drifter_ekf.h"
+
+#define COLUMNS 9
+
+void shim_run(int n, const double *in, double *out, long *counts)
+{
+    drifter_ekf e;
+    drifter_real x_hat[3], est[4];
+    int k, i;
+    drifter_ekf_init(&e);
+    for (k = 0; k < n; k++) {
+        const double *r = in + 4 * k;
+        double *o = out + COLUMNS * k;
+        drifter_ekf_update(&e, (drifter_real)r[0], (drifter_real)r[1], (drifter_real)r[2], (drifter_real)r[3],
+                           x_hat);
+        drifter_ekf_estimate(&e, est);
+        for (i = 0; i < 3; i++)
+            o[i] = x_hat[i];
+        for (i = 0; i < 4; i++)
+            o[3 + i] = est[i];
+        o[7] = drifter_ekf_net_std(&e);
+        o[8] = drifter_ekf_neutral_point(&e, (drifter_real)10.0);
+    }
+    counts[0] = e.rejected;
+    counts[1] = e.restarts;
+    counts[2] = e.refused;
+}
+"""
+COLUMNS = ("depth", "velocity", "net actuator", "estimated depth", "estimated velocity", "actuator",
+           "neutral point", "net std", "neutral point at 10 m")
+DEPTH, VELOCITY, NET, ACTUATOR, NEUTRAL, NET_STD, NEUTRAL_10 = 0, 1, 2, 5, 6, 7, 8
+HOLD = 600.0  # [s] from which the 30 m dive holds
+
+
+def _record(setpoint, duration: float, seed: int) -> np.ndarray:
+    """The readings a rate-mpc pilot's EKF is given in a closed-loop run: rows (t, depth, actuator, held)."""
+    pilot = make_pilot("rate-mpc")
+    rows = []
+    update = pilot.estimator.update
+
+    def recording(t, depth, actuator, held):
+        rows.append((t, depth, actuator, held))
+        return update(t, depth, actuator, held)
+
+    pilot.estimator.update = recording
+    simulate(pilot, setpoint, duration, sensors=Sensors.default(seed=seed))
+    return np.array(rows)
+
+
+@pytest.fixture(scope="module")
+def dive() -> np.ndarray:
+    """A 1,500 s dive to 30 m and hold, noisy sensors (three readings gated)."""
+    return _record([(0.0, 30.0)], 1500.0, seed=3)
+
+
+@pytest.fixture(scope="module")
+def surfacing() -> np.ndarray:
+    """Down to 5 m, then back to the surface and resting on it (the model's floor)."""
+    return _record([(0.0, 5.0), (250.0, 0.0)], 600.0, seed=7)
+
+
+@pytest.fixture(scope="module")
+def python_dive(dive) -> tuple[np.ndarray, tuple[int, int]]:
+    """The Python EKF of the pilot on the dive's readings: its outputs and (rejected, restarts)."""
+    return _run_py(make_pilot("rate-mpc").estimator, dive)
+
+
+def _library(tmp_path, estimator, precision: str = "double", extra: dict | None = None) -> ctypes.CDLL:
+    out = tmp_path / f"ekf_{precision}"
+    build.copy_sources(("drifter_common.h", *_ekf.SOURCES), out)
+    build.write_config(out / "drifter_config.h", {**_ekf.constants(estimator), **(extra or {})}, precision)
+    (out / "shim.c").write_text(SHIM)
+    return ctypes.CDLL(str(build.build_shared(out)))
+
+
+def _run_c(lib: ctypes.CDLL, rows: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
+    rows = np.ascontiguousarray(rows, dtype=float)
+    out = np.zeros((len(rows), len(COLUMNS)))
+    counts = (ctypes.c_long * 3)()
+    lib.shim_run(len(rows), rows.ctypes.data_as(ctypes.c_void_p), out.ctypes.data_as(ctypes.c_void_p), counts)
+    return out, tuple(counts)
+
+
+def _run_py(estimator, rows: np.ndarray) -> tuple[np.ndarray, tuple[int, int]]:
+    estimator.reset()
+    out = np.zeros((len(rows), len(COLUMNS)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a restart's warning, overflow in a huge reading
+        for k, (t, depth, actuator, held) in enumerate(rows):
+            out[k, :3] = estimator.update(t, depth, actuator, held)
+            out[k, 3:7] = estimator.estimate()
+            out[k, 7] = estimator.net_std()
+            out[k, 8] = estimator.neutral_point(10.0)
+    return out, (estimator.rejected, estimator.restarts)
+
+
+def _largest(c: np.ndarray, py: np.ndarray, columns) -> float:
+    """Largest |C - Python| over ``columns``; a NaN on one side only is infinitely far."""
+    c, py = c[:, columns], py[:, columns]
+    both = np.isnan(c) & np.isnan(py)
+    diff = np.where(both, 0.0, np.abs(c - py))
+    return float(np.max(np.where(np.isnan(diff), np.inf, diff)))
+
+
+def _assert_double_equal(c: np.ndarray, py: np.ndarray) -> None:
+    # Depth, velocity, actuator: measured 2.4e-11 at most; the neutral point 5.3e-8 (see the docstring).
+    assert _largest(c, py, [DEPTH, VELOCITY, 3, 4, ACTUATOR]) <= 1e-9
+    assert _largest(c, py, [NET, NEUTRAL, NEUTRAL_10, NET_STD]) <= 1e-6
+
+
+def test_double_equals_python_over_a_dive_and_hold(tmp_path, dive, python_dive):
+    estimator = make_pilot("rate-mpc").estimator
+    c, c_counts = _run_c(_library(tmp_path, estimator), dive)
+    py, py_counts = python_dive
+    _assert_double_equal(c, py)
+    hold = dive[:, 0] >= HOLD
+    assert _largest(c[hold], py[hold], list(range(len(COLUMNS)))) <= 1e-9  # measured 2.3e-13
+    assert c_counts == (*py_counts, 0) and py_counts[0] > 0  # the same readings gated
+
+
+def test_double_equals_python_at_the_surface_and_through_gaps(tmp_path, surfacing):
+    rows = surfacing.copy()
+    rows[0, 1] = math.nan  # the first sample without a depth: the prior's
+    rows[40:46, 1] = math.nan  # a gap in the depth: predicted
+    rows[90:93, 2] = math.nan  # and in the actuator
+    rows[120, 1] = math.inf  # a reading that is not finite is missing
+    rows[150, 1] += 3.0  # a spike: rejected
+    rows[200:207, 1] += 2.0  # a jump: rejected five times, then trusted again
+    estimator = make_pilot("rate-mpc").estimator
+    c, c_counts = _run_c(_library(tmp_path, estimator), rows)
+    py, py_counts = _run_py(estimator, rows)
+    _assert_double_equal(c, py)
+    assert c_counts == (*py_counts, 0) and py_counts[0] >= 6
+    assert np.sum(py[:, DEPTH] == 0.0) > 100 and np.all(c[py[:, DEPTH] == 0.0, DEPTH] == 0.0)  # on the floor
+
+
+def test_double_equals_python_with_air_hull_and_minimum_runs(tmp_path, dive):
+    # A drifter off the paper's model: trapped air, a compressible hull, the devices' minimum runs
+    # and a neutral offset (its prior); the readings are replayed as they were.
+    params = DrifterParams(air_volume=15.0, hull_compressibility=3.8e-4, pump_min_on=0.2, valve_min_on=0.05,
+                           neutral_offset=20.0)
+    estimator = make_pilot("rate-mpc", params=params).estimator
+    c, c_counts = _run_c(_library(tmp_path, estimator), dive)
+    py, py_counts = _run_py(estimator, dive)
+    _assert_double_equal(c, py)
+    assert c_counts == (*py_counts, 0)
+    assert abs(py[-1, NEUTRAL_10] - py[-1, NEUTRAL]) > 1.0  # the neutral point moves with depth here
+
+
+def test_increments_jacobian_is_pythons_in_double(tmp_path, dive, python_dive):
+    # Single precision's Jacobian (differences of the step's increments) is Python's derivative:
+    # built in double it agrees as closely as Python's differences do (measured 2.2e-8).
+    estimator = make_pilot("rate-mpc").estimator
+    c, c_counts = _run_c(_library(tmp_path, estimator, extra={"DRIFTER_EKF_INCREMENTS": 1}), dive)
+    py, py_counts = python_dive
+    _assert_double_equal(c, py)
+    assert c_counts == (*py_counts, 0)
+
+
+def test_single_precision_stays_close(tmp_path, dive, python_dive):
+    estimator = make_pilot("rate-mpc").estimator
+    c, c_counts = _run_c(_library(tmp_path, estimator, "single"), dive)
+    py, py_counts = python_dive
+    assert c_counts == (*py_counts, 0)  # the same readings gated
+    # Measured: depth 2.5e-4 m, velocity 1.2e-4 m/s, net actuator 0.84 unit (in the dive's first
+    # seconds, the offset's std still 30 unit); in the hold 1.4e-5 m and 1.7e-6 unit.
+    assert _largest(c, py, [DEPTH]) <= 1e-3
+    assert _largest(c, py, [VELOCITY]) <= 1e-3
+    assert _largest(c, py, [NET, NEUTRAL]) <= 2.5
+    assert _largest(c, py, [NET_STD]) <= 1.0
+    hold = dive[:, 0] >= HOLD
+    assert _largest(c[hold], py[hold], [DEPTH]) <= 2e-4
+    assert _largest(c[hold], py[hold], [NET, NEUTRAL, NET_STD]) <= 1e-4
+
+
+def test_restart_after_divergence_and_refused_updates(tmp_path, dive):
+    estimator = make_pilot("rate-mpc").estimator
+    lib = _library(tmp_path, estimator)
+    rows = dive[:300].copy()
+    rows[100:106, 2] = 1e300  # gated five times, then trusted: the covariance overflows, the filter restarts
+    c, c_counts = _run_c(lib, rows)
+    py, py_counts = _run_py(estimator, rows)
+    _assert_double_equal(c, py)
+    assert py_counts[1] == 1 and c_counts == (*py_counts, 0)
+    # Python raises on a time or target that is not finite, or a time not after the last; the C
+    # refuses such an update, counts it and leaves the filter as it was.
+    bad = np.array([[rows[1, 0], 0.1, 0.0, 0.0], [rows[2, 0], 0.1, 0.0, math.nan], [math.inf, 0.1, 0.0, 0.0]])
+    for row in bad:
+        with pytest.raises(ValueError):
+            estimator.update(*row)
+    c_bad, bad_counts = _run_c(lib, np.vstack([rows[:3], bad, rows[3:6]]))
+    assert bad_counts[2] == 3
+    assert np.array_equal(c_bad[3:6], np.repeat(c_bad[2:3], 3, axis=0))
+    assert np.array_equal(c_bad[6:], c[3:6])
+
+
+@pytest.mark.parametrize("options", [{"water": "ou"}, {"water": "waves"}, {"water": "push"},
+                                     {"estimate_air": True}, {"estimate_mechanics": True}])
+def test_constants_refuse_what_is_not_ported(options):
+    estimator = make_pilot("rate-mpc", estimator_options=options).estimator
+    with pytest.raises(ValueError, match=f"option '{next(iter(options))}'"):
+        _ekf.constants(estimator)
+
+
+def test_constants_refuse_another_estimator():
+    with pytest.raises(ValueError, match="'kf'"):
+        _ekf.constants(make_estimator("kf"))
+
+
+def test_constants_are_the_estimators():
+    estimator = make_pilot("rate-mpc").estimator
+    values = _ekf.constants(estimator)
+    assert all(name.startswith("DRIFTER_EKF_") for name in values)
+    assert values["DRIFTER_EKF_R_DEPTH"] == estimator._r[0]
+    assert values["DRIFTER_EKF_GATE2"] == estimator.options.gate**2
+    assert values["DRIFTER_EKF_MAX_REJECTIONS"] == estimator.options.max_rejections

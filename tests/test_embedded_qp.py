@@ -1,0 +1,201 @@
+"""The generated pilot's QP solver (``csrc/drifter_qp.c``) returns DAQP's solutions.
+
+Random strictly convex QPs with variable bounds, rows and equalities are solved by the C
+solver and by :class:`drifter.controllers.qp.DenseQP` (DAQP) / :func:`~drifter.controllers.qp.solve_qp`:
+the same minimizer and multipliers to 1e-9 and 1e-6 (relative; measured 2e-13); infeasible problems, an
+iteration limit, bad data and a Hessian that is not positive definite are failures; the
+single-precision build solves well-conditioned ones to 1e-5 (relative).
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+import pytest
+
+from drifter.controllers.qp import DenseQP, solve_qp
+from drifter.embedded.build import build_shared, compiler, copy_sources, write_config
+
+pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler (set $CC or install gcc)")
+
+NMAX, MMAX = 24, 30
+SOURCES = ("drifter_common.h", "drifter_qp.h", "drifter_qp.c")
+# Flat functions over the workspace for ctypes (the workspace's size is the C compiler's).
+SHIM = """#include "drifter_qp.h"
+int shim_size(void) { return (int)sizeof(drifter_qp); }
+void shim_init(void *w) { drifter_qp_init((drifter_qp *)w); }
+int shim_solve(void *w, int n, int m, const drifter_real *H, const drifter_real *f, const drifter_real *A,
+               const drifter_real *lower, const drifter_real *upper, drifter_real *z, drifter_real *lam)
+{
+    drifter_qp *q = (drifter_qp *)w;
+    int i, status = drifter_qp_solve(q, n, m, H, f, m > 0 ? A : 0, lower, upper, z);
+    for (i = 0; i < n + m; ++i)
+        lam[i] = q->lam[i];
+    return status;
+}
+"""
+OK, INFEASIBLE, ITERATION_LIMIT, BAD_DATA, NOT_CONVEX = range(5)
+
+
+class CQP:
+    """The C solver built with ``constants`` in ``precision``, called through the shim."""
+
+    def __init__(self, directory, precision: str = "double", **constants: float | int) -> None:
+        write_config(directory / "drifter_config.h",
+                     {"DRIFTER_QP_NMAX": NMAX, "DRIFTER_QP_MMAX": MMAX, **constants}, precision)
+        copy_sources(SOURCES, directory)
+        (directory / "shim.c").write_text(SHIM)
+        self.lib = ctypes.CDLL(str(build_shared(directory)))
+        self.real = np.float64 if precision == "double" else np.float32
+        self.work = ctypes.create_string_buffer(self.lib.shim_size())
+        self.lib.shim_init(self.work)
+
+    def solve(self, H, f, A, lower, upper):
+        """``(status, z, lam)``; ``A`` None for no rows."""
+        n, m = len(f), (0 if A is None else len(A))
+        arrays = [np.ascontiguousarray(a, dtype=self.real)
+                  for a in (H, f, np.zeros(1) if A is None else A, lower, upper)]
+        z, lam = np.zeros(n, self.real), np.zeros(n + m, self.real)
+        ptr = [a.ctypes.data_as(ctypes.c_void_p) for a in (*arrays, z, lam)]
+        status = self.lib.shim_solve(self.work, n, m, *ptr)
+        return status, z.astype(float), lam.astype(float)
+
+
+@pytest.fixture(scope="module")
+def cqp(tmp_path_factory):
+    return CQP(tmp_path_factory.mktemp("qp"))
+
+
+def random_qp(rng, n, m, equalities=0.05, free=0.2):
+    """A strictly convex QP with some bounds missing and some equalities; feasible often, not always."""
+    M = rng.normal(size=(n, n))
+    H = M @ M.T + 0.1 * np.eye(n)
+    f = 3.0 * rng.normal(size=n)
+    A = rng.normal(size=(m, n))
+    lower = -np.concatenate([rng.uniform(0, 2, n), rng.uniform(0, 3, m)])
+    upper = np.concatenate([rng.uniform(0, 2, n), rng.uniform(0, 3, m)])
+    lower[rng.random(n + m) < free] = -np.inf
+    upper[rng.random(n + m) < free] = np.inf
+    eq = rng.random(n + m) < equalities
+    lower[eq] = upper[eq] = rng.uniform(-0.5, 0.5, eq.sum())
+    return H, f, A, lower, upper
+
+
+def test_random_qps_with_bounds_rows_and_equalities_match_daqp(cqp):
+    rng = np.random.default_rng(0)
+    solved = worst = worst_lam = 0.0
+    for _ in range(300):
+        n, m = int(rng.integers(1, NMAX + 1)), int(rng.integers(0, MMAX + 1))
+        H, f, A, lower, upper = random_qp(rng, n, m)
+        ref = DenseQP(n, warm_start=False).solve(H, f, lower, upper, A)
+        status, z, lam = cqp.solve(H, f, A if m else None, lower, upper)
+        assert (status == OK) == ref.ok, (n, m, status, ref.status)
+        if ref.ok:
+            solved += 1
+            worst = max(worst, np.abs(z - ref.z).max() / (1.0 + np.abs(ref.z).max()))
+            worst_lam = max(worst_lam, np.abs(lam - ref.duals).max() / (1.0 + np.abs(ref.duals).max()))
+    assert solved > 150
+    assert worst < 1e-9  # measured 2e-13
+    assert worst_lam < 1e-6  # measured 6e-13: DAQP's multipliers, its sign (positive at an upper bound)
+
+
+def test_rows_only_qps_match_solve_qp(cqp):
+    rng = np.random.default_rng(1)
+    for _ in range(100):
+        n, m = int(rng.integers(1, NMAX + 1)), int(rng.integers(1, MMAX - NMAX + 1))
+        H, f, A, lower, upper = random_qp(rng, n, m, equalities=0.0)
+        ref = solve_qp(H, f, A, lower[n:], upper[n:])
+        free = np.full(n, np.inf)
+        status, z, _ = cqp.solve(H, f, A, np.concatenate([-free, lower[n:]]),
+                                 np.concatenate([free, upper[n:]]))
+        assert ref.ok and status == OK
+        np.testing.assert_allclose(z, ref.z, atol=1e-9 * (1.0 + np.abs(ref.z).max()))
+
+
+def test_infeasible_problems_are_detected(cqp):
+    rng = np.random.default_rng(2)
+    infeasible = 0
+    for _ in range(300):
+        n, m = int(rng.integers(1, 16)), int(rng.integers(1, MMAX + 1))
+        H, f, A, _, _ = random_qp(rng, n, m)
+        centre, width = 2.0 * rng.normal(size=n + m), rng.uniform(0.0, 1.0, n + m)
+        lower, upper = centre - width, centre + width
+        ref = DenseQP(n, warm_start=False).solve(H, f, lower, upper, A)
+        status, z, _ = cqp.solve(H, f, A, lower, upper)
+        assert (status == OK) == ref.ok
+        if not ref.ok:
+            assert status == INFEASIBLE
+            infeasible += 1
+        else:
+            np.testing.assert_allclose(z, ref.z, atol=1e-9 * (1.0 + np.abs(ref.z).max()))
+    assert infeasible > 200
+
+
+def test_dependent_constraints(cqp):
+    """Repeated rows are solved; repeated equalities are redundant when they agree, infeasible when not."""
+    H, f = np.eye(3), np.array([1.0, 2.0, 3.0])
+    A = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0], [1.0, 0.0, 0.0]])
+    free = np.full(3, np.inf)
+    lower = np.concatenate([-free, [1.0, 1.0, 2.0, -np.inf]])
+    upper = np.concatenate([free, [np.inf, np.inf, np.inf, 0.2]])
+    ref = DenseQP(3, warm_start=False).solve(H, f, lower, upper, A)
+    status, z, _ = cqp.solve(H, f, A, lower, upper)
+    assert ref.ok and status == OK
+    np.testing.assert_allclose(z, [0.2, 0.9, -0.1], atol=1e-12)
+    equal = upper.copy()
+    equal[3:6] = lower[3:6]
+    status, z, _ = cqp.solve(H, f, A, lower, equal)
+    assert status == OK
+    np.testing.assert_allclose(z, [0.2, 0.9, -0.1], atol=1e-12)
+    lower[5] = equal[5] = 2.1  # 2 (z0 + z1 + z2) = 2.1 against z0 + z1 + z2 = 1
+    assert cqp.solve(H, f, A, lower, equal)[0] == INFEASIBLE
+
+
+@pytest.mark.parametrize("case", ["nan", "crossed", "too-big", "infinite-lower", "indefinite"])
+def test_bad_data_is_a_failure(cqp, case):
+    H, f = np.eye(2), np.array([1.0, -1.0])
+    A = np.array([[1.0, 1.0]])
+    lower, upper = np.array([-1.0, -1.0, -0.5]), np.array([1.0, 1.0, 0.5])
+    expected = BAD_DATA
+    if case == "nan":
+        f[0] = np.nan
+    elif case == "crossed":
+        lower[2], upper[2] = 0.5, -0.5
+    elif case == "infinite-lower":
+        lower[0] = np.inf
+    elif case == "indefinite":
+        H[1, 1], expected = -1.0, NOT_CONVEX
+    z = np.zeros(NMAX + 1)
+    if case == "too-big":
+        H, f = np.eye(NMAX + 1), z
+        lower, upper = np.full(NMAX + 2, -1.0), np.full(NMAX + 2, 1.0)
+        A = np.ones((1, NMAX + 1))
+    assert cqp.solve(H, f, A, lower, upper)[0] == expected
+
+
+def test_an_iteration_limit_is_a_failure(tmp_path):
+    rng = np.random.default_rng(3)
+    H, f, A, lower, upper = random_qp(rng, 12, 20, equalities=0.0, free=0.0)
+    f *= 10.0  # far from the box: many constraints to take in
+    ref = DenseQP(12, warm_start=False).solve(H, f, lower, upper, A)
+    assert ref.ok
+    limited = CQP(tmp_path, DRIFTER_QP_ITER_MAX=2)
+    assert limited.solve(H, f, A, lower, upper)[0] == ITERATION_LIMIT
+
+
+def test_single_precision_solves_the_same_problems(tmp_path):
+    single = CQP(tmp_path, "single")
+    rng = np.random.default_rng(4)
+    worst = 0.0
+    for _ in range(100):
+        n, m = int(rng.integers(1, 13)), int(rng.integers(0, 16))
+        H, f, A, lower, upper = random_qp(rng, n, m, equalities=0.0)
+        H += 2.0 * np.eye(n)  # well conditioned, so float's rounding stays near 1e-7
+        ref = DenseQP(n, warm_start=False).solve(H, f, lower, upper, A)
+        status, z, _ = single.solve(H, f, A if m else None, lower, upper)
+        if ref.ok and status == OK:
+            worst = max(worst, np.abs(z - ref.z).max() / (1.0 + np.abs(ref.z).max()))
+        else:
+            assert ref.ok == (status == OK)
+    assert worst < 1e-5  # measured 2e-7
