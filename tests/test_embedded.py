@@ -80,3 +80,29 @@ def test_unsupported_pilots_are_refused(tmp_path):
         embedded.export_pilot(make_pilot("rate-mpc", estimator_options={"water": "waves"}), tmp_path)
     with pytest.raises(ValueError, match="precision"):
         embedded.export("rate-mpc", tmp_path, precision="half")
+
+
+def test_the_c_pilot_runs_under_the_runtime_and_the_supervisor_as_in_simulate():
+    import threading
+
+    from drifter.runtime import Runtime, RuntimeOptions, ServerOptions, SimServer, parse_url
+    from drifter.safety.supervisor import make_supervisor
+    from drifter.sensors import Sensors
+    from drifter.simulate import simulate
+
+    params, duration = DrifterParams(drop_weight=5.0), 60.0
+    pilot = embedded.compiled(make_pilot("rate-mpc", params))
+    server = SimServer(params, duration, Sensors.default(4), options=ServerOptions(fast=True, idle_exit=5.0))
+    box = {}
+    thread = threading.Thread(target=lambda: box.setdefault("result", server.run()), daemon=True)
+    thread.start()
+    runtime = Runtime(parse_url(f"tcp://127.0.0.1:{server.port}"),
+                      lambda dt: make_supervisor(pilot, params), lambda t: 5.0, duration, None,
+                      options=RuntimeOptions(grace=15.0))
+    runtime.run()
+    thread.join(20.0)
+    python = make_supervisor(make_pilot("rate-mpc", params), params)
+    reference = simulate(python, 5.0, duration, params=params, sensors=Sensors.default(4))
+    logged = np.array([r["u_c"] for r in runtime.log.rows[:-1]])
+    assert np.max(np.abs(logged - reference.u_c[:-1])) <= 1e-6
+    assert np.max(np.abs(box["result"].series["depth"] - reference.series["depth"])) <= 1e-6

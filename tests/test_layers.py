@@ -34,8 +34,9 @@ LAYERS: list[tuple[str, set[str]]] = [
     # what runs on board, each alone: controllers, estimators, the planner
     ("onboard", {"controllers", "estimators", "planner"}),
     # the closed loop: the pilot composing them, safety (faults, the supervisor), simulate,
-    # a run described once and executed once (runs), its Result and the metrics of one
-    ("loop", {"pilot", "safety", "simulate", "runs", "result", "metrics"}),
+    # a run described once and executed once (runs), its Result and the metrics of one; the
+    # pilot as generated C, which runs (its C backend) builds
+    ("loop", {"pilot", "safety", "simulate", "runs", "result", "metrics", "embedded"}),
     # what the loop is put to: missions and scenarios, the runtime and the simulated
     # drifter, the RL environment, identification, the physical limit
     ("applications", {"missions", "runtime", "envs", "identify", "limits"}),

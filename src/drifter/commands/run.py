@@ -31,6 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--estimator", default="ekf", choices=estimator_names(), help="the pilot's estimator")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="controller option, e.g. R=0.5 (repeatable)")
+    p.add_argument("--backend", choices=("python", "c"), default="python",
+                   help="the pilot in Python, or as generated C built on this computer (docs/embedded.md)")
     p.add_argument("--limit", action="append", default=[], metavar="KEY=VALUE",
                    help="supervisor limit, e.g. data_loss=10 (repeatable; docs/hardware.md)")
     p.set_defaults(func=run)
@@ -71,9 +73,14 @@ def run(args: argparse.Namespace) -> int:
 
     def make_agent(dt: float) -> Supervisor:
         pilot = make_pilot(args.controller, params, args.estimator, dt=dt, **controller)
+        if args.backend == "c":
+            from drifter.embedded import compiled
+
+            pilot = compiled(pilot)
         return make_supervisor(pilot, params, **limits)
 
     settings = {"connect": args.connect, "controller": args.controller, "estimator": args.estimator,
+                "backend": args.backend,
                 "setpoint": args.setpoint, "mission": str(args.mission) if args.mission else None,
                 "duration": args.duration, "params": params.to_dict()}
     summary = Runtime(target, make_agent, setpoint, args.duration, args.log, max_depth=deepest,

@@ -22,7 +22,10 @@ from drifter.embedded.readings import DIVE, record, replay
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, make_pilot
 
-__all__ = ["CheckReport", "check", "python_pilot"]
+__all__ = ["CheckReport", "ClosedLoop", "check", "closed_loop", "python_pilot"]
+
+# The closed-loop comparison: a dive to 10 m, its hold scored from 600 s on, for an hour.
+_DIVE, _ARRIVED, _HOLD = 10.0, 600.0, 3600.0
 
 
 def python_pilot(directory: str | os.PathLike) -> Pilot:
@@ -65,6 +68,8 @@ class CheckReport:
     missing: str = ""
     notes: list[str] = field(default_factory=list)
 
+    closed: ClosedLoop | None = None
+
     def lines(self) -> list[str]:
         out = [f"pilot {self.name} ({self.precision}), {self.samples} recorded samples",
                f"  host C vs Python: largest difference {self.host_vs_python:.3g} unit"]
@@ -72,18 +77,69 @@ class CheckReport:
             out.append(f"  STM32F405 (QEMU netduinoplus2): not run: {self.missing}")
         else:
             out += [f"  {line}" for line in self.target.lines()]
+        if self.closed is not None:
+            out += [f"  {line}" for line in self.closed.lines()]
         return out
 
     def __str__(self) -> str:
         return "\n".join(self.lines())
 
 
+@dataclass
+class ClosedLoop:
+    """The C pilot and the Python one each in its own closed loop, on the same drifters and sensors.
+
+    Attributes
+    ----------
+    rows : list of dict
+        Per seed: ``seed``, and for ``python`` and ``c`` the hold's RMSE [m] and starts per hour.
+    """
+
+    rows: list[dict[str, float]]
+
+    def met(self) -> bool:
+        """The goals: the C's RMSE within 1.5 times the Python's + 1 mm, its starts within +10/h."""
+        return all(r["c_rmse"] <= 1.5 * r["python_rmse"] + 1e-3 and r["c_starts"] <= r["python_starts"] + 10.0
+                   for r in self.rows)
+
+    def lines(self) -> list[str]:
+        out = [f"closed loop, a dive to {_DIVE:g} m and a {_HOLD:g} s hold (RMSE from {_ARRIVED:g} s on):"]
+        out += [f"  seed {r['seed']:.0f}: Python {r['python_rmse'] * 1e3:5.2f} mm at "
+                f"{r['python_starts']:5.1f} starts/h, C {r['c_rmse'] * 1e3:5.2f} mm at {r['c_starts']:5.1f}/h"
+                for r in self.rows]
+        verdict = "met" if self.met() else "missed"
+        out.append(f"  goal: C RMSE <= 1.5 x Python's + 1 mm, starts <= Python's + 10/h: {verdict}")
+        return out
+
+
+def closed_loop(directory: str | os.PathLike, seeds: tuple[int, ...] = (0, 1, 2, 3)) -> ClosedLoop:
+    """Each seed's dive and hour-long hold through the C pilot of ``directory`` and through the
+    Python pilot it was generated from (:func:`python_pilot`), default sensors of that seed."""
+    from drifter.sensors import Sensors
+    from drifter.simulate import simulate
+
+    pilots = {"python": python_pilot(directory), "c": load(directory)}
+    rows = []
+    for seed in seeds:
+        row: dict[str, float] = {"seed": float(seed)}
+        for name, pilot in pilots.items():
+            sensors = Sensors.default().with_seed(seed)
+            run = simulate(pilot, _DIVE, _ARRIVED + _HOLD, dt=pilot.dt, sensors=sensors)
+            s = run.series
+            hold = s["t"] >= _ARRIVED
+            row[f"{name}_rmse"] = float(np.sqrt(np.mean((s["depth"][hold] - _DIVE) ** 2)))
+            row[f"{name}_starts"] = float(np.nansum(s["starts"][hold]) * 3600.0 / _HOLD)
+        rows.append(row)
+    return ClosedLoop(rows)
+
+
 def check(directory: str | os.PathLike, duration: float | None = None, seed: int = 0,
-          target: bool = True) -> CheckReport:
+          target: bool = True, closed: bool = True) -> CheckReport:
     """Run the exported ``directory`` on recorded readings on the host and (``target``) the STM32F405.
 
     The readings are those a closed-loop run of the Python pilot (:func:`python_pilot`, a
     dive to 10 m held ``duration`` s, default 1,500; sensors seeded with ``seed``) gave it.
+    With ``closed``, also :func:`closed_loop`.
     """
     from drifter.embedded import target as stm32
 
@@ -95,6 +151,8 @@ def check(directory: str | os.PathLike, duration: float | None = None, seed: int
     finite = np.isfinite(python)
     report = CheckReport(reference.name, c.precision, int(readings["t"].size),
                          float(np.max(np.abs(host[finite] - python[finite]))))
+    if closed:
+        report.closed = closed_loop(directory)
     if not target:
         return report
     missing = stm32.missing_tools_message()

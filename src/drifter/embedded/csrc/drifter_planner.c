@@ -8,6 +8,19 @@
  * "a device still runs" flag, whose skipped update leaves a resting actuator as it is unless
  * the valve passes no oil (then see plans_stop).
  *
+ * The work is cut where the result cannot change, as the STM32F405 has no double-precision
+ * FPU (every double operation is a call into the soft-float library):
+ * - a hold is a count of samples: its seconds are the sum of that many sample times as the
+ *   Python adds them (drifter_planner.held), so holds compare as their counts do;
+ * - once the actuator rests on its second target (and the valve passes oil, so that the
+ *   Python's update leaves it as it is) a forecast no longer runs the devices, and without a
+ *   slope of the neutral point with depth its force is a constant;
+ * - the depth error is compared with the band by the bits of the two non-negative numbers,
+ *   which order as the numbers do;
+ * - the worst case of a plan (the least of its three holds) is forecast only as far as the
+ *   least so far, and not at all for a plan whose score cannot beat the best one's even if
+ *   its worst case held as long as its nominal forecast: the best plan is the Python's.
+ *
  * NumPy's semantics are kept where they differ from C's: np.minimum / np.maximum / np.sign /
  * np.argmax propagate NaN, Python's min / max return their first argument unless the second
  * is strictly smaller / larger. The best plans are the first DRIFTER_PLANNER_TOP in the order
@@ -15,9 +28,21 @@
 #include "drifter_planner.h"
 
 #include <stddef.h>
+#include <stdint.h>
+#include <string.h>
 
 static const drifter_real planner_net[DRIFTER_PLANNER_NET_N] = DRIFTER_PLANNER_NET;
 static const drifter_real planner_kicks[DRIFTER_PLANNER_KICKS_N] = DRIFTER_PLANNER_KICKS;
+
+/* A forecast's hold, in samples, that is never reached (the "enough" of an uncut forecast). */
+#define PLANNER_NEVER (DRIFTER_PLANNER_STEPS + 1)
+
+/* The bits of a drifter_real as a signed integer of its size. */
+#ifdef DRIFTER_SINGLE
+typedef int32_t planner_bits;
+#else
+typedef int64_t planner_bits;
+#endif
 
 /* -- NumPy's and Python's elementary functions ------------------------------------------- */
 
@@ -45,6 +70,23 @@ static drifter_real py_min(drifter_real a, drifter_real b) {
 
 static drifter_real py_max(drifter_real a, drifter_real b) {
     return b > a ? b : a;
+}
+
+/* The bits of x: for x >= 0 (+0, a positive number, +inf, a NaN without its sign) they order
+ * as the numbers do, every NaN above +inf; a negative x (or -0) has them negative. */
+static planner_bits bits_of(drifter_real x) {
+    planner_bits b;
+    memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+/* The bits of a limit such that, for every e = |x| (NaN: a NaN without its sign), e <= limit is
+ * bits_of(e) <= limit_bits(limit): -1 where nothing passes (a negative limit, NaN). */
+static planner_bits limit_bits(drifter_real limit) {
+    if (limit == DR(0.0)) {
+        return 0;
+    }
+    return limit > DR(0.0) ? bits_of(limit) : -1;
 }
 
 /* -- the device ----------------------------------------------------------------------------- */
@@ -93,40 +135,72 @@ static drifter_real actuator_step(drifter_real u, drifter_real target, drifter_r
     return u_end;
 }
 
+/* -- holds ---------------------------------------------------------------------------------- */
+
+/* The fewest samples whose hold is at least `seconds` (PLANNER_NEVER: none within the horizon). */
+static int samples_for(const drifter_planner *p, drifter_real seconds) {
+    int n;
+    for (n = 0; n <= DRIFTER_PLANNER_STEPS; ++n) {
+        if (p->held[n] >= seconds) {
+            return n;
+        }
+    }
+    return PLANNER_NEVER;
+}
+
+/* What the forecasts of one sample share: the band's limits (as bits), the valve, the mechanics. */
+typedef struct {
+    planner_bits band, excursion, far;  /* the band, excursion bands, and the release [m] */
+    drifter_real valve;                 /* the valve's rate at the depth [unit/s] */
+    int rests;                          /* a resting actuator's update leaves it as it is */
+} planner_sample;
+
+static void sample_of(const drifter_planner *p, const drifter_forecast *s, planner_sample *c) {
+    c->band = limit_bits(p->band);
+    c->excursion = limit_bits(DR(DRIFTER_PLANNER_EXCURSION) * p->band);
+    c->far = limit_bits(py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN)));
+    c->valve = valve_rate(py_max(s->depth, DR(0.0)));
+    /* With the valve passing oil the update of an actuator at its target moves it by nothing:
+     * the gap is 0, so is the run; with none it is 0/0 (see plans_stop). */
+    c->rests = c->valve > DR(0.0);
+}
+
 /* -- plans -------------------------------------------------------------------------------- */
 
-/* The candidates (HoldPlanner._candidates) into p->first / p->second: their number; the first
- * *singles are single moves (one start), the others pulses (two). */
+/* Plan i's first and second targets. */
+static drifter_real plan_first(const drifter_planner *p, int i) {
+    return p->kick_of[i] < 0 ? p->targets[p->target_of[i]] : p->kicks[(int)p->kick_of[i]];
+}
+
+static drifter_real plan_second(const drifter_planner *p, int i) {
+    return p->targets[p->target_of[i]];
+}
+
+/* The candidates (HoldPlanner._candidates): their number; the first *singles are single moves
+ * (one start), the others pulses (two). */
 static int candidates(drifter_planner *p, const drifter_forecast *s, int *singles) {
     const drifter_real depth = s->depth, here = s->actuator;
     const drifter_real down = safe_move(DR(-1.0), depth), up = safe_move(DR(1.0), depth);
-    drifter_real targets[DRIFTER_PLANNER_NET_N];
     drifter_real kick_min, limit, valve;
-    int i, k, side, n = 0;
+    int i, k, side, m = 0, n = 0;
     /* Settings around the neutral point (the water's push moves it by nothing in still water). */
     for (i = 0; i < DRIFTER_PLANNER_NET_N; ++i) {
-        targets[i] = np_minimum(np_maximum(s->neutral + planner_net[i], DR(DRIFTER_PLANNER_U_MIN)),
-                                DR(DRIFTER_PLANNER_U_MAX));
-    }
-    if (p->pending != DR(0.0)) {
-        /* A pulse's second move: the return, opposite to the first. */
-        for (i = 0; i < DRIFTER_PLANNER_NET_N; ++i) {
-            drifter_real move = targets[i] - here;
-            if (is_safe(move, down, up) && np_sign(move) == p->pending) {
-                p->first[n] = p->second[n] = targets[i];
-                ++n;
-            }
-        }
-        *singles = n;
-        return n;
+        p->targets[i] = np_minimum(np_maximum(s->neutral + planner_net[i], DR(DRIFTER_PLANNER_U_MIN)),
+                                   DR(DRIFTER_PLANNER_U_MAX));
     }
     for (i = 0; i < DRIFTER_PLANNER_NET_N; ++i) {
-        if (is_safe(targets[i] - here, down, up)) {
-            p->first[n] = p->second[n] = targets[i];
+        drifter_real move = p->targets[i] - here;
+        /* A pulse's second move is the return, opposite to the first. */
+        if (is_safe(move, down, up) && (p->pending == DR(0.0) || np_sign(move) == p->pending)) {
+            p->target_of[n] = (unsigned char)i;
+            p->kick_of[n] = -1;
             ++n;
         }
     }
     *singles = n;
+    if (p->pending != DR(0.0)) {
+        return n;
+    }
     kick_min = py_max(down, up);
     limit = py_max(DR(20.0), DR(2.0) * kick_min);
     valve = valve_rate(py_max(depth, DR(0.0)));
@@ -146,18 +220,35 @@ static int candidates(drifter_planner *p, const drifter_forecast *s, int *single
             sign = DR_COPYSIGN(DR(1.0), kick);
             reach = here + sign * py_min(DR_FABS(kick), (sign == DR(-1.0) ? DR(DRIFTER_PLANNER_K_P) : valve)
                                                         * DR(DRIFTER_PLANNER_DT));
+            p->kicks[m] = u1;
             for (i = 0; i < DRIFTER_PLANNER_NET_N; ++i) {
-                drifter_real move = targets[i] - reach;
+                drifter_real move = p->targets[i] - reach;
                 /* n < PLANS always (constants() sizes it); the test keeps memory safe regardless. */
                 if (is_safe(move, down, up) && np_sign(move) == -sign && n < DRIFTER_PLANNER_PLANS) {
-                    p->first[n] = u1;
-                    p->second[n] = targets[i];
+                    p->target_of[n] = (unsigned char)i;
+                    p->kick_of[n] = (signed char)m;
                     ++n;
                 }
             }
+            ++m;
         }
     }
     return n;
+}
+
+/* The first step at which an actuator from s->actuator toward `first`, then `second`, rests on
+ * `second` within steps 0..last, the valve passing no oil (-1: it does not). */
+static int arrival(const drifter_forecast *s, drifter_real first, drifter_real second, drifter_real valve,
+                   int last) {
+    drifter_real u = s->actuator, mean;
+    int j;
+    for (j = 0; j <= last; ++j) {
+        u = actuator_step(u, j == 0 ? first : second, valve, &mean);
+        if (u == second) {
+            return j;
+        }
+    }
+    return -1;
 }
 
 /* The first step at which the vectorised forecast of these plans stops running the devices
@@ -165,136 +256,167 @@ static int candidates(drifter_planner *p, const drifter_forecast *s, int *single
  * no oil: a resting actuator's update is then 0/0 (NaN) while some device still runs, and the
  * flag drops from step a + 1 on only if every plan's actuator first rests on its second target
  * at the same step a >= 1. With a valve that flows the update leaves a resting actuator as it
- * is, and the flag changes nothing. `index` picks the plans (NULL: the first n). */
-static int plans_stop(const drifter_forecast *s, const drifter_real *first, const drifter_real *second,
-                      const int *index, int n) {
-    const drifter_real valve = valve_rate(py_max(s->depth, DR(0.0)));
-    int arrival = -1, i, j;
-    if (valve != DR(0.0) || n == 0) {
+ * is, and the flag changes nothing. `index` picks the plans (NULL: the first n); n < 0 is the
+ * single plan of holding `command`. */
+static int plans_stop(const drifter_planner *p, const drifter_forecast *s, const planner_sample *c,
+                      const int *index, int n, drifter_real command) {
+    int first_at = -1, i;
+    if (c->valve != DR(0.0) || n == 0) {
         return DRIFTER_PLANNER_STEPS;
     }
-    for (i = 0; i < n; ++i) {
+    for (i = 0; i < (n < 0 ? 1 : n); ++i) {
         int q = index != NULL ? index[i] : i;
-        int last = i == 0 ? DRIFTER_PLANNER_STEPS - 1 : arrival;
-        drifter_real u = s->actuator, mean;
-        int at = -1;
-        for (j = 0; j <= last; ++j) {
-            u = actuator_step(u, j == 0 ? first[q] : second[q], valve, &mean);
-            if (u == second[q]) {
-                at = j;
-                break;
-            }
-        }
+        int last = i == 0 ? DRIFTER_PLANNER_STEPS - 1 : first_at;
+        int at = n < 0 ? arrival(s, command, command, c->valve, last)
+                       : arrival(s, plan_first(p, q), plan_second(p, q), c->valve, last);
         if (i == 0) {
-            arrival = at;
+            first_at = at;
         }
-        if (at < 1 || at != arrival) {
+        if (at < 1 || at != first_at) {
             return DRIFTER_PLANNER_STEPS;
         }
     }
-    return arrival + 1 < DRIFTER_PLANNER_STEPS ? arrival + 1 : DRIFTER_PLANNER_STEPS;
+    return first_at + 1 < DRIFTER_PLANNER_STEPS ? first_at + 1 : DRIFTER_PLANNER_STEPS;
 }
 
-/* One plan's hold [s] (HoldPlanner._forecast over _errors): `first` over the first sample,
- * `second` after it, the neutral point moved by `shift`, cut short once it holds `enough`;
- * the devices run until step `stop` (plans_stop). */
-static drifter_real forecast(const drifter_planner *p, const drifter_forecast *s, drifter_real r,
-                             drifter_real first, drifter_real second, drifter_real shift, drifter_real enough,
-                             int stop) {
-    const drifter_real h = DR(DRIFTER_PLANNER_DT), band = p->band;
-    const drifter_real far = py_max(DR(DRIFTER_PLANNER_RELEASE) * band, DR(DRIFTER_PLANNER_RELEASE_MIN));
+/* One plan's hold in samples (HoldPlanner._forecast over _errors): `first` over the first
+ * sample, `second` after it, the neutral point moved by `shift`, cut short once it holds
+ * `enough` samples; the devices run until step `stop` (plans_stop). */
+static int forecast(const drifter_planner *p, const planner_sample *c, const drifter_forecast *s, drifter_real r,
+                    drifter_real first, drifter_real second, drifter_real shift, int enough, int stop) {
+    const drifter_real h = DR(DRIFTER_PLANNER_DT);
     const drifter_real g = DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M);
     const drifter_real drag = DR(DRIFTER_PLANNER_K) / DR(DRIFTER_PLANNER_M);
     const drifter_real neutral0 = s->neutral + shift;
-    const drifter_real valve = valve_rate(py_max(s->depth, DR(0.0)));
-    drifter_real d = s->depth, v = s->velocity, u = s->actuator, mean = u;
-    drifter_real inside = DR(0.0), outside = DR(0.0);
-    int entered = 0, holding = 1, j;
+    /* Without a slope the force of a resting actuator is a constant (the slope's term is a zero,
+     * or NaN where the depth is, and then the plan is lost already). */
+    const int level = s->slope == DR(0.0);
+    drifter_real d = s->depth, v = s->velocity, u = s->actuator, mean = u, force = DR(0.0);
+    int inside = 0, outside = 0, entered = 0, moving = 1, j;
     for (j = 0; j < DRIFTER_PLANNER_STEPS; ++j) {
-        drifter_real net, a, v_new, error;
+        drifter_real v_new;
+        planner_bits error;
         int within;
-        if (j < stop) {
-            u = actuator_step(u, j == 0 ? first : second, valve, &mean);
-        } else {
+        if (moving && (j >= stop || (c->rests && j > 0 && u == second))) {
+            moving = 0;
             mean = u;
+            force = g * (mean - neutral0);
         }
-        /* Still water: the water's velocity, its rate and its push are zero. */
-        net = mean - neutral0 - s->slope * (d - s->depth);
-        a = g * net - drag * v * DR_FABS(v);
-        v_new = v + a * h;
+        if (moving) {
+            u = actuator_step(u, j == 0 ? first : second, c->valve, &mean);
+        }
+        if (moving || !level) {
+            /* Still water: the water's velocity, its rate and its push are zero. */
+            force = g * (mean - neutral0 - s->slope * (d - s->depth));
+        }
+        v_new = v + (force - drag * v * DR_FABS(v)) * h;
         d = d + DR(0.5) * (v + v_new) * h;
-        v = d < DR(0.0) ? DR(0.0) : v_new;
-        d = np_maximum(d, DR(0.0));
-        error = DR_FABS(d - r);
-        within = error <= band;
-        entered = entered || within;
-        outside = within ? DR(0.0) : outside + h;
-        holding = holding && error <= (entered ? DR(DRIFTER_PLANNER_EXCURSION) * band : far)
-                  && outside <= DR(DRIFTER_PLANNER_RECOVER);
-        if (within && holding) {
-            inside += h;
+        if (bits_of(d) < 0) {  /* d < 0, -0 or a NaN with its sign: the surface as NumPy has it */
+            v = d < DR(0.0) ? DR(0.0) : v_new;
+            d = np_maximum(d, DR(0.0));
+        } else {
+            v = v_new;
         }
-        if (!holding || inside >= enough) {
+        error = bits_of(DR_FABS(d - r));
+        within = error <= c->band;
+        if (within) {
+            entered = 1;
+            outside = 0;
+        } else {
+            ++outside;
+        }
+        if (!(error <= (entered ? c->excursion : c->far)) || outside > p->recover) {
+            break;
+        }
+        if (within) {
+            ++inside;
+        }
+        if (inside >= enough) {
             break;
         }
     }
     return inside;
 }
 
-/* The sort key of plan i, -nominal / starts: the best first. */
-static drifter_real plan_key(const drifter_planner *p, int i, int singles) {
-    return -p->nominal[i] / (i < singles ? DR(1.0) : DR(2.0));
+/* Whether plan a sorts strictly before plan b: a longer nominal hold per start (the order of
+ * NumPy's stable argsort of -nominal / starts; halving is exact, so is the comparison). */
+static int sorts_before(const drifter_planner *p, int a, int b, int singles) {
+    const int one_a = a < singles, one_b = b < singles;
+    drifter_real per_a, per_b;
+    if (one_a == one_b && p->strict) {
+        return p->nominal[a] > p->nominal[b];
+    }
+    per_a = one_a ? p->held[p->nominal[a]] : p->held[p->nominal[a]] / DR(2.0);
+    per_b = one_b ? p->held[p->nominal[b]] : p->held[p->nominal[b]] / DR(2.0);
+    return bits_of(per_a) > bits_of(per_b);
 }
 
-/* Whether key a sorts strictly before key b (NumPy sorts NaN last). */
-static int sorts_before(drifter_real a, drifter_real b) {
-    return a < b || (DR_ISNAN(b) && !DR_ISNAN(a));
+/* A plan's score (HoldPlanner._plan): its worst-case and nominal holds [s] per start, less the
+ * tie-break of the smaller move. */
+static drifter_real plan_score(drifter_real worst, drifter_real nominal, drifter_real starts, drifter_real tie) {
+    return (worst + DR(DRIFTER_PLANNER_NOMINAL) * nominal) / starts - tie;
 }
 
 /* HoldPlanner._plan: 1 and the best target in *target, *pulse whether it is a pulse's first
  * move; 0 to leave the actuator (whose hold is `staying` [s]) as it is. */
-static int plan(drifter_planner *p, const drifter_forecast *s, drifter_real r, int fresh, drifter_real staying,
-                drifter_real *target, int *pulse) {
-    int singles, n, i, count = 0, k, best_k = 0, stop;
-    drifter_real best_score = DR(0.0), best_worst = DR(0.0), starts;
+static int plan(drifter_planner *p, const planner_sample *c, const drifter_forecast *s, drifter_real r, int fresh,
+                drifter_real staying, drifter_real *target, int *pulse) {
+    int singles, n, i, count = 0, k, best_k = -1, best_worst = 0, stop;
+    drifter_real best_score = DR(0.0), starts;
     n = candidates(p, s, &singles);
     if (n == 0) {
         return 0;
     }
-    stop = plans_stop(s, p->first, p->second, NULL, n);
+    stop = plans_stop(p, s, c, NULL, n, DR(0.0));
     for (i = 0; i < n; ++i) {
-        p->nominal[i] = forecast(p, s, r, p->first[i], p->second[i], DR(0.0), DR_INF, stop);
+        p->nominal[i] = forecast(p, c, s, r, plan_first(p, i), plan_second(p, i), DR(0.0), PLANNER_NEVER, stop);
     }
     /* The best DRIFTER_PLANNER_TOP plans by the nominal hold per start, in sorted order. */
     for (i = 0; i < n; ++i) {
-        drifter_real key = plan_key(p, i, singles);
         int pos;
         if (count < DRIFTER_PLANNER_TOP) {
             pos = count++;
-        } else if (sorts_before(key, plan_key(p, p->top[DRIFTER_PLANNER_TOP - 1], singles))) {
+        } else if (sorts_before(p, i, p->top[DRIFTER_PLANNER_TOP - 1], singles)) {
             pos = DRIFTER_PLANNER_TOP - 1;
         } else {
             continue;
         }
-        while (pos > 0 && sorts_before(key, plan_key(p, p->top[pos - 1], singles))) {
+        while (pos > 0 && sorts_before(p, i, p->top[pos - 1], singles)) {
             p->top[pos] = p->top[pos - 1];
             --pos;
         }
         p->top[pos] = i;
     }
-    /* The worst case of the neutral point's uncertainty, for the best plans by the nominal. */
-    stop = plans_stop(s, p->first, p->second, p->top, count);
+    /* The worst case of the neutral point's uncertainty, for the best plans by the nominal. The
+     * first plan of the highest score wins (np.argmax): a plan whose score, with its worst case
+     * as long as its nominal, is no higher than the best so far is not forecast further. */
+    stop = plans_stop(p, s, c, p->top, count, DR(0.0));
     for (k = 0; k < count; ++k) {
         const int b = p->top[k];
-        drifter_real worst = p->nominal[b], score;
-        worst = np_minimum(worst, forecast(p, s, r, p->first[b], p->second[b], -s->neutral_std, DR_INF, stop));
-        worst = np_minimum(worst, forecast(p, s, r, p->first[b], p->second[b], s->neutral_std, DR_INF, stop));
+        const drifter_real first = plan_first(p, b), second = plan_second(p, b);
+        const drifter_real nominal = p->held[p->nominal[b]];
+        const drifter_real tie = DR(DRIFTER_PLANNER_TIE) * DR_FABS(first - s->actuator);
+        drifter_real score;
+        int worst = p->nominal[b], side;
         starts = b < singles ? DR(1.0) : DR(2.0);
+        for (side = 0; side < 2; ++side) {
+            int shifted;
+            /* np.argmax keeps a NaN score (a NaN move) first found and nothing after a NaN. */
+            score = plan_score(p->held[worst], nominal, starts, tie);
+            if (best_k >= 0 && !DR_ISNAN(score) && !(score > best_score)) {
+                break;
+            }
+            /* A hold as long as the least so far changes nothing: it is cut short there. */
+            shifted = forecast(p, c, s, r, first, second, side == 0 ? -s->neutral_std : s->neutral_std, worst, stop);
+            worst = shifted < worst ? shifted : worst;
+        }
+        if (side < 2) {
+            continue;
+        }
         /* The nominal forecast decides between plans the uncertain ones cannot tell apart, then
          * the smaller move. */
-        score = (worst + DR(DRIFTER_PLANNER_NOMINAL) * p->nominal[b]) / starts
-                - DR(DRIFTER_PLANNER_TIE) * DR_FABS(p->first[b] - s->actuator);
-        if (k == 0 || (!DR_ISNAN(best_score) && (DR_ISNAN(score) || score > best_score))) {
+        score = plan_score(p->held[worst], nominal, starts, tie);
+        if (best_k < 0 || (!DR_ISNAN(best_score) && (DR_ISNAN(score) || score > best_score))) {
             best_k = k;
             best_score = score;
             best_worst = worst;
@@ -302,13 +424,13 @@ static int plan(drifter_planner *p, const drifter_forecast *s, drifter_real r, i
     }
     i = p->top[best_k];
     starts = i < singles ? DR(1.0) : DR(2.0);
-    if (fresh && p->nominal[i] < DR(DRIFTER_PLANNER_MIN_HOLD)) {
+    if (fresh && p->nominal[i] < p->min_hold) {
         return 0;
     }
-    if (p->pending == DR(0.0) && best_worst / starts <= staying + DR(DRIFTER_PLANNER_GAIN)) {
+    if (p->pending == DR(0.0) && p->held[best_worst] / starts <= staying + DR(DRIFTER_PLANNER_GAIN)) {
         return 0;
     }
-    *target = py_min(py_max(p->first[i], DR(DRIFTER_PLANNER_U_MIN)), DR(DRIFTER_PLANNER_U_MAX));
+    *target = py_min(py_max(plan_first(p, i), DR(DRIFTER_PLANNER_U_MIN)), DR(DRIFTER_PLANNER_U_MAX));
     *pulse = starts > DR(1.0);
     return 1;
 }
@@ -351,6 +473,7 @@ static void record(drifter_planner *p, drifter_real t) {
 /* -- the API -------------------------------------------------------------------------------- */
 
 void drifter_planner_init(drifter_planner *p) {
+    int n;
 #if DRIFTER_PLANNER_DEFAULT_BAND
     p->band = default_band();
 #else
@@ -364,6 +487,19 @@ void drifter_planner_init(drifter_planner *p) {
     p->adapted = DR_NAN;
     p->pending = DR(0.0);
     p->fresh = 0;
+    /* The Python's holds are sums of the sample time, one a sample held. */
+    p->held[0] = DR(0.0);
+    p->strict = 1;
+    for (n = 1; n <= DRIFTER_PLANNER_STEPS; ++n) {
+        p->held[n] = p->held[n - 1] + DR(DRIFTER_PLANNER_DT);
+        p->strict = p->strict && p->held[n] > p->held[n - 1];
+    }
+    /* The most samples outside the band a forecast holds: its time outside is at most recover. */
+    for (n = DRIFTER_PLANNER_STEPS; n >= 0 && !(p->held[n] <= DR(DRIFTER_PLANNER_RECOVER)); --n) {
+    }
+    p->recover = n;
+    p->min_hold = samples_for(p, DR(DRIFTER_PLANNER_MIN_HOLD));
+    p->replan = samples_for(p, DR(DRIFTER_PLANNER_REPLAN));
 }
 
 int drifter_planner_engage(drifter_planner *p, drifter_real t, drifter_real error, drifter_real velocity,
@@ -393,19 +529,22 @@ int drifter_planner_engage(drifter_planner *p, drifter_real t, drifter_real erro
 int drifter_planner_step(drifter_planner *p, drifter_real t, drifter_real r, const drifter_forecast *state,
                          drifter_real command, drifter_real *target) {
     const int fresh = p->fresh;
-    const drifter_real need = fresh ? DR(DRIFTER_PLANNER_MIN_HOLD) : DR(DRIFTER_PLANNER_REPLAN);
+    const int need = fresh ? p->min_hold : p->replan;
+    planner_sample c;
     drifter_real staying = DR(0.0), best = DR(0.0);
     int pulse = 0;
     p->fresh = 0;
+    sample_of(p, state, &c);
     if (p->pending == DR(0.0)) {
         /* Cut short once it holds `need`; short of that, it is the whole hold. */
-        staying = forecast(p, state, r, command, command, DR(0.0), need,
-                           plans_stop(state, &command, &command, NULL, 1));
-        if (staying >= need) {
+        const int held = forecast(p, &c, state, r, command, command, DR(0.0), need,
+                                  plans_stop(p, state, &c, NULL, -1, command));
+        if (held >= need) {
             return 0;
         }
+        staying = p->held[held];
     }
-    if (!plan(p, state, r, fresh, staying, &best, &pulse)) {
+    if (!plan(p, &c, state, r, fresh, staying, &best, &pulse)) {
         if (fresh || p->pending != DR(0.0)) {  /* no hold to begin, or no safe return of a pulse */
             p->engaged = 0;
             p->pending = DR(0.0);

@@ -38,10 +38,21 @@ typedef struct {
     /* The times [s] of the hold's moves in the budget's window: a ring. */
     drifter_real ring[DRIFTER_PLANNER_RING];
     int ring_head, ring_count;
-    /* The plans of one sample: first and second targets, nominal hold; the best ones. */
-    drifter_real first[DRIFTER_PLANNER_PLANS];
-    drifter_real second[DRIFTER_PLANNER_PLANS];
-    drifter_real nominal[DRIFTER_PLANNER_PLANS];
+    /* held[n]: the hold [s] of n samples, the sum of n sample times as the Python adds them;
+     * strict: they increase with n (as they do while the horizon is far from the precision). */
+    drifter_real held[DRIFTER_PLANNER_STEPS + 1];
+    int strict;
+    int recover;         /* the most samples outside the band a forecast holds */
+    int min_hold;        /* the fewest samples that hold min_hold s, and replan s */
+    int replan;
+    /* The plans of one sample: the settings a move may go to, the pulses' first targets (one
+     * a kick); per plan its (second) target and its kick (-1: a single move), its nominal
+     * hold [samples]; the best plans. */
+    drifter_real targets[DRIFTER_PLANNER_NET_N];
+    drifter_real kicks[2 * DRIFTER_PLANNER_KICKS_N];
+    unsigned char target_of[DRIFTER_PLANNER_PLANS];
+    signed char kick_of[DRIFTER_PLANNER_PLANS];
+    int nominal[DRIFTER_PLANNER_PLANS];
     int top[DRIFTER_PLANNER_TOP];
 } drifter_planner;
 

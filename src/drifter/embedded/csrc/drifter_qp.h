@@ -84,4 +84,65 @@ int drifter_qp_solve(drifter_qp *w, int n, int m, const drifter_real *H, const d
                      const drifter_real *A, const drifter_real *lower, const drifter_real *upper,
                      drifter_real *z);
 
+
+/* -- drifter_qpb: the same method for many bounds and few rows, warm-started -----------------
+ *
+ *     minimize 1/2 z'Hz + f'z   subject to   lower <= [z; A z] <= upper
+ *
+ * the same problem (and the same answer: the unique minimum, up to constraints violated by
+ * less than DRIFTER_QP_PRIMAL_TOL), in another form and with other linear algebra, for
+ * problems whose variables are mostly at their bounds:
+ * - H is packed: the lower triangle row by row, H[i][k] (k <= i) at i (i + 1) / 2 + k;
+ * - row i of A holds row_len[i] leading entries (the rest of the row is zero) and starts at
+ *   A + row_start[i]; rows may share storage (a row that is a prefix of the row before it
+ *   is evaluated from that row's value); row_start and row_len NULL: A is m x n row-major;
+ * - variables at a bound are eliminated: the method keeps the Cholesky factor of the Hessian
+ *   of the free variables (updated as a variable is bound or freed) and the active rows in
+ *   a Schur complement, so a solve with few free variables is cheap;
+ * - it starts from a working set (start: n + m entries, +1 at the lower bound, -1 at the upper,
+ *   0 not; NULL: none), typically the last solve's, shifted: the guess is made dual feasible
+ *   (constraints whose multipliers have the wrong sign leave, one at a time) and the method
+ *   of Goldfarb and Idnani goes on from there (a violated variable bound is taken in before
+ *   any violated row). The answer does not depend on the guess beyond the tolerance.
+ * At most DRIFTER_QP_ROWS_MAX rows (default DRIFTER_QP_NMAX) are active at once; beyond,
+ * the solve fails with DRIFTER_QP_WORKSPACE. After a solve, state holds the working set
+ * (+1 lower, -1 upper, 2 an equality, 0 inactive; a start for the next solve), lam the
+ * multipliers (as drifter_qp's) and iterations 1 (the start) plus the additions and removals. */
+#ifndef DRIFTER_QP_ROWS_MAX
+#define DRIFTER_QP_ROWS_MAX DRIFTER_QP_NMAX
+#endif
+#define DRIFTER_QP_WORKSPACE 5
+
+#define DRIFTER_QPB_PACKED (DRIFTER_QP_NMAX * (DRIFTER_QP_NMAX + 1) / 2)
+
+typedef struct {
+    drifter_real L[DRIFTER_QPB_PACKED];   /* Cholesky factor of H over the free variables, packed */
+    drifter_real Y[DRIFTER_QP_ROWS_MAX * DRIFTER_QP_NMAX];  /* L^-1 (active row normals), by row */
+    drifter_real S[DRIFTER_QP_ROWS_MAX * (DRIFTER_QP_ROWS_MAX + 1) / 2];  /* chol(Y'Y), packed */
+    drifter_real x[DRIFTER_QP_NMAX];      /* the iterate */
+    drifter_real s[DRIFTER_QP_NMAX];      /* primal step */
+    drifter_real v[DRIFTER_QP_NMAX];      /* L^-1 of the constraint being added (free part) */
+    drifter_real u[DRIFTER_QP_NMAX];      /* scratch of the free variables */
+    drifter_real rg[DRIFTER_QP_ROWS_MAX]; /* dual step of the active rows */
+    drifter_real mu[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];   /* multipliers (>= 0 for inequalities) */
+    drifter_real r[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];    /* dual step of the active constraints */
+    drifter_real ax[DRIFTER_QP_MMAX];     /* A x of the rows */
+    drifter_real norm[DRIFTER_QP_MMAX];   /* the rows' norms */
+    drifter_real lam[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];  /* multipliers after a solve */
+    int perm[DRIFTER_QP_NMAX];            /* free variables in the factor's order */
+    int pos[DRIFTER_QP_NMAX];             /* position of a variable in perm, -1 when bound */
+    int rows[DRIFTER_QP_ROWS_MAX];        /* active rows (constraint indices) */
+    int state[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];
+    int nf, ng, iterations, status;
+} drifter_qpb;
+
+void drifter_qpb_init(drifter_qpb *w);
+
+/* Hp packed lower triangle of H (n x n, PD), f n, A with row_start / row_len (both NULL:
+   m x n row-major), lower/upper n + m, start n + m or NULL. Returns 0 when solved (z written). */
+int drifter_qpb_solve(drifter_qpb *w, int n, int m, const drifter_real *Hp, const drifter_real *f,
+                      const drifter_real *A, const int *row_start, const int *row_len,
+                      const drifter_real *lower, const drifter_real *upper, const int *start,
+                      drifter_real *z);
+
 #endif /* DRIFTER_QP_H */
