@@ -21,6 +21,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--pilot", default="default", choices=pilot_preset_names(),
                    help="the pilot's configuration (a preset of drifter.pilot.PRESETS)")
     p.add_argument("--estimator", default="ekf", choices=estimator_names(), help="the pilot's estimator")
+    p.add_argument("--backend", choices=("python", "c"), default="python",
+                   help="the pilot in Python, or as generated C built on this computer (docs/embedded.md)")
     p.add_argument("--seed", type=seed, default=None,
                    help="the run's seed, reseeding the sensors' noise and the sea's random motion "
                         "(none given: the scenario's own seeds)")
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
             given = parse_options([f"{args.controller}.{item}" for item in args.set])
             options = given.get(args.controller, {})
             run = ScenarioRun(args.name, args.controller, params, args.seed,
-                              {**PILOTS[args.pilot], "estimator": args.estimator, **options})
+                              {**PILOTS[args.pilot], "estimator": args.estimator, **options}, args.backend)
             result, scenario = simulate_run(run, progress=bars)
             label, title = f"{args.controller}_{args.pilot}", f"{args.controller}, {args.pilot} pilot"
     finally:

@@ -74,6 +74,8 @@ class ScenarioRun:
         or options of :func:`drifter.make_pilot` beyond the controller (``estimator``,
         ``hold``, ``follow``, ``deadband``, ``pilot_options``, controller options) and
         ``estimator_options`` (the estimator's).
+    backend : str
+        ``"python"``, or ``"c"``: the pilot as generated C (:attr:`drifter.runs.Agent.backend`).
     """
 
     scenario: str
@@ -81,6 +83,7 @@ class ScenarioRun:
     params: DrifterParams = field(default_factory=DrifterParams)
     seed: int | None = None
     pilot: str | dict = "default"
+    backend: str = "python"
 
     @property
     def pilot_options(self) -> dict[str, Any]:
@@ -95,7 +98,7 @@ class ScenarioRun:
         """The run: the pilot knowing the user's params, on the scenario's drifter, sensors and
         sea, through its mission from rest at the surface (neutral there)."""
         scenario = scenario or load_scenario(self.scenario)
-        agent = Agent(self.controller, pilot=self.pilot_options)
+        agent = Agent(self.controller, pilot=self.pilot_options, backend=self.backend)
         return RunSpec(agent, scenario.mission, scenario.duration, scenario.truth(self.params), self.params,
                        scenario.sensors, scenario.sea, seed=self.seed)
 

@@ -80,13 +80,24 @@ static planner_bits bits_of(drifter_real x) {
     return b;
 }
 
-/* The bits of a limit such that, for every e = |x| (NaN: a NaN without its sign), e <= limit is
- * bits_of(e) <= limit_bits(limit): -1 where nothing passes (a negative limit, NaN). */
-static planner_bits limit_bits(drifter_real limit) {
-    if (limit == DR(0.0)) {
-        return 0;
+static drifter_real real_of(planner_bits b) {
+    drifter_real x;
+    memcpy(&x, &b, sizeof x);
+    return x;
+}
+
+/* 0.5 x, as the multiplication rounds it. In double precision, which the STM32F405 computes in
+ * software, a normal x whose half is normal loses one in its exponent (exactly the product). */
+static drifter_real half(drifter_real x) {
+#ifdef DRIFTER_SINGLE
+    return DR(0.5) * x;
+#else
+    const int exponent = (int)((bits_of(x) >> 52) & 0x7ff);
+    if (exponent > 1 && exponent < 0x7ff) {
+        return real_of(bits_of(x) - ((planner_bits)1 << 52));
     }
-    return limit > DR(0.0) ? bits_of(limit) : -1;
+    return DR(0.5) * x;
+#endif
 }
 
 /* -- the device ----------------------------------------------------------------------------- */
@@ -148,21 +159,82 @@ static int samples_for(const drifter_planner *p, drifter_real seconds) {
     return PLANNER_NEVER;
 }
 
-/* What the forecasts of one sample share: the band's limits (as bits), the valve, the mechanics. */
+/* The depths [m] whose error |d - r| is at most `limit` as the Python computes it: bits_of(d)
+ * within [*low, *high], for every d >= 0 (and every NaN outside). fl(d - r) grows with d, so
+ * they are the doubles from the least whose fl(d - r) >= -limit to the largest whose
+ * fl(d - r) <= limit, found from r -+ limit a few doubles at a time. 0 where the interval is
+ * not found so (a setpoint within `limit` of the surface, a limit that is not a number >= 0). */
+static int depths_within(drifter_real r, drifter_real limit, planner_bits *low, planner_bits *high) {
+    drifter_real x;
+    planner_bits b;
+    int k;
+    if (!(DR_ISFINITE(r) && DR_ISFINITE(limit) && limit >= DR(0.0))) {
+        return 0;
+    }
+    x = r - limit;
+    if (!(x > DR(0.0))) {
+        return 0;
+    }
+    b = bits_of(x);
+    for (k = 0; k < 8 && !(real_of(b) - r >= -limit); ++k) {
+        ++b;
+    }
+    for (; k < 8 && b > 1 && real_of(b - 1) - r >= -limit; ++k) {
+        --b;
+    }
+    if (k == 8 || !(real_of(b) - r >= -limit) || real_of(b - 1) - r >= -limit) {
+        return 0;
+    }
+    *low = b;
+    b = bits_of(r + limit);
+    for (k = 0; k < 8 && b > *low && !(real_of(b) - r <= limit); ++k) {
+        --b;
+    }
+    for (; k < 8 && real_of(b + 1) - r <= limit; ++k) {
+        ++b;
+    }
+    if (k == 8 || !(real_of(b) - r <= limit) || real_of(b + 1) - r <= limit) {
+        return 0;
+    }
+    *high = b;
+    return 1;
+}
+
+/* What the forecasts of one sample share: how the depth is told within the band, excursion
+ * bands and the release, the valve, the slope. */
 typedef struct {
-    planner_bits band, excursion, far;  /* the band, excursion bands, and the release [m] */
-    drifter_real valve;                 /* the valve's rate at the depth [unit/s] */
-    int rests;                          /* a resting actuator's update leaves it as it is */
+    /* In the band, excursion bands, the release: bits_of(depth) within [low[i], high[i]], or
+     * (direct 0) bits_of(|depth - r|) within [0, high[i]]. */
+    int direct;
+    planner_bits low[3], high[3];
+    drifter_real valve;  /* the valve's rate at the depth [unit/s] */
+    int rests;           /* a resting actuator's update leaves it as it is */
+    int level;           /* the neutral point has no slope with depth */
 } planner_sample;
 
-static void sample_of(const drifter_planner *p, const drifter_forecast *s, planner_sample *c) {
-    c->band = limit_bits(p->band);
-    c->excursion = limit_bits(DR(DRIFTER_PLANNER_EXCURSION) * p->band);
-    c->far = limit_bits(py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN)));
+static void sample_of(const drifter_planner *p, const drifter_forecast *s, drifter_real r, planner_sample *c) {
+    drifter_real limits[3];
+    int i;
+    limits[0] = p->band;
+    limits[1] = DR(DRIFTER_PLANNER_EXCURSION) * p->band;
+    limits[2] = py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN));
+    c->direct = 1;
+    for (i = 0; i < 3; ++i) {
+        c->direct = c->direct && depths_within(r, limits[i], &c->low[i], &c->high[i]);
+    }
+    if (!c->direct) {
+        for (i = 0; i < 3; ++i) {
+            c->low[i] = 0;
+            c->high[i] = limit_bits(limits[i]);
+        }
+    }
     c->valve = valve_rate(py_max(s->depth, DR(0.0)));
     /* With the valve passing oil the update of an actuator at its target moves it by nothing:
      * the gap is 0, so is the run; with none it is 0/0 (see plans_stop). */
     c->rests = c->valve > DR(0.0);
+    /* Without a slope the force of a resting actuator is a constant: the slope's term is a
+     * zero (or NaN where the depth is, and then the plan is lost already). */
+    c->level = s->slope == DR(0.0);
 }
 
 /* -- plans -------------------------------------------------------------------------------- */
@@ -288,9 +360,6 @@ static int forecast(const drifter_planner *p, const planner_sample *c, const dri
     const drifter_real g = DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M);
     const drifter_real drag = DR(DRIFTER_PLANNER_K) / DR(DRIFTER_PLANNER_M);
     const drifter_real neutral0 = s->neutral + shift;
-    /* Without a slope the force of a resting actuator is a constant (the slope's term is a zero,
-     * or NaN where the depth is, and then the plan is lost already). */
-    const int level = s->slope == DR(0.0);
     drifter_real d = s->depth, v = s->velocity, u = s->actuator, mean = u, force = DR(0.0);
     int inside = 0, outside = 0, entered = 0, moving = 1, j;
     for (j = 0; j < DRIFTER_PLANNER_STEPS; ++j) {
@@ -305,27 +374,27 @@ static int forecast(const drifter_planner *p, const planner_sample *c, const dri
         if (moving) {
             u = actuator_step(u, j == 0 ? first : second, c->valve, &mean);
         }
-        if (moving || !level) {
+        if (moving || !c->level) {
             /* Still water: the water's velocity, its rate and its push are zero. */
             force = g * (mean - neutral0 - s->slope * (d - s->depth));
         }
         v_new = v + (force - drag * v * DR_FABS(v)) * h;
-        d = d + DR(0.5) * (v + v_new) * h;
+        d = d + half(v + v_new) * h;
         if (bits_of(d) < 0) {  /* d < 0, -0 or a NaN with its sign: the surface as NumPy has it */
             v = d < DR(0.0) ? DR(0.0) : v_new;
             d = np_maximum(d, DR(0.0));
         } else {
             v = v_new;
         }
-        error = bits_of(DR_FABS(d - r));
-        within = error <= c->band;
+        error = c->direct ? bits_of(d) : bits_of(DR_FABS(d - r));
+        within = c->low[0] <= error && error <= c->high[0];
         if (within) {
             entered = 1;
             outside = 0;
         } else {
             ++outside;
         }
-        if (!(error <= (entered ? c->excursion : c->far)) || outside > p->recover) {
+        if (!(c->low[2 - entered] <= error && error <= c->high[2 - entered]) || outside > p->recover) {
             break;
         }
         if (within) {
@@ -534,7 +603,7 @@ int drifter_planner_step(drifter_planner *p, drifter_real t, drifter_real r, con
     drifter_real staying = DR(0.0), best = DR(0.0);
     int pulse = 0;
     p->fresh = 0;
-    sample_of(p, state, &c);
+    sample_of(p, state, r, &c);
     if (p->pending == DR(0.0)) {
         /* Cut short once it holds `need`; short of that, it is the whole hold. */
         const int held = forecast(p, &c, state, r, command, command, DR(0.0), need,

@@ -381,3 +381,515 @@ int drifter_qp_solve(drifter_qp *w, int n, int m, const drifter_real *H, const d
         z[i] = w->x[i];
     return DRIFTER_QP_OK;
 }
+
+/* -- drifter_qpb: Goldfarb-Idnani over the free variables, warm-started (see the header) ---------
+ *
+ * With the bound variables B fixed, the free ones F carry the Cholesky factor L of H_FF, in
+ * the order they were freed (perm): freeing a variable appends a row to L, binding one
+ * removes its row and column and restores the trailing block by Givens rotations (a rank-one
+ * update). The active rows' normals n_g (their free part) enter as Y = L^-1 N_gF and the
+ * Schur complement Y'Y = chol(S). Adding the constraint with normal n_p moves the iterate
+ * along s (s_B = 0, s_F = L^-T (v + Y r_g), v = L^-1 n_pF, r_g = -(Y'Y)^-1 Y'v) and the
+ * multipliers along r (r_g for the rows, the residual of H s - n_p on the bounds), as in
+ * drifter_qp_solve; n_p's = |v + Y r_g|^2. Normals: sigma a for the constraint a'z >= lower
+ * (sigma = 1) or a'z <= upper (sigma = -1); H z + f = sum mu_i n_i with mu >= 0. */
+
+#define PK(i, k) ((i) * ((i) + 1) / 2 + (k))
+#define QPB_EQUALITY 2
+
+typedef struct {
+    int n, m;
+    const drifter_real *H, *f, *A, *lower, *upper;
+    const int *start, *len;
+} qpb_data;
+
+void drifter_qpb_init(drifter_qpb *w)
+{
+    int i;
+    for (i = 0; i < DRIFTER_QPB_PACKED; ++i)
+        w->L[i] = DR(0.0);
+    for (i = 0; i < DRIFTER_QP_ROWS_MAX * DRIFTER_QP_NMAX; ++i)
+        w->Y[i] = DR(0.0);
+    for (i = 0; i < DRIFTER_QP_ROWS_MAX * (DRIFTER_QP_ROWS_MAX + 1) / 2; ++i)
+        w->S[i] = DR(0.0);
+    for (i = 0; i < NMAX; ++i) {
+        w->x[i] = w->s[i] = w->v[i] = w->u[i] = DR(0.0);
+        w->perm[i] = i;
+        w->pos[i] = i;
+    }
+    for (i = 0; i < DRIFTER_QP_ROWS_MAX; ++i) {
+        w->rg[i] = DR(0.0);
+        w->rows[i] = -1;
+    }
+    for (i = 0; i < NMAX + DRIFTER_QP_MMAX; ++i) {
+        w->mu[i] = w->r[i] = w->lam[i] = DR(0.0);
+        w->state[i] = QP_FREE;
+    }
+    for (i = 0; i < DRIFTER_QP_MMAX; ++i)
+        w->ax[i] = w->norm[i] = DR(0.0);
+    w->nf = w->ng = w->iterations = 0;
+    w->status = DRIFTER_QP_OK;
+}
+
+static drifter_real qpb_h(const qpb_data *d, int i, int k)
+{
+    return i >= k ? d->H[PK(i, k)] : d->H[PK(k, i)];
+}
+
+/* Row c (0 .. m-1) of A and its length. */
+static const drifter_real *qpb_row(const qpb_data *d, int c, int *len)
+{
+    if (!d->len) {
+        *len = d->n;
+        return d->A + c * d->n;
+    }
+    *len = d->len[c];
+    return d->A + d->start[c];
+}
+
+/* Coefficient of variable j in constraint c (a bound when c < n). */
+static drifter_real qpb_coef(const qpb_data *d, int c, int j)
+{
+    int len;
+    const drifter_real *a;
+    if (c < d->n)
+        return c == j ? DR(1.0) : DR(0.0);
+    a = qpb_row(d, c - d->n, &len);
+    return j < len ? a[j] : DR(0.0);
+}
+
+static drifter_real qpb_sigma(int state)
+{
+    return state == QP_AT_UPPER ? DR(-1.0) : DR(1.0);
+}
+
+static drifter_real qpb_bound(const qpb_data *d, int c, int state)
+{
+    return state == QP_AT_UPPER ? d->upper[c] : d->lower[c];
+}
+
+/* out[i] = row i . x (squares: row i . row i) for every row; a row that extends the row
+   before it in the same storage continues that row's sum (the same sum, term by term). */
+static void qpb_rows_dot(const qpb_data *d, const drifter_real *x, int squares, drifter_real *out)
+{
+    int i, k, len, prev_len = 0;
+    const drifter_real *a, *prev = 0;
+    for (i = 0; i < d->m; ++i) {
+        drifter_real s = DR(0.0);
+        a = qpb_row(d, i, &len);
+        k = 0;
+        if (a == prev && len >= prev_len) {
+            s = out[i - 1];
+            k = prev_len;
+        }
+        for (; k < len; ++k)
+            s += a[k] * (squares ? a[k] : x[k]);
+        out[i] = s;
+        prev = a;
+        prev_len = len;
+    }
+}
+
+/* Solve L y = b in place (b zero before index from), L packed lower of size nf. */
+static void qpb_forward(const drifter_real *L, int nf, drifter_real *y, int from)
+{
+    int a, k;
+    for (a = from; a < nf; ++a) {
+        drifter_real t = y[a];
+        const drifter_real *row = L + PK(a, 0);
+        for (k = from; k < a; ++k)
+            t -= row[k] * y[k];
+        y[a] = t / row[a];
+    }
+}
+
+/* Solve L' x = y in place. */
+static void qpb_back(const drifter_real *L, int nf, drifter_real *y)
+{
+    int a, k;
+    for (a = nf - 1; a >= 0; --a) {
+        drifter_real t = y[a];
+        for (k = a + 1; k < nf; ++k)
+            t -= L[PK(k, a)] * y[k];
+        y[a] = t / L[PK(a, a)];
+    }
+}
+
+/* L L' = H_FF for the free variables in perm; nonzero when not positive definite. */
+static int qpb_factor(drifter_qpb *w, const qpb_data *d)
+{
+    int a, b, k;
+    for (a = 0; a < w->nf; ++a) {
+        drifter_real *ra = w->L + PK(a, 0);
+        for (b = 0; b <= a; ++b) {
+            const drifter_real *rb = w->L + PK(b, 0);
+            drifter_real t = qpb_h(d, w->perm[a], w->perm[b]);
+            for (k = 0; k < b; ++k)
+                t -= ra[k] * rb[k];
+            if (b < a) {
+                ra[b] = t / rb[b];
+            } else {
+                if (!(t > DR(0.0)) || !DR_ISFINITE(t))
+                    return 1;
+                ra[a] = DR_SQRT(t);
+            }
+        }
+    }
+    return 0;
+}
+
+/* chol(Y'Y) of the active rows; nonzero when they depend on each other (over F). */
+static int qpb_schur(drifter_qpb *w)
+{
+    int a, b, k, j;
+    for (a = 0; a < w->ng; ++a) {
+        const drifter_real *ya = w->Y + a * NMAX;
+        drifter_real *ra = w->S + PK(a, 0);
+        for (b = 0; b <= a; ++b) {
+            const drifter_real *yb = w->Y + b * NMAX, *rb = w->S + PK(b, 0);
+            drifter_real t = DR(0.0), full;
+            for (j = 0; j < w->nf; ++j)
+                t += ya[j] * yb[j];
+            full = t;
+            for (k = 0; k < b; ++k)
+                t -= ra[k] * rb[k];
+            if (b < a) {
+                ra[b] = t / rb[b];
+            } else {
+                if (!(t > QP_DEPENDENT * QP_DEPENDENT * full))
+                    return 1;
+                ra[a] = DR_SQRT(t);
+            }
+        }
+    }
+    return 0;
+}
+
+/* y = L^-1 n_F of constraint c on side state (in the factor's order). */
+static void qpb_normal(const drifter_qpb *w, const qpb_data *d, int c, int state, drifter_real *y)
+{
+    drifter_real sigma = qpb_sigma(state);
+    int a, from = 0;
+    for (a = 0; a < w->nf; ++a)
+        y[a] = DR(0.0);
+    if (c < d->n) {
+        from = w->pos[c];
+        y[from] = sigma;
+    } else {
+        for (a = 0; a < w->nf; ++a)
+            y[a] = sigma * qpb_coef(d, c, w->perm[a]);
+    }
+    qpb_forward(w->L, w->nf, y, from);
+}
+
+/* Free the bound variable c: a row appended to L (and to each Y). Nonzero: not PD. */
+static int qpb_free(drifter_qpb *w, const qpb_data *d, int c)
+{
+    int a = w->nf, b, g;
+    drifter_real *l = w->L + PK(a, 0), t;
+    for (b = 0; b < a; ++b)
+        l[b] = qpb_h(d, c, w->perm[b]);
+    qpb_forward(w->L, a, l, 0);
+    t = qpb_h(d, c, c);
+    for (b = 0; b < a; ++b)
+        t -= l[b] * l[b];
+    if (!(t > DR(0.0)) || !DR_ISFINITE(t))
+        return 1;
+    l[a] = DR_SQRT(t);
+    for (g = 0; g < w->ng; ++g) {
+        drifter_real *y = w->Y + g * NMAX;
+        int row = w->rows[g];
+        drifter_real e = qpb_sigma(w->state[row]) * qpb_coef(d, row, c);
+        for (b = 0; b < a; ++b)
+            e -= l[b] * y[b];
+        y[a] = e / l[a];
+    }
+    w->perm[a] = c;
+    w->pos[c] = a;
+    w->nf = a + 1;
+    return qpb_schur(w);
+}
+
+/* Bind the free variable c: its row and column leave L, the rest is rotated triangular. */
+static int qpb_bind(drifter_qpb *w, int c)
+{
+    int p = w->pos[c], nf = w->nf, K = nf - p - 1, a, j, k, i, g;
+    drifter_real *x = w->u, e[DRIFTER_QP_ROWS_MAX];
+    for (k = 0; k < K; ++k)
+        x[k] = w->L[PK(p + 1 + k, p)];
+    for (g = 0; g < w->ng; ++g) {
+        drifter_real *y = w->Y + g * NMAX;
+        e[g] = y[p];
+        for (j = p; j < nf - 1; ++j)
+            y[j] = y[j + 1];
+    }
+    /* Compact: row a > p becomes row a - 1 without column p (the copy runs forward). */
+    for (a = p + 1; a < nf; ++a) {
+        drifter_real *dst = w->L + PK(a - 1, 0);
+        const drifter_real *src = w->L + PK(a, 0);
+        for (j = 0; j < p; ++j)
+            dst[j] = src[j];
+        for (j = p; j < a; ++j)
+            dst[j] = src[j + 1];
+    }
+    for (a = p; a < nf - 1; ++a) {
+        w->perm[a] = w->perm[a + 1];
+        w->pos[w->perm[a]] = a;
+    }
+    w->pos[c] = -1;
+    w->nf = nf - 1;
+    /* L22 L22' + x x' by rotations of [L22 x] (and of [y2 e] for each row). */
+    for (k = 0; k < K; ++k) {
+        int kk = p + k;
+        drifter_real lkk = w->L[PK(kk, kk)], h, cs, sn;
+        if (x[k] == DR(0.0))
+            continue;
+        h = DR_SQRT(lkk * lkk + x[k] * x[k]);
+        cs = lkk / h;
+        sn = x[k] / h;
+        w->L[PK(kk, kk)] = h;
+        for (i = k + 1; i < K; ++i) {
+            drifter_real *li = w->L + PK(p + i, kk), lv = *li;
+            *li = cs * lv + sn * x[i];
+            x[i] = -sn * lv + cs * x[i];
+        }
+        for (g = 0; g < w->ng; ++g) {
+            drifter_real *y = w->Y + g * NMAX, yk = y[kk];
+            y[kk] = cs * yk + sn * e[g];
+            e[g] = -sn * yk + cs * e[g];
+        }
+    }
+    return qpb_schur(w);
+}
+
+/* Take row c (its L^-1 n_F in v) into the active rows. */
+static int qpb_add_row(drifter_qpb *w, int c, const drifter_real *v)
+{
+    int j;
+    drifter_real *y;
+    if (w->ng >= DRIFTER_QP_ROWS_MAX)
+        return DRIFTER_QP_WORKSPACE;
+    y = w->Y + w->ng * NMAX;
+    for (j = 0; j < w->nf; ++j)
+        y[j] = v[j];
+    w->rows[w->ng++] = c;
+    if (qpb_schur(w)) {
+        w->ng -= 1;
+        qpb_schur(w);
+        return DRIFTER_QP_INFEASIBLE; /* dependent: never taken in by the method itself */
+    }
+    return DRIFTER_QP_OK;
+}
+
+static void qpb_drop_row(drifter_qpb *w, int g)
+{
+    int j, k;
+    for (k = g; k < w->ng - 1; ++k) {
+        w->rows[k] = w->rows[k + 1];
+        for (j = 0; j < w->nf; ++j)
+            w->Y[k * NMAX + j] = w->Y[(k + 1) * NMAX + j];
+    }
+    w->ng -= 1;
+    qpb_schur(w);
+}
+
+/* Solve chol(S) chol(S)' x = b in place (size ng). */
+static void qpb_schur_solve(const drifter_qpb *w, drifter_real *b)
+{
+    qpb_forward(w->S, w->ng, b, 0);
+    qpb_back(w->S, w->ng, b);
+}
+
+/* The minimum over the working set: x, and mu of its constraints. */
+static void qpb_point(drifter_qpb *w, const qpb_data *d)
+{
+    int n = d->n, a, g, i, j;
+    drifter_real *y0 = w->u, *mg = w->rg;
+    for (i = 0; i < n; ++i)
+        if (w->pos[i] < 0)
+            w->x[i] = qpb_bound(d, i, w->state[i]);
+    for (a = 0; a < w->nf; ++a) {
+        int fi = w->perm[a];
+        drifter_real t = d->f[fi];
+        for (j = 0; j < n; ++j)
+            if (w->pos[j] < 0)
+                t += qpb_h(d, fi, j) * w->x[j];
+        y0[a] = t;
+    }
+    qpb_forward(w->L, w->nf, y0, 0);
+    for (g = 0; g < w->ng; ++g) {
+        int row = w->rows[g];
+        drifter_real sigma = qpb_sigma(w->state[row]), t = sigma * qpb_bound(d, row, w->state[row]);
+        const drifter_real *y = w->Y + g * NMAX;
+        for (j = 0; j < n; ++j)
+            if (w->pos[j] < 0)
+                t -= sigma * qpb_coef(d, row, j) * w->x[j];
+        for (a = 0; a < w->nf; ++a)
+            t += y[a] * y0[a];
+        mg[g] = t;
+    }
+    qpb_schur_solve(w, mg);
+    for (a = 0; a < w->nf; ++a) {
+        drifter_real t = -y0[a];
+        for (g = 0; g < w->ng; ++g)
+            t += w->Y[g * NMAX + a] * mg[g];
+        y0[a] = t;
+    }
+    qpb_back(w->L, w->nf, y0);
+    for (a = 0; a < w->nf; ++a)
+        w->x[w->perm[a]] = y0[a];
+    for (g = 0; g < w->ng; ++g)
+        w->mu[w->rows[g]] = mg[g];
+    for (i = 0; i < n; ++i) {
+        drifter_real t;
+        if (w->pos[i] >= 0)
+            continue;
+        t = d->f[i];
+        for (j = 0; j < n; ++j)
+            t += qpb_h(d, i, j) * w->x[j];
+        for (g = 0; g < w->ng; ++g)
+            t -= mg[g] * qpb_sigma(w->state[w->rows[g]]) * qpb_coef(d, w->rows[g], i);
+        w->mu[i] = qpb_sigma(w->state[i]) * t;
+    }
+}
+
+/* The step of adding constraint p on side state: s, r (of the active ones), v = L^-1 n_pF.
+   Returns n_p's (= |v + Y r_g|^2) and in *vv |v|^2. */
+static drifter_real qpb_direction(drifter_qpb *w, const qpb_data *d, int p, int state, drifter_real *vv)
+{
+    int n = d->n, a, g, i, j;
+    drifter_real *v = w->v, *u = w->u, slope = DR(0.0), sp = qpb_sigma(state);
+    qpb_normal(w, d, p, state, v);
+    *vv = DR(0.0);
+    for (a = 0; a < w->nf; ++a)
+        *vv += v[a] * v[a];
+    for (g = 0; g < w->ng; ++g) {
+        const drifter_real *y = w->Y + g * NMAX;
+        drifter_real t = DR(0.0);
+        for (a = 0; a < w->nf; ++a)
+            t += y[a] * v[a];
+        w->rg[g] = -t;
+    }
+    qpb_schur_solve(w, w->rg);
+    for (a = 0; a < w->nf; ++a) {
+        drifter_real t = v[a];
+        for (g = 0; g < w->ng; ++g)
+            t += w->Y[g * NMAX + a] * w->rg[g];
+        u[a] = t;
+        slope += t * t;
+    }
+    qpb_back(w->L, w->nf, u);
+    for (i = 0; i < n; ++i)
+        w->s[i] = DR(0.0);
+    for (a = 0; a < w->nf; ++a)
+        w->s[w->perm[a]] = u[a];
+    for (g = 0; g < w->ng; ++g)
+        w->r[w->rows[g]] = w->rg[g];
+    for (i = 0; i < n; ++i) {
+        drifter_real t;
+        if (w->pos[i] >= 0)
+            continue;
+        t = -sp * qpb_coef(d, p, i);
+        for (a = 0; a < w->nf; ++a)
+            t += qpb_h(d, i, w->perm[a]) * u[a];
+        for (g = 0; g < w->ng; ++g)
+            t -= w->rg[g] * qpb_sigma(w->state[w->rows[g]]) * qpb_coef(d, w->rows[g], i);
+        w->r[i] = qpb_sigma(w->state[i]) * t;
+    }
+    (void)j;
+    return slope;
+}
+
+/* Value of constraint c at x (rows: from ax). */
+static drifter_real qpb_value(const drifter_qpb *w, const qpb_data *d, int c)
+{
+    int len, k;
+    const drifter_real *a;
+    drifter_real s = DR(0.0);
+    if (c < d->n)
+        return w->x[c];
+    a = qpb_row(d, c - d->n, &len);
+    for (k = 0; k < len; ++k)
+        s += a[k] * w->x[k];
+    return s;
+}
+
+/* Remove active constraint k (inequality) from the working set. */
+static int qpb_remove(drifter_qpb *w, const qpb_data *d, int k)
+{
+    int g;
+    w->mu[k] = DR(0.0);
+    w->state[k] = QP_FREE;
+    if (k < d->n)
+        return qpb_free(w, d, k) ? DRIFTER_QP_NOT_CONVEX : DRIFTER_QP_OK;
+    for (g = 0; g < w->ng; ++g)
+        if (w->rows[g] == k)
+            break;
+    qpb_drop_row(w, g);
+    return DRIFTER_QP_OK;
+}
+
+/* The constraints of the working set, for the ratio test: bounds (pos < 0), then the rows. */
+static int qpb_member(const drifter_qpb *w, const qpb_data *d, int idx)
+{
+    int i, seen = 0;
+    for (i = 0; i < d->n; ++i)
+        if (w->pos[i] < 0 && seen++ == idx)
+            return i;
+    return idx - seen < w->ng ? w->rows[idx - seen] : -1;
+}
+
+/* Add constraint p on side state (violated), dropping inequalities on the way. */
+static int qpb_take(drifter_qpb *w, const qpb_data *d, int p, int state, int equality)
+{
+    int n = d->n, i, status;
+    drifter_real mult = DR(0.0), sp = qpb_sigma(state), b = sp * qpb_bound(d, p, state);
+    for (;;) {
+        int k = -1, count = (n - w->nf) + w->ng, idx;
+        drifter_real t1 = DR_INF, t2 = DR_INF, t, vv, slope, viol;
+        if (++w->iterations > DRIFTER_QP_ITER_MAX)
+            return DRIFTER_QP_ITERATION_LIMIT;
+        viol = b - sp * qpb_value(w, d, p);
+        slope = qpb_direction(w, d, p, state, &vv);
+        for (idx = 0; idx < count; ++idx) {
+            int c = qpb_member(w, d, idx);
+            if (w->state[c] == QPB_EQUALITY || !(w->r[c] < DR(0.0)))
+                continue;
+            if (w->mu[c] / -w->r[c] < t1) {
+                t1 = w->mu[c] / -w->r[c];
+                k = c;
+            }
+        }
+        if (vv > DR(0.0) && slope > QP_DEPENDENT * QP_DEPENDENT * vv)
+            t2 = viol / slope;
+        if (!(t2 < DR_INF) && !(t1 < DR_INF)) {
+            if (equality && DR_FABS(viol) <= DRIFTER_QP_PRIMAL_TOL * (DR(1.0) + DR_FABS(b)))
+                return DRIFTER_QP_OK;
+            return DRIFTER_QP_INFEASIBLE;
+        }
+        if (t2 < DR(0.0))
+            t2 = DR(0.0);
+        t = t1 < t2 ? t1 : t2;
+        if (t2 < DR_INF)
+            for (i = 0; i < n; ++i)
+                w->x[i] += t * w->s[i];
+        for (idx = 0; idx < count; ++idx) {
+            int c = qpb_member(w, d, idx);
+            w->mu[c] += t * w->r[c];
+        }
+        mult += t;
+        if (t2 <= t1) {
+            w->state[p] = equality ? QPB_EQUALITY : state;
+            w->mu[p] = mult;
+            if (p < n)
+                return qpb_bind(w, p) ? DRIFTER_QP_INFEASIBLE : DRIFTER_QP_OK;
+            status = qpb_add_row(w, p, w->v);
+            if (status != DRIFTER_QP_OK)
+                w->state[p] = QP_FREE;
+            return status;
+        }
+        status = qpb_remove(w, d, k);
+        if (status != DRIFTER_QP_OK)
+            return status;
+    }
+}
