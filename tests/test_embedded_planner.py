@@ -197,10 +197,11 @@ def _none(taus):
     return np.zeros(len(taus))
 
 
-def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, **options) -> int:
+def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, dt: float = 1.0,
+                  **options) -> int:
     """Drive a Python and a C planner with the same random states near ``r``: the decisions that differ."""
     rng = np.random.default_rng(seed)
-    python = HoldPlanner(params, 1.0, **options)
+    python = HoldPlanner(params, dt, **options)
     c = CPlanner(python, tmp_path)
     neutral, differ = rng.normal(0.0, 20.0), 0
     for i in range(n):
@@ -226,6 +227,11 @@ def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, 
     (DrifterParams(dp0=-0.05, **DOCUMENTED), 2.0, {}),  # a valve that passes no oil above 5 m
     (DrifterParams(**DOCUMENTED), 5.0, {"starts_per_hour": 30.0, "settle": 0.0}),  # a budget from the start
     (DrifterParams(**DOCUMENTED), 0.0, {}),  # at the surface
+    (DrifterParams(**DOCUMENTED), 0.02, {}),  # the band reaches the surface: errors told from |d - r|
+    # Other sample times: no whole-sample shortcut of the devices; at 0.1 s the holds' sums of
+    # the sample time are not its multiples.
+    (DrifterParams(**DOCUMENTED), 5.0, {"dt": 0.5, "horizon": 300.0}),
+    (DrifterParams(**DOCUMENTED), 5.0, {"dt": 0.1, "horizon": 60.0}),
 ])
 def test_random_states_give_the_same_decisions(params, r, options, tmp_path):
     assert _random_holds(params, tmp_path, 50, 3, r, **options) == 0
@@ -268,11 +274,19 @@ def test_the_initial_band_is_the_pythons(tmp_path):
             assert CPlanner(python, directory).band == python.band
 
 
+def test_the_planners_memory_is_under_25_kb(tmp_path):
+    # The default pilot's planner (an ideal device: 1,029 plans): measured 12,016 B in double
+    # precision (the holds of 601 samples, a byte each for a plan's target and kick).
+    c = CPlanner(make_pilot("rate-mpc").planner, tmp_path)
+    assert c.lib.shim_size() <= 25_000
+
+
 def test_constants_size_the_plans_and_refuse_another_planner():
     pilot = make_pilot("rate-mpc")
     values = _planner.constants(pilot.planner)
     assert all(name.startswith("DRIFTER_PLANNER_") for name in values)
     assert values["DRIFTER_PLANNER_STEPS"] == 600 and values["DRIFTER_PLANNER_RING"] == 1
+    assert values["DRIFTER_PLANNER_UNIT_DT"]
     assert values["DRIFTER_PLANNER_PLANS"] == 49 * 21  # an ideal device: every kick
     budget_pilot = make_pilot("rate-mpc", DrifterParams(**DOCUMENTED), starts_per_hour=20.0)
     budget = _planner.constants(budget_pilot.planner)
@@ -280,3 +294,79 @@ def test_constants_size_the_plans_and_refuse_another_planner():
     assert budget["DRIFTER_PLANNER_PLANS"] == 49 * 15  # 6 kicks a side (and one for rounding)
     with pytest.raises(ValueError, match="HoldPlanner"):
         _planner.constants(object())
+
+
+# The planner alone on the emulated STM32F405: a pilot that replays recorded planner calls, one
+# a step (engage: {0, t, error, velocity, neutral_std, r}; step: {1, t, r, the forecast's six
+# fields, command}), its output the target (NaN: none) or whether it holds.
+REPLAY_HEADER = """#ifndef DRIFTER_PILOT_H
+#define DRIFTER_PILOT_H
+#include "drifter_planner.h"
+typedef struct { drifter_planner planner; long call; } drifter_pilot;
+void drifter_pilot_init(drifter_pilot *p);
+drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real depth_m,
+                                drifter_real actuator_unit, drifter_real setpoint_m);
+#endif
+"""
+
+REPLAY_SOURCE = """#include "drifter_pilot.h"
+#include "replay_calls.h"
+void drifter_pilot_init(drifter_pilot *p) { drifter_planner_init(&p->planner); p->call = 0; }
+drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real depth_m,
+                                drifter_real actuator_unit, drifter_real setpoint_m) {
+    const double *x = replay_calls[p->call++];
+    drifter_forecast f;
+    drifter_real target = (drifter_real)0;
+    (void)t; (void)depth_m; (void)actuator_unit; (void)setpoint_m;
+    if (x[0] == 0.0) {
+        return (drifter_real)drifter_planner_engage(&p->planner, (drifter_real)x[1],
+                                                    (drifter_real)x[2], (drifter_real)x[3],
+                                                    (drifter_real)x[4], (drifter_real)x[5]);
+    }
+    f.depth = (drifter_real)x[3];
+    f.velocity = (drifter_real)x[4];
+    f.actuator = (drifter_real)x[5];
+    f.neutral = (drifter_real)x[6];
+    f.slope = (drifter_real)x[7];
+    f.neutral_std = (drifter_real)x[8];
+    if (drifter_planner_step(&p->planner, (drifter_real)x[1], (drifter_real)x[2], &f,
+                             (drifter_real)x[9], &target)) {
+        return target;
+    }
+    return DR_NAN;
+}
+"""
+
+
+@pytest.mark.slow
+def test_the_default_pilots_plans_cost_under_20_million_instructions_on_the_target(tmp_path):
+    # The planner's calls in the run drifter export-c --check-target measures (make_pilot("rate-mpc"),
+    # readings.record's 1,500 s dive to 10 m and hold), replayed on the STM32F405 in double
+    # precision. Measured: at most 18.0 M instructions a call (106 M before the cuts of the
+    # forecasts), the median 8.8 k; the outputs are the Python's.
+    from drifter.embedded import readings, target
+
+    missing = target.missing_tools_message()
+    if missing:
+        pytest.skip(missing)
+    pilot = make_pilot("rate-mpc")
+    calls = _recorded(pilot)
+    readings.record(pilot, duration=1500.0, seed=0)
+    pilot.planner.reset()
+    rows = [[0.0, *args, 0.0, 0.0, 0.0, 0.0] if kind == "engage"
+            else [1.0, args[0], args[1], *args[2], args[3]] for kind, args, *_ in calls]
+    build.copy_sources(("drifter_common.h", *_planner.SOURCES), tmp_path)
+    build.write_config(tmp_path / "drifter_config.h", _planner.constants(pilot.planner))
+    (tmp_path / "drifter_pilot.h").write_text(REPLAY_HEADER)
+    (tmp_path / "drifter_pilot.c").write_text(REPLAY_SOURCE)
+    table = [f"static const double replay_calls[{len(rows)}][10] = {{"]
+    table += ["    {" + ", ".join(target._literal(float(x)) for x in row) + "}," for row in rows]
+    (tmp_path / "replay_calls.h").write_text("\n".join([*table, "};", ""]))
+    report = target.check_target(tmp_path, np.column_stack([np.arange(len(rows)), np.zeros((len(rows), 3))]))
+    for (kind, _, result, *_), got in zip(calls, report.target, strict=True):
+        if kind == "engage":
+            assert bool(got) == result
+        else:
+            assert (result is None and math.isnan(got)) or abs(got - result) <= 1e-9
+    steps = np.array([kind == "step" for kind, *_ in calls])
+    assert _moves(calls) >= 10 and report.instructions[steps].max() <= 20e6

@@ -199,3 +199,163 @@ def test_single_precision_solves_the_same_problems(tmp_path):
         else:
             assert ref.ok == (status == OK)
     assert worst < 1e-5  # measured 2e-7
+
+
+# -- drifter_qpb: the same problems, H packed, rows by their leading parts, warm-started ---------
+
+QPB_SHIM = """#include "drifter_qp.h"
+int shim_size(void) { return (int)sizeof(drifter_qpb); }
+void shim_init(void *w) { drifter_qpb_init((drifter_qpb *)w); }
+int shim_solve(void *w, int n, int m, const drifter_real *H, const drifter_real *f, const drifter_real *A,
+               const int *row_start, const int *row_len, const drifter_real *lower, const drifter_real *upper,
+               const int *start, drifter_real *z, drifter_real *lam, int *state, int *iterations)
+{
+    drifter_qpb *q = (drifter_qpb *)w;
+    int i, status = drifter_qpb_solve(q, n, m, H, f, m > 0 ? A : 0, row_start, row_len, lower, upper,
+                                      start, z);
+    for (i = 0; i < n + m; ++i) {
+        lam[i] = q->mu[i];
+        state[i] = q->state[i];
+    }
+    *iterations = q->iterations;
+    return status;
+}
+"""
+WORKSPACE = 5
+
+
+class CQPB:
+    """``drifter_qpb`` built with ``constants`` in ``precision``, called through the shim."""
+
+    def __init__(self, directory, precision: str = "double", **constants: float | int) -> None:
+        directory.mkdir(parents=True, exist_ok=True)
+        write_config(directory / "drifter_config.h",
+                     {"DRIFTER_QP_NMAX": NMAX, "DRIFTER_QP_MMAX": MMAX, **constants}, precision)
+        copy_sources(SOURCES, directory)
+        (directory / "shim.c").write_text(QPB_SHIM)
+        self.lib = ctypes.CDLL(str(build_shared(directory)))
+        self.real = np.float64 if precision == "double" else np.float32
+        self.work = ctypes.create_string_buffer(self.lib.shim_size())
+        self.lib.shim_init(self.work)
+
+    def solve(self, H, f, A, lower, upper, start=None, rows=None):
+        """``(status, z, lam, state, iterations)``; ``rows``: ``(storage, row_start, row_len)`` for A."""
+        n, m = len(f), (0 if A is None else len(A))
+        packed = np.concatenate([np.asarray(H)[i, :i + 1] for i in range(n)])
+        storage, row_start, row_len = (np.zeros(1) if A is None else A, None, None) if rows is None else rows
+        reals = [np.ascontiguousarray(a, dtype=self.real) for a in (packed, f, storage, lower, upper)]
+        ints = [None if a is None else np.ascontiguousarray(a, dtype=np.int32)
+                for a in (row_start, row_len, start)]
+        z, lam = np.zeros(n, self.real), np.zeros(n + m, self.real)
+        state, iterations = np.zeros(n + m, np.int32), np.zeros(1, np.int32)
+
+        def ptr(a):
+            return None if a is None else a.ctypes.data_as(ctypes.c_void_p)
+
+        args = [*reals[:3], *ints[:2], *reals[3:], ints[2], z, lam, state, iterations]
+        status = self.lib.shim_solve(self.work, n, m, *(ptr(a) for a in args))
+        return status, z.astype(float), lam.astype(float), state.copy(), int(iterations[0])
+
+
+@pytest.fixture(scope="module")
+def cqpb(tmp_path_factory):
+    return CQPB(tmp_path_factory.mktemp("qpb"))
+
+
+def test_qpb_matches_daqp_from_any_start(cqpb):
+    """Cold, from a random working set, and from its own answer (then at once): DAQP's solution."""
+    rng = np.random.default_rng(0)
+    solved = worst = worst_lam = 0.0
+    for trial in range(300):
+        n, m = int(rng.integers(1, NMAX + 1)), int(rng.integers(0, MMAX + 1))
+        H, f, A, lower, upper = random_qp(rng, n, m)
+        ref = DenseQP(n, warm_start=False).solve(H, f, lower, upper, A)
+        start = None if trial % 2 else rng.integers(-1, 2, n + m)
+        status, z, lam, state, _ = cqpb.solve(H, f, A if m else None, lower, upper, start)
+        assert (status == OK) == ref.ok, (trial, status, ref.status)
+        if not ref.ok:
+            continue
+        solved += 1
+        worst = max(worst, np.abs(z - ref.z).max() / (1.0 + np.abs(ref.z).max()))
+        worst_lam = max(worst_lam, np.abs(lam - ref.duals).max() / (1.0 + np.abs(ref.duals).max()))
+        again, z2, _, _, iterations = cqpb.solve(H, f, A if m else None, lower, upper, state)
+        assert again == OK and iterations == 1
+        np.testing.assert_allclose(z2, z, atol=1e-12 * (1.0 + np.abs(z).max()))
+    assert solved > 150
+    assert worst < 1e-9  # measured 5e-11
+    assert worst_lam < 1e-6  # measured 2e-10
+
+
+def test_qpb_rows_by_their_leading_parts_and_shared(cqpb):
+    """Rows given by start and length (lower triangular, and prefixes of one stored row) solve as dense."""
+    rng = np.random.default_rng(5)
+    for _ in range(60):
+        n = int(rng.integers(2, NMAX + 1))
+        k = min(n, MMAX // 2)
+        H, f, _, _, _ = random_qp(rng, n, 0)
+        lower_tri = np.tril(rng.normal(size=(k, n)), 0)
+        shared = rng.normal(size=n)
+        A = np.vstack([lower_tri, np.tril(np.ones((k, n)), 0) * shared])
+        storage = np.concatenate([lower_tri[i, :i + 1] for i in range(k)] + [shared])
+        row_start = [i * (i + 1) // 2 for i in range(k)] + [k * (k + 1) // 2] * k
+        row_len = [i + 1 for i in range(k)] * 2
+        box = np.full(n, 1.0)
+        lower = np.concatenate([-box, rng.uniform(-2, -0.1, 2 * k)])
+        upper = np.concatenate([box, rng.uniform(0.1, 2, 2 * k)])
+        dense = cqpb.solve(H, 5.0 * f, A, lower, upper)
+        packed = cqpb.solve(H, 5.0 * f, A, lower, upper, rows=(storage, row_start, row_len))
+        ref = DenseQP(n, warm_start=False).solve(H, 5.0 * f, lower, upper, A)
+        assert ref.ok and dense[0] == packed[0] == OK
+        np.testing.assert_allclose(packed[1], ref.z, atol=1e-9 * (1.0 + np.abs(ref.z).max()))
+        np.testing.assert_allclose(packed[1], dense[1], atol=1e-12 * (1.0 + np.abs(ref.z).max()))
+
+
+def test_qpb_infeasible_problems_and_failures(cqpb, tmp_path):
+    rng = np.random.default_rng(2)
+    infeasible = 0
+    for _ in range(200):
+        n, m = int(rng.integers(1, 16)), int(rng.integers(1, MMAX + 1))
+        H, f, A, _, _ = random_qp(rng, n, m)
+        centre, width = 2.0 * rng.normal(size=n + m), rng.uniform(0.0, 1.0, n + m)
+        lower, upper = centre - width, centre + width
+        ref = DenseQP(n, warm_start=False).solve(H, f, lower, upper, A)
+        status = cqpb.solve(H, f, A, lower, upper, rng.integers(-1, 2, n + m))[0]
+        assert (status == OK) == ref.ok
+        infeasible += status == INFEASIBLE
+    assert infeasible > 100
+    H, f = np.eye(2), np.array([1.0, -1.0])
+    A, lower, upper = np.array([[1.0, 1.0]]), np.array([-1.0, -1.0, -0.5]), np.array([1.0, 1.0, 0.5])
+    assert cqpb.solve(H, f, A, lower, upper)[0] == OK
+    assert cqpb.solve(H, np.array([np.nan, 1.0]), A, lower, upper)[0] == BAD_DATA
+    assert cqpb.solve(H, f, A, upper, lower)[0] == BAD_DATA
+    assert cqpb.solve(np.diag([1.0, -1.0]), f, A, lower, upper)[0] == NOT_CONVEX
+    # The start's solve counts: no iteration allowed is always a failure.
+    assert CQPB(tmp_path / "limit", DRIFTER_QP_ITER_MAX=0).solve(H, f, A, lower, upper)[0] == ITERATION_LIMIT
+
+
+def test_qpb_more_active_rows_than_its_room_fail(tmp_path):
+    n = 4
+    H, f = np.eye(n), -10.0 * np.ones(n)
+    A = np.eye(n)  # rows as bounds: all four active at z = 1
+    lower, upper = np.full(2 * n, -np.inf), np.concatenate([np.full(n, np.inf), np.ones(n)])
+    assert CQPB(tmp_path / "a", DRIFTER_QP_ROWS_MAX=3).solve(H, f, A, lower, upper)[0] == WORKSPACE
+    status, z, _, _, _ = CQPB(tmp_path / "b", DRIFTER_QP_ROWS_MAX=4).solve(H, f, A, lower, upper)
+    assert status == OK
+    np.testing.assert_allclose(z, np.ones(n), atol=1e-12)
+
+
+def test_qpb_single_precision(tmp_path):
+    single = CQPB(tmp_path, "single")
+    rng = np.random.default_rng(4)
+    worst = 0.0
+    for _ in range(100):
+        n, m = int(rng.integers(1, 13)), int(rng.integers(0, 16))
+        H, f, A, lower, upper = random_qp(rng, n, m, equalities=0.0)
+        H += 2.0 * np.eye(n)
+        ref = DenseQP(n, warm_start=False).solve(H, f, lower, upper, A)
+        status, z, _, _, _ = single.solve(H, f, A if m else None, lower, upper)
+        if ref.ok and status == OK:
+            worst = max(worst, np.abs(z - ref.z).max() / (1.0 + np.abs(ref.z).max()))
+        else:
+            assert ref.ok == (status == OK)
+    assert worst < 1e-5

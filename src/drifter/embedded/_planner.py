@@ -6,8 +6,8 @@ velocity, its rate and its push are zero (the pilot's estimator is the still-wat
 this module cannot see; the pilot's configuration checks it). Every option of
 :class:`~drifter.planner.PlannerOptions` is ported, the starts budget included. The planner's
 constant arrays (the net settings, the kicks) are written as NumPy computes them, and the
-sizes of the C's working memory (the plans of one sample, the ring of start times) are the
-largest the planner can need.
+sizes of the C's working memory (the plans of one sample, the ring of start times, the holds
+of up to a horizon's samples) are the largest the planner can need.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
     Raises
     ------
     ValueError
-        For another planner, or a horizon or sample time the C cannot size.
+        For another planner, or a horizon, sample time or candidate set the C cannot size.
     """
     if type(planner) is not hold.HoldPlanner:
         raise ValueError(f"the C planner is drifter.planner.HoldPlanner; {type(planner).__name__} is not "
@@ -75,10 +75,16 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
                          f"implemented in C")
     net = tuple(float(x) for x in np.asarray(hold._NET, dtype=float))
     kicks = tuple(float(x) for x in np.asarray(hold._KICKS, dtype=float))
+    # A plan keeps its target and its kick in a byte each.
+    if len(net) > 255 or 2 * len(kicks) > 127:
+        raise ValueError(f"{len(net)} net settings and {len(kicks)} kicks are not implemented in C "
+                         "(at most 255 and 63)")
     budget = o.starts_per_hour is not None
     band = o.band if o.band is not None else hold.default_band(p, dt, o.pulse_factor, o.smallest_move)
     values: dict[str, float | int | bool | tuple[float, ...]] = {
         "DT": dt,
+        # A sample time of 1 s: a product by it is the number itself.
+        "UNIT_DT": dt == 1.0,
         "STEPS": steps,
         "DEFAULT_BAND": o.band is None,
         "BAND": float(band),

@@ -14,9 +14,11 @@
  *   Python adds them (drifter_planner.held), so holds compare as their counts do;
  * - once the actuator rests on its second target (and the valve passes oil, so that the
  *   Python's update leaves it as it is) a forecast no longer runs the devices, and without a
- *   slope of the neutral point with depth its force is a constant;
- * - the depth error is compared with the band by the bits of the two non-negative numbers,
- *   which order as the numbers do;
+ *   slope of the neutral point with depth its force is a constant; a run of a whole sample
+ *   (at a sample time of 1 s) needs no division; a kick's pulses share their first sample;
+ * - where the plans are forecast, a depth is told within the band (and the excursion, the
+ *   release) by its bits against those of the depths whose error is (depths_within): the
+ *   bits of numbers >= 0 order as the numbers do; 0.5 x is a change of x's exponent;
  * - the worst case of a plan (the least of its three holds) is forecast only as far as the
  *   least so far, and not at all for a plan whose score cannot beat the best one's even if
  *   its worst case held as long as its nominal forecast: the best plan is the Python's.
@@ -86,6 +88,15 @@ static drifter_real real_of(planner_bits b) {
     return x;
 }
 
+/* The bits of a limit such that, for every e = |x| (NaN: a NaN without its sign), e <= limit is
+ * bits_of(e) <= limit_bits(limit): -1 where nothing passes (a negative limit, NaN). */
+static planner_bits limit_bits(drifter_real limit) {
+    if (limit == DR(0.0)) {
+        return 0;
+    }
+    return limit > DR(0.0) ? bits_of(limit) : -1;
+}
+
 /* 0.5 x, as the multiplication rounds it. In double precision, which the STM32F405 computes in
  * software, a normal x whose half is normal loses one in its exponent (exactly the product). */
 static drifter_real half(drifter_real x) {
@@ -138,10 +149,31 @@ static int is_safe(drifter_real move, drifter_real down, drifter_real up) {
  * actuator, and in *mean its mean over the sample (HoldPlanner._errors). */
 static drifter_real actuator_step(drifter_real u, drifter_real target, drifter_real valve, drifter_real *mean) {
     const drifter_real h = DR(DRIFTER_PLANNER_DT);
-    drifter_real gap = target - u;
-    drifter_real rate = gap < DR(0.0) ? DR(DRIFTER_PLANNER_K_P) : valve;
-    drifter_real run = np_minimum(DR_FABS(gap) / rate, h);
-    drifter_real u_end = u + np_sign(gap) * rate * run;
+    const drifter_real gap = target - u;
+    const planner_bits magnitude = bits_of(DR_FABS(gap));
+    drifter_real rate, signed_rate, run, u_end;
+    if (magnitude == 0 || magnitude > bits_of(DR_INF)) {
+        /* A zero or NaN gap, as NumPy has it. */
+        rate = gap < DR(0.0) ? DR(DRIFTER_PLANNER_K_P) : valve;
+        run = np_minimum(DR_FABS(gap) / rate, h);
+        u_end = u + np_sign(gap) * rate * run;
+        *mean = u_end - (u_end - u) * run / (DR(2.0) * h);
+        return u_end;
+    }
+    rate = bits_of(gap) < 0 ? DR(DRIFTER_PLANNER_K_P) : valve;
+    /* np.sign(gap) rate: the rate or its negative, exactly. */
+    signed_rate = bits_of(gap) < 0 ? -rate : rate;
+#if DRIFTER_PLANNER_UNIT_DT
+    /* A whole sample's run (|gap| / rate >= 1 = h, so the least of the two is h): the products
+     * by the run are the numbers themselves, the mean's division a halving. */
+    if (bits_of(rate) > 0 && DR_FABS(gap) >= rate) {
+        u_end = u + signed_rate;
+        *mean = u_end - half(u_end - u);
+        return u_end;
+    }
+#endif
+    run = np_minimum(DR_FABS(gap) / rate, h);
+    u_end = u + signed_rate * run;
     *mean = u_end - (u_end - u) * run / (DR(2.0) * h);
     return u_end;
 }
@@ -212,13 +244,15 @@ typedef struct {
     int level;           /* the neutral point has no slope with depth */
 } planner_sample;
 
-static void sample_of(const drifter_planner *p, const drifter_forecast *s, drifter_real r, planner_sample *c) {
+/* The limits of the sample's forecasts; `direct`: told from the depth itself (worth its set-up
+ * where many plans are forecast). */
+static void sample_limits(const drifter_planner *p, drifter_real r, int direct, planner_sample *c) {
     drifter_real limits[3];
     int i;
     limits[0] = p->band;
     limits[1] = DR(DRIFTER_PLANNER_EXCURSION) * p->band;
     limits[2] = py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN));
-    c->direct = 1;
+    c->direct = direct;
     for (i = 0; i < 3; ++i) {
         c->direct = c->direct && depths_within(r, limits[i], &c->low[i], &c->high[i]);
     }
@@ -228,6 +262,10 @@ static void sample_of(const drifter_planner *p, const drifter_forecast *s, drift
             c->high[i] = limit_bits(limits[i]);
         }
     }
+}
+
+static void sample_of(const drifter_planner *p, const drifter_forecast *s, drifter_real r, planner_sample *c) {
+    sample_limits(p, r, 0, c);
     c->valve = valve_rate(py_max(s->depth, DR(0.0)));
     /* With the valve passing oil the update of an actuator at its target moves it by nothing:
      * the gap is 0, so is the run; with none it is 0/0 (see plans_stop). */
@@ -351,60 +389,105 @@ static int plans_stop(const drifter_planner *p, const drifter_forecast *s, const
     return first_at + 1 < DRIFTER_PLANNER_STEPS ? first_at + 1 : DRIFTER_PLANNER_STEPS;
 }
 
-/* One plan's hold in samples (HoldPlanner._forecast over _errors): `first` over the first
- * sample, `second` after it, the neutral point moved by `shift`, cut short once it holds
- * `enough` samples; the devices run until step `stop` (plans_stop). */
-static int forecast(const drifter_planner *p, const planner_sample *c, const drifter_forecast *s, drifter_real r,
-                    drifter_real first, drifter_real second, drifter_real shift, int enough, int stop) {
+/* A forecast between samples: the next sample j, depth [m], velocity [m/s], actuator [unit],
+ * samples inside the band and since it was last inside, whether it has entered the band and
+ * whether it has ended (lost, or holding enough). */
+typedef struct {
+    int j;
+    drifter_real d, v, u;
+    int inside, outside, entered, ended;
+} planner_path;
+
+static void path_start(planner_path *f, const drifter_forecast *s) {
+    f->j = 0;
+    f->d = s->depth;
+    f->v = s->velocity;
+    f->u = s->actuator;
+    f->inside = f->outside = f->entered = f->ended = 0;
+}
+
+/* One sample of a forecast under `force` [m/s^2] (HoldPlanner._errors and the hold of
+ * HoldPlanner._forecast): 1 where it ends, lost or holding `enough` samples. */
+static inline int advance(planner_path *f, const drifter_planner *p, const planner_sample *c, drifter_real r,
+                   drifter_real force, int enough) {
     const drifter_real h = DR(DRIFTER_PLANNER_DT);
-    const drifter_real g = DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M);
     const drifter_real drag = DR(DRIFTER_PLANNER_K) / DR(DRIFTER_PLANNER_M);
-    const drifter_real neutral0 = s->neutral + shift;
-    drifter_real d = s->depth, v = s->velocity, u = s->actuator, mean = u, force = DR(0.0);
-    int inside = 0, outside = 0, entered = 0, moving = 1, j;
-    for (j = 0; j < DRIFTER_PLANNER_STEPS; ++j) {
-        drifter_real v_new;
-        planner_bits error;
-        int within;
-        if (moving && (j >= stop || (c->rests && j > 0 && u == second))) {
-            moving = 0;
-            mean = u;
-            force = g * (mean - neutral0);
-        }
-        if (moving) {
-            u = actuator_step(u, j == 0 ? first : second, c->valve, &mean);
-        }
-        if (moving || !c->level) {
-            /* Still water: the water's velocity, its rate and its push are zero. */
-            force = g * (mean - neutral0 - s->slope * (d - s->depth));
-        }
-        v_new = v + (force - drag * v * DR_FABS(v)) * h;
-        d = d + half(v + v_new) * h;
-        if (bits_of(d) < 0) {  /* d < 0, -0 or a NaN with its sign: the surface as NumPy has it */
-            v = d < DR(0.0) ? DR(0.0) : v_new;
-            d = np_maximum(d, DR(0.0));
-        } else {
-            v = v_new;
-        }
-        error = c->direct ? bits_of(d) : bits_of(DR_FABS(d - r));
-        within = c->low[0] <= error && error <= c->high[0];
-        if (within) {
-            entered = 1;
-            outside = 0;
-        } else {
-            ++outside;
-        }
-        if (!(c->low[2 - entered] <= error && error <= c->high[2 - entered]) || outside > p->recover) {
+    const drifter_real v = f->v;
+    const drifter_real v_new = v + (force - drag * v * DR_FABS(v)) * h;
+    drifter_real d = f->d + half(v + v_new) * h;
+    planner_bits error;
+    int within;
+    if (bits_of(d) < 0) {  /* d < 0, -0 or a NaN with its sign: the surface as NumPy has it */
+        f->v = d < DR(0.0) ? DR(0.0) : v_new;
+        d = np_maximum(d, DR(0.0));
+    } else {
+        f->v = v_new;
+    }
+    f->d = d;
+    error = c->direct ? bits_of(d) : bits_of(DR_FABS(d - r));
+    within = c->low[0] <= error && error <= c->high[0];
+    if (within) {
+        f->entered = 1;
+        f->outside = 0;
+    } else {
+        ++f->outside;
+    }
+    if (!(c->low[2 - f->entered] <= error && error <= c->high[2 - f->entered]) || f->outside > p->recover) {
+        return 1;
+    }
+    f->inside += within;
+    return f->inside >= enough;
+}
+
+/* A plan's forecast (HoldPlanner._forecast over _errors) on to sample `to`: `first` over the
+ * first sample, `second` after it, the neutral point at `neutral0`, cut short once it holds
+ * `enough` samples; the devices run until step `stop` (plans_stop). */
+static void forecast_on(planner_path *f, const drifter_planner *p, const planner_sample *c,
+                        const drifter_forecast *s, drifter_real r, drifter_real first, drifter_real second,
+                        drifter_real neutral0, int enough, int stop, int to) {
+    const drifter_real g = DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M);
+    drifter_real u = f->u, mean = u, force;
+    int j = f->j;
+    if (f->ended) {
+        return;
+    }
+    /* Still water: the water's velocity, its rate and its push are zero. */
+    for (; j < to; ++j) {
+        /* The devices run until the actuator rests on its second target. */
+        if (j >= stop || (c->rests && j > 0 && u == second)) {
             break;
         }
-        if (within) {
-            ++inside;
-        }
-        if (inside >= enough) {
+        u = actuator_step(u, j == 0 ? first : second, c->valve, &mean);
+        force = c->level ? g * (mean - neutral0) : g * (mean - neutral0 - s->slope * (f->d - s->depth));
+        if (advance(f, p, c, r, force, enough)) {
+            f->ended = 1;
             break;
         }
     }
-    return inside;
+    if (!f->ended && j < to) {
+        force = g * (u - neutral0);
+        for (; j < to; ++j) {
+            if (!c->level) {
+                force = g * (u - neutral0 - s->slope * (f->d - s->depth));
+            }
+            if (advance(f, p, c, r, force, enough)) {
+                f->ended = 1;
+                break;
+            }
+        }
+    }
+    f->j = j;
+    f->u = u;
+}
+
+/* One plan's hold in samples: its forecast from the estimator's state to the horizon, the
+ * neutral point moved by `shift`. */
+static int forecast(const drifter_planner *p, const planner_sample *c, const drifter_forecast *s, drifter_real r,
+                    drifter_real first, drifter_real second, drifter_real shift, int enough, int stop) {
+    planner_path f;
+    path_start(&f, s);
+    forecast_on(&f, p, c, s, r, first, second, s->neutral + shift, enough, stop, DRIFTER_PLANNER_STEPS);
+    return f.inside;
 }
 
 /* Whether plan a sorts strictly before plan b: a longer nominal hold per start (the order of
@@ -428,17 +511,33 @@ static drifter_real plan_score(drifter_real worst, drifter_real nominal, drifter
 
 /* HoldPlanner._plan: 1 and the best target in *target, *pulse whether it is a pulse's first
  * move; 0 to leave the actuator (whose hold is `staying` [s]) as it is. */
-static int plan(drifter_planner *p, const planner_sample *c, const drifter_forecast *s, drifter_real r, int fresh,
+static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s, drifter_real r, int fresh,
                 drifter_real staying, drifter_real *target, int *pulse) {
     int singles, n, i, count = 0, k, best_k = -1, best_worst = 0, stop;
     drifter_real best_score = DR(0.0), starts;
+    planner_path kick;
     n = candidates(p, s, &singles);
     if (n == 0) {
         return 0;
     }
+    sample_limits(p, r, 1, c);
     stop = plans_stop(p, s, c, NULL, n, DR(0.0));
     for (i = 0; i < n; ++i) {
-        p->nominal[i] = forecast(p, c, s, r, plan_first(p, i), plan_second(p, i), DR(0.0), PLANNER_NEVER, stop);
+        planner_path f;
+        if (i < singles) {
+            p->nominal[i] = forecast(p, c, s, r, plan_first(p, i), plan_second(p, i), DR(0.0), PLANNER_NEVER,
+                                     stop);
+            continue;
+        }
+        /* A kick's pulses share their first sample (the kick): it is forecast once. */
+        if (i == singles || p->kick_of[i] != p->kick_of[i - 1]) {
+            path_start(&kick, s);
+            forecast_on(&kick, p, c, s, r, plan_first(p, i), DR(0.0), s->neutral + DR(0.0), PLANNER_NEVER, stop, 1);
+        }
+        f = kick;
+        forecast_on(&f, p, c, s, r, plan_first(p, i), plan_second(p, i), s->neutral + DR(0.0), PLANNER_NEVER, stop,
+                    DRIFTER_PLANNER_STEPS);
+        p->nominal[i] = f.inside;
     }
     /* The best DRIFTER_PLANNER_TOP plans by the nominal hold per start, in sorted order. */
     for (i = 0; i < n; ++i) {

@@ -396,11 +396,18 @@ int drifter_qp_solve(drifter_qp *w, int n, int m, const drifter_real *H, const d
 
 #define PK(i, k) ((i) * ((i) + 1) / 2 + (k))
 #define QPB_EQUALITY 2
+/* A step whose n_p's = |v + Y r_g|^2 is below this fraction of |v|^2 is taken as none (the
+   constraint depends on the active ones): v + Y r_g cancels, its rounding grows with the
+   condition of Y'Y, so the test sits well above eps^2 (an angle of about 1e-6 in double). */
+#define QPB_DEPENDENT (DR(1e4) * DR_EPS)
+/* A row of the start whose Schur pivot^2 is below this fraction of its |y|^2 is left out (the
+   method takes it in later if it is violated). */
+#define QPB_START_DEPENDENT (DR(1e5) * DR_EPS)
 
 typedef struct {
     int n, m;
     const drifter_real *H, *f, *A, *lower, *upper;
-    const int *start, *len;
+    const int *row_start, *len, *guess;
 } qpb_data;
 
 void drifter_qpb_init(drifter_qpb *w)
@@ -422,12 +429,13 @@ void drifter_qpb_init(drifter_qpb *w)
         w->rows[i] = -1;
     }
     for (i = 0; i < NMAX + DRIFTER_QP_MMAX; ++i) {
-        w->mu[i] = w->r[i] = w->lam[i] = DR(0.0);
+        w->mu[i] = w->r[i] = DR(0.0);
         w->state[i] = QP_FREE;
     }
     for (i = 0; i < DRIFTER_QP_MMAX; ++i)
         w->ax[i] = w->norm[i] = DR(0.0);
     w->nf = w->ng = w->iterations = 0;
+    w->ax_stale = w->row_work = 0;
     w->status = DRIFTER_QP_OK;
 }
 
@@ -444,7 +452,7 @@ static const drifter_real *qpb_row(const qpb_data *d, int c, int *len)
         return d->A + c * d->n;
     }
     *len = d->len[c];
-    return d->A + d->start[c];
+    return d->A + d->row_start[c];
 }
 
 /* Coefficient of variable j in constraint c (a bound when c < n). */
@@ -538,8 +546,9 @@ static int qpb_factor(drifter_qpb *w, const qpb_data *d)
     return 0;
 }
 
-/* chol(Y'Y) of the active rows; nonzero when they depend on each other (over F). */
-static int qpb_schur(drifter_qpb *w)
+/* chol(Y'Y) of the active rows; nonzero when a pivot^2 is at most tol times its row's |y|^2
+   (the rows depend on each other over F; tol 0: only a pivot that is not positive). */
+static int qpb_schur_tol(drifter_qpb *w, drifter_real tol)
 {
     int a, b, k, j;
     for (a = 0; a < w->ng; ++a) {
@@ -556,13 +565,18 @@ static int qpb_schur(drifter_qpb *w)
             if (b < a) {
                 ra[b] = t / rb[b];
             } else {
-                if (!(t > QP_DEPENDENT * QP_DEPENDENT * full))
+                if (!(t > tol * full))
                     return 1;
                 ra[a] = DR_SQRT(t);
             }
         }
     }
     return 0;
+}
+
+static int qpb_schur(drifter_qpb *w)
+{
+    return qpb_schur_tol(w, DR(0.0));
 }
 
 /* y = L^-1 n_F of constraint c on side state (in the factor's order). */
@@ -662,8 +676,10 @@ static int qpb_bind(drifter_qpb *w, int c)
     return qpb_schur(w);
 }
 
-/* Take row c (its L^-1 n_F in v) into the active rows. */
-static int qpb_add_row(drifter_qpb *w, int c, const drifter_real *v)
+/* Take row c (its L^-1 n_F in v) into the active rows; tol as qpb_schur_tol's (a row of
+   the start that depends on the others is left out: its pivot^2 carries rounding of the
+   order of eps |y|^2, so the test is well above that). */
+static int qpb_add_row(drifter_qpb *w, int c, const drifter_real *v, drifter_real tol)
 {
     int j;
     drifter_real *y;
@@ -673,7 +689,7 @@ static int qpb_add_row(drifter_qpb *w, int c, const drifter_real *v)
     for (j = 0; j < w->nf; ++j)
         y[j] = v[j];
     w->rows[w->ng++] = c;
-    if (qpb_schur(w)) {
+    if (qpb_schur_tol(w, tol)) {
         w->ng -= 1;
         qpb_schur(w);
         return DRIFTER_QP_INFEASIBLE; /* dependent: never taken in by the method itself */
@@ -740,6 +756,7 @@ static void qpb_point(drifter_qpb *w, const qpb_data *d)
         w->x[w->perm[a]] = y0[a];
     for (g = 0; g < w->ng; ++g)
         w->mu[w->rows[g]] = mg[g];
+    w->ax_stale = 1;
     for (i = 0; i < n; ++i) {
         drifter_real t;
         if (w->pos[i] >= 0)
@@ -757,7 +774,7 @@ static void qpb_point(drifter_qpb *w, const qpb_data *d)
    Returns n_p's (= |v + Y r_g|^2) and in *vv |v|^2. */
 static drifter_real qpb_direction(drifter_qpb *w, const qpb_data *d, int p, int state, drifter_real *vv)
 {
-    int n = d->n, a, g, i, j;
+    int n = d->n, a, g, i;
     drifter_real *v = w->v, *u = w->u, slope = DR(0.0), sp = qpb_sigma(state);
     qpb_normal(w, d, p, state, v);
     *vv = DR(0.0);
@@ -796,22 +813,39 @@ static drifter_real qpb_direction(drifter_qpb *w, const qpb_data *d, int p, int 
             t -= w->rg[g] * qpb_sigma(w->state[w->rows[g]]) * qpb_coef(d, w->rows[g], i);
         w->r[i] = qpb_sigma(w->state[i]) * t;
     }
-    (void)j;
     return slope;
 }
 
-/* Value of constraint c at x (rows: from ax). */
-static drifter_real qpb_value(const drifter_qpb *w, const qpb_data *d, int c)
+/* Value of constraint c at x (a row's from ax, kept up to date with x). */
+static drifter_real qpb_value(drifter_qpb *w, const qpb_data *d, int c)
 {
-    int len, k;
-    const drifter_real *a;
-    drifter_real s = DR(0.0);
     if (c < d->n)
         return w->x[c];
-    a = qpb_row(d, c - d->n, &len);
-    for (k = 0; k < len; ++k)
-        s += a[k] * w->x[k];
-    return s;
+    if (w->ax_stale) {
+        qpb_rows_dot(d, w->x, 0, w->ax);
+        w->ax_stale = 0;
+    }
+    return w->ax[c - d->n];
+}
+
+/* ax += t A s for the step s (nonzero on the free variables only). */
+static void qpb_rows_step(drifter_qpb *w, const qpb_data *d, drifter_real t)
+{
+    int i, a, len;
+    if (w->ax_stale || d->m * w->nf > w->row_work) {
+        w->ax_stale = 1; /* cheaper found again when needed */
+        return;
+    }
+    for (i = 0; i < d->m; ++i) {
+        const drifter_real *row = qpb_row(d, i, &len);
+        drifter_real as = DR(0.0);
+        for (a = 0; a < w->nf; ++a) {
+            int j = w->perm[a];
+            if (j < len)
+                as += row[j] * w->s[j];
+        }
+        w->ax[i] += t * as;
+    }
 }
 
 /* Remove active constraint k (inequality) from the working set. */
@@ -829,38 +863,29 @@ static int qpb_remove(drifter_qpb *w, const qpb_data *d, int k)
     return DRIFTER_QP_OK;
 }
 
-/* The constraints of the working set, for the ratio test: bounds (pos < 0), then the rows. */
-static int qpb_member(const drifter_qpb *w, const qpb_data *d, int idx)
-{
-    int i, seen = 0;
-    for (i = 0; i < d->n; ++i)
-        if (w->pos[i] < 0 && seen++ == idx)
-            return i;
-    return idx - seen < w->ng ? w->rows[idx - seen] : -1;
-}
-
 /* Add constraint p on side state (violated), dropping inequalities on the way. */
 static int qpb_take(drifter_qpb *w, const qpb_data *d, int p, int state, int equality)
 {
     int n = d->n, i, status;
     drifter_real mult = DR(0.0), sp = qpb_sigma(state), b = sp * qpb_bound(d, p, state);
     for (;;) {
-        int k = -1, count = (n - w->nf) + w->ng, idx;
+        int k = -1, idx;
         drifter_real t1 = DR_INF, t2 = DR_INF, t, vv, slope, viol;
         if (++w->iterations > DRIFTER_QP_ITER_MAX)
             return DRIFTER_QP_ITERATION_LIMIT;
         viol = b - sp * qpb_value(w, d, p);
         slope = qpb_direction(w, d, p, state, &vv);
-        for (idx = 0; idx < count; ++idx) {
-            int c = qpb_member(w, d, idx);
-            if (w->state[c] == QPB_EQUALITY || !(w->r[c] < DR(0.0)))
+        for (idx = 0; idx < n + w->ng; ++idx) {
+            int c = idx < n ? idx : w->rows[idx - n];
+            if ((idx < n && w->pos[c] >= 0) || w->state[c] == QPB_EQUALITY || !(w->r[c] < DR(0.0)))
                 continue;
-            if (w->mu[c] / -w->r[c] < t1) {
-                t1 = w->mu[c] / -w->r[c];
+            /* mu / -r < t1 without a division a candidate (soft-float divisions are dear) */
+            if (k < 0 || w->mu[c] * -w->r[k] < w->mu[k] * -w->r[c])
                 k = c;
-            }
         }
-        if (vv > DR(0.0) && slope > QP_DEPENDENT * QP_DEPENDENT * vv)
+        if (k >= 0)
+            t1 = w->mu[k] / -w->r[k];
+        if (vv > DR(0.0) && slope > QPB_DEPENDENT * vv)
             t2 = viol / slope;
         if (!(t2 < DR_INF) && !(t1 < DR_INF)) {
             if (equality && DR_FABS(viol) <= DRIFTER_QP_PRIMAL_TOL * (DR(1.0) + DR_FABS(b)))
@@ -870,12 +895,15 @@ static int qpb_take(drifter_qpb *w, const qpb_data *d, int p, int state, int equ
         if (t2 < DR(0.0))
             t2 = DR(0.0);
         t = t1 < t2 ? t1 : t2;
-        if (t2 < DR_INF)
+        if (t2 < DR_INF) {
             for (i = 0; i < n; ++i)
                 w->x[i] += t * w->s[i];
-        for (idx = 0; idx < count; ++idx) {
-            int c = qpb_member(w, d, idx);
-            w->mu[c] += t * w->r[c];
+            qpb_rows_step(w, d, t);
+        }
+        for (idx = 0; idx < n + w->ng; ++idx) {
+            int c = idx < n ? idx : w->rows[idx - n];
+            if (idx >= n || w->pos[c] < 0)
+                w->mu[c] += t * w->r[c];
         }
         mult += t;
         if (t2 <= t1) {
@@ -883,7 +911,7 @@ static int qpb_take(drifter_qpb *w, const qpb_data *d, int p, int state, int equ
             w->mu[p] = mult;
             if (p < n)
                 return qpb_bind(w, p) ? DRIFTER_QP_INFEASIBLE : DRIFTER_QP_OK;
-            status = qpb_add_row(w, p, w->v);
+            status = qpb_add_row(w, p, w->v, DR(0.0));
             if (status != DRIFTER_QP_OK)
                 w->state[p] = QP_FREE;
             return status;
@@ -892,4 +920,209 @@ static int qpb_take(drifter_qpb *w, const qpb_data *d, int p, int state, int equ
         if (status != DRIFTER_QP_OK)
             return status;
     }
+}
+
+static int qpb_check(const qpb_data *d)
+{
+    int i, k, n = d->n, m = d->m;
+    if (n < 1 || n > NMAX || m < 0 || m > DRIFTER_QP_MMAX || !d->H || !d->f || !d->lower || !d->upper
+        || (m > 0 && !d->A) || (!d->row_start != !d->len))
+        return 1;
+    for (i = 0; i < n * (n + 1) / 2; ++i)
+        if (!DR_ISFINITE(d->H[i]))
+            return 1;
+    for (i = 0; i < n; ++i)
+        if (!DR_ISFINITE(d->f[i]))
+            return 1;
+    for (i = 0; i < m; ++i) {
+        int len;
+        const drifter_real *a;
+        if (d->len && (d->len[i] < 0 || d->len[i] > n || d->row_start[i] < 0))
+            return 1;
+        a = qpb_row(d, i, &len);
+        for (k = 0; k < len; ++k)
+            if (!DR_ISFINITE(a[k]))
+                return 1;
+    }
+    for (i = 0; i < n + m; ++i)
+        if (DR_ISNAN(d->lower[i]) || DR_ISNAN(d->upper[i]) || d->lower[i] > d->upper[i]
+            || d->lower[i] >= QP_HUGE || d->upper[i] <= -QP_HUGE)
+            return 1;
+    return 0;
+}
+
+/* The most violated constraint outside the working set: a bound if any, else a row. */
+static int qpb_pick(drifter_qpb *w, const qpb_data *d, int *side)
+{
+    int i, n = d->n, best = -1, rows_done = 0;
+    drifter_real worst = DR(0.0);
+    for (;;) {
+        int from = rows_done ? n : 0, to = rows_done ? n + d->m : n;
+        for (i = from; i < to; ++i) {
+            drifter_real ai, floor, lo = d->lower[i], up = d->upper[i], norm = DR(1.0);
+            if (i < n ? w->pos[i] < 0 : w->state[i] != QP_FREE)
+                continue;
+            ai = i < n ? w->x[i] : w->ax[i - n];
+            if (i >= n)
+                norm = w->norm[i - n];
+            floor = DRIFTER_QP_PRIMAL_TOL + QP_ROUNDOFF * DR_FABS(ai);
+            if (lo > -QP_HUGE && lo - ai > floor + QP_ROUNDOFF * DR_FABS(lo) && (lo - ai) / norm > worst) {
+                worst = (lo - ai) / norm;
+                best = i;
+                *side = QP_AT_LOWER;
+            }
+            if (up < QP_HUGE && ai - up > floor + QP_ROUNDOFF * DR_FABS(up) && (ai - up) / norm > worst) {
+                worst = (ai - up) / norm;
+                best = i;
+                *side = QP_AT_UPPER;
+            }
+        }
+        if (best >= 0 || rows_done || d->m == 0)
+            return best;
+        if (w->ax_stale) {
+            qpb_rows_dot(d, w->x, 0, w->ax);
+            w->ax_stale = 0;
+        }
+        rows_done = 1;
+    }
+}
+
+static int qpb_solve(drifter_qpb *w, const qpb_data *d)
+{
+    int n = d->n, m = d->m, i, g, status;
+    if (qpb_check(d))
+        return DRIFTER_QP_BAD_DATA;
+    w->iterations = 1;
+    w->ng = 0;
+    w->nf = 0;
+    /* The working set to start from: equalities, then the guess (bounds it can meet). */
+    for (i = 0; i < n + m; ++i) {
+        int guess = d->guess ? d->guess[i] : 0;
+        w->state[i] = QP_FREE;
+        w->mu[i] = w->r[i] = DR(0.0);
+        if (d->lower[i] == d->upper[i])
+            w->state[i] = QPB_EQUALITY;
+        else if (guess > 0 && d->lower[i] > -QP_HUGE)
+            w->state[i] = QP_AT_LOWER;
+        else if (guess < 0 && d->upper[i] < QP_HUGE)
+            w->state[i] = QP_AT_UPPER;
+    }
+    for (i = 0; i < n; ++i) {
+        w->pos[i] = -1;
+        if (w->state[i] == QP_FREE) {
+            w->perm[w->nf] = i;
+            w->pos[i] = w->nf++;
+        }
+    }
+    if (qpb_factor(w, d))
+        return DRIFTER_QP_NOT_CONVEX;
+    w->row_work = 0;
+    for (i = 0; i < m; ++i) {
+        int len, prev_len = 0;
+        const drifter_real *a = qpb_row(d, i, &len), *prev = i > 0 ? qpb_row(d, i - 1, &prev_len) : 0;
+        w->row_work += (a == prev && len >= prev_len) ? len - prev_len : len;
+    }
+    if (m > 0) {
+        qpb_rows_dot(d, w->x, 1, w->norm);
+        for (i = 0; i < m; ++i)
+            w->norm[i] = w->norm[i] > DR(0.0) ? DR_SQRT(w->norm[i]) : DR(1.0);
+    }
+    /* Rows of the start: equalities first, those that depend on the others left out. */
+    for (g = 0; g < 2; ++g)
+        for (i = n; i < n + m; ++i) {
+            if (w->state[i] == QP_FREE || (g == 0) != (w->state[i] == QPB_EQUALITY))
+                continue;
+            qpb_normal(w, d, i, w->state[i], w->v);
+            status = w->nf > 0 ? qpb_add_row(w, i, w->v, QPB_START_DEPENDENT) : DRIFTER_QP_INFEASIBLE;
+            if (status == DRIFTER_QP_WORKSPACE && g == 0)
+                return status;
+            if (status != DRIFTER_QP_OK)
+                w->state[i] = g == 0 ? -QPB_EQUALITY : QP_FREE; /* an equality to take in later */
+        }
+    qpb_point(w, d);
+    /* Dual feasibility: the inequality with the most negative multiplier leaves, and the
+       minimum over the rest is found again, until none is negative. */
+    for (;;) {
+        int k = -1;
+        drifter_real most = DR(0.0);
+        for (i = 0; i < n + m; ++i)
+            if ((w->state[i] == QP_AT_LOWER || w->state[i] == QP_AT_UPPER) && (i >= n || w->pos[i] < 0)
+                && w->mu[i] < most) {
+                most = w->mu[i];
+                k = i;
+            }
+        if (k < 0)
+            break;
+        if (++w->iterations > DRIFTER_QP_ITER_MAX)
+            return DRIFTER_QP_ITERATION_LIMIT;
+        /* Without k the minimum is where the path of k's multiplier (the step of adding k to
+           the rest) meets zero: x - mu_k s, mu - mu_k r; cheaper than solving again. */
+        {
+            int side = w->state[k];
+            drifter_real mk = w->mu[k], vv;
+            status = qpb_remove(w, d, k);
+            if (status != DRIFTER_QP_OK)
+                return status;
+            (void)qpb_direction(w, d, k, side, &vv);
+            for (i = 0; i < n; ++i)
+                w->x[i] -= mk * w->s[i];
+            qpb_rows_step(w, d, -mk);
+            for (g = 0; g < n + w->ng; ++g) {
+                int c = g < n ? g : w->rows[g - n];
+                if (g >= n || w->pos[c] < 0)
+                    w->mu[c] -= mk * w->r[c];
+            }
+        }
+    }
+    if (w->iterations > DRIFTER_QP_ITER_MAX)
+        return DRIFTER_QP_ITERATION_LIMIT;
+    /* Equality rows that depended on the start's constraints. */
+    for (i = n; i < n + m; ++i) {
+        if (w->state[i] != -QPB_EQUALITY)
+            continue;
+        w->state[i] = QP_FREE;
+        status = qpb_take(w, d, i, qpb_value(w, d, i) <= d->lower[i] ? QP_AT_LOWER : QP_AT_UPPER, 1);
+        if (status != DRIFTER_QP_OK)
+            return status;
+    }
+    /* Goldfarb-Idnani from there: the most violated constraint in, until none is. */
+    for (;;) {
+        int side = 0, best = qpb_pick(w, d, &side);
+        if (best < 0)
+            return DRIFTER_QP_OK;
+        status = qpb_take(w, d, best, side, 0);
+        if (status != DRIFTER_QP_OK)
+            return status;
+    }
+}
+
+int drifter_qpb_solve(drifter_qpb *w, int n, int m, const drifter_real *Hp, const drifter_real *f,
+                      const drifter_real *A, const int *row_start, const int *row_len,
+                      const drifter_real *lower, const drifter_real *upper, const int *start,
+                      drifter_real *z)
+{
+    qpb_data d;
+    int i;
+    d.n = n;
+    d.m = m;
+    d.H = Hp;
+    d.f = f;
+    d.A = A;
+    d.lower = lower;
+    d.upper = upper;
+    d.row_start = row_start;
+    d.len = row_len;
+    d.guess = start;
+    w->status = qpb_solve(w, &d);
+    if (w->status == DRIFTER_QP_OK)
+        for (i = 0; i < n; ++i)
+            if (!DR_ISFINITE(w->x[i]))
+                w->status = DRIFTER_QP_INFEASIBLE;
+    if (w->status != DRIFTER_QP_OK)
+        return w->status;
+    for (i = 0; i < n + m; ++i)
+        w->mu[i] = w->state[i] == QP_FREE ? DR(0.0) : -qpb_sigma(w->state[i]) * w->mu[i];
+    for (i = 0; i < n; ++i)
+        z[i] = w->x[i];
+    return w->status;
 }

@@ -106,8 +106,8 @@ int drifter_qp_solve(drifter_qp *w, int n, int m, const drifter_real *H, const d
  *   any violated row). The answer does not depend on the guess beyond the tolerance.
  * At most DRIFTER_QP_ROWS_MAX rows (default DRIFTER_QP_NMAX) are active at once; beyond,
  * the solve fails with DRIFTER_QP_WORKSPACE. After a solve, state holds the working set
- * (+1 lower, -1 upper, 2 an equality, 0 inactive; a start for the next solve), lam the
- * multipliers (as drifter_qp's) and iterations 1 (the start) plus the additions and removals. */
+ * (+1 lower, -1 upper, 2 an equality, 0 inactive; a start for the next solve), mu the
+ * multipliers (as drifter_qp's lam) and iterations 1 (the start) plus the additions and removals. */
 #ifndef DRIFTER_QP_ROWS_MAX
 #define DRIFTER_QP_ROWS_MAX DRIFTER_QP_NMAX
 #endif
@@ -124,16 +124,18 @@ typedef struct {
     drifter_real v[DRIFTER_QP_NMAX];      /* L^-1 of the constraint being added (free part) */
     drifter_real u[DRIFTER_QP_NMAX];      /* scratch of the free variables */
     drifter_real rg[DRIFTER_QP_ROWS_MAX]; /* dual step of the active rows */
-    drifter_real mu[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];   /* multipliers (>= 0 for inequalities) */
+    /* Multipliers (>= 0 for inequalities; after a solve, as drifter_qp's lam: positive at an
+       upper bound, negative at a lower one, 0 for an inactive constraint). */
+    drifter_real mu[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];
     drifter_real r[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];    /* dual step of the active constraints */
     drifter_real ax[DRIFTER_QP_MMAX];     /* A x of the rows */
     drifter_real norm[DRIFTER_QP_MMAX];   /* the rows' norms */
-    drifter_real lam[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];  /* multipliers after a solve */
     int perm[DRIFTER_QP_NMAX];            /* free variables in the factor's order */
     int pos[DRIFTER_QP_NMAX];             /* position of a variable in perm, -1 when bound */
     int rows[DRIFTER_QP_ROWS_MAX];        /* active rows (constraint indices) */
     int state[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];
     int nf, ng, iterations, status;
+    int ax_stale, row_work;             /* ax out of date; multiply-adds of a full A x */
 } drifter_qpb;
 
 void drifter_qpb_init(drifter_qpb *w);

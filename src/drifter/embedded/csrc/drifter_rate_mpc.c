@@ -5,8 +5,13 @@
 
 #define N DRIFTER_RATE_MPC_N
 #define NZ DRIFTER_RATE_MPC_NZ
-/* d_G[j][k], while the overshoot rows of A still hold it unscaled. */
-#define DG(c, j, k) ((c)->A[(j) * NZ + (k)])
+#define NC DRIFTER_RATE_MPC_NC
+/* Overshoot row j starts at ROW(j); G[j][k] (k <= j) is its entry 1 + k. */
+#define ROW(j) ((j) * ((j) + 3) / 2)
+/* The end-stop rows' shared storage. */
+#define END_ROW (N * (N + 3) / 2)
+/* H[i][k] (k <= i) of the packed lower triangle. */
+#define HP(i, k) ((i) * ((i) + 1) / 2 + (k))
 #define PUMP 0
 #define VALVE 1
 
@@ -19,18 +24,6 @@ static drifter_real rm_valve_rate(drifter_real depth, drifter_real k_pq)
     return k_pq * DR_SQRT(q > DR(0.0) ? q : DR(0.0));
 }
 
-/* exp(x) - 1 without the cancellation near 0 (Kahan: the rounding of exp(x) cancels in
-   (u - 1) / log(u)); math.h's expm1 is not among the common macros. */
-static drifter_real rm_expm1(drifter_real x)
-{
-    drifter_real u = DR_EXP(x);
-    if (u == DR(1.0))
-        return x;
-    if (u - DR(1.0) == DR(-1.0))
-        return DR(-1.0);
-    return (u - DR(1.0)) * x / DR_LOG(u);
-}
-
 static drifter_real rm_clip(drifter_real v, drifter_real lo, drifter_real hi)
 {
     drifter_real m = v > lo ? v : lo;
@@ -39,109 +32,163 @@ static drifter_real rm_clip(drifter_real v, drifter_real lo, drifter_real hi)
 
 /* -- the prediction model (rate_model) ------------------------------------------------- */
 
-/* exp(-a x) and its iterated integrals psi0, chi0, chi1 at x (rate_model._kernels). */
+/* exp(-a x) and its iterated integrals psi0, chi0, chi1 at x (rate_model._kernels). The
+   powers are products (their terms are below 1e-9 of the sums they enter) and E is
+   1 + expm1(-a x) (within an ulp of exp): one exponential a kernel. */
 static void rm_kernels(drifter_real a, drifter_real x, drifter_real *E, drifter_real *psi0,
                        drifter_real *chi0, drifter_real *chi1)
 {
-    drifter_real ax = a * x;
-    drifter_real ax3 = DR_POW(ax, DR(3.0));
-    *E = DR_EXP(-ax);
+    drifter_real ax = a * x, em1;
+    if (x == DR(0.0)) { /* exactly what the series give at 0 */
+        *E = DR(1.0);
+        *psi0 = *chi0 = *chi1 = DR(0.0);
+        return;
+    }
+    em1 = DR_EXPM1(-ax);
+    *E = DR(1.0) + em1;
     if (ax < DR(1e-3)) {
+        drifter_real ax3 = ax * ax * ax;
         *psi0 = x * (DR(1.0) - ax / DR(2.0) + ax * ax / DR(6.0) - ax3 / DR(24.0));
         *chi0 = x * x * (DR(0.5) - ax / DR(6.0) + ax * ax / DR(24.0) - ax3 / DR(120.0));
-        *chi1 = DR_POW(x, DR(3.0))
-                * (DR(1.0) / DR(6.0) - ax / DR(24.0) + ax * ax / DR(120.0) - ax3 / DR(720.0));
+        *chi1 = x * x * x * (DR(1.0) / DR(6.0) - ax / DR(24.0) + ax * ax / DR(120.0) - ax3 / DR(720.0));
     } else {
-        *psi0 = -rm_expm1(-ax) / a;
+        *psi0 = -em1 / a;
         *chi0 = (x - *psi0) / a;
         *chi1 = (DR(0.5) * x * x - *chi0) / a;
     }
 }
 
-/* np.interp(v, tn, fp) for the node times tn (increasing), as NumPy computes it. */
-static drifter_real rm_interp(const drifter_real *tn, const drifter_real *fp, drifter_real v)
+/* np.interp(v, tn, fp) for the node times tn (increasing), as NumPy computes it; *j is
+   where the search starts (the calls come with v increasing). */
+static drifter_real rm_interp(const drifter_real *tn, const drifter_real *fp, drifter_real v, int *at)
 {
-    int j;
+    int j = *at;
     if (v > tn[N - 1])
         return fp[N - 1];
     if (v < tn[0])
         return fp[0];
-    for (j = 0; j < N - 1 && !(tn[j + 1] > v); ++j) {
+    for (; j < N - 1 && !(tn[j + 1] > v); ++j) {
     }
+    *at = j;
     if (j == N - 1 || tn[j] == v)
         return fp[j];
     return (fp[j + 1] - fp[j]) / (tn[j + 1] - tn[j]) * (v - tn[j]) + fp[j];
 }
 
-/* predict(x, v_lin, w_lin, up_rate, model, h): d = d_c + d_G w, v = v_c + v_G w (d_G in the
-   first N columns of A's first N rows). */
-static void rm_predict(drifter_controller *c, const drifter_real x[3], const drifter_real *v_lin,
-                       const drifter_real *w_lin, const drifter_real *up_rate)
+/* predict(x, v_lin, w_lin, up_rate, model, h) and the cost's sums over the horizon.
+ *
+ * The prediction is d = d_c + G w, v = v_c + V w, by the recursion over the intervals that
+ * the closed form condenses (no exponential per pair of samples): over interval l the state
+ * (d, v, u) moves by Phi_l = [[1, psi0, beta chi0], [0, E, beta psi0], [0, 0, 1]] and w_l adds
+ * b_l = (beta sd, beta sv, h) at its end. Into the overshoot rows go the rows of G and into
+ * H and f (z = [s, w]) the sums HG[i][k] = sum_j q_j G[j][i] G[j][k] (q_j = q h_j / dt) and
+ * F_i = sum_j q_j (d_c[j] - r) G[j][i], by the adjoint recursion rather than as sums over j:
+ * with T_{j,i} = e1' Phi_j .. Phi_i, P_i = sum_{j>=i} q_j T_{j,i}' T_{j,i} and p_i likewise,
+ * HG[i][k] = y_i . (state at node i from w_k) for k < i, y_i = q_i G_ii T_ii + (P_{i+1} b_i)' Phi_i,
+ * and HG[i][i] = q_i G_ii^2 + b_i' P_{i+1} b_i: O(N^2) instead of O(N^3). */
+static void rm_predict(drifter_controller *c, const drifter_real x[3], const drifter_real *up_rate, drifter_real r)
 {
-    drifter_real *alpha = c->alpha, *cdrag = c->cdrag, *psi0 = c->psi0, *chi0 = c->chi0, *sv = c->sv;
-    drifter_real *sd = c->sd, *Fv = c->Fv, *Fd = c->Fd, *a = c->a, *C = c->C;
-    drifter_real beta = c->beta, d0 = x[0], v0 = x[1], u0 = x[2], sum;
-    int j, k, l;
+    drifter_real beta = c->beta, d0 = x[0], v0 = x[1], u0 = x[2], sum = DR(0.0), vs_c = v0;
+    drifter_real *vs = c->vrow; /* V's row of the velocity at the start of interval j */
+    drifter_real P[9], p[3];
+    int i, j, k, a, b2;
+    /* The intervals: kernels, forcing, d_c and v_c. */
     for (j = 0; j < N; ++j) {
-        drifter_real h = c->h[j], E, unused, rate, tau, rest, g, psi_rest, chi_rest, chi0_tau, chi1_tau;
-        drifter_real inv_tau, ramp_v, ramp_d;
-        alpha[j] = DR(2.0) * c->kappa * DR_FABS(v_lin[j]);
-        cdrag[j] = c->kappa * v_lin[j] * DR_FABS(v_lin[j]);
-        rm_kernels(alpha[j], h, &E, &psi0[j], &chi0[j], &unused);
-        /* actuator_forcing: the device at full rate for tau, then holding. */
-        rate = w_lin[j] > DR(0.0) ? up_rate[j] : c->pump_rate;
-        tau = rm_clip(DR_FABS(w_lin[j]) * h / (rate > DR(1e-12) ? rate : DR(1e-12)), DR(0.0), h);
+        drifter_real h = c->h[j], wl = c->w_lin[j], vl = c->v_lin[j], unused, chi1_h, rate, tau, rest;
+        drifter_real alpha, cdrag, chi0, g, psi_rest, chi_rest, chi0_tau, chi1_tau, inv_tau, ramp_v;
+        drifter_real ramp_d, sd, Fv, Fd, av, inc;
+        alpha = DR(2.0) * c->kappa * DR_FABS(vl);
+        cdrag = c->kappa * vl * DR_FABS(vl);
+        rm_kernels(alpha, h, &c->E[j], &c->psi0[j], &chi0, &chi1_h);
+        /* actuator_forcing: the device at full rate for tau, then holding (a rate at zero or
+           at a bound, the usual case, reuses the interval's kernel). */
+        rate = wl > DR(0.0) ? up_rate[j] : c->pump_rate;
+        tau = rm_clip(DR_FABS(wl) * h / (rate > DR(1e-12) ? rate : DR(1e-12)), DR(0.0), h);
         rest = h - tau;
-        rm_kernels(alpha[j], rest, &g, &psi_rest, &chi_rest, &unused);
-        rm_kernels(alpha[j], tau, &E, &unused, &chi0_tau, &chi1_tau);
+        if (rest == h) {
+            g = c->E[j];
+            psi_rest = c->psi0[j];
+            chi_rest = chi0;
+        } else {
+            rm_kernels(alpha, rest, &g, &psi_rest, &chi_rest, &unused);
+        }
+        if (tau == h) {
+            chi0_tau = chi0;
+            chi1_tau = chi1_h;
+        } else {
+            rm_kernels(alpha, tau, &unused, &unused, &chi0_tau, &chi1_tau);
+        }
         inv_tau = tau > DR(0.0) ? DR(1.0) / tau : DR(0.0);
         ramp_v = g * chi0_tau * inv_tau;
         ramp_d = (psi_rest * DR(0.5) * tau * tau + g * chi1_tau) * inv_tau;
-        sv[j] = h * psi_rest;
-        sd[j] = h * chi_rest;
-        Fv[j] = w_lin[j] * (h * ramp_v + sv[j]);
-        Fd[j] = w_lin[j] * (h * ramp_d + sd[j]);
-        a[j] = psi0[j] * (beta * u0 + cdrag[j]) + beta * (Fv[j] - sv[j] * w_lin[j]);
-    }
-    C[0] = DR(0.0);
-    for (j = 0; j < N; ++j)
-        C[j + 1] = C[j] + alpha[j] * c->h[j];
-    /* v_c = exp(-C) v0 + P a and v_G = P M, P[j][l] = exp(-(C_{j+1} - C_{l+1})) for l <= j,
-       M[l][k] = beta psi0_l h_k (k < l), beta sv_l (k = l): one exponential per (j, l). */
-    for (j = 0; j < N; ++j) {
-        drifter_real *vg = c->v_G + j * N, pa = DR(0.0);
-        for (k = 0; k < N; ++k)
-            vg[k] = DR(0.0);
-        for (l = 0; l <= j; ++l) {
-            drifter_real e = C[j + 1] - C[l + 1];
-            drifter_real p = DR_EXP(-(e > DR(0.0) ? e : DR(0.0)));
-            drifter_real bp = beta * psi0[l];
-            pa += p * a[l];
-            for (k = 0; k < l; ++k)
-                vg[k] += p * (bp * c->h[k]);
-            vg[l] += p * (beta * sv[l]);
-        }
-        c->v_c[j] = DR_EXP(-C[j + 1]) * v0 + pa;
-    }
-    /* Depth increments over sample j use the velocity at its start (v0, then v_1 ..). */
-    sum = DR(0.0);
-    for (j = 0; j < N; ++j) {
-        drifter_real vs_c = j == 0 ? v0 : c->v_c[j - 1];
-        drifter_real inc = psi0[j] * vs_c + chi0[j] * (beta * u0 + cdrag[j])
-                           + beta * (Fd[j] - sd[j] * w_lin[j]);
-        drifter_real bc = beta * chi0[j];
-        drifter_real *dg = c->A + j * NZ;
-        const drifter_real *prev = c->A + (j - 1) * NZ, *vs = c->v_G + (j - 1) * N;
+        c->sv[j] = h * psi_rest;
+        sd = h * chi_rest;
+        c->sd[j] = sd;
+        c->chi0[j] = chi0;
+        Fv = wl * (h * ramp_v + c->sv[j]);
+        Fd = wl * (h * ramp_d + sd);
+        av = c->psi0[j] * (beta * u0 + cdrag) + beta * (Fv - c->sv[j] * wl);
+        /* Depth over interval j from the velocity at its start (v0, then v_1 ..). */
+        inc = c->psi0[j] * vs_c + chi0 * (beta * u0 + cdrag) + beta * (Fd - sd * wl);
         sum += inc;
         c->d_c[j] = d0 + sum;
-        for (k = 0; k < N; ++k) {
-            drifter_real g = j > 0 ? psi0[j] * vs[k] : DR(0.0);
-            if (k < j)
-                g += bc * c->h[k];
-            if (k == j)
-                g += beta * sd[j];
-            dg[k] = j > 0 ? prev[k] + g : g;
+        vs_c = c->E[j] * vs_c + av;
+        c->v_c[j] = vs_c;
+    }
+    /* The adjoint recursion, backwards: y_i, HG[i][i] and F_i. */
+    for (a = 0; a < 9; ++a)
+        P[a] = DR(0.0);
+    p[0] = p[1] = p[2] = DR(0.0);
+    for (i = N - 1; i >= 0; --i) {
+        drifter_real qi = DR(DRIFTER_RATE_MPC_Q) * (c->h[i] / DR(DRIFTER_RATE_MPC_DT));
+        drifter_real Phi[9], T[3], bv[3], Pb[3], M[9], gii = beta * c->sd[i], ei = c->d_c[i] - r;
+        drifter_real diag, fi;
+        Phi[0] = DR(1.0), Phi[1] = c->psi0[i], Phi[2] = beta * c->chi0[i];
+        Phi[3] = DR(0.0), Phi[4] = c->E[i], Phi[5] = beta * c->psi0[i];
+        Phi[6] = DR(0.0), Phi[7] = DR(0.0), Phi[8] = DR(1.0);
+        T[0] = Phi[0], T[1] = Phi[1], T[2] = Phi[2];
+        bv[0] = gii, bv[1] = beta * c->sv[i], bv[2] = c->h[i];
+        diag = qi * gii * gii;
+        fi = qi * ei * gii;
+        for (a = 0; a < 3; ++a) {
+            Pb[a] = P[3 * a] * bv[0] + P[3 * a + 1] * bv[1] + P[3 * a + 2] * bv[2];
+            diag += bv[a] * Pb[a];
+            fi += p[a] * bv[a];
         }
+        for (a = 0; a < 3; ++a)
+            c->y[3 * i + a] = qi * gii * T[a] + (Pb[0] * Phi[a] + Pb[1] * Phi[3 + a] + Pb[2] * Phi[6 + a]);
+        c->H[HP(1 + i, 1 + i)] = diag;
+        c->f[1 + i] = fi;
+        /* P_i = q_i T'T + Phi' P Phi, p_i = q_i e_i T' + Phi' p. */
+        for (a = 0; a < 3; ++a)
+            for (b2 = 0; b2 < 3; ++b2)
+                M[3 * a + b2] = P[3 * a] * Phi[b2] + P[3 * a + 1] * Phi[3 + b2] + P[3 * a + 2] * Phi[6 + b2];
+        {
+            drifter_real pn[3];
+            for (a = 0; a < 3; ++a) {
+                pn[a] = qi * ei * T[a] + (Phi[a] * p[0] + Phi[3 + a] * p[1] + Phi[6 + a] * p[2]);
+                for (b2 = 0; b2 < 3; ++b2)
+                    P[3 * a + b2] = qi * T[a] * T[b2]
+                                    + (Phi[a] * M[b2] + Phi[3 + a] * M[3 + b2] + Phi[6 + a] * M[6 + b2]);
+            }
+            p[0] = pn[0], p[1] = pn[1], p[2] = pn[2];
+        }
+    }
+    /* G's and V's rows, forwards, and HG[j][k] = y_j . (G[j-1][k], V[j-1][k], h_k) for k < j. */
+    for (k = 0; k < N; ++k)
+        vs[k] = DR(0.0);
+    for (j = 0; j < N; ++j) {
+        drifter_real *dg = c->rows + ROW(j) + 1, *Hj = c->H + HP(1 + j, 1);
+        const drifter_real *prev = c->rows + ROW(j - 1) + 1, *yj = c->y + 3 * j;
+        drifter_real bc = beta * c->chi0[j], bp = beta * c->psi0[j];
+        for (k = 0; k < j; ++k) {
+            Hj[k] = yj[0] * prev[k] + yj[1] * vs[k] + yj[2] * c->h[k];
+            dg[k] = prev[k] + (c->psi0[j] * vs[k] + bc * c->h[k]);
+        }
+        dg[j] = beta * c->sd[j];
+        for (k = 0; k < j; ++k)
+            vs[k] = c->E[j] * vs[k] + bp * c->h[k];
+        vs[j] = beta * c->sv[j];
     }
 }
 
@@ -239,63 +286,87 @@ static void rm_drop_warm_start(drifter_controller *c)
     for (j = 0; j < N; ++j)
         c->w[j] = DR(0.0);
     c->have_pred = 0;
+    c->have_start = 0;
+}
+
+/* The working set to start the solve from (m rows). The last solve's, moved on by one sample
+   when the time moved on: the fine part of each block (rates, rows) by one, the coarse part
+   left (a sample is a fifth of a coarse interval; shifting it too, as the Python controller
+   shifts DAQP's multipliers, costs a third more iterations). With none, every rate at the
+   bound its cost pulls it to (the dives' plans are mostly at full rate). The answer is the
+   same from any start. */
+static void rm_start(drifter_controller *c, int m, int shifted)
+{
+    int j, b;
+    if (!c->have_start) {
+        for (j = 0; j < NZ + m; ++j)
+            c->start[j] = j < NZ ? (c->f[j] < DR(0.0) ? -1 : 1) : 0;
+        return;
+    }
+    if (c->start_rows != m)
+        for (j = NZ; j < NZ + m; ++j)
+            c->start[j] = 0;
+    if (!shifted)
+        return;
+    for (b = 0; b < 1 + m / N; ++b) {
+        int *blk = c->start + (b == 0 ? 1 : NZ + (b - 1) * N);
+        for (j = 0; j < DRIFTER_RATE_MPC_HORIZON - 1; ++j)
+            blk[j] = blk[j + 1];
+    }
 }
 
 /* One linearisation and solve; 0 when solved (c->w, d_pred, v_pred then the new plan). */
 static int rm_iterate(drifter_controller *c, const drifter_real x[3], drifter_real r, drifter_real shift)
 {
-    drifter_real *v_b = c->v_b, *d_b = c->d_b, *v_lin = c->v_lin, *w_lin = c->w_lin, *w_new = c->w_new;
+    drifter_real *v_lin = c->v_lin, *w_lin = c->w_lin, *hi = c->upper + 1;
     drifter_real qv, qu, allow, reach, u0 = x[2], k_pq = c->valve_scale * DR(DRIFTER_RATE_MPC_K_PQ);
-    int i, j, k, m, ends;
-    v_b[0] = x[1];
-    d_b[0] = x[0];
-    for (j = 0; j < N; ++j) {
-        drifter_real later = c->tn[j] + shift;
-        v_b[j + 1] = rm_interp(c->tn, c->v_pred, later);
-        d_b[j + 1] = rm_interp(c->tn, c->d_pred, later);
-    }
+    drifter_real v_prev = x[1], d_prev = x[0], lo = -c->pump_rate, wv;
+    int i, j, k, m, ends, at_v = 0, at_d = 0, at_w = 0;
+    /* Previous prediction moved on by shift: velocities at the interval midpoints, depths at
+       the nodes (valve bounds), the plan in force at each interval's start. */
     for (j = 0; j < N; ++j) {
         drifter_real later = c->tn[j] + shift, start = later - c->h[j], shallow;
-        v_lin[j] = DR(0.5) * (v_b[j] + v_b[j + 1]);
-        shallow = d_b[j] < d_b[j + 1] ? d_b[j] : d_b[j + 1];
-        c->hi[j] = rm_valve_rate(shallow > DR(0.0) ? shallow : DR(0.0), k_pq);
-        c->lo[j] = -c->pump_rate;
-        /* The plan in force at the start of interval j: searchsorted(tn, start, "right"). */
-        for (k = 0; k < N && c->tn[k] <= start; ++k) {
+        drifter_real v_b = rm_interp(c->tn, c->v_pred, later, &at_v);
+        drifter_real d_b = rm_interp(c->tn, c->d_pred, later, &at_d);
+        v_lin[j] = DR(0.5) * (v_prev + v_b);
+        shallow = d_prev < d_b ? d_prev : d_b;
+        hi[j] = rm_valve_rate(shallow > DR(0.0) ? shallow : DR(0.0), k_pq);
+        c->lower[1 + j] = lo;
+        /* searchsorted(tn, start, "right") */
+        for (; at_w < N && c->tn[at_w] <= start; ++at_w) {
         }
-        w_lin[j] = rm_clip(c->w[k < N - 1 ? k : N - 1], c->lo[j], c->hi[j]);
+        w_lin[j] = rm_clip(c->w[at_w < N - 1 ? at_w : N - 1], lo, hi[j]);
+        v_prev = v_b;
+        d_prev = d_b;
     }
-    rm_predict(c, x, v_lin, w_lin, c->hi);
-    /* Cost: sum_j q (h_j / dt) (d_j - r)^2 + terminal + rho |w|^2 + rho_s (s + s^2). */
+    rm_predict(c, x, hi, r);
+    /* Cost: sum_j q (h_j / dt) (d_j - r)^2 + terminal + rho |w|^2 + rho_s (s + s^2), over
+       z = [s, w]: H = 2 (G'QG + qv gv gv' + qu h h') + 2 rho I, G'QG and G'Q e from rm_predict. */
     qv = DR(DRIFTER_RATE_MPC_Q_TERMINAL) / (DR(DRIFTER_RATE_MPC_V_SCALE) * DR(DRIFTER_RATE_MPC_V_SCALE));
     qu = DR(DRIFTER_RATE_MPC_Q_TERMINAL) / (DR(DRIFTER_RATE_MPC_U_SCALE) * DR(DRIFTER_RATE_MPC_U_SCALE));
+    c->H[HP(0, 0)] = DR(2.0) * DR(DRIFTER_RATE_MPC_RHO_SLACK);
+    c->f[0] = DR(DRIFTER_RATE_MPC_RHO_SLACK);
     for (i = 0; i < N; ++i) {
-        const drifter_real *gv = c->v_G + (N - 1) * N;
-        drifter_real fi = DR(0.0);
+        const drifter_real *gv = c->vrow;
+        drifter_real *Hi = c->H + HP(1 + i, 0);
+        Hi[0] = DR(0.0);
         for (k = 0; k <= i; ++k) {
-            drifter_real s = DR(0.0), hik;
-            for (j = 0; j < N; ++j)
-                s += DG(c, j, i) * (DG(c, j, k) * (DR(DRIFTER_RATE_MPC_Q) * c->weight[j]));
-            hik = DR(2.0) * (s + qv * (gv[i] * gv[k]) + qu * (c->h[i] * c->h[k]));
+            drifter_real hik = DR(2.0) * (Hi[1 + k] + qv * (gv[i] * gv[k]) + qu * (c->h[i] * c->h[k]));
             if (i == k)
                 hik += DR(2.0) * DR(DRIFTER_RATE_MPC_RHO);
-            c->H[i * NZ + k] = c->H[k * NZ + i] = hik;
+            Hi[1 + k] = hik;
         }
-        for (j = 0; j < N; ++j)
-            fi += DG(c, j, i) * (DR(DRIFTER_RATE_MPC_Q) * c->weight[j]) * (c->d_c[j] - r);
-        c->f[i] = DR(2.0) * (fi + qv * c->v_c[N - 1] * gv[i] + qu * u0 * c->h[i]);
-        c->H[i * NZ + N] = c->H[N * NZ + i] = DR(0.0);
+        c->f[1 + i] = DR(2.0) * (c->f[1 + i] + qv * c->v_c[N - 1] * gv[i] + qu * u0 * c->h[i]);
     }
-    c->H[N * NZ + N] = DR(2.0) * DR(DRIFTER_RATE_MPC_RHO_SLACK);
-    c->f[N] = DR(DRIFTER_RATE_MPC_RHO_SLACK);
     /* Rows: the one-sided overshoot bound, then the end stops when reachable. */
     allow = DR(DRIFTER_RATE_MPC_OVERSHOOT_ALLOW) * c->step_size;
     if (c->dir * (x[0] - r) > allow)
         allow = c->dir * (x[0] - r);
     for (j = 0; j < N; ++j) {
-        for (k = 0; k < N; ++k)
-            c->A[j * NZ + k] *= c->dir;
-        c->A[j * NZ + N] = DR(-1.0);
+        drifter_real *row = c->rows + ROW(j);
+        row[0] = DR(-1.0);
+        for (k = 0; k <= j; ++k)
+            row[1 + k] *= c->dir;
         c->lower[NZ + j] = -DR_INF;
         c->upper[NZ + j] = allow - c->dir * (c->d_c[j] - r);
     }
@@ -307,40 +378,41 @@ static int rm_iterate(drifter_controller *c, const drifter_real x[3], drifter_re
     m = N;
     if (ends) {
         for (j = 0; j < N; ++j) {
-            for (k = 0; k < N; ++k)
-                c->A[(N + j) * NZ + k] = k <= j ? c->h[k] : DR(0.0);
-            c->A[(N + j) * NZ + N] = DR(0.0);
             c->lower[NZ + N + j] = DR(DRIFTER_RATE_MPC_U_MIN) - u0;
             c->upper[NZ + N + j] = DR(DRIFTER_RATE_MPC_U_MAX) - u0;
         }
         m = 2 * N;
     }
-    for (j = 0; j < N; ++j) {
-        c->lower[j] = c->lo[j];
-        c->upper[j] = c->hi[j];
-    }
-    c->lower[N] = DR(0.0);
-    c->upper[N] = DR_INF;
-    c->qp_status = drifter_qp_solve(&c->qp, NZ, m, c->H, c->f, c->A, c->lower, c->upper, c->z);
+    c->lower[0] = DR(0.0);
+    c->upper[0] = DR_INF;
+    rm_start(c, m, shift != DR(0.0));
+    c->qp_status = drifter_qpb_solve(&c->qp, NZ, m, c->H, c->f, c->rows, c->row_start, c->row_len, c->lower,
+                                     c->upper, c->start, c->z);
     if (c->qp_status != DRIFTER_QP_OK) {
         c->slack = DR_NAN;
         return 1;
     }
-    c->slack = c->z[N];
+    for (j = 0; j < NZ + m; ++j)
+        c->start[j] = c->qp.state[j];
+    c->have_start = 1;
+    c->start_rows = m;
+    c->slack = c->z[0];
     for (j = 0; j < N; ++j)
-        w_new[j] = rm_clip(c->z[j], c->lo[j], c->hi[j]);
-    /* The new plan and its prediction: the next step's linearisation. */
+        c->w[j] = rm_clip(c->z[1 + j], lo, hi[j]);
+    /* The new plan's prediction (the next step's linearisation): d = d_c + G w (G = dir
+       row), v = v_c + V w by V's recursion. */
+    wv = DR(0.0);
     for (j = 0; j < N; ++j) {
-        drifter_real dd = DR(0.0), dv = DR(0.0);
-        for (k = 0; k < N; ++k) {
-            dd += c->dir * c->A[j * NZ + k] * w_new[k];
-            dv += c->v_G[j * N + k] * w_new[k];
-        }
+        const drifter_real *row = c->rows + ROW(j) + 1;
+        drifter_real dd = DR(0.0), hw = DR(0.0);
+        for (k = 0; k <= j; ++k)
+            dd += c->dir * row[k] * c->w[k];
+        for (k = 0; k < j; ++k)
+            hw += c->h[k] * c->w[k];
+        wv = c->E[j] * wv + (c->beta * c->psi0[j] * hw + c->beta * c->sv[j] * c->w[j]);
         c->d_pred[j] = c->d_c[j] + dd;
-        c->v_pred[j] = c->v_c[j] + dv;
+        c->v_pred[j] = c->v_c[j] + wv;
     }
-    for (j = 0; j < N; ++j)
-        c->w[j] = w_new[j];
     return 0;
 }
 
@@ -405,6 +477,7 @@ static drifter_real rm_step(drifter_controller *c, drifter_real t, const drifter
         c->step_size = DR_FABS(gap) > DR(1e-3) ? DR_FABS(gap) : DR(1e-3);
         c->r = r;
         c->have_r = 1;
+        c->have_start = 0; /* the old working set belongs to another problem */
     }
     if (rm_plan(c, x, r)) {
         u_c = rm_failed(c, x);
@@ -427,24 +500,33 @@ void drifter_controller_init(drifter_controller *c)
 {
     int j;
     drifter_real t = DR(0.0);
-    drifter_qp_init(&c->qp);
+    drifter_qpb_init(&c->qp);
     for (j = 0; j < N; ++j) {
         c->h[j] = j < DRIFTER_RATE_MPC_HORIZON ? DR(DRIFTER_RATE_MPC_DT) : DR(DRIFTER_RATE_MPC_COARSE_DT);
         t += c->h[j];
         c->tn[j] = t;
-        c->weight[j] = c->h[j] / DR(DRIFTER_RATE_MPC_DT);
-        c->d_pred[j] = c->v_pred[j] = c->d_c[j] = c->v_c[j] = c->lo[j] = c->hi[j] = DR(0.0);
+        c->d_pred[j] = c->v_pred[j] = c->d_c[j] = c->v_c[j] = c->vrow[j] = DR(0.0);
+        c->E[j] = c->psi0[j] = c->sv[j] = c->v_lin[j] = c->w_lin[j] = c->chi0[j] = c->sd[j] = DR(0.0);
+        c->y[3 * j] = c->y[3 * j + 1] = c->y[3 * j + 2] = DR(0.0);
+        /* Overshoot row j: its j + 2 entries; end-stop row j: the first j + 2 of the shared one. */
+        c->row_start[j] = ROW(j);
+        c->row_len[j] = j + 2;
+        c->row_start[N + j] = END_ROW;
+        c->row_len[N + j] = j + 2;
     }
-    for (j = 0; j < N * N; ++j)
-        c->v_G[j] = DR(0.0);
-    for (j = 0; j < NZ * NZ; ++j)
+    for (j = 0; j < DRIFTER_RATE_MPC_ROWS; ++j)
+        c->rows[j] = DR(0.0);
+    for (j = 0; j < N; ++j)
+        c->rows[END_ROW + 1 + j] = c->h[j];
+    for (j = 0; j < NZ * (NZ + 1) / 2; ++j)
         c->H[j] = DR(0.0);
-    for (j = 0; j < 2 * N * NZ; ++j)
-        c->A[j] = DR(0.0);
-    for (j = 0; j < NZ + 2 * N; ++j)
+    for (j = 0; j < NC; ++j) {
         c->lower[j] = c->upper[j] = DR(0.0);
+        c->start[j] = 0;
+    }
     for (j = 0; j < NZ; ++j)
         c->f[j] = c->z[j] = DR(0.0);
+    c->start_rows = 0;
     rm_drop_warm_start(c);
     c->have_r = 0;
     c->r = DR(0.0);

@@ -3,7 +3,8 @@
  * The decision is the actuator's rate over each interval of the horizon (DRIFTER_RATE_MPC_N
  * intervals: DRIFTER_RATE_MPC_HORIZON of dt, then DRIFTER_RATE_MPC_COARSE of coarse_dt);
  * each step linearises the drag along the previous prediction, condenses the prediction
- * to d = d_c + G w and solves one QP in the rates and an overshoot slack (drifter_qp).
+ * to d = d_c + G w and solves one QP in the rates and an overshoot slack (drifter_qpb,
+ * warm-started from the last solve's working set).
  * The online estimator (device rates, optionally the mechanics) is part of the state.
  * A failed solve holds the actuator, counts the failure and drops the prediction, as the
  * Python controller's failure policy does.
@@ -20,6 +21,10 @@
 #include "drifter_qp.h"
 
 #define DRIFTER_RATE_MPC_NZ (DRIFTER_RATE_MPC_N + 1)
+/* Constraints: the NZ variable bounds, N overshoot rows, N end-stop rows. */
+#define DRIFTER_RATE_MPC_NC (DRIFTER_RATE_MPC_NZ + 2 * DRIFTER_RATE_MPC_N)
+/* The rows' storage: overshoot row j holds j + 2 entries, the end-stop rows share one of NZ. */
+#define DRIFTER_RATE_MPC_ROWS (DRIFTER_RATE_MPC_N * (DRIFTER_RATE_MPC_N + 3) / 2 + DRIFTER_RATE_MPC_NZ)
 
 #if DRIFTER_QP_NMAX < DRIFTER_RATE_MPC_NZ || DRIFTER_QP_MMAX < 2 * DRIFTER_RATE_MPC_N
 #error "the QP workspace is too small for rate-mpc (DRIFTER_QP_NMAX >= N + 1, DRIFTER_QP_MMAX >= 2 N)"
@@ -33,9 +38,10 @@ typedef struct {
     int verified[2];            /* [pump, valve] */
 } drifter_rate_estimator;
 
-/* All of the controller's state (the caller owns it). */
+/* All of the controller's state (the caller owns it). The QP's variables are ordered
+   z = [s, w_0 .. w_{N-1}] (the slack first, so that every row is a leading part of z). */
 typedef struct {
-    drifter_qp qp;
+    drifter_qpb qp;
     drifter_rate_estimator est;
     /* The prediction model in use (MechanicsModel). */
     drifter_real beta, kappa, pump_rate, valve_scale;
@@ -44,6 +50,9 @@ typedef struct {
     drifter_real d_pred[DRIFTER_RATE_MPC_N];
     drifter_real v_pred[DRIFTER_RATE_MPC_N];
     int have_pred;
+    /* The working set of the last solve (the next solve's start); have_start 0: none. */
+    int start[DRIFTER_RATE_MPC_NC];
+    int have_start, start_rows;
     /* The setpoint the overshoot bound was set for. */
     drifter_real r;
     int have_r;
@@ -52,27 +61,27 @@ typedef struct {
     drifter_real last_t, last_x[3], last_u;
     int have_last;
     int failures;
-    /* The horizon's grid: interval lengths, node times, depth-error weights. */
-    drifter_real h[DRIFTER_RATE_MPC_N], tn[DRIFTER_RATE_MPC_N], weight[DRIFTER_RATE_MPC_N];
-    /* Scratch of one step: the prediction y = c + G w (v_G row-major N x N) and the QP. */
-    drifter_real d_c[DRIFTER_RATE_MPC_N], v_c[DRIFTER_RATE_MPC_N];
-    drifter_real v_G[DRIFTER_RATE_MPC_N * DRIFTER_RATE_MPC_N];
-    drifter_real lo[DRIFTER_RATE_MPC_N], hi[DRIFTER_RATE_MPC_N];
-    drifter_real H[DRIFTER_RATE_MPC_NZ * DRIFTER_RATE_MPC_NZ];
+    /* The horizon's grid: interval lengths and node times. */
+    drifter_real h[DRIFTER_RATE_MPC_N], tn[DRIFTER_RATE_MPC_N];
+    /* One step's prediction, d = d_c + G w and v = v_c + V w: per interval E = exp(-alpha h),
+       psi0 and sv (V's recursion), the last row of V (the terminal velocity) and scratch. */
+    drifter_real E[DRIFTER_RATE_MPC_N], psi0[DRIFTER_RATE_MPC_N], sv[DRIFTER_RATE_MPC_N];
+    drifter_real chi0[DRIFTER_RATE_MPC_N], sd[DRIFTER_RATE_MPC_N];
+    drifter_real d_c[DRIFTER_RATE_MPC_N], v_c[DRIFTER_RATE_MPC_N], vrow[DRIFTER_RATE_MPC_N];
+    /* The cost's G'QG by the adjoint recursion: y_i (3 per interval). */
+    drifter_real y[3 * DRIFTER_RATE_MPC_N];
+    drifter_real v_lin[DRIFTER_RATE_MPC_N], w_lin[DRIFTER_RATE_MPC_N];
+    /* The QP: H packed (lower triangle by rows), f, and the rows: overshoot row j is
+       [-1, dir G[j][0 .. j]] (G, the depth prediction's matrix, is lower triangular and is
+       built in place: dir = +-1, so G = dir row exactly), the end-stop row j the first j + 2
+       entries of [0, h_0 .. h_{N-1}]. */
+    drifter_real H[DRIFTER_RATE_MPC_NZ * (DRIFTER_RATE_MPC_NZ + 1) / 2];
     drifter_real f[DRIFTER_RATE_MPC_NZ];
-    /* The QP's rows, N + 1 columns: the overshoot rows are dir d_G (the depth prediction's
-       G is built in their place; dir = +-1, so d_G = dir A exactly), then the end stops. */
-    drifter_real A[2 * DRIFTER_RATE_MPC_N * DRIFTER_RATE_MPC_NZ];
-    drifter_real lower[DRIFTER_RATE_MPC_NZ + 2 * DRIFTER_RATE_MPC_N];
-    drifter_real upper[DRIFTER_RATE_MPC_NZ + 2 * DRIFTER_RATE_MPC_N];
+    drifter_real rows[DRIFTER_RATE_MPC_ROWS];
+    int row_start[2 * DRIFTER_RATE_MPC_N], row_len[2 * DRIFTER_RATE_MPC_N];
+    drifter_real lower[DRIFTER_RATE_MPC_NC];
+    drifter_real upper[DRIFTER_RATE_MPC_NC];
     drifter_real z[DRIFTER_RATE_MPC_NZ];
-    /* Scratch of the linearisation and the prediction, here rather than on the stack. */
-    drifter_real v_b[DRIFTER_RATE_MPC_N + 1], d_b[DRIFTER_RATE_MPC_N + 1];
-    drifter_real v_lin[DRIFTER_RATE_MPC_N], w_lin[DRIFTER_RATE_MPC_N], w_new[DRIFTER_RATE_MPC_N];
-    drifter_real alpha[DRIFTER_RATE_MPC_N], cdrag[DRIFTER_RATE_MPC_N], psi0[DRIFTER_RATE_MPC_N];
-    drifter_real chi0[DRIFTER_RATE_MPC_N], sv[DRIFTER_RATE_MPC_N], sd[DRIFTER_RATE_MPC_N];
-    drifter_real Fv[DRIFTER_RATE_MPC_N], Fd[DRIFTER_RATE_MPC_N], a[DRIFTER_RATE_MPC_N];
-    drifter_real C[DRIFTER_RATE_MPC_N + 1];
     drifter_real slack;          /* of the last solve (NaN when it failed) */
     int qp_status;               /* of the last solve */
 } drifter_controller;
