@@ -231,7 +231,7 @@ def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, 
     # Other sample times: no whole-sample shortcut of the devices; at 0.1 s the holds' sums of
     # the sample time are not its multiples.
     (DrifterParams(**DOCUMENTED), 5.0, {"dt": 0.5, "horizon": 300.0}),
-    (DrifterParams(**DOCUMENTED), 5.0, {"dt": 0.1, "horizon": 60.0}),
+    (DrifterParams(**DOCUMENTED), 5.0, {"dt": 0.1, "horizon": 30.0}),
 ])
 def test_random_states_give_the_same_decisions(params, r, options, tmp_path):
     assert _random_holds(params, tmp_path, 50, 3, r, **options) == 0

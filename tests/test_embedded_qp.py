@@ -5,6 +5,12 @@ solver and by :class:`drifter.controllers.qp.DenseQP` (DAQP) / :func:`~drifter.c
 the same minimizer and multipliers to 1e-9 and 1e-6 (relative; measured 2e-13); infeasible problems, an
 iteration limit, bad data and a Hessian that is not positive definite are failures; the
 single-precision build solves well-conditioned ones to 1e-5 (relative).
+
+``drifter_qpb`` (the same method over the free variables, H packed, rows by their leading
+parts, warm-started from a working set) returns DAQP's solutions too, from no start, from a
+random one and from its own answer (then at once), with rows stored densely or by their
+leading parts (shared ones included); it fails the same ways, and when more rows are active
+than it has room for.
 """
 
 from __future__ import annotations

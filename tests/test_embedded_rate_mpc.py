@@ -3,10 +3,12 @@
 The controller of ``make_pilot("rate-mpc")`` is recorded inside a noisy closed-loop pilot
 run (a 1,500 s dive to 10 m and its hold): every ``(t, x, r)`` it was given and what it
 returned. The C controller, fed the same, returns the same targets to 1e-6 unit in double
-precision (measured 4e-8) with the same ``changed`` and failure counts; a restart, readings
+precision (measured 1.6e-8) with the same ``changed`` and failure counts; a restart, readings
 beyond the surface and the end stops, the learned mechanics and the failure policy agree
-too. In single precision it builds and follows within a few units (measured 1.6): the QP's
-Hessian has a condition number near 3e7, beyond float's 1e-7.
+too. The C solves each step's QP from the last step's working set (``drifter_qpb``), the
+Python controller with DAQP from the last multipliers: the QP's answer is unique, so the
+targets agree all the same. In single precision it builds and follows within a unit
+(measured 0.56): the QP's Hessian has a condition number near 3e7, beyond float's 1e-7.
 """
 
 from __future__ import annotations
@@ -156,7 +158,7 @@ def test_the_pilot_run_matches_in_double_precision(run, double):
     events, controller = run
     worst, count = replay(events, CController(*double))
     assert count > 100  # the dive until the planner takes the hold
-    assert worst <= 1e-6  # measured 3.7e-8
+    assert worst <= 1e-6  # measured 1.6e-8
 
 
 def test_single_precision_builds_and_follows(run, tmp_path):
@@ -165,8 +167,8 @@ def test_single_precision_builds_and_follows(run, tmp_path):
     diffs = []
     for _, t, x, r, u, _, _ in (e for e in events if e[0] == "step"):
         diffs.append(abs(c.step(t, x, r) - u))
-    assert max(diffs) < 3.0  # measured 1.6 unit
-    assert np.median(diffs) < 1e-3  # measured 1.5e-6: most samples follow closely
+    assert max(diffs) < 3.0  # measured 0.56 unit
+    assert np.median(diffs) < 1e-3  # measured 7e-7: most samples follow closely
 
 
 def test_a_restart_matches(inputs, double):
@@ -231,7 +233,7 @@ def test_constants_refuse_another_controller():
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 5, 8])
 def test_a_controller_held_run_matches(seed, tmp_path):
-    """Without the planner the controller runs all 1,500 samples (measured 3.1e-7 at worst)."""
+    """Without the planner the controller runs all 1,500 samples (measured 1.2e-7 at worst)."""
     events, controller = record(seed, hold=False)
     worst, count = replay(events, CController(tmp_path, controller))
     assert count == 1500 and worst <= 1e-6
