@@ -23,6 +23,7 @@ like the Python pilot.
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import json
 import os
@@ -43,6 +44,15 @@ CONTROLLERS = {"rate-mpc": "drifter.embedded._rate_mpc", "mccmpc": "drifter.embe
 _COMMON = ("drifter_common.h", "drifter_pilot.c")
 _HOST = "drifter_host.c"  # what load() adds to a directory's sources: sizes and read-outs for ctypes
 _MANIFEST = "drifter_pilot.json"
+
+
+@functools.cache
+def _sources_digest() -> bytes:
+    """A hash of the package's C sources: a cached export of other sources is not reused."""
+    digest = hashlib.sha256()
+    for path in sorted(build.CSRC.iterdir(), key=lambda p: p.name):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.digest()
 
 
 def _part(module: str) -> Any:
@@ -282,11 +292,12 @@ def load(directory: str | os.PathLike) -> CPilot:
 
 
 def compiled(pilot: Pilot, precision: str = "double") -> CPilot:
-    """``pilot`` as a :class:`CPilot`: exported into a cache directory named by its settings
-    (under ``$DRIFTER_CACHE``, default ``~/.cache/drifter``) and built there once."""
+    """``pilot`` as a :class:`CPilot`: exported into a cache directory named by its settings and
+    the C sources (under ``$DRIFTER_CACHE``, default ``~/.cache/drifter``) and built there once."""
     settings = json.dumps({"precision": precision, "params": pilot.params.to_dict(),
                            "settings": pilot.settings(), "version": __version__}, sort_keys=True, default=str)
-    directory = build.cache_dir() / "pilots" / hashlib.sha256(settings.encode()).hexdigest()[:20]
+    key = hashlib.sha256(settings.encode() + _sources_digest()).hexdigest()[:20]
+    directory = build.cache_dir() / "pilots" / key
     if not (directory / _MANIFEST).exists():
         directory.parent.mkdir(parents=True, exist_ok=True)
         partial = Path(tempfile.mkdtemp(dir=directory.parent))
