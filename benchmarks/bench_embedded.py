@@ -6,8 +6,8 @@ Prints, each measured in this one run, side by side:
 
 1. For the rate-mpc and mccmpc pilots, on the same recorded readings (a dive to 10 m held
    ``--duration`` s, default sensors): the Python pilot's and the host-built C pilot's
-   time per step (median and 99th percentile, one core), their ratio (goal >= 20x), and the
-   largest difference of their targets.
+   time per step (median and mean, one core), their ratios (goal >= 20x), and the largest
+   difference of their targets.
 2. A campaign of ``--runs`` rate-mpc runs of 1,800 s on all cores, ``backend = "c"``
    against ``"python"`` (a quarter as many runs): runs per second, and the time 10,000 such
    runs would take on this machine at that rate (goal <= 15 min on 2 cores).
@@ -53,9 +53,9 @@ def steps(controller: str, duration: float, root: Path) -> None:
     tp, up = step_times(python, readings)
     tc, uc = step_times(c, readings)
     ok = np.isfinite(up)
-    print(f"{controller:9s} Python {np.median(tp) * 1e3:7.3f} ms (p99 {np.percentile(tp, 99) * 1e3:7.3f})   "
-          f"C {np.median(tc) * 1e6:7.1f} us (p99 {np.percentile(tc, 99) * 1e6:7.1f})   "
-          f"ratio {np.median(tp) / np.median(tc):6.0f}x (goal >= 20x)   "
+    print(f"{controller:9s} Python median {np.median(tp) * 1e3:6.3f} ms, mean {np.mean(tp) * 1e3:6.3f} ms; "
+          f"C median {np.median(tc) * 1e6:5.1f} us, mean {np.mean(tc) * 1e6:5.1f} us; ratio of medians "
+          f"{np.median(tp) / np.median(tc):4.0f}x, of means {np.mean(tp) / np.mean(tc):4.0f}x (goal >= 20x); "
           f"largest difference {np.max(np.abs(uc[ok] - up[ok])):.2g} unit")
 
 

@@ -106,3 +106,24 @@ def test_the_c_pilot_runs_under_the_runtime_and_the_supervisor_as_in_simulate():
     logged = np.array([r["u_c"] for r in runtime.log.rows[:-1]])
     assert np.max(np.abs(logged - reference.u_c[:-1])) <= 1e-6
     assert np.max(np.abs(box["result"].series["depth"] - reference.series["depth"])) <= 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("controller", "precision", "median", "largest"), [
+    ("rate-mpc", "double", 5e6, 20e6), ("mccmpc", "double", 2e6, 20e6), ("rate-mpc", "single", 5e5, 20e6)])
+def test_the_pilot_on_the_stm32f405_meets_its_budgets(controller, precision, median, largest, tmp_path):
+    from drifter.embedded import target
+
+    missing = target.missing_tools_message()
+    if missing:
+        pytest.skip(missing)
+    directory = embedded.export(controller, tmp_path / "c", precision=precision)
+    readings = record(python_pilot(directory), duration=1500.0, seed=0)
+    report = target.check_target(directory, readings)
+    if precision == "double":  # the target, the host and Python give the same targets
+        ok = np.isfinite(readings["target"])
+        assert report.max_difference <= 1e-6
+        assert np.max(np.abs(report.target[ok] - readings["target"][ok])) <= 1e-6
+    assert np.median(report.instructions) <= median and np.max(report.instructions) <= largest
+    assert report.flash_bytes <= 256 * 1024 and report.ram_bytes <= 64 * 1024
+    assert report.stack_bytes <= 16 * 1024
