@@ -19,6 +19,7 @@ import numpy as np
 
 from drifter.embedded import _MANIFEST, load
 from drifter.embedded.readings import DIVE, record, replay
+from drifter.embedded.target import CORE_HZ
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, make_pilot
 
@@ -69,6 +70,14 @@ class CheckReport:
     notes: list[str] = field(default_factory=list)
 
     closed: ClosedLoop | None = None
+    arrival: int = 0
+
+    def phases(self) -> dict[str, tuple[float, float]]:
+        """The target's instructions per step, ``(median, max)``, in the dive (until the depth
+        reading first comes within 0.1 m of the setpoint: ``arrival``) and in the hold after it."""
+        steps = np.asarray(self.target.instructions, float)
+        parts = {"dive": steps[: self.arrival], "hold": steps[self.arrival:]}
+        return {name: (float(np.median(x)), float(np.max(x))) for name, x in parts.items() if x.size}
 
     def lines(self) -> list[str]:
         out = [f"pilot {self.name} ({self.precision}), {self.samples} recorded samples",
@@ -77,6 +86,10 @@ class CheckReport:
             out.append(f"  STM32F405 (QEMU netduinoplus2): not run: {self.missing}")
         else:
             out += [f"  {line}" for line in self.target.lines()]
+            for name, (m, x) in self.phases().items():
+                where = f"{'to' if name == 'dive' else 'from'} step {self.arrival}"
+                out.append(f"    {name} ({where}): median {m:,.0f}, max {x:,.0f} instructions "
+                           f"({m / CORE_HZ * 1e3:.2f} ms, {x / CORE_HZ * 1e3:.1f} ms at 168 MHz)")
         if self.closed is not None:
             out += [f"  {line}" for line in self.closed.lines()]
         return out
@@ -149,8 +162,10 @@ def check(directory: str | os.PathLike, duration: float | None = None, seed: int
     host = replay(c, readings)
     python = readings["target"]
     finite = np.isfinite(python)
+    near = np.flatnonzero(np.abs(readings["depth"] - readings["setpoint"]) <= 0.1)
     report = CheckReport(reference.name, c.precision, int(readings["t"].size),
-                         float(np.max(np.abs(host[finite] - python[finite]))))
+                         float(np.max(np.abs(host[finite] - python[finite]))),
+                         arrival=int(near[0]) if near.size else int(readings["t"].size))
     if closed:
         report.closed = closed_loop(directory)
     if not target:
