@@ -5,7 +5,8 @@ Run: ``python benchmarks/bench_sea.py [--skip-24h]``. One process, one core:
 - the ``swarm-5h`` scenario (10 m for 5 h in two internal-wave modes, the default EKF
   pilot with rate-mpc, 1 cm depth noise): wall time, beside the same hold in still water
   and the share of the plant alone (the plant calls replayed), so the sea's cost is
-  visible; goal: at most 30 s;
+  visible; goal: at most 30 s; and the same hold with the pilot as generated C
+  (``backend = "c"``, where a C compiler is found);
 - a 24 h hold at 10 m in internal waves and turbulence: peak memory traced by
   ``tracemalloc`` beside the size of its series (the Result holds every sample: memory
   grows linearly with the run, about 0.3 kB a sample; the water models keep a few kB
@@ -20,6 +21,7 @@ import tracemalloc
 
 import numpy as np
 
+from drifter.embedded.build import compiler
 from drifter.experiments.scenarios import ScenarioRun, simulate_run
 from drifter.missions.scenario import load_scenario
 from drifter.params import DrifterParams
@@ -51,6 +53,13 @@ def hold_5h() -> None:
     print(f"5 h hold in internal waves (swarm-5h): {wall:.1f} s wall ({verdict}: goal <= 30 s); "
           f"the plant alone {plant_wall:.1f} s ({plant_wall / wall:.0%}); the same hold in still water "
           f"{still_wall:.1f} s (sea / still = {wall / still_wall:.2f})")
+    if compiler() is not None:
+        simulate_run(ScenarioRun("swarm-5h", "rate-mpc", backend="c"))  # built and cached before the timing
+        t3 = time.perf_counter()
+        simulate_run(ScenarioRun("swarm-5h", "rate-mpc", backend="c"))
+        c_wall = time.perf_counter() - t3
+        print(f"  the same hold with the pilot as C (backend 'c'): {c_wall:.1f} s wall "
+              f"({'met' if c_wall <= 30.0 else 'missed'}: goal <= 30 s), {wall / c_wall:.1f}x faster")
 
 
 def hold_24h() -> None:

@@ -26,7 +26,7 @@ from drifter.simulate import simulate
 
 pytestmark = pytest.mark.skipif(build.compiler() is None, reason="no C compiler (set $CC or install gcc)")
 
-# Measured on the recorded dive (x86-64, gcc -O2): double 1.1e-11 unit, single 3.9e-4 unit.
+# Measured on the recorded dive (x86-64, gcc -O2): double 1.1e-11 unit, single 3.6e-4 unit.
 DOUBLE_TOL = 1e-6
 SINGLE_TOL = 2e-3
 
@@ -70,7 +70,11 @@ void shim_problem(const void *cv, double *e0, double *h, double *s, double *H, d
     s[2] = c->weight;
     for (i = 0; i < 3; ++i) s[3 + i] = c->cost[i];
     s[6] = c->last_case;
-    for (i = 0; i < DRIFTER_MCCMPC_NC * DRIFTER_MCCMPC_NC; ++i) H[i] = c->H[i];
+    for (i = 0; i < DRIFTER_MCCMPC_NC; ++i) {  /* H is packed (its lower triangle): unpacked here */
+        int k;
+        for (k = 0; k < DRIFTER_MCCMPC_NC; ++k)
+            H[i * DRIFTER_MCCMPC_NC + k] = c->H[i >= k ? i * (i + 1) / 2 + k : k * (k + 1) / 2 + i];
+    }
     for (i = 0; i < DRIFTER_MCCMPC_NC; ++i) f[i] = c->f[i];
     for (i = 0; i < 2 * DRIFTER_MCCMPC_NC; ++i) {
         lo[i] = c->lower[i];

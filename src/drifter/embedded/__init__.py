@@ -22,11 +22,12 @@ like the Python pilot.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
-import functools
 import hashlib
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -41,18 +42,9 @@ __all__ = ["CONTROLLERS", "CPilot", "compiled", "export", "export_pilot", "load"
 
 # The controllers whose pilot exports, and the module that writes each one's constants.
 CONTROLLERS = {"rate-mpc": "drifter.embedded._rate_mpc", "mccmpc": "drifter.embedded._mccmpc"}
-_COMMON = ("drifter_common.h", "drifter_pilot.c")
+_COMMON = ("drifter_common.h", "drifter_physics.h", "drifter_pilot.c")
 _HOST = "drifter_host.c"  # what load() adds to a directory's sources: sizes and read-outs for ctypes
 _MANIFEST = "drifter_pilot.json"
-
-
-@functools.cache
-def _sources_digest() -> bytes:
-    """A hash of the package's C sources: a cached export of other sources is not reused."""
-    digest = hashlib.sha256()
-    for path in sorted(build.CSRC.iterdir(), key=lambda p: p.name):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.digest()
 
 
 def _part(module: str) -> Any:
@@ -116,7 +108,8 @@ def export_pilot(pilot: Pilot, out: str | os.PathLike, precision: str = "double"
     settings = {"version": __version__, "precision": precision, "name": pilot.name, "dt": pilot.dt,
                 "params": pilot.params.to_dict(), "settings": pilot.settings()}
     build.write_config(out / "drifter_config.h", constants, precision, comment=_describe(settings))
-    headers = [s for s in sources if s.endswith(".h") and s not in ("drifter_common.h",)]
+    # (drifter_physics.h: the parts' static inline laws, no part of the API)
+    headers = [s for s in sources if s.endswith(".h") and s not in ("drifter_common.h", "drifter_physics.h")]
     (out / "drifter_pilot.h").write_text(_pilot_header(settings, headers, pilot.planner is not None))
     (out / _MANIFEST).write_text(json.dumps(settings, indent=1, default=str) + "\n")
     (out / "README.md").write_text(_readme(settings))
@@ -292,20 +285,22 @@ def load(directory: str | os.PathLike) -> CPilot:
 
 
 def compiled(pilot: Pilot, precision: str = "double") -> CPilot:
-    """``pilot`` as a :class:`CPilot`: exported into a cache directory named by its settings and
-    the C sources (under ``$DRIFTER_CACHE``, default ``~/.cache/drifter``) and built there once."""
-    settings = json.dumps({"precision": precision, "params": pilot.params.to_dict(),
-                           "settings": pilot.settings(), "version": __version__}, sort_keys=True, default=str)
-    key = hashlib.sha256(settings.encode() + _sources_digest()).hexdigest()[:20]
-    directory = build.cache_dir() / "pilots" / key
-    if not (directory / _MANIFEST).exists():
-        directory.parent.mkdir(parents=True, exist_ok=True)
-        partial = Path(tempfile.mkdtemp(dir=directory.parent))
+    """``pilot`` as a :class:`CPilot`: exported into a cache directory named by the export's
+    content (under ``$DRIFTER_CACHE``, default ``~/.cache/drifter``) and built there once."""
+    root = build.cache_dir() / "pilots"
+    root.mkdir(parents=True, exist_ok=True)
+    partial: Path | None = Path(tempfile.mkdtemp(dir=root))
+    try:
         export_pilot(pilot, partial, precision)
-        try:
-            os.replace(partial, directory)
-        except OSError:  # another process exported the same pilot first
-            import shutil
-
+        digest = hashlib.sha256()
+        for path in sorted(partial.iterdir()):
+            digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+        directory = root / digest.hexdigest()[:20]
+        if not (directory / _MANIFEST).exists():
+            with contextlib.suppress(OSError):  # another process cached the same export first
+                os.replace(partial, directory)
+                partial = None
+    finally:
+        if partial is not None:
             shutil.rmtree(partial, ignore_errors=True)
     return CPilot(directory)

@@ -16,7 +16,7 @@ from drifter.physics import P_ATM
 
 __all__ = ["SOURCES", "constants"]
 
-SOURCES: tuple[str, ...] = ("drifter_ekf.h", "drifter_ekf.c")
+SOURCES: tuple[str, ...] = ("drifter_ekf.h", "drifter_ekf.c", "drifter_physics.h")
 
 # The options the C carries at these values only (the others are not ported).
 _PORTED = {"water": "none", "estimate_air": False, "estimate_mechanics": False, "heave": False}

@@ -2,9 +2,10 @@
 
 :func:`constants` reads a :class:`~drifter.controllers.mccmpc.MCCMPC`'s effective options and
 its model of the drifter into the ``DRIFTER_MCCMPC_*`` macros of ``drifter_config.h``, and
-sizes the QP workspace (``DRIFTER_QP_NMAX``, ``DRIFTER_QP_MMAX``: ``Nc`` moves and ``Nc``
-position rows). The C implements the default reading (``literal=False``); any QP backend is
-accepted, the C has its own solver (the QPs are strictly convex: one solution).
+sizes the workspace of the QP solver (``drifter_qp.c``'s ``drifter_qpb``): ``DRIFTER_QP_NMAX``
+``Nc`` moves, ``DRIFTER_QP_MMAX`` ``Nc`` position rows, all of which may be active at once
+(``DRIFTER_QP_ROWS_MAX``). The C implements the default reading (``literal=False``); any QP
+backend is accepted, the C has its own solver (the QPs are strictly convex: one solution).
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ from drifter.controllers.mccmpc import MCCMPC
 
 __all__ = ["SOURCES", "constants"]
 
-SOURCES: tuple[str, ...] = ("drifter_mccmpc.h", "drifter_mccmpc.c", "drifter_qp.h", "drifter_qp.c")
+SOURCES: tuple[str, ...] = ("drifter_mccmpc.h", "drifter_mccmpc.c", "drifter_qp.h", "drifter_qp.c",
+                             "drifter_physics.h")
 
 # The drifter's parameters the controller's model reads, by their DrifterParams names.
 _PARAMS = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "dp0", "u_min", "u_max", "max_depth")
@@ -45,6 +47,7 @@ def constants(controller: object) -> dict[str, float | int | bool]:
         "DRIFTER_MCCMPC_RATE_MARGIN": float(o.rate_margin),
         "DRIFTER_QP_NMAX": int(o.Nc),
         "DRIFTER_QP_MMAX": int(o.Nc),
+        "DRIFTER_QP_ROWS_MAX": int(o.Nc),
     }
     for name in _PARAMS:
         values[f"DRIFTER_MCCMPC_{name.upper()}"] = float(getattr(p, name))

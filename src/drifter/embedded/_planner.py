@@ -20,7 +20,7 @@ from drifter import planner as hold
 
 __all__ = ["SOURCES", "constants"]
 
-SOURCES: tuple[str, ...] = ("drifter_planner.h", "drifter_planner.c")
+SOURCES: tuple[str, ...] = ("drifter_planner.h", "drifter_planner.c", "drifter_physics.h")
 
 _PREFIX = "DRIFTER_PLANNER_"
 # The drifter's parameters the planner reads (its device rates and on-times, end stops, mechanics).

@@ -3,8 +3,9 @@
 :func:`constants` reads a :class:`~drifter.controllers.rate_mpc.RateMPC`'s effective
 options and its model of the drifter into the macros of ``drifter_config.h``, including
 the sizes of the QP workspace (``drifter_qp.c``'s ``drifter_qpb``): ``N + 1`` variables (the
-rates and the overshoot slack), ``2 N`` rows (the overshoot bound and the end stops), of which
-at most :data:`ROWS_MAX` active at once.
+rates and the overshoot slack), ``2 N`` rows (the overshoot bound and the end stops), as
+many of them active at once as there are variables (a plan at an end stop holds one end-stop
+row active for every interval after it reaches it).
 """
 
 from __future__ import annotations
@@ -13,14 +14,13 @@ from typing import Any
 
 __all__ = ["SOURCES", "constants"]
 
-SOURCES: tuple[str, ...] = ("drifter_qp.h", "drifter_qp.c", "drifter_rate_mpc.h", "drifter_rate_mpc.c")
+SOURCES: tuple[str, ...] = ("drifter_qp.h", "drifter_qp.c", "drifter_rate_mpc.h", "drifter_rate_mpc.c",
+                             "drifter_physics.h")
 
 # DAQP's default primal feasibility tolerance (``daqp.solve(..., primal_tol=1e-6)``).
 DAQP_PRIMAL_TOL = 1e-6
 # The C solver's tolerance for an exact solve (quadprog, proxsuite).
 EXACT_PRIMAL_TOL = 1e-9
-# The most QP rows active at once the C solver makes room for (a solve that needs more fails).
-ROWS_MAX = 8
 # The drifter's parameters the controller's model uses.
 _PARAMS = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "dp0", "u_min", "u_max", "max_depth")
 
@@ -72,9 +72,9 @@ def constants(controller: Any) -> dict[str, float | int | bool]:
         "DRIFTER_RATE_MPC_FORGETTING": float(controller._estimator.forgetting),
         "DRIFTER_QP_NMAX": n + 1,
         "DRIFTER_QP_MMAX": 2 * n,
-        # The most rows active at once (drifter_qpb's Schur complement): the recorded runs'
-        # solutions hold at most 2 (the overshoot bound near its knee), their iterates 3.
-        "DRIFTER_QP_ROWS_MAX": ROWS_MAX,
+        # Room for as many active rows as variables (drifter_qpb's Schur complement): a deep
+        # dive's plan at the end stop holds an end-stop row active for each interval.
+        "DRIFTER_QP_ROWS_MAX": n + 1,
         # With DAQP (the default backend) its primal tolerance: a constraint violated by less
         # at the optimum of the others is left out there too (an exact solve differs from
         # DAQP's answer by up to 1e-5 unit on such samples); other backends solve exactly.

@@ -3,21 +3,17 @@
  * The numerics follow the Python line by line (drifter.estimators.base.GaussianEstimator,
  * drifter.estimators.ekf.EKF, drifter.physics): the same formulas in the same order, so that
  * in double precision the two differ by rounding alone. Python's max(a, b) and min(a, b)
- * are written out as comparisons (py_max, py_min): they keep the first argument on a tie or a
- * NaN, unlike fmax and fmin. Where the C departs from the Python it is said below.
+ * are written out as comparisons (drifter_py_max, drifter_py_min of drifter_physics.h): they
+ * keep the first argument on a tie or a NaN, unlike fmax and fmin. Where the C departs from
+ * the Python it is said below.
  */
 #include "drifter_ekf.h"
+#include "drifter_physics.h"
 
 #define D_ 0 /* state indices */
 #define V_ 1
 #define U_ 2
 #define B_ 3
-
-/* Python's max(a, b): b only when b > a. */
-static drifter_real py_max(drifter_real a, drifter_real b) { return b > a ? b : a; }
-
-/* Python's min(a, b): b only when b < a. */
-static drifter_real py_min(drifter_real a, drifter_real b) { return b < a ? b : a; }
 
 /* drifter.physics.air_force [N] at `depth` [m] of the air trapped at the surface (its k_dp V0). */
 static drifter_real air_force(drifter_real depth)
@@ -28,13 +24,6 @@ static drifter_real air_force(drifter_real depth)
 
 /* drifter.physics.hull_force [N] at `depth` [m] (its coefficient 1e3 k_dp^2 V_h gamma). */
 static drifter_real hull_force(drifter_real depth) { return DR(DRIFTER_EKF_HULL_COEF) * depth; }
-
-/* drifter.physics.valve_rate [unit/s] at `depth` [m]. */
-static drifter_real valve_rate(drifter_real depth)
-{
-    drifter_real q = DR(DRIFTER_EKF_K_DP) * depth + DR(DRIFTER_EKF_DP0);
-    return DR(DRIFTER_EKF_K_PQ) * DR_SQRT(q > DR(0.0) ? q : DR(0.0));
-}
 
 /* drifter.physics.actuator_move: the actuator's end over dt and the time its device ran; *move is
  * the signed move (u_end - u, as the law forms it). */
@@ -59,7 +48,7 @@ static drifter_real actuator_move(drifter_real u, drifter_real u_c, drifter_real
         *run = dt;
         return u;
     }
-    *run = py_min(py_max(DR_FABS(gap) / rate, least), dt);
+    *run = drifter_py_min(drifter_py_max(DR_FABS(gap) / rate, least), dt);
     *move = DR_COPYSIGN(rate * *run, gap);
     return u + *move;
 }
@@ -68,7 +57,7 @@ static drifter_real actuator_move(drifter_real u, drifter_real u_c, drifter_real
 static drifter_real accel(drifter_real t, drifter_real d, drifter_real v, drifter_real u, drifter_real rate,
                           drifter_real run, drifter_real b)
 {
-    drifter_real ut = u + rate * py_min(t, run);
+    drifter_real ut = u + rate * drifter_py_min(t, run);
     drifter_real force = DR(DRIFTER_EKF_K_UF) * (ut - b) + air_force(d) + hull_force(d);
     return (force - DR(DRIFTER_EKF_K) * v * DR_FABS(v)) / DR(DRIFTER_EKF_M);
 }
@@ -80,7 +69,8 @@ static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_
                  drifter_real end[3], drifter_real inc[3])
 {
     drifter_real d = x[D_], v = x[V_], u = x[U_], b = x[B_];
-    drifter_real up = valve_rate(py_max(d, DR(0.0)));
+    drifter_real up = drifter_valve_rate(drifter_py_max(d, DR(0.0)), DR(DRIFTER_EKF_K_PQ),
+                                         DR(DRIFTER_EKF_K_DP), DR(DRIFTER_EKF_DP0));
     drifter_real run, move, u_end, rate, h, t = DR(0.0), dd = DR(0.0), dv = DR(0.0);
     /* A new target starts a device (it runs its minimum on-time); an old one not yet reached
      * is the same run going on. */
@@ -215,7 +205,8 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
     move = DR(DRIFTER_EKF_MOVE_ERROR) * (nxt[U_] - x[U_]);
     Q[2][2] = DR(DRIFTER_EKF_ACTUATOR_DRIFT2) * dt + DR_POW(move, DR(2.0));
     Q[3][3] = DR(DRIFTER_EKF_OFFSET_DRIFT2) * dt +
-              DR(DRIFTER_EKF_OFFSET_PER_METRE2) * py_max(DR_FABS(x[V_]) - DR(DRIFTER_EKF_HOLD_SPEED), DR(0.0)) * dt;
+              DR(DRIFTER_EKF_OFFSET_PER_METRE2)
+                  * drifter_py_max(DR_FABS(x[V_]) - DR(DRIFTER_EKF_HOLD_SPEED), DR(0.0)) * dt;
     mean0 = nxt[D_];
     if (mean0 <= DR(0.0)) {
         /* At the surface the model's floor hides whether the drifter is about to leave: keep the
@@ -265,7 +256,7 @@ static void fuse(drifter_ekf *e, int channel, int index, drifter_real value)
     int trusted_again, a, b;
     if (channel == 0) {
         /* The reading's predictive log density, a gated one at the gate's bound. */
-        drifter_real squared = py_min(innovation * innovation / s, DR(DRIFTER_EKF_GATE2));
+        drifter_real squared = drifter_py_min(innovation * innovation / s, DR(DRIFTER_EKF_GATE2));
         e->log_likelihood -= DR(0.5) * (squared + DR_LOG(DR(DRIFTER_EKF_TWO_PI) * s));
     }
     trusted_again = e->streak[channel] >= DRIFTER_EKF_MAX_REJECTIONS;
@@ -324,7 +315,7 @@ void drifter_ekf_estimate(const drifter_ekf *e, drifter_real out[4])
     out[0] = e->x[D_];
     out[1] = e->x[V_];
     out[2] = e->x[U_];
-    out[3] = neutral(e, py_max(e->x[D_], DR(0.0)));
+    out[3] = neutral(e, drifter_py_max(e->x[D_], DR(0.0)));
 }
 
 void drifter_ekf_update(drifter_ekf *e, drifter_real t, drifter_real depth, drifter_real actuator,
@@ -356,7 +347,7 @@ void drifter_ekf_update(drifter_ekf *e, drifter_real t, drifter_real depth, drif
         e->started = 1;
     }
     drifter_ekf_estimate(e, est);
-    x_hat[0] = py_max(est[0], DR(0.0));
+    x_hat[0] = drifter_py_max(est[0], DR(0.0));
     x_hat[1] = est[1];
     x_hat[2] = est[2] - est[3];
 }
@@ -371,5 +362,5 @@ drifter_real drifter_ekf_net_std(const drifter_ekf *e)
     /* grad = d(u - b): Python's grad @ P @ grad, its zero terms dropped (they are exact). */
     const drifter_real (*P)[DRIFTER_EKF_N] = e->P;
     drifter_real var = (P[2][2] - P[3][2]) - (P[2][3] - P[3][3]);
-    return DR_SQRT(py_max(var, DR(0.0)));
+    return DR_SQRT(drifter_py_max(var, DR(0.0)));
 }

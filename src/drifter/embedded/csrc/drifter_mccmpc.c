@@ -7,15 +7,18 @@
  * scipy.linalg.expm), the output rows C A^i by doubling (drifter.controllers.incremental
  * .output_rows), the condensed cost (CondensedCost) and the move QP (MoveQP). */
 #include "drifter_mccmpc.h"
+#include "drifter_physics.h"
 
 #define NP DRIFTER_MCCMPC_NP
 #define NC DRIFTER_MCCMPC_NC
 #define S DRIFTER_MCCMPC_S
+/* H[j][k] (k <= j) of the packed lower triangle. */
+#define HP(j, k) ((j) * ((j) + 1) / 2 + (k))
 
-/* Valve rate f(d) = k_pq sqrt(max(0, k_dp d + dp0)) [unit/s] (drifter.physics.valve_rate). */
+/* Valve rate f(d) [unit/s] of the controller's drifter (drifter.physics.valve_rate). */
 static drifter_real valve_rate(drifter_real depth) {
-    drifter_real q = DR(DRIFTER_MCCMPC_K_DP) * depth + DR(DRIFTER_MCCMPC_DP0);
-    return DR(DRIFTER_MCCMPC_K_PQ) * DR_SQRT(q > DR(0.0) ? q : DR(0.0));
+    return drifter_valve_rate(depth, DR(DRIFTER_MCCMPC_K_PQ), DR(DRIFTER_MCCMPC_K_DP),
+                              DR(DRIFTER_MCCMPC_DP0));
 }
 
 /* d(k v^2 S(v))/dv (drifter.physics.drag_sigmoid_slope). */
@@ -266,10 +269,9 @@ static drifter_real form_case(drifter_controller *c, int which, drifter_real x3)
             for (i = j; i < NP; ++i) {
                 s2 += h[i - k] * h[i - j];
             }
-            c->H[j * NC + k] = DR(2.0) * s2;
-            c->H[k * NC + j] = DR(2.0) * s2;
+            c->H[HP(j, k)] = DR(2.0) * s2;
         }
-        c->H[j * NC + j] += DR(2.0) * c->weight;
+        c->H[HP(j, j)] += DR(2.0) * c->weight;
         for (i = j; i < NP; ++i) {
             sum += h[i - j] * c->e0[i];
         }
@@ -295,7 +297,7 @@ static drifter_real form_case(drifter_controller *c, int which, drifter_real x3)
 }
 
 /* Whether z is an answer: finite. (DenseQP also checks the bounds, to 1e-5 relative, for any
- * backend; drifter_qp meets them to DRIFTER_QP_PRIMAL_TOL (1 + |bound|) by construction, which
+ * backend; drifter_qpb meets them to DRIFTER_QP_PRIMAL_TOL (1 + |bound|) by construction, which
  * is tighter in double and, in single, all that float can hold.) */
 static int answer_ok(const drifter_controller *c) {
     int i;
@@ -314,7 +316,7 @@ static drifter_real case_cost(drifter_controller *c, drifter_real constant) {
     for (k = 0; k < NC; ++k) {
         drifter_real w = DR(0.0);
         for (j = 0; j < NC; ++j) {
-            w += (DR(0.5) * c->z[j]) * c->H[j * NC + k];
+            w += (DR(0.5) * c->z[j]) * c->H[j >= k ? HP(j, k) : HP(k, j)];
         }
         c->work[k] = w;
     }
@@ -344,12 +346,19 @@ static drifter_real mccmpc_step(drifter_controller *c, const drifter_real x[3], 
     c->cost[2] = ee + c->weight * DR(0.0); /* case c: no move on either channel */
     for (which = 0; which < 2; ++which) {
         drifter_real constant = form_case(c, which, x3);
-        int status = drifter_qp_solve(&c->qp, NC, NC, c->H, c->f, c->L, c->lower, c->upper, c->z);
+        /* Each case from its own last working set, as MoveQP warm-starts from its last solution. */
+        int status = drifter_qpb_solve(&c->qp, NC, NC, c->H, c->f, c->ones, c->row_start, c->row_len,
+                                       c->lower, c->upper, c->warm[which] ? c->start[which] : 0, c->z);
         if (status != 0 || !answer_ok(c)) {
             failed = 1;
+            c->warm[which] = 0;
             c->cost[which] = DR_INF;
             continue;
         }
+        for (i = 0; i < 2 * NC; ++i) {
+            c->start[which][i] = c->qp.state[i];
+        }
+        c->warm[which] = 1;
         first[which] = c->z[0];
         c->cost[which] = case_cost(c, constant);
     }
@@ -388,15 +397,25 @@ static drifter_real mccmpc_step(drifter_controller *c, const drifter_real x[3], 
 
 void drifter_controller_init(drifter_controller *c) {
     int i, j;
-    drifter_qp_init(&c->qp);
+    drifter_qpb_init(&c->qp);
     for (i = 0; i < 3; ++i) {
         c->x_prev[i] = DR(0.0);
     }
     c->has_prev = 0;
     c->failures = 0;
     for (i = 0; i < NC; ++i) {
-        for (j = 0; j < NC; ++j) {
-            c->L[i * NC + j] = j <= i ? DR(1.0) : DR(0.0);
+        c->ones[i] = DR(1.0);
+        c->row_start[i] = 0;
+        c->row_len[i] = i + 1;
+        c->f[i] = c->z[i] = c->work[i] = DR(0.0);
+    }
+    for (i = 0; i < NC * (NC + 1) / 2; ++i) {
+        c->H[i] = DR(0.0);
+    }
+    for (j = 0; j < 2; ++j) {
+        c->warm[j] = 0;
+        for (i = 0; i < 2 * NC; ++i) {
+            c->start[j][i] = 0;
         }
     }
     c->rate_up = c->rate_down = c->weight = DR(0.0);
@@ -439,8 +458,8 @@ int drifter_controller_changed(const drifter_controller *c) {
 }
 
 void drifter_controller_restart(drifter_controller *c) {
-    /* MCCMPC.restart drops the QPs' warm starts; the C solver starts every solve cold. */
-    (void)c;
+    /* MCCMPC.restart drops the QPs' warm starts. */
+    c->warm[0] = c->warm[1] = 0;
 }
 
 int drifter_controller_failures(const drifter_controller *c) { return c->failures; }

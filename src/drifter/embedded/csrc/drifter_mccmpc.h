@@ -26,7 +26,9 @@
 #define DRIFTER_MCCMPC_S 4 /* states of the incremental, output-augmented model */
 
 typedef struct {
-    drifter_qp qp;                                   /* the QP solver's workspace (cases a, b) */
+    drifter_qpb qp;                                  /* the QP solver's workspace (cases a, b) */
+    int start[2][2 * DRIFTER_MCCMPC_NC];             /* cases a, b: the last working set (a start) */
+    int warm[2];                                     /* start[i] holds one */
     drifter_real x_prev[3];                          /* the previous step's (clamped) state */
     int has_prev;                                    /* x_prev holds a state */
     int failures;                                    /* solver failures since init */
@@ -36,9 +38,11 @@ typedef struct {
     drifter_real h[2][DRIFTER_MCCMPC_NP];            /* impulse responses: valve, pump branch */
     drifter_real rate_up, rate_down, weight;         /* move bounds [unit], move weight [m^2/unit^2] */
     /* One case's QP. */
-    drifter_real H[DRIFTER_MCCMPC_NC * DRIFTER_MCCMPC_NC];
+    drifter_real H[DRIFTER_MCCMPC_NC * (DRIFTER_MCCMPC_NC + 1) / 2]; /* lower triangle, row by row */
     drifter_real f[DRIFTER_MCCMPC_NC];
-    drifter_real L[DRIFTER_MCCMPC_NC * DRIFTER_MCCMPC_NC]; /* cumulative sums: positions of moves */
+    /* The position rows (cumulative sums of the moves): row i is the first i + 1 of these ones. */
+    drifter_real ones[DRIFTER_MCCMPC_NC];
+    int row_start[DRIFTER_MCCMPC_NC], row_len[DRIFTER_MCCMPC_NC];
     drifter_real lower[2 * DRIFTER_MCCMPC_NC];
     drifter_real upper[2 * DRIFTER_MCCMPC_NC];
     drifter_real z[DRIFTER_MCCMPC_NC];
@@ -59,7 +63,7 @@ drifter_real drifter_controller_step(drifter_controller *c, drifter_real t, cons
                                      drifter_real r);
 /* = getattr(controller, "changed", True): MCCMPC has no `changed`, so always 1. */
 int drifter_controller_changed(const drifter_controller *c);
-/* = MCCMPC.restart(): drops the QPs' warm starts, which the C solver does not keep: nothing. */
+/* = MCCMPC.restart(): drops the QPs' warm starts. */
 void drifter_controller_restart(drifter_controller *c);
 /* = solver_failures: steps that held because a QP failed (or the input was refused). */
 int drifter_controller_failures(const drifter_controller *c);

@@ -5,29 +5,22 @@
  * on the state measured from the estimated neutral point, and the pilot returns the absolute
  * target within the end stops. Every parameter is a constant of drifter_config.h. */
 #include "drifter_pilot.h"
+#include "drifter_physics.h"
 
 static drifter_real clip(drifter_real x, drifter_real lo, drifter_real hi) {
     return x < lo ? lo : (x > hi ? hi : x);
 }
 
-/* The smallest move [unit] of the device that makes `move` (its sign) at `depth` [m]. */
-static drifter_real pilot_safe_move(drifter_real move, drifter_real depth, drifter_real factor,
-                                    drifter_real smallest) {
-    drifter_real pulse;
-    if (move < DR(0.0)) {
-        pulse = DR(DRIFTER_K_P) * DR(DRIFTER_PUMP_MIN_ON);
-    } else {
-        drifter_real q = DR(DRIFTER_K_DP) * DR_FMAX(depth, DR(0.0)) + DR(DRIFTER_DP0);
-        pulse = DR(DRIFTER_K_PQ) * DR_SQRT(q > DR(0.0) ? q : DR(0.0)) * DR(DRIFTER_VALVE_MIN_ON);
-    }
-    return DR_FMAX(factor * pulse, smallest);
-}
+/* The pilot's drifter (drifter_safe_move's constants). */
+static const drifter_devices pilot_devices = {DR(DRIFTER_K_P), DR(DRIFTER_PUMP_MIN_ON), DR(DRIFTER_K_PQ),
+                                              DR(DRIFTER_K_DP), DR(DRIFTER_DP0), DR(DRIFTER_VALVE_MIN_ON)};
 
 /* The smallest move issued: a safe one, and near the setpoint the deadband. */
 static drifter_real smallest_move(const drifter_pilot *p, drifter_real move, drifter_real r) {
     drifter_real depth = p->x_hat[0];
     int near = DR_FABS(depth - r) <= DR(DRIFTER_PILOT_DEADBAND_RANGE);
-    drifter_real least = pilot_safe_move(move, depth, DR(DRIFTER_PILOT_PULSE_FACTOR), DR(0.0));
+    drifter_real least =
+        drifter_safe_move(&pilot_devices, move, depth, DR(DRIFTER_PILOT_PULSE_FACTOR), DR(0.0));
     return DR_FMAX(least, near ? DR(DRIFTER_PILOT_DEADBAND) : DR(0.0));
 }
 

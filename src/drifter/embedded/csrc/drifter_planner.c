@@ -28,6 +28,7 @@
  * is strictly smaller / larger. The best plans are the first DRIFTER_PLANNER_TOP in the order
  * of a stable sort (equal keys in the order of the plans). */
 #include "drifter_planner.h"
+#include "drifter_physics.h"
 
 #include <stddef.h>
 #include <stdint.h>
@@ -64,14 +65,6 @@ static drifter_real np_sign(drifter_real x) {
         return DR(-1.0);
     }
     return x == DR(0.0) ? DR(0.0) : x;
-}
-
-static drifter_real py_min(drifter_real a, drifter_real b) {
-    return b < a ? b : a;
-}
-
-static drifter_real py_max(drifter_real a, drifter_real b) {
-    return b > a ? b : a;
 }
 
 /* The bits of x: for x >= 0 (+0, a positive number, +inf, a NaN without its sign) they order
@@ -113,21 +106,20 @@ static drifter_real half(drifter_real x) {
 
 /* -- the device ----------------------------------------------------------------------------- */
 
+/* The planner's drifter. */
+static const drifter_devices planner_devices = {
+    DR(DRIFTER_PLANNER_K_P), DR(DRIFTER_PLANNER_PUMP_MIN_ON), DR(DRIFTER_PLANNER_K_PQ),
+    DR(DRIFTER_PLANNER_K_DP), DR(DRIFTER_PLANNER_DP0), DR(DRIFTER_PLANNER_VALVE_MIN_ON)};
+
 /* Valve flow rate f(d) [unit/s] at depth d (drifter.physics.valve_rate). */
 static drifter_real valve_rate(drifter_real depth) {
-    drifter_real q = DR(DRIFTER_PLANNER_K_DP) * depth + DR(DRIFTER_PLANNER_DP0);
-    return DR(DRIFTER_PLANNER_K_PQ) * DR_SQRT(q > DR(0.0) ? q : DR(0.0));
+    return drifter_valve_rate(depth, planner_devices.k_pq, planner_devices.k_dp, planner_devices.dp0);
 }
 
 /* drifter.planner.safe_move with the planner's pulse factor and smallest move. */
 static drifter_real safe_move(drifter_real move, drifter_real depth) {
-    drifter_real pulse;
-    if (move < DR(0.0)) {
-        pulse = DR(DRIFTER_PLANNER_K_P) * DR(DRIFTER_PLANNER_PUMP_MIN_ON);
-    } else {
-        pulse = valve_rate(py_max(depth, DR(0.0))) * DR(DRIFTER_PLANNER_VALVE_MIN_ON);
-    }
-    return py_max(DR(DRIFTER_PLANNER_PULSE_FACTOR) * pulse, DR(DRIFTER_PLANNER_SMALLEST_MOVE));
+    return drifter_safe_move(&planner_devices, move, depth, DR(DRIFTER_PLANNER_PULSE_FACTOR),
+                             DR(DRIFTER_PLANNER_SMALLEST_MOVE));
 }
 
 #if DRIFTER_PLANNER_DEFAULT_BAND
@@ -135,7 +127,7 @@ static drifter_real safe_move(drifter_real move, drifter_real depth) {
 static drifter_real default_band(void) {
     drifter_real kick = DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M) * safe_move(DR(-1.0), DR(0.0))
                         * DR(DRIFTER_PLANNER_DT);
-    return py_min(py_max(DR(DRIFTER_PLANNER_CYCLE) * kick, DR(DRIFTER_PLANNER_BAND_LOW)),
+    return drifter_py_min(drifter_py_max(DR(DRIFTER_PLANNER_CYCLE) * kick, DR(DRIFTER_PLANNER_BAND_LOW)),
                   DR(DRIFTER_PLANNER_BAND_HIGH));
 }
 #endif
@@ -251,7 +243,7 @@ static void sample_limits(const drifter_planner *p, drifter_real r, int direct, 
     int i;
     limits[0] = p->band;
     limits[1] = DR(DRIFTER_PLANNER_EXCURSION) * p->band;
-    limits[2] = py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN));
+    limits[2] = drifter_py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN));
     c->direct = direct;
     for (i = 0; i < 3; ++i) {
         c->direct = c->direct && depths_within(r, limits[i], &c->low[i], &c->high[i]);
@@ -266,7 +258,7 @@ static void sample_limits(const drifter_planner *p, drifter_real r, int direct, 
 
 static void sample_of(const drifter_planner *p, const drifter_forecast *s, drifter_real r, planner_sample *c) {
     sample_limits(p, r, 0, c);
-    c->valve = valve_rate(py_max(s->depth, DR(0.0)));
+    c->valve = valve_rate(drifter_py_max(s->depth, DR(0.0)));
     /* With the valve passing oil the update of an actuator at its target moves it by nothing:
      * the gap is 0, so is the run; with none it is 0/0 (see plans_stop). */
     c->rests = c->valve > DR(0.0);
@@ -311,9 +303,9 @@ static int candidates(drifter_planner *p, const drifter_forecast *s, int *single
     if (p->pending != DR(0.0)) {
         return n;
     }
-    kick_min = py_max(down, up);
-    limit = py_max(DR(20.0), DR(2.0) * kick_min);
-    valve = valve_rate(py_max(depth, DR(0.0)));
+    kick_min = drifter_py_max(down, up);
+    limit = drifter_py_max(DR(20.0), DR(2.0) * kick_min);
+    valve = valve_rate(drifter_py_max(depth, DR(0.0)));
     /* The kicks down (pump) first, then up (valve), each side in increasing size. */
     for (side = 0; side < 2; ++side) {
         for (k = 0; k < DRIFTER_PLANNER_KICKS_N; ++k) {
@@ -328,8 +320,9 @@ static int candidates(drifter_planner *p, const drifter_forecast *s, int *single
                 continue;
             }
             sign = DR_COPYSIGN(DR(1.0), kick);
-            reach = here + sign * py_min(DR_FABS(kick), (sign == DR(-1.0) ? DR(DRIFTER_PLANNER_K_P) : valve)
-                                                        * DR(DRIFTER_PLANNER_DT));
+            reach = here + sign * drifter_py_min(DR_FABS(kick),
+                                                 (sign == DR(-1.0) ? DR(DRIFTER_PLANNER_K_P) : valve)
+                                                     * DR(DRIFTER_PLANNER_DT));
             p->kicks[m] = u1;
             for (i = 0; i < DRIFTER_PLANNER_NET_N; ++i) {
                 drifter_real move = p->targets[i] - reach;
@@ -598,7 +591,8 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
     if (p->pending == DR(0.0) && p->held[best_worst] / starts <= staying + DR(DRIFTER_PLANNER_GAIN)) {
         return 0;
     }
-    *target = py_min(py_max(plan_first(p, i), DR(DRIFTER_PLANNER_U_MIN)), DR(DRIFTER_PLANNER_U_MAX));
+    *target = drifter_py_min(drifter_py_max(plan_first(p, i), DR(DRIFTER_PLANNER_U_MIN)),
+                             DR(DRIFTER_PLANNER_U_MAX));
     *pulse = starts > DR(1.0);
     return 1;
 }
@@ -627,11 +621,13 @@ static void record(drifter_planner *p, drifter_real t) {
         p->adapted = t;
         return;
     }
-    rate = DR(3600.0) * (drifter_real)(p->ring_count - 1) / py_max(t - p->ring[p->ring_head], DR(DRIFTER_PLANNER_DT));
-    weight = py_min((t - p->adapted) / DR(DRIFTER_PLANNER_ADAPT_TIME), DR(1.0));
+    rate = DR(3600.0) * (drifter_real)(p->ring_count - 1)
+           / drifter_py_max(t - p->ring[p->ring_head], DR(DRIFTER_PLANNER_DT));
+    weight = drifter_py_min((t - p->adapted) / DR(DRIFTER_PLANNER_ADAPT_TIME), DR(1.0));
     p->adapted = t;
     factor = DR_POW(rate / DR(DRIFTER_PLANNER_STARTS_PER_HOUR), DR(DRIFTER_PLANNER_ADAPT_GAIN) * weight);
-    p->band = py_min(py_max(p->band * factor, DR(DRIFTER_PLANNER_BAND_MIN)), DR(DRIFTER_PLANNER_BAND_MAX));
+    p->band = drifter_py_min(drifter_py_max(p->band * factor, DR(DRIFTER_PLANNER_BAND_MIN)),
+                             DR(DRIFTER_PLANNER_BAND_MAX));
 #else
     (void)p;
     (void)t;
@@ -679,7 +675,8 @@ int drifter_planner_engage(drifter_planner *p, drifter_real t, drifter_real erro
         p->since = DR_NAN;
         p->ring_head = p->ring_count = 0;
     }
-    if (p->engaged && DR_FABS(error) > py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN))) {
+    if (p->engaged
+        && DR_FABS(error) > drifter_py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN))) {
         p->engaged = 0;
     } else if (!p->engaged && DR_FABS(error) <= DR(DRIFTER_PLANNER_CAPTURE) * p->band
                && DR_FABS(velocity) <= DR(DRIFTER_PLANNER_CAPTURE_SPEED)

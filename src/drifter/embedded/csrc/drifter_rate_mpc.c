@@ -2,6 +2,7 @@
  * rate_learning and base.Controller, formula by formula (the same branches and, where
  * rounding could tip a decision, the same order of operations). See the header. */
 #include "drifter_rate_mpc.h"
+#include "drifter_physics.h"
 
 #define N DRIFTER_RATE_MPC_N
 #define NZ DRIFTER_RATE_MPC_NZ
@@ -17,11 +18,10 @@
 
 /* -- physics (drifter.physics) ------------------------------------------------------- */
 
-/* valve_rate(depth, k_pq, k_dp, dp0) = k_pq sqrt(max(0, k_dp d + dp0)). */
+/* valve_rate(depth, k_pq, k_dp, dp0) with the drifter's k_dp, dp0 (k_pq: the model's or a learned one). */
 static drifter_real rm_valve_rate(drifter_real depth, drifter_real k_pq)
 {
-    drifter_real q = DR(DRIFTER_RATE_MPC_K_DP) * depth + DR(DRIFTER_RATE_MPC_DP0);
-    return k_pq * DR_SQRT(q > DR(0.0) ? q : DR(0.0));
+    return drifter_valve_rate(depth, k_pq, DR(DRIFTER_RATE_MPC_K_DP), DR(DRIFTER_RATE_MPC_DP0));
 }
 
 static drifter_real rm_clip(drifter_real v, drifter_real lo, drifter_real hi)
