@@ -127,3 +127,19 @@ def test_the_pilot_on_the_stm32f405_meets_its_budgets(controller, precision, med
     assert np.median(report.instructions) <= median and np.max(report.instructions) <= largest
     assert report.flash_bytes <= 256 * 1024 and report.ram_bytes <= 64 * 1024
     assert report.stack_bytes <= 16 * 1024
+
+
+def test_no_mutable_state_outside_the_pilot(rate_mpc_dir, tmp_path):
+    # Every object's data is read-only: no .data or .bss symbol (a static or global variable).
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("no nm (binutils) to list the objects' symbols")
+    cc = build.compiler()
+    for source in rate_mpc_dir.glob("*.c"):
+        obj = tmp_path / (source.stem + ".o")
+        done = subprocess.run([cc, "-std=c99", "-O2", "-c", str(source), "-o", str(obj)], capture_output=True,
+                              text=True)
+        assert done.returncode == 0, done.stderr
+        symbols = subprocess.run([nm, str(obj)], capture_output=True, text=True).stdout.split("\n")
+        mutable = [line for line in symbols if re.match(r"^\S*\s+[bBdDcC]\s", line)]
+        assert not mutable, (source.name, mutable)
