@@ -1,14 +1,16 @@
 """The generated pilot's rate-mpc controller (``csrc/drifter_rate_mpc.c``) equals the Python one.
 
-The controller of ``make_pilot("rate-mpc")`` is recorded inside a noisy closed-loop pilot
-run (a 1,500 s dive to 10 m and its hold): every ``(t, x, r)`` it was given and what it
-returned. The C controller, fed the same, returns the same targets to 1e-6 unit in double
-precision (measured 1.6e-8) with the same ``changed`` and failure counts; a restart, readings
-beyond the surface and the end stops, the learned mechanics and the failure policy agree
-too. The C solves each step's QP from the last step's working set (``drifter_qpb``), the
-Python controller with DAQP from the last multipliers: the QP's answer is unique, so the
-targets agree all the same. In single precision it builds and follows within a unit
-(measured 0.56): the QP's Hessian has a condition number near 3e7, beyond float's 1e-7.
+The controller of ``make_pilot("rate-mpc")`` is recorded inside a noisy closed-loop pilot run
+(a 1,500 s dive to 10 m and its hold): every ``(t, x, r)`` it was given and what it returned.
+The C controller, fed the same, returns the same targets to 1e-6 unit in double precision
+(measured 1.6e-8) with the same ``changed`` and failure counts; a restart, readings beyond the
+surface and the end stops, the learned mechanics and the failure policy agree too, and so does
+a dive whose plan reaches an end stop (up to 39 end-stop rows active at once: the QP's
+workspace has room for a row per variable). The C solves each step's QP from the last step's
+working set (``drifter_qpb``), the Python controller with DAQP from the last multipliers: the
+QP's answer is unique, so the targets agree all the same. In single precision it builds and
+follows within a unit (measured 0.56): the QP's Hessian has a condition number near 3e7, beyond
+float's 1e-7.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from drifter.controllers.base import make_controller
 from drifter.controllers.qp import QPResult, register_backend
 from drifter.embedded import _rate_mpc
 from drifter.embedded.build import build_shared, compiler, copy_sources, write_config
+from drifter.params import DrifterParams
 from drifter.pilot import make_pilot
 from drifter.sensors import Sensors
 from drifter.simulate import simulate
@@ -44,6 +47,17 @@ double shim_step(void *c, double t, const double *x, double r)
 int shim_changed(void *c) { return drifter_controller_changed((drifter_controller *)c); }
 void shim_restart(void *c) { drifter_controller_restart((drifter_controller *)c); }
 int shim_failures(void *c) { return drifter_controller_failures((drifter_controller *)c); }
+/* End-stop rows in the last solve's working set (0 when the end stops were not in the QP). */
+int shim_end_rows(void *c)
+{
+    const drifter_controller *k = (const drifter_controller *)c;
+    int j, count = 0;
+    if (!k->have_start || k->start_rows != 2 * DRIFTER_RATE_MPC_N)
+        return 0;
+    for (j = 0; j < DRIFTER_RATE_MPC_N; ++j)
+        count += k->start[DRIFTER_RATE_MPC_NZ + DRIFTER_RATE_MPC_N + j] != 0;
+    return count;
+}
 """
 
 
@@ -237,3 +251,31 @@ def test_a_controller_held_run_matches(seed, tmp_path):
     events, controller = record(seed, hold=False)
     worst, count = replay(events, CController(tmp_path, controller))
     assert count == 1500 and worst <= 1e-6
+
+
+@pytest.mark.parametrize(
+    ("u_max", "depth", "rows"),
+    [(None, 80.0, 30), pytest.param(200.0, 30.0, 20, marks=pytest.mark.slow)],
+    ids=["default-to-80m", "u_max-200-to-30m"],
+)
+def test_a_dive_to_the_end_stop_matches(tmp_path, u_max, depth, rows):
+    """A deep dive plans at the end stop: an end-stop row active for each interval after it reaches it.
+
+    With room for only 8 active rows the C failed these solves (``DRIFTER_QP_WORKSPACE``: 129
+    failures to 80 m, 94 with u_max 200 to 30 m) where the Python solves them all. Measured
+    (seed 0, 600 s): to 80 m 39 end-stop rows active at once, 1.2e-8 unit apart; with u_max
+    200 to 30 m 29 rows, 1.7e-8 (seeds 1 and 3: at most 2.7e-8).
+    """
+    params = DrifterParams() if u_max is None else DrifterParams().replace(u_max=u_max)
+    pilot = make_pilot("rate-mpc", params)
+    recorder = Recorder(pilot.controller)
+    pilot.controller = recorder
+    simulate(pilot, depth, 600.0, sensors=Sensors.default(seed=0))
+    c = CController(tmp_path, recorder.inner)
+    worst, most = 0.0, 0
+    for _, t, x, r, u, changed, failures in (e for e in recorder.events if e[0] == "step"):
+        worst = max(worst, abs(c.step(t, x, r) - u))
+        most = max(most, c.lib.shim_end_rows(c.state))
+        assert c.changed == changed and c.failures == failures == 0, t
+    assert most >= rows  # measured 39 (to 80 m), 29 (u_max 200 to 30 m)
+    assert worst <= 1e-6  # measured 1.2e-8, 1.7e-8

@@ -39,6 +39,13 @@ static const drifter_real planner_kicks[DRIFTER_PLANNER_KICKS_N] = DRIFTER_PLANN
 
 /* A forecast's hold, in samples, that is never reached (the "enough" of an uncut forecast). */
 #define PLANNER_NEVER (DRIFTER_PLANNER_STEPS + 1)
+/* The hold [s] of n samples (drifter_planner.held): with a sample time of 1 s the Python's sum
+ * of n ones, n itself (exact: n is far below 2^24), so no table is kept. */
+#if DRIFTER_PLANNER_UNIT_DT
+#define HELD(p, n) ((void)(p), (drifter_real)(n))
+#else
+#define HELD(p, n) ((p)->held[n])
+#endif
 
 /* The bits of a drifter_real as a signed integer of its size. */
 #ifdef DRIFTER_SINGLE
@@ -176,7 +183,7 @@ static drifter_real actuator_step(drifter_real u, drifter_real target, drifter_r
 static int samples_for(const drifter_planner *p, drifter_real seconds) {
     int n;
     for (n = 0; n <= DRIFTER_PLANNER_STEPS; ++n) {
-        if (p->held[n] >= seconds) {
+        if (HELD(p, n) >= seconds) {
             return n;
         }
     }
@@ -362,7 +369,7 @@ static int arrival(const drifter_forecast *s, drifter_real first, drifter_real s
  * is, and the flag changes nothing. `index` picks the plans (NULL: the first n); n < 0 is the
  * single plan of holding `command`. */
 static int plans_stop(const drifter_planner *p, const drifter_forecast *s, const planner_sample *c,
-                      const int *index, int n, drifter_real command) {
+                      const drifter_planner_count *index, int n, drifter_real command) {
     int first_at = -1, i;
     if (c->valve != DR(0.0) || n == 0) {
         return DRIFTER_PLANNER_STEPS;
@@ -487,13 +494,20 @@ static int forecast(const drifter_planner *p, const planner_sample *c, const dri
  * NumPy's stable argsort of -nominal / starts; halving is exact, so is the comparison). */
 static int sorts_before(const drifter_planner *p, int a, int b, int singles) {
     const int one_a = a < singles, one_b = b < singles;
-    drifter_real per_a, per_b;
     if (one_a == one_b && p->strict) {
         return p->nominal[a] > p->nominal[b];
     }
-    per_a = one_a ? p->held[p->nominal[a]] : p->held[p->nominal[a]] / DR(2.0);
-    per_b = one_b ? p->held[p->nominal[b]] : p->held[p->nominal[b]] / DR(2.0);
-    return bits_of(per_a) > bits_of(per_b);
+#if DRIFTER_PLANNER_UNIT_DT
+    /* Holds of n samples are n [s], halved exactly: compare twice the holds per start, in
+     * integers (the same order, without the soft-float division). */
+    return (one_a ? 2 * p->nominal[a] : p->nominal[a]) > (one_b ? 2 * p->nominal[b] : p->nominal[b]);
+#else
+    {
+        const drifter_real per_a = one_a ? HELD(p, p->nominal[a]) : HELD(p, p->nominal[a]) / DR(2.0);
+        const drifter_real per_b = one_b ? HELD(p, p->nominal[b]) : HELD(p, p->nominal[b]) / DR(2.0);
+        return bits_of(per_a) > bits_of(per_b);
+    }
+#endif
 }
 
 /* A plan's score (HoldPlanner._plan): its worst-case and nominal holds [s] per start, less the
@@ -555,7 +569,7 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
     for (k = 0; k < count; ++k) {
         const int b = p->top[k];
         const drifter_real first = plan_first(p, b), second = plan_second(p, b);
-        const drifter_real nominal = p->held[p->nominal[b]];
+        const drifter_real nominal = HELD(p, p->nominal[b]);
         const drifter_real tie = DR(DRIFTER_PLANNER_TIE) * DR_FABS(first - s->actuator);
         drifter_real score;
         int worst = p->nominal[b], side;
@@ -563,7 +577,7 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
         for (side = 0; side < 2; ++side) {
             int shifted;
             /* np.argmax keeps a NaN score (a NaN move) first found and nothing after a NaN. */
-            score = plan_score(p->held[worst], nominal, starts, tie);
+            score = plan_score(HELD(p, worst), nominal, starts, tie);
             if (best_k >= 0 && !DR_ISNAN(score) && !(score > best_score)) {
                 break;
             }
@@ -576,7 +590,7 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
         }
         /* The nominal forecast decides between plans the uncertain ones cannot tell apart, then
          * the smaller move. */
-        score = plan_score(p->held[worst], nominal, starts, tie);
+        score = plan_score(HELD(p, worst), nominal, starts, tie);
         if (best_k < 0 || (!DR_ISNAN(best_score) && (DR_ISNAN(score) || score > best_score))) {
             best_k = k;
             best_score = score;
@@ -588,7 +602,7 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
     if (fresh && p->nominal[i] < p->min_hold) {
         return 0;
     }
-    if (p->pending == DR(0.0) && p->held[best_worst] / starts <= staying + DR(DRIFTER_PLANNER_GAIN)) {
+    if (p->pending == DR(0.0) && HELD(p, best_worst) / starts <= staying + DR(DRIFTER_PLANNER_GAIN)) {
         return 0;
     }
     *target = drifter_py_min(drifter_py_max(plan_first(p, i), DR(DRIFTER_PLANNER_U_MIN)),
@@ -652,14 +666,16 @@ void drifter_planner_init(drifter_planner *p) {
     p->pending = DR(0.0);
     p->fresh = 0;
     /* The Python's holds are sums of the sample time, one a sample held. */
-    p->held[0] = DR(0.0);
     p->strict = 1;
+#if !DRIFTER_PLANNER_UNIT_DT
+    p->held[0] = DR(0.0);
     for (n = 1; n <= DRIFTER_PLANNER_STEPS; ++n) {
         p->held[n] = p->held[n - 1] + DR(DRIFTER_PLANNER_DT);
         p->strict = p->strict && p->held[n] > p->held[n - 1];
     }
+#endif
     /* The most samples outside the band a forecast holds: its time outside is at most recover. */
-    for (n = DRIFTER_PLANNER_STEPS; n >= 0 && !(p->held[n] <= DR(DRIFTER_PLANNER_RECOVER)); --n) {
+    for (n = DRIFTER_PLANNER_STEPS; n >= 0 && !(HELD(p, n) <= DR(DRIFTER_PLANNER_RECOVER)); --n) {
     }
     p->recover = n;
     p->min_hold = samples_for(p, DR(DRIFTER_PLANNER_MIN_HOLD));
@@ -707,7 +723,7 @@ int drifter_planner_step(drifter_planner *p, drifter_real t, drifter_real r, con
         if (held >= need) {
             return 0;
         }
-        staying = p->held[held];
+        staying = HELD(p, held);
     }
     if (!plan(p, &c, state, r, fresh, staying, &best, &pulse)) {
         if (fresh || p->pending != DR(0.0)) {  /* no hold to begin, or no safe return of a pulse */

@@ -26,6 +26,14 @@ typedef struct {
     drifter_real neutral_std; /* std [unit] of the net actuator */
 } drifter_forecast;
 
+/* A hold in samples (at most DRIFTER_PLANNER_STEPS) and a plan's index: the narrowest type that
+ * holds them, as there is one per plan. */
+#if DRIFTER_PLANNER_STEPS < 32767 && DRIFTER_PLANNER_PLANS < 32767
+typedef short drifter_planner_count;
+#else
+typedef int drifter_planner_count;
+#endif
+
 typedef struct {
     drifter_real band;   /* the current half-width [m] */
     int engaged;         /* the planner holds */
@@ -38,9 +46,10 @@ typedef struct {
     /* The times [s] of the hold's moves in the budget's window: a ring. */
     drifter_real ring[DRIFTER_PLANNER_RING];
     int ring_head, ring_count;
-    /* held[n]: the hold [s] of n samples, the sum of n sample times as the Python adds them;
-     * strict: they increase with n (as they do while the horizon is far from the precision). */
-    drifter_real held[DRIFTER_PLANNER_STEPS + 1];
+    /* held[n]: the hold [s] of n samples, the sum of n sample times as the Python adds them
+     * (with a 1 s sample time that sum is n, and the table is not kept); strict: they increase
+     * with n (as they do while the horizon is far from the precision). */
+    drifter_real held[DRIFTER_PLANNER_UNIT_DT ? 1 : DRIFTER_PLANNER_STEPS + 1];
     int strict;
     int recover;         /* the most samples outside the band a forecast holds */
     int min_hold;        /* the fewest samples that hold min_hold s, and replan s */
@@ -52,8 +61,8 @@ typedef struct {
     drifter_real kicks[2 * DRIFTER_PLANNER_KICKS_N];
     unsigned char target_of[DRIFTER_PLANNER_PLANS];
     signed char kick_of[DRIFTER_PLANNER_PLANS];
-    int nominal[DRIFTER_PLANNER_PLANS];
-    int top[DRIFTER_PLANNER_TOP];
+    drifter_planner_count nominal[DRIFTER_PLANNER_PLANS];
+    drifter_planner_count top[DRIFTER_PLANNER_TOP];
 } drifter_planner;
 
 /* reset(): the initial band, no hold. */

@@ -61,8 +61,10 @@ void drifter_qpb_init(drifter_qpb *w)
         w->rg[i] = DR(0.0);
         w->rows[i] = -1;
     }
+    for (i = 0; i < NMAX; ++i)
+        w->r[i] = DR(0.0);
     for (i = 0; i < NMAX + DRIFTER_QP_MMAX; ++i) {
-        w->mu[i] = w->r[i] = DR(0.0);
+        w->mu[i] = DR(0.0);
         w->state[i] = QP_FREE;
     }
     for (i = 0; i < DRIFTER_QP_MMAX; ++i)
@@ -433,8 +435,6 @@ static drifter_real qpb_direction(drifter_qpb *w, const qpb_data *d, int p, int 
         w->s[i] = DR(0.0);
     for (a = 0; a < w->nf; ++a)
         w->s[w->perm[a]] = u[a];
-    for (g = 0; g < w->ng; ++g)
-        w->r[w->rows[g]] = w->rg[g];
     for (i = 0; i < n; ++i) {
         drifter_real t;
         if (w->pos[i] >= 0)
@@ -459,6 +459,13 @@ static drifter_real qpb_value(drifter_qpb *w, const qpb_data *d, int c)
         w->ax_stale = 0;
     }
     return w->ax[c - d->n];
+}
+
+/* The dual step (qpb_direction's) of the active constraint at position idx: bound idx (idx <
+   n), else the active row idx - n. */
+static drifter_real qpb_dual_step(const drifter_qpb *w, int n, int idx)
+{
+    return idx < n ? w->r[idx] : w->rg[idx - n];
 }
 
 /* ax += t A s for the step s (nonzero on the free variables only). */
@@ -503,21 +510,24 @@ static int qpb_take(drifter_qpb *w, const qpb_data *d, int p, int state, int equ
     drifter_real mult = DR(0.0), sp = qpb_sigma(state), b = sp * qpb_bound(d, p, state);
     for (;;) {
         int k = -1, idx;
-        drifter_real t1 = DR_INF, t2 = DR_INF, t, vv, slope, viol;
+        drifter_real t1 = DR_INF, t2 = DR_INF, t, vv, slope, viol, rk = DR(0.0);
         if (++w->iterations > DRIFTER_QP_ITER_MAX)
             return DRIFTER_QP_ITERATION_LIMIT;
         viol = b - sp * qpb_value(w, d, p);
         slope = qpb_direction(w, d, p, state, &vv);
         for (idx = 0; idx < n + w->ng; ++idx) {
             int c = idx < n ? idx : w->rows[idx - n];
-            if ((idx < n && w->pos[c] >= 0) || w->state[c] == QPB_EQUALITY || !(w->r[c] < DR(0.0)))
+            drifter_real rc = qpb_dual_step(w, n, idx);
+            if ((idx < n && w->pos[c] >= 0) || w->state[c] == QPB_EQUALITY || !(rc < DR(0.0)))
                 continue;
             /* mu / -r < t1 without a division a candidate (soft-float divisions are dear) */
-            if (k < 0 || w->mu[c] * -w->r[k] < w->mu[k] * -w->r[c])
+            if (k < 0 || w->mu[c] * -rk < w->mu[k] * -rc) {
                 k = c;
+                rk = rc;
+            }
         }
         if (k >= 0)
-            t1 = w->mu[k] / -w->r[k];
+            t1 = w->mu[k] / -rk;
         if (vv > DR(0.0) && slope > QPB_DEPENDENT * vv)
             t2 = viol / slope;
         if (!(t2 < DR_INF) && !(t1 < DR_INF)) {
@@ -536,7 +546,7 @@ static int qpb_take(drifter_qpb *w, const qpb_data *d, int p, int state, int equ
         for (idx = 0; idx < n + w->ng; ++idx) {
             int c = idx < n ? idx : w->rows[idx - n];
             if (idx >= n || w->pos[c] < 0)
-                w->mu[c] += t * w->r[c];
+                w->mu[c] += t * qpb_dual_step(w, n, idx);
         }
         mult += t;
         if (t2 <= t1) {
@@ -632,7 +642,9 @@ static int qpb_solve(drifter_qpb *w, const qpb_data *d)
     for (i = 0; i < n + m; ++i) {
         int guess = d->guess ? d->guess[i] : 0;
         w->state[i] = QP_FREE;
-        w->mu[i] = w->r[i] = DR(0.0);
+        w->mu[i] = DR(0.0);
+        if (i < n)
+            w->r[i] = DR(0.0);
         if (d->lower[i] == d->upper[i])
             w->state[i] = QPB_EQUALITY;
         else if (guess > 0 && d->lower[i] > -QP_HUGE)
@@ -703,7 +715,7 @@ static int qpb_solve(drifter_qpb *w, const qpb_data *d)
             for (g = 0; g < n + w->ng; ++g) {
                 int c = g < n ? g : w->rows[g - n];
                 if (g >= n || w->pos[c] < 0)
-                    w->mu[c] -= mk * w->r[c];
+                    w->mu[c] -= mk * qpb_dual_step(w, n, g);
             }
         }
     }

@@ -90,7 +90,7 @@ typedef struct {
     /* Multipliers (>= 0 for inequalities; after a solve positive at an upper bound, negative
        at a lower one, 0 for an inactive constraint). */
     drifter_real mu[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];
-    drifter_real r[DRIFTER_QP_NMAX + DRIFTER_QP_MMAX];    /* dual step of the active constraints */
+    drifter_real r[DRIFTER_QP_NMAX];      /* dual step of the bound variables (rg: of the rows) */
     drifter_real ax[DRIFTER_QP_MMAX];     /* A x of the rows */
     drifter_real norm[DRIFTER_QP_MMAX];   /* the rows' norms */
     int perm[DRIFTER_QP_NMAX];            /* free variables in the factor's order */

@@ -89,12 +89,13 @@ static drifter_real rm_interp(const drifter_real *tn, const drifter_real *fp, dr
 static void rm_predict(drifter_controller *c, const drifter_real x[3], const drifter_real *up_rate, drifter_real r)
 {
     drifter_real beta = c->beta, d0 = x[0], v0 = x[1], u0 = x[2], sum = DR(0.0), vs_c = v0;
-    drifter_real *vs = c->vrow; /* V's row of the velocity at the start of interval j */
+    drifter_real *vs = c->work.pre.vrow; /* V's row of the velocity at the start of interval j */
     drifter_real P[9], p[3];
     int i, j, k, a, b2;
     /* The intervals: kernels, forcing, d_c and v_c. */
     for (j = 0; j < N; ++j) {
-        drifter_real h = c->h[j], wl = c->w_lin[j], vl = c->v_lin[j], unused, chi1_h, rate, tau, rest;
+        drifter_real h = c->h[j], wl = c->work.pre.w_lin[j], vl = c->work.pre.v_lin[j];
+        drifter_real unused, chi1_h, rate, tau, rest;
         drifter_real alpha, cdrag, chi0, g, psi_rest, chi_rest, chi0_tau, chi1_tau, inv_tau, ramp_v;
         drifter_real ramp_d, sd, Fv, Fd, av, inc;
         alpha = DR(2.0) * c->kappa * DR_FABS(vl);
@@ -123,8 +124,8 @@ static void rm_predict(drifter_controller *c, const drifter_real x[3], const dri
         ramp_d = (psi_rest * DR(0.5) * tau * tau + g * chi1_tau) * inv_tau;
         c->sv[j] = h * psi_rest;
         sd = h * chi_rest;
-        c->sd[j] = sd;
-        c->chi0[j] = chi0;
+        c->work.pre.sd[j] = sd;
+        c->work.pre.chi0[j] = chi0;
         Fv = wl * (h * ramp_v + c->sv[j]);
         Fd = wl * (h * ramp_d + sd);
         av = c->psi0[j] * (beta * u0 + cdrag) + beta * (Fv - c->sv[j] * wl);
@@ -141,9 +142,9 @@ static void rm_predict(drifter_controller *c, const drifter_real x[3], const dri
     p[0] = p[1] = p[2] = DR(0.0);
     for (i = N - 1; i >= 0; --i) {
         drifter_real qi = DR(DRIFTER_RATE_MPC_Q) * (c->h[i] / DR(DRIFTER_RATE_MPC_DT));
-        drifter_real Phi[9], T[3], bv[3], Pb[3], M[9], gii = beta * c->sd[i], ei = c->d_c[i] - r;
+        drifter_real Phi[9], T[3], bv[3], Pb[3], M[9], gii = beta * c->work.pre.sd[i], ei = c->d_c[i] - r;
         drifter_real diag, fi;
-        Phi[0] = DR(1.0), Phi[1] = c->psi0[i], Phi[2] = beta * c->chi0[i];
+        Phi[0] = DR(1.0), Phi[1] = c->psi0[i], Phi[2] = beta * c->work.pre.chi0[i];
         Phi[3] = DR(0.0), Phi[4] = c->E[i], Phi[5] = beta * c->psi0[i];
         Phi[6] = DR(0.0), Phi[7] = DR(0.0), Phi[8] = DR(1.0);
         T[0] = Phi[0], T[1] = Phi[1], T[2] = Phi[2];
@@ -156,7 +157,7 @@ static void rm_predict(drifter_controller *c, const drifter_real x[3], const dri
             fi += p[a] * bv[a];
         }
         for (a = 0; a < 3; ++a)
-            c->y[3 * i + a] = qi * gii * T[a] + (Pb[0] * Phi[a] + Pb[1] * Phi[3 + a] + Pb[2] * Phi[6 + a]);
+            c->work.pre.y[3 * i + a] = qi * gii * T[a] + (Pb[0] * Phi[a] + Pb[1] * Phi[3 + a] + Pb[2] * Phi[6 + a]);
         c->H[HP(1 + i, 1 + i)] = diag;
         c->f[1 + i] = fi;
         /* P_i = q_i T'T + Phi' P Phi, p_i = q_i e_i T' + Phi' p. */
@@ -179,13 +180,13 @@ static void rm_predict(drifter_controller *c, const drifter_real x[3], const dri
         vs[k] = DR(0.0);
     for (j = 0; j < N; ++j) {
         drifter_real *dg = c->rows + ROW(j) + 1, *Hj = c->H + HP(1 + j, 1);
-        const drifter_real *prev = c->rows + ROW(j - 1) + 1, *yj = c->y + 3 * j;
-        drifter_real bc = beta * c->chi0[j], bp = beta * c->psi0[j];
+        const drifter_real *prev = c->rows + ROW(j - 1) + 1, *yj = c->work.pre.y + 3 * j;
+        drifter_real bc = beta * c->work.pre.chi0[j], bp = beta * c->psi0[j];
         for (k = 0; k < j; ++k) {
             Hj[k] = yj[0] * prev[k] + yj[1] * vs[k] + yj[2] * c->h[k];
             dg[k] = prev[k] + (c->psi0[j] * vs[k] + bc * c->h[k]);
         }
-        dg[j] = beta * c->sd[j];
+        dg[j] = beta * c->work.pre.sd[j];
         for (k = 0; k < j; ++k)
             vs[k] = c->E[j] * vs[k] + bp * c->h[k];
         vs[j] = beta * c->sv[j];
@@ -318,7 +319,7 @@ static void rm_start(drifter_controller *c, int m, int shifted)
 /* One linearisation and solve; 0 when solved (c->w, d_pred, v_pred then the new plan). */
 static int rm_iterate(drifter_controller *c, const drifter_real x[3], drifter_real r, drifter_real shift)
 {
-    drifter_real *v_lin = c->v_lin, *w_lin = c->w_lin, *hi = c->upper + 1;
+    drifter_real *v_lin = c->work.pre.v_lin, *w_lin = c->work.pre.w_lin, *hi = c->upper + 1;
     drifter_real qv, qu, allow, reach, u0 = x[2], k_pq = c->valve_scale * DR(DRIFTER_RATE_MPC_K_PQ);
     drifter_real v_prev = x[1], d_prev = x[0], lo = -c->pump_rate, wv;
     int i, j, k, m, ends, at_v = 0, at_d = 0, at_w = 0;
@@ -347,7 +348,7 @@ static int rm_iterate(drifter_controller *c, const drifter_real x[3], drifter_re
     c->H[HP(0, 0)] = DR(2.0) * DR(DRIFTER_RATE_MPC_RHO_SLACK);
     c->f[0] = DR(DRIFTER_RATE_MPC_RHO_SLACK);
     for (i = 0; i < N; ++i) {
-        const drifter_real *gv = c->vrow;
+        const drifter_real *gv = c->work.pre.vrow;
         drifter_real *Hi = c->H + HP(1 + i, 0);
         Hi[0] = DR(0.0);
         for (k = 0; k <= i; ++k) {
@@ -386,14 +387,14 @@ static int rm_iterate(drifter_controller *c, const drifter_real x[3], drifter_re
     c->lower[0] = DR(0.0);
     c->upper[0] = DR_INF;
     rm_start(c, m, shift != DR(0.0));
-    c->qp_status = drifter_qpb_solve(&c->qp, NZ, m, c->H, c->f, c->rows, c->row_start, c->row_len, c->lower,
+    c->qp_status = drifter_qpb_solve(&c->work.qp, NZ, m, c->H, c->f, c->rows, c->row_start, c->row_len, c->lower,
                                      c->upper, c->start, c->z);
     if (c->qp_status != DRIFTER_QP_OK) {
         c->slack = DR_NAN;
         return 1;
     }
     for (j = 0; j < NZ + m; ++j)
-        c->start[j] = c->qp.state[j];
+        c->start[j] = c->work.qp.state[j];
     c->have_start = 1;
     c->start_rows = m;
     c->slack = c->z[0];
@@ -500,14 +501,14 @@ void drifter_controller_init(drifter_controller *c)
 {
     int j;
     drifter_real t = DR(0.0);
-    drifter_qpb_init(&c->qp);
+    drifter_qpb_init(&c->work.qp);
     for (j = 0; j < N; ++j) {
         c->h[j] = j < DRIFTER_RATE_MPC_HORIZON ? DR(DRIFTER_RATE_MPC_DT) : DR(DRIFTER_RATE_MPC_COARSE_DT);
         t += c->h[j];
         c->tn[j] = t;
-        c->d_pred[j] = c->v_pred[j] = c->d_c[j] = c->v_c[j] = c->vrow[j] = DR(0.0);
-        c->E[j] = c->psi0[j] = c->sv[j] = c->v_lin[j] = c->w_lin[j] = c->chi0[j] = c->sd[j] = DR(0.0);
-        c->y[3 * j] = c->y[3 * j + 1] = c->y[3 * j + 2] = DR(0.0);
+        /* (work.pre shares the QP's workspace, which drifter_qpb_init has cleared.) */
+        c->d_pred[j] = c->v_pred[j] = c->d_c[j] = c->v_c[j] = DR(0.0);
+        c->E[j] = c->psi0[j] = c->sv[j] = DR(0.0);
         /* Overshoot row j: its j + 2 entries; end-stop row j: the first j + 2 of the shared one. */
         c->row_start[j] = ROW(j);
         c->row_len[j] = j + 2;

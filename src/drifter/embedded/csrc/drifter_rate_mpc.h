@@ -41,7 +41,18 @@ typedef struct {
 /* All of the controller's state (the caller owns it). The QP's variables are ordered
    z = [s, w_0 .. w_{N-1}] (the slack first, so that every row is a leading part of z). */
 typedef struct {
-    drifter_qpb qp;
+    /* The QP's workspace and the prediction's scratch that only the building of the QP uses
+       (the workspace holds nothing from one solve to the next but its outputs, state, which
+       is copied out before the next prediction). */
+    union {
+        drifter_qpb qp;
+        struct {
+            /* The cost's G'QG by the adjoint recursion: y_i (3 per interval). */
+            drifter_real y[3 * DRIFTER_RATE_MPC_N];
+            drifter_real chi0[DRIFTER_RATE_MPC_N], sd[DRIFTER_RATE_MPC_N], vrow[DRIFTER_RATE_MPC_N];
+            drifter_real v_lin[DRIFTER_RATE_MPC_N], w_lin[DRIFTER_RATE_MPC_N];
+        } pre;
+    } work;
     drifter_rate_estimator est;
     /* The prediction model in use (MechanicsModel). */
     drifter_real beta, kappa, pump_rate, valve_scale;
@@ -64,13 +75,10 @@ typedef struct {
     /* The horizon's grid: interval lengths and node times. */
     drifter_real h[DRIFTER_RATE_MPC_N], tn[DRIFTER_RATE_MPC_N];
     /* One step's prediction, d = d_c + G w and v = v_c + V w: per interval E = exp(-alpha h),
-       psi0 and sv (V's recursion), the last row of V (the terminal velocity) and scratch. */
+       psi0 and sv (V's recursion); the rest of it (chi0, sd, the last row of V, the linearisation)
+       is in work.pre. */
     drifter_real E[DRIFTER_RATE_MPC_N], psi0[DRIFTER_RATE_MPC_N], sv[DRIFTER_RATE_MPC_N];
-    drifter_real chi0[DRIFTER_RATE_MPC_N], sd[DRIFTER_RATE_MPC_N];
-    drifter_real d_c[DRIFTER_RATE_MPC_N], v_c[DRIFTER_RATE_MPC_N], vrow[DRIFTER_RATE_MPC_N];
-    /* The cost's G'QG by the adjoint recursion: y_i (3 per interval). */
-    drifter_real y[3 * DRIFTER_RATE_MPC_N];
-    drifter_real v_lin[DRIFTER_RATE_MPC_N], w_lin[DRIFTER_RATE_MPC_N];
+    drifter_real d_c[DRIFTER_RATE_MPC_N], v_c[DRIFTER_RATE_MPC_N];
     /* The QP: H packed (lower triangle by rows), f, and the rows: overshoot row j is
        [-1, dir G[j][0 .. j]] (G, the depth prediction's matrix, is lower triangular and is
        built in place: dir = +-1, so G = dir row exactly), the end-stop row j the first j + 2
