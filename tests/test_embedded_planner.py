@@ -226,12 +226,13 @@ def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, 
     (DrifterParams(), 10.0, {"smallest_move": 0.0}),  # an ideal device: kicks of 0, zero moves safe
     (DrifterParams(dp0=-0.05, **DOCUMENTED), 2.0, {}),  # a valve that passes no oil above 5 m
     (DrifterParams(**DOCUMENTED), 5.0, {"starts_per_hour": 30.0, "settle": 0.0}),  # a budget from the start
-    (DrifterParams(**DOCUMENTED), 0.0, {}),  # at the surface
-    (DrifterParams(**DOCUMENTED), 0.02, {}),  # the band reaches the surface: errors told from |d - r|
+    pytest.param(DrifterParams(**DOCUMENTED), 0.0, {}, marks=pytest.mark.slow),  # at the surface
+    # the band reaches the surface: errors told from |d - r|
+    pytest.param(DrifterParams(**DOCUMENTED), 0.02, {}, marks=pytest.mark.slow),
     # Other sample times: no whole-sample shortcut of the devices; at 0.1 s the holds' sums of
     # the sample time are not its multiples.
     (DrifterParams(**DOCUMENTED), 5.0, {"dt": 0.5, "horizon": 300.0}),
-    (DrifterParams(**DOCUMENTED), 5.0, {"dt": 0.1, "horizon": 30.0}),
+    pytest.param(DrifterParams(**DOCUMENTED), 5.0, {"dt": 0.1, "horizon": 30.0}, marks=pytest.mark.slow),
 ])
 def test_random_states_give_the_same_decisions(params, r, options, tmp_path):
     assert _random_holds(params, tmp_path, 50, 3, r, **options) == 0
