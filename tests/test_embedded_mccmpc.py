@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from c_controller import ShimController  # the test helper next to this file
 from drifter.controllers import make_controller
 from drifter.controllers.incremental import CondensedCost
 from drifter.controllers.mccmpc import MCCMPC
@@ -84,7 +85,7 @@ void shim_problem(const void *cv, double *e0, double *h, double *s, double *H, d
 """
 
 
-class CController:
+class CController(ShimController):
     """The C controller of ``controller``'s configuration, built in ``directory``."""
 
     def __init__(self, controller: MCCMPC, directory: Path, precision: str = "double") -> None:
@@ -106,16 +107,6 @@ class CController:
     def step(self, t: float, x, r: float) -> float:
         return self.lib.shim_step(self.state, float(t), *map(float, x), float(r))
 
-    def restart(self) -> None:
-        self.lib.shim_restart(self.state)
-
-    @property
-    def changed(self) -> bool:
-        return bool(self.lib.shim_changed(self.state))
-
-    @property
-    def failures(self) -> int:
-        return self.lib.shim_failures(self.state)
 
     def problem(self) -> dict[str, np.ndarray]:
         """The last step's problem as the struct holds it (``H``, ``f``, bounds: case b's QP)."""

@@ -21,6 +21,7 @@ import math
 import numpy as np
 import pytest
 
+from c_controller import ShimController  # the test helper next to this file
 from drifter.controllers.base import make_controller
 from drifter.controllers.qp import QPResult, register_backend
 from drifter.embedded import _rate_mpc
@@ -87,7 +88,7 @@ class Recorder:
         return self.inner.settings()
 
 
-class CController:
+class CController(ShimController):
     """The C controller built from ``controller``'s constants in ``precision``."""
 
     def __init__(self, directory, controller, precision: str = "double", **extra) -> None:
@@ -104,16 +105,6 @@ class CController:
         x = np.ascontiguousarray(x, dtype=float)
         return self.lib.shim_step(self.state, t, x.ctypes.data_as(ctypes.c_void_p), r)
 
-    def restart(self) -> None:
-        self.lib.shim_restart(self.state)
-
-    @property
-    def changed(self) -> bool:
-        return bool(self.lib.shim_changed(self.state))
-
-    @property
-    def failures(self) -> int:
-        return self.lib.shim_failures(self.state)
 
 
 def record(seed: int = 3, hold: bool = True):
