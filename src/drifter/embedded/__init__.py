@@ -100,7 +100,11 @@ def export_pilot(pilot: Pilot, out: str | os.PathLike, precision: str = "double"
     constants = {**_pilot_constants(pilot)}
     sources: list[str] = list(_COMMON)
     for module, obj in parts:
-        constants.update(module.constants(obj))
+        given = module.constants(obj)
+        clash = {k for k in given.keys() & constants.keys() if given[k] != constants[k]}
+        if clash:  # two parts sizing or setting the same macro otherwise: neither may win silently
+            raise ValueError(f"export-c: the parts disagree on {sorted(clash)}")
+        constants.update(given)
         sources += [s for s in module.SOURCES if s not in sources]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
