@@ -28,11 +28,6 @@ static drifter_real drag_sigmoid_slope(drifter_real v) {
            * (DR(2.0) * v * s + v * v * DR(0.5) * DR(DRIFTER_MCCMPC_KS) * (DR(1.0) - s * s));
 }
 
-/* int_0^T exp(lam s) ds for z = lam T (drifter.model._phi1). */
-static drifter_real phi1(drifter_real z, drifter_real T) {
-    return z == DR(0.0) ? T : DR_EXPM1(z) / z * T;
-}
-
 /* (exp(z) - 1 - z) T^2 / z^2, by its series for |z| < 0.1 (drifter.model._phi2). */
 static drifter_real phi2(drifter_real z, drifter_real T) {
     if (DR_FABS(z) < DR(0.1)) {
@@ -118,10 +113,29 @@ static void expm4(drifter_real M[S][S]) {
     }
 }
 
+/* The terms of the closed-form ZOH that depend on the drag pole a only, the same for the three
+ * branches (computed once a step): phi1(a T), exp(a T), phi2(a T). */
+typedef struct {
+    drifter_real p1a, ea, p2a;
+} drifter_pole_terms;
+
+static void pole_terms(drifter_real a, drifter_real T, drifter_pole_terms *t) {
+    drifter_real z = a * T;
+    /* phi1 (int_0^T exp(a s) ds, drifter.model._phi1) and phi2 share one expm1(a T). */
+    drifter_real em = DR_EXPM1(z);
+    t->p1a = z == DR(0.0) ? T : em / z * T;
+    t->ea = DR_EXP(z);
+    if (DR_FABS(z) < DR(0.1)) {
+        t->p2a = phi2(z, T);
+    } else {
+        t->p2a = (em - z) / (z * z) * T * T;
+    }
+}
+
 /* Exact ZOH of d' = v, v' = a v + b u, u' = -g (u - w) (drifter.model.discretize_chain),
- * written into the augmented model of eq. (18): A (4 x 4), B (4). */
+ * written into the augmented model of eq. (18): A (4 x 4), B (4). pt: pole_terms(a, dt). */
 static void discretize_chain(drifter_real a, drifter_real b, drifter_real g, drifter_real dt,
-                             drifter_real A[S][S], drifter_real B[S]) {
+                             const drifter_pole_terms *pt, drifter_real A[S][S], drifter_real B[S]) {
     drifter_real T = dt;
     int i, j;
     for (i = 0; i < S; ++i) {
@@ -146,19 +160,22 @@ static void discretize_chain(drifter_real a, drifter_real b, drifter_real g, dri
     } else {
         drifter_real s = a + g;
         drifter_real eg = DR_EXP(-g * T);
-        drifter_real p1a = phi1(a * T, T);
-        drifter_real ea = DR_EXP(a * T);
+        drifter_real p1a = pt->p1a;
+        drifter_real ea = pt->ea;
         drifter_real h = ea * -DR_EXPM1(-s * T) / s;
-        drifter_real H = (p1a - phi1(-g * T, T)) / s;
+        /* phi1(-g T, T) and B[2] share one expm1(-g T). */
+        drifter_real zg = -g * T;
+        drifter_real emg = DR_EXPM1(zg);
+        drifter_real H = (p1a - (zg == DR(0.0) ? T : emg / zg * T)) / s;
         A[0][0] = DR(1.0);
         A[0][1] = p1a;
         A[0][2] = b * H;
         A[1][1] = ea;
         A[1][2] = b * h;
         A[2][2] = eg;
-        B[0] = b * (phi2(a * T, T) - H);
+        B[0] = b * (pt->p2a - H);
         B[1] = b * (p1a - h);
-        B[2] = -DR_EXPM1(-g * T);
+        B[2] = -emg;
     }
     /* The output row accumulates depth increments (drifter.controllers.incremental.augment). */
     for (j = 0; j < 3; ++j) {
@@ -168,11 +185,32 @@ static void discretize_chain(drifter_real a, drifter_real b, drifter_real g, dri
     B[3] = B[0];
 }
 
+/* Where a power of the augmented A (discretize_chain) can be nonzero: rows 1 and 2 start with
+ * zeros and column 3 is e4, in every power (the products and sums of exact zeros stay zero). */
+static const unsigned char chain_nonzero[S][S] = {{1, 1, 1, 0}, {0, 1, 1, 0}, {0, 0, 1, 0}, {1, 1, 1, 1}};
+
+/* out = X Y for X, Y powers of the augmented A: mat4_mul without the products of the zeros,
+ * which leaves each sum as mat4_mul adds it (but for the sign of a zero). */
+static void chain_mul(drifter_real X[S][S], drifter_real Y[S][S], drifter_real out[S][S]) {
+    int i, j, k;
+    for (i = 0; i < S; ++i) {
+        for (j = 0; j < S; ++j) {
+            drifter_real sum = DR(0.0);
+            for (k = 0; k < S; ++k) {
+                if (chain_nonzero[i][k] && chain_nonzero[k][j]) {
+                    sum += X[i][k] * Y[k][j];
+                }
+            }
+            out[i][j] = sum;
+        }
+    }
+}
+
 /* c->K[i] = C A^i, i = 0..NP, C = [0 0 0 1], by doubling as output_rows does: rows L..2L-1 are
  * rows 0..L-1 times A^L. */
 static void output_rows(drifter_controller *c, drifter_real A[S][S]) {
     drifter_real P[S][S], Q[S][S];
-    int len = 1, i, j, k;
+    int len = 1, i, j;
     for (i = 0; i < S; ++i) {
         for (j = 0; j < S; ++j) {
             P[i][j] = A[i][j];
@@ -181,18 +219,19 @@ static void output_rows(drifter_controller *c, drifter_real A[S][S]) {
     }
     while (len < NP + 1) {
         int end = 2 * len < NP + 1 ? 2 * len : NP + 1;
+        /* A^L keeps A's zeros (rows 1, 2 start with zeros, column 3 is e4) and its ones (P[0][0],
+         * P[3][3]), so every row of K ends in 1: K P skips the products of the zeros and the
+         * ones, which leaves every sum as it was (but for the sign of a zero). */
         for (i = len; i < end; ++i) {
-            for (j = 0; j < S; ++j) {
-                drifter_real sum = DR(0.0);
-                for (k = 0; k < S; ++k) {
-                    sum += c->K[i - len][k] * P[k][j];
-                }
-                c->K[i][j] = sum;
-            }
+            const drifter_real *Kr = c->K[i - len];
+            c->K[i][0] = Kr[0] + P[3][0];
+            c->K[i][1] = (Kr[0] * P[0][1] + Kr[1] * P[1][1]) + P[3][1];
+            c->K[i][2] = ((Kr[0] * P[0][2] + Kr[1] * P[1][2]) + Kr[2] * P[2][2]) + P[3][2];
+            c->K[i][3] = Kr[3];
         }
         len = end;
         if (len < NP + 1) {
-            mat4_mul(P, P, Q);
+            chain_mul(P, P, Q);
             for (i = 0; i < S; ++i) {
                 for (j = 0; j < S; ++j) {
                     P[i][j] = Q[i][j];
@@ -210,6 +249,7 @@ static void form_problem(drifter_controller *c, const drifter_real x[3], drifter
     drifter_real A[S][S], B[S], xi[S];
     drifter_real a, b, t_v, t_p, g_v, g_p, keep, reach, scale;
     drifter_real gains[3];
+    drifter_pole_terms pt;
     int branch, i, k;
     for (k = 0; k < 3; ++k) {
         xi[k] = c->has_prev ? x[k] - c->x_prev[k] : DR(0.0);
@@ -225,24 +265,26 @@ static void form_problem(drifter_controller *c, const drifter_real x[3], drifter
     gains[0] = g_v + g_p; /* idle: the free response */
     gains[1] = g_v;       /* valve branch */
     gains[2] = g_p;       /* pump branch */
+    pole_terms(a, dt, &pt);
     for (branch = 0; branch < 3; ++branch) {
-        discretize_chain(a, b, gains[branch], dt, A, B);
+        discretize_chain(a, b, gains[branch], dt, &pt, A, B);
         output_rows(c, A);
+        /* Every row of K ends in 1 (output_rows): its product is the other factor itself. */
         if (branch == 0) {
             for (i = 0; i < NP; ++i) {
                 drifter_real y = DR(0.0);
-                for (k = 0; k < S; ++k) {
+                for (k = 0; k < S - 1; ++k) {
                     y += c->K[i + 1][k] * xi[k];
                 }
-                c->e0[i] = r - y;
+                c->e0[i] = r - (y + xi[S - 1]);
             }
         } else {
             for (i = 0; i < NP; ++i) {
                 drifter_real y = DR(0.0);
-                for (k = 0; k < S; ++k) {
+                for (k = 0; k < S - 1; ++k) {
                     y += c->K[i][k] * B[k];
                 }
-                c->h[branch - 1][i] = y;
+                c->h[branch - 1][i] = y + B[S - 1];
             }
         }
     }
@@ -256,29 +298,31 @@ static void form_problem(drifter_controller *c, const drifter_real x[3], drifter
 }
 
 /* The QP of case a (pump moves, which = 0) or b (valve moves, which = 1): CondensedCost.build of
- * Phi (Toeplitz in the branch's impulse response) and e0, and MoveQP's bounds. Returns e'e. */
-static drifter_real form_case(drifter_controller *c, int which, drifter_real x3) {
+ * Phi (Toeplitz in the branch's impulse response) and e0, and MoveQP's bounds. ee is e'e (the
+ * step's, the same for both cases); returns the cost's constant. */
+static drifter_real form_case(drifter_controller *c, int which, drifter_real x3, drifter_real ee) {
     const drifter_real *h = c->h[which == 0 ? 1 : 0];
-    drifter_real lo, hi, ee = DR(0.0);
-    int i, j, k;
+    drifter_real lo, hi;
+    int i, j, d, m;
+    /* (Phi' Phi)[j][j - d] = sum over m = 0 .. NP - 1 - j of h[m + d] h[m]: on each diagonal d
+     * the entries are prefixes of one running sum, added in the same order as one sum per entry. */
+    for (d = 0; d < NC; ++d) {
+        drifter_real s2 = DR(0.0);
+        for (m = 0; m < NP - d; ++m) {
+            s2 += h[m + d] * h[m];
+            j = NP - 1 - m;
+            if (j < NC) {
+                c->H[HP(j, j - d)] = DR(2.0) * s2;
+            }
+        }
+    }
     for (j = 0; j < NC; ++j) {
         drifter_real sum = DR(0.0);
-        for (k = 0; k <= j; ++k) {
-            /* (Phi' Phi)[j][k] = sum over i >= j of h[i - j] h[i - k] */
-            drifter_real s2 = DR(0.0);
-            for (i = j; i < NP; ++i) {
-                s2 += h[i - k] * h[i - j];
-            }
-            c->H[HP(j, k)] = DR(2.0) * s2;
-        }
         c->H[HP(j, j)] += DR(2.0) * c->weight;
         for (i = j; i < NP; ++i) {
             sum += h[i - j] * c->e0[i];
         }
         c->f[j] = -(DR(2.0) * sum);
-    }
-    for (i = 0; i < NP; ++i) {
-        ee += c->e0[i] * c->e0[i];
     }
     if (which == 0) {
         lo = DR(DRIFTER_MCCMPC_U_MIN);
@@ -345,7 +389,7 @@ static drifter_real mccmpc_step(drifter_controller *c, const drifter_real x[3], 
     }
     c->cost[2] = ee + c->weight * DR(0.0); /* case c: no move on either channel */
     for (which = 0; which < 2; ++which) {
-        drifter_real constant = form_case(c, which, x3);
+        drifter_real constant = form_case(c, which, x3, ee);
         /* Each case from its own last working set, as MoveQP warm-starts from its last solution. */
         int status = drifter_qpb_solve(&c->qp, NC, NC, c->H, c->f, c->ones, c->row_start, c->row_len,
                                        c->lower, c->upper, c->warm[which] ? c->start[which] : 0, c->z);
