@@ -31,7 +31,11 @@ _DIVE, _ARRIVED, _HOLD = 10.0, 600.0, 3600.0
 
 def python_pilot(directory: str | os.PathLike) -> Pilot:
     """The Python pilot whose C ``directory`` holds (rebuilt from its manifest's options)."""
-    manifest = json.loads((Path(directory) / _MANIFEST).read_text())
+    path = Path(directory) / _MANIFEST
+    if not path.exists():
+        raise FileNotFoundError(f"{directory} holds no exported pilot (no {_MANIFEST}): write one with "
+                                "drifter export-c --controller NAME --out DIR")
+    manifest = json.loads(path.read_text())
     s = manifest["settings"]
     controller = {k: v for k, v in s["controller"].items() if k not in ("name",)}
     estimator = {k: v for k, v in s["estimator"].items() if k not in ("name",)}
