@@ -34,23 +34,17 @@ from pathlib import Path
 from typing import Any
 
 from drifter._version import __version__
-from drifter.embedded import build
+from drifter.embedded import _ekf, _mccmpc, _planner, _rate_mpc, build
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, make_pilot
 
 __all__ = ["CONTROLLERS", "CPilot", "compiled", "export", "export_pilot", "load"]
 
 # The controllers whose pilot exports, and the module that writes each one's constants.
-CONTROLLERS = {"rate-mpc": "drifter.embedded._rate_mpc", "mccmpc": "drifter.embedded._mccmpc"}
+CONTROLLERS = {"rate-mpc": _rate_mpc, "mccmpc": _mccmpc}
 _COMMON = ("drifter_common.h", "drifter_physics.h", "drifter_pilot.c")
 _HOST = "drifter_host.c"  # what load() adds to a directory's sources: sizes and read-outs for ctypes
 _MANIFEST = "drifter_pilot.json"
-
-
-def _part(module: str) -> Any:
-    import importlib
-
-    return importlib.import_module(module)
 
 
 def export(controller: str, out: str | os.PathLike, params: DrifterParams | None = None,
@@ -94,9 +88,9 @@ def export_pilot(pilot: Pilot, out: str | os.PathLike, precision: str = "double"
     if pilot.estimator.name != "ekf":
         raise ValueError(f"export-c: estimator {pilot.estimator.name!r} has no C version; "
                          "the C pilot's is 'ekf'")
-    parts = [(_part("drifter.embedded._ekf"), pilot.estimator), (_part(CONTROLLERS[name]), pilot.controller)]
+    parts = [(_ekf, pilot.estimator), (CONTROLLERS[name], pilot.controller)]
     if pilot.planner is not None:
-        parts.append((_part("drifter.embedded._planner"), pilot.planner))
+        parts.append((_planner, pilot.planner))
     constants = {**_pilot_constants(pilot)}
     sources: list[str] = list(_COMMON)
     for module, obj in parts:

@@ -20,6 +20,8 @@ import numpy as np
 from drifter.embedded import _MANIFEST, load
 from drifter.embedded.readings import DIVE, record, replay
 from drifter.embedded.target import CORE_HZ
+from drifter.energy import starts_per_hour
+from drifter.metrics import steady_rmse
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, make_pilot
 
@@ -142,10 +144,8 @@ def closed_loop(directory: str | os.PathLike, seeds: tuple[int, ...] = (0, 1, 2,
         for name, pilot in pilots.items():
             sensors = Sensors.default().with_seed(seed)
             run = simulate(pilot, _DIVE, _ARRIVED + _HOLD, dt=pilot.dt, sensors=sensors)
-            s = run.series
-            hold = s["t"] >= _ARRIVED
-            row[f"{name}_rmse"] = float(np.sqrt(np.mean((s["depth"][hold] - _DIVE) ** 2)))
-            row[f"{name}_starts"] = float(np.nansum(s["starts"][hold]) * 3600.0 / _HOLD)
+            row[f"{name}_rmse"] = steady_rmse(run.t, run.series["depth"], _DIVE, window=_HOLD)
+            row[f"{name}_starts"] = starts_per_hour(run, since=_ARRIVED)
         rows.append(row)
     return ClosedLoop(rows)
 
