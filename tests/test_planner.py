@@ -117,7 +117,7 @@ def test_a_drifter_leaving_the_band_is_moved_and_the_move_holds_longer_than_stay
     state = _at_rest(planner, 2.0, error=0.015)  # heavy, near the lower edge
     steps = int(planner.options.horizon)
     stay = planner._forecast(state, np.array([32.0]), np.array([32.0]), 10.0, steps, np.zeros(1))[0]
-    assert stay < planner.options.replan
+    assert stay < planner.replan
     target = planner.step(1.0, 10.0, state, 32.0)
     assert target is not None and target < 32.0  # lighter: toward the band
     held = planner._forecast(state, np.array([target]), np.array([target]), 10.0, steps, np.zeros(1))[0]

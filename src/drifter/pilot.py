@@ -227,7 +227,7 @@ class Pilot:
         low, high = max(d - 0.5, 0.0), d + 0.5
         slope = (est.neutral_point(high) - est.neutral_point(low)) / (high - low)
         return Forecast(d, v, u, est.neutral_point(d), slope, est.net_std(), est.water_forecast,
-                        est.push_forecast)
+                        est.push_forecast, est.neutral_std())
 
     def _smallest(self, move: float, r: float) -> float:
         """The smallest move [unit] issued: a safe one (:func:`drifter.planner.safe_move`), and

@@ -12,9 +12,11 @@ with as few starts as the band allows:
 - **Holding repeats the previous command**: each sample the planner forecasts how long the
   actuator left as it is keeps the drifter inside the band (its *hold*, below); it plans
   only when that is less than ``replan`` s, and it moves only when the best plan's hold in
-  its worst case beats leaving the actuator as it is by more than ``gain`` s. A move
-  takes tens of seconds to show in the depth, so a drifter just turned back toward the
-  band is not moved again, and estimate noise alone starts nothing.
+  its worst case beats leaving the actuator as it is by more than ``gain`` s. ``replan``
+  follows the device: a kick that turns the drifter within a sample is made near the
+  band's edge (see :class:`PlannerOptions`). A move takes tens of seconds to show in the
+  depth, so a drifter just turned back toward the band is not moved again, and estimate
+  noise alone starts nothing.
 - **A forecast's hold** is its time inside the band until it is lost: past ``excursion``
   bands once inside, beyond the release before (a drifter outside the band coming back),
   or outside the band for more than ``recover`` s. In moving water a fixed actuator holds
@@ -26,7 +28,8 @@ with as few starts as the band allows:
   pump pulse at the band's lower edge and returned by the valve, its apex at the upper
   edge). Each is forecast ``horizon`` s ahead on the estimator's model (its neutral
   point, its slope with depth, the water's forecast velocity and push) at the neutral point's
-  estimate and at one standard deviation either side; the plan kept is the one with the
+  estimate and at one standard deviation of the net actuator either side (for a pulse's
+  return, of the neutral point alone: the return ends on its target); the plan kept is the one with the
   longest hold per start in the worst of the three.
 - **A budget the user sets.** With ``starts_per_hour`` set, the band adapts on line to
   the starts measured over the last ``window`` s of the hold (those of its first
@@ -53,7 +56,8 @@ import numpy as np
 from drifter.options import OptionSet
 from drifter.params import DrifterParams
 
-__all__ = ["BAND_RANGE", "CYCLE", "Forecast", "HoldPlanner", "PlannerOptions", "default_band", "safe_move"]
+__all__ = ["BAND_RANGE", "CYCLE", "REPLAN_RANGE", "REPLAN_SHARE", "Forecast", "HoldPlanner", "PlannerOptions",
+           "default_band", "default_replan", "safe_move"]
 
 
 @dataclass(frozen=True)
@@ -78,9 +82,13 @@ class PlannerOptions(OptionSet):
         Smallest move [unit] whatever the device (an ideal one has no minimum pulse).
     horizon : float
         Forecast horizon of a plan [s].
-    replan : float
+    replan : float or None
         The planner plans when the actuator left as it is holds the band for less than
-        this [s] (a forecast's hold: see the module docstring).
+        this [s] (a forecast's hold: see the module docstring). ``None``: the time the
+        smallest kick's velocity takes to cross ``1 / REPLAN_SHARE`` of the initial band,
+        within ``REPLAN_RANGE`` (:func:`default_replan`): a device whose smallest kick
+        turns the drifter within a sample moves at the band's edge, so the whole band is
+        used; one with small moves only (an ideal actuator) plans well ahead.
     gain : float
         A move is made only when its worst-case hold beats that of leaving the actuator
         as it is by more than this [s].
@@ -112,7 +120,7 @@ class PlannerOptions(OptionSet):
     pulse_factor: float = 1.5
     smallest_move: float = 0.05
     horizon: float = 600.0
-    replan: float = 10.0
+    replan: float | None = None
     gain: float = 5.0
     excursion: float = 2.0
     recover: float = 60.0
@@ -128,10 +136,12 @@ class PlannerOptions(OptionSet):
     settle: float = 120.0
 
     def validate(self) -> None:
-        self.check_positive("band_min", "band_max", "pulse_factor", "horizon", "replan", "recover",
+        self.check_positive("band_min", "band_max", "pulse_factor", "horizon", "recover",
                             "capture", "capture_speed", "capture_std", "min_hold", "release",
                             "release_min", "window", "adapt_time")
         self.check_positive("smallest_move", "adapt_gain", "gain", "settle", allow_zero=True)
+        if self.replan is not None:
+            self.check_positive("replan")
         if self.excursion < 1.0:
             raise ValueError(f"hold option 'excursion' must be >= 1 band, got {self.excursion!r}")
         band = self.band
@@ -158,6 +168,11 @@ class Forecast:
         Its change with depth [unit/m] (trapped air, a compressible hull).
     neutral_std : float
         Standard deviation [unit] of the net actuator ``actuator - neutral``.
+    return_std : float
+        Standard deviation [unit] of the neutral point alone (with the water's push): the
+        forecast's uncertainty for a pulse's return. Its first move may still run (the
+        actuator's estimate then has its reading's noise), but the return ends exactly on
+        its target, so the actuator's own uncertainty is not the return's.
     water : callable
         ``water(taus) -> (w, dw)``: the water's forecast velocity [m/s] and rate [m/s^2]
         ``taus`` [s] ahead (arrays).
@@ -174,6 +189,7 @@ class Forecast:
     neutral_std: float
     water: Any
     push: Any
+    return_std: float = math.nan
 
 
 def safe_move(params: DrifterParams, move: float, depth: float, factor: float, smallest: float) -> float:
@@ -194,13 +210,33 @@ _TOP = 96  # plans whose worst case is forecast
 # The default band: seconds of the smallest kick's velocity, and its range [m].
 CYCLE = 24.0
 BAND_RANGE = (0.015, 0.05)
+# The default look-ahead of a replan: the smallest kick's time across this share of the band, in a range [s].
+REPLAN_SHARE = 6.0
+REPLAN_RANGE = (2.0, 10.0)
 
 
 def default_band(params: DrifterParams, dt: float, pulse_factor: float = 1.5,
                  smallest: float = 0.05) -> float:
     """The default half-width [m] of the band (see :class:`PlannerOptions` ``band``)."""
-    kick = params.k_uF / params.m * safe_move(params, -1.0, 0.0, pulse_factor, smallest) * dt
-    return min(max(CYCLE * kick, BAND_RANGE[0]), BAND_RANGE[1])
+    return min(max(CYCLE * _kick(params, dt, pulse_factor, smallest), BAND_RANGE[0]), BAND_RANGE[1])
+
+
+def default_replan(params: DrifterParams, dt: float, band: float, pulse_factor: float = 1.5,
+                   smallest: float = 0.05) -> float:
+    """The default ``replan`` [s] for a band of half-width ``band`` [m] (see :class:`PlannerOptions`).
+
+    With the default band of a device with a minimum on-time (``CYCLE`` kicks) it is
+    ``CYCLE / REPLAN_SHARE`` = 4 s; an ideal device's kicks are tiny, so it is the range's top.
+    """
+    kick = _kick(params, dt, pulse_factor, smallest)
+    ahead = band / (REPLAN_SHARE * kick) if kick > 0.0 else math.inf  # no kick: no smallest move
+    return min(max(ahead, REPLAN_RANGE[0]), REPLAN_RANGE[1])
+
+
+def _kick(params: DrifterParams, dt: float, pulse_factor: float, smallest: float) -> float:
+    """The velocity kick [m/s] of the smallest pulse: a pump pulse of the smallest safe move
+    held for a sample."""
+    return params.k_uF / params.m * safe_move(params, -1.0, 0.0, pulse_factor, smallest) * dt
 
 
 class HoldPlanner:
@@ -219,6 +255,8 @@ class HoldPlanner:
     ----------
     band : float
         The current half-width [m].
+    replan : float
+        The effective ``replan`` [s] (:func:`default_replan` unless given).
     engaged : bool
         True while the planner holds.
     """
@@ -232,6 +270,8 @@ class HoldPlanner:
         o = self.options
         self.band = o.band if o.band is not None else default_band(self.params, self.dt, o.pulse_factor,
                                                                    o.smallest_move)
+        self.replan = o.replan if o.replan is not None else default_replan(
+            self.params, self.dt, self.band, o.pulse_factor, o.smallest_move)
         self.engaged = False
         self._r: float | None = None
         self._starts: deque[float] = deque()  # times of the hold's moves [s]
@@ -267,7 +307,7 @@ class HoldPlanner:
         o = self.options
         fresh, self._fresh = self._fresh, False
         steps = int(math.ceil(o.horizon / self.dt))
-        need = o.min_hold if fresh else o.replan
+        need = o.min_hold if fresh else self.replan
         staying = 0.0
         if not self._pending:
             # Cut short once it holds `need`; short of that, it is the whole hold.
@@ -302,7 +342,8 @@ class HoldPlanner:
         # The worst case of the neutral point's uncertainty, for the best plans by the nominal.
         top = np.argsort(-nominal / starts, kind="stable")[:_TOP]
         worst = nominal[top]
-        for shift in (-state.neutral_std, state.neutral_std):
+        std = state.return_std if self._pending and math.isfinite(state.return_std) else state.neutral_std
+        for shift in (-std, std):
             shifted = self._forecast(state, first[top], second[top], r, steps, np.full(top.size, shift))
             worst = np.minimum(worst, shifted)
         # The nominal forecast decides between plans the uncertain ones cannot tell apart,

@@ -25,7 +25,7 @@ SOURCES: tuple[str, ...] = ("drifter_planner.h", "drifter_planner.c", "drifter_p
 _PREFIX = "DRIFTER_PLANNER_"
 # The drifter's parameters the planner reads (its device rates and on-times, end stops, mechanics).
 _PARAMS = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "dp0", "u_min", "u_max", "pump_min_on", "valve_min_on")
-_OPTIONS = ("band_min", "band_max", "pulse_factor", "smallest_move", "replan", "gain", "excursion", "recover",
+_OPTIONS = ("band_min", "band_max", "pulse_factor", "smallest_move", "gain", "excursion", "recover",
             "capture", "capture_speed", "capture_std", "min_hold", "release", "release_min", "adapt_gain",
             "adapt_time", "window", "settle")
 
@@ -88,6 +88,8 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
         "STEPS": steps,
         "DEFAULT_BAND": o.band is None,
         "BAND": float(band),
+        # The effective look-ahead (the device's default, or the option).
+        "REPLAN": float(planner.replan),
         "CYCLE": float(hold.CYCLE),
         "BAND_LOW": float(hold.BAND_RANGE[0]),
         "BAND_HIGH": float(hold.BAND_RANGE[1]),

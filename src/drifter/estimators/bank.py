@@ -134,6 +134,9 @@ class EKFBank(Estimator):
     def net_std(self) -> float:
         return self.lead.net_std()
 
+    def neutral_std(self) -> float:
+        return self.lead.neutral_std()
+
     def push_forecast(self, taus: np.ndarray) -> np.ndarray:
         return self.lead.push_forecast(taus)
 

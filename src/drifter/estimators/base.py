@@ -164,6 +164,12 @@ class Estimator(ABC):
         """Standard deviation [unit] of the net actuator (actuator less neutral point); 0 if unknown."""
         return 0.0
 
+    def neutral_std(self) -> float:
+        """Standard deviation [unit] of the neutral point (with the water's push): the net
+        actuator's less the actuator's own uncertainty, which a move that ends on its target
+        does not carry; 0 if unknown."""
+        return 0.0
+
     def push_forecast(self, taus: np.ndarray) -> np.ndarray:
         """The water's push on the neutral point [unit] ``taus`` [s] ahead, beyond the water's
         velocity (:meth:`water_forecast`): none here."""
@@ -354,6 +360,9 @@ class GaussianEstimator(Estimator):
     def net_std(self) -> float:
         P = self.P
         return math.sqrt(max(P[2, 2] + P[3, 3] - 2.0 * P[2, 3], 0.0))
+
+    def neutral_std(self) -> float:
+        return math.sqrt(max(float(self.P[3, 3]), 0.0))
 
     def estimate(self) -> tuple[float, float, float, float]:
         d, v, u = self.x[0], self.x[1], self.x[2]

@@ -306,8 +306,16 @@ class EKF(GaussianEstimator):
 
     def net_std(self) -> float:
         """Standard deviation [unit] of the net actuator: actuator less neutral point and push."""
+        return self._std(actuator=True)
+
+    def neutral_std(self) -> float:
+        """Standard deviation [unit] of the neutral point and the push (:meth:`net_std` less the
+        actuator's own uncertainty)."""
+        return self._std(actuator=False)
+
+    def _std(self, actuator: bool) -> float:
         grad = np.zeros(self.n)
-        grad[2], grad[3] = 1.0, -1.0
+        grad[2], grad[3] = (1.0 if actuator else 0.0), -1.0
         full = self._full(self.x)
         for i, state in enumerate(self._states):
             if state in (PC, PR):

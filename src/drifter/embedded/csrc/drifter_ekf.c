@@ -364,3 +364,9 @@ drifter_real drifter_ekf_net_std(const drifter_ekf *e)
     drifter_real var = (P[2][2] - P[3][2]) - (P[2][3] - P[3][3]);
     return DR_SQRT(drifter_py_max(var, DR(0.0)));
 }
+
+drifter_real drifter_ekf_neutral_std(const drifter_ekf *e)
+{
+    /* grad = d(-b): Python's grad @ P @ grad is P[3][3], its zero terms exact. */
+    return DR_SQRT(drifter_py_max(e->P[3][3], DR(0.0)));
+}

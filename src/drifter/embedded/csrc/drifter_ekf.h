@@ -66,5 +66,7 @@ drifter_real drifter_ekf_neutral_point(const drifter_ekf *e, drifter_real depth)
 
 /* Standard deviation [unit] of the net actuator (actuator less neutral offset). */
 drifter_real drifter_ekf_net_std(const drifter_ekf *e);
+/* EKF.neutral_std: the neutral point's standard deviation [unit] (the net's less the actuator's). */
+drifter_real drifter_ekf_neutral_std(const drifter_ekf *e);
 
 #endif /* DRIFTER_EKF_H */

@@ -67,6 +67,7 @@ static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4
     f->neutral = drifter_ekf_neutral_point(e, d);
     f->slope = (drifter_ekf_neutral_point(e, high) - drifter_ekf_neutral_point(e, low)) / (high - low);
     f->neutral_std = drifter_ekf_net_std(e);
+    f->return_std = drifter_ekf_neutral_std(e);
 }
 #endif
 

@@ -522,6 +522,9 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
                 drifter_real staying, drifter_real *target, int *pulse) {
     int singles, n, i, count = 0, k, best_k = -1, best_worst = 0, stop;
     drifter_real best_score = DR(0.0), starts;
+    /* The worst case's spread: a pulse's return ends on its target (the neutral point's alone). */
+    const drifter_real std = p->pending != DR(0.0) && DR_ISFINITE(s->return_std) ? s->return_std
+                                                                                 : s->neutral_std;
     planner_path kick;
     n = candidates(p, s, &singles);
     if (n == 0) {
@@ -582,7 +585,7 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
                 break;
             }
             /* A hold as long as the least so far changes nothing: it is cut short there. */
-            shifted = forecast(p, c, s, r, first, second, side == 0 ? -s->neutral_std : s->neutral_std, worst, stop);
+            shifted = forecast(p, c, s, r, first, second, side == 0 ? -std : std, worst, stop);
             worst = shifted < worst ? shifted : worst;
         }
         if (side < 2) {

@@ -24,6 +24,7 @@ typedef struct {
     drifter_real neutral;     /* estimated static neutral point [unit] at depth */
     drifter_real slope;       /* its change with depth [unit/m] */
     drifter_real neutral_std; /* std [unit] of the net actuator */
+    drifter_real return_std;  /* std [unit] of the neutral point alone: a pulse's return's */
 } drifter_forecast;
 
 /* A hold in samples (at most DRIFTER_PLANNER_STEPS) and a plan's index: the narrowest type that
