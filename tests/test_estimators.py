@@ -120,6 +120,22 @@ def test_every_estimator_speaks_the_interface(name):
         make_estimator(name, P, foo=1)
 
 
+@pytest.mark.parametrize("name", ["ekf", "kf"])
+def test_a_move_widens_the_net_actuator_not_the_neutral_point(name):
+    # A move's error (the device's rate, its minimum run) is the actuator's alone: it widens
+    # the net actuator's uncertainty, not the neutral point's.
+    est = make_estimator(name, P)
+    for k in range(60):
+        est.update(float(k), 5.0, 0.0, 0.0)
+    net, neutral = est.net_std(), est.neutral_std()
+    assert 0.0 < neutral <= net
+    est.update(60.0, 5.0, math.nan, -20.0)  # a pump move (8 units in the second), its reading missing
+    assert est.net_std() > net + 0.5
+    assert est.neutral_std() == pytest.approx(neutral, rel=0.05)
+    P_ = est.covariance
+    assert est.neutral_std() == pytest.approx(math.sqrt(P_[3, 3]))
+
+
 def test_unknown_estimator_names_the_known_ones():
     with pytest.raises(ValueError, match="ekf, ekf-bank, kf, raw"):
         make_estimator("ukf")

@@ -8,7 +8,17 @@ import pytest
 from drifter import DrifterParams, simulate
 from drifter.energy import starts_per_hour
 from drifter.pilot import make_pilot
-from drifter.planner import Forecast, HoldPlanner, PlannerOptions, default_band, safe_move
+from drifter.planner import (
+    CYCLE,
+    REPLAN_RANGE,
+    REPLAN_SHARE,
+    Forecast,
+    HoldPlanner,
+    PlannerOptions,
+    default_band,
+    default_replan,
+    safe_move,
+)
 from drifter.sensors import Sensors
 
 # The pilot's documented minimum on-times; the plant's are 25 % longer.
@@ -54,8 +64,9 @@ def test_a_still_water_hold_with_real_actuators_costs_few_starts(real_hold):
     res, _ = real_hold
     window = res.t >= 600.0
     p95 = np.percentile(np.abs(res.depth[window] - 10.0), 95)
-    assert p95 <= 0.03
-    assert starts_per_hour(res, 600.0) <= 45.0
+    # The goal with real actuators in still water: p95 <= 25 mm at <= 40 starts an hour.
+    assert p95 <= 0.025
+    assert starts_per_hour(res, 600.0) <= 40.0
 
 
 def test_a_hold_repeats_its_command_between_moves(real_hold):
@@ -141,3 +152,36 @@ def test_new_planner_options_are_checked():
         PlannerOptions(excursion=0.5)
     with pytest.raises(ValueError, match="replan"):
         PlannerOptions(replan=0.0)
+
+
+def test_the_look_ahead_follows_the_device():
+    real = HoldPlanner(DrifterParams(**DOCUMENTED), 1.0)
+    # The default band is CYCLE kicks of the smallest pulse: its look-ahead is CYCLE / REPLAN_SHARE.
+    assert real.replan == pytest.approx(CYCLE / REPLAN_SHARE)
+    # An ideal device's kicks are tiny (or none): it plans as far ahead as the range allows.
+    assert HoldPlanner(DrifterParams(), 1.0).replan == REPLAN_RANGE[1]
+    assert HoldPlanner(DrifterParams(), 1.0, smallest_move=0.0).replan == REPLAN_RANGE[1]
+    # A narrow band for a strong kick: the range's floor; a given look-ahead is kept.
+    assert default_replan(DrifterParams(**DOCUMENTED), 1.0, 0.004) == REPLAN_RANGE[0]
+    assert HoldPlanner(DrifterParams(**DOCUMENTED), 1.0, replan=7.0).replan == 7.0
+
+
+def _kicked(planner: HoldPlanner, net_std: float, return_std: float) -> Forecast:
+    """Just after a pump kick near the band's lower edge, the kick's end still uncertain in the estimate."""
+    return Forecast(10.0 + 1.5 * planner.band, -0.0010, 30.0 - 2.47, 30.0, 0.0, net_std, _still,
+                    lambda taus: np.zeros(len(taus)), return_std)
+
+
+@pytest.mark.parametrize("pending", [0.0, 1.0])
+def test_a_pulse_return_is_forecast_at_the_neutral_points_own_uncertainty(pending):
+    def target(net_std: float, return_std: float) -> float | None:
+        planner = HoldPlanner(DrifterParams(**DOCUMENTED), 1.0)
+        planner.engage(0.0, 0.0, 0.0, 0.0, 10.0)
+        planner._fresh, planner._pending = False, pending
+        return planner.step(1.0, 10.0, _kicked(planner, net_std, return_std), 30.0 - 2.47)
+
+    # A return ends on its target: its worst case is the neutral point's; other plans keep the net's.
+    if pending:
+        assert target(0.22, 0.001) == target(0.001, 0.001) != target(0.22, 0.22)
+    else:
+        assert target(0.22, 0.001) == target(0.22, 0.22)
