@@ -138,12 +138,12 @@ def _replay(c: CPlanner, calls: list[tuple]) -> dict[str, float]:
     return out
 
 
-def _dive(known: DrifterParams, truth: dict[str, float], **pilot_options):
-    """Record the planner's calls over a noisy 1,500 s dive to 10 m and hold."""
+def _dive(known: DrifterParams, truth: dict[str, float], duration: float = 1500.0, **pilot_options):
+    """Record the planner's calls over a noisy dive to 10 m and hold (1,500 s by default)."""
     pilot = make_pilot("rate-mpc", known, **pilot_options)
     calls = _recorded(pilot)
     plant = DrifterParams(neutral_offset=30.0, **truth)
-    simulate(pilot, 10.0, 1500.0, params=plant, x0=[0.0, 0.0, 30.0], sensors=Sensors.default(0))
+    simulate(pilot, 10.0, duration, params=plant, x0=[0.0, 0.0, 30.0], sensors=Sensors.default(0))
     pilot.planner.reset()
     return pilot.planner, calls
 
@@ -155,7 +155,7 @@ def _moves(calls: list[tuple]) -> int:
 @pytest.fixture(scope="module")
 def budget_dive():
     # A budget of 60 starts an hour: the band adapts (up to band_max) from the starts of the hold.
-    return _dive(DrifterParams(**DOCUMENTED), LONGER, starts_per_hour=60.0)
+    return _dive(DrifterParams(**DOCUMENTED), LONGER, 2400.0, starts_per_hour=60.0)
 
 
 def test_a_budget_hold_replays_with_the_same_decisions_and_targets(budget_dive, tmp_path):
@@ -294,7 +294,9 @@ def test_constants_size_the_plans_and_refuse_another_planner():
     assert values["DRIFTER_PLANNER_PLANS"] == 49 * 21  # an ideal device: every kick
     budget_pilot = make_pilot("rate-mpc", DrifterParams(**DOCUMENTED), starts_per_hour=20.0)
     budget = _planner.constants(budget_pilot.planner)
-    assert budget["DRIFTER_PLANNER_BUDGET"] and budget["DRIFTER_PLANNER_RING"] == 1802
+    # The ring keeps the last `count` starts, and one more while a new one is counted.
+    assert budget["DRIFTER_PLANNER_BUDGET"]
+    assert budget["DRIFTER_PLANNER_RING"] == budget["DRIFTER_PLANNER_COUNT"] + 1 == 11
     assert budget["DRIFTER_PLANNER_PLANS"] == 49 * 15  # 6 kicks a side (and one for rounding)
     with pytest.raises(ValueError, match="HoldPlanner"):
         _planner.constants(object())

@@ -32,9 +32,9 @@ with as few starts as the band allows:
   return, of the neutral point alone: the return ends on its target); the plan kept is the one with the
   longest hold per start in the worst of the three.
 - **A budget the user sets.** With ``starts_per_hour`` set, the band adapts on line to
-  the starts measured over the last ``window`` s of the hold (those of its first
-  ``settle`` s, the arrival, not counted), within ``[band_min, band_max]``: as tight as the
-  budget allows. Without it (the default) the band is ``band``, by default
+  the rate of the hold's last ``count`` starts (those of its first ``settle`` s, the
+  arrival, not counted), a little at each start, within ``[band_min, band_max]``: as tight
+  as the budget allows. Without it (the default) the band is ``band``, by default
   :func:`default_band`: what the device's smallest kick needs for about 30 starts an hour.
 
 The pilot (:class:`drifter.pilot.Pilot`) hands over to the planner once a dive has
@@ -104,11 +104,15 @@ class PlannerOptions(OptionSet):
         forecast (until then the controller acts).
     release, release_min : float
         The hold ends beyond ``release`` bands and ``release_min`` [m] of the setpoint.
-    adapt_gain, adapt_time : float
-        The band's logarithm moves by ``adapt_gain`` times that of the measured starts
-        rate over the budget per ``adapt_time`` [s].
+    adapt_gain : float
+        Over ``count`` starts the band's logarithm moves by ``adapt_gain`` times that of
+        the measured starts rate over the budget (``adapt_gain / count`` at each start).
+    count : int
+        The starts per hour are measured over the hold's last ``count`` starts (within
+        ``window``): the band adapts at a pace of starts, not of seconds, so the loop's
+        gain and lag are the same for any budget.
     window : float
-        Time [s] over which the starts per hour are measured.
+        The oldest start [s] the rate counts.
     settle : float
         Time [s] from the hold's beginning whose starts the budget does not count.
     """
@@ -131,15 +135,17 @@ class PlannerOptions(OptionSet):
     release: float = 4.0
     release_min: float = 0.1
     adapt_gain: float = 0.5
-    adapt_time: float = 300.0
+    count: int = 10
     window: float = 1800.0
     settle: float = 120.0
 
     def validate(self) -> None:
         self.check_positive("band_min", "band_max", "pulse_factor", "horizon", "recover",
                             "capture", "capture_speed", "capture_std", "min_hold", "release",
-                            "release_min", "window", "adapt_time")
+                            "release_min", "window")
         self.check_positive("smallest_move", "adapt_gain", "gain", "settle", allow_zero=True)
+        if not (isinstance(self.count, int) and self.count >= _MEASURED):
+            raise ValueError(f"hold option 'count' must be an integer >= {_MEASURED}, got {self.count!r}")
         if self.replan is not None:
             self.check_positive("replan")
         if self.excursion < 1.0:
@@ -207,6 +213,7 @@ _KICKS = np.geomspace(1.0, 40.0, 10)
 _NOMINAL = 0.1
 _TIE = 1e-6  # [s/unit]: between equal plans, the smaller move
 _TOP = 96  # plans whose worst case is forecast
+_MEASURED = 5  # the fewest starts a budget's rate is measured on
 # The default band: seconds of the smallest kick's velocity, and its range [m].
 CYCLE = 24.0
 BAND_RANGE = (0.015, 0.05)
@@ -276,7 +283,6 @@ class HoldPlanner:
         self._r: float | None = None
         self._starts: deque[float] = deque()  # times of the hold's moves [s]
         self._since = math.nan  # when the hold began [s]
-        self._adapted = math.nan  # when the band last adapted [s]
         self._pending = 0.0  # sign of a pulse's return due at the next sample (0: none)
         self._fresh = False  # a hold just began
 
@@ -471,20 +477,18 @@ class HoldPlanner:
     def _record(self, t: float) -> None:
         """Count a start at ``t`` and adapt the band to the budget (see the module docstring).
 
-        The rate is that of the starts counted in the window, between its first and last;
-        the band's logarithm moves toward the budget at ``adapt_gain`` per ``adapt_time`` s.
+        The rate is that of the hold's last ``count`` starts (within ``window`` s), between
+        the first and the last; each start moves the band's logarithm by ``adapt_gain /
+        count`` times that of the rate over the budget.
         """
         o = self.options
         if o.starts_per_hour is None or t < self._since + o.settle:
             return
         self._starts.append(t)
-        while self._starts[0] < t - o.window:
+        while len(self._starts) > o.count or self._starts[0] < t - o.window:
             self._starts.popleft()
-        if len(self._starts) < 5:
-            self._adapted = t
+        if len(self._starts) < _MEASURED:
             return
         rate = 3600.0 * (len(self._starts) - 1) / max(t - self._starts[0], self.dt)
-        weight = min((t - self._adapted) / o.adapt_time, 1.0)
-        self._adapted = t
-        factor = (rate / o.starts_per_hour) ** (o.adapt_gain * weight)
+        factor = (rate / o.starts_per_hour) ** (o.adapt_gain / o.count)
         self.band = min(max(self.band * factor, o.band_min), o.band_max)

@@ -27,7 +27,7 @@ _PREFIX = "DRIFTER_PLANNER_"
 _PARAMS = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "dp0", "u_min", "u_max", "pump_min_on", "valve_min_on")
 _OPTIONS = ("band_min", "band_max", "pulse_factor", "smallest_move", "gain", "excursion", "recover",
             "capture", "capture_speed", "capture_std", "min_hold", "release", "release_min", "adapt_gain",
-            "adapt_time", "window", "settle")
+            "window", "settle")
 
 
 def _kick_count(planner: hold.HoldPlanner) -> int:
@@ -104,8 +104,10 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
         "TOP": int(hold._TOP),
         # Single moves and, per kick, the returns: each at most one per net setting.
         "PLANS": len(net) * (1 + 2 * _kick_count(planner)),
-        # Times of the moves within the window: at most one a sample.
-        "RING": int(math.floor(o.window / dt)) + 2 if budget else 1,
+        # The last moves a budget's rate is measured on, one more while a new one is counted.
+        "COUNT": int(o.count),
+        "MEASURED": int(hold._MEASURED),
+        "RING": int(o.count) + 1 if budget else 1,
     }
     values.update({name.upper(): float(getattr(o, name)) for name in _OPTIONS})
     values.update({name.upper(): float(getattr(p, name)) for name in _PARAMS})

@@ -616,33 +616,27 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
 
 /* -- the band ------------------------------------------------------------------------------- */
 
-/* HoldPlanner._record: count a start at t and adapt the band to the budget. */
+/* HoldPlanner._record: count a start at t and adapt the band to the budget (the rate of the
+ * hold's last DRIFTER_PLANNER_COUNT starts within the window). */
 static void record(drifter_planner *p, drifter_real t) {
 #if DRIFTER_PLANNER_BUDGET
-    drifter_real rate, weight, factor;
+    drifter_real rate, factor;
     if (t < p->since + DR(DRIFTER_PLANNER_SETTLE)) {
         return;
     }
-    if (p->ring_count == DRIFTER_PLANNER_RING) {
-        /* Only when moves come faster than one a sample: the oldest is forgotten. */
-        p->ring_head = (p->ring_head + 1) % DRIFTER_PLANNER_RING;
-        --p->ring_count;
-    }
     p->ring[(p->ring_head + p->ring_count) % DRIFTER_PLANNER_RING] = t;
     ++p->ring_count;
-    while (p->ring_count > 0 && p->ring[p->ring_head] < t - DR(DRIFTER_PLANNER_WINDOW)) {
+    while (p->ring_count > DRIFTER_PLANNER_COUNT || p->ring[p->ring_head] < t - DR(DRIFTER_PLANNER_WINDOW)) {
         p->ring_head = (p->ring_head + 1) % DRIFTER_PLANNER_RING;
         --p->ring_count;
     }
-    if (p->ring_count < 5) {
-        p->adapted = t;
+    if (p->ring_count < DRIFTER_PLANNER_MEASURED) {
         return;
     }
     rate = DR(3600.0) * (drifter_real)(p->ring_count - 1)
            / drifter_py_max(t - p->ring[p->ring_head], DR(DRIFTER_PLANNER_DT));
-    weight = drifter_py_min((t - p->adapted) / DR(DRIFTER_PLANNER_ADAPT_TIME), DR(1.0));
-    p->adapted = t;
-    factor = DR_POW(rate / DR(DRIFTER_PLANNER_STARTS_PER_HOUR), DR(DRIFTER_PLANNER_ADAPT_GAIN) * weight);
+    factor = DR_POW(rate / DR(DRIFTER_PLANNER_STARTS_PER_HOUR),
+                    DR(DRIFTER_PLANNER_ADAPT_GAIN) / DR(DRIFTER_PLANNER_COUNT));
     p->band = drifter_py_min(drifter_py_max(p->band * factor, DR(DRIFTER_PLANNER_BAND_MIN)),
                              DR(DRIFTER_PLANNER_BAND_MAX));
 #else
@@ -665,7 +659,6 @@ void drifter_planner_init(drifter_planner *p) {
     p->r = DR_NAN;
     p->ring_head = p->ring_count = 0;
     p->since = DR_NAN;
-    p->adapted = DR_NAN;
     p->pending = DR(0.0);
     p->fresh = 0;
     /* The Python's holds are sums of the sample time, one a sample held. */

@@ -41,10 +41,9 @@ typedef struct {
     int has_r;           /* a setpoint has been seen */
     drifter_real r;      /* the setpoint of the current hold [m] */
     drifter_real since;  /* when the hold began [s] (NaN: none) */
-    drifter_real adapted; /* when the band last adapted [s] */
     drifter_real pending; /* sign of a pulse's return due at the next sample (0: none) */
     int fresh;           /* a hold just began */
-    /* The times [s] of the hold's moves in the budget's window: a ring. */
+    /* The times [s] of the hold's last moves (at most DRIFTER_PLANNER_COUNT): a ring. */
     drifter_real ring[DRIFTER_PLANNER_RING];
     int ring_head, ring_count;
     /* held[n]: the hold [s] of n samples, the sum of n sample times as the Python adds them
