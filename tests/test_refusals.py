@@ -142,6 +142,23 @@ def test_a_plain_scenario_name_writes_under_out(tmp_path, name):
     assert any(p.name.startswith(f"{name}_pid_") for p in files)
 
 
+@pytest.mark.parametrize("budget", ["0", "-5", "nan", "inf", "many"])
+def test_a_starts_budget_that_is_no_rate_is_refused(tmp_path, capsys, budget):
+    path = _scenario_file(tmp_path, "budget")
+    with pytest.raises(SystemExit) as stop:
+        main(["scenario", str(path), "--starts-per-hour", budget, "--out", str(tmp_path / "out")])
+    assert stop.value.code == 2 and "--starts-per-hour" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_scenario_run_under_a_starts_budget_records_it(tmp_path):
+    out = tmp_path / "out"
+    path = _scenario_file(tmp_path, "budget")
+    assert main(["scenario", str(path), "--starts-per-hour", "30", "--out", str(out)]) == 0
+    (meta,) = out.rglob("budget_rate-mpc_default.toml")
+    assert "starts_per_hour = 30.0" in meta.read_text()
+
+
 def test_a_campaign_refuses_a_scenario_whose_name_is_a_path(tmp_path):
     path = _scenario_file(tmp_path, "../x")
     _refused_fast(lambda: _campaign(scenarios=[str(path)], estimator="ekf"), "campaign.scenarios", "'name'")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from drifter.commands.common import add_command, endurance_note, load_params, output_in, parse_options, seed
@@ -21,6 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--pilot", default="default", choices=pilot_preset_names(),
                    help="the pilot's configuration (a preset of drifter.pilot.PRESETS)")
     p.add_argument("--estimator", default="ekf", choices=estimator_names(), help="the pilot's estimator")
+    p.add_argument("--starts-per-hour", type=_budget, default=None, metavar="N",
+                   help="the pilot's starts budget [1/h]: its hold's band adapts to it "
+                        "(none given: the pilot's fixed band)")
     p.add_argument("--backend", choices=("python", "c"), default="python",
                    help="the pilot in Python, or as generated C built on this computer (docs/embedded.md)")
     p.add_argument("--seed", type=seed, default=None,
@@ -66,8 +70,10 @@ def run(args: argparse.Namespace) -> int:
         else:
             given = parse_options([f"{args.controller}.{item}" for item in args.set])
             options = given.get(args.controller, {})
+            budget = {} if args.starts_per_hour is None else {"starts_per_hour": args.starts_per_hour}
             run = ScenarioRun(args.name, args.controller, params, args.seed,
-                              {**PILOTS[args.pilot], "estimator": args.estimator, **options}, args.backend)
+                              {**PILOTS[args.pilot], "estimator": args.estimator, **budget, **options},
+                              args.backend)
             result, scenario = simulate_run(run, progress=bars)
             label, title = f"{args.controller}_{args.pilot}", f"{args.controller}, {args.pilot} pilot"
     finally:
@@ -91,3 +97,12 @@ def run(args: argparse.Namespace) -> int:
     print(endurance_note())
     print("wrote " + ", ".join(str(f) for f in files))
     return 0
+
+
+def _budget(text: str) -> float:
+    """A starts budget [1/h]: a finite number above 0."""
+    value = float(text)
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"a starts budget must be a number of starts an hour above 0, "
+                                         f"got {text!r}")
+    return value
