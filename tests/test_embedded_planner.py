@@ -208,7 +208,7 @@ def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, 
     neutral, differ = rng.normal(0.0, 20.0), 0
     for i in range(n):
         t = float(i)
-        error, velocity, std = rng.normal(0.0, 0.01), rng.normal(0.0, 0.003), abs(rng.normal(0.0, 0.5))
+        error, velocity, std = rng.normal(0.0, 0.01), rng.normal(0.0, 0.005), abs(rng.normal(0.0, 0.5))
         engaged = python.engage(t, error, velocity, std, r)
         differ += engaged != c.engage(t, error, velocity, std, r)
         if not engaged:

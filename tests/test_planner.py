@@ -185,3 +185,12 @@ def test_a_pulse_return_is_forecast_at_the_neutral_points_own_uncertainty(pendin
         assert target(0.22, 0.001) == target(0.001, 0.001) != target(0.22, 0.22)
     else:
         assert target(0.22, 0.001) == target(0.22, 0.22)
+
+
+def test_a_hold_swinging_faster_than_the_release_speed_ends():
+    planner = HoldPlanner(DrifterParams(**DOCUMENTED), 1.0)
+    assert planner.engage(0.0, 0.0, 0.0, 0.0, 10.0)
+    speed = planner.options.release_speed
+    # Inside the band, but moving: a slow drifter is held, a fast one is handed to the controller.
+    assert planner.engage(1.0, 0.5 * planner.band, 0.9 * speed, 0.0, 10.0)
+    assert not planner.engage(2.0, 0.5 * planner.band, -1.1 * speed, 0.0, 10.0)

@@ -39,8 +39,8 @@ with as few starts as the band allows:
 
 The pilot (:class:`drifter.pilot.Pilot`) hands over to the planner once a dive has
 arrived (within ``capture`` bands, slower than ``capture_speed``) and back to its
-controller when the depth error exceeds ``release`` bands (and ``release_min``) or the
-setpoint changes.
+controller when the depth error exceeds ``release`` bands (and ``release_min``), the
+speed exceeds ``release_speed``, or the setpoint changes.
 """
 
 from __future__ import annotations
@@ -104,6 +104,10 @@ class PlannerOptions(OptionSet):
         forecast (until then the controller acts).
     release, release_min : float
         The hold ends beyond ``release`` bands and ``release_min`` [m] of the setpoint.
+    release_speed : float
+        The hold also ends above this speed [m/s]: a hold is a slow cycle (its kicks are a
+        few mm/s), and a drifter swinging faster through a wide band, one move at each
+        edge, is braked by the controller instead.
     adapt_gain : float
         Over ``count`` starts the band's logarithm moves by ``adapt_gain`` times that of
         the measured starts rate over the budget (``adapt_gain / count`` at each start).
@@ -134,6 +138,7 @@ class PlannerOptions(OptionSet):
     min_hold: float = 20.0
     release: float = 4.0
     release_min: float = 0.1
+    release_speed: float = 0.01
     adapt_gain: float = 0.5
     count: int = 10
     window: float = 1800.0
@@ -142,7 +147,7 @@ class PlannerOptions(OptionSet):
     def validate(self) -> None:
         self.check_positive("band_min", "band_max", "pulse_factor", "horizon", "recover",
                             "capture", "capture_speed", "capture_std", "min_hold", "release",
-                            "release_min", "window")
+                            "release_min", "release_speed", "window")
         self.check_positive("smallest_move", "adapt_gain", "gain", "settle", allow_zero=True)
         if not (isinstance(self.count, int) and self.count >= _MEASURED):
             raise ValueError(f"hold option 'count' must be an integer >= {_MEASURED}, got {self.count!r}")
@@ -295,7 +300,8 @@ class HoldPlanner:
         if r != self._r:
             self._r, self.engaged, self._since = r, False, math.nan
             self._starts.clear()
-        if self.engaged and abs(error) > max(o.release * self.band, o.release_min):
+        if self.engaged and (abs(error) > max(o.release * self.band, o.release_min)
+                             or abs(velocity) > o.release_speed):
             self.engaged = False
         elif (not self.engaged and abs(error) <= o.capture * self.band and abs(velocity) <= o.capture_speed
               and neutral_std <= o.capture_std):

@@ -688,7 +688,8 @@ int drifter_planner_engage(drifter_planner *p, drifter_real t, drifter_real erro
         p->ring_head = p->ring_count = 0;
     }
     if (p->engaged
-        && DR_FABS(error) > drifter_py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN))) {
+        && (DR_FABS(error) > drifter_py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN))
+            || DR_FABS(velocity) > DR(DRIFTER_PLANNER_RELEASE_SPEED))) {
         p->engaged = 0;
     } else if (!p->engaged && DR_FABS(error) <= DR(DRIFTER_PLANNER_CAPTURE) * p->band
                && DR_FABS(velocity) <= DR(DRIFTER_PLANNER_CAPTURE_SPEED)
