@@ -29,8 +29,8 @@ with as few starts as the band allows:
   edge). Each is forecast ``horizon`` s ahead on the estimator's model (its neutral
   point, its slope with depth, the water's forecast velocity and push) at the neutral point's
   estimate and at one standard deviation of the net actuator either side (for a pulse's
-  return, of the neutral point alone: the return ends on its target); the plan kept is the one with the
-  longest hold per start in the worst of the three.
+  return, of the neutral point alone: the return ends on its target); the plan kept is the
+  one with the longest hold per start in the worst of the three.
 - **A budget the user sets.** With ``starts_per_hour`` set, the band adapts on line to
   the rate of the hold's last ``count`` starts (those of its first ``settle`` s, the
   arrival, not counted), a little at each start, within ``[band_min, band_max]``: as tight
