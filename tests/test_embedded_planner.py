@@ -30,6 +30,15 @@ pytestmark = pytest.mark.skipif(build.compiler() is None,
 DOCUMENTED = {"pump_min_on": 0.2, "valve_min_on": 0.05}
 LONGER = {"pump_min_on": 0.4, "valve_min_on": 0.1}
 
+# The fields of drifter_forecast, as Forecast names them (its water and push are still water's).
+FIELDS = ("depth", "velocity", "actuator", "neutral", "slope", "neutral_std", "return_std")
+
+
+def _fill(first: int) -> str:
+    """C lines setting drifter_forecast f from the doubles x[first], x[first + 1], ..."""
+    return "".join(f"    f.{name} = (drifter_real)x[{first + i}];\n" for i, name in enumerate(FIELDS))
+
+
 SHIM = r"""
 #include "drifter_planner.h"
 unsigned long shim_size(void) { return (unsigned long)sizeof(drifter_planner); }
@@ -42,15 +51,8 @@ int shim_step(void *p, double t, double r, const double *x, double command, doub
     drifter_forecast f;
     drifter_real out = (drifter_real)0;
     int moved;
-    f.depth = (drifter_real)x[0];
-    f.velocity = (drifter_real)x[1];
-    f.actuator = (drifter_real)x[2];
-    f.neutral = (drifter_real)x[3];
-    f.slope = (drifter_real)x[4];
-    f.neutral_std = (drifter_real)x[5];
-    f.return_std = (drifter_real)x[6];
-    moved = drifter_planner_step((drifter_planner *)p, (drifter_real)t, (drifter_real)r, &f,
-                                 (drifter_real)command, &out);
+""" + _fill(0) + r"""    moved = drifter_planner_step((drifter_planner *)p, (drifter_real)t, (drifter_real)r,
+                                 &f, (drifter_real)command, &out);
     *target = (double)out;
     return moved;
 }
@@ -92,14 +94,13 @@ class CPlanner:
 
     def step(self, t, r, state, command) -> float | None:
         out = ctypes.c_double()
-        x = (ctypes.c_double * 7)(*state)
+        x = (ctypes.c_double * len(FIELDS))(*state)
         moved = self.lib.shim_step(self.memory, t, r, x, command, ctypes.byref(out))
         return out.value if moved else None
 
 
 def _fields(state: Forecast) -> tuple[float, ...]:
-    return (state.depth, state.velocity, state.actuator, state.neutral, state.slope, state.neutral_std,
-            state.return_std)
+    return tuple(getattr(state, name) for name in FIELDS)
 
 
 def _recorded(pilot) -> list[tuple]:
@@ -315,7 +316,7 @@ drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real d
 #endif
 """
 
-REPLAY_SOURCE = """#include "drifter_pilot.h"
+REPLAY_SOURCE = r"""#include "drifter_pilot.h"
 #include "replay_calls.h"
 void drifter_pilot_init(drifter_pilot *p) { drifter_planner_init(&p->planner); p->call = 0; }
 drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real depth_m,
@@ -329,15 +330,8 @@ drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real d
                                                     (drifter_real)x[2], (drifter_real)x[3],
                                                     (drifter_real)x[4], (drifter_real)x[5]);
     }
-    f.depth = (drifter_real)x[3];
-    f.velocity = (drifter_real)x[4];
-    f.actuator = (drifter_real)x[5];
-    f.neutral = (drifter_real)x[6];
-    f.slope = (drifter_real)x[7];
-    f.neutral_std = (drifter_real)x[8];
-    f.return_std = (drifter_real)x[9];
-    if (drifter_planner_step(&p->planner, (drifter_real)x[1], (drifter_real)x[2], &f,
-                             (drifter_real)x[10], &target)) {
+""" + _fill(3) + r"""    if (drifter_planner_step(&p->planner, (drifter_real)x[1], (drifter_real)x[2], &f,
+                             (drifter_real)x[""" + str(3 + len(FIELDS)) + r"""], &target)) {
         return target;
     }
     return DR_NAN;
@@ -360,13 +354,13 @@ def test_the_default_pilots_plans_cost_under_20_million_instructions_on_the_targ
     calls = _recorded(pilot)
     readings.record(pilot, duration=1500.0, seed=0)
     pilot.planner.reset()
-    rows = [[0.0, *args, 0.0, 0.0, 0.0, 0.0, 0.0] if kind == "engage"
+    rows = [[0.0, *args, *[0.0] * (len(FIELDS) - 2)] if kind == "engage"
             else [1.0, args[0], args[1], *args[2], args[3]] for kind, args, *_ in calls]
     build.copy_sources(("drifter_common.h", *_planner.SOURCES), tmp_path)
     build.write_config(tmp_path / "drifter_config.h", _planner.constants(pilot.planner))
     (tmp_path / "drifter_pilot.h").write_text(REPLAY_HEADER)
     (tmp_path / "drifter_pilot.c").write_text(REPLAY_SOURCE)
-    table = [f"static const double replay_calls[{len(rows)}][11] = {{"]
+    table = [f"static const double replay_calls[{len(rows)}][{4 + len(FIELDS)}] = {{"]
     table += ["    {" + ", ".join(target._literal(float(x)) for x in row) + "}," for row in rows]
     (tmp_path / "replay_calls.h").write_text("\n".join([*table, "};", ""]))
     report = target.check_target(tmp_path, np.column_stack([np.arange(len(rows)), np.zeros((len(rows), 3))]))

@@ -181,8 +181,9 @@ class Pilot:
         self.x_hat = self.estimator.update(t, depth, actuator, held)
         estimate = self.estimator.estimate()
         self.neutral = estimate[3]
-        if self._hold(t, r):
-            target = self.planner.step(t, r, self._forecast(estimate), self._u_c)
+        net_std = self.estimator.net_std() if self.planner is not None else math.nan
+        if self._hold(t, r, net_std):
+            target = self.planner.step(t, r, self._forecast(estimate, net_std), self._u_c)
             if target is not None:
                 self._u_c, self._at = target, self.neutral
             if self.planner.engaged:
@@ -201,12 +202,12 @@ class Pilot:
         self._u_c, self._at = u_c, self.neutral
         return u_c
 
-    def _hold(self, t: float, r: float) -> bool:
-        """Whether the planner holds at this sample; a hold that ends restarts the controller."""
+    def _hold(self, t: float, r: float, net_std: float) -> bool:
+        """Whether the planner holds at this sample (``net_std`` [unit]: the estimator's); a
+        hold that ends restarts the controller."""
         if self.planner is None or self._u_c is None:
             return False
-        holding = self.planner.engage(t, float(self.x_hat[0]) - r, float(self.x_hat[1]),
-                                      self.estimator.net_std(), r)
+        holding = self.planner.engage(t, float(self.x_hat[0]) - r, float(self.x_hat[1]), net_std, r)
         if self._holding and not holding:
             self._end_hold()
         self._holding = holding
@@ -219,14 +220,14 @@ class Pilot:
         if callable(restart):
             restart()
 
-    def _forecast(self, estimate: tuple[float, float, float, float]) -> Forecast:
-        """The estimator's state (its ``estimate()``) as the planner forecasts from it."""
+    def _forecast(self, estimate: tuple[float, float, float, float], net_std: float) -> Forecast:
+        """The estimator's state (its ``estimate()`` and ``net_std()``) as the planner forecasts from it."""
         est = self.estimator
         d, v, u, _ = estimate
         d = max(d, 0.0)
         low, high = max(d - 0.5, 0.0), d + 0.5
         slope = (est.neutral_point(high) - est.neutral_point(low)) / (high - low)
-        return Forecast(d, v, u, est.neutral_point(d), slope, est.net_std(), est.water_forecast,
+        return Forecast(d, v, u, est.neutral_point(d), slope, net_std, est.water_forecast,
                         est.push_forecast, est.neutral_std())
 
     def _smallest(self, move: float, r: float) -> float:

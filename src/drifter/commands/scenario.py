@@ -101,7 +101,10 @@ def run(args: argparse.Namespace) -> int:
 
 def _budget(text: str) -> float:
     """A starts budget [1/h]: a finite number above 0."""
-    value = float(text)
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
     if not (math.isfinite(value) and value > 0.0):
         raise argparse.ArgumentTypeError(f"a starts budget must be a number of starts an hour above 0, "
                                          f"got {text!r}")
