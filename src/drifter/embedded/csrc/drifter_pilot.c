@@ -39,14 +39,14 @@ void drifter_pilot_init(drifter_pilot *p) {
 }
 
 #if DRIFTER_PILOT_HOLD
-/* Whether the planner holds at this sample; a hold that ends restarts the controller. */
-static int pilot_hold(drifter_pilot *p, drifter_real t, drifter_real r) {
+/* Whether the planner holds at this sample (net_std: the estimator's); a hold that ends
+ * restarts the controller. */
+static int pilot_hold(drifter_pilot *p, drifter_real t, drifter_real r, drifter_real net_std) {
     int holding;
     if (!p->has_command) {
         return 0;
     }
-    holding = drifter_planner_engage(&p->planner, t, p->x_hat[0] - r, p->x_hat[1],
-                                     drifter_ekf_net_std(&p->estimator), r);
+    holding = drifter_planner_engage(&p->planner, t, p->x_hat[0] - r, p->x_hat[1], net_std, r);
     if (p->holding && !holding) {
         p->holding = 0;
         drifter_controller_restart(&p->controller);
@@ -55,8 +55,9 @@ static int pilot_hold(drifter_pilot *p, drifter_real t, drifter_real r) {
     return holding;
 }
 
-/* The estimator's state as the planner forecasts from it (still water). */
-static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4], drifter_forecast *f) {
+/* The estimator's state (its estimate and net std) as the planner forecasts from it (still water). */
+static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4], drifter_real net_std,
+                           drifter_forecast *f) {
     const drifter_ekf *e = &p->estimator;
     drifter_real d = DR_FMAX(estimate[0], DR(0.0));
     drifter_real low = DR_FMAX(d - DR(0.5), DR(0.0));
@@ -66,7 +67,7 @@ static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4
     f->actuator = estimate[2];
     f->neutral = drifter_ekf_neutral_point(e, d);
     f->slope = (drifter_ekf_neutral_point(e, high) - drifter_ekf_neutral_point(e, low)) / (high - low);
-    f->neutral_std = drifter_ekf_net_std(e);
+    f->neutral_std = net_std;
     f->return_std = drifter_ekf_neutral_std(e);
 }
 #endif
@@ -76,6 +77,9 @@ drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real d
     const drifter_real r = setpoint_m;
     drifter_real estimate[4];
     drifter_real held, u_rel, u_c;
+#if DRIFTER_PILOT_HOLD
+    drifter_real net_std;
+#endif
     if (p->has_command) {
         held = p->command;
     } else {  /* before any command the actuator held its own reading (0 if missing) */
@@ -85,10 +89,11 @@ drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real d
     drifter_ekf_estimate(&p->estimator, estimate);
     p->neutral = estimate[3];
 #if DRIFTER_PILOT_HOLD
-    if (pilot_hold(p, t, r)) {
+    net_std = drifter_ekf_net_std(&p->estimator);  /* once a sample: engage and forecast share it */
+    if (pilot_hold(p, t, r, net_std)) {
         drifter_forecast forecast;
         drifter_real target;
-        pilot_forecast(p, estimate, &forecast);
+        pilot_forecast(p, estimate, net_std, &forecast);
         if (drifter_planner_step(&p->planner, t, r, &forecast, p->command, &target)) {
             p->command = target;
             p->at = p->neutral;
