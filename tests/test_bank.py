@@ -43,13 +43,43 @@ def test_in_internal_waves_the_waves_model_takes_the_lead():
     res = _readings(scenario.sea, 900.0, scenario.truth(), scenario.sensors)
     bank = make_estimator("ekf-bank", DrifterParams())
     _replay(bank, res)
-    assert bank.leader == "waves"
+    assert bank.leader in ("waves", "waves-drag")
     # By far: the still model foresees the depth of a drifter the waves move much worse.
-    assert bank.weights["waves"] > bank.weights["none"] + 10 * bank.options.margin
+    assert bank.weights[bank.leader] > bank.weights["none"] + 10 * bank.options.margin
+
+
+@pytest.mark.slow
+def test_in_internal_waves_the_bank_finds_the_waves_one_filter_misses():
+    # On this run the "waves" EKF alone (and a bank of it and the still one) settles on waves
+    # of a third of the true amplitude a quarter period off, their push taken for strong
+    # stratification: p95 0.08 m at over 400 starts an hour. The bank's second explanation
+    # of the waves, from little buoyancy, finds the true ones and leads.
+    import dataclasses
+    import math
+
+    import numpy as np
+
+    from drifter.experiments.scenarios import ScenarioRun, hold_mask, hold_metrics
+    from drifter.missions.scenario import load_scenario
+    from drifter.pilot import PRESETS
+    from drifter.runs import execute
+
+    scenario = load_scenario("internal-waves")
+    pilot = make_pilot("rate-mpc", DrifterParams(), **PRESETS["bank"])
+    spec = dataclasses.replace(ScenarioRun("internal-waves", seed=3).run_spec(scenario), agent=pilot)
+    res = execute(spec)
+    metrics = hold_metrics(res, hold_mask(res, scenario), scenario.truth())
+    (wave,) = scenario.sea.water.models
+    true_amplitude = wave.amplitude * 2.0 * math.pi / wave.period  # m/s
+    w, _ = pilot.estimator.water_forecast(np.linspace(0.0, wave.period, 121))
+    assert pilot.estimator.leader == "waves-drag"
+    assert np.max(np.abs(w)) == pytest.approx(true_amplitude, rel=0.1)
+    assert metrics["p95_m"] <= 0.05  # the scenario's goal
 
 
 def test_bank_options_are_checked():
     assert BankOptions(models=["none", "ou"]).models == ("none", "ou")
+    assert BankOptions().models == ("none", "waves", "waves-drag")
     with pytest.raises(ValueError, match="models"):
         BankOptions(models=("none", "tides"))
     with pytest.raises(ValueError, match="models"):

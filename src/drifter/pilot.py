@@ -361,3 +361,6 @@ register_pilot_preset("moving-water", {"estimator_options": {"water": "ou"}, "de
 # Internal waves: the EKF carries the waves as an oscillator with the isopycnals' heave, and
 # the hold planner plans its moves against their forecast push.
 register_pilot_preset("waves", {"estimator_options": {"water": "waves", "heave": True}})
+# Water of unknown motion: a bank of EKFs (still water, and internal waves explained two ways)
+# under the hold planner; the one whose forecasts fit the readings leads.
+register_pilot_preset("bank", {"estimator": "ekf-bank"})

@@ -21,7 +21,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", default="rate-mpc", help=f"one of: {', '.join(controller_names())}")
     p.add_argument("--pilot", default="default", choices=pilot_preset_names(),
                    help="the pilot's configuration (a preset of drifter.pilot.PRESETS)")
-    p.add_argument("--estimator", default="ekf", choices=estimator_names(), help="the pilot's estimator")
+    p.add_argument("--estimator", default=None, choices=estimator_names(),
+                   help="the pilot's estimator (none given: the preset's, by default the EKF)")
     p.add_argument("--starts-per-hour", type=_budget, default=None, metavar="N",
                    help="the pilot's starts budget [1/h]: its hold's band adapts to it "
                         "(none given: the pilot's fixed band)")
@@ -71,9 +72,9 @@ def run(args: argparse.Namespace) -> int:
             given = parse_options([f"{args.controller}.{item}" for item in args.set])
             options = given.get(args.controller, {})
             budget = {} if args.starts_per_hour is None else {"starts_per_hour": args.starts_per_hour}
+            estimator = {} if args.estimator is None else {"estimator": args.estimator}
             run = ScenarioRun(args.name, args.controller, params, args.seed,
-                              {**PILOTS[args.pilot], "estimator": args.estimator, **budget, **options},
-                              args.backend)
+                              {**PILOTS[args.pilot], **estimator, **budget, **options}, args.backend)
             result, scenario = simulate_run(run, progress=bars)
             label, title = f"{args.controller}_{args.pilot}", f"{args.controller}, {args.pilot} pilot"
     finally:

@@ -13,6 +13,15 @@ forecasts); another model takes the lead once its weight exceeds the leader's by
 
 This is model selection, not a blend: every member stays a consistent filter, and a
 forecast from the leader is one model's, never an average of two motions.
+
+A member is a named hypothesis (:data:`MEMBERS`): a water model and, where one model has
+more than one way to explain the readings, the priors that lead it one way. A drifter
+that holds its depth in internal waves sees only the push the waves put on it, and an
+EKF can explain a push mostly of the water's drag (waves of the true amplitude, a little
+buoyancy from the heaved isopycnals) or as buoyancy (smaller waves a quarter period off,
+strong stratification); which one it settles on depends on its start. ``"waves"`` starts
+open to both, ``"waves-drag"`` from little buoyancy and a wider water velocity; the
+readings then tell the two apart, and the bank lets the better one lead.
 """
 
 from __future__ import annotations
@@ -26,7 +35,13 @@ import numpy as np
 from drifter.estimators.base import Estimator
 from drifter.estimators.ekf import EKF, WATER_OPTIONS, EKFOptions
 
-__all__ = ["BankOptions", "EKFBank"]
+__all__ = ["MEMBERS", "BankOptions", "EKFBank"]
+
+# The bank's member hypotheses: the EKF options of each, over the bank's own.
+MEMBERS: dict[str, dict[str, Any]] = {
+    **{water: {"water": water, "heave": water == "waves"} for water in WATER_OPTIONS},
+    "waves-drag": {"water": "waves", "heave": True, "heave_std": 0.1, "water_std": 0.05},
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,15 +52,15 @@ class BankOptions(EKFOptions):
     Attributes
     ----------
     models : tuple of str
-        The members' ``water`` options, the first the leader at the start (``"waves"``
-        carries the heave).
+        The members, names of :data:`MEMBERS` (a water option of the EKF, ``"waves"`` with
+        the heave, or ``"waves-drag"``), the first the leader at the start.
     memory : float
         Forgetting time [s] of a member's weight.
     margin : float
         Weight [nats] by which a member must beat the leader to take the lead.
     """
 
-    models: tuple[str, ...] = ("none", "waves")
+    models: tuple[str, ...] = ("none", "waves", "waves-drag")
     memory: float = 300.0
     margin: float = 20.0
 
@@ -53,10 +68,10 @@ class BankOptions(EKFOptions):
         super().validate()
         self.check_positive("memory", "margin")
         models = tuple(self.models)
-        unknown = [m for m in models if m not in WATER_OPTIONS]
+        unknown = [m for m in models if m not in MEMBERS]
         if not models or unknown or len(set(models)) != len(models):
-            raise ValueError(f"bank option 'models' must be distinct water options of the EKF "
-                             f"({sorted(WATER_OPTIONS)}), got {list(models)}")
+            raise ValueError(f"bank option 'models' must be distinct members ({sorted(MEMBERS)}), "
+                             f"got {list(models)}")
         if self.water != "none" or self.heave:
             raise ValueError("a bank's members take their water from 'models': "
                              "leave 'water' and 'heave' unset")
@@ -68,9 +83,9 @@ class EKFBank(Estimator):
     Attributes
     ----------
     members : dict of str to EKF
-        The filters, by water model.
+        The filters, by member name.
     leader : str
-        The water model of the filter that leads.
+        The member that leads.
     weights : dict of str to float
         Each member's forgotten log-likelihood [nats].
     """
@@ -82,7 +97,7 @@ class EKFBank(Estimator):
         o = self.options
         shared = {f.name: getattr(o, f.name) for f in dataclasses.fields(EKFOptions)
                   if f.name not in ("water", "heave")}
-        self.members = {m: EKF(self.params, **shared, water=m, heave=m == "waves") for m in o.models}
+        self.members = {m: EKF(self.params, **{**shared, **MEMBERS[m]}) for m in o.models}
 
     def _reset(self) -> None:
         for member in self.members.values():
