@@ -194,3 +194,21 @@ def test_a_hold_swinging_faster_than_the_release_speed_ends():
     # Inside the band, but moving: a slow drifter is held, a fast one is handed to the controller.
     assert planner.engage(1.0, 0.5 * planner.band, 0.9 * speed, 0.0, 10.0)
     assert not planner.engage(2.0, 0.5 * planner.band, -1.1 * speed, 0.0, 10.0)
+
+
+def test_in_moving_water_a_move_balances_the_waters_drag_finer_than_the_grid():
+    # Water sinking steadily at w drags a drifter held at rest down by k w^2: the setting
+    # that holds it is k w^2 / k_uF units light of the neutral point (0.357 units at 1 cm/s),
+    # between two of the grid's settings (0.30 and 0.45 from it); the finer search finds it.
+    p = DrifterParams()
+    w = 0.01  # m/s, positive down
+
+    def sinking(taus):
+        return np.full(len(taus), w), np.zeros(len(taus))
+
+    planner = HoldPlanner(p, 1.0, band=0.02)
+    planner.engage(0.0, 0.0, 0.0, 0.01, 10.0)
+    state = Forecast(10.0, 0.0, 30.0, 30.0, 0.0, 0.01, sinking, lambda taus: np.zeros(len(taus)))
+    target = planner.step(1.0, 10.0, state, 30.0)
+    balance = 30.0 - p.k * w**2 / p.k_uF
+    assert target == pytest.approx(balance, abs=0.02)

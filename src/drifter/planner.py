@@ -30,7 +30,10 @@ with as few starts as the band allows:
   point, its slope with depth, the water's forecast velocity and push) at the neutral point's
   estimate and at one standard deviation of the net actuator either side (for a pulse's
   return, of the neutral point alone: the return ends on its target); the plan kept is the
-  one with the longest hold per start in the worst of the three.
+  one with the longest hold per start in the worst of the three. The settings are a grid
+  half again apart, fine near the neutral point where still water's pulses return; in
+  moving water, whose push takes the setting units from it, the search is made again on a
+  finer grid around the best plan's setting (:meth:`HoldPlanner._refine`).
 - **A budget the user sets.** With ``starts_per_hour`` set, the band adapts on line to
   the rate of the hold's last ``count`` starts (those of its first ``settle`` s, the
   arrival, not counted), a little at each start, within ``[band_min, band_max]``: as tight
@@ -203,6 +206,12 @@ class Forecast:
     return_std: float = math.nan
 
 
+def _moving(state: Forecast) -> bool:
+    """Whether the forecast carries moving water (a velocity, its rate or a push now)."""
+    w, dw = state.water(np.zeros(1))
+    return bool(w[0] or dw[0] or state.push(np.zeros(1))[0])
+
+
 def safe_move(params: DrifterParams, move: float, depth: float, factor: float, smallest: float) -> float:
     """The smallest move [unit] of the device that makes ``move`` (its sign) at ``depth`` [m]."""
     if move < 0.0:
@@ -218,6 +227,7 @@ _KICKS = np.geomspace(1.0, 40.0, 10)
 _NOMINAL = 0.1
 _TIE = 1e-6  # [s/unit]: between equal plans, the smaller move
 _TOP = 96  # plans whose worst case is forecast
+_FINE = 16  # settings of the finer grid around the best plan
 _MEASURED = 5  # the fewest starts a budget's rate is measured on
 # The default band: seconds of the smallest kick's velocity, and its range [m].
 CYCLE = 24.0
@@ -349,38 +359,79 @@ class HoldPlanner:
         first, second, starts = self._candidates(state)
         if first.size == 0:
             return None, False
-        steps = int(math.ceil(o.horizon / self.dt))
+        best = self._best(state, r, first, second, starts, _TOP)
+        if _moving(state):
+            first, second, starts, best = self._refine(state, r, first, second, starts, best)
+        k, _, worst, nominal = best
+        if fresh and nominal < o.min_hold:
+            return None, False
+        if not self._pending and worst / starts[k] <= staying + o.gain:
+            return None, False
+        target = float(min(max(first[k], p.u_min), p.u_max))
+        return target, bool(starts[k] > 1)
+
+    def _refine(self, state: Forecast, r: float, first: np.ndarray, second: np.ndarray, starts: np.ndarray,
+                best: tuple[int, float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                tuple[int, float, float, float]]:
+        """The plans and the best of them (:meth:`_best`), searched again on a finer grid
+        around the best's setting (a pulse's return), with the same kick.
+
+        The grid's settings are half again apart: fine near the neutral point, where still
+        water's pulses return, coarse a few units from it, where moving water's push takes
+        the setting and a setting's precision is how long a move holds.
+        """
+        net = self._net(state, second[best[0]])
+        fine = np.linspace(_NET[max(net - 1, 0)], _NET[min(net + 1, _NET.size - 1)], _FINE)
+        kick = [first[best[0]] - state.actuator] if starts[best[0]] > 1 else []
+        refined = self._candidates(state, fine, kick)
+        if refined[0].size:
+            other = self._best(state, r, *refined, 2 * _FINE)
+            if other[1] > best[1]:
+                return *refined, other
+        return first, second, starts, best
+
+    def _best(self, state: Forecast, r: float, first: np.ndarray, second: np.ndarray, starts: np.ndarray,
+              top: int) -> tuple[int, float, float, float]:
+        """The best plan: ``(index, score, worst-case hold [s], nominal hold [s])``.
+
+        Every plan is forecast at the nominal neutral point, the ``top`` best of them at one
+        standard deviation either side too; a plan's score is its worst hold per start.
+        """
+        steps = int(math.ceil(self.options.horizon / self.dt))
         nominal = self._forecast(state, first, second, r, steps, np.zeros(first.size))
         # The worst case of the neutral point's uncertainty, for the best plans by the nominal.
-        top = np.argsort(-nominal / starts, kind="stable")[:_TOP]
-        worst = nominal[top]
+        order = np.argsort(-nominal / starts, kind="stable")[:top]
+        worst = nominal[order]
         std = state.return_std if self._pending and math.isfinite(state.return_std) else state.neutral_std
         for shift in (-std, std):
-            shifted = self._forecast(state, first[top], second[top], r, steps, np.full(top.size, shift))
+            shifted = self._forecast(state, first[order], second[order], r, steps, np.full(order.size, shift))
             worst = np.minimum(worst, shifted)
         # The nominal forecast decides between plans the uncertain ones cannot tell apart,
         # then the smaller move (no extreme target where no plan holds).
-        score = (worst + _NOMINAL * nominal[top]) / starts[top] - _TIE * np.abs(first[top] - state.actuator)
+        move = np.abs(first[order] - state.actuator)
+        score = (worst + _NOMINAL * nominal[order]) / starts[order] - _TIE * move
         k = int(np.argmax(score))
-        best = int(top[k])
-        if fresh and nominal[best] < o.min_hold:
-            return None, False
-        if not self._pending and worst[k] / starts[best] <= staying + o.gain:
-            return None, False
-        target = float(min(max(first[best], p.u_min), p.u_max))
-        return target, bool(starts[best] > 1)
+        return int(order[k]), float(score[k]), float(worst[k]), float(nominal[order[k]])
 
-    def _candidates(self, state: Forecast) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _net(self, state: Forecast, target: float) -> int:
+        """The index in ``_NET`` of the grid's setting nearest ``target`` [unit]."""
+        centre = state.neutral + float(state.push(np.zeros(1))[0])
+        return int(np.argmin(np.abs(centre + _NET - target)))
+
+    def _candidates(self, state: Forecast, net: np.ndarray = _NET,
+                    kicks: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Plans as (first target, second target, starts); a single move's second is its first.
 
-        A move is safe from where the actuator is (a device may still be running toward
+        The targets are the settings ``net`` [unit] from the neutral point; the pulses' first
+        moves are ``kicks`` [unit] (None: the device's, ``_KICKS`` times its smallest safe
+        move). A move is safe from where the actuator is (a device may still be running toward
         the last command), a pulse's second move from where its first has brought the
         actuator by the next sample.
         """
         o, p = self.options, self.params
         # Settings around the neutral point as the water's push moves it now.
         centre = state.neutral + float(state.push(np.zeros(1))[0])
-        targets = np.clip(centre + _NET, p.u_min, p.u_max)
+        targets = np.clip(centre + net, p.u_min, p.u_max)
         here = state.actuator
         safe = self._safe(targets - here, state.depth)
         if self._pending:
@@ -388,12 +439,14 @@ class HoldPlanner:
             keep = safe & (np.sign(targets - here) == self._pending)
             return targets[keep], targets[keep], np.ones(int(keep.sum()))
         singles = targets[safe]
-        kick_min = max(safe_move(p, -1.0, state.depth, o.pulse_factor, o.smallest_move),
-                       safe_move(p, 1.0, state.depth, o.pulse_factor, o.smallest_move))
         firsts, seconds = [singles], [singles]
-        kicks = kick_min * _KICKS[kick_min * _KICKS <= max(20.0, 2.0 * kick_min)]
+        if kicks is None:
+            kick_min = max(safe_move(p, -1.0, state.depth, o.pulse_factor, o.smallest_move),
+                           safe_move(p, 1.0, state.depth, o.pulse_factor, o.smallest_move))
+            kicks = kick_min * _KICKS[kick_min * _KICKS <= max(20.0, 2.0 * kick_min)]
+            kicks = np.concatenate([-kicks, kicks])
         rates = {-1.0: p.k_p, 1.0: p.valve_rate(max(state.depth, 0.0))}
-        for kick in np.concatenate([-kicks, kicks]):
+        for kick in kicks:
             u1 = here + kick
             if not p.u_min <= u1 <= p.u_max:
                 continue
