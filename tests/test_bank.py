@@ -50,10 +50,10 @@ def test_in_internal_waves_the_waves_model_takes_the_lead():
 
 @pytest.mark.slow
 def test_in_internal_waves_the_bank_finds_the_waves_one_filter_misses():
-    # On this run the "waves" EKF alone (and a bank of it and the still one) settles on waves
-    # of a third of the true amplitude a quarter period off, their push taken for strong
-    # stratification: p95 0.08 m at over 400 starts an hour. The bank's second explanation
-    # of the waves, from little buoyancy, finds the true ones and leads.
+    # On this run the "waves" EKF alone settles on waves of a third of the true amplitude a
+    # quarter period off, their push taken for strong stratification: p95 0.08 m at over 500
+    # starts an hour. The bank's second explanation of the waves, from little buoyancy,
+    # finds the true ones and leads.
     import dataclasses
     import math
 

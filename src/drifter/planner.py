@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -419,7 +419,7 @@ class HoldPlanner:
         return int(np.argmin(np.abs(centre + _NET - target)))
 
     def _candidates(self, state: Forecast, net: np.ndarray = _NET,
-                    kicks: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    kicks: Sequence[float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Plans as (first target, second target, starts); a single move's second is its first.
 
         The targets are the settings ``net`` [unit] from the neutral point; the pulses' first
