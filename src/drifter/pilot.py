@@ -358,9 +358,11 @@ register_pilot_preset("default", {})
 # Moving water: the EKF carries the water's velocity as an Ornstein-Uhlenbeck state, the
 # controller holds (no planner), and no move under 1 unit is issued (one start per unit of push).
 register_pilot_preset("moving-water", {"estimator_options": {"water": "ou"}, "deadband": 1.0, "hold": False})
-# Internal waves: the EKF carries the waves as an oscillator with the isopycnals' heave, and
-# the hold planner plans its moves against their forecast push.
-register_pilot_preset("waves", {"estimator_options": {"water": "waves", "heave": True}})
+# Internal waves: EKFs that carry the waves as an oscillator with the isopycnals' heave, from
+# two priors (drifter.estimators.bank), and the hold planner plans its moves against the
+# forecast push of the one that fits the readings.
+register_pilot_preset("waves", {"estimator": "ekf-bank",
+                                "estimator_options": {"models": ("waves", "waves-drag")}})
 # Water of unknown motion: a bank of EKFs (still water, and internal waves explained two ways)
 # under the hold planner; the one whose forecasts fit the readings leads.
 register_pilot_preset("bank", {"estimator": "ekf-bank"})
