@@ -23,7 +23,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="the runs' seed, reseeding the sensors' noise and the sea's random motion "
                         "(none given: each scenario's own seeds)")
     p.add_argument("--tradeoff", action="store_true",
-                   help="also the p95 error against starts per hour in the internal-wave and turbulence seas")
+                   help="also the p95 error against starts per hour in the internal-wave and turbulence seas "
+                        "(the moving-water pilot's deadbands, the waves pilot's hold bands)")
     p.add_argument("--out", type=Path, default=None,
                    help="write the tables as JSON and CSV here (none given: printed only)")
     p.set_defaults(func=run)
@@ -63,12 +64,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _tradeoff_figure(rows: list, path: Path) -> Path:
-    """The moving-water pilot's trade-off over its deadband, one curve per scenario."""
+    """The trade-offs in moving water: one curve per scenario and pilot (its deadbands or bands)."""
     from drifter.report import save_tradeoff
 
     curves: dict = {}
     for row in rows:
-        starts, p95 = curves.setdefault(f"{row['scenario']} (moving-water pilot, deadbands)", ([], []))
+        swept = "deadbands" if row["pilot"] == "moving-water" else "hold bands"
+        starts, p95 = curves.setdefault(f"{row['scenario']} ({row['pilot']} pilot, {swept})", ([], []))
         starts.append(row["starts_per_h"])
         p95.append(row["p95_m"])
     return save_tradeoff(curves, path, "Moving water's trade-off (drifter scenarios --tradeoff)")

@@ -207,13 +207,28 @@ def best_per_scenario(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
 
 
 def tradeoff(scenarios: Sequence[str] = ("internal-waves", "turbulence"), controller: str = "rate-mpc",
-             deadbands: Sequence[float] = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0), params: DrifterParams | None = None,
+             deadbands: Sequence[float] = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0),
+             bands: Sequence[float] = (0.015, 0.03, 0.045, 0.06), params: DrifterParams | None = None,
              progress: Progress | None = None) -> list[dict[str, Any]]:
-    """p95 error against starts per hour over the moving-water pilot's ``deadband`` [unit]."""
+    """p95 error against starts per hour: over the moving-water pilot's ``deadband`` [unit]
+    (its controller holds) and over the waves pilot's hold ``band`` [m] (its planner holds).
+
+    Rows name the ``pilot`` and its ``deadband_unit`` or ``band_m`` (NaN for the other's).
+    """
     params = params or DrifterParams()
-    runs = [ScenarioRun(s, controller, params, pilot={**PILOTS["moving-water"], "deadband": band})
-            for s in scenarios for band in deadbands]
+    swept = [("moving-water", band, math.nan) for band in deadbands]
+    swept += [("waves", math.nan, band) for band in bands]
+    runs = [ScenarioRun(s, controller, params, pilot=_swept(pilot, deadband, band))
+            for s in scenarios for pilot, deadband, band in swept]
     rows = map_jobs(run_scenario, runs, progress=progress, task="trade-off")
     keys = ("scenario", "controller", "p95_m", "starts_per_h", "energy_j_per_h", "endurance_h")
-    return [{"deadband_unit": run.pilot["deadband"], **{k: row[k] for k in keys}}
-            for run, row in zip(runs, rows, strict=True)]
+    settings = [setting for _ in scenarios for setting in swept]
+    return [{"pilot": pilot, "deadband_unit": deadband, "band_m": band, **{k: row[k] for k in keys}}
+            for (pilot, deadband, band), row in zip(settings, rows, strict=True)]
+
+
+def _swept(pilot: str, deadband: float, band: float) -> dict[str, Any]:
+    """The preset ``pilot`` with its ``deadband`` [unit] or hold ``band`` [m] (the one not NaN)."""
+    if math.isnan(band):
+        return {**PILOTS[pilot], "deadband": deadband}
+    return {**PILOTS[pilot], "hold": {"band": band}}
