@@ -360,8 +360,9 @@ register_pilot_preset("default", {})
 register_pilot_preset("moving-water", {"estimator_options": {"water": "ou"}, "deadband": 1.0, "hold": False})
 # Internal waves: EKFs that carry the waves as an oscillator with the isopycnals' heave, from
 # two priors (drifter.estimators.bank), and the hold planner plans its moves against the
-# forecast push of the one that fits the readings.
-register_pilot_preset("waves", {"estimator": "ekf-bank",
+# forecast push of the one that fits the readings, in a 3 cm band (the waves' push moves the
+# setting all the time: a wider band than still water's buys fewer starts).
+register_pilot_preset("waves", {"estimator": "ekf-bank", "hold": {"band": 0.03},
                                 "estimator_options": {"models": ("waves", "waves-drag")}})
 # Water of unknown motion: a bank of EKFs (still water, and internal waves explained two ways)
 # under the hold planner; the one whose forecasts fit the readings leads.
