@@ -189,3 +189,12 @@ def test_the_tradeoff_figure_is_written_whole(tmp_path):
     path = save_tradeoff({"still": ([30.0, 120.0, 20.0], [0.02, 0.01, 0.03]),
                           "waves": ([60.0, 300.0], [0.05, 0.02])}, tmp_path / "t.png", "trade-off")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and not list(tmp_path.glob("*.tmp*"))
+
+
+def test_python_dash_m_drifter_is_the_command():
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "drifter", "--help"], capture_output=True, text=True,
+                          check=False)
+    assert done.returncode == 0 and done.stdout.startswith("usage: drifter")

@@ -212,6 +212,11 @@ def _moving(state: Forecast) -> bool:
     return bool(w[0] or dw[0] or state.push(np.zeros(1))[0])
 
 
+def _centre(state: Forecast) -> float:
+    """The neutral point [unit] as the water's push moves it now: the settings' origin."""
+    return state.neutral + float(state.push(np.zeros(1))[0])
+
+
 def safe_move(params: DrifterParams, move: float, depth: float, factor: float, smallest: float) -> float:
     """The smallest move [unit] of the device that makes ``move`` (its sign) at ``depth`` [m]."""
     if move < 0.0:
@@ -415,8 +420,7 @@ class HoldPlanner:
 
     def _net(self, state: Forecast, target: float) -> int:
         """The index in ``_NET`` of the grid's setting nearest ``target`` [unit]."""
-        centre = state.neutral + float(state.push(np.zeros(1))[0])
-        return int(np.argmin(np.abs(centre + _NET - target)))
+        return int(np.argmin(np.abs(_centre(state) + _NET - target)))
 
     def _candidates(self, state: Forecast, net: np.ndarray = _NET,
                     kicks: Sequence[float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -429,9 +433,7 @@ class HoldPlanner:
         actuator by the next sample.
         """
         o, p = self.options, self.params
-        # Settings around the neutral point as the water's push moves it now.
-        centre = state.neutral + float(state.push(np.zeros(1))[0])
-        targets = np.clip(centre + net, p.u_min, p.u_max)
+        targets = np.clip(_centre(state) + net, p.u_min, p.u_max)
         here = state.actuator
         safe = self._safe(targets - here, state.depth)
         if self._pending:

@@ -218,13 +218,13 @@ def tradeoff(scenarios: Sequence[str] = ("internal-waves", "turbulence"), contro
     params = params or DrifterParams()
     swept = [("moving-water", band, math.nan) for band in deadbands]
     swept += [("waves", math.nan, band) for band in bands]
+    settings = [(s, *setting) for s in scenarios for setting in swept]
     runs = [ScenarioRun(s, controller, params, pilot=_swept(pilot, deadband, band))
-            for s in scenarios for pilot, deadband, band in swept]
+            for s, pilot, deadband, band in settings]
     rows = map_jobs(run_scenario, runs, progress=progress, task="trade-off")
     keys = ("scenario", "controller", "p95_m", "starts_per_h", "energy_j_per_h", "endurance_h")
-    settings = [setting for _ in scenarios for setting in swept]
     return [{"pilot": pilot, "deadband_unit": deadband, "band_m": band, **{k: row[k] for k in keys}}
-            for (pilot, deadband, band), row in zip(settings, rows, strict=True)]
+            for (_, pilot, deadband, band), row in zip(settings, rows, strict=True)]
 
 
 def _swept(pilot: str, deadband: float, band: float) -> dict[str, Any]:
