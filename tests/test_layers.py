@@ -45,7 +45,7 @@ LAYERS: list[tuple[str, set[str]]] = [
     # choosing options (the paper's grid; Optuna over campaigns) and the paper's studies
     ("studies", {"tuning", "experiments"}),
     # the command line and the package's public face
-    ("front", {"commands", "cli", "drifter"}),
+    ("front", {"commands", "cli", "__main__", "drifter"}),
 ]
 
 # Old import paths kept for users: each re-exports its new home and nothing in src uses it.
