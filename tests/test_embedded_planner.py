@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import math
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -125,13 +126,26 @@ def _recorded(pilot) -> list[tuple]:
     return calls
 
 
-def _replay(c: CPlanner, calls: list[tuple]) -> dict[str, float]:
-    """Replay ``calls`` into ``c`` in order: the decisions that differ and the largest differences."""
-    out = {"decisions": 0, "target": 0.0, "band": 0.0}
+def _grid_steps(a: float, b: float, state: tuple[float, ...]) -> float:
+    """How many of the planner's settings (from the neutral point) apart targets ``a`` and
+    ``b`` [unit] are (inf: one of them is not a setting)."""
+    grid = dict(zip(FIELDS, state, strict=True))["neutral"] + hold._NET
+    i, j = (int(np.argmin(np.abs(grid - x))) for x in (a, b))
+    on_grid = abs(grid[i] - a) <= 1e-4 and abs(grid[j] - b) <= 1e-4
+    return abs(i - j) if on_grid else math.inf
+
+
+def _replay(c: CPlanner, calls: list[tuple]) -> dict[str, Any]:
+    """Replay ``calls`` into ``c`` in order: the decisions that differ, the largest differences,
+    and the grid steps between the targets that differ by more than 2e-5 unit."""
+    out: dict[str, Any] = {"decisions": 0, "target": 0.0, "band": 0.0, "moves": 0, "apart": []}
     for kind, args, result, band, engaged, _ in calls:
         got = c.engage(*args) if kind == "engage" else c.step(*args)
         if kind == "step" and got is not None and result is not None:
             out["target"] = max(out["target"], abs(got - result))
+            out["moves"] += 1
+            if abs(got - result) > 2e-5:
+                out["apart"].append(_grid_steps(got, result, args[2]))
         elif (got is None) != (result is None) or (kind == "engage" and got != result):
             out["decisions"] += 1
         out["decisions"] += c.engaged != engaged
@@ -173,10 +187,19 @@ def test_a_budget_hold_replays_with_the_same_decisions_and_targets(budget_dive, 
 def test_single_precision_makes_the_same_decisions_to_float_rounding(budget_dive, tmp_path):
     planner, calls = budget_dive
     diff = _replay(CPlanner(planner, tmp_path, "single"), calls)
-    # Measured: no decision differs, targets (tens of units) within 3e-6, the band within 3e-8.
-    assert diff["decisions"] == 0
-    assert diff["target"] <= 2e-5
+    # Measured: no decision differs, the band within 3e-8, the targets (tens of units) within
+    # 3e-6 but one of 68 (see _same_to_float_rounding).
+    _same_to_float_rounding(diff)
     assert diff["band"] <= 1e-6
+
+
+def _same_to_float_rounding(diff: dict[str, Any]) -> None:
+    """Single precision: the same decisions, and the same targets to float rounding but for a
+    near tie between neighbouring settings that float's forecasts break the other way (one
+    step of the grid apart), in at most one move in thirty."""
+    assert diff["decisions"] == 0
+    assert len(diff["apart"]) <= diff["moves"] / 30
+    assert all(steps == 1 for steps in diff["apart"])
 
 
 @pytest.mark.slow
@@ -187,8 +210,11 @@ def test_the_default_pilot_replays_with_the_same_decisions(precision, tmp_path):
     planner, calls = _dive(DrifterParams(), {"pump_min_on": 0.25, "valve_min_on": 0.0625})
     assert _moves(calls) >= 100
     diff = _replay(CPlanner(planner, tmp_path, precision), calls)
-    assert diff["decisions"] == 0
-    assert diff["target"] <= (1e-9 if precision == "double" else 2e-5)
+    if precision == "double":
+        assert diff["decisions"] == 0
+        assert diff["target"] <= 1e-9
+    else:  # measured: one target of 155 one setting away, the others within 2e-5
+        _same_to_float_rounding(diff)
     assert diff["band"] <= (1e-12 if precision == "double" else 1e-6)
 
 

@@ -212,3 +212,17 @@ def test_in_moving_water_a_move_balances_the_waters_drag_finer_than_the_grid():
     target = planner.step(1.0, 10.0, state, 30.0)
     balance = 30.0 - p.k * w**2 / p.k_uF
     assert target == pytest.approx(balance, abs=0.02)
+
+
+@pytest.mark.parametrize(("known", "floor_binds"), [({}, True), (DOCUMENTED, False)])
+def test_a_pulses_kick_carries_the_drifter_across_the_band_within_the_horizon(known, floor_binds):
+    # A kick's velocity change held a sample, k_uF / m kick dt, must cross the band (2 band)
+    # within the horizon; an ideal device's smallest kicks would not, a real one's all do.
+    params = DrifterParams(**known)
+    planner = HoldPlanner(params, 1.0)
+    first, _, starts = planner._candidates(_at_rest(planner, 0.0))
+    kicks = np.abs(first[starts > 1] - 30.0)
+    horizon = planner.options.horizon
+    crossing = params.k_uF / params.m * kicks * horizon >= 2.0 * planner.band * (1 - 1e-12)
+    assert kicks.size and np.all(crossing)
+    assert (kicks.min() > safe_move(params, -1.0, 10.0, 1.5, 0.05) * (1 + 1e-9)) == floor_binds

@@ -153,6 +153,7 @@ class Pilot:
         self._at = math.nan  # the neutral point when the last target was issued
         self.x_hat = np.full(3, math.nan)
         self.neutral = math.nan
+        self._frame = math.nan  # the neutral point of the controller's last state
 
     @property
     def follow(self) -> float:
@@ -191,6 +192,7 @@ class Pilot:
             # No safe plan holds the band: the controller goes on from its own state (restarting
             # it here measured worse: 36 -> 93 starts an hour, real actuator at 3 m).
             self._holding = False
+        self._reframe()
         u_rel = self.controller.step(t, self.x_hat, r)
         if self._u_c is not None and not getattr(self.controller, "changed", True):
             if abs(self.neutral - self._at) <= self.follow:
@@ -201,6 +203,14 @@ class Pilot:
             return self._u_c  # a move the device cannot make (it would overshoot), or too small
         self._u_c, self._at = u_c, self.neutral
         return u_c
+
+    def _reframe(self) -> None:
+        """Tell the controller how far its state's origin, the estimated neutral point, has
+        moved since its last step (a revised estimate is no motion of the device)."""
+        reframe = getattr(self.controller, "reframe", None)
+        if callable(reframe) and math.isfinite(self._frame):
+            reframe(self.neutral - self._frame)
+        self._frame = self.neutral
 
     def _hold(self, t: float, r: float, net_std: float) -> bool:
         """Whether the planner holds at this sample (``net_std`` [unit]: the estimator's); a

@@ -428,9 +428,9 @@ class HoldPlanner:
 
         The targets are the settings ``net`` [unit] from the neutral point; the pulses' first
         moves are ``kicks`` [unit] (None: the device's, ``_KICKS`` times its smallest safe
-        move). A move is safe from where the actuator is (a device may still be running toward
-        the last command), a pulse's second move from where its first has brought the
-        actuator by the next sample.
+        move, none below :meth:`_kick_floor`). A move is safe from where the actuator is (a
+        device may still be running toward the last command), a pulse's second move from
+        where its first has brought the actuator by the next sample.
         """
         o, p = self.options, self.params
         targets = np.clip(_centre(state) + net, p.u_min, p.u_max)
@@ -445,7 +445,8 @@ class HoldPlanner:
         if kicks is None:
             kick_min = max(safe_move(p, -1.0, state.depth, o.pulse_factor, o.smallest_move),
                            safe_move(p, 1.0, state.depth, o.pulse_factor, o.smallest_move))
-            kicks = kick_min * _KICKS[kick_min * _KICKS <= max(20.0, 2.0 * kick_min)]
+            sizes = kick_min * _KICKS
+            kicks = sizes[(sizes <= max(20.0, 2.0 * kick_min)) & (sizes >= self._kick_floor())]
             kicks = np.concatenate([-kicks, kicks])
         rates = {-1.0: p.k_p, 1.0: p.valve_rate(max(state.depth, 0.0))}
         for kick in kicks:
@@ -460,6 +461,14 @@ class HoldPlanner:
         first, second = np.concatenate(firsts), np.concatenate(seconds)
         starts = np.where(np.arange(first.size) < singles.size, 1.0, 2.0)
         return first, second, starts
+
+    def _kick_floor(self) -> float:
+        """The smallest kick [unit] of a pulse: one whose velocity change, held a sample,
+        carries the drifter across the band within the horizon. A smaller one barely changes
+        the forecast of the actuator left as it is, for two starts (an ideal device's kicks
+        would otherwise begin at its smallest move, a third of them never chosen)."""
+        p = self.params
+        return 2.0 * self.band / (self.options.horizon * p.k_uF / p.m * self.dt)
 
     def _safe(self, moves: np.ndarray, depth: float) -> np.ndarray:
         """Which ``moves`` [unit] are safe (see the module docstring)."""

@@ -205,6 +205,11 @@ class Controller(ABC):
         sample), keeping what was learned: after a pause in which others held the actuator."""
         self._drop_warm_start()
 
+    def reframe(self, shift: float) -> None:  # noqa: B027 - controllers without memory have none
+        """The neutral point the state is measured from moved by ``shift`` [unit] since the
+        last step: the actuator values the controller remembers move by ``-shift`` with it,
+        so that a revised estimate of the neutral point is not taken for the device's motion."""
+
     def _drop_warm_start(self) -> None:  # noqa: B027 - controllers without memory have none
         """Forget what the next solve would start from (a failed answer must not seed it)."""
 

@@ -13,7 +13,10 @@ from drifter.controllers.rate_model import MechanicsModel
 from drifter.params import DrifterParams
 from drifter.physics import drag
 
-__all__ = ["OnlineEstimator"]
+__all__ = ["RATE_MEMORY", "OnlineEstimator"]
+
+# Full-rate samples a device's learned rate is the mean of.
+RATE_MEMORY = 8
 
 
 class OnlineEstimator:
@@ -27,11 +30,14 @@ class OnlineEstimator:
       moves), so the estimate does not drift at rest.
     - the pump and valve rates. The plant stops exactly at the target, so a target asking
       for the model's full-sample move that was *not* reached means the device ran the
-      whole sample: the measured move is its true rate (kept within ``[0.5, 1]`` of the
-      model's). Smaller targets are no rate evidence (an actuator that stops near, not
-      at, its target would otherwise ratchet the rate down). A device is *verified* once
-      a full-rate target has either fallen short (rate now known) or been reached (rate
-      at least the model's).
+      whole sample: the measured move is its true rate. The rate is the mean of the last
+      ``RATE_MEMORY`` such samples, each within ``[0.5, 1]`` of the model's (a target
+      reached counts as the model's rate): a measured move carries the actuator
+      estimate's noise, and taking each short one as the rate ratcheted it down (a valve
+      exactly as modelled learned at 0.75 of its rate over one dive). Smaller targets are
+      no rate evidence (an actuator that stops near, not at, its target would otherwise
+      ratchet the rate down). A device is *verified* once a full-rate target has either
+      fallen short (rate now known) or been reached (rate at least the model's).
       Until then the prediction plans with ``1 - margin`` of its model rate, so that a
       device up to ``margin`` slower than modelled still stops the drifter in time; the
       first full-rate command to an unverified device is issued at its full model rate
@@ -62,6 +68,7 @@ class OnlineEstimator:
         self.P = np.eye(2) * 1e4
         self.scale = {"pump": 1.0, "valve": 1.0}  # known device rate / model rate
         self.verified = {"pump": False, "valve": False}
+        self._samples = {"pump": 0, "valve": 0}  # full-rate samples measured, up to RATE_MEMORY
 
     def planning_scale(self, device: str) -> float:
         """Factor on the model rate that the prediction may rely on."""
@@ -113,9 +120,11 @@ class OnlineEstimator:
         # Short by more than 2 % of a full-sample move: an actuator that creeps up to its
         # target (a smooth model, sensor noise) is not taken for a slow device.
         short = abs(asked) - abs(du) > 0.02 * model_rate * h
-        if short and du * asked > 0:
+        if du * asked > 0:
             # Bounded like the RLS parameters: one noisy sample cannot kill a device.
-            self.scale[device] = min(1.0, max(0.5, abs(du) / full))
+            measured = min(1.0, max(0.5, abs(du) / full)) if short else 1.0
+            n = self._samples[device] = min(self._samples[device] + 1, RATE_MEMORY)
+            self.scale[device] += (measured - self.scale[device]) / n
         self.verified[device] = True  # fell short (rate now known) or reached: >= model
         return model_rate * self.scale[device]
 

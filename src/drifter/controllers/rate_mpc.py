@@ -228,6 +228,13 @@ class RateMPC(Controller):
         self._last = (t, x.copy(), u_c)
         return u_c
 
+    def reframe(self, shift: float) -> None:
+        if self._last is not None and shift:
+            t, x, u_c = self._last
+            x = x.copy()
+            x[2] -= shift
+            self._last = (t, x, u_c - shift)
+
     def _probe(self, w0: float, depth: float) -> float:
         """A full-rate move of a device not yet verified is issued at its model rate."""
         est = self._estimator

@@ -167,6 +167,7 @@ typedef struct {{
     drifter_real at;              /* the neutral point when it was issued [unit] */
     drifter_real x_hat[3];        /* depth [m], velocity [m/s], net actuator [unit] */
     drifter_real neutral;         /* the estimated neutral point [unit] */
+    drifter_real frame;           /* the neutral point of the controller's last state [unit] */
 }} drifter_pilot;
 
 void drifter_pilot_init(drifter_pilot *p);

@@ -86,6 +86,7 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
         # A sample time of 1 s: a product by it is the number itself.
         "UNIT_DT": dt == 1.0,
         "STEPS": steps,
+        "HORIZON": float(o.horizon),
         "DEFAULT_BAND": o.band is None,
         "BAND": float(band),
         # The effective look-ahead (the device's default, or the option).

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from drifter.controllers.rate_learning import RATE_MEMORY
+
 __all__ = ["SOURCES", "constants"]
 
 SOURCES: tuple[str, ...] = ("drifter_qp.h", "drifter_qp.c", "drifter_rate_mpc.h", "drifter_rate_mpc.c",
@@ -70,6 +72,7 @@ def constants(controller: Any) -> dict[str, float | int | bool]:
         # The effective margin (none without adapt) and the estimator's forgetting factor.
         "DRIFTER_RATE_MPC_RATE_MARGIN": float(controller.rate_margin),
         "DRIFTER_RATE_MPC_FORGETTING": float(controller._estimator.forgetting),
+        "DRIFTER_RATE_MPC_RATE_MEMORY": int(RATE_MEMORY),
         "DRIFTER_QP_NMAX": n + 1,
         "DRIFTER_QP_MMAX": 2 * n,
         # Room for as many active rows as variables (drifter_qpb's Schur complement): a deep

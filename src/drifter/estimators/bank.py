@@ -58,15 +58,21 @@ class BankOptions(EKFOptions):
         Forgetting time [s] of a member's weight.
     margin : float
         Weight [nats] by which a member must beat the leader to take the lead.
+    evidence_speed : float
+        A sample weighs only while the leader's estimated speed is below this [m/s]: in a
+        dive every member is still learning its drifter (its neutral point, the change of it
+        with depth), and the one with more states absorbs that misfit best, which says
+        nothing of the water (a still-water dive let a waves member lead for 380 s).
     """
 
     models: tuple[str, ...] = ("none", "waves", "waves-drag")
     memory: float = 300.0
     margin: float = 20.0
+    evidence_speed: float = 0.02
 
     def validate(self) -> None:
         super().validate()
-        self.check_positive("memory", "margin")
+        self.check_positive("memory", "margin", "evidence_speed")
         models = tuple(self.models)
         unknown = [m for m in models if m not in MEMBERS]
         if not models or unknown or len(set(models)) != len(models):
@@ -117,9 +123,11 @@ class EKFBank(Estimator):
     def _advance(self, dt: float, u_c: float, depth: float, actuator: float) -> None:
         t = self._t + dt
         forget = math.exp(-dt / self.options.memory)
+        weighs = abs(self.lead.estimate()[1]) < self.options.evidence_speed
         for name, member in self.members.items():
             member.update(t, depth, actuator, u_c)
-            self.weights[name] = forget * self.weights[name] + member.log_likelihood
+            if weighs:
+                self.weights[name] = forget * self.weights[name] + member.log_likelihood
         best = max(self.weights, key=self.weights.get)
         if self.weights[best] > self.weights[self.leader] + self.options.margin:
             self.leader = best

@@ -506,4 +506,9 @@ void drifter_controller_restart(drifter_controller *c) {
     c->warm[0] = c->warm[1] = 0;
 }
 
+void drifter_controller_reframe(drifter_controller *c, drifter_real shift) {
+    (void)c;
+    (void)shift;
+}
+
 int drifter_controller_failures(const drifter_controller *c) { return c->failures; }

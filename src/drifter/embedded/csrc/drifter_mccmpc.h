@@ -65,6 +65,8 @@ drifter_real drifter_controller_step(drifter_controller *c, drifter_real t, cons
 int drifter_controller_changed(const drifter_controller *c);
 /* = MCCMPC.restart(): drops the QPs' warm starts. */
 void drifter_controller_restart(drifter_controller *c);
+/* = MCCMPC.reframe(shift): MCCMPC remembers no actuator value, so nothing. */
+void drifter_controller_reframe(drifter_controller *c, drifter_real shift);
 /* = solver_failures: steps that held because a QP failed (or the input was refused). */
 int drifter_controller_failures(const drifter_controller *c);
 

@@ -36,6 +36,7 @@ void drifter_pilot_init(drifter_pilot *p) {
     p->at = DR_NAN;
     p->x_hat[0] = p->x_hat[1] = p->x_hat[2] = DR_NAN;
     p->neutral = DR_NAN;
+    p->frame = DR_NAN;
 }
 
 #if DRIFTER_PILOT_HOLD
@@ -105,6 +106,12 @@ drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real d
         p->holding = 0;
     }
 #endif
+    /* The controller's state is measured from the estimated neutral point: tell it how far
+     * that origin moved since its last step (a revised estimate is no motion of the device). */
+    if (DR_ISFINITE(p->frame)) {
+        drifter_controller_reframe(&p->controller, p->neutral - p->frame);
+    }
+    p->frame = p->neutral;
     u_rel = drifter_controller_step(&p->controller, t, p->x_hat, r);
     if (p->has_command && !drifter_controller_changed(&p->controller)) {
         if (DR_FABS(p->neutral - p->at) <= DR(DRIFTER_PILOT_FOLLOW)) {

@@ -207,6 +207,7 @@ static void rm_estimator_reset(drifter_rate_estimator *e)
     e->P[1] = e->P[2] = DR(0.0);
     e->scale[PUMP] = e->scale[VALVE] = DR(1.0);
     e->verified[PUMP] = e->verified[VALVE] = 0;
+    e->samples[PUMP] = e->samples[VALVE] = 0;
 }
 
 /* model(): the MechanicsModel the prediction uses. */
@@ -234,10 +235,18 @@ static drifter_real rm_learn_rate(drifter_rate_estimator *e, drifter_real du, dr
     full = model_rate * h;
     if (DR_FABS(asked) < (DR(1.0) - DR(1e-3)) * full)
         return model_rate * e->scale[device];
-    if (DR_FABS(asked) - DR_FABS(du) > DR(0.02) * model_rate * h && du * asked > DR(0.0)) {
-        drifter_real s = DR_FABS(du) / full;
-        s = s > DR(0.5) ? s : DR(0.5);
-        e->scale[device] = s < DR(1.0) ? s : DR(1.0);
+    if (du * asked > DR(0.0)) {  /* the mean of the last RATE_MEMORY full-rate samples */
+        drifter_real s = DR(1.0);
+        int n;
+        if (DR_FABS(asked) - DR_FABS(du) > DR(0.02) * model_rate * h) {
+            s = DR_FABS(du) / full;
+            s = s > DR(0.5) ? s : DR(0.5);
+            s = s < DR(1.0) ? s : DR(1.0);
+        }
+        n = e->samples[device] + 1;
+        n = n < DRIFTER_RATE_MPC_RATE_MEMORY ? n : DRIFTER_RATE_MPC_RATE_MEMORY;
+        e->samples[device] = n;
+        e->scale[device] += (s - e->scale[device]) / (drifter_real)n;
     }
     e->verified[device] = 1;
     return model_rate * e->scale[device];
@@ -570,6 +579,14 @@ int drifter_controller_changed(const drifter_controller *c)
 void drifter_controller_restart(drifter_controller *c)
 {
     rm_drop_warm_start(c);
+}
+
+void drifter_controller_reframe(drifter_controller *c, drifter_real shift)
+{
+    if (c->have_last && shift != DR(0.0)) {
+        c->last_x[2] -= shift;
+        c->last_u -= shift;
+    }
 }
 
 int drifter_controller_failures(const drifter_controller *c)

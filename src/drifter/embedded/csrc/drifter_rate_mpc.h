@@ -36,6 +36,7 @@ typedef struct {
     drifter_real P[4];          /* RLS covariance, row-major */
     drifter_real scale[2];      /* known device rate / model rate: [pump, valve] */
     int verified[2];            /* [pump, valve] */
+    int samples[2];             /* full-rate samples measured, up to RATE_MEMORY: [pump, valve] */
 } drifter_rate_estimator;
 
 /* All of the controller's state (the caller owns it). The QP's variables are ordered
@@ -100,6 +101,8 @@ drifter_real drifter_controller_step(drifter_controller *c, drifter_real t, cons
                                      drifter_real r);
 int drifter_controller_changed(const drifter_controller *c);  /* = getattr(controller, "changed", True) */
 void drifter_controller_restart(drifter_controller *c);       /* = controller.restart() */
+/* = controller.reframe(shift): the state's origin moved by shift [unit] since the last step. */
+void drifter_controller_reframe(drifter_controller *c, drifter_real shift);
 int drifter_controller_failures(const drifter_controller *c); /* = solver_failures */
 
 #endif /* DRIFTER_RATE_MPC_H */
