@@ -6,14 +6,18 @@ import ctypes
 
 
 class ShimController:
-    """``restart``, ``changed`` and ``failures`` of a C controller whose shim exports
-    ``shim_restart``, ``shim_changed`` and ``shim_failures`` over its state buffer."""
+    """``restart``, ``reframe``, ``changed`` and ``failures`` of a C controller whose shim
+    exports ``shim_restart``, ``shim_reframe``, ``shim_changed`` and ``shim_failures`` over
+    its state buffer."""
 
     lib: ctypes.CDLL
     state: ctypes.Array
 
     def restart(self) -> None:
         self.lib.shim_restart(self.state)
+
+    def reframe(self, shift: float) -> None:
+        self.lib.shim_reframe(self.state, ctypes.c_double(shift))
 
     @property
     def changed(self) -> bool:

@@ -198,3 +198,17 @@ def test_python_dash_m_drifter_is_the_command():
     done = subprocess.run([sys.executable, "-m", "drifter", "--help"], capture_output=True, text=True,
                           check=False)
     assert done.returncode == 0 and done.stdout.startswith("usage: drifter")
+
+
+def test_the_sensing_studys_goals_judge_the_worst_run_and_count_the_runs_that_meet_them(capsys):
+    from drifter.experiments.sensing import summary
+
+    runs = [{"actuator": "real", "controller": "rate-mpc", "p95_mm": p95, "starts_per_h": starts}
+            for p95, starts in ((20.0, 30.0), (27.0, 36.0), (22.0, 57.0))]
+    goals = {row["goal"]: row for row in summary(runs)}
+    p95, starts = goals["real: p95 |error| [mm] <= 25"], goals["real: starts per hour <= 40"]
+    assert (p95["worst"], p95["median"], p95["runs_met"], p95["met"]) == (27.0, 22.0, "2/3", False)
+    assert (starts["worst"], starts["runs_met"], starts["met"]) == (57.0, "2/3", False)
+    with pytest.raises(SystemExit) as refused:
+        main(["sensing-study", "--quick", "--seeds", "0"])
+    assert refused.value.code == 2 and "--seeds: must be at least 1" in capsys.readouterr().err

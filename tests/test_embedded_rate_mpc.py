@@ -47,6 +47,10 @@ double shim_step(void *c, double t, const double *x, double r)
 }
 int shim_changed(void *c) { return drifter_controller_changed((drifter_controller *)c); }
 void shim_restart(void *c) { drifter_controller_restart((drifter_controller *)c); }
+void shim_reframe(void *c, double shift)
+{
+    drifter_controller_reframe((drifter_controller *)c, (drifter_real)shift);
+}
 int shim_failures(void *c) { return drifter_controller_failures((drifter_controller *)c); }
 /* End-stop rows in the last solve's working set (0 when the end stops were not in the QP). */
 int shim_end_rows(void *c)
@@ -76,6 +80,10 @@ class Recorder:
     def restart(self) -> None:
         self.inner.restart()
         self.events.append(("restart",))
+
+    def reframe(self, shift: float) -> None:
+        self.inner.reframe(shift)
+        self.events.append(("reframe", float(shift)))
 
     def step(self, t, x, r):
         x = np.array(x, dtype=float)
@@ -123,12 +131,24 @@ def replay(events, c: CController) -> tuple[float, int]:
         if event[0] == "restart":
             c.restart()
             continue
+        if event[0] == "reframe":
+            c.reframe(event[1])
+            continue
         _, t, x, r, u, changed, failures = event
         u_c = c.step(t, x, r)
         worst = max(worst, abs(u_c - u))
         count += 1
         assert c.changed == changed and c.failures == failures, t
     return worst, count
+
+
+def steps(events, c):
+    """The step events of a recording, each after the reframes before it are given to ``c``."""
+    for event in events:
+        if event[0] == "reframe":
+            c.reframe(event[1])
+        elif event[0] == "step":
+            yield event
 
 
 def python_events(controller, inputs, restart_at=()):
@@ -170,7 +190,7 @@ def test_single_precision_builds_and_follows(run, tmp_path):
     events, controller = run
     c = CController(tmp_path, controller, "single")
     diffs = []
-    for _, t, x, r, u, _, _ in (e for e in events if e[0] == "step"):
+    for _, t, x, r, u, _, _ in steps(events, c):
         diffs.append(abs(c.step(t, x, r) - u))
     assert max(diffs) < 3.0  # measured 0.56 unit
     assert np.median(diffs) < 1e-3  # measured 7e-7: most samples follow closely
@@ -264,7 +284,7 @@ def test_a_dive_to_the_end_stop_matches(tmp_path, u_max, depth, rows):
     simulate(pilot, depth, 600.0, sensors=Sensors.default(seed=0))
     c = CController(tmp_path, recorder.inner)
     worst, most = 0.0, 0
-    for _, t, x, r, u, changed, failures in (e for e in recorder.events if e[0] == "step"):
+    for _, t, x, r, u, changed, failures in steps(recorder.events, c):
         worst = max(worst, abs(c.step(t, x, r) - u))
         most = max(most, c.lib.shim_end_rows(c.state))
         assert c.changed == changed and c.failures == failures == 0, t

@@ -195,18 +195,20 @@ def test_the_waves_heave_of_the_isopycnals_keeps_the_water_velocity_in_phase():
     # In stratified internal waves the drifter's buoyancy changes with the heave (the
     # isopycnals move past it): the "waves" EKF that carries that push per metre of heave
     # tracks the water's true velocity; without it the filter takes the push for velocity
-    # and lags. Truth: the sea's velocity at the drifter. The heave's filter starts from the
-    # drag's explanation (the bank's "waves-drag" member): from open priors one filter may
-    # settle on the other one, smaller waves and a push taken for buoyancy (drifter.estimators.bank).
-    from drifter.estimators.bank import MEMBERS
+    # and lags. Truth: the sea's velocity at the drifter. The heave's filters are the waves
+    # pilot's bank: one filter may settle on the push's other explanation, smaller waves and
+    # buoyancy, depending on its start and its dive (drifter.estimators.bank); the bank of
+    # the two lets the one that fits lead.
     from drifter.missions.scenario import load_scenario
 
     scenario = load_scenario("internal-waves")
     truth = scenario.truth()
     error = {}
     for heave in (False, True):
-        options = MEMBERS["waves-drag"] if heave else {"water": "waves", "heave": False}
-        pilot = make_pilot("rate-mpc", DrifterParams(), hold=False, deadband=2.0, estimator_options=options)
+        estimator, options = (("ekf-bank", {"models": ("waves", "waves-drag")}) if heave
+                              else ("ekf", {"water": "waves", "heave": False}))
+        pilot = make_pilot("rate-mpc", DrifterParams(), hold=False, deadband=2.0, estimator=estimator,
+                           estimator_options=options)
         seen: list[float] = []
         step = pilot.step
 

@@ -9,8 +9,8 @@ from pathlib import Path
 from drifter.commands.common import add_command, endurance_note, write_tables
 from drifter.commands.reporter import BarReporter
 
-GOAL_COLUMNS = ["controller", "actuator", "r_m", "offset", "settling_5pct_s", "T_5pct_s", "overshoot_pct",
-                "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h", "endurance_h"]
+GOAL_COLUMNS = ["controller", "actuator", "r_m", "offset", "seed", "settling_5pct_s", "T_5pct_s",
+                "overshoot_pct", "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h", "endurance_h"]
 TABLE_COLUMNS = ["controller", "estimator", "r_m", "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h",
                  "endurance_h", "overshoot_pct", "min_depth_m"]
 
@@ -20,6 +20,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "control on readings: EKF pilot, hold with few starts, real actuators, vs the goals",
                     params=False)
     p.add_argument("--quick", action="store_true", help="the goal runs and the summary only")
+    p.add_argument("--seeds", type=_count, default=1, metavar="N",
+                   help="the goal runs on N noise draws of the sensors (seeds 0..N-1); the goals "
+                        "judge the worst run (default 1)")
     p.add_argument("--out", type=Path, default=None,
                    help="write every table as JSON and CSV here (none given: printed only)")
     p.set_defaults(func=run)
@@ -32,7 +35,8 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     bars = BarReporter()
     try:
-        tables = {"goals": sensing.goal_runs(progress=bars), "budgets": sensing.budget_runs(progress=bars)}
+        tables = {"goals": sensing.goal_runs(seeds=range(args.seeds), progress=bars),
+                  "budgets": sensing.budget_runs(progress=bars)}
         if not args.quick:
             tables["controllers"] = sensing.controller_table(progress=bars)
             tables["ascents"] = sensing.ascents(progress=bars)
@@ -55,6 +59,13 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None and "hold_tradeoff" in tables:
         print(f"wrote {_tradeoff_figure(tables, args.out / 'hold_tradeoff.png')}")
     return 0
+
+
+def _count(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
 
 
 def _tradeoff_figure(tables: dict, path: Path) -> Path:

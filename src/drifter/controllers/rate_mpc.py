@@ -32,7 +32,7 @@ The QP
 Decision ``z = [w_0 .. w_{N-1}, s]``::
 
     min  sum_j q (h_j / dt) (d_j - r)^2 + q_t (v_N^2 / v_s^2 + u_N^2 / u_s^2)
-         + rho sum_j w_j^2 + rho_s (s + s^2)
+         + rho sum_j w_j^2 + rho_s (s + s^2)        (rho_s: rho_slack_down going down)
     s.t. -k_p' <= w_j <= f'_j                               (rate bounds)
          dir * (d_j - r) <= delta + s,   s >= 0             (one-sided overshoot bound)
          u_min <= u_j <= u_max                              (end stops, when reachable)
@@ -107,6 +107,10 @@ class RateMPCOptions(ControllerOptions):
         Allowed crossing of ``r`` in the direction of travel, as a fraction of the step.
     rho_slack : float
         Exact penalty on exceeding it [1/m] (plus ``rho_slack`` times the square [1/m^2]).
+    rho_slack_down : float or None
+        The penalty in a descent (``None``: ``rho_slack``). A descent braked too hard rises
+        back on the slow valve, an ascent that overshoots does: a pilot, whose estimates
+        make the plan hedge against the penalty, keeps it light going down only.
     min_move : float
         Smallest actuator move issued [unit].
     v_scale, u_scale : float
@@ -136,6 +140,7 @@ class RateMPCOptions(ControllerOptions):
     rho: float = 1e-4
     overshoot_allow: float = 0.0045
     rho_slack: float = 1e3
+    rho_slack_down: float | None = None
     min_move: float = 0.005
     v_scale: float = 0.05
     u_scale: float = 20.0
@@ -159,6 +164,9 @@ class RateMPCOptions(ControllerOptions):
                              f"{self.coarse!r}, {self.cold_iterations!r}")
         self.check_positive("q", "rho", "v_scale", "u_scale", "coarse_dt")
         self.check_positive("q_terminal", "overshoot_allow", "rho_slack", "min_move", allow_zero=True)
+        if self.rho_slack_down is None:
+            object.__setattr__(self, "rho_slack_down", self.rho_slack)
+        self.check_positive("rho_slack_down", allow_zero=True)
         if not 0.0 <= self.rate_margin < 1.0:
             raise ValueError(f"option 'rate_margin' must be in [0, 1), got {self.rate_margin!r}")
 
@@ -174,8 +182,13 @@ class RateMPC(Controller):
     Options = RateMPCOptions
     # In a pilot the estimator tracks the drifter; learning the mechanics again from its
     # estimates fights it (sensing-study: settling within T*5% + 15 s in 46 % of the goal
-    # runs with it, 79 % without); the device rates are still learned.
-    pilot_defaults = {"adapt_mechanics": False}
+    # runs with it, 79 % without); the device rates are still learned. On estimates the
+    # exact penalty on crossing r hedges against their noise by braking early and hard, and a
+    # dive braked too hard rises back on the slow valve: in a pilot the penalty is light going
+    # down (goal runs at 3 and 10 m, offsets 5-60, seeds 0-5: 5 % settling within T*5% + 15 s
+    # in 33 of 36 with 3, 15 of 36 with 1e3; overshoot up to 1.75 %). Going up it stays: light
+    # there too, 10 -> 2 m ascents overshot by 9-13 % against 2.5-6 %.
+    pilot_defaults = {"adapt_mechanics": False, "rho_slack_down": 3.0}
 
     def _setup(self) -> None:
         o = self.options
@@ -330,10 +343,11 @@ class RateMPC(Controller):
         H = np.zeros((self._nz, self._nz))
         H[:n, :n] = 2.0 * (G.T @ Gq + qv * np.outer(gv, gv) + qu * np.outer(gu, gu))
         H[:n, :n] += self._reg
-        H[n, n] = 2.0 * o.rho_slack
+        rho_slack = o.rho_slack if self._dir < 0.0 else o.rho_slack_down
+        H[n, n] = 2.0 * rho_slack
         f = np.zeros(self._nz)
         f[:n] = 2.0 * (Gq.T @ e + qv * cv * gv + qu * cu * gu)
-        f[n] = o.rho_slack
+        f[n] = rho_slack
         return H, f
 
     def _constraints(self, pred: Prediction, x: np.ndarray, r: float):

@@ -63,6 +63,7 @@ def constants(controller: Any) -> dict[str, float | int | bool]:
         "DRIFTER_RATE_MPC_RHO": float(o.rho),
         "DRIFTER_RATE_MPC_OVERSHOOT_ALLOW": float(o.overshoot_allow),
         "DRIFTER_RATE_MPC_RHO_SLACK": float(o.rho_slack),
+        "DRIFTER_RATE_MPC_RHO_SLACK_DOWN": float(o.rho_slack_down),
         "DRIFTER_RATE_MPC_MIN_MOVE": float(o.min_move),
         "DRIFTER_RATE_MPC_V_SCALE": float(o.v_scale),
         "DRIFTER_RATE_MPC_U_SCALE": float(o.u_scale),

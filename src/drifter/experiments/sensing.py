@@ -29,6 +29,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+
 from drifter.estimators import make_estimator
 from drifter.metrics import STEADY_WINDOW, hold_metrics, overshoot, settling_time, timing_statistics
 from drifter.parallel import map_jobs
@@ -167,6 +169,7 @@ def goal_runs(setpoints: Sequence[float] = (3.0, 10.0), offsets: Sequence[float]
     limits = {r: _limit(r, base) for r in setpoints}
     for spec, row in zip(specs, rows, strict=True):
         row["actuator"] = "real" if spec.known.pump_min_on > 0 else "ideal"
+        row["seed"] = spec.sensors.seed
         row["T_5pct_s"] = limits[spec.r]
         row["settling_margin_s"] = row["settling_5pct_s"] - limits[spec.r]
     return rows
@@ -304,9 +307,16 @@ def estimator_settings() -> dict[str, Any]:
     return make_estimator("ekf").settings()
 
 
+def _judged(goal: str, values: Sequence[float], limit: float) -> dict[str, Any]:
+    """A goal's row: the worst of ``values`` (which judges it), their median, the runs that meet it."""
+    worst = max(values) if values else math.nan
+    return {"goal": goal, "worst": worst, "median": float(np.median(values)) if values else math.nan,
+            "runs_met": f"{sum(v <= limit for v in values)}/{len(values)}", "met": bool(worst <= limit)}
+
+
 def summary(goal: Sequence[dict[str, Any]], budgets: Sequence[dict[str, Any]] = ()) -> list[dict[str, Any]]:
     """The goals, judged on the goal runs (and the budget runs): one row per goal with the
-    measured worst case."""
+    measured worst case (which judges it), the median, and how many runs meet it."""
     def rows(actuator: str, names: Sequence[str]) -> list[dict[str, Any]]:
         return [g for g in goal if g["actuator"] == actuator and g["controller"] in names]
 
@@ -320,13 +330,11 @@ def summary(goal: Sequence[dict[str, Any]], budgets: Sequence[dict[str, Any]] = 
         ("real: p95 |error| [mm] <= 25", real, "p95_mm", 25.0),
         ("real: starts per hour <= 40", real, "starts_per_h", 40.0),
     ):
-        worst = max(row[key] for row in sel) if sel else math.nan
-        out.append({"goal": label, "worst": worst, "met": bool(worst <= limit)})
+        out.append(_judged(label, [row[key] for row in sel], limit))
     for row in budgets:
         budget = row["budget_per_h"]
         key, limit = BUDGETS.get(budget, ("p95_mm", math.inf))
-        out.append({"goal": f"budget {budget:g}/h: {key} <= {limit:g}", "worst": row[key],
-                    "met": bool(row[key] <= limit)})
-        out.append({"goal": f"budget {budget:g}/h: starts per hour <= {1.1 * budget:g}",
-                    "worst": row["starts_per_h"], "met": bool(row["starts_per_h"] <= 1.1 * budget)})
+        out.append(_judged(f"budget {budget:g}/h: {key} <= {limit:g}", [row[key]], limit))
+        out.append(_judged(f"budget {budget:g}/h: starts per hour <= {1.1 * budget:g}", [row["starts_per_h"]],
+                           1.1 * budget))
     return out

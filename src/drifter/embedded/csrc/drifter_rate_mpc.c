@@ -329,7 +329,7 @@ static void rm_start(drifter_controller *c, int m, int shifted)
 static int rm_iterate(drifter_controller *c, const drifter_real x[3], drifter_real r, drifter_real shift)
 {
     drifter_real *v_lin = c->work.pre.v_lin, *w_lin = c->work.pre.w_lin, *hi = c->upper + 1;
-    drifter_real qv, qu, allow, reach, u0 = x[2], k_pq = c->valve_scale * DR(DRIFTER_RATE_MPC_K_PQ);
+    drifter_real qv, qu, rho_slack, allow, reach, u0 = x[2], k_pq = c->valve_scale * DR(DRIFTER_RATE_MPC_K_PQ);
     drifter_real v_prev = x[1], d_prev = x[0], lo = -c->pump_rate, wv;
     int i, j, k, m, ends, at_v = 0, at_d = 0, at_w = 0;
     /* Previous prediction moved on by shift: velocities at the interval midpoints, depths at
@@ -354,8 +354,10 @@ static int rm_iterate(drifter_controller *c, const drifter_real x[3], drifter_re
        z = [s, w]: H = 2 (G'QG + qv gv gv' + qu h h') + 2 rho I, G'QG and G'Q e from rm_predict. */
     qv = DR(DRIFTER_RATE_MPC_Q_TERMINAL) / (DR(DRIFTER_RATE_MPC_V_SCALE) * DR(DRIFTER_RATE_MPC_V_SCALE));
     qu = DR(DRIFTER_RATE_MPC_Q_TERMINAL) / (DR(DRIFTER_RATE_MPC_U_SCALE) * DR(DRIFTER_RATE_MPC_U_SCALE));
-    c->H[HP(0, 0)] = DR(2.0) * DR(DRIFTER_RATE_MPC_RHO_SLACK);
-    c->f[0] = DR(DRIFTER_RATE_MPC_RHO_SLACK);
+    /* The overshoot's penalty: in a descent rho_slack_down (RHO_SLACK when it is none). */
+    rho_slack = c->dir < DR(0.0) ? DR(DRIFTER_RATE_MPC_RHO_SLACK) : DR(DRIFTER_RATE_MPC_RHO_SLACK_DOWN);
+    c->H[HP(0, 0)] = DR(2.0) * rho_slack;
+    c->f[0] = rho_slack;
     for (i = 0; i < N; ++i) {
         const drifter_real *gv = c->work.pre.vrow;
         drifter_real *Hi = c->H + HP(1 + i, 0);
