@@ -41,10 +41,11 @@ def test_a_slower_device_is_learned_at_its_rate(factor):
     est = OnlineEstimator(P, mechanics=False)
     _full_rate_samples(est, factor * P.k_p, noise=0.0, n=RATE_MEMORY)
     assert est.scale["pump"] == pytest.approx(factor, abs=1e-9)
-    # The mean of the last RATE_MEMORY: one sample does not learn the rate.
+    # The mean of the samples so far (up to RATE_MEMORY): the first is the rate, a second one
+    # at the model's rate halves the way back.
     est = OnlineEstimator(P, mechanics=False)
     _full_rate_samples(est, factor * P.k_p, noise=0.0, n=1)
-    assert est.scale["pump"] == pytest.approx(factor)  # the first sample is all there is
+    assert est.scale["pump"] == pytest.approx(factor)
     _full_rate_samples(est, P.k_p, noise=0.0, n=1)
     assert est.scale["pump"] == pytest.approx((1.0 + factor) / 2.0)
 

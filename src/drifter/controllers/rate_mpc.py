@@ -108,9 +108,9 @@ class RateMPCOptions(ControllerOptions):
     rho_slack : float
         Exact penalty on exceeding it [1/m] (plus ``rho_slack`` times the square [1/m^2]).
     rho_slack_down : float or None
-        The penalty in a descent (``None``: ``rho_slack``). A descent braked too hard rises
-        back on the slow valve, an ascent that overshoots does: a pilot, whose estimates
-        make the plan hedge against the penalty, keeps it light going down only.
+        The penalty in a descent (``None``: ``rho_slack``). The slow valve recovers both a
+        descent braked too hard and an ascent that overshoots, and a heavy penalty makes a
+        plan on noisy estimates brake hard: a pilot keeps it light going down only.
     min_move : float
         Smallest actuator move issued [unit].
     v_scale, u_scale : float

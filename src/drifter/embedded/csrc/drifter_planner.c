@@ -290,7 +290,7 @@ static drifter_real plan_second(const drifter_planner *p, int i) {
 static int candidates(drifter_planner *p, const drifter_forecast *s, int *singles) {
     const drifter_real depth = s->depth, here = s->actuator;
     const drifter_real down = safe_move(DR(-1.0), depth), up = safe_move(DR(1.0), depth);
-    drifter_real kick_min, limit, floor, valve;
+    drifter_real kick_min, limit, least, valve;
     int i, k, side, m = 0, n = 0;
     /* Settings around the neutral point (the water's push moves it by nothing in still water). */
     for (i = 0; i < DRIFTER_PLANNER_NET_N; ++i) {
@@ -313,7 +313,7 @@ static int candidates(drifter_planner *p, const drifter_forecast *s, int *single
     kick_min = drifter_py_max(down, up);
     limit = drifter_py_max(DR(20.0), DR(2.0) * kick_min);
     /* HoldPlanner._kick_floor: the kick that carries the drifter across the band in the horizon. */
-    floor = DR(2.0) * p->band
+    least = DR(2.0) * p->band
             / (DR(DRIFTER_PLANNER_HORIZON) * DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M) * DR(DRIFTER_PLANNER_DT));
     valve = valve_rate(drifter_py_max(depth, DR(0.0)));
     /* The kicks down (pump) first, then up (valve), each side in increasing size. */
@@ -321,7 +321,7 @@ static int candidates(drifter_planner *p, const drifter_forecast *s, int *single
         for (k = 0; k < DRIFTER_PLANNER_KICKS_N; ++k) {
             drifter_real kick = kick_min * planner_kicks[k];
             drifter_real u1, sign, reach;
-            if (!(kick <= limit && kick >= floor)) {
+            if (!(kick <= limit && kick >= least)) {
                 continue;
             }
             kick = side == 0 ? -kick : kick;

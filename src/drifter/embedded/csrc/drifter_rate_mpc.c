@@ -354,7 +354,7 @@ static int rm_iterate(drifter_controller *c, const drifter_real x[3], drifter_re
        z = [s, w]: H = 2 (G'QG + qv gv gv' + qu h h') + 2 rho I, G'QG and G'Q e from rm_predict. */
     qv = DR(DRIFTER_RATE_MPC_Q_TERMINAL) / (DR(DRIFTER_RATE_MPC_V_SCALE) * DR(DRIFTER_RATE_MPC_V_SCALE));
     qu = DR(DRIFTER_RATE_MPC_Q_TERMINAL) / (DR(DRIFTER_RATE_MPC_U_SCALE) * DR(DRIFTER_RATE_MPC_U_SCALE));
-    /* The overshoot's penalty: in a descent rho_slack_down (RHO_SLACK when it is none). */
+    /* The overshoot's penalty: rho_slack_down in a descent, rho_slack in an ascent. */
     rho_slack = c->dir < DR(0.0) ? DR(DRIFTER_RATE_MPC_RHO_SLACK) : DR(DRIFTER_RATE_MPC_RHO_SLACK_DOWN);
     c->H[HP(0, 0)] = DR(2.0) * rho_slack;
     c->f[0] = rho_slack;
