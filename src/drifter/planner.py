@@ -432,7 +432,7 @@ class HoldPlanner:
         device may still be running toward the last command), a pulse's second move from
         where its first has brought the actuator by the next sample.
         """
-        o, p = self.options, self.params
+        p = self.params
         targets = np.clip(_centre(state) + net, p.u_min, p.u_max)
         here = state.actuator
         safe = self._safe(targets - here, state.depth)
@@ -443,8 +443,7 @@ class HoldPlanner:
         singles = targets[safe]
         firsts, seconds = [singles], [singles]
         if kicks is None:
-            kick_min = max(safe_move(p, -1.0, state.depth, o.pulse_factor, o.smallest_move),
-                           safe_move(p, 1.0, state.depth, o.pulse_factor, o.smallest_move))
+            kick_min = max(self._smallest(state.depth))
             sizes = kick_min * _KICKS
             kicks = sizes[(sizes <= max(20.0, 2.0 * kick_min)) & (sizes >= self._kick_floor())]
             kicks = np.concatenate([-kicks, kicks])
@@ -470,11 +469,15 @@ class HoldPlanner:
         p = self.params
         return 2.0 * self.band / (self.options.horizon * p.k_uF / p.m * self.dt)
 
+    def _smallest(self, depth: float) -> tuple[float, float]:
+        """The smallest safe moves [unit] of the pump and of the valve at ``depth`` [m]."""
+        o, p = self.options, self.params
+        return (safe_move(p, -1.0, depth, o.pulse_factor, o.smallest_move),
+                safe_move(p, 1.0, depth, o.pulse_factor, o.smallest_move))
+
     def _safe(self, moves: np.ndarray, depth: float) -> np.ndarray:
         """Which ``moves`` [unit] are safe (see the module docstring)."""
-        o, p = self.options, self.params
-        down = safe_move(p, -1.0, depth, o.pulse_factor, o.smallest_move)
-        up = safe_move(p, 1.0, depth, o.pulse_factor, o.smallest_move)
+        down, up = self._smallest(depth)
         return np.where(moves < 0.0, -moves >= down, moves >= up)
 
     def _forecast(self, state: Forecast, first: np.ndarray, second: np.ndarray, r: float, steps: int,

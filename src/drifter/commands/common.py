@@ -51,6 +51,17 @@ def seed(text: str) -> int:
     return value
 
 
+def count(text: str) -> int:
+    """An argparse ``type`` for a count of runs or draws: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def output_in(out: Path, name: str) -> Path:
     """``out / name`` for an output whose ``name`` comes from an input (a scenario's name, a
     controller's): refused unless it is one plain file name, so the output stays in ``out``."""

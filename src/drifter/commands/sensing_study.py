@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from drifter.commands.common import add_command, endurance_note, write_tables
+from drifter.commands.common import add_command, count, endurance_note, write_tables
 from drifter.commands.reporter import BarReporter
 
 GOAL_COLUMNS = ["controller", "actuator", "r_m", "offset", "seed", "settling_5pct_s", "T_5pct_s",
@@ -20,7 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "control on readings: EKF pilot, hold with few starts, real actuators, vs the goals",
                     params=False)
     p.add_argument("--quick", action="store_true", help="the goal runs and the summary only")
-    p.add_argument("--seeds", type=_count, default=1, metavar="N",
+    p.add_argument("--seeds", type=count, default=1, metavar="N",
                    help="the goal runs on N noise draws of the sensors (seeds 0..N-1); the goals "
                         "judge the worst run (default 1)")
     p.add_argument("--out", type=Path, default=None,
@@ -59,13 +59,6 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None and "hold_tradeoff" in tables:
         print(f"wrote {_tradeoff_figure(tables, args.out / 'hold_tradeoff.png')}")
     return 0
-
-
-def _count(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def _tradeoff_figure(tables: dict, path: Path) -> Path:

@@ -123,7 +123,7 @@ class EKFBank(Estimator):
     def _advance(self, dt: float, u_c: float, depth: float, actuator: float) -> None:
         t = self._t + dt
         forget = math.exp(-dt / self.options.memory)
-        weighs = abs(self.lead.estimate()[1]) < self.options.evidence_speed
+        weighs = abs(float(self.lead.x[1])) < self.options.evidence_speed  # its velocity state
         for name, member in self.members.items():
             member.update(t, depth, actuator, u_c)
             if weighs:
