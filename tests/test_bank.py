@@ -6,7 +6,10 @@ import pytest
 
 from drifter import DrifterParams, make_estimator, make_pilot, simulate
 from drifter.estimators.bank import BankOptions
+from drifter.pilot import PRESETS
 from drifter.sensors import Sensors
+
+WAVES_MEMBERS = PRESETS["waves"]["estimator_options"]["models"]
 
 
 def _readings(sea: object = None, duration: float = 900.0, truth: DrifterParams | None = None, sensors=None):
@@ -43,43 +46,50 @@ def test_in_internal_waves_the_waves_model_takes_the_lead():
     res = _readings(scenario.sea, 900.0, scenario.truth(), scenario.sensors)
     bank = make_estimator("ekf-bank", DrifterParams())
     _replay(bank, res)
-    assert bank.leader in ("waves", "waves-drag")
+    assert bank.leader.startswith("waves")
     # By far: the still model foresees the depth of a drifter the waves move much worse.
     assert bank.weights[bank.leader] > bank.weights["none"] + 10 * bank.options.margin
 
 
-@pytest.mark.slow
-def test_in_internal_waves_the_bank_finds_the_waves_one_filter_misses():
-    # On this run the "waves" EKF alone settles on waves of a third of the true amplitude a
-    # quarter period off, their push taken for strong stratification: p95 0.08 m at over 500
-    # starts an hour. The bank's second explanation of the waves, from little buoyancy,
-    # finds the true ones and leads.
+def _waves_hold(models: tuple[str, ...], seed: int):
+    """The waves pilot over ``models`` in the internal-waves scenario: its estimator, its hold
+    metrics and the true waves' velocity amplitude [m/s]."""
     import dataclasses
     import math
 
-    import numpy as np
-
     from drifter.experiments.scenarios import ScenarioRun, hold_mask, hold_metrics
     from drifter.missions.scenario import load_scenario
-    from drifter.pilot import PRESETS
     from drifter.runs import execute
 
     scenario = load_scenario("internal-waves")
-    pilot = make_pilot("rate-mpc", DrifterParams(), **PRESETS["bank"])
-    spec = dataclasses.replace(ScenarioRun("internal-waves", seed=3).run_spec(scenario), agent=pilot)
+    options = {**PRESETS["waves"], "estimator_options": {"models": models}}
+    pilot = make_pilot("rate-mpc", DrifterParams(), **options)
+    spec = dataclasses.replace(ScenarioRun("internal-waves", seed=seed).run_spec(scenario), agent=pilot)
     res = execute(spec)
-    metrics = hold_metrics(res, hold_mask(res, scenario), scenario.truth())
     (wave,) = scenario.sea.water.models
-    true_amplitude = wave.amplitude * 2.0 * math.pi / wave.period  # m/s
-    w, _ = pilot.estimator.water_forecast(np.linspace(0.0, wave.period, 121))
-    assert pilot.estimator.leader == "waves-drag"
+    return pilot.estimator, hold_metrics(res, hold_mask(res, scenario), scenario.truth()), \
+        wave.amplitude * 2.0 * math.pi / wave.period
+
+
+@pytest.mark.slow
+def test_in_internal_waves_filters_started_at_three_phases_find_the_waves_one_started_at_rest_misses():
+    # On this run the "waves" EKF, started with the water at rest (where the drag's push has
+    # no gradient in the water's velocity), settles on the wrong explanation of the push:
+    # smaller waves a quarter period off. The waves pilot's filters, started from waves at
+    # three phases (and one from little buoyancy), find the true ones and hold the goal.
+    import numpy as np
+
+    _, missed, _ = _waves_hold(("waves",), seed=1)
+    assert missed["p95_m"] > 0.05
+    bank, held, true_amplitude = _waves_hold(WAVES_MEMBERS, seed=1)
+    w, _ = bank.water_forecast(np.linspace(0.0, 600.0, 121))
     assert np.max(np.abs(w)) == pytest.approx(true_amplitude, rel=0.1)
-    assert metrics["p95_m"] <= 0.05  # the scenario's goal
+    assert held["p95_m"] <= 0.05  # the scenario's goal
 
 
 def test_bank_options_are_checked():
     assert BankOptions(models=["none", "ou"]).models == ("none", "ou")
-    assert BankOptions().models == ("none", "waves", "waves-drag")
+    assert BankOptions().models == ("none", "waves-drag", "waves-0", "waves-120", "waves-240")
     with pytest.raises(ValueError, match="models"):
         BankOptions(models=("none", "tides"))
     with pytest.raises(ValueError, match="models"):

@@ -172,6 +172,31 @@ def test_the_ekf_jacobian_does_not_difference_across_the_surface():
     assert np.sqrt(est.P[1, 1]) < 0.5  # m/s
 
 
+def test_the_waves_filter_can_start_from_waves_at_a_phase():
+    est = make_estimator("ekf", P, water="waves", heave=True, water_start=0.03, water_phase=math.pi / 2)
+    est.update(0.0, 10.0, 0.0, 0.0)
+    w, _ = est.water_forecast(np.array([0.0, 150.0]))  # a quarter of the prior's 600 s period on
+    assert w == pytest.approx([0.0, 0.03], abs=1e-12)  # m/s: q = 0.03 at the start
+    with pytest.raises(ValueError, match="water_start"):
+        make_estimator("ekf", P, water="ou", water_start=0.03)
+
+
+def test_the_heaves_push_keeps_a_stable_stratifications_sign():
+    # Isopycnals heaved down bring lighter water from above: the drifter grows heavier, so
+    # the push per metre of heave is <= 0 whatever the readings ask.
+    from drifter.estimators.ekf import HEAVE
+
+    est = make_estimator("ekf", P, water="waves", heave=True, water_start=0.03)
+    est.update(0.0, 10.0, 0.0, 0.0)
+    index = est._states.index(HEAVE)
+    est.x[index] = 0.5
+    est._predict(1.0, 0.0)
+    assert est.x[index] == 0.0
+    est.x[index] = -0.5
+    est._predict(1.0, 0.0)
+    assert est.x[index] == -0.5
+
+
 @pytest.mark.slow
 def test_the_push_model_lets_a_controller_hold_in_internal_waves():
     # Internal waves push a drifter held at 10 m by a few units at the waves' period; the
@@ -197,15 +222,16 @@ def test_the_waves_heave_of_the_isopycnals_keeps_the_water_velocity_in_phase():
     # tracks the water's true velocity; without it the filter takes the push for velocity
     # and lags. Truth: the sea's velocity at the drifter. The heave's filters are the waves
     # pilot's bank: one filter may settle on the push's other explanation, smaller waves and
-    # buoyancy, depending on its start and its dive (drifter.estimators.bank); the bank of
-    # the two lets the one that fits lead.
+    # buoyancy, depending on its start and its dive (drifter.estimators.bank); the bank lets
+    # the one that fits lead.
     from drifter.missions.scenario import load_scenario
+    from drifter.pilot import PRESETS
 
     scenario = load_scenario("internal-waves")
     truth = scenario.truth()
     error = {}
     for heave in (False, True):
-        estimator, options = (("ekf-bank", {"models": ("waves", "waves-drag")}) if heave
+        estimator, options = (("ekf-bank", PRESETS["waves"]["estimator_options"]) if heave
                               else ("ekf", {"water": "waves", "heave": False}))
         pilot = make_pilot("rate-mpc", DrifterParams(), hold=False, deadband=2.0, estimator=estimator,
                            estimator_options=options)

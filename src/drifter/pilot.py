@@ -369,11 +369,13 @@ register_pilot_preset("default", {})
 # controller holds (no planner), and no move under 1 unit is issued (one start per unit of push).
 register_pilot_preset("moving-water", {"estimator_options": {"water": "ou"}, "deadband": 1.0, "hold": False})
 # Internal waves: EKFs that carry the waves as an oscillator with the isopycnals' heave, from
-# two priors (drifter.estimators.bank), and the hold planner plans its moves against the
-# forecast push of the one that fits the readings, in a 3 cm band (the waves' push moves the
-# setting all the time: a wider band than still water's buys fewer starts).
+# four priors (little buoyancy; waves at three phases: drifter.estimators.bank), and the hold
+# planner plans its moves against the forecast push of the one that fits the readings, in a
+# 3 cm band (the waves' push moves the setting all the time: a wider band than still water's
+# buys fewer starts).
 register_pilot_preset("waves", {"estimator": "ekf-bank", "hold": {"band": 0.03},
-                                "estimator_options": {"models": ("waves", "waves-drag")}})
+                                "estimator_options": {"models": ("waves-drag", "waves-0", "waves-120",
+                                                                         "waves-240")}})
 # Water of unknown motion: a bank of EKFs (still water, and internal waves explained two ways)
 # under the hold planner; the one whose forecasts fit the readings leads.
 register_pilot_preset("bank", {"estimator": "ekf-bank"})

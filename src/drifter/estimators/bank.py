@@ -21,7 +21,12 @@ EKF can explain a push mostly of the water's drag (waves of the true amplitude, 
 buoyancy from the heaved isopycnals) or as buoyancy (smaller waves a quarter period off,
 strong stratification); which one it settles on depends on its start. ``"waves"`` starts
 open to both, ``"waves-drag"`` from little buoyancy and a wider water velocity; the
-readings then tell the two apart, and the bank lets the better one lead.
+readings then tell the two apart, and the bank lets the better one lead. A filter that
+starts with the water at rest is blind to the drag's push at first (it is quadratic in the
+water's velocity, so its gradient vanishes there) and finds the waves by their other
+pushes; ``"waves-0"``, ``"waves-120"`` and ``"waves-240"`` start from waves of 3 cm/s at
+three phases a third of a turn apart, each already seeing the drag, so that one of them
+starts near the true waves whatever their phase.
 """
 
 from __future__ import annotations
@@ -37,10 +42,13 @@ from drifter.estimators.ekf import EKF, WATER_OPTIONS, EKFOptions
 
 __all__ = ["MEMBERS", "BankOptions", "EKFBank"]
 
-# The bank's member hypotheses: the EKF options of each, over the bank's own.
+# The bank's member hypotheses: the EKF options of each, over the bank's own. "waves-0",
+# "waves-120" and "waves-240" are "waves" started from waves of 3 cm/s at those phases [deg].
 MEMBERS: dict[str, dict[str, Any]] = {
     **{water: {"water": water, "heave": water == "waves"} for water in WATER_OPTIONS},
     "waves-drag": {"water": "waves", "heave": True, "heave_std": 0.1, "water_std": 0.05},
+    **{f"waves-{deg}": {"water": "waves", "heave": True, "water_start": 0.03,
+                        "water_phase": math.radians(deg)} for deg in (0, 120, 240)},
 }
 
 
@@ -53,7 +61,8 @@ class BankOptions(EKFOptions):
     ----------
     models : tuple of str
         The members, names of :data:`MEMBERS` (a water option of the EKF, ``"waves"`` with
-        the heave, or ``"waves-drag"``), the first the leader at the start.
+        the heave, ``"waves-drag"``, ``"waves-0"``, ``"waves-120"``, ``"waves-240"``), the
+        first the leader at the start.
     memory : float
         Forgetting time [s] of a member's weight.
     margin : float
@@ -65,7 +74,7 @@ class BankOptions(EKFOptions):
         nothing of the water (a still-water dive let a waves member lead for 380 s).
     """
 
-    models: tuple[str, ...] = ("none", "waves", "waves-drag")
+    models: tuple[str, ...] = ("none", "waves-drag", "waves-0", "waves-120", "waves-240")
     memory: float = 300.0
     margin: float = 20.0
     evidence_speed: float = 0.02

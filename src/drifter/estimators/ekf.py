@@ -87,6 +87,16 @@ class EKFOptions(GaussianOptions):
         for water velocity, and its waves lag the true ones.
     water_std : float
         Prior (and, for ``"ou"``, stationary) std of the water's velocity [m/s].
+    water_start : float
+        With ``water = "waves"``: the prior mean of the oscillator's amplitude [m/s], at
+        the phase ``water_phase`` [rad] (``w = water_start cos(phase)``, ``q =
+        water_start sin(phase)``); 0, the default, starts the water at rest. The drag of
+        the water flowing past, ``k (v - w)|v - w|``, has no gradient in ``w`` where both
+        are at rest, so a filter started there first finds the waves through their other
+        pushes (inertia, heave), which may explain the push the wrong way
+        (:mod:`drifter.estimators.bank` starts filters at several phases).
+    water_phase : float
+        Phase [rad] of that prior mean.
     water_correlation : float
         Correlation time [s] of the ``"ou"`` water.
     wave_period : float
@@ -117,6 +127,8 @@ class EKFOptions(GaussianOptions):
     mechanics_drift: float = 1e-4
     water: str = "none"
     water_std: float = 0.03
+    water_start: float = 0.0
+    water_phase: float = 0.0
     water_correlation: float = 120.0
     wave_period: float = 600.0
     wave_period_std: float = 0.3
@@ -133,11 +145,15 @@ class EKFOptions(GaussianOptions):
         self.check_positive("air_std", "mechanics_std", "water_std", "water_correlation", "wave_period",
                             "push_std", "push_random", "heave_std")
         self.check_positive("air_drift", "mechanics_drift", "wave_period_std", "water_drift", "push_drift",
-                            "lead", allow_zero=True)
+                            "lead", "water_start", allow_zero=True)
+        if not math.isfinite(self.water_phase):
+            raise ValueError(f"option 'water_phase' must be finite, got {self.water_phase!r}")
         if self.water not in WATER_OPTIONS:
             raise ValueError(_unknown_water(self.water))
         if self.heave and self.water != "waves":
             raise ValueError(f"option 'heave' needs water = 'waves', got water = {self.water!r}")
+        if self.water_start > 0.0 and self.water != "waves":
+            raise ValueError(f"option 'water_start' needs water = 'waves', got water = {self.water!r}")
 
 
 def water_options_for(model: str) -> list[str]:
@@ -209,8 +225,9 @@ class EKF(GaussianEstimator):
         mean, var = super()._prior()
         o = self.options
         omega = self._defaults[OMEGA]
+        w, q = o.water_start * math.cos(o.water_phase), o.water_start * math.sin(o.water_phase)
         extra = {AIR: (self.params.air_volume, o.air_std**2), GAIN: (1.0, o.mechanics_std**2),
-                 DRAG: (1.0, o.mechanics_std**2), W: (0.0, o.water_std**2), WQ: (0.0, o.water_std**2),
+                 DRAG: (1.0, o.mechanics_std**2), W: (w, o.water_std**2), WQ: (q, o.water_std**2),
                  OMEGA: (omega, (o.wave_period_std * omega) ** 2), PC: (0.0, o.push_std**2),
                  PQ: (0.0, o.push_std**2), PR: (0.0, o.push_random**2), HEAVE: (0.0, o.heave_std**2)}
         for state in self._states[4:]:
@@ -412,9 +429,13 @@ class EKF(GaussianEstimator):
 
 
 def _bound(state: int, value: float, omega: float) -> float:
-    """An extra state kept physical: air >= 0, factors in [0.5, 2], frequency within 4x its prior."""
+    """An extra state kept physical: air >= 0, factors in [0.5, 2], frequency within 4x its prior,
+    the heave's push per metre <= 0 (stable stratification: isopycnals heaved down bring the
+    lighter water from above, and the drifter grows heavier)."""
     if state == AIR:
         return max(value, 0.0)
+    if state == HEAVE:
+        return min(value, 0.0)
     if state in (GAIN, DRAG):
         return min(max(value, 0.5), 2.0)
     if state == OMEGA:

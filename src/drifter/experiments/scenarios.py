@@ -22,9 +22,9 @@ Pilots (:data:`PILOTS`, the presets of :data:`drifter.pilot.PRESETS`): ``"defaul
 reports carries the water's push, lets the controller hold (no planner: its still-water
 plans chase the push), and issues no move smaller than 1 unit (``deadband``): one start
 per unit of push followed. ``"waves"`` carries internal waves in EKFs (``water =
-"waves"`` with the isopycnals' heave, from two priors: the bank's ``"waves"`` and
-``"waves-drag"``) and plans the hold's moves against the forecast push of the one that
-fits; ``"bank"`` adds the still-water EKF to them.
+"waves"`` with the isopycnals' heave, from four priors: the bank's ``"waves-drag"``,
+``"waves-0"``, ``"waves-120"`` and ``"waves-240"``) and plans the hold's moves against the
+forecast push of the one that fits; ``"bank"`` adds the still-water EKF to them.
 
 Reference lines (field platforms, for the tables and plots): UW-APL's muFloat holds about
 +-0.2 m in calm and +-0.5 m in energetic water; ArduSub's depth-hold test demands +-0.3 m
