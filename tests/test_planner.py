@@ -80,8 +80,10 @@ def test_a_hold_repeats_its_command_between_moves(real_hold):
 
 @pytest.mark.slow
 def test_a_starts_budget_is_kept_by_widening_the_band():
-    res, pilot = _hold(3600.0, starts_per_hour=12.0)
-    assert starts_per_hour(res, 1800.0) <= 12.0 * 1.5
+    # The budget counts the starts from 600 s into the hold (PlannerOptions.settle) and the
+    # band adapts a little at each: measured over the second half of a 90 min hold.
+    res, pilot = _hold(5400.0, starts_per_hour=12.0)
+    assert starts_per_hour(res, 2700.0) <= 12.0 * 1.5
     assert pilot.planner.band > default_band(pilot.params, pilot.dt)
 
 

@@ -121,7 +121,10 @@ class PlannerOptions(OptionSet):
     window : float
         The oldest start [s] the rate counts.
     settle : float
-        Time [s] from the hold's beginning whose starts the budget does not count.
+        Time [s] from the hold's beginning whose starts the budget does not count: the
+        hold's first minutes are the estimator's learning (the neutral point, the devices'
+        true rates and on-times), whose bursts of starts say nothing of the steady rate but
+        would widen the band for the rest of the hold (the band narrows only at starts).
     """
 
     band: float | None = None
@@ -145,7 +148,7 @@ class PlannerOptions(OptionSet):
     adapt_gain: float = 0.5
     count: int = 10
     window: float = 1800.0
-    settle: float = 120.0
+    settle: float = 600.0
 
     def validate(self) -> None:
         self.check_positive("band_min", "band_max", "pulse_factor", "horizon", "recover",
