@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -298,28 +299,29 @@ class EKF(GaussianEstimator):
                 WQ: o.water_drift, OMEGA: 1e-6, PC: o.push_drift, PQ: o.push_drift, HEAVE: 1e-4}[state]
         return rate * rate * dt
 
-    def _water(self, x: list[float], tau: float) -> tuple[float, float]:
-        """The water's velocity [m/s] and its rate [m/s^2] ``tau`` s after the state ``x``."""
+    def _water(self, x: list[float], tau: Any, fn: Any = math) -> tuple[Any, Any]:
+        """The water's velocity [m/s] and its rate [m/s^2] ``tau`` s after the state ``x``
+        (``fn``: :mod:`math` for one ``tau``, :mod:`numpy` for an array of them)."""
         kind = self.options.water
         if kind in ("none", "push"):
             return 0.0, 0.0
         w, q, omega = x[W], x[WQ], x[OMEGA]
         if kind == "ou":
-            decay = math.exp(-tau / self.options.water_correlation)
+            decay = fn.exp(-tau / self.options.water_correlation)
             return w * decay, -w * decay / self.options.water_correlation
-        c, s = math.cos(omega * tau), math.sin(omega * tau)
+        c, s = fn.cos(omega * tau), fn.sin(omega * tau)
         return w * c + q * s, omega * (q * c - w * s)
 
-    def _push(self, x: list[float], tau: float) -> float:
+    def _push(self, x: list[float], tau: Any, fn: Any = math) -> Any:
         """The push on the neutral point [unit] ``tau`` s after the state ``x`` beyond the water's
-        velocity: ``"push"``, and the waves' heave with ``heave``."""
+        velocity: ``"push"``, and the waves' heave with ``heave`` (``fn`` as for :meth:`_water`)."""
         o = self.options
         if o.water != "push" and not o.heave:
             return 0.0
-        c, s = math.cos(x[OMEGA] * tau), math.sin(x[OMEGA] * tau)
+        c, s = fn.cos(x[OMEGA] * tau), fn.sin(x[OMEGA] * tau)
         if o.heave:
             return -x[HEAVE] * (x[WQ] * c - x[W] * s) / x[OMEGA]  # c eta, eta = -q / omega turned by tau
-        return x[PC] * c + x[PQ] * s + x[PR] * math.exp(-tau / self.options.water_correlation)
+        return x[PC] * c + x[PQ] * s + x[PR] * fn.exp(-tau / self.options.water_correlation)
 
     def net_std(self) -> float:
         """Standard deviation [unit] of the net actuator: actuator less neutral point and push."""
@@ -346,15 +348,12 @@ class EKF(GaussianEstimator):
     def push_forecast(self, taus: np.ndarray) -> np.ndarray:
         if self.options.water != "push" and not self.options.heave:
             return super().push_forecast(taus)
-        full = self._full(self.x)
-        return np.array([self._push(full, float(tau)) for tau in np.ravel(taus)])
+        return self._push(self._full(self.x), np.ravel(np.asarray(taus, dtype=float)), np)
 
     def water_forecast(self, taus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self.options.water in ("none", "push"):
             return super().water_forecast(taus)
-        full = self._full(self.x)
-        motion = np.array([self._water(full, float(tau)) for tau in np.ravel(taus)]).reshape(-1, 2)
-        return motion[:, 0], motion[:, 1]
+        return self._water(self._full(self.x), np.ravel(np.asarray(taus, dtype=float)), np)
 
     def estimate(self) -> tuple[float, float, float, float]:
         """``(depth, velocity, actuator, neutral point)``; in moving water the neutral point
