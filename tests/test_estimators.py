@@ -10,6 +10,7 @@ import pytest
 from scipy.stats import chi2
 
 from drifter import DrifterParams, estimator_names, make_estimator, make_pilot, simulate
+from drifter.estimators.ekf import HEAVE
 from drifter.plant import Plant
 from drifter.sensors import FlowSensor, PressureSensor, Readings, Sensors
 
@@ -177,6 +178,15 @@ def test_the_waves_filter_can_start_from_waves_at_a_phase():
     est.update(0.0, 10.0, 0.0, 0.0)
     w, _ = est.water_forecast(np.array([0.0, 150.0]))  # a quarter of the prior's 600 s period on
     assert w == pytest.approx([0.0, 0.03], abs=1e-12)  # m/s: q = 0.03 at the start
+    # A horizon's forecast is the model's step formula at each time ahead (to NumPy's and the C
+    # library's rounding of cos and sin).
+    est.x[est._states.index(HEAVE)] = -0.3
+    taus = np.linspace(0.0, 600.0, 61)
+    full = est._full(est.x)
+    push = [est._push(full, float(tau)) for tau in taus]
+    rate = [est._water(full, float(tau))[1] for tau in taus]
+    assert est.push_forecast(taus) == pytest.approx(push, rel=1e-12, abs=1e-15)
+    assert est.water_forecast(taus)[1] == pytest.approx(rate, rel=1e-12, abs=1e-18)
     with pytest.raises(ValueError, match="water_start"):
         make_estimator("ekf", P, water="ou", water_start=0.03)
 
@@ -184,8 +194,6 @@ def test_the_waves_filter_can_start_from_waves_at_a_phase():
 def test_the_heaves_push_keeps_a_stable_stratifications_sign():
     # Isopycnals heaved down bring lighter water from above: the drifter grows heavier, so
     # the push per metre of heave is <= 0 whatever the readings ask.
-    from drifter.estimators.ekf import HEAVE
-
     est = make_estimator("ekf", P, water="waves", heave=True, water_start=0.03)
     est.update(0.0, 10.0, 0.0, 0.0)
     index = est._states.index(HEAVE)
