@@ -142,10 +142,10 @@ def _record(hold: bool = True):
 
 @pytest.fixture(scope="module")
 def dive():
-    """The default pilot's run: the planner holds once the dive has arrived (about 120 steps of
+    """The default pilot's run: the planner holds once the dive has arrived (about 250 steps of
     the controller)."""
     controller, events = _record()
-    assert sum(e[0] == "step" for e in events) > 100
+    assert sum(e[0] == "step" for e in events) > 200
     return controller, events
 
 

@@ -219,12 +219,6 @@ class MCCMPC(Controller):
 
     name = "mccmpc"
     Options = MCCMPCOptions
-    # In a pilot (drifter.make_pilot) a 30-sample prediction horizon: a dive's 5 % settling
-    # within T*5% + 15 s in 24 of 24 goal runs (3 and 10 m, offsets 5-60, four noise draws;
-    # overshoot up to 1.24 %), against 3 of 24 with the tuned 70 (drifter tune's pick, which
-    # stays the controller's own default). The true state settles faster with it too: 52 and
-    # 92 s at 3 and 10 m, against 63 and 100 s.
-    pilot_defaults = {"Np": 30}
 
     def _setup(self) -> None:
         o = self.options
