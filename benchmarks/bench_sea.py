@@ -7,6 +7,10 @@ Run: ``python benchmarks/bench_sea.py [--skip-24h]``. One process, one core:
   and the share of the plant alone (the plant calls replayed), so the sea's cost is
   visible; goal: at most 30 s; and the same hold with the pilot as generated C
   (``backend = "c"``, where a C compiler is found);
+- a pilot's step in the ``internal-waves`` scenario, for each pilot preset side by side in
+  one run (``drifter.pilot.PRESETS``: the estimator with the water's states, the
+  controller, the planner): median and 90th percentile wall time over 1800 s from the
+  surface, and each median over the default pilot's; goal: a median of at most 1 ms;
 - a 24 h hold at 10 m in internal waves and turbulence: peak memory traced by
   ``tracemalloc`` beside the size of its series (the Result holds every sample: memory
   grows linearly with the run, about 0.3 kB a sample; the water models keep a few kB
@@ -16,6 +20,7 @@ Run: ``python benchmarks/bench_sea.py [--skip-24h]``. One process, one core:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 import tracemalloc
 
@@ -25,8 +30,9 @@ from drifter.embedded.build import compiler
 from drifter.experiments.scenarios import ScenarioRun, simulate_run
 from drifter.missions.scenario import load_scenario
 from drifter.params import DrifterParams
-from drifter.pilot import make_pilot
+from drifter.pilot import PRESETS, make_pilot
 from drifter.plant import Plant
+from drifter.runs import execute
 from drifter.sea import InternalWaves, Sea, Turbulence
 from drifter.sensors import Sensors
 from drifter.simulate import simulate
@@ -62,6 +68,29 @@ def hold_5h() -> None:
               f"({'met' if c_wall <= 30.0 else 'missed'}: goal <= 30 s), {wall / c_wall:.1f}x faster")
 
 
+def pilot_steps(duration: float = 1800.0) -> None:
+    scenario = load_scenario("internal-waves")
+    medians = {}
+    for name in PRESETS.names():
+        pilot = make_pilot("rate-mpc", DrifterParams(), **PRESETS[name])
+        times: list[float] = []
+        step = pilot.step
+
+        def timed(*args: float, step=step, times=times) -> float:  # noqa: ANN001
+            t0 = time.perf_counter()
+            out = step(*args)
+            times.append(time.perf_counter() - t0)
+            return out
+
+        pilot.step = timed  # type: ignore[method-assign]
+        spec = ScenarioRun("internal-waves").run_spec(scenario)
+        execute(dataclasses.replace(spec, agent=pilot, duration=duration))
+        medians[name] = float(np.median(times))
+        print(f"  {name:13s} pilot step: median {1e3 * medians[name]:.2f} ms, p90 "
+              f"{1e3 * np.percentile(times, 90):.2f} ms ({medians[name] / medians['default']:.2f}x the "
+              f"default pilot's; {'met' if medians[name] <= 1e-3 else 'missed'}: goal <= 1 ms)", flush=True)
+
+
 def hold_24h() -> None:
     params = DrifterParams(neutral_offset=30.0)
     sea = Sea([InternalWaves(3.0, 600.0), Turbulence(0.01, 120.0, seed=1)], "open-ocean")
@@ -85,6 +114,8 @@ def main() -> None:
     args = parser.parse_args()
     load_scenario("swarm-5h")  # import and table costs outside the timings
     hold_5h()
+    print("a pilot's step in internal waves (rate-mpc, one core):")
+    pilot_steps()
     if not args.skip_24h:
         hold_24h()
 
