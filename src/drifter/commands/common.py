@@ -39,27 +39,27 @@ def add_command(subparsers: argparse._SubParsersAction, name: str, help: str,
     return parser
 
 
-def seed(text: str) -> int:
-    """An argparse ``type`` for a seed: an integer >= 0 (what NumPy's generators take), so a
-    bad one is a usage error naming its option."""
+def _integer(text: str, least: int, below: str) -> int:
+    """``text`` as an integer >= ``least``, or an argparse usage error (``below``: what a
+    too-small one is told)."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+        raise argparse.ArgumentTypeError(f"must be an integer >= {least}, got {text!r}") from None
+    if value < least:
+        raise argparse.ArgumentTypeError(f"{below}, got {value}")
     return value
+
+
+def seed(text: str) -> int:
+    """An argparse ``type`` for a seed: an integer >= 0 (what NumPy's generators take), so a
+    bad one is a usage error naming its option."""
+    return _integer(text, 0, "must be an integer >= 0")
 
 
 def count(text: str) -> int:
     """An argparse ``type`` for a count of runs or draws: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
+    return _integer(text, 1, "must be at least 1")
 
 
 def output_in(out: Path, name: str) -> Path:
