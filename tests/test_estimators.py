@@ -154,6 +154,53 @@ def test_a_diverged_filter_restarts_from_its_prior_and_says_so():
     assert x_hat[0] == pytest.approx(5.01)
 
 
+def _float_differences(est, full, u_c, new):
+    """The model step on floats and its one-sided differences (the filter's states)."""
+    from drifter.estimators.ekf import _STEPS
+
+    nxt = est._step(full, u_c, 1.0, new)
+    columns = []
+    for state in est._states:
+        bumped = list(full)
+        bumped[state] += _STEPS[state]
+        moved = est._step(bumped, u_c, 1.0, new)
+        columns.append([(moved[s] - nxt[s]) / _STEPS[state] for s in est._states])
+    return np.array([nxt[s] for s in est._states]), np.array(columns).T
+
+
+@pytest.mark.parametrize("options", [{}, {"water": "waves", "heave": True}, {"water": "ou"},
+                                     {"water": "push"},
+                                     {"water": "waves", "estimate_air": True, "estimate_mechanics": True}])
+def test_the_ekf_transition_is_the_float_steps_differences(options):
+    # The step is written once: on floats, and as the CasADi function the filter evaluates.
+    params = P.replace(pump_min_on=0.2, valve_min_on=0.05, air_volume=5.0)
+    est = make_estimator("ekf", params, **options)
+    est.update(0.0, 10.0, 30.0, 30.0)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        x = est.x.copy()
+        x[:4] = rng.uniform(0.5, 20.0), rng.normal(0.0, 0.1), rng.uniform(0.0, 60.0), rng.uniform(0.0, 60.0)
+        full = est._full(x)
+        u_c, new = float(rng.choice([x[2], x[2] + rng.normal(0.0, 3.0)])), bool(rng.integers(2))
+        mean, F = est._transition(full, u_c, 1.0, new)
+        reference, differences = _float_differences(est, full, u_c, new)
+        assert mean == pytest.approx(reference, rel=1e-14, abs=1e-14)
+        assert F == pytest.approx(differences, rel=1e-8, abs=1e-8)
+
+
+def test_a_copied_filter_goes_on_as_the_original():
+    import copy
+    import pickle
+
+    pilot = make_pilot("rate-mpc", P, estimator="ekf-bank")
+    for t in range(20):
+        pilot.step(float(t), 0.01 * t, 30.0, 5.0)
+    copies = [copy.deepcopy(pilot), pickle.loads(pickle.dumps(pilot))]
+    for t in range(20, 25):
+        target = pilot.step(float(t), 0.01 * t, 30.0, 5.0)
+        assert [c.step(float(t), 0.01 * t, 30.0, 5.0) for c in copies] == [target, target]
+
+
 def test_the_ekf_jacobian_does_not_difference_across_the_surface():
     # A rising drifter whose predicted step ends a hair above the surface: a bumped state
     # lands on the floor. Differencing across it once put thousands of m/s of velocity
@@ -162,7 +209,7 @@ def test_the_ekf_jacobian_does_not_difference_across_the_surface():
     est.update(0.0, 1.0, 0.0, 0.0)
 
     def lands(d0: float) -> float:
-        return est._step(est._full(np.array([d0, -0.27, 0.0, 0.0, 0.0])), 0.0, 1.0)[0]
+        return est._step(est._full(np.array([d0, -0.27, 0.0, 0.0, 0.0])), 0.0, 1.0, False)[0]
 
     lo, hi = 0.1, 0.5  # lands on the floor from lo, above it from hi
     for _ in range(60):

@@ -193,9 +193,12 @@ def actuator_move(u: float, u_c: float, dt: float, up_rate: float, down_rate: fl
     ``up_min`` and ``down_min`` [s] their minimum on-times: a started device runs at least
     that long, past a closer target. Returns ``(u at the end, time the device ran [s])``.
     The valve's depth dependence within the interval is left to the caller (the exact
-    plant integrates it).
+    plant integrates it). CasADi expressions give the same law as an expression (for a
+    filter's Jacobian).
     """
     gap = u_c - u
+    if not isinstance(gap, int | float):
+        return _actuator_move_expression(u, gap, dt, up_rate, down_rate, up_min, down_min)
     if gap == 0.0:
         return u, 0.0
     rate, least = (up_rate, up_min) if gap > 0.0 else (down_rate, down_min)
@@ -203,3 +206,15 @@ def actuator_move(u: float, u_c: float, dt: float, up_rate: float, down_rate: fl
         return u, dt
     run = min(max(abs(gap) / rate, least), dt)
     return u + math.copysign(rate * run, gap), run
+
+
+def _actuator_move_expression(u: Any, gap: Any, dt: Any, up_rate: Any, down_rate: Any, up_min: Any,
+                              down_min: Any) -> tuple[Any, Any]:
+    """:func:`actuator_move` on CasADi expressions: its branches as ``if_else``."""
+    import casadi
+
+    up = gap > 0.0
+    rate, least = casadi.if_else(up, up_rate, down_rate), casadi.if_else(up, up_min, down_min)
+    run = casadi.fmin(casadi.fmax(casadi.fabs(gap) / casadi.fmax(rate, 1e-300), least), dt)
+    run = casadi.if_else(gap == 0.0, 0.0, casadi.if_else(rate <= 0.0, dt, run))
+    return u + casadi.sign(gap) * rate * run, run

@@ -9,7 +9,9 @@ rate toward the target, then still: :func:`drifter.physics.actuator_move`), the 
 force of trapped air and a compressible hull (``params``, or the estimated air), the
 surface as a floor; integrated by RK4 (sub-steps of at most 0.5 s). The transition
 Jacobian is the finite-difference derivative of that same step, so the covariance moves
-with the model the mean obeys. Noise and gating as every Gaussian estimator
+with the model the mean obeys; the step is written once, on floats or on CasADi
+expressions, and evaluated as a CasADi function over the state and its bumped copies at
+once. Noise and gating as every Gaussian estimator
 (:class:`~drifter.estimators.base.GaussianOptions`).
 """
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -221,6 +224,11 @@ class EKF(GaussianEstimator):
     def _reset(self) -> None:
         super()._reset()
         self._held = math.nan  # the target of the last interval
+        self._buffer: tuple[Any, ...] | None = None  # the step function's (substeps, buffer, call, arrays)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The step function's buffer points into this object's arrays: a copy makes its own.
+        return {**self.__dict__, "_buffer": None}
 
     def _prior(self) -> tuple[np.ndarray, np.ndarray]:
         mean, var = super()._prior()
@@ -252,29 +260,14 @@ class EKF(GaussianEstimator):
     def _predict(self, dt: float, u_c: float) -> None:
         o = self.options
         full = self._full(self.x)
-        nxt = self._step(full, u_c, dt)
-        F = np.eye(self.n)
-        # The states the model moves (depth, velocity, actuator, the water's): their rows.
-        rows = [i for i, state in enumerate(self._states) if state in (D, V, U, W, WQ, PC, PQ, PR)]
-        floored = nxt[D] == 0.0
-        for j, state in enumerate(self._states):
-            h = _STEPS[state]
-            for step in (h, -h):
-                bumped = list(full)
-                bumped[state] += step
-                moved = self._step(bumped, u_c, dt)
-                # A difference across the surface's floor is no derivative: bump the other way.
-                if (moved[D] == 0.0) == floored:
-                    break
-            for i in rows:
-                F[i, j] = (moved[self._states[i]] - nxt[self._states[i]]) / step
-        mean = np.array([nxt[state] for state in self._states])
+        new = u_c != self._held
+        mean, F = self._transition(full, u_c, dt, new)
         for i, state in enumerate(self._states[4:], start=4):
             mean[i] = _bound(state, mean[i], self._defaults[OMEGA])
         self._held = u_c
         Q = process_noise(dt, self._accel_noise(full[V], full[U] - full[B]), o.actuator_drift,
                           o.offset_drift, self.n)
-        Q[2, 2] += (o.move_error * (nxt[U] - full[U])) ** 2
+        Q[2, 2] += (o.move_error * (mean[2] - full[U])) ** 2
         Q[3, 3] = self._offset_noise(full[V], dt)
         for i, state in enumerate(self._states[4:], start=4):
             Q[i, i] = self._drift(state, dt)
@@ -287,6 +280,43 @@ class EKF(GaussianEstimator):
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(P))):
             raise FloatingPointError(f"ekf: the covariance diverged at t = {self._t} s")
         self.x, self.P = mean, P
+
+    def _transition(self, full: list[float], u_c: float, dt: float,
+                  new: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The model step's mean and its finite-difference Jacobian (the filter's states).
+
+        The step is a CasADi function of the state (:func:`_step_function`), mapped over the
+        state and its ``n`` bumped copies: one call for the ``n + 1`` steps (the same
+        differences as of the step on floats, to rounding).
+        """
+        n = _substeps(dt)
+        if self._buffer is None or self._buffer[0] != n:
+            function = _step_function(self, n)
+            buffer, call = function.buffer()
+            columns = self.n + 1
+            arrays = tuple(np.zeros((rows, columns), order="F") for rows in (self.n, 3, self.n))
+            for i, array in enumerate(arrays[:2]):
+                buffer.set_arg(i, memoryview(array.reshape(-1, order="F")))
+            buffer.set_res(0, memoryview(arrays[2].reshape(-1, order="F")))
+            self._buffer = (n, buffer, call, arrays)
+        _, _, call, (x, inputs, moved) = self._buffer
+        steps = np.array([_STEPS[state] for state in self._states])
+        x[:, :] = np.array([full[state] for state in self._states])[:, None]
+        x[:, 1:] += np.diag(steps)
+        inputs[:, :] = np.array([u_c, float(new), dt])[:, None]
+        call()
+        mean = moved[:, 0].copy()
+        # A difference across the surface's floor is no derivative: those states bumped the other way.
+        crossed = (moved[0, 1:] == 0.0) != (mean[0] == 0.0)
+        if crossed.any():
+            after = moved[:, 1:].copy()
+            steps = np.where(crossed, -steps, steps)
+            x[:, 1:] = x[:, :1] + np.diag(steps)
+            call()
+            after[:, crossed] = moved[:, 1:][:, crossed]
+        else:
+            after = moved[:, 1:]
+        return mean, (after - mean[:, None]) / steps
 
     def _drift(self, state: int, dt: float) -> float:
         """Process noise variance of an extra state over ``dt`` [s]."""
@@ -301,7 +331,8 @@ class EKF(GaussianEstimator):
 
     def _water(self, x: list[float], tau: Any, fn: Any = math) -> tuple[Any, Any]:
         """The water's velocity [m/s] and its rate [m/s^2] ``tau`` s after the state ``x``
-        (``fn``: :mod:`math` for one ``tau``, :mod:`numpy` for an array of them)."""
+        (``fn``: :mod:`math` for one ``tau``, :mod:`numpy` for an array of them, or the model
+        step's operations: :meth:`_step`)."""
         kind = self.options.water
         if kind in ("none", "push"):
             return 0.0, 0.0
@@ -377,26 +408,32 @@ class EKF(GaussianEstimator):
         push = m * dw - k * (v - w) * abs(v - w) + k * v * abs(v)
         return d, v, u, neutral - push / k_uF + self._push(full, self.options.lead)
 
-    def _step(self, x: list[float], u_c: float, dt: float) -> list[float]:
-        """The model over ``dt``: the full state after it (offset, air, factors unchanged)."""
+    def _step(self, x: list[Any], u_c: Any, dt: Any, new: Any, substeps: int | None = None,
+              ops: Any = None) -> list[Any]:
+        """The model over ``dt``: the full state after it (offset, air, factors unchanged).
+
+        ``new``: whether ``u_c`` is a new target (a new target starts a device, which runs
+        its minimum on-time; an old one not yet reached is the same run going on). On floats
+        by default; ``ops`` (:func:`_expression_ops`) and ``substeps`` build it on CasADi
+        expressions.
+        """
+        ops = ops or _FLOAT
         d, v, u, b, a, gain, drag_factor = x[:7]
         m, k, k_uF, k_p, k_dp, hull, gamma = self._consts
         k_uF, k = k_uF * gain, k * drag_factor
-        up = self.params.valve_rate(max(d, 0.0))
-        # A new target starts a device (it runs its minimum on-time); an old one not yet
-        # reached is the same run going on.
-        new = u_c != self._held
+        up = self.params.valve_rate(ops.max(d, 0.0))
         u_end, run = actuator_move(u, u_c, dt, up, k_p, self._mins[0] * new, self._mins[1] * new)
-        rate = (u_end - u) / run if run > 0.0 else 0.0
-        n = max(1, math.ceil(dt / _MAX_SUBSTEP - 1e-9))
+        rate = ops.ratio(u_end - u, run)
+        n = substeps or _substeps(dt)
         h = dt / n
-        air = max(a, 0.0)
+        air = ops.max(a, 0.0)
         water, push = self._water, self._push
 
-        def accel(t: float, d: float, v: float) -> float:
-            ut = u + rate * min(t, run)
-            force = k_uF * (ut - b - push(x, t)) + air_force(d, k_dp, air) + hull_force(d, k_dp, hull, gamma)
-            w, dw = water(x, t)
+        def accel(t: Any, d: Any, v: Any) -> Any:
+            ut = u + rate * ops.min(t, run)
+            force = (k_uF * (ut - b - push(x, t, ops)) + air_force(d, k_dp, air)
+                     + hull_force(d, k_dp, hull, gamma))
+            w, dw = water(x, t, ops)
             return (force - drag(v - w, k)) / m + dw
 
         t = 0.0
@@ -410,21 +447,77 @@ class EKF(GaussianEstimator):
             a4 = accel(t + h, d4, v4)
             d += h * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
             v += h * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
-            if d < 0.0:  # the surface: a rising drifter stops there
-                d, v = 0.0, 0.0
+            d, v = ops.floor(d, v)  # the surface: a rising drifter stops there
             t += h
         w, q = x[W], x[WQ]
         pc, ps, pr = x[PC], x[PQ], x[PR]
         if self.options.water == "push":
-            c, s = math.cos(x[OMEGA] * dt), math.sin(x[OMEGA] * dt)
+            c, s = ops.cos(x[OMEGA] * dt), ops.sin(x[OMEGA] * dt)
             pc, ps = pc * c + ps * s, ps * c - pc * s
-            pr *= math.exp(-dt / self.options.water_correlation)
+            pr *= ops.exp(-dt / self.options.water_correlation)
         if self.options.water == "ou":
-            w *= math.exp(-dt / self.options.water_correlation)
+            w *= ops.exp(-dt / self.options.water_correlation)
         elif self.options.water == "waves":
-            c, s = math.cos(x[OMEGA] * dt), math.sin(x[OMEGA] * dt)
+            c, s = ops.cos(x[OMEGA] * dt), ops.sin(x[OMEGA] * dt)
             w, q = w * c + q * s, q * c - w * s
         return [d, v, u_end, b, a, gain, drag_factor, w, q, x[OMEGA], pc, ps, pr, x[HEAVE]]
+
+
+class _FLOAT:  # noqa: N801 - a namespace
+    """The model step's operations on floats: what the finite differences (and the C) compute."""
+
+    cos, sin, exp, max, min = math.cos, math.sin, math.exp, max, min
+
+    @staticmethod
+    def ratio(num: float, den: float) -> float:
+        return num / den if den > 0.0 else 0.0
+
+    @staticmethod
+    def floor(d: float, v: float) -> tuple[float, float]:
+        return (0.0, 0.0) if d < 0.0 else (d, v)
+
+
+def _expression_ops() -> Any:
+    """The same operations on CasADi expressions, their branches as ``if_else``."""
+    import casadi
+
+    def floor(d: Any, v: Any) -> tuple[Any, Any]:
+        below = d < 0.0
+        return casadi.if_else(below, 0.0, d), casadi.if_else(below, 0.0, v)
+
+    def ratio(num: Any, den: Any) -> Any:
+        return casadi.if_else(den > 0.0, num / casadi.fmax(den, 1e-300), 0.0)
+
+    return SimpleNamespace(cos=casadi.cos, sin=casadi.sin, exp=casadi.exp, max=casadi.fmax, min=casadi.fmin,
+                           ratio=ratio, floor=floor)
+
+
+def _substeps(dt: float) -> int:
+    """The RK4 sub-steps of a model step of ``dt`` [s]: at most ``_MAX_SUBSTEP`` s each."""
+    return max(1, math.ceil(dt / _MAX_SUBSTEP - 1e-9))
+
+
+_FUNCTIONS: dict[tuple[Any, ...], Any] = {}
+
+
+def _step_function(ekf: EKF, substeps: int) -> Any:
+    """The filter's model step as a CasADi function ``(x, [u_c, new, dt]) -> (mean, F)``:
+    the filter's states after ``dt`` [s] in ``substeps`` RK4 sub-steps, and their exact
+    Jacobian (built once per drifter, options and sub-steps)."""
+    key = (type(ekf), ekf.params, ekf.options, substeps)
+    if key not in _FUNCTIONS:
+        import casadi
+
+        x = casadi.SX.sym("x", ekf.n)
+        inputs = casadi.SX.sym("inputs", 3)  # the target, whether it is new, the step [s]
+        full: list[Any] = list(ekf._defaults)
+        for i, state in enumerate(ekf._states):
+            full[state] = x[i]
+        nxt = ekf._step(full, inputs[0], inputs[2], inputs[1], substeps, _expression_ops())
+        mean = casadi.vertcat(*[nxt[state] for state in ekf._states])
+        step = casadi.Function("ekf_step", [x, inputs], [mean])
+        _FUNCTIONS[key] = step.map(ekf.n + 1)
+    return _FUNCTIONS[key]
 
 
 def _bound(state: int, value: float, omega: float) -> float:
