@@ -142,10 +142,10 @@ def _record(hold: bool = True):
 
 @pytest.fixture(scope="module")
 def dive():
-    """The default pilot's run: the planner holds once the dive has arrived (about 250 steps of
+    """The default pilot's run: the planner holds once the dive has arrived (about 120 steps of
     the controller)."""
     controller, events = _record()
-    assert sum(e[0] == "step" for e in events) > 200
+    assert sum(e[0] == "step" for e in events) > 100
     return controller, events
 
 
@@ -196,9 +196,12 @@ def test_each_step_forms_python_problem(dive, tmp_path):
         ref.step(t, x, r)
         c.step(t, x, r)
         got = c.problem()
-        np.testing.assert_allclose(got["e0"], prob.e0, rtol=0, atol=1e-11)
-        impulses = np.r_[prob.Phi_v[:, 0], prob.Phi_p[:, 0]]
-        np.testing.assert_allclose(got["h"], impulses, rtol=1e-12, atol=1e-15)
+        n = prob.e0.size  # the step's horizon (MCCMPC.horizon): the struct's first n entries
+        assert n == ref.horizon(clamped, r)
+        np.testing.assert_allclose(got["e0"][:n], prob.e0, rtol=0, atol=1e-11)
+        impulses = np.r_[got["h"][:n], got["h"][c.Np:c.Np + n]]
+        np.testing.assert_allclose(impulses, np.r_[prob.Phi_v[:, 0], prob.Phi_p[:, 0]], rtol=1e-12,
+                                   atol=1e-15)
         assert got["s"][:3].tolist() == pytest.approx([prob.rate_up, prob.rate_down, prob.R], rel=1e-15)
         cost = CondensedCost.build(prob.Phi_v, prob.e0, prob.R)
         np.testing.assert_allclose(got["H"], cost.H.ravel(), rtol=1e-12)

@@ -170,3 +170,32 @@ def test_table_command_runs_with_controller_options(capsys):
                  "--window", "50"]) == 0
     out = capsys.readouterr().out
     assert "| mccmpc | 2 |" in out and "settling_time:" in out
+
+
+def test_a_descent_is_predicted_over_np_descent_and_an_ascent_over_np():
+    c = make_controller("mccmpc", DrifterParams(), Np_descent=30)
+    assert c.horizon(np.array([2.0, 0.0, 0.0]), 10.0) == 30  # the setpoint deeper: a descent
+    assert c.horizon(np.array([10.0, 0.0, 0.0]), 2.0) == c.Np == 70
+    assert c.problem(np.array([2.0, 0.0, 0.0]), 10.0).e0.size == 30
+    assert make_controller("mccmpc", DrifterParams(), Np=20, Np_descent=30).horizon(np.zeros(3), 5.0) == 20
+    assert make_controller("mccmpc", DrifterParams()).horizon(np.zeros(3), 5.0) == 70  # default: Np
+    with pytest.raises(ValueError, match="Np_descent"):
+        make_controller("mccmpc", DrifterParams(), Np_descent=5)  # fewer than Nc = 10
+
+
+def test_the_pilots_mccmpc_lands_a_dive_on_noisy_readings_near_the_time_optimal():
+    # Through the pilot (its Np_descent = 30), an unknown offset of 30 units, 1 cm noise: the 5 %
+    # settling within the time-optimal one + 15 s and no more than 2 % overshoot; the paper's
+    # 70-sample horizon took 22-27 s past it.
+    from drifter import make_pilot
+    from drifter.limits import minimum_time
+    from drifter.metrics import overshoot
+    from drifter.sensors import Sensors
+
+    known, truth = DrifterParams(), DrifterParams(neutral_offset=30.0)
+    for r in (3.0, 10.0):
+        res = simulate(make_pilot("mccmpc", known), r, 300.0, params=truth, x0=[0.0, 0.0, 30.0],
+                       sensors=Sensors.default(0))
+        limit = minimum_time(r, 0.05, known).T
+        assert settling_time(res.t, res.depth, r, 0.05, 0.0) <= limit + 15.0
+        assert overshoot(res.depth, r, 0.0) <= 2.0

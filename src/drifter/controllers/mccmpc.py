@@ -194,6 +194,12 @@ class MCCMPCOptions(IncrementalMPCOptions):
         The printed reading (full eq. 15 linearized at ``u(k-1)``, no rate limits).
     rate_margin : float
         Fraction kept in reserve below the physical rates (default 2 %).
+    Np_descent : int or None
+        Prediction horizon [samples] while the setpoint lies deeper than the drifter (at
+        most ``Np``); None: ``Np`` (resolved to it). A descent is braked by the pump, about three times the
+        valve's rate that brakes an ascent, so it stops within a shorter horizon, and a
+        shorter horizon lands it sooner; the ascent keeps ``Np``, which must see the slow
+        valve's braking. A pilot's default (:attr:`MCCMPC.pilot_defaults`) is 30.
     """
 
     Np: int = 70
@@ -202,10 +208,16 @@ class MCCMPCOptions(IncrementalMPCOptions):
     ks: float = SIGMOID_STEEPNESS
     literal: bool = False
     rate_margin: float = 0.02
+    Np_descent: int | None = None
 
     def validate(self) -> None:
         super().validate()
         self.check_positive("ks")
+        if self.Np_descent is None:
+            object.__setattr__(self, "Np_descent", self.Np)
+        if not (isinstance(self.Np_descent, int) and self.Nc <= self.Np_descent):
+            raise ValueError(f"option 'Np_descent' must be an integer >= Nc = {self.Nc}, got "
+                             f"{self.Np_descent!r}")
         if not 0 <= self.rate_margin < 1:
             raise ValueError(f"option 'rate_margin' must be in [0, 1), got {self.rate_margin!r}")
 
@@ -219,6 +231,9 @@ class MCCMPC(Controller):
 
     name = "mccmpc"
     Options = MCCMPCOptions
+    # A pilot lands its descents with the shorter horizon (MCCMPCOptions.Np_descent): on noisy
+    # estimates the 70-sample one settles up to 27 s past the time-optimal 5 % settling.
+    pilot_defaults = {"Np_descent": 30}
 
     def _setup(self) -> None:
         o = self.options
@@ -263,7 +278,7 @@ class MCCMPC(Controller):
             B[i, :3] = Bd
             B[i, 3] = Bd[0]
         A[:, 3, 3] = 1.0
-        K = output_rows(A, self.Np)  # (3, Np+1, 4): rows C A^i
+        K = output_rows(A, self.horizon(x, r))  # (3, Np+1, 4): rows C A^i
         e0 = r - K[0, 1:] @ xi
         h_v = K[1, :-1] @ B[1]
         h_p = K[2, :-1] @ B[2]
@@ -275,13 +290,18 @@ class MCCMPC(Controller):
             rate_up=rate_up, rate_down=keep * p.k_p * dt, R=self.R / move_scale(p, dt) ** 2,
         )
 
+    def horizon(self, x: np.ndarray, r: float) -> int:
+        """The prediction horizon [samples] of a step from ``x`` to ``r`` [m]: ``Np_descent``
+        while ``r`` lies deeper than the drifter, else ``Np``."""
+        return min(self.Np, self.options.Np_descent) if r > x[0] else self.Np
+
     def _literal_problem(self, x: np.ndarray, xi: np.ndarray, r: float) -> StepProblem:
         p, x3 = self.params, x[2]
         u_v, u_p = self._u_prev if self._u_prev is not None else (x3, x3)
         Ac, Bc = jacobian(x, u_v, u_p, p, self.ks)
         Ad, Bd = discretize(Ac, Bc, self.dt)
         A_aug, B_aug = augment(Ad, Bd)
-        K = output_rows(A_aug, self.Np)
+        K = output_rows(A_aug, self.horizon(x, r))
         h = K[:-1] @ B_aug
         return StepProblem(
             Phi_v=single_input_phi(h[:, 0], self.Nc), Phi_p=single_input_phi(h[:, 1], self.Nc),

@@ -10,6 +10,7 @@
 #include "drifter_physics.h"
 
 #define NP DRIFTER_MCCMPC_NP
+#define NP_DESCENT DRIFTER_MCCMPC_NP_DESCENT
 #define NC DRIFTER_MCCMPC_NC
 #define S DRIFTER_MCCMPC_S
 /* H[j][k] (k <= j) of the packed lower triangle. */
@@ -206,8 +207,8 @@ static void chain_mul(drifter_real X[S][S], drifter_real Y[S][S], drifter_real o
     }
 }
 
-/* c->K[i] = C A^i, i = 0..NP, C = [0 0 0 1], by doubling as output_rows does: rows L..2L-1 are
- * rows 0..L-1 times A^L. */
+/* c->K[i] = C A^i, i = 0..c->np, C = [0 0 0 1], by doubling as output_rows does: rows L..2L-1
+ * are rows 0..L-1 times A^L. */
 static void output_rows(drifter_controller *c, drifter_real A[S][S]) {
     drifter_real P[S][S], Q[S][S];
     int len = 1, i, j;
@@ -217,8 +218,8 @@ static void output_rows(drifter_controller *c, drifter_real A[S][S]) {
         }
         c->K[0][i] = i == S - 1 ? DR(1.0) : DR(0.0);
     }
-    while (len < NP + 1) {
-        int end = 2 * len < NP + 1 ? 2 * len : NP + 1;
+    while (len < c->np + 1) {
+        int end = 2 * len < c->np + 1 ? 2 * len : c->np + 1;
         /* A^L keeps A's zeros (rows 1, 2 start with zeros, column 3 is e4) and its ones (P[0][0],
          * P[3][3]), so every row of K ends in 1: K P skips the products of the zeros and the
          * ones, which leaves every sum as it was (but for the sign of a zero). */
@@ -230,7 +231,7 @@ static void output_rows(drifter_controller *c, drifter_real A[S][S]) {
             c->K[i][3] = Kr[3];
         }
         len = end;
-        if (len < NP + 1) {
+        if (len < c->np + 1) {
             chain_mul(P, P, Q);
             for (i = 0; i < S; ++i) {
                 for (j = 0; j < S; ++j) {
@@ -255,6 +256,8 @@ static void form_problem(drifter_controller *c, const drifter_real x[3], drifter
         xi[k] = c->has_prev ? x[k] - c->x_prev[k] : DR(0.0);
     }
     xi[3] = x[0];
+    /* MCCMPC.horizon: the shorter horizon while the setpoint lies deeper (a descent). */
+    c->np = r > x[0] ? NP_DESCENT : NP;
     /* Jacobian at u* = (x3, x3): both sigmoids at 0 (drifter.model.jacobian). */
     a = -drag_sigmoid_slope(x[1]) / DR(DRIFTER_MCCMPC_M);
     b = DR(DRIFTER_MCCMPC_K_UF) / DR(DRIFTER_MCCMPC_M);
@@ -271,7 +274,7 @@ static void form_problem(drifter_controller *c, const drifter_real x[3], drifter
         output_rows(c, A);
         /* Every row of K ends in 1 (output_rows): its product is the other factor itself. */
         if (branch == 0) {
-            for (i = 0; i < NP; ++i) {
+            for (i = 0; i < c->np; ++i) {
                 drifter_real y = DR(0.0);
                 for (k = 0; k < S - 1; ++k) {
                     y += c->K[i + 1][k] * xi[k];
@@ -279,7 +282,7 @@ static void form_problem(drifter_controller *c, const drifter_real x[3], drifter
                 c->e0[i] = r - (y + xi[S - 1]);
             }
         } else {
-            for (i = 0; i < NP; ++i) {
+            for (i = 0; i < c->np; ++i) {
                 drifter_real y = DR(0.0);
                 for (k = 0; k < S - 1; ++k) {
                     y += c->K[i][k] * B[k];
@@ -304,13 +307,13 @@ static drifter_real form_case(drifter_controller *c, int which, drifter_real x3,
     const drifter_real *h = c->h[which == 0 ? 1 : 0];
     drifter_real lo, hi;
     int i, j, d, m;
-    /* (Phi' Phi)[j][j - d] = sum over m = 0 .. NP - 1 - j of h[m + d] h[m]: on each diagonal d
+    /* (Phi' Phi)[j][j - d] = sum over m = 0 .. np - 1 - j of h[m + d] h[m]: on each diagonal d
      * the entries are prefixes of one running sum, added in the same order as one sum per entry. */
     for (d = 0; d < NC; ++d) {
         drifter_real s2 = DR(0.0);
-        for (m = 0; m < NP - d; ++m) {
+        for (m = 0; m < c->np - d; ++m) {
             s2 += h[m + d] * h[m];
-            j = NP - 1 - m;
+            j = c->np - 1 - m;
             if (j < NC) {
                 c->H[HP(j, j - d)] = DR(2.0) * s2;
             }
@@ -319,7 +322,7 @@ static drifter_real form_case(drifter_controller *c, int which, drifter_real x3,
     for (j = 0; j < NC; ++j) {
         drifter_real sum = DR(0.0);
         c->H[HP(j, j)] += DR(2.0) * c->weight;
-        for (i = j; i < NP; ++i) {
+        for (i = j; i < c->np; ++i) {
             sum += h[i - j] * c->e0[i];
         }
         c->f[j] = -(DR(2.0) * sum);
@@ -384,7 +387,7 @@ static drifter_real mccmpc_step(drifter_controller *c, const drifter_real x[3], 
     drifter_real ee = DR(0.0), u_c, v;
     int failed = 0, which, i, best;
     form_problem(c, x, r);
-    for (i = 0; i < NP; ++i) {
+    for (i = 0; i < c->np; ++i) {
         ee += c->e0[i] * c->e0[i];
     }
     c->cost[2] = ee + c->weight * DR(0.0); /* case c: no move on either channel */
@@ -446,6 +449,7 @@ void drifter_controller_init(drifter_controller *c) {
         c->x_prev[i] = DR(0.0);
     }
     c->has_prev = 0;
+    c->np = NP;
     c->failures = 0;
     for (i = 0; i < NC; ++i) {
         c->ones[i] = DR(1.0);

@@ -7,7 +7,7 @@
  * cost gives the actuator target; a move below DRIFTER_MCCMPC_MIN_MOVE holds the actuator, and
  * a failed QP holds it too (counted in drifter_controller_failures).
  *
- * Constants (drifter_config.h): DRIFTER_MCCMPC_NP, _NC, _DT, _R, _KS, _MIN_MOVE, _RATE_MARGIN
+ * Constants (drifter_config.h): DRIFTER_MCCMPC_NP, _NP_DESCENT, _NC, _DT, _R, _KS, _MIN_MOVE, _RATE_MARGIN
  * (the options) and the drifter's DRIFTER_MCCMPC_M, _K, _K_UF, _K_P, _K_PQ, _K_DP, _DP0, _U_MIN,
  * _U_MAX, _MAX_DEPTH; DRIFTER_QP_NMAX and DRIFTER_QP_MMAX at least DRIFTER_MCCMPC_NC.
  *
@@ -37,6 +37,7 @@ typedef struct {
     drifter_real e0[DRIFTER_MCCMPC_NP];              /* Rs - F xi: free response's tracking error */
     drifter_real h[2][DRIFTER_MCCMPC_NP];            /* impulse responses: valve, pump branch */
     drifter_real rate_up, rate_down, weight;         /* move bounds [unit], move weight [m^2/unit^2] */
+    int np;                                          /* the step's prediction horizon [samples] */
     /* One case's QP. */
     drifter_real H[DRIFTER_MCCMPC_NC * (DRIFTER_MCCMPC_NC + 1) / 2]; /* lower triangle, row by row */
     drifter_real f[DRIFTER_MCCMPC_NC];
