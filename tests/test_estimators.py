@@ -154,25 +154,12 @@ def test_a_diverged_filter_restarts_from_its_prior_and_says_so():
     assert x_hat[0] == pytest.approx(5.01)
 
 
-def _float_differences(est, full, u_c, new):
-    """The model step on floats and its one-sided differences (the filter's states)."""
-    from drifter.estimators.ekf import _STEPS
-
-    nxt = est._step(full, u_c, 1.0, new)
-    columns = []
-    for state in est._states:
-        bumped = list(full)
-        bumped[state] += _STEPS[state]
-        moved = est._step(bumped, u_c, 1.0, new)
-        columns.append([(moved[s] - nxt[s]) / _STEPS[state] for s in est._states])
-    return np.array([nxt[s] for s in est._states]), np.array(columns).T
-
-
 @pytest.mark.parametrize("options", [{}, {"water": "waves", "heave": True}, {"water": "ou"},
                                      {"water": "push"},
                                      {"water": "waves", "estimate_air": True, "estimate_mechanics": True}])
 def test_the_ekf_transition_is_the_float_steps_differences(options):
-    # The step is written once: on floats, and as the CasADi function the filter evaluates.
+    # The step is written once: on floats (the still-water filter's and its C port's), and as
+    # the CasADi function the filters with the water's states evaluate.
     params = P.replace(pump_min_on=0.2, valve_min_on=0.05, air_volume=5.0)
     est = make_estimator("ekf", params, **options)
     est.update(0.0, 10.0, 30.0, 30.0)
@@ -183,7 +170,7 @@ def test_the_ekf_transition_is_the_float_steps_differences(options):
         full = est._full(x)
         u_c, new = float(rng.choice([x[2], x[2] + rng.normal(0.0, 3.0)])), bool(rng.integers(2))
         mean, F = est._transition(full, u_c, 1.0, new)
-        reference, differences = _float_differences(est, full, u_c, new)
+        reference, differences = est._difference(full, u_c, 1.0, new)
         assert mean == pytest.approx(reference, rel=1e-14, abs=1e-14)
         assert F == pytest.approx(differences, rel=1e-8, abs=1e-8)
 

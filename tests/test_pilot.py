@@ -65,3 +65,15 @@ def test_the_hold_leaves_the_actuator_still_between_reversals():
     assert np.abs(res.depth[900:] - 5.0).max() < 0.03
     assert actuator_energy(res, P) > 0.0
 
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_the_default_pilot_holds_a_drifter_livelier_than_its_datasheet(seed):
+    # Drag 20 % lower, buoyancy gain 20 % higher, pump and valve 20 % slower than the pilot's
+    # params: the estimated neutral point swings with the unexpected accelerations, and a
+    # controller that followed it limit-cycled by +-0.5 m (rate-mpc's rate weight 1e-4).
+    truth = P.scaled({"k": 0.8, "k_uF": 1.2, "k_p": 0.8, "k_pq": 0.8}).replace(neutral_offset=30.0)
+    res = simulate(make_pilot("rate-mpc", P), 10.0, 1500.0, params=truth, x0=[0.0, 0.0, 30.0],
+                   sensors=Sensors.default(seed))
+    hold = res.t >= 600.0
+    assert np.sqrt(np.mean((res.depth[hold] - 10.0) ** 2)) <= 0.02  # m: the corners' goal

@@ -187,8 +187,13 @@ class RateMPC(Controller):
     # dive braked too hard rises back on the slow valve: in a pilot the penalty is light going
     # down (goal runs at 3 and 10 m, offsets 5-60, seeds 0-5: 5 % settling within T*5% + 15 s
     # in 33 of 36 with 3, 15 of 36 with 1e3; overshoot up to 1.75 %). Going up it stays: light
-    # there too, 10 -> 2 m ascents overshot by 9-13 % against 2.5-6 %.
-    pilot_defaults = {"adapt_mechanics": False, "rho_slack_down": 3.0}
+    # there too, 10 -> 2 m ascents overshot by 9-13 % against 2.5-6 %. A pilot weighs the rates
+    # ten times more (rho): on a drifter livelier than its datasheet (drag 20 % lower, buoyancy
+    # gain 20 % higher, both devices 20 % slower) the estimated neutral point swings with the
+    # unexpected accelerations, and with rho = 1e-4 the controller followed it into a limit
+    # cycle of +-0.5 m (3 of 4 noise seeds); with 1e-3 all hold within 1 cm, and the goal runs'
+    # dives at 3 m that settled 24 s late on one seed land in time.
+    pilot_defaults = {"adapt_mechanics": False, "rho_slack_down": 3.0, "rho": 1e-3}
 
     def _setup(self) -> None:
         o = self.options

@@ -9,10 +9,10 @@ rate toward the target, then still: :func:`drifter.physics.actuator_move`), the 
 force of trapped air and a compressible hull (``params``, or the estimated air), the
 surface as a floor; integrated by RK4 (sub-steps of at most 0.5 s). The transition
 Jacobian is the finite-difference derivative of that same step, so the covariance moves
-with the model the mean obeys; the step is written once, on floats or on CasADi
-expressions, and evaluated as a CasADi function over the state and its bumped copies at
-once. Noise and gating as every Gaussian estimator
-(:class:`~drifter.estimators.base.GaussianOptions`).
+with the model the mean obeys. The step is written once, on floats or on CasADi
+expressions; a filter with the water's states evaluates it as one CasADi function over the
+state and its bumped copies at once (the still-water filter on floats, as its C port does).
+Noise and gating as every Gaussian estimator (:class:`~drifter.estimators.base.GaussianOptions`).
 """
 
 from __future__ import annotations
@@ -261,7 +261,13 @@ class EKF(GaussianEstimator):
         o = self.options
         full = self._full(self.x)
         new = u_c != self._held
-        mean, F = self._transition(full, u_c, dt, new)
+        # The still-water filter differences its step on floats, as its C port does to the bit
+        # (docs/embedded.md); the filters with the water's states, which have no C port, in one
+        # call of the step as a CasADi function.
+        if o.water == "none":
+            mean, F = self._difference(full, u_c, dt, new)
+        else:
+            mean, F = self._transition(full, u_c, dt, new)
         for i, state in enumerate(self._states[4:], start=4):
             mean[i] = _bound(state, mean[i], self._defaults[OMEGA])
         self._held = u_c
@@ -281,14 +287,32 @@ class EKF(GaussianEstimator):
             raise FloatingPointError(f"ekf: the covariance diverged at t = {self._t} s")
         self.x, self.P = mean, P
 
+    def _difference(self, full: list[float], u_c: float, dt: float,
+                    new: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The model step's mean and its finite-difference Jacobian (the filter's states), on floats."""
+        nxt = self._step(full, u_c, dt, new)
+        F = np.eye(self.n)
+        # The states the model moves (depth, velocity, actuator, the water's): their rows.
+        rows = [i for i, state in enumerate(self._states) if state in (D, V, U, W, WQ, PC, PQ, PR)]
+        floored = nxt[D] == 0.0
+        for j, state in enumerate(self._states):
+            h = _STEPS[state]
+            for step in (h, -h):
+                bumped = list(full)
+                bumped[state] += step
+                moved = self._step(bumped, u_c, dt, new)
+                # A difference across the surface's floor is no derivative: bump the other way.
+                if (moved[D] == 0.0) == floored:
+                    break
+            for i in rows:
+                F[i, j] = (moved[self._states[i]] - nxt[self._states[i]]) / step
+        return np.array([nxt[state] for state in self._states]), F
+
     def _transition(self, full: list[float], u_c: float, dt: float,
                   new: bool) -> tuple[np.ndarray, np.ndarray]:
-        """The model step's mean and its finite-difference Jacobian (the filter's states).
-
-        The step is a CasADi function of the state (:func:`_step_function`), mapped over the
-        state and its ``n`` bumped copies: one call for the ``n + 1`` steps (the same
-        differences as of the step on floats, to rounding).
-        """
+        """:meth:`_difference`, the step a CasADi function of the state (:func:`_step_function`)
+        mapped over the state and its ``n`` bumped copies: one call for the ``n + 1`` steps
+        (the same differences, to rounding)."""
         n = _substeps(dt)
         if self._buffer is None or self._buffer[0] != n:
             function = _step_function(self, n)
