@@ -196,10 +196,10 @@ class MCCMPCOptions(IncrementalMPCOptions):
         Fraction kept in reserve below the physical rates (default 2 %).
     Np_descent : int or None
         Prediction horizon [samples] while the setpoint lies deeper than the drifter (at
-        most ``Np``); None: ``Np`` (resolved to it). A descent is braked by the pump, about three times the
-        valve's rate that brakes an ascent, so it stops within a shorter horizon, and a
-        shorter horizon lands it sooner; the ascent keeps ``Np``, which must see the slow
-        valve's braking. A pilot's default (:attr:`MCCMPC.pilot_defaults`) is 30.
+        most ``Np``); None: ``Np`` (resolved to it). A descent is braked by the pump, three to
+        five times the rate of the valve that brakes an ascent, so it stops within a shorter
+        horizon, and a shorter horizon lands it sooner; the ascent keeps ``Np``, which must
+        see the slow valve's braking. A pilot's default (:attr:`MCCMPC.pilot_defaults`) is 30.
     """
 
     Np: int = 70

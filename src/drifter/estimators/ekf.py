@@ -309,7 +309,7 @@ class EKF(GaussianEstimator):
         return np.array([nxt[state] for state in self._states]), F
 
     def _transition(self, full: list[float], u_c: float, dt: float,
-                  new: bool) -> tuple[np.ndarray, np.ndarray]:
+                    new: bool) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_difference`, the step a CasADi function of the state (:func:`_step_function`)
         mapped over the state and its ``n`` bumped copies: one call for the ``n + 1`` steps
         (the same differences, to rounding)."""
@@ -522,14 +522,17 @@ def _substeps(dt: float) -> int:
 
 
 _FUNCTIONS: dict[tuple[Any, ...], Any] = {}
+_KEPT = 64  # step functions kept (drifters, options and sub-steps), the oldest dropped first
 
 
 def _step_function(ekf: EKF, substeps: int) -> Any:
-    """The filter's model step as a CasADi function ``(x, [u_c, new, dt]) -> (mean, F)``:
-    the filter's states after ``dt`` [s] in ``substeps`` RK4 sub-steps, and their exact
-    Jacobian (built once per drifter, options and sub-steps)."""
+    """The filter's model step as a CasADi function mapped over ``n + 1`` columns: ``(X,
+    [u_c, new, dt]) -> X'``, each column of the filter's states moved on by ``dt`` [s] in
+    ``substeps`` RK4 sub-steps (built once per drifter, options and sub-steps)."""
     key = (type(ekf), ekf.params, ekf.options, substeps)
     if key not in _FUNCTIONS:
+        if len(_FUNCTIONS) >= _KEPT:
+            del _FUNCTIONS[next(iter(_FUNCTIONS))]
         import casadi
 
         x = casadi.SX.sym("x", ekf.n)
