@@ -172,21 +172,25 @@ def test_table_command_runs_with_controller_options(capsys):
     assert "| mccmpc | 2 |" in out and "settling_time:" in out
 
 
-def test_a_descent_is_predicted_over_np_descent_and_an_ascent_over_np():
-    c = make_controller("mccmpc", DrifterParams(), Np_descent=30)
-    assert c.horizon(np.array([2.0, 0.0, 0.0]), 10.0) == 30  # the setpoint deeper: a descent
-    assert c.horizon(np.array([10.0, 0.0, 0.0]), 2.0) == c.Np == 70
-    assert c.problem(np.array([2.0, 0.0, 0.0]), 10.0).e0.size == 30
-    assert make_controller("mccmpc", DrifterParams(), Np=20, Np_descent=30).horizon(np.zeros(3), 5.0) == 20
-    assert make_controller("mccmpc", DrifterParams()).horizon(np.zeros(3), 5.0) == 70  # default: Np
-    with pytest.raises(ValueError, match="Np_descent"):
-        make_controller("mccmpc", DrifterParams(), Np_descent=5)  # fewer than Nc = 10
+def test_a_descents_horizon_follows_the_pumps_braking_and_an_ascent_keeps_np():
+    p = DrifterParams()
+    c = make_controller("mccmpc", p, descent_factor=2.0)
+    # 2 Np f(r) / k_p: 29.6 -> 30 samples to 3 m, 45.4 -> 46 to 10 m (a pump 4.7x, 3.1x the valve).
+    assert c.horizon(np.array([0.0, 0.0, 0.0]), 3.0) == 30
+    assert c.horizon(np.array([2.0, 0.0, 0.0]), 10.0) == 46
+    assert c.problem(np.array([2.0, 0.0, 0.0]), 10.0).e0.size == 46
+    assert c.horizon(np.array([10.0, 0.0, 0.0]), 2.0) == c.Np == 70  # an ascent
+    slow_pump = make_controller("mccmpc", p.replace(k_p=2.0), descent_factor=2.0)
+    assert slow_pump.horizon(np.zeros(3), 3.0) == 70  # braked as slowly as an ascent: Np
+    assert make_controller("mccmpc", p, descent_factor=0.1).horizon(np.zeros(3), 3.0) == 10  # >= Nc
+    assert make_controller("mccmpc", p).horizon(np.zeros(3), 5.0) == 70  # the default: Np
 
 
 def test_the_pilots_mccmpc_lands_a_dive_on_noisy_readings_near_the_time_optimal():
-    # Through the pilot (its Np_descent = 30), an unknown offset of 30 units, 1 cm noise: the 5 %
+    # Through the pilot (its descent_factor = 2), an unknown offset of 30 units, 1 cm noise: the 5 %
     # settling within the time-optimal one + 15 s and no more than 2 % overshoot; the paper's
-    # 70-sample horizon took 22-27 s past it.
+    # 70-sample horizon took 22-27 s past it. A drifter whose pump is as slow as its valve keeps
+    # the 70 samples going down (30 overshot its dives by 11-37 %).
     from drifter import make_pilot
     from drifter.limits import minimum_time
     from drifter.metrics import overshoot
@@ -199,3 +203,7 @@ def test_the_pilots_mccmpc_lands_a_dive_on_noisy_readings_near_the_time_optimal(
         limit = minimum_time(r, 0.05, known).T
         assert settling_time(res.t, res.depth, r, 0.05, 0.0) <= limit + 15.0
         assert overshoot(res.depth, r, 0.0) <= 2.0
+    slow = DrifterParams(k_p=2.0)
+    res = simulate(make_pilot("mccmpc", slow), 10.0, 400.0, params=slow.replace(neutral_offset=30.0),
+                   x0=[0.0, 0.0, 30.0], sensors=Sensors.default(0))
+    assert overshoot(res.depth, 10.0, 0.0) <= 2.0

@@ -194,12 +194,16 @@ class MCCMPCOptions(IncrementalMPCOptions):
         The printed reading (full eq. 15 linearized at ``u(k-1)``, no rate limits).
     rate_margin : float
         Fraction kept in reserve below the physical rates (default 2 %).
-    Np_descent : int or None
-        Prediction horizon [samples] while the setpoint lies deeper than the drifter (at
-        most ``Np``); None: ``Np`` (resolved to it). A descent is braked by the pump, three to
-        five times the rate of the valve that brakes an ascent, so it stops within a shorter
-        horizon, and a shorter horizon lands it sooner; the ascent keeps ``Np``, which must
-        see the slow valve's braking. A pilot's default (:attr:`MCCMPC.pilot_defaults`) is 30.
+    descent_factor : float or None
+        With a number ``c``, a step toward a setpoint ``r`` deeper than the drifter (a
+        descent) predicts ``c Np f(r) / k_p`` samples, within ``[Nc, Np]``: a descent is
+        braked by the pump (``k_p``), an ascent by the valve (``f``, slowest near the surface),
+        and the horizon follows the braking device's time (an ascent keeps ``Np``, which
+        must see the valve's braking). A shorter horizon lands a descent sooner. None (the
+        controller's default): ``Np`` both ways. A pilot's default
+        (:attr:`MCCMPC.pilot_defaults`) is 2: 30 samples to 3 m and 46 to 10 m for the
+        paper's drifter, whose pump is 3-5 times its valve; ``Np`` for a pump as slow as
+        the valve.
     """
 
     Np: int = 70
@@ -208,16 +212,14 @@ class MCCMPCOptions(IncrementalMPCOptions):
     ks: float = SIGMOID_STEEPNESS
     literal: bool = False
     rate_margin: float = 0.02
-    Np_descent: int | None = None
+    descent_factor: float | None = None
 
     def validate(self) -> None:
         super().validate()
         self.check_positive("ks")
-        if self.Np_descent is None:
-            object.__setattr__(self, "Np_descent", self.Np)
-        if not (isinstance(self.Np_descent, int) and self.Nc <= self.Np_descent):
-            raise ValueError(f"option 'Np_descent' must be an integer >= Nc = {self.Nc}, got "
-                             f"{self.Np_descent!r}")
+        if self.descent_factor is None:
+            object.__setattr__(self, "descent_factor", 0.0)  # TOML holds no None: 0 is off
+        self.check_positive("descent_factor", allow_zero=True)
         if not 0 <= self.rate_margin < 1:
             raise ValueError(f"option 'rate_margin' must be in [0, 1), got {self.rate_margin!r}")
 
@@ -231,9 +233,9 @@ class MCCMPC(Controller):
 
     name = "mccmpc"
     Options = MCCMPCOptions
-    # A pilot lands its descents with the shorter horizon (MCCMPCOptions.Np_descent): on noisy
-    # estimates the 70-sample one settles up to 27 s past the time-optimal 5 % settling.
-    pilot_defaults = {"Np_descent": 30}
+    # A pilot lands its descents with a horizon of the pump's braking (MCCMPCOptions.descent_factor):
+    # on noisy estimates the 70-sample one settles up to 27 s past the time-optimal 5 % settling.
+    pilot_defaults = {"descent_factor": 2.0}
 
     def _setup(self) -> None:
         o = self.options
@@ -291,9 +293,13 @@ class MCCMPC(Controller):
         )
 
     def horizon(self, x: np.ndarray, r: float) -> int:
-        """The prediction horizon [samples] of a step from ``x`` to ``r`` [m]: ``Np_descent``
-        while ``r`` lies deeper than the drifter, else ``Np``."""
-        return min(self.Np, self.options.Np_descent) if r > x[0] else self.Np
+        """The prediction horizon [samples] of a step from ``x`` to ``r`` [m] (see
+        :class:`MCCMPCOptions` ``descent_factor``)."""
+        factor, p = self.options.descent_factor, self.params
+        if not (factor > 0.0 and r > x[0]):
+            return self.Np
+        samples = math.ceil(factor * self.Np * p.valve_rate(r) / p.k_p)
+        return min(max(samples, self.Nc), self.Np)
 
     def _literal_problem(self, x: np.ndarray, xi: np.ndarray, r: float) -> StepProblem:
         p, x3 = self.params, x[2]

@@ -39,8 +39,8 @@ def constants(controller: object) -> dict[str, float | int | bool]:
                          "the C implements literal=False")
     values: dict[str, float | int | bool] = {
         "DRIFTER_MCCMPC_NP": int(o.Np),
-        # MCCMPC.horizon: the horizon of a descent (at most Np).
-        "DRIFTER_MCCMPC_NP_DESCENT": min(int(o.Np), int(o.Np_descent)),
+        # MCCMPC.horizon: a descent's horizon follows the pump's braking (0: Np both ways).
+        "DRIFTER_MCCMPC_DESCENT_FACTOR": float(o.descent_factor),
         "DRIFTER_MCCMPC_NC": int(o.Nc),
         "DRIFTER_MCCMPC_DT": float(o.dt),
         "DRIFTER_MCCMPC_R": float(o.R),

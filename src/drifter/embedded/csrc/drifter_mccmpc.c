@@ -10,7 +10,6 @@
 #include "drifter_physics.h"
 
 #define NP DRIFTER_MCCMPC_NP
-#define NP_DESCENT DRIFTER_MCCMPC_NP_DESCENT
 #define NC DRIFTER_MCCMPC_NC
 #define S DRIFTER_MCCMPC_S
 /* H[j][k] (k <= j) of the packed lower triangle. */
@@ -242,6 +241,18 @@ static void output_rows(drifter_controller *c, drifter_real A[S][S]) {
     }
 }
 
+/* MCCMPC.horizon: toward a deeper setpoint (a descent) the pump's braking time, factor Np f(r) /
+ * k_p samples within [NC, NP]; NP otherwise. */
+static int horizon(const drifter_real x[3], drifter_real r) {
+    const drifter_real factor = DR(DRIFTER_MCCMPC_DESCENT_FACTOR);
+    drifter_real samples;
+    if (!(factor > DR(0.0) && r > x[0])) {
+        return NP;
+    }
+    samples = DR_CEIL(factor * DR(NP) * valve_rate(r) / DR(DRIFTER_MCCMPC_K_P));
+    return samples < DR(NC) ? NC : (samples > DR(NP) ? NP : (int)samples);
+}
+
 /* The step's problem (MCCMPC._branch_problem): e0, the valve's and pump's impulse responses,
  * the move bounds and the move weight, from the clamped state x and the memory. */
 static void form_problem(drifter_controller *c, const drifter_real x[3], drifter_real r) {
@@ -256,8 +267,7 @@ static void form_problem(drifter_controller *c, const drifter_real x[3], drifter
         xi[k] = c->has_prev ? x[k] - c->x_prev[k] : DR(0.0);
     }
     xi[3] = x[0];
-    /* MCCMPC.horizon: the shorter horizon while the setpoint lies deeper (a descent). */
-    c->np = r > x[0] ? NP_DESCENT : NP;
+    c->np = horizon(x, r);
     /* Jacobian at u* = (x3, x3): both sigmoids at 0 (drifter.model.jacobian). */
     a = -drag_sigmoid_slope(x[1]) / DR(DRIFTER_MCCMPC_M);
     b = DR(DRIFTER_MCCMPC_K_UF) / DR(DRIFTER_MCCMPC_M);

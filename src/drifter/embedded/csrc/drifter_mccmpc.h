@@ -7,7 +7,8 @@
  * cost gives the actuator target; a move below DRIFTER_MCCMPC_MIN_MOVE holds the actuator, and
  * a failed QP holds it too (counted in drifter_controller_failures).
  *
- * Constants (drifter_config.h): DRIFTER_MCCMPC_NP, _NP_DESCENT, _NC, _DT, _R, _KS, _MIN_MOVE, _RATE_MARGIN
+ * Constants (drifter_config.h): DRIFTER_MCCMPC_NP, _DESCENT_FACTOR, _NC, _DT, _R, _KS, _MIN_MOVE,
+ * _RATE_MARGIN
  * (the options) and the drifter's DRIFTER_MCCMPC_M, _K, _K_UF, _K_P, _K_PQ, _K_DP, _DP0, _U_MIN,
  * _U_MAX, _MAX_DEPTH; DRIFTER_QP_NMAX and DRIFTER_QP_MMAX at least DRIFTER_MCCMPC_NC.
  *
