@@ -174,23 +174,23 @@ def test_table_command_runs_with_controller_options(capsys):
 
 def test_a_descents_horizon_follows_the_pumps_braking_and_an_ascent_keeps_np():
     p = DrifterParams()
-    c = make_controller("mccmpc", p, descent_factor=2.0)
-    # 2 Np f(r) / k_p: 29.6 -> 30 samples to 3 m, 45.4 -> 46 to 10 m (a pump 4.7x, 3.1x the valve).
-    assert c.horizon(np.array([0.0, 0.0, 0.0]), 3.0) == 30
-    assert c.horizon(np.array([2.0, 0.0, 0.0]), 10.0) == 46
-    assert c.problem(np.array([2.0, 0.0, 0.0]), 10.0).e0.size == 46
+    c = make_controller("mccmpc", p, descent_factor=1.75)
+    # 1.75 Np f(r) / k_p: 25.9 -> 26 samples to 3 m, 39.7 -> 40 to 10 m (a pump 4.7x, 3.1x the valve).
+    assert c.horizon(np.array([0.0, 0.0, 0.0]), 3.0) == 26
+    assert c.horizon(np.array([2.0, 0.0, 0.0]), 10.0) == 40
+    assert c.problem(np.array([2.0, 0.0, 0.0]), 10.0).e0.size == 40
     assert c.horizon(np.array([10.0, 0.0, 0.0]), 2.0) == c.Np == 70  # an ascent
-    slow_pump = make_controller("mccmpc", p.replace(k_p=2.0), descent_factor=2.0)
+    slow_pump = make_controller("mccmpc", p.replace(k_p=2.0), descent_factor=1.75)
     assert slow_pump.horizon(np.zeros(3), 3.0) == 70  # braked as slowly as an ascent: Np
     assert make_controller("mccmpc", p, descent_factor=0.1).horizon(np.zeros(3), 3.0) == 10  # >= Nc
     assert make_controller("mccmpc", p).horizon(np.zeros(3), 5.0) == 70  # the default: Np
 
 
 def test_the_pilots_mccmpc_lands_a_dive_on_noisy_readings_near_the_time_optimal():
-    # Through the pilot (its descent_factor = 2), an unknown offset of 30 units, 1 cm noise: the 5 %
+    # Through the pilot (its descent_factor = 1.75), an unknown offset of 30 units, 1 cm noise: the 5 %
     # settling within the time-optimal one + 15 s and no more than 2 % overshoot; the paper's
     # 70-sample horizon took 22-27 s past it. A drifter whose pump is as slow as its valve keeps
-    # the 70 samples going down (30 overshot its dives by 11-37 %).
+    # the 70 samples going down (a fixed 30 overshot its dives by 11-37 %).
     from drifter import make_pilot
     from drifter.limits import minimum_time
     from drifter.metrics import overshoot

@@ -201,8 +201,9 @@ class MCCMPCOptions(IncrementalMPCOptions):
         and the horizon follows the braking device's time (an ascent keeps ``Np``, which
         must see the valve's braking). A shorter horizon lands a descent sooner. None (the
         controller's default): ``Np`` both ways. A pilot's default
-        (:attr:`MCCMPC.pilot_defaults`) is 2: 30 samples to 3 m and 46 to 10 m for the
-        paper's drifter, whose pump is 3-5 times its valve; ``Np`` for a pump as slow as
+        (:attr:`MCCMPC.pilot_defaults`) is 1.75: 26 samples to 3 m and 40 to 10 m for the
+        paper's drifter, whose pump is 3-5 times its valve (25-40 landed its noisy dives within
+        15 s of the time-optimal settling, 20 overshot by 5 %); ``Np`` for a pump as slow as
         the valve.
     """
 
@@ -235,7 +236,7 @@ class MCCMPC(Controller):
     Options = MCCMPCOptions
     # A pilot lands its descents with a horizon of the pump's braking (MCCMPCOptions.descent_factor):
     # on noisy estimates the 70-sample one settles up to 27 s past the time-optimal 5 % settling.
-    pilot_defaults = {"descent_factor": 2.0}
+    pilot_defaults = {"descent_factor": 1.75}
 
     def _setup(self) -> None:
         o = self.options
