@@ -204,7 +204,10 @@ class MCCMPCOptions(IncrementalMPCOptions):
         (:attr:`MCCMPC.pilot_defaults`) is 1.75: 26 samples to 3 m and 40 to 10 m for the
         paper's drifter, whose pump is 3-5 times its valve (25-40 landed its noisy dives within
         15 s of the time-optimal settling, 20 overshot by 5 %); ``Np`` for a pump as slow as
-        the valve.
+        the valve. The rule knows the devices' rates, not the drifter's inertia: for a
+        drifter twice as heavy a 3 m dive overshoots by 3.4 % (1.3 % with ``Np`` both ways),
+        and one whose devices or gain are half this drifter's needs a longer ``Np`` anyway
+        (its 10 -> 2 m ascent surfaces with 70): retune with ``drifter tune mccmpc``.
     """
 
     Np: int = 70
