@@ -36,6 +36,7 @@ import numpy as np
 
 from drifter.controllers.base import ControllerLike, make_controller
 from drifter.estimators import Estimator, make_estimator
+from drifter.estimators.bank import INTERNAL_WAVES
 from drifter.options import OptionSet
 from drifter.params import DrifterParams
 from drifter.planner import Forecast, HoldPlanner, safe_move
@@ -373,9 +374,8 @@ register_pilot_preset("moving-water", {"estimator_options": {"water": "ou"}, "de
 # planner plans its moves against the forecast push of the one that fits the readings, in a
 # 3 cm band (the waves' push moves the setting all the time: a wider band than still water's
 # buys fewer starts).
-_WAVES_MEMBERS = ("waves-drag", "waves-0", "waves-120", "waves-240")
 register_pilot_preset("waves", {"estimator": "ekf-bank", "hold": {"band": 0.03},
-                                "estimator_options": {"models": _WAVES_MEMBERS}})
+                                "estimator_options": {"models": INTERNAL_WAVES}})
 # Water of unknown motion: a bank of EKFs (still water, and the internal waves' four) under
 # the hold planner; the one whose forecasts fit the readings leads.
 register_pilot_preset("bank", {"estimator": "ekf-bank"})

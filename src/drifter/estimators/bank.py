@@ -40,7 +40,7 @@ import numpy as np
 from drifter.estimators.base import Estimator
 from drifter.estimators.ekf import EKF, WATER_OPTIONS, EKFOptions
 
-__all__ = ["MEMBERS", "BankOptions", "EKFBank"]
+__all__ = ["INTERNAL_WAVES", "MEMBERS", "BankOptions", "EKFBank"]
 
 # The bank's member hypotheses: the EKF options of each, over the bank's own. "waves-0",
 # "waves-120" and "waves-240" are "waves" started from waves of 3 cm/s at those phases [deg].
@@ -50,6 +50,8 @@ MEMBERS: dict[str, dict[str, Any]] = {
     **{f"waves-{deg}": {"water": "waves", "heave": True, "water_start": 0.03,
                         "water_phase": math.radians(deg)} for deg in (0, 120, 240)},
 }
+# The members for internal waves: a filter of little buoyancy, and waves at three phases.
+INTERNAL_WAVES: tuple[str, ...] = ("waves-drag", "waves-0", "waves-120", "waves-240")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,7 +76,7 @@ class BankOptions(EKFOptions):
         nothing of the water (a still-water dive let a waves member lead for 380 s).
     """
 
-    models: tuple[str, ...] = ("none", "waves-drag", "waves-0", "waves-120", "waves-240")
+    models: tuple[str, ...] = ("none", *INTERNAL_WAVES)
     memory: float = 300.0
     margin: float = 20.0
     evidence_speed: float = 0.02

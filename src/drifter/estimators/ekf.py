@@ -220,6 +220,9 @@ class EKF(GaussianEstimator):
         self._defaults = [0.0, 0.0, 0.0, 0.0, p.air_volume, 1.0, 1.0, 0.0, 0.0, omega, 0.0, 0.0, 0.0, 0.0]
         self._consts = (p.m, p.k, p.k_uF, p.k_p, p.k_dp, p.hull_volume, p.hull_compressibility)
         self._mins = (p.valve_min_on, p.pump_min_on)
+        # The finite differences' bumps of the filter's states, and the state's copies they make.
+        self._bumps = np.array([_STEPS[state] for state in self._states])
+        self._bumped = np.hstack([np.zeros((self.n, 1)), np.diag(self._bumps)])
 
     def _reset(self) -> None:
         super()._reset()
@@ -322,11 +325,10 @@ class EKF(GaussianEstimator):
             for i, array in enumerate(arrays[:2]):
                 buffer.set_arg(i, memoryview(array.reshape(-1, order="F")))
             buffer.set_res(0, memoryview(arrays[2].reshape(-1, order="F")))
-            self._buffer = (n, buffer, call, arrays)
+            self._buffer = (n, buffer, call, arrays)  # the buffer kept alive: its call writes the arrays
         _, _, call, (x, inputs, moved) = self._buffer
-        steps = np.array([_STEPS[state] for state in self._states])
-        x[:, :] = np.array([full[state] for state in self._states])[:, None]
-        x[:, 1:] += np.diag(steps)
+        steps = self._bumps
+        np.add(np.array([full[state] for state in self._states])[:, None], self._bumped, out=x)
         inputs[:, :] = np.array([u_c, float(new), dt])[:, None]
         call()
         mean = moved[:, 0].copy()
