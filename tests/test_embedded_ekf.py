@@ -5,16 +5,15 @@ sensors (what its EKF was given: time, depth, actuator, the held target); the C 
 Python EKF are fed the same sequence and their outputs compared sample by sample: ``x_hat``
 (what ``update`` returns), ``estimate()``, ``net_std()`` and ``neutral_point(10 m)``.
 
-In double precision depth, velocity and the actuator agree to about 1e-11 and the hold to
-1e-13; the neutral point (and so the net actuator) to 5e-8 unit in the dive: the finite-
-difference Jacobian turns a rounding difference of the depth (the C's Joseph-form update,
-NumPy's FMA matrix products) into 1e-10 of a derivative, and the offset's learning in a dive
-carries it on. Where a device reaches its target within a sample (the actuator model's kink,
-whose finite difference is one-sided) the rounding is taken further: on the 30 m dive below,
-6e-9 m of depth, 1.4e-7 unit of the actuator and 4e-7 of the neutral point in the descent.
-Python's own EKF differs from itself by 3e-8 on these readings between OpenBLAS's FMA and
-non-FMA kernels (``OPENBLAS_CORETYPE``), so below that the two cannot be brought. The
-tolerance asserted for the neutral point is the pilot's, 1e-6 unit.
+In double precision the model step is the same function on both sides (the C generated from
+the CasADi functions the Python filter evaluates: ``drifter.estimators.ekf.model_functions``),
+and depth, velocity and the actuator agree to about 1e-11 (2.3e-11 m, 1.6e-9 unit on the 30 m
+dive below) and the hold to 1e-13; the neutral point (and so the net actuator) to 3e-8 unit in
+the dive: the finite-difference Jacobian turns a rounding difference of the depth (the C's
+Joseph-form update, NumPy's FMA matrix products) into 1e-10 of a derivative, and the offset's
+learning in a dive carries it on. Python's own EKF differs from itself by 3e-8 on these readings
+between OpenBLAS's FMA and non-FMA kernels (``OPENBLAS_CORETYPE``), so below that the two cannot
+be brought; the tolerance asserted for the neutral point is 1e-7 unit (the pilot's is 1e-6).
 """
 
 from __future__ import annotations
@@ -108,6 +107,8 @@ def python_dive(dive) -> tuple[np.ndarray, tuple[int, int]]:
 def _library(tmp_path, estimator, precision: str = "double", extra: dict | None = None) -> ctypes.CDLL:
     out = tmp_path / f"ekf_{precision}"
     build.copy_sources(("drifter_common.h", *_ekf.SOURCES), out)
+    for name, text in _ekf.generated(estimator).items():
+        (out / name).write_text(text)
     build.write_config(out / "drifter_config.h", {**_ekf.constants(estimator), **(extra or {})}, precision)
     (out / "shim.c").write_text(SHIM)
     return ctypes.CDLL(str(build.build_shared(out)))
@@ -143,10 +144,11 @@ def _largest(c: np.ndarray, py: np.ndarray, columns) -> float:
 
 
 def _assert_double_equal(c: np.ndarray, py: np.ndarray) -> None:
-    # Depth and velocity: measured 6e-9 at most (at the kink); the actuator (a hundred units
-    # there) 1.4e-7 and the neutral point 4e-7 (see the docstring).
-    assert _largest(c, py, [DEPTH, VELOCITY, 3, 4]) <= 2e-8
-    assert _largest(c, py, [ACTUATOR, NET, NEUTRAL, NEUTRAL_10, NET_STD]) <= 1e-6
+    # The model step is the same generated function: depth and velocity measured 2.3e-11 at
+    # most on the dive, the actuator 1.6e-9 and the neutral point 3.1e-8 (the Kalman updates'
+    # sums in another order, see the docstring).
+    assert _largest(c, py, [DEPTH, VELOCITY, 3, 4]) <= 1e-9
+    assert _largest(c, py, [ACTUATOR, NET, NEUTRAL, NEUTRAL_10, NET_STD]) <= 1e-7
 
 
 def test_double_equals_python_over_a_dive_and_hold(tmp_path, dive, python_dive):
@@ -189,16 +191,14 @@ def test_double_equals_python_with_air_hull_and_minimum_runs(tmp_path, dive):
 
 
 def test_increments_jacobian_is_pythons_in_double(tmp_path, dive, python_dive):
-    # Single precision's Jacobian (differences of the step's increments) is Python's derivative,
-    # but where a device reaches its target within a sample, where either difference is
-    # one-sided and the two take different sides: built in double, the dive's descent differs by
-    # up to 1e-5 m of depth and 1.2e-3 unit of the net actuator after such a sample (measured),
-    # and the hold agrees to 1e-13 again.
+    # Single precision's Jacobian (differences of the step's increments) is Python's derivative:
+    # built in double, the dive differs by 6.9e-11 m of depth and 3.9e-8 unit of the net
+    # actuator at most (measured), the hold by 3e-13.
     estimator = make_pilot("rate-mpc").estimator
     c, c_counts = _run_c(_library(tmp_path, estimator, extra={"DRIFTER_EKF_INCREMENTS": 1}), dive)
     py, py_counts = python_dive
-    assert _largest(c, py, [DEPTH, VELOCITY, 3, 4]) <= 5e-5
-    assert _largest(c, py, [ACTUATOR, NET, NEUTRAL, NEUTRAL_10, NET_STD]) <= 3e-3
+    assert _largest(c, py, [DEPTH, VELOCITY, 3, 4]) <= 1e-9
+    assert _largest(c, py, [ACTUATOR, NET, NEUTRAL, NEUTRAL_10, NET_STD]) <= 1e-6
     hold = dive[:, 0] >= HOLD
     assert _largest(c[hold], py[hold], list(range(len(COLUMNS)))) <= 1e-9
     assert c_counts == (*py_counts, 0)
@@ -209,8 +209,8 @@ def test_single_precision_stays_close(tmp_path, dive, python_dive):
     c, c_counts = _run_c(_library(tmp_path, estimator, "single"), dive)
     py, py_counts = python_dive
     assert c_counts == (*py_counts, 0)  # the same readings gated
-    # Measured: depth 2.5e-4 m, velocity 1.2e-4 m/s, net actuator 0.84 unit (in the dive's first
-    # seconds, the offset's std still 30 unit); in the hold 1.4e-5 m and 1.7e-6 unit.
+    # Measured: depth 1.3e-4 m, velocity 8.7e-5 m/s, net actuator 0.33 unit (in the dive's first
+    # seconds, the offset's std still 30 unit); in the hold 1.4e-5 m and 2.7e-6 unit.
     assert _largest(c, py, [DEPTH]) <= 1e-3
     assert _largest(c, py, [VELOCITY]) <= 1e-3
     assert _largest(c, py, [NET, NEUTRAL]) <= 2.5

@@ -158,11 +158,14 @@ def test_a_diverged_filter_restarts_from_its_prior_and_says_so():
                                      {"water": "push"},
                                      {"water": "waves", "estimate_air": True, "estimate_mechanics": True}])
 def test_the_ekf_transition_is_the_float_steps_differences(options):
-    # The step is written once: on floats (the still-water filter's and its C port's), and as
-    # the CasADi function the filters with the water's states evaluate.
+    # The step is written once: on floats, and as the CasADi function of its pieces (those the
+    # C port is generated from) that every filter evaluates.
+    from drifter.estimators.ekf import _STEPS
+
     params = P.replace(pump_min_on=0.2, valve_min_on=0.05, air_volume=5.0)
     est = make_estimator("ekf", params, **options)
     est.update(0.0, 10.0, 30.0, 30.0)
+    moved = {0, 1, 2, 7, 8, 10, 11, 12}  # depth, velocity, actuator, the water's states
     rng = np.random.default_rng(0)
     for _ in range(50):
         x = est.x.copy()
@@ -170,8 +173,16 @@ def test_the_ekf_transition_is_the_float_steps_differences(options):
         full = est._full(x)
         u_c, new = float(rng.choice([x[2], x[2] + rng.normal(0.0, 3.0)])), bool(rng.integers(2))
         mean, F = est._transition(full, u_c, 1.0, new)
-        reference, differences = est._difference(full, u_c, 1.0, new)
-        assert mean == pytest.approx(reference, rel=1e-14, abs=1e-14)
+        nxt = est._step(full, u_c, 1.0, new)
+        differences = np.eye(est.n)
+        for j, state in enumerate(est._states):
+            bumped = list(full)
+            bumped[state] += _STEPS[state]
+            after = est._step(bumped, u_c, 1.0, new)
+            for i, row in enumerate(est._states):
+                if row in moved:
+                    differences[i, j] = (after[row] - nxt[row]) / _STEPS[state]
+        assert mean == pytest.approx([nxt[state] for state in est._states], rel=1e-14, abs=1e-14)
         assert F == pytest.approx(differences, rel=1e-8, abs=1e-8)
 
 

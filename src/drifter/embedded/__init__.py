@@ -93,6 +93,7 @@ def export_pilot(pilot: Pilot, out: str | os.PathLike, precision: str = "double"
         parts.append((_planner, pilot.planner))
     constants = {**_pilot_constants(pilot)}
     sources: list[str] = list(_COMMON)
+    generated: dict[str, str] = {}  # the sources generated from the Python's definitions
     for module, obj in parts:
         given = module.constants(obj)
         clash = {k for k in given.keys() & constants.keys() if given[k] != constants[k]}
@@ -100,9 +101,12 @@ def export_pilot(pilot: Pilot, out: str | os.PathLike, precision: str = "double"
             raise ValueError(f"export-c: the parts disagree on {sorted(clash)}")
         constants.update(given)
         sources += [s for s in module.SOURCES if s not in sources]
+        generated.update(module.generated(obj) if hasattr(module, "generated") else {})
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     build.copy_sources(sources, out)
+    for name, text in generated.items():
+        (out / name).write_text(text)
     settings = {"version": __version__, "precision": precision, "name": pilot.name, "dt": pilot.dt,
                 "params": pilot.params.to_dict(), "settings": pilot.settings()}
     build.write_config(out / "drifter_config.h", constants, precision, comment=_describe(settings))

@@ -10,14 +10,16 @@ force of trapped air and a compressible hull (``params``, or the estimated air),
 surface as a floor; integrated by RK4 (sub-steps of at most 0.5 s). The transition
 Jacobian is the finite-difference derivative of that same step, so the covariance moves
 with the model the mean obeys. The step is written once, on floats or on CasADi
-expressions; a filter with the water's states evaluates it as one CasADi function over the
-state and its bumped copies at once (the still-water filter on floats, as its C port does).
+expressions; the filter evaluates it as one CasADi function over the state and its bumped
+copies at once, composed of the step's pieces (:func:`model_functions`) that the C port is
+generated from.
 Noise and gating as every Gaussian estimator (:class:`~drifter.estimators.base.GaussianOptions`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from types import SimpleNamespace
 from typing import Any
@@ -28,7 +30,7 @@ from drifter.estimators.base import GaussianEstimator, GaussianOptions
 from drifter.estimators.kf import process_noise
 from drifter.physics import actuator_move, air_force, drag, hull_force
 
-__all__ = ["EKF", "WATER_OPTIONS", "EKFOptions", "water_options_for"]
+__all__ = ["EKF", "WATER_OPTIONS", "EKFOptions", "model_functions", "water_options_for"]
 
 # Finite-difference steps of the Jacobian, per state: m, m/s, unit, unit, mL, -, -, m/s, m/s, rad/s,
 # unit, unit, unit, unit/m.
@@ -199,6 +201,7 @@ def _unknown_water(water: str) -> str:
 # water's velocity, its quadrature (waves: dw/dt / omega), the waves' frequency, the push
 # [unit]: its oscillator and its random part, and the push per metre of the waves' heave.
 D, V, U, B, AIR, GAIN, DRAG, W, WQ, OMEGA, PC, PQ, PR, HEAVE = range(14)
+_MOVED = (D, V, U, W, WQ, PC, PQ, PR)  # the states the model step moves
 
 
 class EKF(GaussianEstimator):
@@ -223,6 +226,8 @@ class EKF(GaussianEstimator):
         # The finite differences' bumps of the filter's states, and the state's copies they make.
         self._bumps = np.array([_STEPS[state] for state in self._states])
         self._bumped = np.hstack([np.zeros((self.n, 1)), np.diag(self._bumps)])
+        # The states the model step leaves as they are (their Jacobian rows the identity's).
+        self._still = np.array([state not in _MOVED for state in self._states])
 
     def _reset(self) -> None:
         super()._reset()
@@ -264,13 +269,7 @@ class EKF(GaussianEstimator):
         o = self.options
         full = self._full(self.x)
         new = u_c != self._held
-        # The still-water filter differences its step on floats, as its C port does to the bit
-        # (docs/embedded.md); the filters with the water's states, which have no C port, in one
-        # call of the step as a CasADi function.
-        if o.water == "none":
-            mean, F = self._difference(full, u_c, dt, new)
-        else:
-            mean, F = self._transition(full, u_c, dt, new)
+        mean, F = self._transition(full, u_c, dt, new)
         for i, state in enumerate(self._states[4:], start=4):
             mean[i] = _bound(state, mean[i], self._defaults[OMEGA])
         self._held = u_c
@@ -290,32 +289,13 @@ class EKF(GaussianEstimator):
             raise FloatingPointError(f"ekf: the covariance diverged at t = {self._t} s")
         self.x, self.P = mean, P
 
-    def _difference(self, full: list[float], u_c: float, dt: float,
-                    new: bool) -> tuple[np.ndarray, np.ndarray]:
-        """The model step's mean and its finite-difference Jacobian (the filter's states), on floats."""
-        nxt = self._step(full, u_c, dt, new)
-        F = np.eye(self.n)
-        # The states the model moves (depth, velocity, actuator, the water's): their rows.
-        rows = [i for i, state in enumerate(self._states) if state in (D, V, U, W, WQ, PC, PQ, PR)]
-        floored = nxt[D] == 0.0
-        for j, state in enumerate(self._states):
-            h = _STEPS[state]
-            for step in (h, -h):
-                bumped = list(full)
-                bumped[state] += step
-                moved = self._step(bumped, u_c, dt, new)
-                # A difference across the surface's floor is no derivative: bump the other way.
-                if (moved[D] == 0.0) == floored:
-                    break
-            for i in rows:
-                F[i, j] = (moved[self._states[i]] - nxt[self._states[i]]) / step
-        return np.array([nxt[state] for state in self._states]), F
-
     def _transition(self, full: list[float], u_c: float, dt: float,
                     new: bool) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`_difference`, the step a CasADi function of the state (:func:`_step_function`)
-        mapped over the state and its ``n`` bumped copies: one call for the ``n + 1`` steps
-        (the same differences, to rounding)."""
+        """The model step's mean and its finite-difference Jacobian (the filter's states): the
+        step a CasADi function of the state (:func:`_step_function`) mapped over the state and
+        its ``n`` bumped copies, one call for the ``n + 1`` steps. The rows of the states the
+        model does not move (the offset, the air, the factors, the frequency, the heave's
+        push) are the identity's."""
         n = _substeps(dt)
         if self._buffer is None or self._buffer[0] != n:
             function = _step_function(self, n)
@@ -342,7 +322,9 @@ class EKF(GaussianEstimator):
             after[:, crossed] = moved[:, 1:][:, crossed]
         else:
             after = moved[:, 1:]
-        return mean, (after - mean[:, None]) / steps
+        F = (after - mean[:, None]) / steps
+        F[self._still] = np.eye(self.n)[self._still]
+        return mean, F
 
     def _drift(self, state: int, dt: float) -> float:
         """Process noise variance of an extra state over ``dt`` [s]."""
@@ -435,45 +417,25 @@ class EKF(GaussianEstimator):
         return d, v, u, neutral - push / k_uF + self._push(full, self.options.lead)
 
     def _step(self, x: list[Any], u_c: Any, dt: Any, new: Any, substeps: int | None = None,
-              ops: Any = None) -> list[Any]:
+              ops: Any = None, pieces: Any = None) -> list[Any]:
         """The model over ``dt``: the full state after it (offset, air, factors unchanged).
 
         ``new``: whether ``u_c`` is a new target (a new target starts a device, which runs
         its minimum on-time; an old one not yet reached is the same run going on). On floats
         by default; ``ops`` (:func:`_expression_ops`) and ``substeps`` build it on CasADi
-        expressions.
+        expressions. The actuator's move (:meth:`_move`) and the RK4 sub-step (:meth:`_rk4`)
+        are the pieces the C port is generated from (:func:`model_functions`); ``pieces``
+        gives them as such functions, ``(move, rk4)`` of the same arguments.
         """
         ops = ops or _FLOAT
-        d, v, u, b, a, gain, drag_factor = x[:7]
-        m, k, k_uF, k_p, k_dp, hull, gamma = self._consts
-        k_uF, k = k_uF * gain, k * drag_factor
-        up = self.params.valve_rate(ops.max(d, 0.0))
-        u_end, run = actuator_move(u, u_c, dt, up, k_p, self._mins[0] * new, self._mins[1] * new)
-        rate = ops.ratio(u_end - u, run)
+        move, rk4 = pieces or (functools.partial(self._move, ops=ops), functools.partial(self._rk4, ops=ops))
+        du, run, rate = move(x, u_c, dt, new)
         n = substeps or _substeps(dt)
         h = dt / n
-        air = ops.max(a, 0.0)
-        water, push = self._water, self._push
-
-        def accel(t: Any, d: Any, v: Any) -> Any:
-            ut = u + rate * ops.min(t, run)
-            force = (k_uF * (ut - b - push(x, t, ops)) + air_force(d, k_dp, air)
-                     + hull_force(d, k_dp, hull, gamma))
-            w, dw = water(x, t, ops)
-            return (force - drag(v - w, k)) / m + dw
-
-        t = 0.0
+        d, v, t = x[D], x[V], 0.0
         for _ in range(n):
-            a1 = accel(t, d, v)
-            d2, v2 = d + 0.5 * h * v, v + 0.5 * h * a1
-            a2 = accel(t + 0.5 * h, d2, v2)
-            d3, v3 = d + 0.5 * h * v2, v + 0.5 * h * a2
-            a3 = accel(t + 0.5 * h, d3, v3)
-            d4, v4 = d + h * v3, v + h * a3
-            a4 = accel(t + h, d4, v4)
-            d += h * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
-            v += h * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
-            d, v = ops.floor(d, v)  # the surface: a rising drifter stops there
+            step_d, step_v = rk4(x, t, d, v, h, rate, run)
+            d, v = ops.floor(d + step_d, v + step_v)  # the surface: a rising drifter stops there
             t += h
         w, q = x[W], x[WQ]
         pc, ps, pr = x[PC], x[PQ], x[PR]
@@ -486,11 +448,45 @@ class EKF(GaussianEstimator):
         elif self.options.water == "waves":
             c, s = ops.cos(x[OMEGA] * dt), ops.sin(x[OMEGA] * dt)
             w, q = w * c + q * s, q * c - w * s
-        return [d, v, u_end, b, a, gain, drag_factor, w, q, x[OMEGA], pc, ps, pr, x[HEAVE]]
+        return [d, v, x[U] + du, *x[B:W], w, q, x[OMEGA], pc, ps, pr, x[HEAVE]]
+
+    def _move(self, x: list[Any], u_c: Any, dt: Any, new: Any, ops: Any) -> tuple[Any, Any, Any]:
+        """The actuator over the step (the law of :func:`drifter.physics.actuator_move`):
+        ``(its move [unit], the time its device ran [s], the rate [unit/s] it ran at)``."""
+        k_p = self._consts[3]
+        up = self.params.valve_rate(ops.max(x[D], 0.0))
+        # The law moves by the gap alone: from 0 toward the gap, its end is the move itself.
+        du, run = actuator_move(0.0, u_c - x[U], dt, up, k_p, self._mins[0] * new, self._mins[1] * new)
+        return du, run, ops.ratio(du, run)
+
+    def _rk4(self, x: list[Any], t: Any, d: Any, v: Any, h: Any, rate: Any, run: Any,
+             ops: Any) -> tuple[Any, Any]:
+        """One RK4 sub-step of ``h`` [s] from depth ``d`` and velocity ``v`` at ``t`` [s] into the
+        step (the actuator running at ``rate`` for ``run`` s from ``x``'s): their increments."""
+        m, k, k_uF, k_p, k_dp, hull, gamma = self._consts
+        u, b, air, gain, drag_factor = x[U], x[B], ops.max(x[AIR], 0.0), x[GAIN], x[DRAG]
+        k_uF, k = k_uF * gain, k * drag_factor
+        water, push = self._water, self._push
+
+        def accel(t: Any, d: Any, v: Any) -> Any:
+            ut = u + rate * ops.min(t, run)
+            force = (k_uF * (ut - b - push(x, t, ops)) + air_force(d, k_dp, air)
+                     + hull_force(d, k_dp, hull, gamma))
+            w, dw = water(x, t, ops)
+            return (force - drag(v - w, k)) / m + dw
+
+        a1 = accel(t, d, v)
+        d2, v2 = d + 0.5 * h * v, v + 0.5 * h * a1
+        a2 = accel(t + 0.5 * h, d2, v2)
+        d3, v3 = d + 0.5 * h * v2, v + 0.5 * h * a2
+        a3 = accel(t + 0.5 * h, d3, v3)
+        d4, v4 = d + h * v3, v + h * a3
+        a4 = accel(t + h, d4, v4)
+        return h * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0, h * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
 
 
 class _FLOAT:  # noqa: N801 - a namespace
-    """The model step's operations on floats: what the finite differences (and the C) compute."""
+    """The model step's operations on floats (the step as a plain function: :meth:`EKF._step`)."""
 
     cos, sin, exp, max, min = math.cos, math.sin, math.exp, max, min
 
@@ -524,29 +520,83 @@ def _substeps(dt: float) -> int:
 
 
 _FUNCTIONS: dict[tuple[Any, ...], Any] = {}
-_KEPT = 64  # step functions kept (drifters, options and sub-steps), the oldest dropped first
+_KEPT = 64  # functions kept (drifters, options and sub-steps), the oldest dropped first
+
+
+def _kept(key: tuple[Any, ...], make: Any) -> Any:
+    """``make()``, built once per ``key`` (the last :data:`_KEPT` kept)."""
+    if key not in _FUNCTIONS:
+        if len(_FUNCTIONS) >= _KEPT:
+            del _FUNCTIONS[next(iter(_FUNCTIONS))]
+        _FUNCTIONS[key] = make()
+    return _FUNCTIONS[key]
+
+
+def _symbolic_state(ekf: EKF) -> tuple[Any, list[Any]]:
+    """The filter's states as a CasADi symbol, and the full model state over it."""
+    import casadi
+
+    x = casadi.SX.sym("x", ekf.n)
+    full: list[Any] = list(ekf._defaults)
+    for i, state in enumerate(ekf._states):
+        full[state] = x[i]
+    return x, full
+
+
+def model_functions(ekf: EKF) -> dict[str, Any]:
+    """The model step's pieces as CasADi functions of the filter's states ``x`` [n]: the pieces
+    :meth:`EKF._step` composes, which the filters evaluate (:func:`_step_function`) and the C
+    port is generated from (:mod:`drifter.embedded._ekf`).
+
+    Returns
+    -------
+    dict
+        ``"move"``: ``(x, [u_c, new, dt]) -> [du, run, rate]``, the actuator over the step
+        (:meth:`EKF._move`); ``"rk4"``: ``(x, [t, d, v, h, rate, run]) -> [step_d, step_v]``,
+        one sub-step's increments (:meth:`EKF._rk4`).
+    """
+
+    def make() -> dict[str, Any]:
+        import casadi
+
+        x, full = _symbolic_state(ekf)
+        ops = _expression_ops()
+        move, rk4 = casadi.SX.sym("inputs", 3), casadi.SX.sym("inputs", 6)
+        moved = ekf._move(full, move[0], move[2], move[1], ops)
+        stepped = ekf._rk4(full, *(rk4[i] for i in range(6)), ops)
+        names = (["x", "inputs"], ["out"])
+        return {"move": casadi.Function("move", [x, move], [casadi.vertcat(*moved)], *names),
+                "rk4": casadi.Function("rk4", [x, rk4], [casadi.vertcat(*stepped)], *names)}
+
+    return _kept((type(ekf), ekf.params, ekf.options, "pieces"), make)
 
 
 def _step_function(ekf: EKF, substeps: int) -> Any:
     """The filter's model step as a CasADi function mapped over ``n + 1`` columns: ``(X,
     [u_c, new, dt]) -> X'``, each column of the filter's states moved on by ``dt`` [s] in
-    ``substeps`` RK4 sub-steps (built once per drifter, options and sub-steps)."""
-    key = (type(ekf), ekf.params, ekf.options, substeps)
-    if key not in _FUNCTIONS:
-        if len(_FUNCTIONS) >= _KEPT:
-            del _FUNCTIONS[next(iter(_FUNCTIONS))]
+    ``substeps`` RK4 sub-steps, composed of the pieces of :func:`model_functions` (built once
+    per drifter, options and sub-steps)."""
+
+    def make() -> Any:
         import casadi
 
-        x = casadi.SX.sym("x", ekf.n)
+        functions = model_functions(ekf)
+        x, full = _symbolic_state(ekf)
         inputs = casadi.SX.sym("inputs", 3)  # the target, whether it is new, the step [s]
-        full: list[Any] = list(ekf._defaults)
-        for i, state in enumerate(ekf._states):
-            full[state] = x[i]
-        nxt = ekf._step(full, inputs[0], inputs[2], inputs[1], substeps, _expression_ops())
+
+        def move(_: Any, u_c: Any, dt: Any, new: Any) -> tuple[Any, ...]:
+            out = functions["move"](x, casadi.vertcat(u_c, new, dt))
+            return out[0], out[1], out[2]
+
+        def rk4(_: Any, *args: Any) -> tuple[Any, ...]:
+            out = functions["rk4"](x, casadi.vertcat(*args))
+            return out[0], out[1]
+
+        nxt = ekf._step(full, inputs[0], inputs[2], inputs[1], substeps, _expression_ops(), (move, rk4))
         mean = casadi.vertcat(*[nxt[state] for state in ekf._states])
-        step = casadi.Function("ekf_step", [x, inputs], [mean])
-        _FUNCTIONS[key] = step.map(ekf.n + 1)
-    return _FUNCTIONS[key]
+        return casadi.Function("ekf_step", [x, inputs], [mean]).map(ekf.n + 1)
+
+    return _kept((type(ekf), ekf.params, ekf.options, substeps), make)
 
 
 def _bound(state: int, value: float, omega: float) -> float:

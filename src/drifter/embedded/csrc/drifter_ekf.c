@@ -1,6 +1,8 @@
 /* drifter_ekf: the extended Kalman filter of drifter.estimators.ekf.EKF (still water), see drifter_ekf.h.
  *
- * The numerics follow the Python line by line (drifter.estimators.base.GaussianEstimator,
+ * The model step's physics (the actuator's law, the forces, one RK4 sub-step) is generated from
+ * the Python's definitions into drifter_ekf_model.c (drifter.embedded._ekf). The rest of the
+ * numerics follow the Python line by line (drifter.estimators.base.GaussianEstimator,
  * drifter.estimators.ekf.EKF, drifter.physics): the same formulas in the same order, so that
  * in double precision the two differ by rounding alone. Python's max(a, b) and min(a, b)
  * are written out as comparisons (drifter_py_max, drifter_py_min of drifter_physics.h): they
@@ -8,6 +10,7 @@
  * the Python it is said below.
  */
 #include "drifter_ekf.h"
+#include "drifter_ekf_model.h"
 #include "drifter_physics.h"
 
 #define D_ 0 /* state indices */
@@ -25,85 +28,42 @@ static drifter_real air_force(drifter_real depth)
 /* drifter.physics.hull_force [N] at `depth` [m] (its coefficient 1e3 k_dp^2 V_h gamma). */
 static drifter_real hull_force(drifter_real depth) { return DR(DRIFTER_EKF_HULL_COEF) * depth; }
 
-/* drifter.physics.actuator_move: the actuator's end over dt and the time its device ran; *move is
- * the signed move (u_end - u, as the law forms it). */
-static drifter_real actuator_move(drifter_real u, drifter_real u_c, drifter_real dt, drifter_real up_rate,
-                                  drifter_real down_rate, drifter_real up_min, drifter_real down_min,
-                                  drifter_real *run, drifter_real *move)
-{
-    drifter_real gap = u_c - u, rate, least;
-    *move = DR(0.0);
-    if (gap == DR(0.0)) {
-        *run = DR(0.0);
-        return u;
-    }
-    if (gap > DR(0.0)) {
-        rate = up_rate;
-        least = up_min;
-    } else {
-        rate = down_rate;
-        least = down_min;
-    }
-    if (rate <= DR(0.0)) {
-        *run = dt;
-        return u;
-    }
-    *run = drifter_py_min(drifter_py_max(DR_FABS(gap) / rate, least), dt);
-    *move = DR_COPYSIGN(rate * *run, gap);
-    return u + *move;
-}
-
-/* The model's acceleration [m/s^2] at time t into the step (EKF._step's accel). */
-static drifter_real accel(drifter_real t, drifter_real d, drifter_real v, drifter_real u, drifter_real rate,
-                          drifter_real run, drifter_real b)
-{
-    drifter_real ut = u + rate * drifter_py_min(t, run);
-    drifter_real force = DR(DRIFTER_EKF_K_UF) * (ut - b) + air_force(d) + hull_force(d);
-    return (force - DR(DRIFTER_EKF_K) * v * DR_FABS(v)) / DR(DRIFTER_EKF_M);
-}
-
 /* EKF._step: the model over dt from x = [d, v, u, b] under the target u_c; end = [d, v, u] after it
  * (b does not move). inc = the same as increments from x (what DRIFTER_EKF_INCREMENTS differences):
- * the sums of the RK4 steps' increments, the surface's floor setting them back to -x. */
+ * the sums of the RK4 steps' increments, the surface's floor setting them back to -x. The
+ * actuator's move and each RK4 sub-step are the generated functions of drifter_ekf_model.c; this
+ * composes them as EKF._step does. */
 static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_real dt, int new_target,
                  drifter_real end[3], drifter_real inc[3])
 {
-    drifter_real d = x[D_], v = x[V_], u = x[U_], b = x[B_];
-    drifter_real up = drifter_valve_rate(drifter_py_max(d, DR(0.0)), DR(DRIFTER_EKF_K_PQ),
-                                         DR(DRIFTER_EKF_K_DP), DR(DRIFTER_EKF_DP0));
-    drifter_real run, move, u_end, rate, h, t = DR(0.0), dd = DR(0.0), dv = DR(0.0);
-    /* A new target starts a device (it runs its minimum on-time); an old one not yet reached
-     * is the same run going on. */
-    drifter_real up_min = new_target ? DR(DRIFTER_EKF_VALVE_MIN_ON) : DR(0.0);
-    drifter_real down_min = new_target ? DR(DRIFTER_EKF_PUMP_MIN_ON) : DR(0.0);
+    drifter_real moved[3], inputs[6], sub[2];
+    drifter_real d = x[D_], v = x[V_], h, t = DR(0.0), dd = DR(0.0), dv = DR(0.0);
     /* Python's 1e-9 keeps dt = 0.5 n from taking n + 1 sub-steps; float's rounding of dt needs
      * a wider margin (a few dozen of its epsilons), double keeps Python's. */
     const drifter_real slack = DR(64.0) * DR_EPS > DR(1e-9) ? DR(64.0) * DR_EPS : DR(1e-9);
     int n, i;
-    u_end = actuator_move(u, u_c, dt, up, DR(DRIFTER_EKF_K_P), up_min, down_min, &run, &move);
-    rate = run > DR(0.0) ? (u_end - u) / run : DR(0.0);
+    /* A new target starts a device (it runs its minimum on-time); an old one not yet reached
+     * is the same run going on. */
+    inputs[0] = u_c;
+    inputs[1] = new_target ? DR(1.0) : DR(0.0);
+    inputs[2] = dt;
+    drifter_ekf_move(x, inputs, moved); /* the move [unit], the device's run [s], its rate */
     n = (int)DR_CEIL(dt / DR(DRIFTER_EKF_MAX_SUBSTEP) - slack);
     if (n < 1)
         n = 1;
     h = dt / (drifter_real)n;
     for (i = 0; i < n; i++) {
-        drifter_real a1, a2, a3, a4, d2, v2, d3, v3, d4, v4, step_d, step_v;
-        a1 = accel(t, d, v, u, rate, run, b);
-        d2 = d + DR(0.5) * h * v;
-        v2 = v + DR(0.5) * h * a1;
-        a2 = accel(t + DR(0.5) * h, d2, v2, u, rate, run, b);
-        d3 = d + DR(0.5) * h * v2;
-        v3 = v + DR(0.5) * h * a2;
-        a3 = accel(t + DR(0.5) * h, d3, v3, u, rate, run, b);
-        d4 = d + h * v3;
-        v4 = v + h * a3;
-        a4 = accel(t + h, d4, v4, u, rate, run, b);
-        step_d = h * (v + DR(2.0) * v2 + DR(2.0) * v3 + v4) / DR(6.0);
-        step_v = h * (a1 + DR(2.0) * a2 + DR(2.0) * a3 + a4) / DR(6.0);
-        d += step_d;
-        v += step_v;
-        dd += step_d;
-        dv += step_v;
+        inputs[0] = t;
+        inputs[1] = d;
+        inputs[2] = v;
+        inputs[3] = h;
+        inputs[4] = moved[2];
+        inputs[5] = moved[1];
+        drifter_ekf_rk4(x, inputs, sub);
+        d += sub[0];
+        v += sub[1];
+        dd += sub[0];
+        dv += sub[1];
         if (d < DR(0.0)) { /* the surface: a rising drifter stops there */
             d = DR(0.0);
             v = DR(0.0);
@@ -114,10 +74,10 @@ static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_
     }
     end[D_] = d;
     end[V_] = v;
-    end[U_] = u_end;
+    end[U_] = x[U_] + moved[0];
     inc[D_] = dd;
     inc[V_] = dv;
-    inc[U_] = move;
+    inc[U_] = moved[0];
 }
 
 /* GaussianEstimator._start: the prior, with the readings (NaN: missing) for depth and actuator. */
