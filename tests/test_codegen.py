@@ -47,6 +47,12 @@ def _call(lib: ctypes.CDLL, name: str, function: casadi.Function, *args: np.ndar
     return out
 
 
+def _assert_the_same(lib: ctypes.CDLL, functions: dict, name: str, x: np.ndarray, inputs: np.ndarray) -> None:
+    """The emitted drifter_ekf_NAME gives what CasADi evaluates, to the bit."""
+    expected = np.array(functions[name](x, inputs)).ravel()
+    np.testing.assert_array_equal(_call(lib, f"drifter_ekf_{name}", functions[name], x, inputs), expected)
+
+
 def test_every_operation_is_casadis_to_the_bit(tmp_path):
     function = _every_operation()
     lib = _library(tmp_path, {"every": function})
@@ -71,9 +77,22 @@ def test_the_ekf_model_step_is_the_python_filters_to_the_bit(tmp_path):
         move = np.array([x[2] + rng.choice([0.0, rng.normal(0.0, 5.0)]), float(rng.integers(2)), 1.0])
         rk4 = np.array([rng.uniform(0.0, 1.0), x[0], x[1], 0.5, rng.normal(0.0, 8.0), rng.uniform(0.0, 1.0)])
         for name, inputs in (("move", move), ("rk4", rk4)):
-            expected = np.array(functions[name](x, inputs)).ravel()
-            emitted = _call(lib, f"drifter_ekf_{name}", functions[name], x, inputs)
-            np.testing.assert_array_equal(emitted, expected)
+            _assert_the_same(lib, functions, name, x, inputs)
+
+
+def test_the_moving_water_model_is_the_python_filters_to_the_bit(tmp_path):
+    # The water's velocity (an Ornstein-Uhlenbeck state): its decay over a step and its push on
+    # the neutral point, with a lead.
+    functions = model_functions(make_estimator("ekf", DrifterParams(), water="ou", lead=20.0))
+    lib = _library(tmp_path, {f"drifter_ekf_{name}": f for name, f in functions.items()})
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        x = np.array([rng.uniform(0.0, 30.0), rng.normal(0.0, 0.2), *rng.uniform(0.0, 80.0, 2),
+                      rng.normal(0.0, 0.05)])
+        cases = {"move": [x[2] + rng.normal(0.0, 5.0), 1.0, 1.0], "rk4": [0.5, x[0], x[1], 0.5, 3.0, 0.2],
+                 "turn": [rng.uniform(0.5, 3.0)], "shifted": [rng.normal(30.0, 10.0)]}
+        for name, inputs in cases.items():
+            _assert_the_same(lib, functions, name, x, np.array(inputs))
 
 
 def test_the_exported_model_is_written_from_the_estimator():
@@ -83,6 +102,8 @@ def test_the_exported_model_is_written_from_the_estimator():
     assert "DR(3.25)" in files["drifter_ekf_model.c"]  # the pump's rate, folded in
     with pytest.raises(ValueError, match="water"):
         _ekf.generated(make_estimator("ekf", DrifterParams(), water="waves"))
+    moving = _ekf.generated(make_estimator("ekf", DrifterParams(), water="ou"))
+    assert "DR(120.0)" in moving["drifter_ekf_model.c"]  # the water's correlation time [s]
 
 
 def test_what_the_emitter_does_not_write_is_refused():

@@ -82,6 +82,21 @@ def test_unsupported_pilots_are_refused(tmp_path):
         embedded.export("rate-mpc", tmp_path, precision="half")
 
 
+def test_the_moving_water_pilot_exports_without_the_hold(tmp_path):
+    # Its EKF carries the water's velocity; the C planner forecasts still water, so the hold is refused.
+    from drifter.pilot import PRESETS
+
+    pilot = make_pilot("rate-mpc", **PRESETS["moving-water"])
+    directory = embedded.export_pilot(pilot, tmp_path / "moving")
+    assert python_pilot(directory).settings() == pilot.settings()
+    readings = record(python_pilot(directory), duration=300.0, seed=0)
+    ok = np.isfinite(readings["target"])
+    # Measured 1.2e-7 over a 300 s dive; the filter's sensitivity then takes it to 3e-5 by 600 s.
+    assert np.max(np.abs(replay(embedded.load(directory), readings)[ok] - readings["target"][ok])) <= 1e-6
+    with pytest.raises(ValueError, match="still water"):
+        embedded.export_pilot(make_pilot("rate-mpc", estimator_options={"water": "ou"}), tmp_path / "held")
+
+
 def test_the_c_pilot_runs_under_the_runtime_and_the_supervisor_as_in_simulate():
     import threading
 

@@ -71,9 +71,9 @@ DEPTH, VELOCITY, NET, ACTUATOR, NEUTRAL, NET_STD, NEUTRAL_10 = 0, 1, 2, 5, 6, 7,
 HOLD = 600.0  # [s] from which the 30 m dive holds
 
 
-def _record(setpoint, duration: float, seed: int) -> np.ndarray:
+def _record(setpoint, duration: float, seed: int, pilot=None, sea=None) -> np.ndarray:
     """The readings a rate-mpc pilot's EKF is given in a closed-loop run: rows (t, depth, actuator, held)."""
-    pilot = make_pilot("rate-mpc")
+    pilot = pilot or make_pilot("rate-mpc")
     rows = []
     update = pilot.estimator.update
 
@@ -82,7 +82,7 @@ def _record(setpoint, duration: float, seed: int) -> np.ndarray:
         return update(t, depth, actuator, held)
 
     pilot.estimator.update = recording
-    simulate(pilot, setpoint, duration, sensors=Sensors.default(seed=seed))
+    simulate(pilot, setpoint, duration, sensors=Sensors.default(seed=seed), sea=sea)
     return np.array(rows)
 
 
@@ -241,7 +241,34 @@ def test_restart_after_divergence_and_refused_updates(tmp_path, dive):
     assert np.array_equal(c_bad[6:], c[3:6])
 
 
-@pytest.mark.parametrize("options", [{"water": "ou"}, {"water": "waves"}, {"water": "push"},
+def test_the_moving_water_filter_equals_python_in_turbulence(tmp_path):
+    # The "moving-water" preset's EKF (the water's velocity an Ornstein-Uhlenbeck state) on
+    # the readings of its own pilot in 2 cm/s turbulence: the water's state and its push on
+    # the neutral point are generated from the Python's definitions like the rest of the model.
+    # This filter is sensitive in a dive: one reading moved by 1e-13 m moves the Python
+    # filter's own outputs by about 0.1 unit within a minute (measured), so the C is held to
+    # the Python's rounding at rest and, through the dive, to that sensitivity.
+    from drifter.pilot import PRESETS
+    from drifter.sea import Sea
+    from drifter.sea.water import Turbulence
+
+    pilot = make_pilot("rate-mpc", **PRESETS["moving-water"])
+    rows = _record([(0.0, 10.0)], 900.0, seed=5, pilot=pilot, sea=Sea([Turbulence(std=0.02, seed=4)]))
+    estimator = make_pilot("rate-mpc", **PRESETS["moving-water"]).estimator
+    assert estimator.options.water == "ou" and estimator.n == 5
+    py, py_counts = _run_py(estimator, rows)
+    c, c_counts = _run_c(_library(tmp_path, estimator), rows)
+    assert c_counts == (*py_counts, 0)
+    columns = list(range(len(COLUMNS)))
+    assert _largest(c[:30], py[:30], columns) <= 1e-9  # at rest, before the dive
+    nudged = rows.copy()
+    nudged[5, 1] += 1e-13
+    itself, _ = _run_py(estimator, nudged)
+    assert _largest(c, py, columns) <= 2.0 * _largest(itself, py, columns)
+    assert np.std(py[200:, NEUTRAL]) > 1.0  # the push moves the reported neutral point
+
+
+@pytest.mark.parametrize("options", [{"water": "waves"}, {"water": "push"},
                                      {"estimate_air": True}, {"estimate_mechanics": True}])
 def test_constants_refuse_what_is_not_ported(options):
     estimator = make_pilot("rate-mpc", estimator_options=options).estimator

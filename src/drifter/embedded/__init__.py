@@ -88,6 +88,11 @@ def export_pilot(pilot: Pilot, out: str | os.PathLike, precision: str = "double"
     if pilot.estimator.name != "ekf":
         raise ValueError(f"export-c: estimator {pilot.estimator.name!r} has no C version; "
                          "the C pilot's is 'ekf'")
+    water = getattr(pilot.estimator.options, "water", "none")
+    if pilot.planner is not None and water != "none":
+        raise ValueError(f"export-c: the C hold planner forecasts still water; a pilot whose EKF carries the "
+                         f"water's motion (water = {water!r}) exports without the hold (hold=False, as the "
+                         "'moving-water' preset)")
     parts = [(_ekf, pilot.estimator), (CONTROLLERS[name], pilot.controller)]
     if pilot.planner is not None:
         parts.append((_planner, pilot.planner))

@@ -405,16 +405,22 @@ class EKF(GaussianEstimator):
         is the truth.
         """
         d, v, u, neutral = super().estimate()
+        return d, v, u, self._shifted(neutral, self._full(self.x))
+
+    def _shifted(self, neutral: Any, x: list[Any], ops: Any = math) -> Any:
+        """The static neutral point ``neutral`` [unit] with the water's push on it
+        (:meth:`estimate`), from the full state ``x`` (``ops`` as for :meth:`_water`, with
+        ``fabs``)."""
         if self.options.water == "none":
-            return d, v, u, neutral
+            return neutral
         if self.options.water == "push":
-            return d, v, u, neutral + self._push(self._full(self.x), self.options.lead)
+            return neutral + self._push(x, self.options.lead, ops)
         m, k, k_uF = self._consts[:3]
-        full = self._full(self.x)
-        k_uF, k = k_uF * full[GAIN], k * full[DRAG]
-        w, dw = self._water(full, self.options.lead)
-        push = m * dw - k * (v - w) * abs(v - w) + k * v * abs(v)
-        return d, v, u, neutral - push / k_uF + self._push(full, self.options.lead)
+        k_uF, k = k_uF * x[GAIN], k * x[DRAG]
+        v = x[V]
+        w, dw = self._water(x, self.options.lead, ops)
+        push = m * dw - k * (v - w) * ops.fabs(v - w) + k * v * ops.fabs(v)
+        return neutral - push / k_uF + self._push(x, self.options.lead, ops)
 
     def _step(self, x: list[Any], u_c: Any, dt: Any, new: Any, substeps: int | None = None,
               ops: Any = None, pieces: Any = None) -> list[Any]:
@@ -423,12 +429,14 @@ class EKF(GaussianEstimator):
         ``new``: whether ``u_c`` is a new target (a new target starts a device, which runs
         its minimum on-time; an old one not yet reached is the same run going on). On floats
         by default; ``ops`` (:func:`_expression_ops`) and ``substeps`` build it on CasADi
-        expressions. The actuator's move (:meth:`_move`) and the RK4 sub-step (:meth:`_rk4`)
-        are the pieces the C port is generated from (:func:`model_functions`); ``pieces``
-        gives them as such functions, ``(move, rk4)`` of the same arguments.
+        expressions. The actuator's move (:meth:`_move`), the RK4 sub-step (:meth:`_rk4`) and
+        the water's own motion (:meth:`_turn`) are the pieces the C port is generated from
+        (:func:`model_functions`); ``pieces`` gives them as such functions, ``(move, rk4,
+        turn)`` of the same arguments.
         """
         ops = ops or _FLOAT
-        move, rk4 = pieces or (functools.partial(self._move, ops=ops), functools.partial(self._rk4, ops=ops))
+        own = (self._move, self._rk4, self._turn)
+        move, rk4, turn = pieces or (functools.partial(piece, ops=ops) for piece in own)
         du, run, rate = move(x, u_c, dt, new)
         n = substeps or _substeps(dt)
         h = dt / n
@@ -437,6 +445,11 @@ class EKF(GaussianEstimator):
             step_d, step_v = rk4(x, t, d, v, h, rate, run)
             d, v = ops.floor(d + step_d, v + step_v)  # the surface: a rising drifter stops there
             t += h
+        return [d, v, x[U] + du, *turn(x, dt)[B:]]
+
+    def _turn(self, x: list[Any], dt: Any, ops: Any) -> list[Any]:
+        """The full state after ``dt`` [s] as the water's own motion moves it (its oscillators
+        turned, its random parts decayed); depth, velocity and actuator as they were."""
         w, q = x[W], x[WQ]
         pc, ps, pr = x[PC], x[PQ], x[PR]
         if self.options.water == "push":
@@ -448,7 +461,7 @@ class EKF(GaussianEstimator):
         elif self.options.water == "waves":
             c, s = ops.cos(x[OMEGA] * dt), ops.sin(x[OMEGA] * dt)
             w, q = w * c + q * s, q * c - w * s
-        return [d, v, x[U] + du, *x[B:W], w, q, x[OMEGA], pc, ps, pr, x[HEAVE]]
+        return [*x[D:W], w, q, x[OMEGA], pc, ps, pr, x[HEAVE]]
 
     def _move(self, x: list[Any], u_c: Any, dt: Any, new: Any, ops: Any) -> tuple[Any, Any, Any]:
         """The actuator over the step (the law of :func:`drifter.physics.actuator_move`):
@@ -488,7 +501,7 @@ class EKF(GaussianEstimator):
 class _FLOAT:  # noqa: N801 - a namespace
     """The model step's operations on floats (the step as a plain function: :meth:`EKF._step`)."""
 
-    cos, sin, exp, max, min = math.cos, math.sin, math.exp, max, min
+    cos, sin, exp, fabs, max, min = math.cos, math.sin, math.exp, abs, max, min
 
     @staticmethod
     def ratio(num: float, den: float) -> float:
@@ -510,8 +523,8 @@ def _expression_ops() -> Any:
     def ratio(num: Any, den: Any) -> Any:
         return casadi.if_else(den > 0.0, num / casadi.fmax(den, 1e-300), 0.0)
 
-    return SimpleNamespace(cos=casadi.cos, sin=casadi.sin, exp=casadi.exp, max=casadi.fmax, min=casadi.fmin,
-                           ratio=ratio, floor=floor)
+    return SimpleNamespace(cos=casadi.cos, sin=casadi.sin, exp=casadi.exp, fabs=casadi.fabs, max=casadi.fmax,
+                           min=casadi.fmin, ratio=ratio, floor=floor)
 
 
 def _substeps(dt: float) -> int:
@@ -544,16 +557,19 @@ def _symbolic_state(ekf: EKF) -> tuple[Any, list[Any]]:
 
 
 def model_functions(ekf: EKF) -> dict[str, Any]:
-    """The model step's pieces as CasADi functions of the filter's states ``x`` [n]: the pieces
+    """The filter's model as CasADi functions of its states ``x`` [n]: the pieces
     :meth:`EKF._step` composes, which the filters evaluate (:func:`_step_function`) and the C
-    port is generated from (:mod:`drifter.embedded._ekf`).
+    port is generated from (:mod:`drifter.embedded._ekf`), and the neutral point it reports.
 
     Returns
     -------
     dict
         ``"move"``: ``(x, [u_c, new, dt]) -> [du, run, rate]``, the actuator over the step
         (:meth:`EKF._move`); ``"rk4"``: ``(x, [t, d, v, h, rate, run]) -> [step_d, step_v]``,
-        one sub-step's increments (:meth:`EKF._rk4`).
+        one sub-step's increments (:meth:`EKF._rk4`); ``"turn"``: ``(x, [dt]) -> x'``, the
+        water's own motion over the step (:meth:`EKF._turn`; depth, velocity and actuator
+        as they were); ``"shifted"``: ``(x, [neutral]) -> [neutral']``, the static neutral
+        point with the water's push on it (:meth:`EKF._shifted`).
     """
 
     def make() -> dict[str, Any]:
@@ -561,12 +577,13 @@ def model_functions(ekf: EKF) -> dict[str, Any]:
 
         x, full = _symbolic_state(ekf)
         ops = _expression_ops()
-        move, rk4 = casadi.SX.sym("inputs", 3), casadi.SX.sym("inputs", 6)
-        moved = ekf._move(full, move[0], move[2], move[1], ops)
-        stepped = ekf._rk4(full, *(rk4[i] for i in range(6)), ops)
-        names = (["x", "inputs"], ["out"])
-        return {"move": casadi.Function("move", [x, move], [casadi.vertcat(*moved)], *names),
-                "rk4": casadi.Function("rk4", [x, rk4], [casadi.vertcat(*stepped)], *names)}
+        move, rk4, dt, neutral = (casadi.SX.sym("inputs", n) for n in (3, 6, 1, 1))
+        outputs = {"move": (move, ekf._move(full, move[0], move[2], move[1], ops)),
+                   "rk4": (rk4, ekf._rk4(full, *(rk4[i] for i in range(6)), ops)),
+                   "turn": (dt, [ekf._turn(full, dt[0], ops)[state] for state in ekf._states]),
+                   "shifted": (neutral, [ekf._shifted(neutral[0], full, ops)])}
+        return {name: casadi.Function(name, [x, given], [casadi.vertcat(*out)], ["x", "inputs"], ["out"])
+                for name, (given, out) in outputs.items()}
 
     return _kept((type(ekf), ekf.params, ekf.options, "pieces"), make)
 
@@ -592,7 +609,13 @@ def _step_function(ekf: EKF, substeps: int) -> Any:
             out = functions["rk4"](x, casadi.vertcat(*args))
             return out[0], out[1]
 
-        nxt = ekf._step(full, inputs[0], inputs[2], inputs[1], substeps, _expression_ops(), (move, rk4))
+        def turn(_: Any, dt: Any) -> list[Any]:
+            turned, out = list(full), functions["turn"](x, dt)
+            for i, state in enumerate(ekf._states):
+                turned[state] = out[i]
+            return turned
+
+        nxt = ekf._step(full, inputs[0], inputs[2], inputs[1], substeps, _expression_ops(), (move, rk4, turn))
         mean = casadi.vertcat(*[nxt[state] for state in ekf._states])
         return casadi.Function("ekf_step", [x, inputs], [mean]).map(ekf.n + 1)
 

@@ -1,4 +1,4 @@
-/* drifter_ekf: the extended Kalman filter of drifter.estimators.ekf.EKF (still water), see drifter_ekf.h.
+/* drifter_ekf: the extended Kalman filter of drifter.estimators.ekf.EKF (still water, or "ou"), see drifter_ekf.h.
  *
  * The model step's physics (the actuator's law, the forces, one RK4 sub-step) is generated from
  * the Python's definitions into drifter_ekf_model.c (drifter.embedded._ekf). The rest of the
@@ -17,6 +17,10 @@
 #define V_ 1
 #define U_ 2
 #define B_ 3
+#define W_ 4 /* the water's velocity (DRIFTER_EKF_WATER_OU) */
+
+/* Which states the model step moves (their Jacobian rows differenced; the others' the identity's). */
+static const int moved_rows[DRIFTER_EKF_N] = DRIFTER_EKF_MOVED;
 
 /* drifter.physics.air_force [N] at `depth` [m] of the air trapped at the surface (its k_dp V0). */
 static drifter_real air_force(drifter_real depth)
@@ -28,15 +32,15 @@ static drifter_real air_force(drifter_real depth)
 /* drifter.physics.hull_force [N] at `depth` [m] (its coefficient 1e3 k_dp^2 V_h gamma). */
 static drifter_real hull_force(drifter_real depth) { return DR(DRIFTER_EKF_HULL_COEF) * depth; }
 
-/* EKF._step: the model over dt from x = [d, v, u, b] under the target u_c; end = [d, v, u] after it
- * (b does not move). inc = the same as increments from x (what DRIFTER_EKF_INCREMENTS differences):
+/* EKF._step: the model over dt from the state x under the target u_c; end = the state after it (b
+ * does not move). inc = the same as increments from x (what DRIFTER_EKF_INCREMENTS differences):
  * the sums of the RK4 steps' increments, the surface's floor setting them back to -x. The
- * actuator's move and each RK4 sub-step are the generated functions of drifter_ekf_model.c; this
- * composes them as EKF._step does. */
+ * actuator's move, each RK4 sub-step and the water's own motion are the generated functions of
+ * drifter_ekf_model.c; this composes them as EKF._step does. */
 static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_real dt, int new_target,
-                 drifter_real end[3], drifter_real inc[3])
+                 drifter_real end[DRIFTER_EKF_N], drifter_real inc[DRIFTER_EKF_N])
 {
-    drifter_real moved[3], inputs[6], sub[2];
+    drifter_real moved[3], inputs[6], sub[2], turned[DRIFTER_EKF_N];
     drifter_real d = x[D_], v = x[V_], h, t = DR(0.0), dd = DR(0.0), dv = DR(0.0);
     /* Python's 1e-9 keeps dt = 0.5 n from taking n + 1 sub-steps; float's rounding of dt needs
      * a wider margin (a few dozen of its epsilons), double keeps Python's. */
@@ -72,6 +76,11 @@ static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_
         }
         t += h;
     }
+    drifter_ekf_turn(x, &dt, turned);
+    for (i = B_; i < DRIFTER_EKF_N; i++) {
+        end[i] = turned[i];
+        inc[i] = turned[i] - x[i];
+    }
     end[D_] = d;
     end[V_] = v;
     end[U_] = x[U_] + moved[0];
@@ -93,6 +102,10 @@ static void start(drifter_ekf *e, drifter_real depth, drifter_real actuator)
     var[V_] = DR(DRIFTER_EKF_VELOCITY_VAR);
     var[U_] = DR(DRIFTER_EKF_PRIOR_ACTUATOR_VAR);
     var[B_] = DR(DRIFTER_EKF_PRIOR_OFFSET_VAR);
+#if DRIFTER_EKF_WATER_OU
+    e->x[W_] = DR(0.0);
+    var[W_] = DR(DRIFTER_EKF_WATER_VAR);
+#endif
     if (!DR_ISNAN(depth)) {
         e->x[D_] = depth;
         var[D_] = DR(DRIFTER_EKF_R_DEPTH);
@@ -111,10 +124,9 @@ static void start(drifter_ekf *e, drifter_real depth, drifter_real actuator)
  * FloatingPointError), the filter then left as it was but for `held`. */
 static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
 {
-    static const drifter_real steps[DRIFTER_EKF_N] = {
-        DR(DRIFTER_EKF_STEP_DEPTH), DR(DRIFTER_EKF_STEP_VELOCITY), DR(DRIFTER_EKF_STEP_ACTUATOR),
-        DR(DRIFTER_EKF_STEP_OFFSET)};
-    drifter_real nxt[3], ninc[3], F[DRIFTER_EKF_N][DRIFTER_EKF_N], FP[DRIFTER_EKF_N][DRIFTER_EKF_N];
+    static const drifter_real steps[DRIFTER_EKF_N] = DRIFTER_EKF_STEPS;
+    drifter_real nxt[DRIFTER_EKF_N], ninc[DRIFTER_EKF_N], F[DRIFTER_EKF_N][DRIFTER_EKF_N];
+    drifter_real FP[DRIFTER_EKF_N][DRIFTER_EKF_N];
     drifter_real P[DRIFTER_EKF_N][DRIFTER_EKF_N], Q[DRIFTER_EKF_N][DRIFTER_EKF_N];
     drifter_real net, accel_noise, qa, mean0, move;
     int new_target = u_c != e->held; /* NaN held (no interval yet): new */
@@ -126,7 +138,8 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
             F[i][j] = i == j ? DR(1.0) : DR(0.0);
     floored = nxt[D_] == DR(0.0);
     for (j = 0; j < DRIFTER_EKF_N; j++) {
-        drifter_real bumped[DRIFTER_EKF_N], moved[3], minc[3], h = steps[j], bump = h;
+        drifter_real bumped[DRIFTER_EKF_N], moved[DRIFTER_EKF_N], minc[DRIFTER_EKF_N];
+        drifter_real h = steps[j], bump = h;
         int side;
         for (side = 0; side < 2; side++) {
             bump = side == 0 ? h : -h;
@@ -138,8 +151,11 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
             if ((moved[D_] == DR(0.0)) == floored)
                 break;
         }
-        /* The rows of the states the model moves: depth, velocity, actuator (the offset's stays 1). */
-        for (i = 0; i < 3; i++) {
+        /* The rows of the states the model moves: depth, velocity, actuator, the water's velocity
+         * (the offset's stays the identity's). */
+        for (i = 0; i < DRIFTER_EKF_N; i++) {
+            if (!moved_rows[i])
+                continue;
 #if DRIFTER_EKF_INCREMENTS
             drifter_real realised = bumped[j] - x[j];
             F[i][j] = ((i == j ? realised : DR(0.0)) + (minc[i] - ninc[i])) / realised;
@@ -167,6 +183,10 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
     Q[3][3] = DR(DRIFTER_EKF_OFFSET_DRIFT2) * dt +
               DR(DRIFTER_EKF_OFFSET_PER_METRE2)
                   * drifter_py_max(DR_FABS(x[V_]) - DR(DRIFTER_EKF_HOLD_SPEED), DR(0.0)) * dt;
+#if DRIFTER_EKF_WATER_OU
+    /* EKF._drift: the water's velocity, an Ornstein-Uhlenbeck process of its stationary variance. */
+    Q[W_][W_] = DR(DRIFTER_EKF_WATER_VAR) * -DR_EXPM1(DR(-2.0) * dt / DR(DRIFTER_EKF_WATER_CORRELATION));
+#endif
     mean0 = nxt[D_];
     if (mean0 <= DR(0.0)) {
         /* At the surface the model's floor hides whether the drifter is about to leave: keep the
@@ -190,13 +210,12 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
             P[j][i] = P[i][j];
             ok = ok && DR_ISFINITE(P[i][j]);
         }
-    for (i = 0; i < 3; i++)
+    for (i = 0; i < DRIFTER_EKF_N; i++)
         ok = ok && DR_ISFINITE(nxt[i]);
     if (!ok)
         return 0;
-    e->x[D_] = nxt[D_];
-    e->x[V_] = nxt[V_];
-    e->x[U_] = nxt[U_];
+    for (i = 0; i < DRIFTER_EKF_N; i++)
+        e->x[i] = nxt[i];
     for (i = 0; i < DRIFTER_EKF_N; i++)
         for (j = 0; j < DRIFTER_EKF_N; j++)
             e->P[i][j] = P[i][j];
@@ -272,10 +291,11 @@ void drifter_ekf_init(drifter_ekf *e)
 
 void drifter_ekf_estimate(const drifter_ekf *e, drifter_real out[4])
 {
+    drifter_real static_neutral = neutral(e, drifter_py_max(e->x[D_], DR(0.0)));
     out[0] = e->x[D_];
     out[1] = e->x[V_];
     out[2] = e->x[U_];
-    out[3] = neutral(e, drifter_py_max(e->x[D_], DR(0.0)));
+    drifter_ekf_shifted(e->x, &static_neutral, &out[3]); /* with the water's push */
 }
 
 void drifter_ekf_update(drifter_ekf *e, drifter_real t, drifter_real depth, drifter_real actuator,

@@ -1,8 +1,10 @@
 /* drifter_ekf: the pilot's estimator, the extended Kalman filter of drifter.estimators.ekf.EKF
- * in still water (option water = "none"), without the air or mechanics states.
+ * in still water (option water = "none") or with the water's velocity as an Ornstein-Uhlenbeck
+ * state ("ou"), without the air or mechanics states.
  *
- * State [d, v, u, b]: depth [m], velocity [m/s, down], the actuator as the flow sensor reads it
- * [unit], the neutral offset at the surface [unit]. The mean moves by the drifter's model
+ * State [d, v, u, b] (with "ou" also w): depth [m], velocity [m/s, down], the actuator as the
+ * flow sensor reads it [unit], the neutral offset at the surface [unit], the water's velocity
+ * [m/s, down]. The mean moves by the drifter's model
  * (quadratic drag, the actuator's law over the sample, the depth force of trapped air and a
  * compressible hull, the surface as a floor), integrated by RK4 in sub-steps of at most
  * DRIFTER_EKF_MAX_SUBSTEP s; the covariance by the finite-difference Jacobian of that step.
@@ -17,8 +19,7 @@
 
 #include "drifter_common.h"
 
-/* Number of filter states: depth, velocity, actuator, neutral offset. */
-#define DRIFTER_EKF_N 4
+/* The number of filter states, DRIFTER_EKF_N, is drifter_config.h's: 4, or 5 with the water's velocity. */
 
 /* The Jacobian's differences: Python's, of the step's end states over the bumps, in double
  * precision (DRIFTER_EKF_INCREMENTS 0); in single, of the step's increments over the bumps as
@@ -35,7 +36,7 @@
 #endif
 
 typedef struct {
-    drifter_real x[DRIFTER_EKF_N];                 /* the mean [d, v, u, b] */
+    drifter_real x[DRIFTER_EKF_N];                 /* the mean [d, v, u, b(, w)] */
     drifter_real P[DRIFTER_EKF_N][DRIFTER_EKF_N];  /* its covariance (symmetric) */
     drifter_real t;                                /* time of the last update [s] */
     drifter_real held;                             /* the target of the last interval; NaN before one */
