@@ -89,10 +89,9 @@ def emit(function: Any, name: str) -> tuple[str, str]:
         else:
             raise ValueError(f"codegen: operation {ca.print_operator(nodes[k], ['A', 'B'][:len(given)])!r} "
                              f"of {function.name()} is not written in C")
-    unused = [f"    (void){function.name_in(i)};" for i in range(function.n_in()) if i not in used]
-    body = [f"    drifter_real w[{max(function.sz_w(), 1)}];", *unused, *(f"    {line}" for line in lines)]
-    body = "\n".join(body)
-    return f"{signature};", f"{signature}\n{{\n{body}\n}}\n"
+    unused = [f"(void){function.name_in(i)};" for i in range(function.n_in()) if i not in used]
+    body = [f"drifter_real w[{max(function.sz_w(), 1)}];", *unused, *lines]
+    return f"{signature};", f"{signature}\n{{\n" + "".join(f"    {line}\n" for line in body) + "}\n"
 
 
 def _dense(function: Any, sparsity: Any) -> int:
