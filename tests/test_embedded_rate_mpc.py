@@ -264,6 +264,19 @@ def test_a_controller_held_run_matches(seed, tmp_path):
     assert count == 1500 and worst <= 1e-6
 
 
+def test_an_ascent_matches(tmp_path):
+    """A 10 -> 2 m ascent: its plan brakes on less than the valve's rate (ascent_margin)."""
+    params = DrifterParams()
+    pilot = make_pilot("rate-mpc", params)
+    assert pilot.controller.options.ascent_margin > 0.0
+    recorder = Recorder(pilot.controller)
+    pilot.controller = recorder
+    simulate(pilot, 2.0, 400.0, params=params, x0=[10.0, 0.0, params.neutral_point(10.0)],
+             sensors=Sensors.default(seed=1))
+    worst, count = replay(recorder.events, CController(tmp_path, recorder.inner))
+    assert count > 50 and worst <= 1e-6
+
+
 @pytest.mark.parametrize(
     ("u_max", "depth", "rows"),
     [(None, 80.0, 30), pytest.param(200.0, 30.0, 20, marks=pytest.mark.slow)],

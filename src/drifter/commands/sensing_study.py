@@ -9,6 +9,8 @@ from pathlib import Path
 from drifter.commands.common import add_command, count, endurance_note, write_tables
 from drifter.commands.reporter import BarReporter
 
+CORNER_COLUMNS = ["controller", "k_factor", "k_uF_factor", "k_p_factor", "k_pq_factor", "overshoot_pct",
+                  "min_depth_m", "settling_5pct_s", "rmse_mm", "starts_per_h"]
 GOAL_COLUMNS = ["controller", "actuator", "r_m", "offset", "seed", "settling_5pct_s", "T_5pct_s",
                 "overshoot_pct", "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h", "endurance_h"]
 TABLE_COLUMNS = ["controller", "estimator", "r_m", "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h",
@@ -40,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.quick:
             tables["controllers"] = sensing.controller_table(progress=bars)
             tables["ascents"] = sensing.ascents(progress=bars)
+            tables["corner_ascents"] = sensing.corner_ascents(progress=bars)
             tables["model_error"] = sensing.model_error_runs(progress=bars)
             tables["hold_tradeoff"] = sensing.hold_tradeoff(progress=bars)
             tables["timing"] = sensing.timing()
@@ -50,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     print("## goal runs\n\n" + markdown_table(tables["goals"], GOAL_COLUMNS) + "\n")
     for name, rows in tables.items():
         if name != "goals":
-            columns = TABLE_COLUMNS if name in ("controllers", "ascents") else None
+            columns = {"controllers": TABLE_COLUMNS, "ascents": TABLE_COLUMNS,
+                       "corner_ascents": CORNER_COLUMNS}.get(name)
             print(f"## {name.replace('_', ' ')}\n\n" + markdown_table(rows, columns) + "\n")
     print(endurance_note())
     print(f"EKF options: {sensing.estimator_settings()}")

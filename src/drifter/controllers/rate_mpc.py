@@ -40,11 +40,13 @@ Decision ``z = [w_0 .. w_{N-1}, s]``::
 ``f'_j`` is the valve rate at the shallower end of interval ``j`` along the predicted
 depth (``f`` grows with depth, so the bound holds over the whole interval; for ``j = 0``
 also at most ``f`` at the measured depth); ``k_p'`` and ``f'`` are the rates the
-:class:`OnlineEstimator` lets the plan rely on. ``dir`` is the direction of the current
-depth change (``sign(r - d)`` when the setpoint changes) and ``delta`` the allowance
-``overshoot_allow * |step|``, never less than the excursion already there: crossing ``r``
-in the direction of travel is a soft constraint with an exact (L1) penalty, crossing back
-is only the quadratic cost. That asymmetry lands the approach without bouncing back.
+:class:`OnlineEstimator` lets the plan rely on, and in an ascent (``dir < 0``) ``f'_j`` of
+the intervals after the first is ``1 - ascent_margin`` of it (the valve brakes an ascent).
+``dir`` is the direction of the current depth change (``sign(r - d)`` when the setpoint
+changes) and ``delta`` the allowance ``overshoot_allow * |step|``, never less than the
+excursion already there: crossing ``r`` in the direction of travel is a soft constraint
+with an exact (L1) penalty, crossing back is only the quadratic cost. That asymmetry lands
+the approach without bouncing back.
 
 Online estimation (``adapt=True``): :class:`OnlineEstimator` learns ``k_uF / m`` and
 ``k / m`` (recursive least squares) and the device rates (from targets not reached);
@@ -126,6 +128,12 @@ class RateMPCOptions(ControllerOptions):
     rate_margin : float
         Fraction of an unverified device's model rate the plan does not rely on (only
         with ``adapt``).
+    ascent_margin : float
+        Fraction of the valve's rate an ascent's plan does not rely on beyond its first
+        interval: the valve brakes an ascent, slowly, and a drifter whose buoyancy gain is
+        weaker than its model's (or whose drag is stronger) brakes later than planned; the
+        first interval keeps the full rate, so the plan brakes earlier and the braking,
+        when it comes, has the valve's whole rate.
     qp_solver : str
         QP backend (:func:`drifter.controllers.qp.available_solvers`).
     dt : float
@@ -148,6 +156,7 @@ class RateMPCOptions(ControllerOptions):
     adapt: bool = True
     adapt_mechanics: bool = True
     rate_margin: float = 0.2
+    ascent_margin: float = 0.0
     qp_solver: str = "daqp"
 
     def validate(self) -> None:
@@ -167,8 +176,9 @@ class RateMPCOptions(ControllerOptions):
         if self.rho_slack_down is None:
             object.__setattr__(self, "rho_slack_down", self.rho_slack)
         self.check_positive("rho_slack_down", allow_zero=True)
-        if not 0.0 <= self.rate_margin < 1.0:
-            raise ValueError(f"option 'rate_margin' must be in [0, 1), got {self.rate_margin!r}")
+        for name in ("rate_margin", "ascent_margin"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"option {name!r} must be in [0, 1), got {getattr(self, name)!r}")
 
 
 @register_controller("rate-mpc")
@@ -192,8 +202,12 @@ class RateMPC(Controller):
     # gain 20 % higher, both devices 20 % slower) the estimated neutral point swings with the
     # unexpected accelerations, and with rho = 1e-4 the controller followed it into a limit
     # cycle of +-0.5 m (3 of 4 noise seeds); with 1e-3 all hold within 1 cm, and the goal runs'
-    # dives at 3 m that settled 24 s late on one seed land in time.
-    pilot_defaults = {"adapt_mechanics": False, "rho_slack_down": 3.0, "rho": 1e-3}
+    # dives at 3 m that settled 24 s late on one seed land in time. A pilot's ascents plan
+    # their braking on half the valve's rate (ascent_margin): noisy 10 -> 2 m ascents of this
+    # drifter overshot by 2.5-6.0 % without, and on the +-20 % corners (drag, gain, devices)
+    # 8 of 16 by 15-25 %, 4 of them to the surface; with 0.5 they overshoot by 0.2-0.5 %
+    # (settling in 86 s against 69-94 s), the corners by 2.6 % at most.
+    pilot_defaults = {"adapt_mechanics": False, "rho_slack_down": 3.0, "rho": 1e-3, "ascent_margin": 0.5}
 
     def _setup(self) -> None:
         o = self.options
@@ -319,14 +333,17 @@ class RateMPC(Controller):
         H, f = self._cost(pred, r)
         A, b_lo, b_hi = self._constraints(pred, x, r)
         lower = np.concatenate([lo, [0.0], b_lo])
-        upper = np.concatenate([hi, [INFINITY], b_hi])
+        bound = hi.copy()
+        if self._dir < 0.0:  # an ascent: its braking planned on less than the valve's rate
+            bound[1:] *= 1.0 - self.options.ascent_margin
+        upper = np.concatenate([bound, [INFINITY], b_hi])
         # Warm start: the previous multipliers shifted by one sample.
         res = self._qp.solve(H, f, lower, upper, A, dual_start=self._dual)
         self.last_info = {"status": res.status, "slack": float(res.z[n]) if res.ok else math.nan}
         if not res.ok:
             return None
         self._dual = self._shift(res.duals)
-        return np.clip(res.z[:n], lo, hi), pred
+        return np.clip(res.z[:n], lo, bound), pred
 
     # -- QP data -------------------------------------------------------------------------
 

@@ -72,6 +72,7 @@ def constants(controller: Any) -> dict[str, float | int | bool]:
         "DRIFTER_RATE_MPC_ADAPT_MECHANICS": bool(o.adapt_mechanics),
         # The effective margin (none without adapt) and the estimator's forgetting factor.
         "DRIFTER_RATE_MPC_RATE_MARGIN": float(controller.rate_margin),
+        "DRIFTER_RATE_MPC_ASCENT_MARGIN": float(o.ascent_margin),
         "DRIFTER_RATE_MPC_FORGETTING": float(controller._estimator.forgetting),
         "DRIFTER_RATE_MPC_RATE_MEMORY": int(RATE_MEMORY),
         "DRIFTER_QP_NMAX": n + 1,

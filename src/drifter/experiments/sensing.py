@@ -15,7 +15,8 @@ resolution, 0.5 unit flow noise) unless a row says otherwise. Metrics (of the tr
 Studies (each returns rows, one dict per line of a table): :func:`goal_runs` (the
 ideal and the real actuator through the EKF pilot), :func:`controller_table` (every
 controller with the EKF, with raw readings, and on the true state without noise),
-:func:`ascents` (10 -> 2 m), :func:`model_error_runs` (a plant 20 % off),
+:func:`ascents` (10 -> 2 m) and :func:`corner_ascents` (the same on plants 20 % off),
+:func:`model_error_runs` (a plant 20 % off),
 :func:`hold_tradeoff` (p95 error against starts per hour over the hold's settings),
 :func:`timing` (estimator update and pilot overhead).
 """
@@ -52,6 +53,7 @@ __all__ = [
     "budget_runs",
     "hold_tradeoff",
     "model_error_runs",
+    "corner_ascents",
     "run",
     "timing",
 ]
@@ -198,6 +200,21 @@ def ascents(controllers: Sequence[str] | None = None, offset: float = 30.0, seed
     specs = [StudyRun(name, 2.0, truth, sensors=Sensors.default(seed), d0=10.0, duration=600.0,
                      hold_window=300.0) for name in names for seed in seeds]
     return map_jobs(run, specs, progress=progress, task="ascents")
+
+
+def corner_ascents(spread: float = 0.2, controllers: Sequence[str] = ("rate-mpc", "mccmpc"),
+                   offset: float = 30.0, seed: int = 0,
+                   progress: Progress | None = None) -> list[dict[str, Any]]:
+    """The noisy 10 -> 2 m ascent of :func:`ascents` through the default pilot, on plants with
+    ``k``, ``k_uF``, ``k_p``, ``k_pq`` each ``1 +- spread`` off the pilot's params."""
+    base = DrifterParams()
+    specs = [StudyRun(name, 2.0, base.scaled(factors).replace(neutral_offset=offset),
+                      sensors=Sensors.default(seed), d0=10.0, duration=600.0, hold_window=300.0)
+             for name in controllers for factors in corners(spread)]
+    rows = map_jobs(run, specs, progress=progress, task="ascents off the datasheet")
+    for spec, row in zip(specs, rows, strict=True):
+        row.update({f"{k}_factor": getattr(spec.truth, k) / getattr(base, k) for k in MECHANICS})
+    return rows
 
 
 # A pilot that learns its drifter's mechanics: the EKF carries the gain and the drag as

@@ -350,6 +350,11 @@ static int rm_iterate(drifter_controller *c, const drifter_real x[3], drifter_re
         d_prev = d_b;
     }
     rm_predict(c, x, hi, r);
+    /* In an ascent the plan brakes on less than the valve's rate after the first interval
+       (ascent_margin); the prediction above took the full rate. */
+    if (c->dir < DR(0.0))
+        for (j = 1; j < N; ++j)
+            hi[j] *= DR(1.0) - DR(DRIFTER_RATE_MPC_ASCENT_MARGIN);
     /* Cost: sum_j q (h_j / dt) (d_j - r)^2 + terminal + rho |w|^2 + rho_s (s + s^2), over
        z = [s, w]: H = 2 (G'QG + qv gv gv' + qu h h') + 2 rho I, G'QG and G'Q e from rm_predict. */
     qv = DR(DRIFTER_RATE_MPC_Q_TERMINAL) / (DR(DRIFTER_RATE_MPC_V_SCALE) * DR(DRIFTER_RATE_MPC_V_SCALE));
