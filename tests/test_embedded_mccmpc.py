@@ -20,6 +20,7 @@ from drifter.controllers import make_controller
 from drifter.controllers.incremental import CondensedCost
 from drifter.controllers.mccmpc import MCCMPC
 from drifter.embedded import _mccmpc, build
+from drifter.params import DrifterParams
 from drifter.pilot import make_pilot
 from drifter.plant import Plant
 from drifter.sensors import Sensors
@@ -117,9 +118,11 @@ class CController(ShimController):
         return out
 
 
-def _record(hold: bool = True):
-    """The pilot's controller and its events in a noisy 1,500 s dive to 10 m and hold: ("step",
-    t, x, r, u_c, changed, failures) and ("restart",)."""
+def _record(hold: bool = True, params: DrifterParams | None = None, r: float = 10.0, d0: float = 0.0,
+            duration: float = 1500.0):
+    """The pilot's controller and its events in a noisy 1,500 s dive to 10 m and hold (or from
+    ``d0`` to ``r`` in ``params``' drifter): ("step", t, x, r, u_c, changed, failures) and
+    ("restart",)."""
     pilot = make_pilot("mccmpc", hold=hold)
     controller = pilot.controller
     events = []
@@ -136,7 +139,9 @@ def _record(hold: bool = True):
         restart()
 
     controller.step, controller.restart = recorded_step, recorded_restart
-    simulate(pilot, 10.0, 1500.0, sensors=Sensors.default(seed=1))
+    truth = params or DrifterParams()
+    simulate(pilot, r, duration, params=truth, x0=[d0, 0.0, truth.neutral_point(d0)],
+             sensors=Sensors.default(seed=1))
     return controller, events
 
 
@@ -167,6 +172,15 @@ def test_double_equals_python_on_a_noisy_dive(dive, tmp_path):
     controller, events = dive
     worst = _replay(CController(controller, tmp_path / "c"), events)
     assert worst <= DOUBLE_TOL, worst
+
+
+def test_double_equals_python_on_an_ascent_in_its_braking_envelope(tmp_path):
+    # A 10 -> 2 m ascent of a drifter with 20 % more drag and a weaker gain, pump and valve: the
+    # pump's moves bounded by the valve's braking envelope (MCCMPCOptions.ascent_envelope).
+    truth = DrifterParams().scaled({"k": 1.2, "k_uF": 0.8, "k_p": 0.8, "k_pq": 0.8})
+    controller, events = _record(params=truth, r=2.0, d0=10.0, duration=300.0)
+    assert controller.options.ascent_envelope > 0.0
+    assert _replay(CController(controller, tmp_path), events) <= 1e-6
 
 
 @pytest.mark.slow

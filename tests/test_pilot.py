@@ -79,12 +79,14 @@ def test_the_default_pilot_holds_a_drifter_livelier_than_its_datasheet(seed):
     assert np.sqrt(np.mean((res.depth[hold] - 10.0) ** 2)) <= 0.02  # m: the corners' goal
 
 
-def test_the_default_pilot_lands_an_ascent_on_a_drifter_braking_weaker_than_its_datasheet():
-    # Drag 20 % higher and buoyancy gain 20 % lower than the pilot's params: the slow valve
-    # brakes a 10 -> 2 m ascent more weakly than the plan expects. Planned on half the valve's
-    # rate (the pilot's ascent_margin) it lands within 3 % (measured 2.6 %); planned on all of
-    # it (ascent_margin=0) the drifter overshot by a quarter of the step, to the surface.
+@pytest.mark.parametrize(("controller", "bound"), [("rate-mpc", 0.03), ("mccmpc", 0.02)])
+def test_the_default_pilot_lands_an_ascent_on_a_drifter_braking_weaker_than_its_datasheet(controller, bound):
+    # Drag 20 % higher and buoyancy gain, pump and valve 20 % lower than the pilot's params: the
+    # slow valve brakes a 10 -> 2 m ascent more weakly than the plan expects. rate-mpc plans
+    # on half the valve's rate (its pilot's ascent_margin; measured 2.6 %), mccmpc keeps within
+    # the valve's braking envelope (ascent_envelope; measured 1.0 %); without them these
+    # ascents overshot by a quarter of the step, to the surface.
     truth = P.scaled({"k": 1.2, "k_uF": 0.8, "k_p": 0.8, "k_pq": 0.8}).replace(neutral_offset=30.0)
-    res = simulate(make_pilot("rate-mpc", P), 2.0, 400.0, params=truth,
+    res = simulate(make_pilot(controller, P), 2.0, 400.0, params=truth,
                    x0=[10.0, 0.0, truth.neutral_point(10.0)], sensors=Sensors.default(0))
-    assert (2.0 - res.depth.min()) / 8.0 <= 0.03
+    assert (2.0 - res.depth.min()) / 8.0 <= bound

@@ -88,6 +88,9 @@ from drifter.physics import SIGMOID_STEEPNESS
 
 __all__ = ["MCCMPC", "MCCMPCOptions", "StepProblem", "StepSolution"]
 
+# An ascent keeps within the valve's braking envelope (MCCMPCOptions.ascent_envelope) until this
+# close to its setpoint [m]: a hold's noise around the setpoint is no ascent.
+ENVELOPE_FROM = 0.5
 CASES = ("a", "b", "c")  # a: valve idle (pump moves), b: pump idle (valve moves), c: both idle
 
 
@@ -205,9 +208,19 @@ class MCCMPCOptions(IncrementalMPCOptions):
         paper's drifter, whose pump is 3-5 times its valve (25-40 landed its noisy dives within
         15 s of the time-optimal settling, 20 overshot by 5 %); ``Np`` for a pump as slow as
         the valve. The rule knows the devices' rates, not the drifter's inertia: for a
-        drifter twice as heavy a 3 m dive overshoots by 3.4 % (1.3 % with ``Np`` both ways),
-        and one whose devices or gain are half this drifter's needs a longer ``Np`` anyway
-        (its 10 -> 2 m ascent surfaces with 70): retune with ``drifter tune mccmpc``.
+        drifter twice as heavy a 3 m dive overshoots by 3.4 % (1.3 % with ``Np`` both ways):
+        retune with ``drifter tune mccmpc``.
+    ascent_envelope : float
+        With a number ``c > 0``, an ascent more than :data:`ENVELOPE_FROM` m from its setpoint
+        keeps the actuator no lighter than ``c n`` [unit] below the neutral offset, ``n = (2 (d -
+        r) f'(r) sqrt(k / k_uF))^(2/3)``: the net setting whose return at the valve's rate
+        ``f'(r)`` (the rate the plan relies on) the remaining rise absorbs, rising at its
+        terminal speed ``sqrt(k_uF n / k)`` while the valve returns it (a bound on the pump
+        moves' positions, never above the actuator as it is). The valve brakes an ascent
+        slowly, and the QPs' ``Nc`` moves do not see that braking: without it a 10 -> 2 m
+        ascent drove the actuator to 113 units light and surfaced on a drifter with 20 % more
+        drag and a gain, pump and valve 20 % weaker. 0 (the controller's default): no bound. A
+        pilot's default is 0.5.
     """
 
     Np: int = 70
@@ -217,10 +230,12 @@ class MCCMPCOptions(IncrementalMPCOptions):
     literal: bool = False
     rate_margin: float = 0.02
     descent_factor: float | None = None
+    ascent_envelope: float = 0.0
 
     def validate(self) -> None:
         super().validate()
         self.check_positive("ks")
+        self.check_positive("ascent_envelope", allow_zero=True)
         if self.descent_factor is None:
             object.__setattr__(self, "descent_factor", 0.0)  # TOML holds no None: 0 is off
         self.check_positive("descent_factor", allow_zero=True)
@@ -239,7 +254,10 @@ class MCCMPC(Controller):
     Options = MCCMPCOptions
     # A pilot lands its descents with a horizon of the pump's braking (MCCMPCOptions.descent_factor):
     # on noisy estimates the 70-sample one settles up to 27 s past the time-optimal 5 % settling.
-    pilot_defaults = {"descent_factor": 1.75}
+    # Its ascents keep within the valve's braking envelope (ascent_envelope): on the 16 plants 20 %
+    # off their datasheet a noisy 10 -> 2 m ascent overshot by 15-25 % on 6, 2 to the surface,
+    # without; with 0.5 by 1.14 % at most (drifter sensing-study, "corner ascents").
+    pilot_defaults = {"descent_factor": 1.75, "ascent_envelope": 0.5}
 
     def _setup(self) -> None:
         o = self.options
@@ -292,9 +310,19 @@ class MCCMPC(Controller):
         rate_up = keep * p.valve_rate(max(0.0, x[0] - abs(x[1]) * dt)) * dt
         return StepProblem(
             Phi_v=single_input_phi(h_v, self.Nc), Phi_p=single_input_phi(h_p, self.Nc), e0=e0,
-            x3=x3, u_prev_v=x3, u_prev_p=x3, u_min=p.u_min, u_max=p.u_max,
+            x3=x3, u_prev_v=x3, u_prev_p=x3, u_min=self._lightest(x, r), u_max=p.u_max,
             rate_up=rate_up, rate_down=keep * p.k_p * dt, R=self.R / move_scale(p, dt) ** 2,
         )
+
+    def _lightest(self, x: np.ndarray, r: float) -> float:
+        """The lightest actuator setting [unit] the step may plan (:class:`MCCMPCOptions`
+        ``ascent_envelope``; ``u_min`` otherwise)."""
+        c, p = self.options.ascent_envelope, self.params
+        if not (c > 0.0 and x[0] - r > ENVELOPE_FROM):
+            return p.u_min
+        valve = (1.0 - self.rate_margin) * p.valve_rate(r)
+        net = (2.0 * (x[0] - r) * valve * math.sqrt(p.k / p.k_uF)) ** (2.0 / 3.0)
+        return max(p.u_min, min(p.neutral_offset - c * net, float(x[2])))
 
     def horizon(self, x: np.ndarray, r: float) -> int:
         """The prediction horizon [samples] of a step from ``x`` to ``r`` [m] (see

@@ -10,7 +10,7 @@ backend is accepted, the C has its own solver (the QPs are strictly convex: one 
 
 from __future__ import annotations
 
-from drifter.controllers.mccmpc import MCCMPC
+from drifter.controllers.mccmpc import ENVELOPE_FROM, MCCMPC
 
 __all__ = ["SOURCES", "constants"]
 
@@ -18,7 +18,7 @@ SOURCES: tuple[str, ...] = ("drifter_mccmpc.h", "drifter_mccmpc.c", "drifter_qp.
                              "drifter_physics.h")
 
 # The drifter's parameters the controller's model reads, by their DrifterParams names.
-_PARAMS = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "dp0", "u_min", "u_max", "max_depth")
+_PARAMS = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "dp0", "u_min", "u_max", "max_depth", "neutral_offset")
 
 
 def constants(controller: object) -> dict[str, float | int | bool]:
@@ -47,6 +47,8 @@ def constants(controller: object) -> dict[str, float | int | bool]:
         "DRIFTER_MCCMPC_KS": float(o.ks),
         "DRIFTER_MCCMPC_MIN_MOVE": float(o.min_move),
         "DRIFTER_MCCMPC_RATE_MARGIN": float(o.rate_margin),
+        "DRIFTER_MCCMPC_ASCENT_ENVELOPE": float(o.ascent_envelope),
+        "DRIFTER_MCCMPC_ENVELOPE_FROM": ENVELOPE_FROM,
         "DRIFTER_QP_NMAX": int(o.Nc),
         "DRIFTER_QP_MMAX": int(o.Nc),
         "DRIFTER_QP_ROWS_MAX": int(o.Nc),

@@ -308,6 +308,16 @@ static void form_problem(drifter_controller *c, const drifter_real x[3], drifter
     c->rate_down = keep * DR(DRIFTER_MCCMPC_K_P) * dt;
     scale = DR(DRIFTER_MCCMPC_K_P) * dt; /* drifter.controllers.incremental.move_scale */
     c->weight = DR(DRIFTER_MCCMPC_R) / (scale * scale);
+    /* MCCMPC._lightest: in an ascent, no lighter than the valve's braking envelope. */
+    c->lightest = DR(DRIFTER_MCCMPC_U_MIN);
+    if (DR(DRIFTER_MCCMPC_ASCENT_ENVELOPE) > DR(0.0) && x[0] - r > DR(DRIFTER_MCCMPC_ENVELOPE_FROM)) {
+        drifter_real valve = keep * valve_rate(r);
+        drifter_real net = DR_POW(DR(2.0) * (x[0] - r) * valve
+                                  * DR_SQRT(DR(DRIFTER_MCCMPC_K) / DR(DRIFTER_MCCMPC_K_UF)), DR(2.0) / DR(3.0));
+        drifter_real bound = DR(DRIFTER_MCCMPC_NEUTRAL_OFFSET) - DR(DRIFTER_MCCMPC_ASCENT_ENVELOPE) * net;
+        bound = x[2] < bound ? x[2] : bound;
+        c->lightest = c->lightest > bound ? c->lightest : bound;
+    }
 }
 
 /* The QP of case a (pump moves, which = 0) or b (valve moves, which = 1): CondensedCost.build of
@@ -338,7 +348,7 @@ static drifter_real form_case(drifter_controller *c, int which, drifter_real x3,
         c->f[j] = -(DR(2.0) * sum);
     }
     if (which == 0) {
-        lo = DR(DRIFTER_MCCMPC_U_MIN);
+        lo = c->lightest;
         hi = x3;
     } else {
         lo = x3;
@@ -477,6 +487,7 @@ void drifter_controller_init(drifter_controller *c) {
         }
     }
     c->rate_up = c->rate_down = c->weight = DR(0.0);
+    c->lightest = DR(DRIFTER_MCCMPC_U_MIN);
     for (i = 0; i < 3; ++i) {
         c->cost[i] = DR(0.0);
     }

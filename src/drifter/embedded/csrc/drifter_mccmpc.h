@@ -38,6 +38,7 @@ typedef struct {
     drifter_real e0[DRIFTER_MCCMPC_NP];              /* Rs - F xi: free response's tracking error */
     drifter_real h[2][DRIFTER_MCCMPC_NP];            /* impulse responses: valve, pump branch */
     drifter_real rate_up, rate_down, weight;         /* move bounds [unit], move weight [m^2/unit^2] */
+    drifter_real lightest;                           /* the lightest position a step may plan [unit] */
     int np;                                          /* the step's prediction horizon [samples] */
     /* One case's QP. */
     drifter_real H[DRIFTER_MCCMPC_NC * (DRIFTER_MCCMPC_NC + 1) / 2]; /* lower triangle, row by row */
