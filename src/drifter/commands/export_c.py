@@ -51,13 +51,10 @@ def run(args: argparse.Namespace) -> int:
         return _check(args.check_target, args.duration, args.seed)
     if args.controller is None or args.out is None:
         raise ValueError("export-c needs --controller NAME and --out DIR (or --check-target DIR)")
-    if args.pilot == "default":
-        out = embedded.export(args.controller, args.out, load_params(args), args.precision)
-    else:
-        from drifter.pilot import PRESETS, make_pilot
+    from drifter.pilot import PRESETS, make_pilot
 
-        pilot = make_pilot(args.controller, load_params(args), **PRESETS[args.pilot])
-        out = embedded.export_pilot(pilot, args.out, args.precision)
+    pilot = make_pilot(args.controller, load_params(args), **PRESETS[args.pilot])  # "default": {}
+    out = embedded.export_pilot(pilot, args.out, args.precision)
     files = sorted(path.name for path in out.iterdir())
     print(f"wrote the {args.controller} pilot ({args.pilot}, {args.precision}) to {out}: {', '.join(files)}")
     return 0

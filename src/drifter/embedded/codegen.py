@@ -11,11 +11,13 @@ temporaries in one local array, and is warning-free under ``-std=c99 -pedantic -
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 __all__ = ["emit"]
 
 
+@functools.cache
 def _templates() -> dict[int, str]:
     """C for each CasADi operation (``{a}``, ``{b}``: its operands)."""
     import casadi as ca
