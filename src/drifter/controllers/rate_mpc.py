@@ -333,9 +333,9 @@ class RateMPC(Controller):
         H, f = self._cost(pred, r)
         A, b_lo, b_hi = self._constraints(pred, x, r)
         lower = np.concatenate([lo, [0.0], b_lo])
-        bound = hi.copy()
+        bound = hi
         if self._dir < 0.0:  # an ascent: its braking planned on less than the valve's rate
-            bound[1:] *= 1.0 - self.options.ascent_margin
+            bound = np.concatenate([hi[:1], hi[1:] * (1.0 - self.options.ascent_margin)])
         upper = np.concatenate([bound, [INFINITY], b_hi])
         # Warm start: the previous multipliers shifted by one sample.
         res = self._qp.solve(H, f, lower, upper, A, dual_start=self._dual)

@@ -73,7 +73,6 @@ def emit(function: Any, name: str) -> tuple[str, str]:
                for i in range(function.n_out())]
     signature = f"void {name}({', '.join(arrays)})"
     templates = _templates()
-    nodes = function.instructions_sx()
     lines, used = [], set()
     for k in range(function.n_instructions()):
         op, given = function.instruction_id(k), function.instruction_input(k)
@@ -89,7 +88,8 @@ def emit(function: Any, name: str) -> tuple[str, str]:
             text = templates[op].format(**dict(zip("ab", (f"w[{i}]" for i in given), strict=False)))
             lines.append(f"w[{put[0]}] = {text};" if op == ca.OP_ASSIGN else f"w[{put[0]}] = ({text});")
         else:
-            raise ValueError(f"codegen: operation {ca.print_operator(nodes[k], ['A', 'B'][:len(given)])!r} "
+            node = function.instructions_sx()[k]
+            raise ValueError(f"codegen: operation {ca.print_operator(node, ['A', 'B'][:len(given)])!r} "
                              f"of {function.name()} is not written in C")
     unused = [f"(void){function.name_in(i)};" for i in range(function.n_in()) if i not in used]
     body = [f"drifter_real w[{max(function.sz_w(), 1)}];", *unused, *lines]
