@@ -229,6 +229,49 @@ def safe_move(params: DrifterParams, move: float, depth: float, factor: float, s
     return max(factor * pulse, smallest)
 
 
+class _Arrays:  # noqa: N801 - a namespace
+    """The forecast's array operations on arrays of plans (reductions as the arrays' methods,
+    which skip NumPy's dispatch)."""
+
+    abs, minimum, maximum, where, sign, full = np.abs, np.minimum, np.maximum, np.where, np.sign, np.full
+    divide = np.divide
+    any, min = np.ndarray.any, np.ndarray.min
+
+
+class _Floats:  # noqa: N801 - a namespace
+    """The forecast's array operations (:class:`_Arrays`) on one plan's floats: the same IEEE
+    operations, so the same numbers."""
+
+    abs, minimum, maximum = abs, min, max
+
+    @staticmethod
+    def full(_: int, value: Any) -> Any:
+        return value
+
+    @staticmethod
+    def where(condition: bool, a: float, b: float) -> float:
+        return a if condition else b
+
+    @staticmethod
+    def sign(x: float) -> float:
+        return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else x)
+
+    @staticmethod
+    def divide(a: float, b: float) -> float:
+        """``a / b`` as IEEE (and NumPy) divides: by zero an infinity, or NaN for 0 / 0."""
+        if b != 0.0:
+            return a / b
+        return math.nan if a == 0.0 or a != a else math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+    @staticmethod
+    def any(x: bool) -> bool:
+        return bool(x)
+
+    @staticmethod
+    def min(x: float) -> float:
+        return x
+
+
 # Net actuator settings [unit] from the neutral point a single move may go to, and kick sizes.
 _NET = np.concatenate([-np.geomspace(0.003, 40.0, 24)[::-1], [0.0], np.geomspace(0.003, 40.0, 24)])
 _KICKS = np.geomspace(1.0, 40.0, 10)
@@ -486,44 +529,50 @@ class HoldPlanner:
     def _forecast(self, state: Forecast, first: np.ndarray, second: np.ndarray, r: float, steps: int,
                   shift: np.ndarray, enough: float = math.inf) -> np.ndarray:
         """Each plan's hold [s] over ``steps`` samples (see the module docstring and :meth:`_errors`),
-        the forecast cut short once every plan holds ``enough`` s."""
-        o, band = self.options, self.band
+        the forecast cut short once every plan holds ``enough`` s. A single plan (the actuator
+        left as it is, forecast every sample) is forecast on floats: the same numbers, without
+        an array operation's overhead at each step."""
+        o, band, h = self.options, self.band, self.dt
+        n, xp = first.size, _Arrays
+        if n == 1:
+            xp, first, second, shift = _Floats, float(first[0]), float(second[0]), float(shift[0])
         far = max(o.release * band, o.release_min)
-        inside = np.zeros(first.size)
-        outside = np.zeros(first.size)
-        entered = np.zeros(first.size, dtype=bool)
-        holding = np.ones(first.size, dtype=bool)
-        for e in self._errors(state, first, second, r, steps, shift):
-            error = np.abs(e)
+        inside, outside = xp.full(n, 0.0), xp.full(n, 0.0)
+        entered, holding = xp.full(n, False), xp.full(n, True)
+        for e in self._errors(state, first, second, r, steps, shift, xp):
+            error = xp.abs(e)
             within = error <= band
             entered |= within
-            outside = np.where(within, 0.0, outside + self.dt)
-            holding &= (error <= np.where(entered, o.excursion * band, far)) & (outside <= o.recover)
-            inside += self.dt * (within & holding)
-            if not holding.any() or inside.min() >= enough:
+            outside = xp.where(within, 0.0, outside + h)
+            holding &= (error <= xp.where(entered, o.excursion * band, far)) & (outside <= o.recover)
+            inside += h * (within & holding)
+            if not xp.any(holding) or xp.min(inside) >= enough:
                 break
-        return inside
+        return np.atleast_1d(np.asarray(inside, dtype=float))
 
-    def _errors(self, state: Forecast, first: np.ndarray, second: np.ndarray, r: float, steps: int,
-                shift: np.ndarray) -> Iterator[np.ndarray]:
+    def _errors(self, state: Forecast, first: Any, second: Any, r: float, steps: int,
+                shift: Any, xp: Any = _Arrays) -> Iterator[Any]:
         """The forecast depth errors [m] at each of ``steps`` samples ahead, per plan.
 
         Each plan holds ``first`` over the first sample and ``second`` after it; the
         actuator runs toward a target at the device's full rate. ``shift`` [unit] moves
         the neutral point (the forecast at its uncertainty). The mean actuator over each
         sample drives a semi-implicit step of the still-water model, with the water's
-        forecast velocity and push.
+        forecast velocity and push. ``xp``: :class:`_Arrays` on arrays of plans, or
+        :class:`_Floats` on one plan's floats.
         """
         p, h = self.params, self.dt
-        n = first.size
-        d = np.full(n, state.depth)
-        v = np.full(n, state.velocity)
-        u = np.full(n, state.actuator)
+        n = np.size(first)
+        d = xp.full(n, state.depth)
+        v = xp.full(n, state.velocity)
+        u = xp.full(n, state.actuator)
         neutral0 = state.neutral + shift
         valve = p.valve_rate(max(state.depth, 0.0))
         taus = h * (np.arange(steps) + 0.5)
         w, dw = state.water(taus)
         push = state.push(taus)
+        if xp is _Floats:  # a list's floats index faster than an array's elements
+            w, dw, push = (np.asarray(x, dtype=float).tolist() for x in (w, dw, push))
         g, drag = p.k_uF / p.m, p.k / p.m
         moving = True  # a device still runs toward its target in some plan
         mean = u
@@ -531,21 +580,21 @@ class HoldPlanner:
             if moving:
                 target = first if j == 0 else second
                 gap = target - u
-                rate = np.where(gap < 0.0, p.k_p, valve)
-                run = np.minimum(np.abs(gap) / rate, h)
-                u_end = u + np.sign(gap) * rate * run
+                rate = xp.where(gap < 0.0, p.k_p, valve)
+                run = xp.minimum(xp.divide(xp.abs(gap), rate), h)
+                u_end = u + xp.sign(gap) * rate * run
                 mean = u_end - (u_end - u) * run / (2.0 * h)
                 u = u_end
-                moving = j == 0 or bool(np.any(u != second))
+                moving = j == 0 or bool(xp.any(u != second))
             else:
                 mean = u
             rel = v - w[j]
             net = mean - neutral0 - push[j] - state.slope * (d - state.depth)
-            a = g * net - drag * rel * np.abs(rel) + dw[j]
+            a = g * net - drag * rel * xp.abs(rel) + dw[j]
             v_new = v + a * h
             d = d + 0.5 * (v + v_new) * h
-            v = np.where(d < 0.0, 0.0, v_new)
-            d = np.maximum(d, 0.0)
+            v = xp.where(d < 0.0, 0.0, v_new)
+            d = xp.maximum(d, 0.0)
             yield d - r
 
     # -- the band ----------------------------------------------------------------------
