@@ -229,7 +229,7 @@ def safe_move(params: DrifterParams, move: float, depth: float, factor: float, s
     return max(factor * pulse, smallest)
 
 
-class _Arrays:  # noqa: N801 - a namespace
+class _Arrays:
     """The forecast's array operations on arrays of plans (reductions as the arrays' methods,
     which skip NumPy's dispatch)."""
 
@@ -238,7 +238,7 @@ class _Arrays:  # noqa: N801 - a namespace
     any, min = np.ndarray.any, np.ndarray.min
 
 
-class _Floats:  # noqa: N801 - a namespace
+class _Floats:
     """The forecast's array operations (:class:`_Arrays`) on one plan's floats: the same IEEE
     operations, so the same numbers."""
 
