@@ -81,10 +81,51 @@ def test_a_hold_repeats_its_command_between_moves(real_hold):
 @pytest.mark.slow
 def test_a_starts_budget_is_kept_by_widening_the_band():
     # The budget counts the starts from 600 s into the hold (PlannerOptions.settle) and the
-    # band adapts a little at each: measured over the second half of a 90 min hold.
+    # band adapts a little at each sample: measured over the second half of a 90 min hold.
     res, pilot = _hold(5400.0, starts_per_hour=12.0)
     assert starts_per_hour(res, 2700.0) <= 12.0 * 1.5
     assert pilot.planner.band > default_band(pilot.params, pilot.dt)
+
+
+
+def _budget_planner(budget: float, starts: list[float]) -> HoldPlanner:
+    planner = HoldPlanner(DrifterParams(), 1.0, band=0.03, starts_per_hour=budget, settle=0.0)
+    planner._since = 0.0
+    for t in starts:
+        planner._record(t)
+    return planner
+
+
+def test_a_hold_at_the_budgets_pace_keeps_its_band_and_a_quiet_one_narrows_it():
+    budget, interval = 40.0, 90.0  # [1/h], [s]: starts at the budget's pace
+    planner = _budget_planner(budget, [interval * k for k in range(8)])
+    # Half an interval after the last start the measured rate, 3600 (n - 1/2) / (t - first),
+    # is the budget: the band stays.
+    planner._adapt(7.5 * interval)
+    assert planner.band == pytest.approx(0.03, rel=1e-12)
+    # No start for another 10 intervals: the rate falls as time passes, and the band narrows
+    # at each sample; over one interval by adapt_gain / n of the log of rate over budget.
+    band, t = planner.band, 17.5 * interval
+    rate = 3600.0 * 7.5 / t
+    planner._adapt(t)
+    assert np.log(planner.band / band) == pytest.approx(np.log(rate / budget) / 8 / interval, rel=1e-9)
+    for step in range(1, 600):
+        planner._adapt(t + step)
+    assert planner.band < band * 0.98
+
+
+def test_a_burst_widens_the_band_until_its_rate_falls_under_the_budget_and_the_window_forgets_it():
+    planner = _budget_planner(40.0, [10.0 * k for k in range(10)])  # 360 an hour against 40
+    bands = []
+    for t in range(95, 3000):
+        planner._adapt(float(t))
+        bands.append(planner.band)
+    # The rate 3600 * 9.5 / t falls to the budget at t = 855 s: the band's widest.
+    assert 95 + int(np.argmax(bands)) == pytest.approx(855, abs=1)
+    assert max(bands) > 1.5 * 0.03
+    # Past the window (1800 s) no start is left to measure: the band stays.
+    assert len(planner._starts) == 0
+    assert bands[-1] == bands[1900 - 95]
 
 
 def test_the_forecast_of_a_held_actuator_is_the_fall_against_quadratic_drag():

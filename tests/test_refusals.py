@@ -151,12 +151,14 @@ def test_a_starts_budget_that_is_no_rate_is_refused(tmp_path, capsys, budget):
     assert not (tmp_path / "out").exists()
 
 
-def test_a_scenario_run_under_a_starts_budget_records_it(tmp_path):
+def test_a_scenario_run_under_a_starts_budget_records_it_and_is_judged_by_it(tmp_path, capsys):
     out = tmp_path / "out"
     path = _scenario_file(tmp_path, "budget")
     assert main(["scenario", str(path), "--starts-per-hour", "30", "--out", str(out)]) == 0
     (meta,) = out.rglob("budget_rate-mpc_default.toml")
     assert "starts_per_hour = 30.0" in meta.read_text()
+    (line,) = [row for row in capsys.readouterr().out.splitlines() if row.startswith("starts_per_h")]
+    assert line.endswith("(budget 30: goal <= 33)")
 
 
 def test_a_campaign_refuses_a_scenario_whose_name_is_a_path(tmp_path):

@@ -35,9 +35,10 @@ with as few starts as the band allows:
   moving water, whose push takes the setting units from it, the search is made again on a
   finer grid around the best plan's setting (:meth:`HoldPlanner._refine`).
 - **A budget the user sets.** With ``starts_per_hour`` set, the band adapts on line to
-  the rate of the hold's last ``count`` starts (those of its first ``settle`` s, the
-  arrival, not counted), a little at each start, within ``[band_min, band_max]``: as tight
-  as the budget allows. Without it (the default) the band is ``band``, by default
+  the rate of the hold's last ``count`` starts and the time since the last of them (the
+  starts of its first ``settle`` s, the arrival, not counted), a little at each sample,
+  within ``[band_min, band_max]``: a busy hold widens its band, a quiet one narrows it, as
+  tight as the budget allows. Without it (the default) the band is ``band``, by default
   :func:`default_band`: what the device's smallest kick needs for about 30 starts an hour.
 
 The pilot (:class:`drifter.pilot.Pilot`) hands over to the planner once a dive has
@@ -112,19 +113,19 @@ class PlannerOptions(OptionSet):
         few mm/s), and a drifter swinging faster through a wide band, one move at each
         edge, is braked by the controller instead.
     adapt_gain : float
-        Over ``count`` starts the band's logarithm moves by ``adapt_gain`` times that of
-        the measured starts rate over the budget (``adapt_gain / count`` at each start).
+        Over the budget's interval between starts the band's logarithm moves by
+        ``adapt_gain / n`` times that of the measured starts rate over the budget (``n``
+        the starts measured, at most ``count``): the band adapts at a pace of starts, not
+        of seconds, so the loop's gain and lag are the same for any budget.
     count : int
         The starts per hour are measured over the hold's last ``count`` starts (within
-        ``window``): the band adapts at a pace of starts, not of seconds, so the loop's
-        gain and lag are the same for any budget.
+        ``window``) and the time since the last of them.
     window : float
         The oldest start [s] the rate counts.
     settle : float
         Time [s] from the hold's beginning whose starts the budget does not count: the
         hold's first minutes are the estimator's learning (the neutral point, the devices'
-        true rates and on-times), whose bursts of starts say nothing of the steady rate but
-        would widen the band for the rest of the hold (the band narrows only at starts).
+        true rates and on-times), whose bursts of starts say nothing of the steady rate.
     """
 
     band: float | None = None
@@ -145,7 +146,7 @@ class PlannerOptions(OptionSet):
     release: float = 4.0
     release_min: float = 0.1
     release_speed: float = 0.01
-    adapt_gain: float = 0.5
+    adapt_gain: float = 1.0
     count: int = 10
     window: float = 1800.0
     settle: float = 600.0
@@ -378,6 +379,7 @@ class HoldPlanner:
         leaves the actuator as it is when no move is worth a start.
         """
         o = self.options
+        self._adapt(t)
         fresh, self._fresh = self._fresh, False
         steps = int(math.ceil(o.horizon / self.dt))
         need = o.min_hold if fresh else self.replan
@@ -600,20 +602,32 @@ class HoldPlanner:
     # -- the band ----------------------------------------------------------------------
 
     def _record(self, t: float) -> None:
-        """Count a start at ``t`` and adapt the band to the budget (see the module docstring).
+        """Count a start at ``t`` toward the budget (not those of the hold's first ``settle`` s)."""
+        o = self.options
+        if o.starts_per_hour is not None and t >= self._since + o.settle:
+            self._starts.append(t)
+            if len(self._starts) > o.count:
+                self._starts.popleft()
 
-        The rate is that of the hold's last ``count`` starts (within ``window`` s), between
-        the first and the last; each start moves the band's logarithm by ``adapt_gain /
-        count`` times that of the rate over the budget.
+    def _adapt(self, t: float) -> None:
+        """Adapt the band to the budget at the hold's sample ``t`` (see the module docstring).
+
+        The rate is that of the hold's last ``n <= count`` starts (within ``window`` s)
+        with the interval since the last of them, ``3600 (n - 1/2) / (t - first)``: it
+        falls between starts, so a quiet hold narrows its band as a busy one widens it.
+        Over the budget's interval between starts, ``3600 / starts_per_hour`` s, the band's
+        logarithm moves by ``adapt_gain / n`` times that of the rate over the budget: fast
+        on the hold's first starts, at a pace of starts rather than seconds for any budget.
         """
         o = self.options
-        if o.starts_per_hour is None or t < self._since + o.settle:
+        if o.starts_per_hour is None:
             return
-        self._starts.append(t)
-        while len(self._starts) > o.count or self._starts[0] < t - o.window:
+        while self._starts and self._starts[0] < t - o.window:
             self._starts.popleft()
-        if len(self._starts) < _MEASURED:
+        n = len(self._starts)
+        if n < _MEASURED:
             return
-        rate = 3600.0 * (len(self._starts) - 1) / max(t - self._starts[0], self.dt)
-        factor = (rate / o.starts_per_hour) ** (o.adapt_gain / o.count)
+        rate = 3600.0 * (n - 0.5) / max(t - self._starts[0], self.dt)
+        pace = self.dt * o.starts_per_hour / 3600.0
+        factor = (rate / o.starts_per_hour) ** (o.adapt_gain / n * pace)
         self.band = min(max(self.band * factor, o.band_min), o.band_max)

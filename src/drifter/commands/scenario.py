@@ -88,9 +88,9 @@ def run(args: argparse.Namespace) -> int:
     files.append(save_scenario_plot(result, mask, metrics, stem.with_name(stem.name + ".png"),
                                     f"{scenario.name}: {title}", REFERENCES))
     print(f"{scenario.name}: {scenario.description}")
+    goals = _goals(scenario.goal, None if args.passive else args.starts_per_hour)
     for key, value in metrics.items():
-        goal = scenario.goal.get(key)
-        print(f"{key:16s} {format_value(value)}" + (f"   (goal <= {goal:g})" if goal is not None else ""))
+        print(f"{key:16s} {format_value(value)}" + (f"   ({goals[key]})" if key in goals else ""))
     if "pressure_depth" in result.series:  # the metrics are the pressure's; the depth below the surface too
         below = np.percentile(np.abs(result.depth - result.setpoint)[mask], 95)
         print(f"{'depth_p95_m':16s} {format_value(float(below))}   (depth below the moving surface, "
@@ -98,6 +98,16 @@ def run(args: argparse.Namespace) -> int:
     print(endurance_note())
     print("wrote " + ", ".join(str(f) for f in files))
     return 0
+
+
+def _goals(goal: dict[str, float], budget: float | None) -> dict[str, str]:
+    """The scenario's goals as printed beside its metrics: under a starts budget the starts'
+    goal is the budget's (within 10 %), the others the scenario's own (set without one)."""
+    out = {key: f"goal <= {limit:g}" for key, limit in goal.items()}
+    if budget is not None:
+        out = {key: text + ", the scenario's without a budget" for key, text in out.items()}
+        out["starts_per_h"] = f"budget {budget:g}: goal <= {1.1 * budget:g}"
+    return out
 
 
 def _budget(text: str) -> float:

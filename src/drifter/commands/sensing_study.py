@@ -23,8 +23,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     params=False)
     p.add_argument("--quick", action="store_true", help="the goal runs and the summary only")
     p.add_argument("--seeds", type=count, default=1, metavar="N",
-                   help="the goal runs on N noise draws of the sensors (seeds 0..N-1); the goals "
-                        "judge the worst run (default 1)")
+                   help="the goal and budget runs on N noise draws of the sensors (seeds 0..N-1); "
+                        "the goals judge the worst run (default 1)")
     p.add_argument("--out", type=Path, default=None,
                    help="write every table as JSON and CSV here (none given: printed only)")
     p.set_defaults(func=run)
@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     bars = BarReporter()
     try:
         tables = {"goals": sensing.goal_runs(seeds=range(args.seeds), progress=bars),
-                  "budgets": sensing.budget_runs(progress=bars)}
+                  "budgets": sensing.budget_runs(seeds=range(args.seeds), progress=bars)}
         if not args.quick:
             tables["controllers"] = sensing.controller_table(progress=bars)
             tables["ascents"] = sensing.ascents(progress=bars)
@@ -73,5 +73,6 @@ def _tradeoff_figure(tables: dict, path: Path) -> Path:
         return [r["starts_per_h"] for r in rows], [1e-3 * r["p95_mm"] for r in rows]
 
     curves = {"still water, real actuator: fixed bands": curve(tables["hold_tradeoff"]),
-              "still water, real actuator: starts budgets": curve(tables["budgets"])}
+              "still water, real actuator: starts budgets (seed 0)":
+                  curve([r for r in tables["budgets"] if r["seed"] == 0])}
     return save_tradeoff(curves, path, "The hold's trade-off (drifter sensing-study)")

@@ -263,18 +263,21 @@ BUDGETS = {20.0: ("p95_mm", 40.0), 120.0: ("p95_mm", 12.0)}
 
 
 def budget_runs(budgets: Sequence[float] = tuple(BUDGETS), r: float = 10.0, offset: float = 30.0,
-                progress: Progress | None = None) -> list[dict[str, Any]]:
-    """The real actuator's hold under a starts budget (:func:`drifter.make_pilot` ``starts_per_hour``).
+                seeds: Sequence[int] = (0,), progress: Progress | None = None) -> list[dict[str, Any]]:
+    """The real actuator's hold under a starts budget (:func:`drifter.make_pilot` ``starts_per_hour``),
+    on each of the sensors' noise draws ``seeds``.
 
     Runs of 2 h, measured over the second hour (the band adapts during the first).
     """
     base = DrifterParams()
     truth = base.replace(neutral_offset=offset, **_longer(REAL_ACTUATOR))
     specs = [StudyRun("rate-mpc", r, truth, base.replace(**REAL_ACTUATOR), hold={"starts_per_hour": budget},
-                     duration=7200.0, hold_window=3600.0) for budget in budgets]
+                      sensors=Sensors.default(seed), duration=7200.0, hold_window=3600.0)
+             for budget, seed in itertools.product(budgets, seeds)]
     rows = map_jobs(run, specs, progress=progress, task="budgets")
     for spec, row in zip(specs, rows, strict=True):
         row["budget_per_h"] = spec.hold["starts_per_hour"]
+        row["seed"] = spec.sensors.seed
     return rows
 
 
@@ -348,10 +351,10 @@ def summary(goal: Sequence[dict[str, Any]], budgets: Sequence[dict[str, Any]] = 
         ("real: starts per hour <= 40", real, "starts_per_h", 40.0),
     ):
         out.append(_judged(label, [row[key] for row in sel], limit))
-    for row in budgets:
-        budget = row["budget_per_h"]
+    for budget in dict.fromkeys(row["budget_per_h"] for row in budgets):
+        sel = [row for row in budgets if row["budget_per_h"] == budget]
         key, limit = BUDGETS.get(budget, ("p95_mm", math.inf))
-        out.append(_judged(f"budget {budget:g}/h: {key} <= {limit:g}", [row[key]], limit))
-        out.append(_judged(f"budget {budget:g}/h: starts per hour <= {1.1 * budget:g}", [row["starts_per_h"]],
-                           1.1 * budget))
+        out.append(_judged(f"budget {budget:g}/h: {key} <= {limit:g}", [row[key] for row in sel], limit))
+        out.append(_judged(f"budget {budget:g}/h: starts per hour <= {1.1 * budget:g}",
+                           [row["starts_per_h"] for row in sel], 1.1 * budget))
     return out

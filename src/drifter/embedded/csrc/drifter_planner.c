@@ -619,27 +619,42 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
 
 /* -- the band ------------------------------------------------------------------------------- */
 
-/* HoldPlanner._record: count a start at t and adapt the band to the budget (the rate of the
- * hold's last DRIFTER_PLANNER_COUNT starts within the window). */
+/* HoldPlanner._record: count a start at t toward the budget (not those of the hold's first
+ * DRIFTER_PLANNER_SETTLE s), the ring keeping the last DRIFTER_PLANNER_COUNT. */
 static void record(drifter_planner *p, drifter_real t) {
 #if DRIFTER_PLANNER_BUDGET
-    drifter_real rate, factor;
     if (t < p->since + DR(DRIFTER_PLANNER_SETTLE)) {
         return;
     }
     p->ring[(p->ring_head + p->ring_count) % DRIFTER_PLANNER_RING] = t;
     ++p->ring_count;
-    while (p->ring_count > DRIFTER_PLANNER_COUNT || p->ring[p->ring_head] < t - DR(DRIFTER_PLANNER_WINDOW)) {
+    if (p->ring_count > DRIFTER_PLANNER_COUNT) {
+        p->ring_head = (p->ring_head + 1) % DRIFTER_PLANNER_RING;
+        --p->ring_count;
+    }
+#else
+    (void)p;
+    (void)t;
+#endif
+}
+
+/* HoldPlanner._adapt: adapt the band to the budget at the hold's sample t (the rate of the
+ * ring's starts within the window and the time since the last of them). */
+static void adapt(drifter_planner *p, drifter_real t) {
+#if DRIFTER_PLANNER_BUDGET
+    drifter_real rate, pace, factor;
+    while (p->ring_count > 0 && p->ring[p->ring_head] < t - DR(DRIFTER_PLANNER_WINDOW)) {
         p->ring_head = (p->ring_head + 1) % DRIFTER_PLANNER_RING;
         --p->ring_count;
     }
     if (p->ring_count < DRIFTER_PLANNER_MEASURED) {
         return;
     }
-    rate = DR(3600.0) * (drifter_real)(p->ring_count - 1)
+    rate = DR(3600.0) * ((drifter_real)p->ring_count - DR(0.5))
            / drifter_py_max(t - p->ring[p->ring_head], DR(DRIFTER_PLANNER_DT));
+    pace = DR(DRIFTER_PLANNER_DT) * DR(DRIFTER_PLANNER_STARTS_PER_HOUR) / DR(3600.0);
     factor = DR_POW(rate / DR(DRIFTER_PLANNER_STARTS_PER_HOUR),
-                    DR(DRIFTER_PLANNER_ADAPT_GAIN) / DR(DRIFTER_PLANNER_COUNT));
+                    DR(DRIFTER_PLANNER_ADAPT_GAIN) / (drifter_real)p->ring_count * pace);
     p->band = drifter_py_min(drifter_py_max(p->band * factor, DR(DRIFTER_PLANNER_BAND_MIN)),
                              DR(DRIFTER_PLANNER_BAND_MAX));
 #else
@@ -714,6 +729,7 @@ int drifter_planner_step(drifter_planner *p, drifter_real t, drifter_real r, con
     planner_sample c;
     drifter_real staying = DR(0.0), best = DR(0.0);
     int pulse = 0;
+    adapt(p, t);
     p->fresh = 0;
     sample_of(p, state, r, &c);
     if (p->pending == DR(0.0)) {

@@ -4,8 +4,9 @@
  * costs few starts: every move a safe one, the actuator left as it is while it holds the
  * band, single moves and pulses forecast at the neutral point's estimate and one standard
  * deviation either side, the plan kept the one with the longest hold per start in the worst
- * of the three. With a starts budget (DRIFTER_PLANNER_BUDGET) the band adapts to the starts
- * measured over the last DRIFTER_PLANNER_WINDOW s of the hold.
+ * of the three. With a starts budget (DRIFTER_PLANNER_BUDGET) the band adapts at each sample
+ * to the rate of the hold's last DRIFTER_PLANNER_COUNT starts (within DRIFTER_PLANNER_WINDOW s)
+ * and the time since the last of them.
  *
  * All the working memory (the plans, the ring of start times) lives in drifter_planner,
  * sized by the macros of drifter_config.h: nothing is allocated and nothing large is on the
