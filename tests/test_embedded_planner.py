@@ -318,7 +318,7 @@ def test_constants_size_the_plans_and_refuse_another_planner():
     assert all(name.startswith("DRIFTER_PLANNER_") for name in values)
     assert values["DRIFTER_PLANNER_STEPS"] == 600 and values["DRIFTER_PLANNER_RING"] == 1
     assert values["DRIFTER_PLANNER_UNIT_DT"]
-    assert values["DRIFTER_PLANNER_PLANS"] == 49 * 21  # an ideal device: every kick
+    assert values["DRIFTER_PLANNER_PLANS"] == 49 * 33  # an ideal device: 15 kicks a side to 20 units, +1
     budget_pilot = make_pilot("rate-mpc", DrifterParams(**DOCUMENTED), starts_per_hour=20.0)
     budget = _planner.constants(budget_pilot.planner)
     # The ring keeps the last `count` starts, and one more while a new one is counted.

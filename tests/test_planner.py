@@ -269,3 +269,36 @@ def test_a_pulses_kick_carries_the_drifter_across_the_band_within_the_horizon(kn
     crossing = params.k_uF / params.m * kicks * horizon >= 2.0 * planner.band * (1 - 1e-12)
     assert kicks.size and np.all(crossing)
     assert (kicks.min() > safe_move(params, -1.0, 10.0, 1.5, 0.05) * (1 + 1e-9)) == floor_binds
+
+
+@pytest.mark.parametrize(("known", "ceiling"), [
+    ({}, "across"),  # an ideal device: its kicks go on past _KICK_SPAN smallest moves
+    ({"m": 200.0}, "cap"),  # a drifter hardly moved by a unit: to 20 units
+    (DOCUMENTED, "span"),  # a real device: _KICK_SPAN smallest moves, and at most 20 units
+])
+def test_a_pulses_largest_kick_crosses_the_band_no_faster_than_the_shortest_hold(known, ceiling):
+    # The kicks' grid (ratio 40^(1/9)) goes past _KICK_SPAN smallest moves while a kick's
+    # velocity change, k_uF / m kick dt, carries the drifter across the band (2 band) in
+    # min_hold s or more, and never past 20 units.
+    params = DrifterParams(**known)
+    planner = HoldPlanner(params, 1.0)
+    first, _, starts = planner._candidates(_at_rest(planner, 0.0))
+    largest = float(np.max(np.abs(first[starts > 1] - 30.0)))
+    smallest = max(planner._smallest(0.0))
+    across = 2.0 * planner.band / (planner.options.min_hold * params.k_uF / params.m)
+    limit = {"across": across, "cap": 20.0, "span": min(40.0 * smallest, 20.0)}[ceiling]
+    assert largest <= limit * (1 + 1e-12) < largest * 40.0 ** (1 / 9)
+    assert (across > 40.0 * smallest) == (ceiling != "span")
+
+
+@pytest.mark.parametrize("heavier", [{"m": 40.0}, {"k_uF": 0.0042}])
+def test_a_weakly_actuated_ideal_drifter_holds_still_water_with_few_starts(heavier):
+    # With an actuator unit that moves the drifter half as much, an ideal device's kicks of
+    # _KICK_SPAN smallest moves only turned a swing back, a start at each: 78-84 an hour.
+    params = DrifterParams(**heavier)
+    pilot = make_pilot("rate-mpc", params)
+    res = simulate(pilot, 10.0, 1800.0, params=params.replace(neutral_offset=30.0), x0=[0.0, 0.0, 30.0],
+                   sensors=Sensors.default(0))
+    hold = np.asarray(res.t) >= 600.0
+    assert starts_per_hour(res, 600.0) <= 40.0
+    assert np.percentile(np.abs(np.asarray(res.depth)[hold] - 10.0), 95) <= 0.02

@@ -275,7 +275,12 @@ class _Floats:
 
 # Net actuator settings [unit] from the neutral point a single move may go to, and kick sizes.
 _NET = np.concatenate([-np.geomspace(0.003, 40.0, 24)[::-1], [0.0], np.geomspace(0.003, 40.0, 24)])
-_KICKS = np.geomspace(1.0, 40.0, 10)
+# Pulses' kicks in smallest safe moves: a grid of ratio 40^(1/9), its first ten spanning
+# _KICK_SPAN; the kicks beyond the span are planned for a device whose span barely moves the
+# drifter (HoldPlanner._kick_ceiling).
+_KICK_SPAN = 40.0
+_SPAN_GRID = np.geomspace(1.0, _KICK_SPAN, 10)
+_KICKS = np.concatenate([_SPAN_GRID, _KICK_SPAN * _SPAN_GRID[1:], _KICK_SPAN**2 * _SPAN_GRID[1:]])
 _NOMINAL = 0.1
 _TIE = 1e-6  # [s/unit]: between equal plans, the smaller move
 _TOP = 96  # plans whose worst case is forecast
@@ -493,7 +498,7 @@ class HoldPlanner:
         if kicks is None:
             kick_min = max(self._smallest(state.depth))
             sizes = kick_min * _KICKS
-            kicks = sizes[(sizes <= max(20.0, 2.0 * kick_min)) & (sizes >= self._kick_floor())]
+            kicks = sizes[(sizes <= self._kick_ceiling(kick_min)) & (sizes >= self._kick_floor())]
             kicks = np.concatenate([-kicks, kicks])
         rates = {-1.0: p.k_p, 1.0: p.valve_rate(max(state.depth, 0.0))}
         for kick in kicks:
@@ -516,6 +521,19 @@ class HoldPlanner:
         would otherwise begin at its smallest move, a third of them never chosen)."""
         p = self.params
         return 2.0 * self.band / (self.options.horizon * p.k_uF / p.m * self.dt)
+
+    def _kick_ceiling(self, kick_min: float) -> float:
+        """The largest kick [unit] of a pulse, for ``kick_min`` the smallest: ``_KICK_SPAN``
+        times it, or beyond (to 20 units) the kick that carries the drifter across the band
+        within ``min_hold`` s, where that is more (a larger one holds less than the shortest
+        hold). An ideal device's smallest moves are tiny; without kicks of a few mm/s, a
+        drifter swinging through the band at that speed is only turned back, a start at
+        each swing, and never brought to rest at the band's edge (as a drifter that a unit
+        moves half as much as the paper's was). A device's kicks are at least two of its
+        smallest, and at most 20 units unless that is less."""
+        p = self.params
+        across = 2.0 * self.band / (self.options.min_hold * p.k_uF / p.m * self.dt)
+        return min(max(_KICK_SPAN * kick_min, min(across, 20.0)), max(20.0, 2.0 * kick_min))
 
     def _smallest(self, depth: float) -> tuple[float, float]:
         """The smallest safe moves [unit] of the pump and of the valve at ``depth`` [m]."""

@@ -35,7 +35,8 @@ def _kick_count(planner: hold.HoldPlanner) -> int:
 
     ``kick_min`` (the larger of the smallest pump and valve moves) is at least the pump's,
     and the valve's at the surface (its rate grows with depth); the kicks kept, ``kick_min
-    * _KICKS <= max(20, 2 kick_min)``, are fewer the larger ``kick_min`` is.
+    * _KICKS`` up to at most ``max(20, 2 kick_min)`` (:meth:`HoldPlanner._kick_ceiling
+    <drifter.planner.HoldPlanner._kick_ceiling>`), are fewer the larger ``kick_min`` is.
     """
     o, p = planner.options, planner.params
     least = max(hold.safe_move(p, -1.0, 0.0, o.pulse_factor, o.smallest_move),
@@ -100,6 +101,7 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
         "NET_N": len(net),
         "KICKS": kicks,
         "KICKS_N": len(kicks),
+        "KICK_SPAN": float(hold._KICK_SPAN),
         "NOMINAL": float(hold._NOMINAL),
         "TIE": float(hold._TIE),
         "TOP": int(hold._TOP),

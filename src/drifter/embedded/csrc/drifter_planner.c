@@ -290,7 +290,7 @@ static drifter_real plan_second(const drifter_planner *p, int i) {
 static int candidates(drifter_planner *p, const drifter_forecast *s, int *singles) {
     const drifter_real depth = s->depth, here = s->actuator;
     const drifter_real down = safe_move(DR(-1.0), depth), up = safe_move(DR(1.0), depth);
-    drifter_real kick_min, limit, least, valve;
+    drifter_real kick_min, across, limit, least, valve;
     int i, k, side, m = 0, n = 0;
     /* Settings around the neutral point (the water's push moves it by nothing in still water). */
     for (i = 0; i < DRIFTER_PLANNER_NET_N; ++i) {
@@ -311,7 +311,12 @@ static int candidates(drifter_planner *p, const drifter_forecast *s, int *single
         return n;
     }
     kick_min = drifter_py_max(down, up);
-    limit = drifter_py_max(DR(20.0), DR(2.0) * kick_min);
+    /* HoldPlanner._kick_ceiling: KICK_SPAN smallest moves, or the kick that carries the drifter
+     * across the band within min_hold s where that is more (to 20 units). */
+    across = DR(2.0) * p->band
+             / (DR(DRIFTER_PLANNER_MIN_HOLD) * DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M) * DR(DRIFTER_PLANNER_DT));
+    limit = drifter_py_min(drifter_py_max(DR(DRIFTER_PLANNER_KICK_SPAN) * kick_min, drifter_py_min(across, DR(20.0))),
+                           drifter_py_max(DR(20.0), DR(2.0) * kick_min));
     /* HoldPlanner._kick_floor: the kick that carries the drifter across the band in the horizon. */
     least = DR(2.0) * p->band
             / (DR(DRIFTER_PLANNER_HORIZON) * DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M) * DR(DRIFTER_PLANNER_DT));
