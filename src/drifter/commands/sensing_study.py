@@ -15,6 +15,8 @@ GOAL_COLUMNS = ["controller", "actuator", "r_m", "offset", "seed", "settling_5pc
                 "overshoot_pct", "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h", "endurance_h"]
 TABLE_COLUMNS = ["controller", "estimator", "r_m", "rmse_mm", "p95_mm", "starts_per_h", "energy_j_per_h",
                  "endurance_h", "overshoot_pct", "min_depth_m"]
+DRIFTER_COLUMNS = ["drifter", "r_m", "settling_5pct_s", "overshoot_pct", "rmse_mm", "p95_mm", "starts_per_h",
+                   "energy_j_per_h", "endurance_h"]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -44,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
             tables["ascents"] = sensing.ascents(progress=bars)
             tables["corner_ascents"] = sensing.corner_ascents(progress=bars)
             tables["model_error"] = sensing.model_error_runs(progress=bars)
+            tables["other_drifters"] = sensing.other_drifters(progress=bars)
             tables["hold_tradeoff"] = sensing.hold_tradeoff(progress=bars)
             tables["timing"] = sensing.timing()
     finally:
@@ -54,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     for name, rows in tables.items():
         if name != "goals":
             columns = {"controllers": TABLE_COLUMNS, "ascents": TABLE_COLUMNS,
-                       "corner_ascents": CORNER_COLUMNS}.get(name)
+                       "corner_ascents": CORNER_COLUMNS, "other_drifters": DRIFTER_COLUMNS}.get(name)
             print(f"## {name.replace('_', ' ')}\n\n" + markdown_table(rows, columns) + "\n")
     print(endurance_note())
     print(f"EKF options: {sensing.estimator_settings()}")

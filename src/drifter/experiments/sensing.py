@@ -26,7 +26,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -54,6 +54,8 @@ __all__ = [
     "hold_tradeoff",
     "model_error_runs",
     "corner_ascents",
+    "OTHER_DRIFTERS",
+    "other_drifters",
     "run",
     "timing",
 ]
@@ -241,6 +243,26 @@ def model_error_runs(spread: float = 0.2, r: float = 10.0, offset: float = 30.0,
         row.update({f"{k}_factor": getattr(spec.truth, k) / getattr(base, k) for k in MECHANICS})
         row["learns_mechanics"] = bool(spec.controller_options)
     return rows
+
+
+# Drifters other than the paper's, as factors of its parameters: a unit of actuator that moves
+# the drifter a quarter, half or twice as much (the buoyancy gain k_uF, or the mass m).
+OTHER_DRIFTERS = {"paper's": {}, "k_uF x 0.25": {"k_uF": 0.25}, "k_uF x 0.5": {"k_uF": 0.5},
+                  "k_uF x 2": {"k_uF": 2.0}, "m x 2": {"m": 2.0}, "m x 0.5": {"m": 0.5}}
+
+
+def other_drifters(drifters: Mapping[str, Mapping[str, float]] = OTHER_DRIFTERS,
+                   setpoints: Sequence[float] = (3.0, 10.0), offset: float = 30.0,
+                   progress: Progress | None = None) -> list[dict[str, Any]]:
+    """rate-mpc through the default pilot of each of ``drifters`` (factors of the paper's
+    parameters, an ideal actuator), the pilot knowing its drifter but not its neutral offset."""
+    base = DrifterParams()
+    plants = {name: base.scaled(dict(factors)) for name, factors in drifters.items()}
+    specs = [StudyRun("rate-mpc", r, plant.replace(neutral_offset=offset), plant)
+             for plant, r in itertools.product(plants.values(), setpoints)]
+    rows = map_jobs(run, specs, progress=progress, task="other drifters")
+    names = [name for name in plants for _ in setpoints]
+    return [{"drifter": name, **row} for name, row in zip(names, rows, strict=True)]
 
 
 def hold_tradeoff(r: float = 10.0, offset: float = 30.0, real: bool = True,
