@@ -529,8 +529,8 @@ class HoldPlanner:
         hold). An ideal device's smallest moves are tiny; without kicks of a few mm/s, a
         drifter swinging through the band at that speed is only turned back, a start at
         each swing, and never brought to rest at the band's edge (as a drifter that a unit
-        moves half as much as the paper's was). A device's kicks are at least two of its
-        smallest, and at most 20 units unless that is less."""
+        moves half as much as the paper's was). The ceiling is at most 20 units, or two of
+        the smallest moves where that is more."""
         p = self.params
         across = 2.0 * self.band / (self.options.min_hold * p.k_uF / p.m * self.dt)
         return min(max(_KICK_SPAN * kick_min, min(across, 20.0)), max(20.0, 2.0 * kick_min))
