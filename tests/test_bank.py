@@ -98,3 +98,18 @@ def test_bank_options_are_checked():
         BankOptions(water="ou")
     with pytest.raises(ValueError, match="unknown option"):
         make_estimator("ekf-bank", DrifterParams(), memroy=10.0)
+
+
+@pytest.mark.parametrize(("max_rejections", "followed"), [(None, True), (5, False)])
+def test_a_bank_member_trusts_the_depth_again_after_two_rejections(max_rejections, followed):
+    # At rest at 10 m, then the readings step by 0.3 m (30 sigma: rejected at the gate). A
+    # bank's members trust the depth again after two rejections in a row (the EKF after
+    # five): by the third reading of the new depth the estimate has moved most of the way.
+    options = {} if max_rejections is None else {"max_rejections": max_rejections}
+    bank = make_estimator("ekf-bank", DrifterParams(), dt=1.0, **options)
+    for k in range(60):
+        bank.update(float(k), 10.0, 0.0, 0.0)
+    for k in range(60, 63):
+        bank.update(float(k), 10.3, 0.0, 0.0)
+    assert (abs(bank.estimate()[0] - 10.3) < 0.1) == followed
+    assert all(member.rejected == 2 if followed else member.rejected == 3 for member in bank.members.values())

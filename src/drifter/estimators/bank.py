@@ -74,12 +74,17 @@ class BankOptions(EKFOptions):
         dive every member is still learning its drifter (its neutral point, the change of it
         with depth), and the one with more states absorbs that misfit best, which says
         nothing of the water (a still-water dive let a waves member lead for 380 s).
+    max_rejections : int
+        As the EKF's, but 2 by default (the EKF's 5): a member's model of the water can be
+        wrong for a while (a wave's phase or period not yet learned), and a member that
+        ignores the depth for five samples drifts off it, its forecasts with it.
     """
 
     models: tuple[str, ...] = ("none", *INTERNAL_WAVES)
     memory: float = 300.0
     margin: float = 20.0
     evidence_speed: float = 0.02
+    max_rejections: int = 2
 
     def validate(self) -> None:
         super().validate()
