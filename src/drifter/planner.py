@@ -279,6 +279,7 @@ _NET = np.concatenate([-np.geomspace(0.003, 40.0, 24)[::-1], [0.0], np.geomspace
 # _KICK_SPAN; the kicks beyond the span are planned for a device whose span barely moves the
 # drifter (HoldPlanner._kick_ceiling).
 _KICK_SPAN = 40.0
+_KICK_MAX = 20.0  # [unit]: the largest kick, unless two smallest moves are more
 _SPAN_GRID = np.geomspace(1.0, _KICK_SPAN, 10)
 _KICKS = np.concatenate([_SPAN_GRID, _KICK_SPAN * _SPAN_GRID[1:], _KICK_SPAN**2 * _SPAN_GRID[1:]])
 _NOMINAL = 0.1
@@ -524,7 +525,7 @@ class HoldPlanner:
 
     def _kick_ceiling(self, kick_min: float) -> float:
         """The largest kick [unit] of a pulse, for ``kick_min`` the smallest: ``_KICK_SPAN``
-        times it, or beyond (to 20 units) the kick that carries the drifter across the band
+        times it, or beyond (to ``_KICK_MAX``, 20 units) the kick that carries the drifter across the band
         within ``min_hold`` s, where that is more (a larger one holds less than the shortest
         hold). An ideal device's smallest moves are tiny; without kicks of a few mm/s, a
         drifter swinging through the band at that speed is only turned back, a start at
@@ -533,7 +534,7 @@ class HoldPlanner:
         the smallest moves where that is more."""
         p = self.params
         across = 2.0 * self.band / (self.options.min_hold * p.k_uF / p.m * self.dt)
-        return min(max(_KICK_SPAN * kick_min, min(across, 20.0)), max(20.0, 2.0 * kick_min))
+        return min(max(_KICK_SPAN * kick_min, min(across, _KICK_MAX)), max(_KICK_MAX, 2.0 * kick_min))
 
     def _smallest(self, depth: float) -> tuple[float, float]:
         """The smallest safe moves [unit] of the pump and of the valve at ``depth`` [m]."""

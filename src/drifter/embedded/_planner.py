@@ -35,14 +35,14 @@ def _kick_count(planner: hold.HoldPlanner) -> int:
 
     ``kick_min`` (the larger of the smallest pump and valve moves) is at least the pump's,
     and the valve's at the surface (its rate grows with depth); the kicks kept, ``kick_min
-    * _KICKS`` up to at most ``max(20, 2 kick_min)`` (:meth:`HoldPlanner._kick_ceiling
+    * _KICKS`` up to at most ``max(_KICK_MAX, 2 kick_min)`` (:meth:`HoldPlanner._kick_ceiling
     <drifter.planner.HoldPlanner._kick_ceiling>`), are fewer the larger ``kick_min`` is.
     """
     o, p = planner.options, planner.params
     least = max(hold.safe_move(p, -1.0, 0.0, o.pulse_factor, o.smallest_move),
                 hold.safe_move(p, 1.0, 0.0, o.pulse_factor, o.smallest_move))
     kicks = np.asarray(hold._KICKS, dtype=float)
-    count = int(np.count_nonzero(least * kicks <= max(20.0, 2.0 * least)))
+    count = int(np.count_nonzero(least * kicks <= max(hold._KICK_MAX, 2.0 * least)))
     # One more against the rounding of single precision at the limit.
     return min(count + 1, kicks.size)
 
@@ -102,6 +102,7 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
         "KICKS": kicks,
         "KICKS_N": len(kicks),
         "KICK_SPAN": float(hold._KICK_SPAN),
+        "KICK_MAX": float(hold._KICK_MAX),
         "NOMINAL": float(hold._NOMINAL),
         "TIE": float(hold._TIE),
         "TOP": int(hold._TOP),

@@ -257,12 +257,11 @@ def other_drifters(drifters: Mapping[str, Mapping[str, float]] = OTHER_DRIFTERS,
     """rate-mpc through the default pilot of each of ``drifters`` (factors of the paper's
     parameters, an ideal actuator), the pilot knowing its drifter but not its neutral offset."""
     base = DrifterParams()
-    plants = {name: base.scaled(dict(factors)) for name, factors in drifters.items()}
-    specs = [StudyRun("rate-mpc", r, plant.replace(neutral_offset=offset), plant)
-             for plant, r in itertools.product(plants.values(), setpoints)]
+    cases = [(name, base.scaled(dict(factors)), r)
+             for (name, factors), r in itertools.product(drifters.items(), setpoints)]
+    specs = [StudyRun("rate-mpc", r, plant.replace(neutral_offset=offset), plant) for _, plant, r in cases]
     rows = map_jobs(run, specs, progress=progress, task="other drifters")
-    names = [name for name in plants for _ in setpoints]
-    return [{"drifter": name, **row} for name, row in zip(names, rows, strict=True)]
+    return [{"drifter": name, **row} for (name, _, _), row in zip(cases, rows, strict=True)]
 
 
 def hold_tradeoff(r: float = 10.0, offset: float = 30.0, real: bool = True,

@@ -312,11 +312,12 @@ static int candidates(drifter_planner *p, const drifter_forecast *s, int *single
     }
     kick_min = drifter_py_max(down, up);
     /* HoldPlanner._kick_ceiling: KICK_SPAN smallest moves, or the kick that carries the drifter
-     * across the band within min_hold s where that is more (to 20 units). */
+     * across the band within min_hold s where that is more (to KICK_MAX). */
     across = DR(2.0) * p->band
              / (DR(DRIFTER_PLANNER_MIN_HOLD) * DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M) * DR(DRIFTER_PLANNER_DT));
-    limit = drifter_py_min(drifter_py_max(DR(DRIFTER_PLANNER_KICK_SPAN) * kick_min, drifter_py_min(across, DR(20.0))),
-                           drifter_py_max(DR(20.0), DR(2.0) * kick_min));
+    limit = drifter_py_min(drifter_py_max(DR(DRIFTER_PLANNER_KICK_SPAN) * kick_min,
+                                          drifter_py_min(across, DR(DRIFTER_PLANNER_KICK_MAX))),
+                           drifter_py_max(DR(DRIFTER_PLANNER_KICK_MAX), DR(2.0) * kick_min));
     /* HoldPlanner._kick_floor: the kick that carries the drifter across the band in the horizon. */
     least = DR(2.0) * p->band
             / (DR(DRIFTER_PLANNER_HORIZON) * DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M) * DR(DRIFTER_PLANNER_DT));
