@@ -144,11 +144,13 @@ def _largest(c: np.ndarray, py: np.ndarray, columns) -> float:
 
 
 def _assert_double_equal(c: np.ndarray, py: np.ndarray) -> None:
-    # The model step is the same generated function: depth and velocity measured 2.3e-11 at
-    # most on the dive, the actuator 1.6e-9 and the neutral point 3.1e-8 (the Kalman updates'
-    # sums in another order, see the docstring).
-    assert _largest(c, py, [DEPTH, VELOCITY, 3, 4]) <= 1e-9
-    assert _largest(c, py, [ACTUATOR, NET, NEUTRAL, NEUTRAL_10, NET_STD]) <= 1e-7
+    # The model step is the same generated function; the Kalman updates' sums run in another
+    # order (see the docstring), and NumPy's products fuse multiply-adds on some CPUs and not
+    # on others. On the dive, at most: depth and velocity 2.3e-11 on one CPU and 2.2e-9 on an
+    # AMD EPYC, the actuator 1.6e-9 and 8.0e-8, the neutral point 3.1e-8 and 9.3e-8, the net
+    # actuator 1.3e-7 on the EPYC. The pilot's goal is 1e-6 unit.
+    assert _largest(c, py, [DEPTH, VELOCITY, 3, 4]) <= 1e-8
+    assert _largest(c, py, [ACTUATOR, NET, NEUTRAL, NEUTRAL_10, NET_STD]) <= 1e-6
 
 
 def test_double_equals_python_over_a_dive_and_hold(tmp_path, dive, python_dive):

@@ -256,6 +256,8 @@ def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, 
     (DrifterParams(), 10.0, {"smallest_move": 0.0}),  # an ideal device: kicks of 0, zero moves safe
     (DrifterParams(dp0=-0.05, **DOCUMENTED), 2.0, {}),  # a valve that passes no oil above 5 m
     (DrifterParams(**DOCUMENTED), 5.0, {"starts_per_hour": 30.0, "settle": 0.0}),  # a budget from the start
+    # a slow pump (1 s on at least): kicks of 5 mm/s, the capture and release speeds scaled up
+    (DrifterParams(pump_min_on=1.0, valve_min_on=0.25), 10.0, {}),
     pytest.param(DrifterParams(**DOCUMENTED), 0.0, {}, marks=pytest.mark.slow),  # at the surface
     # the band reaches the surface: errors told from |d - r|
     pytest.param(DrifterParams(**DOCUMENTED), 0.02, {}, marks=pytest.mark.slow),

@@ -233,10 +233,27 @@ def test_a_pulse_return_is_forecast_at_the_neutral_points_own_uncertainty(pendin
 def test_a_hold_swinging_faster_than_the_release_speed_ends():
     planner = HoldPlanner(DrifterParams(**DOCUMENTED), 1.0)
     assert planner.engage(0.0, 0.0, 0.0, 0.0, 10.0)
-    speed = planner.options.release_speed
+    speed = planner.release_speed
     # Inside the band, but moving: a slow drifter is held, a fast one is handed to the controller.
     assert planner.engage(1.0, 0.5 * planner.band, 0.9 * speed, 0.0, 10.0)
     assert not planner.engage(2.0, 0.5 * planner.band, -1.1 * speed, 0.0, 10.0)
+
+
+def test_the_capture_and_release_speeds_follow_a_device_whose_smallest_kick_is_fast():
+    # The paper's devices: kicks of about 1 mm/s (real) or less (ideal), the speeds 5 mm/s and
+    # 1 cm/s. A pump whose minimum on-time is 1 s moves at least 1.5 x 8.23 units, a kick of
+    # 5.2 mm/s held a sample: its own hold swings faster than 1 cm/s, and its speeds follow it.
+    for params in (DrifterParams(), DrifterParams(**DOCUMENTED)):
+        planner = HoldPlanner(params, 1.0)
+        assert (planner.capture_speed, planner.release_speed) == (0.005, 0.01)
+    slow = DrifterParams(pump_min_on=1.0, valve_min_on=0.25)
+    planner = HoldPlanner(slow, 1.0)
+    kick = slow.k_uF / slow.m * 1.5 * slow.k_p * slow.pump_min_on
+    assert planner.release_speed == pytest.approx(4.0 * kick)
+    assert planner.capture_speed == pytest.approx(2.0 * kick)
+    assert HoldPlanner(slow, 1.0, release_speed=0.01).release_speed == 0.01  # an option given is kept
+    with pytest.raises(ValueError, match="release_speed"):
+        HoldPlanner(slow, 1.0, release_speed=-1.0)
 
 
 def test_in_moving_water_a_move_balances_the_waters_drag_finer_than_the_grid():

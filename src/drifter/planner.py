@@ -60,8 +60,9 @@ import numpy as np
 from drifter.options import OptionSet
 from drifter.params import DrifterParams
 
-__all__ = ["BAND_RANGE", "CYCLE", "REPLAN_RANGE", "REPLAN_SHARE", "Forecast", "HoldPlanner", "PlannerOptions",
-           "default_band", "default_replan", "safe_move"]
+__all__ = ["BAND_RANGE", "CAPTURE_KICKS", "CYCLE", "RELEASE_KICKS", "REPLAN_RANGE", "REPLAN_SHARE", "SPEEDS",
+           "Forecast", "HoldPlanner", "PlannerOptions", "default_band", "default_replan", "default_speeds",
+           "safe_move"]
 
 
 @dataclass(frozen=True)
@@ -100,18 +101,24 @@ class PlannerOptions(OptionSet):
         A forecast that has entered the band holds until it goes past this many bands.
     recover : float
         A forecast holds while outside the band for at most this long [s].
-    capture, capture_speed, capture_std : float
+    capture, capture_std : float
         The hold begins within ``capture`` bands of the setpoint at a speed below
-        ``capture_speed`` [m/s], once the net actuator is known to ``capture_std`` [unit].
+        ``capture_speed``, once the net actuator is known to ``capture_std`` [unit].
+    capture_speed : float or None
+        [m/s]; ``None``: ``CAPTURE_KICKS`` times the smallest kick's velocity, at least
+        5 mm/s (:func:`default_speeds`).
     min_hold : float
         A hold begins only with a plan that holds the band this long [s] in its nominal
         forecast (until then the controller acts).
     release, release_min : float
         The hold ends beyond ``release`` bands and ``release_min`` [m] of the setpoint.
-    release_speed : float
+    release_speed : float or None
         The hold also ends above this speed [m/s]: a hold is a slow cycle (its kicks are a
         few mm/s), and a drifter swinging faster through a wide band, one move at each
-        edge, is braked by the controller instead.
+        edge, is braked by the controller instead. ``None``: ``RELEASE_KICKS`` times the
+        smallest kick's velocity, at least 1 cm/s (:func:`default_speeds`): a device whose
+        smallest pulse alone turns the drifter by several mm/s (a minimum on-time of a second,
+        say) swings that fast in its own hold.
     adapt_gain : float
         Over the budget's interval between starts the band's logarithm moves by
         ``adapt_gain / n`` times that of the measured starts rate over the budget (``n``
@@ -140,12 +147,12 @@ class PlannerOptions(OptionSet):
     excursion: float = 2.0
     recover: float = 60.0
     capture: float = 2.0
-    capture_speed: float = 0.005
+    capture_speed: float | None = None
     capture_std: float = 0.5
     min_hold: float = 20.0
     release: float = 4.0
     release_min: float = 0.1
-    release_speed: float = 0.01
+    release_speed: float | None = None
     adapt_gain: float = 1.0
     count: int = 10
     window: float = 1800.0
@@ -153,13 +160,13 @@ class PlannerOptions(OptionSet):
 
     def validate(self) -> None:
         self.check_positive("band_min", "band_max", "pulse_factor", "horizon", "recover",
-                            "capture", "capture_speed", "capture_std", "min_hold", "release",
-                            "release_min", "release_speed", "window")
+                            "capture", "capture_std", "min_hold", "release", "release_min", "window")
         self.check_positive("smallest_move", "adapt_gain", "gain", "settle", allow_zero=True)
         if not (isinstance(self.count, int) and self.count >= _MEASURED):
             raise ValueError(f"hold option 'count' must be an integer >= {_MEASURED}, got {self.count!r}")
-        if self.replan is not None:
-            self.check_positive("replan")
+        for name in ("replan", "capture_speed", "release_speed"):
+            if getattr(self, name) is not None:
+                self.check_positive(name)
         if self.excursion < 1.0:
             raise ValueError(f"hold option 'excursion' must be >= 1 band, got {self.excursion!r}")
         band = self.band
@@ -293,6 +300,10 @@ BAND_RANGE = (0.015, 0.05)
 # The default look-ahead of a replan: the smallest kick's time across this share of the band, in a range [s].
 REPLAN_SHARE = 6.0
 REPLAN_RANGE = (2.0, 10.0)
+# The default capture and release speeds: the smallest kick's velocity times these, at least SPEEDS [m/s].
+CAPTURE_KICKS = 2.0
+RELEASE_KICKS = 4.0
+SPEEDS = (0.005, 0.01)
 
 
 def default_band(params: DrifterParams, dt: float, pulse_factor: float = 1.5,
@@ -311,6 +322,14 @@ def default_replan(params: DrifterParams, dt: float, band: float, pulse_factor: 
     kick = _kick(params, dt, pulse_factor, smallest)
     ahead = band / (REPLAN_SHARE * kick) if kick > 0.0 else math.inf  # no kick: no smallest move
     return min(max(ahead, REPLAN_RANGE[0]), REPLAN_RANGE[1])
+
+
+def default_speeds(params: DrifterParams, dt: float, pulse_factor: float = 1.5,
+                   smallest: float = 0.05) -> tuple[float, float]:
+    """The default ``(capture_speed, release_speed)`` [m/s] (see :class:`PlannerOptions`):
+    5 mm/s and 1 cm/s for the paper's drifter, whose smallest kick is about 1 mm/s."""
+    kick = _kick(params, dt, pulse_factor, smallest)
+    return max(CAPTURE_KICKS * kick, SPEEDS[0]), max(RELEASE_KICKS * kick, SPEEDS[1])
 
 
 def _kick(params: DrifterParams, dt: float, pulse_factor: float, smallest: float) -> float:
@@ -337,6 +356,8 @@ class HoldPlanner:
         The current half-width [m].
     replan : float
         The effective ``replan`` [s] (:func:`default_replan` unless given).
+    capture_speed, release_speed : float
+        The effective speeds [m/s] (:func:`default_speeds` unless given).
     engaged : bool
         True while the planner holds.
     """
@@ -352,6 +373,9 @@ class HoldPlanner:
                                                                    o.smallest_move)
         self.replan = o.replan if o.replan is not None else default_replan(
             self.params, self.dt, self.band, o.pulse_factor, o.smallest_move)
+        capture, release = default_speeds(self.params, self.dt, o.pulse_factor, o.smallest_move)
+        self.capture_speed = o.capture_speed if o.capture_speed is not None else capture
+        self.release_speed = o.release_speed if o.release_speed is not None else release
         self.engaged = False
         self._r: float | None = None
         self._starts: deque[float] = deque()  # times of the hold's moves [s]
@@ -369,9 +393,9 @@ class HoldPlanner:
             self._r, self.engaged, self._since = r, False, math.nan
             self._starts.clear()
         if self.engaged and (abs(error) > max(o.release * self.band, o.release_min)
-                             or abs(velocity) > o.release_speed):
+                             or abs(velocity) > self.release_speed):
             self.engaged = False
-        elif (not self.engaged and abs(error) <= o.capture * self.band and abs(velocity) <= o.capture_speed
+        elif (not self.engaged and abs(error) <= o.capture * self.band and abs(velocity) <= self.capture_speed
               and neutral_std <= o.capture_std):
             self.engaged, self._pending, self._fresh = True, 0.0, True
             self._since = t if math.isnan(self._since) else self._since

@@ -26,8 +26,7 @@ _PREFIX = "DRIFTER_PLANNER_"
 # The drifter's parameters the planner reads (its device rates and on-times, end stops, mechanics).
 _PARAMS = ("m", "k", "k_uF", "k_p", "k_pq", "k_dp", "dp0", "u_min", "u_max", "pump_min_on", "valve_min_on")
 _OPTIONS = ("band_min", "band_max", "pulse_factor", "smallest_move", "gain", "excursion", "recover",
-            "capture", "capture_speed", "capture_std", "min_hold", "release", "release_min", "release_speed",
-            "adapt_gain", "window", "settle")
+            "capture", "capture_std", "min_hold", "release", "release_min", "adapt_gain", "window", "settle")
 
 
 def _kick_count(planner: hold.HoldPlanner) -> int:
@@ -92,6 +91,9 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
         "BAND": float(band),
         # The effective look-ahead (the device's default, or the option).
         "REPLAN": float(planner.replan),
+        # The effective capture and release speeds (the device's defaults, or the options).
+        "CAPTURE_SPEED": float(planner.capture_speed),
+        "RELEASE_SPEED": float(planner.release_speed),
         "CYCLE": float(hold.CYCLE),
         "BAND_LOW": float(hold.BAND_RANGE[0]),
         "BAND_HIGH": float(hold.BAND_RANGE[1]),

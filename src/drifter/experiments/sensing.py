@@ -249,19 +249,33 @@ def model_error_runs(spread: float = 0.2, r: float = 10.0, offset: float = 30.0,
 # the drifter a quarter, half or twice as much (the buoyancy gain k_uF, or the mass m).
 OTHER_DRIFTERS = {"paper's": {}, "k_uF x 0.25": {"k_uF": 0.25}, "k_uF x 0.5": {"k_uF": 0.5},
                   "k_uF x 2": {"k_uF": 2.0}, "m x 2": {"m": 2.0}, "m x 0.5": {"m": 0.5}}
+# Slower devices: the paper's drifter with real actuators whose documented minimum on-times
+# are REAL_ACTUATOR's times these factors (the plant's 25 % longer, as in the goal runs).
+OTHER_DEVICES = {"real actuators": 1.0, "real, on-times x 2": 2.0, "real, on-times x 5": 5.0}
 
 
 def other_drifters(drifters: Mapping[str, Mapping[str, float]] = OTHER_DRIFTERS,
                    setpoints: Sequence[float] = (3.0, 10.0), offset: float = 30.0,
+                   devices: Mapping[str, float] = OTHER_DEVICES,
                    progress: Progress | None = None) -> list[dict[str, Any]]:
     """rate-mpc through the default pilot of each of ``drifters`` (factors of the paper's
-    parameters, an ideal actuator), the pilot knowing its drifter but not its neutral offset."""
+    parameters, an ideal actuator) and of the paper's drifter with each of ``devices`` (real
+    actuators, :data:`OTHER_DEVICES`), the pilot knowing its drifter but not its neutral
+    offset (nor that the devices' on-times are 25 % longer than documented)."""
     base = DrifterParams()
-    cases = [(name, base.scaled(dict(factors)), r)
-             for (name, factors), r in itertools.product(drifters.items(), setpoints)]
-    specs = [StudyRun("rate-mpc", r, plant.replace(neutral_offset=offset), plant) for _, plant, r in cases]
+    known = {name: base.scaled(dict(factors)) for name, factors in drifters.items()}
+    known.update({name: base.replace(**{k: f * v for k, v in REAL_ACTUATOR.items()})
+                  for name, f in devices.items()})
+    cases = [(name, params, r) for (name, params), r in itertools.product(known.items(), setpoints)]
+    specs = [StudyRun("rate-mpc", r, _plant_of(params, offset), params) for _, params, r in cases]
     rows = map_jobs(run, specs, progress=progress, task="other drifters")
     return [{"drifter": name, **row} for (name, _, _), row in zip(cases, rows, strict=True)]
+
+
+def _plant_of(known: DrifterParams, offset: float) -> DrifterParams:
+    """The drifter the pilot knows as ``known``, with a neutral offset and on-times 25 % longer."""
+    return known.replace(neutral_offset=offset,
+                         **_longer({k: getattr(known, k) for k in ("pump_min_on", "valve_min_on")}))
 
 
 def hold_tradeoff(r: float = 10.0, offset: float = 30.0, real: bool = True,
