@@ -256,6 +256,21 @@ def test_the_capture_and_release_speeds_follow_a_device_whose_smallest_kick_is_f
         HoldPlanner(slow, 1.0, release_speed=-1.0)
 
 
+def test_a_slow_pumps_hold_stays_with_the_planner_and_its_dive_settles():
+    # Minimum on-times five times the goal runs' (the pump runs 1 s at least; the plant's 25 %
+    # longer): the hold's kicks are 5 mm/s. With a fixed release speed of 1 cm/s its own
+    # cycle handed it back to the controller at a swing: 196 mm p95 at 384 starts an hour, the
+    # dive at 3 m settling after 1159 s. With the speeds the kick's: 79 mm at 162.
+    known = DrifterParams(pump_min_on=1.0, valve_min_on=0.25)
+    truth = known.replace(neutral_offset=30.0, pump_min_on=1.25, valve_min_on=0.3125)
+    res = simulate(make_pilot("rate-mpc", known), 3.0, 1800.0, params=truth,
+                   x0=[0.0, 0.0, truth.neutral_point(0.0)], sensors=Sensors.default(0))
+    hold = res.t >= 600.0
+    assert np.percentile(np.abs(res.depth[hold] - 3.0), 95) <= 0.1
+    assert starts_per_hour(res, since=600.0) <= 200.0
+    assert np.all(np.abs(res.depth[(res.t >= 120.0) & (res.t < 600.0)] - 3.0) <= 0.15)  # settled
+
+
 def test_in_moving_water_a_move_balances_the_waters_drag_finer_than_the_grid():
     # Water sinking steadily at w drags a drifter held at rest down by k w^2: the setting
     # that holds it is k w^2 / k_uF units light of the neutral point (0.357 units at 1 cm/s),
