@@ -161,14 +161,12 @@ def goal_runs(setpoints: Sequence[float] = (3.0, 10.0), offsets: Sequence[float]
     """
     base = DrifterParams()
     real_known = base.replace(**REAL_ACTUATOR)
-    real_truth = _longer(REAL_ACTUATOR)
     specs = []
     for r, b, seed in itertools.product(setpoints, offsets, seeds):
         sensors = Sensors.default(seed)
         for name in controllers:
-            specs.append(StudyRun(name, r, base.replace(neutral_offset=b), sensors=sensors))
-        specs.append(StudyRun("rate-mpc", r, base.replace(neutral_offset=b, **real_truth), real_known,
-                             sensors=sensors))
+            specs.append(StudyRun(name, r, _plant_of(base, b), sensors=sensors))
+        specs.append(StudyRun("rate-mpc", r, _plant_of(real_known, b), real_known, sensors=sensors))
     rows = map_jobs(run, specs, progress=progress, task="goal runs")
     limits = {r: _limit(r, base) for r in setpoints}
     for spec, row in zip(specs, rows, strict=True):
@@ -274,8 +272,7 @@ def other_drifters(drifters: Mapping[str, Mapping[str, float]] = OTHER_DRIFTERS,
 
 def _plant_of(known: DrifterParams, offset: float) -> DrifterParams:
     """The drifter the pilot knows as ``known``, with a neutral offset and on-times 25 % longer."""
-    return known.replace(neutral_offset=offset,
-                         **_longer({k: getattr(known, k) for k in ("pump_min_on", "valve_min_on")}))
+    return known.replace(neutral_offset=offset, **{k: 1.25 * getattr(known, k) for k in REAL_ACTUATOR})
 
 
 def hold_tradeoff(r: float = 10.0, offset: float = 30.0, real: bool = True,
@@ -284,7 +281,7 @@ def hold_tradeoff(r: float = 10.0, offset: float = 30.0, real: bool = True,
     """p95 error against starts per hour over the hold planner's fixed ``band`` (rate-mpc, EKF)."""
     base = DrifterParams()
     known = base.replace(**REAL_ACTUATOR) if real else base
-    truth = base.replace(neutral_offset=offset, **(_longer(REAL_ACTUATOR) if real else {}))
+    truth = _plant_of(known, offset)
     specs = [StudyRun("rate-mpc", r, truth, known, hold={"band": band, "band_min": band, "band_max": band})
              for band in bands]
     rows = map_jobs(run, specs, progress=progress, task="hold trade-off")
@@ -304,9 +301,8 @@ def budget_runs(budgets: Sequence[float] = tuple(BUDGETS), r: float = 10.0, offs
 
     Runs of 2 h, measured over the second hour (the band adapts during the first).
     """
-    base = DrifterParams()
-    truth = base.replace(neutral_offset=offset, **_longer(REAL_ACTUATOR))
-    specs = [StudyRun("rate-mpc", r, truth, base.replace(**REAL_ACTUATOR), hold={"starts_per_hour": budget},
+    known = DrifterParams().replace(**REAL_ACTUATOR)
+    specs = [StudyRun("rate-mpc", r, _plant_of(known, offset), known, hold={"starts_per_hour": budget},
                       sensors=Sensors.default(seed), duration=7200.0, hold_window=3600.0)
              for budget, seed in itertools.product(budgets, seeds)]
     rows = map_jobs(run, specs, progress=progress, task="budgets")
@@ -314,11 +310,6 @@ def budget_runs(budgets: Sequence[float] = tuple(BUDGETS), r: float = 10.0, offs
         row["budget_per_h"] = spec.hold["starts_per_hour"]
         row["seed"] = spec.sensors.seed
     return rows
-
-
-def _longer(on_times: dict[str, float]) -> dict[str, float]:
-    """The plant's minimum on-times: 25 % longer than the pilot's documented ones."""
-    return {k: 1.25 * v for k, v in on_times.items()}
 
 
 def timing(steps: int = 600, controller: str = "rate-mpc") -> list[dict[str, Any]]:
