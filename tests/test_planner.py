@@ -10,6 +10,7 @@ from drifter.energy import starts_per_hour
 from drifter.pilot import make_pilot
 from drifter.planner import (
     CYCLE,
+    MOVING_BAND,
     REPLAN_RANGE,
     REPLAN_SHARE,
     Forecast,
@@ -287,6 +288,30 @@ def test_in_moving_water_a_move_balances_the_waters_drag_finer_than_the_grid():
     target = planner.step(1.0, 10.0, state, 30.0)
     balance = 30.0 - p.k * w**2 / p.k_uF
     assert target == pytest.approx(balance, abs=0.02)
+
+
+def _still(taus):
+    return np.zeros(len(taus)), np.zeros(len(taus))
+
+
+@pytest.mark.parametrize(("options", "still", "moving"), [
+    ({}, None, MOVING_BAND),                           # the default: still water's band, then 3 cm
+    ({"band": 0.015}, 0.015, 0.015),                   # a band given is the band in all water
+    ({"band": 0.015, "moving_band": 0.04}, 0.015, 0.04),
+    ({"moving_band": 0.02}, None, 0.02),
+    ({"starts_per_hour": 60.0}, None, None),           # a budget's band is the band in every water
+])
+def test_the_band_widens_while_the_forecast_carries_moving_water(options, still, moving):
+    p = DrifterParams()
+    planner = HoldPlanner(p, 1.0, **options)
+    still = planner.band if still is None else still
+    moving = still if moving is None else moving
+    planner.engage(0.0, 0.0, 0.0, 0.01, 10.0)
+    push = Forecast(10.0, 0.0, 30.0, 30.0, 0.0, 0.01, _still, lambda taus: np.full(len(taus), 0.5))
+    calm = Forecast(10.0, 0.0, 30.0, 30.0, 0.0, 0.01, _still, lambda taus: np.zeros(len(taus)))
+    for t, state, band in ((1.0, calm, still), (2.0, push, moving), (3.0, calm, still)):
+        planner.step(t, 10.0, state, 30.0)
+        assert planner.band == pytest.approx(band)
 
 
 @pytest.mark.parametrize(("known", "floor_binds"), [({}, True), (DOCUMENTED, False)])

@@ -39,7 +39,9 @@ with as few starts as the band allows:
   starts of its first ``settle`` s, the arrival, not counted), a little at each sample,
   within ``[band_min, band_max]``: a busy hold widens its band, a quiet one narrows it, as
   tight as the budget allows. Without it (the default) the band is ``band``, by default
-  :func:`default_band`: what the device's smallest kick needs for about 30 starts an hour.
+  :func:`default_band`: what the device's smallest kick needs for about 30 starts an hour,
+  and while the forecast carries moving water ``MOVING_BAND`` (3 cm, ``moving_band``): its
+  push moves the setting all the time, and a wider band buys fewer starts there.
 
 The pilot (:class:`drifter.pilot.Pilot`) hands over to the planner once a dive has
 arrived (within ``capture`` bands, slower than ``capture_speed``) and back to its
@@ -60,9 +62,9 @@ import numpy as np
 from drifter.options import OptionSet
 from drifter.params import DrifterParams
 
-__all__ = ["BAND_RANGE", "CAPTURE_KICKS", "CYCLE", "RELEASE_KICKS", "REPLAN_RANGE", "REPLAN_SHARE", "SPEEDS",
-           "Forecast", "HoldPlanner", "PlannerOptions", "default_band", "default_replan", "default_speeds",
-           "safe_move"]
+__all__ = ["BAND_RANGE", "CAPTURE_KICKS", "CYCLE", "MOVING_BAND", "RELEASE_KICKS", "REPLAN_RANGE",
+           "REPLAN_SHARE", "SPEEDS", "Forecast", "HoldPlanner", "PlannerOptions", "default_band",
+           "default_replan", "default_speeds", "safe_move"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +81,14 @@ class PlannerOptions(OptionSet):
         25 mm for a drifter whose pump runs at least 0.2 s, the floor for an ideal one.
     band_min, band_max : float
         Range of the adapted half-width [m].
+    moving_band : float or None
+        Half-width [m] of the band while the estimator forecasts moving water (a water
+        velocity, its rate or a push now: an EKF that carries the water's motion, or a bank
+        of them whose leader does). ``None``: ``band`` where it is given, otherwise the
+        default band or ``MOVING_BAND`` (3 cm), the larger. The push moves the actuator's
+        setting all the time, a start for each move, and a wider band than still water's
+        holds with fewer of them. Under a budget (``starts_per_hour``) the adapted band is
+        the band in every water.
     starts_per_hour : float or None
         Budget of starts per hour of hold; ``None``: the band stays ``band``.
     pulse_factor : float
@@ -138,6 +148,7 @@ class PlannerOptions(OptionSet):
     band: float | None = None
     band_min: float = 0.004
     band_max: float = 0.15
+    moving_band: float | None = None
     starts_per_hour: float | None = None
     pulse_factor: float = 1.5
     smallest_move: float = 0.05
@@ -169,10 +180,11 @@ class PlannerOptions(OptionSet):
                 self.check_positive(name)
         if self.excursion < 1.0:
             raise ValueError(f"hold option 'excursion' must be >= 1 band, got {self.excursion!r}")
-        band = self.band
-        if band is not None and not (math.isfinite(band) and self.band_min <= band <= self.band_max):
-            raise ValueError(f"options must satisfy band_min <= band <= band_max, got {self.band_min}, "
-                             f"{self.band}, {self.band_max}")
+        for name in ("band", "moving_band"):
+            band = getattr(self, name)
+            if band is not None and not (math.isfinite(band) and self.band_min <= band <= self.band_max):
+                raise ValueError(f"options must satisfy band_min <= {name} <= band_max, got {self.band_min}, "
+                                 f"{band}, {self.band_max}")
         if self.starts_per_hour is not None:
             self.check_positive("starts_per_hour")
 
@@ -297,6 +309,9 @@ _MEASURED = 5  # the fewest starts a budget's rate is measured on
 # The default band: seconds of the smallest kick's velocity, and its range [m].
 CYCLE = 24.0
 BAND_RANGE = (0.015, 0.05)
+# The default band in moving water [m]: following a push that swings by units every few
+# minutes takes a move per unit or so of it; a 3 cm band holds it with fewer (docs/sea.md).
+MOVING_BAND = 0.03
 # The default look-ahead of a replan: the smallest kick's time across this share of the band, in a range [s].
 REPLAN_SHARE = 6.0
 REPLAN_RANGE = (2.0, 10.0)
@@ -353,7 +368,9 @@ class HoldPlanner:
     Attributes
     ----------
     band : float
-        The current half-width [m].
+        The current half-width [m] (the last sample's: ``moving_band`` while the water moved).
+    moving_band : float
+        The effective ``moving_band`` [m].
     replan : float
         The effective ``replan`` [s] (:func:`default_replan` unless given).
     capture_speed, release_speed : float
@@ -371,6 +388,9 @@ class HoldPlanner:
         o = self.options
         self.band = o.band if o.band is not None else default_band(self.params, self.dt, o.pulse_factor,
                                                                    o.smallest_move)
+        self.moving_band = (o.moving_band if o.moving_band is not None
+                            else o.band if o.band is not None else max(self.band, MOVING_BAND))
+        self._still_band = self.band
         self.replan = o.replan if o.replan is not None else default_replan(
             self.params, self.dt, self.band, o.pulse_factor, o.smallest_move)
         capture, release = default_speeds(self.params, self.dt, o.pulse_factor, o.smallest_move)
@@ -409,6 +429,8 @@ class HoldPlanner:
         leaves the actuator as it is when no move is worth a start.
         """
         o = self.options
+        if o.starts_per_hour is None:
+            self.band = self.moving_band if _moving(state) else self._still_band
         self._adapt(t)
         fresh, self._fresh = self._fresh, False
         steps = int(math.ceil(o.horizon / self.dt))
