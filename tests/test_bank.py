@@ -87,6 +87,23 @@ def test_in_internal_waves_filters_started_at_three_phases_find_the_waves_one_st
     assert held["p95_m"] <= 0.05  # the scenario's goal
 
 
+@pytest.mark.slow
+def test_in_internal_waves_the_bank_holds_in_the_moving_band_with_fewer_starts():
+    # The bank pilot's band is the default one (15 mm here) while the still filter leads and
+    # 3 cm while a waves filter does: measured 34 mm at 62 starts an hour on the scenario's
+    # own seed, against 19 mm at 118 in the still band throughout.
+    from drifter.experiments.scenarios import ScenarioRun, run_scenario
+    from drifter.planner import default_band
+
+    moving = run_scenario(ScenarioRun("internal-waves", "rate-mpc", pilot=dict(PRESETS["bank"])))
+    band = default_band(DrifterParams(), 1.0)
+    still = run_scenario(ScenarioRun("internal-waves", "rate-mpc",
+                                     pilot={**PRESETS["bank"], "hold": {"moving_band": band}}))
+    assert moving["p95_m"] <= 0.05  # the scenario's goal
+    assert moving["starts_per_h"] <= 80.0
+    assert still["starts_per_h"] >= 1.5 * moving["starts_per_h"]
+
+
 def test_bank_options_are_checked():
     assert BankOptions(models=["none", "ou"]).models == ("none", "ou")
     assert BankOptions().models == ("none", "waves-drag", "waves-0", "waves-120", "waves-240")
