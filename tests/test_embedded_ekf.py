@@ -271,7 +271,8 @@ def test_the_moving_water_filter_equals_python_in_turbulence(tmp_path):
 
 
 @pytest.mark.parametrize("options", [{"water": "waves"}, {"water": "push"},
-                                     {"estimate_air": True}, {"estimate_mechanics": True}])
+                                     {"estimate_air": True}, {"estimate_mechanics": True},
+                                     {"depth_latency": 2}])
 def test_constants_refuse_what_is_not_ported(options):
     estimator = make_pilot("rate-mpc", estimator_options=options).estimator
     with pytest.raises(ValueError, match=f"option '{next(iter(options))}'"):

@@ -3,6 +3,7 @@ neutral offset learned, gaps and spikes survived, no NaN passed on, bad input re
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -103,6 +104,64 @@ def test_a_ten_second_dropout_and_a_two_metre_spike_are_survived():
     assert np.abs(res.depth[250:600] - 5.0).max() < 0.05
     assert np.abs(res.est_depth[400] - res.depth[400]) < 0.02  # the spike was rejected
     assert pilot.estimator.rejected >= 1
+
+
+def _late_readings(latency: int, n: int = 120):
+    """A dive's readings (depth, actuator, held target) on the default sensors, and its depth
+    readings as a sensor ``latency`` samples late gives them (the first one until then)."""
+    truth = P.replace(neutral_offset=20.0)
+    res = simulate(make_pilot("rate-mpc", P), 5.0, float(n), params=truth, x0=[0.0, 0.0, 20.0],
+                   sensors=Sensors.default(0))
+    depth, actuator = res.depth_reading[:n], res.actuator_reading[:n]
+    late = np.concatenate([np.full(latency, depth[0]), depth[:n - latency]])
+    held = np.concatenate([[actuator[0]], res.u_c[:n - 1]])
+    return res.t[:n], depth, late, actuator, held
+
+
+@pytest.mark.parametrize("latency", [1, 3])
+def test_a_late_depth_reading_is_fused_at_its_own_sample(latency):
+    # With depth_latency = L the estimate at sample k is that of the filter on the timely
+    # readings up to sample k - L, the later depth readings missing: to the bit.
+    t, depth, late, actuator, held = _late_readings(latency)
+    filt = make_estimator("ekf", P, depth_latency=latency)
+    reference = make_estimator("ekf", P)
+    for k in range(len(t)):
+        got = filt.update(t[k], late[k], actuator[k], held[k])
+        reference.reset()
+        for j in range(k + 1):
+            timely = depth[j] if j <= k - latency and j > 0 else (depth[0] if j == 0 else math.nan)
+            want = reference.update(t[j], timely, actuator[j], held[j])
+        np.testing.assert_array_equal(got, want)
+    assert filt.rejected == reference.rejected
+
+
+def test_a_pilot_told_its_sensors_latency_holds_as_on_timely_readings():
+    # A pressure reading two samples late: the pilot that takes it for the present swings about
+    # the setpoint (measured 0.81 m p95 at 1260 starts an hour); told the latency, it holds
+    # about as on timely readings (25 mm at 24, against 21 mm at 18 on them).
+    from drifter.metrics import starts_per_hour
+
+    known = P.replace(pump_min_on=0.2, valve_min_on=0.05)
+    truth = known.replace(neutral_offset=30.0, pump_min_on=0.25, valve_min_on=0.0625)
+    sensors = Sensors.default(0)
+    late = Sensors(pressure=dataclasses.replace(sensors.pressure, latency=2), flow=sensors.flow, seed=0)
+
+    def hold(**options):
+        res = simulate(make_pilot("rate-mpc", known, estimator_options=options), 10.0, 1800.0,
+                       params=truth, sensors=late)
+        held = res.t >= 600.0
+        return np.percentile(np.abs(res.depth[held] - 10.0), 95), starts_per_hour(res, since=600.0)
+
+    p95, starts = hold(depth_latency=2)
+    assert p95 <= 0.03 and starts <= 60.0
+    p95, starts = hold()
+    assert p95 > 0.1 and starts > 300.0
+
+
+@pytest.mark.parametrize("latency", [-1, 1.5, True])
+def test_depth_latency_is_a_whole_number_of_samples(latency):
+    with pytest.raises(ValueError, match="depth_latency"):
+        make_estimator("ekf", P, depth_latency=latency)
 
 
 @pytest.mark.parametrize("name", estimator_names())

@@ -27,7 +27,7 @@ SOURCES: tuple[str, ...] = ("drifter_ekf.h", "drifter_ekf.c", "drifter_physics.h
 
 # The options the C carries at these values only (the others are not ported).
 _PORTED = {"water": ("none", "ou"), "estimate_air": (False,), "estimate_mechanics": (False,),
-           "heave": (False,)}
+           "heave": (False,), "depth_latency": (0,)}
 
 
 def _check(estimator: object) -> None:

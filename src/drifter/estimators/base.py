@@ -21,10 +21,12 @@ Before the first depth reading the depth is the surface with the variance of
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import warnings
 from abc import ABC, abstractmethod
+from collections import deque
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -235,6 +237,12 @@ class GaussianOptions(EstimatorOptions):
         Innovation gate [std]: a reading further than this from its prediction is rejected.
     max_rejections : int
         Consecutive rejections of one sensor after which its reading is trusted again.
+    depth_latency : int
+        The depth reading is that of this many samples ago (a pressure sensor's conversion
+        or its firmware's filter: :class:`drifter.sensors.PressureSensor`'s ``latency``).
+        The filter fuses it at the state of that sample, then predicts on to the present
+        through the later samples' targets and actuator readings: that many more steps a
+        sample. 0 (the default): the reading is of the present.
     """
 
     depth_noise: float = 0.01
@@ -250,6 +258,7 @@ class GaussianOptions(EstimatorOptions):
     velocity_std: float = 0.1
     gate: float = 5.0
     max_rejections: int = 5
+    depth_latency: int = 0
 
     def validate(self) -> None:
         self.check_positive("depth_noise", "actuator_noise", "offset_std", "velocity_std", "gate")
@@ -257,6 +266,9 @@ class GaussianOptions(EstimatorOptions):
                             "move_error", "offset_drift", "offset_per_metre", allow_zero=True)
         if self.max_rejections < 1:
             raise ValueError(f"option 'max_rejections' must be >= 1, got {self.max_rejections!r}")
+        latency = self.depth_latency
+        if isinstance(latency, bool) or not isinstance(latency, int) or latency < 0:
+            raise ValueError(f"option 'depth_latency' must be an integer >= 0 [samples], got {latency!r}")
 
 
 # Speed [m/s] below which travel does not widen the offset (a hold's velocity noise).
@@ -279,6 +291,8 @@ class GaussianEstimator(Estimator):
 
     Options: ClassVar[type[EstimatorOptions]] = GaussianOptions
     n: ClassVar[int] = 4
+    # The attributes that make the filter's state at a sample (a late reading's replay restores them).
+    _SNAPSHOT: ClassVar[tuple[str, ...]] = ("x", "P", "_streak")
 
     def _setup(self) -> None:
         o = self.options
@@ -289,6 +303,8 @@ class GaussianEstimator(Estimator):
         self.P = np.zeros((self.n, self.n))
         self._streak = [0, 0]  # consecutive rejections per sensor
         self.log_likelihood = 0.0
+        self._late: deque[tuple[float, float, float]] = deque()  # the steps a late depth reading is behind
+        self._anchor: dict[str, Any] = {}  # the filter at the sample of the last late reading fused
 
     @property
     def covariance(self) -> np.ndarray:
@@ -310,14 +326,43 @@ class GaussianEstimator(Estimator):
                 mean[index], var[index] = value, self._r[channel]
         self.x, self.P = mean, np.diag(var)
         self.log_likelihood = 0.0
+        self._late.clear()
+        self._anchor = self._snapshot()
 
     def _advance(self, dt: float, u_c: float, depth: float, actuator: float) -> None:
+        if not self.options.depth_latency:
+            self._predict_and_fuse(dt, u_c, depth, actuator)
+            return
+        # A late depth reading: fused at its own sample (the anchor, moved on by the oldest
+        # step), then the present predicted again from there with the later actuator readings.
+        self._late.append((dt, u_c, actuator))
+        self._restore(self._anchor)
+        likelihood = 0.0
+        if len(self._late) > self.options.depth_latency:
+            late_dt, late_u_c, late_actuator = self._late.popleft()
+            self._predict_and_fuse(late_dt, late_u_c, depth, late_actuator)
+            self._anchor, likelihood = self._snapshot(), self.log_likelihood
+        rejected = self.rejected  # a replayed reading was counted when it was fused at its sample
+        for step_dt, step_u_c, step_actuator in self._late:
+            self._predict_and_fuse(step_dt, step_u_c, math.nan, step_actuator)
+        self.rejected, self.log_likelihood = rejected, likelihood
+
+    def _predict_and_fuse(self, dt: float, u_c: float, depth: float, actuator: float) -> None:
+        """Predict over ``dt`` [s] under ``u_c``, then fuse the readings (NaN: none)."""
         self.log_likelihood = 0.0
         self._predict(dt, u_c)
         if not math.isnan(depth):
             self._fuse(DEPTH, 0, depth)
         if not math.isnan(actuator):
             self._fuse(ACTUATOR, 2, actuator)
+
+    def _snapshot(self) -> dict[str, Any]:
+        """The filter's state at this sample (copies)."""
+        return {name: copy.copy(getattr(self, name)) for name in self._SNAPSHOT}
+
+    def _restore(self, snapshot: dict[str, Any]) -> None:
+        for name, value in snapshot.items():
+            setattr(self, name, copy.copy(value))
 
     @abstractmethod
     def _predict(self, dt: float, u_c: float) -> None:

@@ -209,6 +209,7 @@ class EKF(GaussianEstimator):
 
     name = "ekf"
     Options = EKFOptions
+    _SNAPSHOT = (*GaussianEstimator._SNAPSHOT, "_held")
 
     def _setup(self) -> None:
         super()._setup()
