@@ -342,7 +342,7 @@ class GaussianEstimator(Estimator):
             late_dt, late_u_c, late_actuator = self._late.popleft()
             self._predict_and_fuse(late_dt, late_u_c, depth, late_actuator)
             self._anchor, likelihood = self._snapshot(), self.log_likelihood
-        rejected = self.rejected  # a replayed reading was counted when it was fused at its sample
+        rejected = self.rejected  # the replay's readings count once, when fused at the anchor
         for step_dt, step_u_c, step_actuator in self._late:
             self._predict_and_fuse(step_dt, step_u_c, math.nan, step_actuator)
         self.rejected, self.log_likelihood = rejected, likelihood
