@@ -97,6 +97,28 @@ def test_the_moving_water_pilot_exports_without_the_hold(tmp_path):
         embedded.export_pilot(make_pilot("rate-mpc", estimator_options={"water": "ou"}), tmp_path / "held")
 
 
+def test_the_water_frame_pilot_equals_python_on_a_heaving_setpoint(tmp_path):
+    # A setpoint that moves with the water (an isopycnal heaved 1.5 m every 10 min) and jumps
+    # once: the C pilot reads the depth in the setpoint's frame as the Python one does.
+    import math
+
+    from drifter.sensors import Sensors
+    from drifter.simulate import simulate
+
+    pilot = make_pilot("rate-mpc", pilot_options={"water_frame": True})
+    directory = embedded.export_pilot(pilot, tmp_path / "water")
+
+    def heaving(t):
+        return (10.0 if t < 600.0 else 6.0) + 1.5 * math.sin(2.0 * math.pi * t / 600.0)
+
+    run = simulate(pilot, heaving, 900.0, sensors=Sensors.default(0)).series
+    readings = {key: np.asarray(run[column], float) for key, column in
+                (("t", "t"), ("depth", "depth_reading"), ("actuator", "actuator_reading"),
+                 ("setpoint", "setpoint"), ("target", "u_c"))}
+    ok = np.isfinite(readings["target"])
+    assert np.max(np.abs(replay(embedded.load(directory), readings)[ok] - readings["target"][ok])) <= 1e-6
+
+
 def test_the_c_pilot_runs_under_the_runtime_and_the_supervisor_as_in_simulate():
     import threading
 

@@ -90,3 +90,37 @@ def test_the_default_pilot_lands_an_ascent_on_a_drifter_braking_weaker_than_its_
     res = simulate(make_pilot(controller, P), 2.0, 400.0, params=truth,
                    x0=[10.0, 0.0, truth.neutral_point(10.0)], sensors=Sensors.default(0))
     assert (2.0 - res.depth.min()) / 8.0 <= bound
+
+
+def test_the_water_frame_reads_the_depth_from_the_setpoint_at_its_last_jump():
+    # The setpoint moves by 5 cm a sample (the water's heave), then jumps by a metre: the
+    # estimator reads the depth less the motion since the last jump, the controller holds
+    # the setpoint at that jump.
+    from drifter.pilot import SETPOINT_JUMP
+
+    pilot = make_pilot("rate-mpc", pilot_options={"water_frame": True})
+    seen, targets = [], []
+    update, step = pilot.estimator.update, pilot.controller.step
+    pilot.estimator.update = lambda t, depth, a, u: seen.append(depth) or update(t, depth, a, u)
+    pilot.controller.step = lambda t, x, r: targets.append(r) or step(t, x, r)
+    setpoints = [9.0, 9.05, 9.1, 10.1, 10.15]
+    assert 0.05 < SETPOINT_JUMP < 1.0
+    for k, r in enumerate(setpoints):
+        pilot.step(float(k), 9.0, 0.0, r)
+    np.testing.assert_allclose(seen, [9.0, 8.95, 8.9, 9.0, 8.95])
+    np.testing.assert_array_equal(targets, [9.0, 9.0, 9.0, 10.1, 10.1])
+    with pytest.raises(ValueError, match="water_frame"):
+        make_pilot("rate-mpc", pilot_options={"water_frame": "yes"})
+
+
+@pytest.mark.slow
+def test_a_pilot_in_the_water_frame_keeps_an_isopycnal_with_few_starts():
+    # The isopycnal scenario: the 1023.9 kg/m^3 surface heaved 2 m every 10 min. A drifter
+    # left neutral on it follows it within 18 mm; the default pilot chases its depth, 0.11 m
+    # p95 at 2930 starts an hour (measured); in the water frame it holds 29 mm at 76.
+    from drifter.experiments.scenarios import ScenarioRun, run_scenario
+
+    water = run_scenario(ScenarioRun("isopycnal", "rate-mpc", pilot={"pilot_options": {"water_frame": True}}))
+    ground = run_scenario(ScenarioRun("isopycnal", "rate-mpc", pilot={}))
+    assert water["p95_m"] <= 0.04 and water["starts_per_h"] <= 120.0
+    assert ground["starts_per_h"] >= 1000.0

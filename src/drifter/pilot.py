@@ -16,8 +16,13 @@ moves the actuator with it, one start per ``follow`` units); and a move smaller 
 device's minimum pulse (its minimum on-time at full rate, ``params.pump_min_on`` /
 ``valve_min_on``) is not issued: the device could only overshoot it.
 
-The pilot's own options (``follow``, ``deadband``, its range, the pulse factor) are one
-:class:`PilotOptions`; named configurations of :func:`make_pilot` (an estimator's options,
+A setpoint that moves with the water (an isopycnal's depth, heaved by internal waves) is
+held in the water's frame with ``water_frame``: the pilot reads the depth relative to the
+setpoint's motion since its last jump, so that a drifter carried along with its target is
+at rest in that frame, where the estimator's and the controller's still-water model holds.
+
+The pilot's own options (``follow``, ``deadband``, its range, the pulse factor, the water
+frame) are one :class:`PilotOptions`; named configurations of :func:`make_pilot` (an estimator's options,
 the hold, the deadband) are the presets of :data:`PRESETS`.
 
 This is the object the hardware runtime runs; :func:`drifter.simulate` runs it against
@@ -42,12 +47,15 @@ from drifter.params import DrifterParams
 from drifter.planner import Forecast, HoldPlanner, safe_move
 from drifter.registry import Registry
 
-__all__ = ["DEADBAND_RANGE", "PRESETS", "Pilot", "PilotLike", "PilotOptions", "StopRun", "make_pilot",
-           "pilot_preset_names", "register_pilot_preset"]
+__all__ = ["DEADBAND_RANGE", "PRESETS", "SETPOINT_JUMP", "Pilot", "PilotLike", "PilotOptions", "StopRun",
+           "make_pilot", "pilot_preset_names", "register_pilot_preset"]
 
 # Depth error [m] within which the pilot's deadband applies (a hold's, not a dive's): the
 # default of PilotOptions.deadband_range.
 DEADBAND_RANGE = 0.5
+# A setpoint change [m] in one sample beyond which a water-frame setpoint has jumped (a new
+# target) rather than moved with the water (internal waves heave an isopycnal by cm/s).
+SETPOINT_JUMP = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,6 +75,17 @@ class PilotOptions(OptionSet):
     pulse_factor : float
         Smallest move the controller's targets make, in documented minimum pulses of the
         device: a dive's last corrections are small, so below the planner's safe moves.
+    water_frame : bool
+        The setpoint moves with the water (an isopycnal's depth, which internal waves heave):
+        the pilot holds ``r_ref``, the setpoint at its last jump (a change of more than
+        ``SETPOINT_JUMP`` m in a sample: a new target), on the depth reading less the
+        setpoint's motion since, ``depth - (r - r_ref)``. A drifter that the water carries
+        along with its target is then at rest, and the still-water model of the estimator
+        and the controller holds. Off by default: a setpoint moved by a mission's ramp is no
+        motion of the water. The estimator's depth (and ``x_hat``, the run's ``est_depth``) is
+        then the frame's, off the true one by the setpoint's motion; its trapped air and the
+        surface are reckoned there, so a target well below the surface, heaved by a few
+        metres, is what it suits.
     """
 
     kind: ClassVar[str] = "pilot"
@@ -74,10 +93,13 @@ class PilotOptions(OptionSet):
     deadband: float = 0.0
     deadband_range: float = DEADBAND_RANGE
     pulse_factor: float = 0.9
+    water_frame: bool = False
 
     def validate(self) -> None:
         self.check_positive("follow")
         self.check_positive("deadband", "deadband_range", "pulse_factor", allow_zero=True)
+        if not isinstance(self.water_frame, bool):
+            raise ValueError(f"pilot option 'water_frame' must be true or false, got {self.water_frame!r}")
 
 
 class StopRun(Exception):
@@ -155,6 +177,7 @@ class Pilot:
         self.x_hat = np.full(3, math.nan)
         self.neutral = math.nan
         self._frame = math.nan  # the neutral point of the controller's last state
+        self._r_ref = self._r_last = math.nan  # the water frame's setpoint, the last setpoint [m]
 
     @property
     def follow(self) -> float:
@@ -178,6 +201,19 @@ class Pilot:
 
     def step(self, t: float, depth: float, actuator: float, r: float) -> float:
         """The absolute actuator target [unit] for the readings at ``t`` [s] and setpoint ``r`` [m]."""
+        if not self.options.water_frame:
+            return self._step(t, depth, actuator, r)
+        shift = self._water_shift(r)
+        return self._step(t, depth - shift, actuator, self._r_ref)
+
+    def _water_shift(self, r: float) -> float:
+        """The setpoint's motion [m] since its last jump (:attr:`PilotOptions.water_frame`)."""
+        if not abs(r - self._r_last) <= SETPOINT_JUMP:  # a jump, or the first setpoint
+            self._r_ref = r
+        self._r_last = r
+        return r - self._r_ref
+
+    def _step(self, t: float, depth: float, actuator: float, r: float) -> float:
         p = self.params
         held = self._u_c if self._u_c is not None else _first_command(actuator)
         self.x_hat = self.estimator.update(t, depth, actuator, held)

@@ -26,6 +26,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--starts-per-hour", type=_budget, default=None, metavar="N",
                    help="the pilot's starts budget [1/h]: its hold's band adapts to it "
                         "(none given: the pilot's fixed band)")
+    p.add_argument("--water-frame", action="store_true",
+                   help="the setpoint moves with the water (an isopycnal): the pilot holds in its frame "
+                        "(drifter.pilot.PilotOptions.water_frame)")
     p.add_argument("--backend", choices=("python", "c"), default="python",
                    help="the pilot in Python, or as generated C built on this computer (docs/embedded.md)")
     p.add_argument("--seed", type=seed, default=None,
@@ -73,8 +76,10 @@ def run(args: argparse.Namespace) -> int:
             options = given.get(args.controller, {})
             budget = {} if args.starts_per_hour is None else {"starts_per_hour": args.starts_per_hour}
             estimator = {} if args.estimator is None else {"estimator": args.estimator}
-            run = ScenarioRun(args.name, args.controller, params, args.seed,
-                              {**PILOTS[args.pilot], **estimator, **budget, **options}, args.backend)
+            pilot = {**PILOTS[args.pilot], **estimator, **budget, **options}
+            if args.water_frame:
+                pilot["pilot_options"] = {**pilot.get("pilot_options", {}), "water_frame": True}
+            run = ScenarioRun(args.name, args.controller, params, args.seed, pilot, args.backend)
             result, scenario = simulate_run(run, progress=bars)
             label, title = f"{args.controller}_{args.pilot}", f"{args.controller}, {args.pilot} pilot"
     finally:

@@ -36,7 +36,7 @@ from typing import Any
 from drifter._version import __version__
 from drifter.embedded import _ekf, _mccmpc, _planner, _rate_mpc, build
 from drifter.params import DrifterParams
-from drifter.pilot import Pilot, make_pilot
+from drifter.pilot import SETPOINT_JUMP, Pilot, make_pilot
 
 __all__ = ["CONTROLLERS", "CPilot", "compiled", "export", "export_pilot", "load"]
 
@@ -117,7 +117,8 @@ def export_pilot(pilot: Pilot, out: str | os.PathLike, precision: str = "double"
     build.write_config(out / "drifter_config.h", constants, precision, comment=_describe(settings))
     # (drifter_physics.h: the parts' static inline laws, no part of the API)
     headers = [s for s in sources if s.endswith(".h") and s not in ("drifter_common.h", "drifter_physics.h")]
-    (out / "drifter_pilot.h").write_text(_pilot_header(settings, headers, pilot.planner is not None))
+    (out / "drifter_pilot.h").write_text(_pilot_header(settings, headers, pilot.planner is not None,
+                                                       pilot.options.water_frame))
     (out / _MANIFEST).write_text(json.dumps(settings, indent=1, default=str) + "\n")
     (out / "README.md").write_text(_readme(settings))
     return out
@@ -129,6 +130,7 @@ def _pilot_constants(pilot: Pilot) -> dict[str, float | int | bool]:
     return {"DRIFTER_PILOT_HOLD": pilot.planner is not None, "DRIFTER_PILOT_FOLLOW": o.follow,
             "DRIFTER_PILOT_DEADBAND": o.deadband, "DRIFTER_PILOT_DEADBAND_RANGE": o.deadband_range,
             "DRIFTER_PILOT_PULSE_FACTOR": o.pulse_factor, "DRIFTER_PILOT_DT": pilot.dt,
+            "DRIFTER_PILOT_WATER_FRAME": o.water_frame, "DRIFTER_PILOT_SETPOINT_JUMP": SETPOINT_JUMP,
             "DRIFTER_U_MIN": p.u_min, "DRIFTER_U_MAX": p.u_max, "DRIFTER_K_P": p.k_p,
             "DRIFTER_PUMP_MIN_ON": p.pump_min_on, "DRIFTER_VALVE_MIN_ON": p.valve_min_on,
             "DRIFTER_K_PQ": p.k_pq, "DRIFTER_K_DP": p.k_dp, "DRIFTER_DP0": p.dp0}
@@ -140,9 +142,11 @@ def _describe(settings: Mapping[str, Any]) -> str:
             f"({settings['precision']}).\nParameters: {params}.\nEvery option: drifter_pilot.json.")
 
 
-def _pilot_header(settings: Mapping[str, Any], headers: list[str], hold: bool) -> str:
+def _pilot_header(settings: Mapping[str, Any], headers: list[str], hold: bool, water_frame: bool) -> str:
     parts = "\n".join(f'#include "{h}"' for h in headers if h != "drifter_pilot.h")
     planner = "    drifter_planner planner;      /* the hold planner */\n" if hold else ""
+    water = ("    drifter_real r_ref;           /* the water frame's setpoint: at its last jump [m] */\n"
+             "    drifter_real r_last;          /* the last setpoint [m] */\n") if water_frame else ""
     comment = "\n".join(f" * {line}".rstrip() for line in _describe(settings).splitlines())
     return f"""/* drifter_pilot.h: the on-board pilot of a drifter, as C.
 {comment}
@@ -177,7 +181,7 @@ typedef struct {{
     drifter_real x_hat[3];        /* depth [m], velocity [m/s], net actuator [unit] */
     drifter_real neutral;         /* the estimated neutral point [unit] */
     drifter_real frame;           /* the neutral point of the controller's last state [unit] */
-}} drifter_pilot;
+{water}}} drifter_pilot;
 
 void drifter_pilot_init(drifter_pilot *p);
 drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real depth_m,

@@ -37,6 +37,9 @@ void drifter_pilot_init(drifter_pilot *p) {
     p->x_hat[0] = p->x_hat[1] = p->x_hat[2] = DR_NAN;
     p->neutral = DR_NAN;
     p->frame = DR_NAN;
+#if DRIFTER_PILOT_WATER_FRAME
+    p->r_ref = p->r_last = DR_NAN;
+#endif
 }
 
 #if DRIFTER_PILOT_HOLD
@@ -75,11 +78,20 @@ static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4
 
 drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real depth_m,
                                 drifter_real actuator_unit, drifter_real setpoint_m) {
-    const drifter_real r = setpoint_m;
+    drifter_real r = setpoint_m;
     drifter_real estimate[4];
     drifter_real held, u_rel, u_c;
 #if DRIFTER_PILOT_HOLD
     drifter_real net_std;
+#endif
+#if DRIFTER_PILOT_WATER_FRAME
+    /* Pilot._water_shift: a setpoint that moves with the water is held in its frame. */
+    if (!(DR_FABS(setpoint_m - p->r_last) <= DR(DRIFTER_PILOT_SETPOINT_JUMP))) {
+        p->r_ref = setpoint_m;  /* a jump, or the first setpoint */
+    }
+    p->r_last = setpoint_m;
+    depth_m = depth_m - (setpoint_m - p->r_ref);
+    r = p->r_ref;
 #endif
     if (p->has_command) {
         held = p->command;
