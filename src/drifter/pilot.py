@@ -22,8 +22,8 @@ setpoint's motion since its last jump, so that a drifter carried along with its 
 at rest in that frame, where the estimator's and the controller's still-water model holds.
 
 The pilot's own options (``follow``, ``deadband``, its range, the pulse factor, the water
-frame) are one :class:`PilotOptions`; named configurations of :func:`make_pilot` (an estimator's options,
-the hold, the deadband) are the presets of :data:`PRESETS`.
+frame) are one :class:`PilotOptions`; named configurations of :func:`make_pilot` (an
+estimator's options, the hold, the deadband) are the presets of :data:`PRESETS`.
 
 This is the object the hardware runtime runs; :func:`drifter.simulate` runs it against
 the simulated plant and sensors. A pilot's step may end its run early by raising
