@@ -158,6 +158,29 @@ def test_a_pilot_told_its_sensors_latency_holds_as_on_timely_readings():
     assert p95 > 0.1 and starts > 300.0
 
 
+def test_a_flow_sensor_off_its_scale_is_weighed_less():
+    # A flow sensor reading 10 % low: at a setting of 30 units its reading is 3 units off the
+    # filter's exact model of the moves. Weighed at its noise (0.5 unit) the filter fights it:
+    # measured 63 mm p95 at 363 starts an hour; weighed at 2 units, 24 mm at 30.
+    from drifter.metrics import starts_per_hour
+
+    known = P.replace(pump_min_on=0.2, valve_min_on=0.05)
+    truth = known.replace(neutral_offset=30.0, pump_min_on=0.25, valve_min_on=0.0625)
+    sensors = Sensors.default(0)
+    low = Sensors(pressure=sensors.pressure, flow=dataclasses.replace(sensors.flow, scale=0.9), seed=0)
+
+    def hold(**options):
+        res = simulate(make_pilot("rate-mpc", known, estimator_options=options), 10.0, 1800.0, params=truth,
+                       x0=[0.0, 0.0, truth.neutral_point(0.0)], sensors=low)
+        held = res.t >= 600.0
+        return np.percentile(np.abs(res.depth[held] - 10.0), 95), starts_per_hour(res, since=600.0)
+
+    p95, starts = hold(actuator_noise=2.0)
+    assert p95 <= 0.03 and starts <= 60.0
+    p95, starts = hold()
+    assert p95 > 0.04 and starts > 150.0
+
+
 @pytest.mark.parametrize("latency", [-1, 1.5, True])
 def test_depth_latency_is_a_whole_number_of_samples(latency):
     with pytest.raises(ValueError, match="depth_latency"):
