@@ -312,6 +312,8 @@ def test_the_band_widens_while_the_forecast_carries_moving_water(options, still,
     for t, state, band in ((1.0, calm, still), (2.0, push, moving), (3.0, calm, still)):
         planner.step(t, 10.0, state, 30.0)
         assert planner.band == pytest.approx(band)
+    with pytest.raises(ValueError, match="moving_band"):
+        HoldPlanner(p, 1.0, moving_band=1.0)  # beyond band_max
 
 
 @pytest.mark.parametrize(("known", "floor_binds"), [({}, True), (DOCUMENTED, False)])
