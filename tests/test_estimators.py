@@ -135,26 +135,31 @@ def test_a_late_depth_reading_is_fused_at_its_own_sample(latency):
     assert filt.rejected == reference.rejected
 
 
-def test_a_pilot_told_its_sensors_latency_holds_as_on_timely_readings():
-    # A pressure reading two samples late: the pilot that takes it for the present swings about
-    # the setpoint (measured 0.81 m p95 at 1260 starts an hour); told the latency, it holds
-    # about as on timely readings (25 mm at 24, against 21 mm at 18 on them).
+def _real_hold(sensors: Sensors, neutral_start: bool = False, **options) -> tuple[float, float]:
+    """p95 [m] and starts per hour of the default pilot with ``options`` for its EKF, over the
+    hold (from 600 s) of a dive to 10 m: real actuators, their on-times 25 % longer than
+    documented, an offset of 30 units unknown to the pilot; from rest at the surface, the
+    actuator at 0 or (``neutral_start``) at the neutral point."""
     from drifter.metrics import starts_per_hour
 
     known = P.replace(pump_min_on=0.2, valve_min_on=0.05)
     truth = known.replace(neutral_offset=30.0, pump_min_on=0.25, valve_min_on=0.0625)
+    x0 = [0.0, 0.0, truth.neutral_point(0.0) if neutral_start else 0.0]
+    res = simulate(make_pilot("rate-mpc", known, estimator_options=options), 10.0, 1800.0, params=truth,
+                   x0=x0, sensors=sensors)
+    held = res.t >= 600.0
+    return np.percentile(np.abs(res.depth[held] - 10.0), 95), starts_per_hour(res, since=600.0)
+
+
+def test_a_pilot_told_its_sensors_latency_holds_as_on_timely_readings():
+    # A pressure reading two samples late: the pilot that takes it for the present swings about
+    # the setpoint (measured 0.81 m p95 at 1260 starts an hour); told the latency, it holds
+    # about as on timely readings (25 mm at 24, against 21 mm at 18 on them).
     sensors = Sensors.default(0)
     late = Sensors(pressure=dataclasses.replace(sensors.pressure, latency=2), flow=sensors.flow, seed=0)
-
-    def hold(**options):
-        res = simulate(make_pilot("rate-mpc", known, estimator_options=options), 10.0, 1800.0,
-                       params=truth, sensors=late)
-        held = res.t >= 600.0
-        return np.percentile(np.abs(res.depth[held] - 10.0), 95), starts_per_hour(res, since=600.0)
-
-    p95, starts = hold(depth_latency=2)
+    p95, starts = _real_hold(late, depth_latency=2)
     assert p95 <= 0.03 and starts <= 60.0
-    p95, starts = hold()
+    p95, starts = _real_hold(late)
     assert p95 > 0.1 and starts > 300.0
 
 
@@ -162,22 +167,11 @@ def test_a_flow_sensor_off_its_scale_is_weighed_less():
     # A flow sensor reading 10 % low: at a setting of 30 units its reading is 3 units off the
     # filter's exact model of the moves. Weighed at its noise (0.5 unit) the filter fights it:
     # measured 63 mm p95 at 363 starts an hour; weighed at 2 units, 24 mm at 30.
-    from drifter.metrics import starts_per_hour
-
-    known = P.replace(pump_min_on=0.2, valve_min_on=0.05)
-    truth = known.replace(neutral_offset=30.0, pump_min_on=0.25, valve_min_on=0.0625)
     sensors = Sensors.default(0)
     low = Sensors(pressure=sensors.pressure, flow=dataclasses.replace(sensors.flow, scale=0.9), seed=0)
-
-    def hold(**options):
-        res = simulate(make_pilot("rate-mpc", known, estimator_options=options), 10.0, 1800.0, params=truth,
-                       x0=[0.0, 0.0, truth.neutral_point(0.0)], sensors=low)
-        held = res.t >= 600.0
-        return np.percentile(np.abs(res.depth[held] - 10.0), 95), starts_per_hour(res, since=600.0)
-
-    p95, starts = hold(actuator_noise=2.0)
+    p95, starts = _real_hold(low, neutral_start=True, actuator_noise=2.0)
     assert p95 <= 0.03 and starts <= 60.0
-    p95, starts = hold()
+    p95, starts = _real_hold(low, neutral_start=True)
     assert p95 > 0.04 and starts > 150.0
 
 

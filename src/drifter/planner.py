@@ -429,8 +429,9 @@ class HoldPlanner:
         leaves the actuator as it is when no move is worth a start.
         """
         o = self.options
+        moving = _moving(state)
         if o.starts_per_hour is None:
-            self.band = self.moving_band if _moving(state) else self._still_band
+            self.band = self.moving_band if moving else self._still_band
         self._adapt(t)
         fresh, self._fresh = self._fresh, False
         steps = int(math.ceil(o.horizon / self.dt))
@@ -442,7 +443,7 @@ class HoldPlanner:
             staying = float(self._forecast(state, stay, stay, r, steps, np.zeros(1), need)[0])
             if staying >= need:
                 return None
-        target, pulse = self._plan(state, r, fresh, staying)
+        target, pulse = self._plan(state, r, fresh, staying, moving)
         if target is None:
             if fresh or self._pending:  # no hold to begin, or no safe return of a pulse
                 self.engaged, self._pending = False, 0.0
@@ -453,10 +454,11 @@ class HoldPlanner:
 
     # -- planning ----------------------------------------------------------------------
 
-    def _plan(self, state: Forecast, r: float, fresh: bool, staying: float) -> tuple[float | None, bool]:
+    def _plan(self, state: Forecast, r: float, fresh: bool, staying: float,
+              moving: bool) -> tuple[float | None, bool]:
         """The best target and whether it is the first move of a pulse (None: leave the
         actuator, whose hold is ``staying`` [s], as it is; at the hold's first plan, no
-        plan holds ``min_hold``).
+        plan holds ``min_hold``). ``moving``: the forecast carries moving water.
 
         A pulse's return is always made (``staying`` is 0 then).
         """
@@ -465,7 +467,7 @@ class HoldPlanner:
         if first.size == 0:
             return None, False
         best = self._best(state, r, first, second, starts, _TOP)
-        if _moving(state):
+        if moving:
             first, second, starts, best = self._refine(state, r, first, second, starts, best)
         k, _, worst, nominal = best
         if fresh and nominal < o.min_hold:
