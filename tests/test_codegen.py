@@ -101,7 +101,7 @@ def test_the_exported_model_is_written_from_the_estimator():
     assert set(files) == {"drifter_ekf_model.h", "drifter_ekf_model.c"}
     assert "DR(3.25)" in files["drifter_ekf_model.c"]  # the pump's rate, folded in
     with pytest.raises(ValueError, match="water"):
-        _ekf.generated(make_estimator("ekf", DrifterParams(), water="waves"))
+        _ekf.generated(make_estimator("ekf", DrifterParams(), water="push"))
     moving = _ekf.generated(make_estimator("ekf", DrifterParams(), water="ou"))
     assert "DR(120.0)" in moving["drifter_ekf_model.c"]  # the water's correlation time [s]
 

@@ -77,7 +77,7 @@ def test_unsupported_pilots_are_refused(tmp_path):
     with pytest.raises(ValueError, match="pid"):
         embedded.export("pid", tmp_path)
     with pytest.raises(ValueError, match="water"):
-        embedded.export_pilot(make_pilot("rate-mpc", estimator_options={"water": "waves"}), tmp_path)
+        embedded.export_pilot(make_pilot("rate-mpc", estimator_options={"water": "push"}), tmp_path)
     with pytest.raises(ValueError, match="precision"):
         embedded.export("rate-mpc", tmp_path, precision="half")
 

@@ -46,7 +46,7 @@ void shim_run(int n, const double *in, double *out, long *counts)
     drifter_ekf e;
     drifter_real x_hat[3], est[4];
     int k, i;
-    drifter_ekf_init(&e);
+    drifter_ekf_init(&e, 0);
     for (k = 0; k < n; k++) {
         const double *r = in + 4 * k;
         double *o = out + COLUMNS * k;
@@ -270,7 +270,7 @@ def test_the_moving_water_filter_equals_python_in_turbulence(tmp_path):
     assert np.std(py[200:, NEUTRAL]) > 1.0  # the push moves the reported neutral point
 
 
-@pytest.mark.parametrize("options", [{"water": "waves"}, {"water": "push"},
+@pytest.mark.parametrize("options", [{"water": "push"},
                                      {"estimate_air": True}, {"estimate_mechanics": True},
                                      {"depth_latency": 2}])
 def test_constants_refuse_what_is_not_ported(options):
@@ -287,7 +287,137 @@ def test_constants_refuse_another_estimator():
 def test_constants_are_the_estimators():
     estimator = make_pilot("rate-mpc").estimator
     values = _ekf.constants(estimator)
-    assert all(name.startswith("DRIFTER_EKF_") for name in values)
+    assert all(name.startswith(("DRIFTER_EKF_", "DRIFTER_BANK")) for name in values)
+    assert values["DRIFTER_EKF_KINDS"] == 1 and values["DRIFTER_EKF_NMAX"] == estimator.n == 4
     assert values["DRIFTER_EKF_R_DEPTH"] == estimator._r[0]
     assert values["DRIFTER_EKF_GATE2"] == estimator.options.gate**2
     assert values["DRIFTER_EKF_MAX_REJECTIONS"] == estimator.options.max_rejections
+
+
+# The bank (csrc/drifter_bank.c) behind ctypes: the leader's outputs, which filter leads, and
+# the leader's waves (drifter_ekf_waves: w, q, omega, the heave's push per metre).
+BANK_SHIM = r"""
+#include "drifter_bank.h"
+
+#define COLUMNS 14
+
+void shim_bank(int n, const double *in, double *out)
+{
+    static drifter_bank b;
+    drifter_real x_hat[3], est[4], waves[4];
+    int k, i;
+    drifter_bank_init(&b);
+    for (k = 0; k < n; k++) {
+        const double *r = in + 4 * k;
+        double *o = out + COLUMNS * k;
+        const drifter_ekf *e;
+        drifter_bank_update(&b, (drifter_real)r[0], (drifter_real)r[1], (drifter_real)r[2],
+                            (drifter_real)r[3], x_hat);
+        e = drifter_bank_lead(&b);
+        drifter_ekf_estimate(e, est);
+        for (i = 0; i < 3; i++)
+            o[i] = x_hat[i];
+        for (i = 0; i < 4; i++)
+            o[3 + i] = est[i];
+        o[7] = drifter_ekf_net_std(e);
+        o[8] = drifter_ekf_neutral_std(e);
+        o[9] = b.leader;
+        if (!drifter_ekf_waves(e, waves))
+            waves[0] = waves[1] = waves[2] = waves[3] = NAN;
+        for (i = 0; i < 4; i++)
+            o[10 + i] = waves[i];
+    }
+}
+"""
+LEADER = 9
+
+
+def _waves_of(filter_) -> list[float]:
+    """A filter's waves as drifter_ekf_waves gives them: w, q, omega, the heave's push per metre."""
+    from drifter.estimators import ekf
+
+    if filter_.options.water != "waves":
+        return [0.0, 0.0, 1.0, 0.0]
+    full = filter_._full(filter_.x)
+    return [full[ekf.W], full[ekf.WQ], full[ekf.OMEGA], full[ekf.HEAVE] if filter_.options.heave else 0.0]
+
+
+def _bank_py(estimator, rows: np.ndarray) -> np.ndarray:
+    """The Python estimator (a bank or one EKF) on ``rows``, as BANK_SHIM's columns."""
+    names = list(getattr(estimator, "members", {"": estimator}))
+    estimator.reset()
+    out = np.zeros((len(rows), 14))
+    for k, (t, depth, actuator, held) in enumerate(rows):
+        out[k, :3] = estimator.update(t, depth, actuator, held)
+        out[k, 3:7] = estimator.estimate()
+        out[k, 7], out[k, 8] = estimator.net_std(), estimator.neutral_std()
+        lead = getattr(estimator, "lead", estimator)
+        out[k, LEADER] = names.index(getattr(estimator, "leader", ""))
+        out[k, 10:] = _waves_of(lead)
+    return out
+
+
+def _bank_c(tmp_path, estimator, rows: np.ndarray) -> np.ndarray:
+    out = tmp_path / "bank"
+    build.copy_sources(("drifter_common.h", *_ekf.SOURCES), out)
+    for name, text in _ekf.generated(estimator).items():
+        (out / name).write_text(text)
+    build.write_config(out / "drifter_config.h", _ekf.constants(estimator))
+    (out / "shim.c").write_text(BANK_SHIM)
+    lib = ctypes.CDLL(str(build.build_shared(out)))
+    rows = np.ascontiguousarray(rows, dtype=float)
+    result = np.zeros((len(rows), 14))
+    lib.shim_bank(len(rows), rows.ctypes.data_as(ctypes.c_void_p), result.ctypes.data_as(ctypes.c_void_p))
+    return result
+
+
+@pytest.fixture(scope="module")
+def waves_readings() -> np.ndarray:
+    """What the bank pilot's estimator is given in the internal-waves scenario (its first 1,500 s)."""
+    import dataclasses
+
+    from drifter.experiments.scenarios import ScenarioRun
+    from drifter.missions.scenario import load_scenario
+    from drifter.pilot import PRESETS
+    from drifter.runs import execute
+
+    scenario = load_scenario("internal-waves")
+    pilot = make_pilot("rate-mpc", **PRESETS["bank"])
+    rows = []
+    update = pilot.estimator.update
+
+    def recording(t, depth, actuator, held):
+        rows.append((t, depth, actuator, held))
+        return update(t, depth, actuator, held)
+
+    pilot.estimator.update = recording
+    spec = dataclasses.replace(ScenarioRun("internal-waves").run_spec(scenario), agent=pilot, duration=1500.0)
+    execute(spec)
+    return np.array(rows)
+
+
+def test_the_bank_equals_python_in_internal_waves_and_leads_alike(tmp_path, waves_readings):
+    # The bank preset's five filters (still water, the waves from four priors) on its own pilot's
+    # readings: the same filter leads at every sample, and the leader's outputs and waves are the
+    # Python's to rounding (measured over the whole 4,200 s scenario: 1.1e-10 m, 8.6e-9 unit,
+    # the heave's push per metre 1.0e-8 unit/m).
+    from drifter.pilot import PRESETS
+
+    estimator = make_pilot("rate-mpc", **PRESETS["bank"]).estimator
+    py = _bank_py(estimator, waves_readings)
+    c = _bank_c(tmp_path, estimator, waves_readings)
+    assert np.array_equal(c[:, LEADER], py[:, LEADER])
+    assert len(set(py[:, LEADER])) > 1  # the waves take the lead from still water
+    assert _largest(c, py, [DEPTH, VELOCITY, 3, 4, 10, 11, 12]) <= 1e-8
+    assert _largest(c, py, [NET, ACTUATOR, NEUTRAL, 7, 8, 13]) <= 1e-6
+
+
+def test_one_waves_filter_equals_python(tmp_path, waves_readings):
+    # A single EKF with the waves, the heave and the frequency as states (no bank).
+    estimator = make_pilot("rate-mpc", estimator_options={"water": "waves", "heave": True}).estimator
+    assert estimator.n == 8
+    py = _bank_py(estimator, waves_readings)
+    c = _bank_c(tmp_path, estimator, waves_readings)
+    assert _largest(c, py, [DEPTH, VELOCITY, 3, 4, 10, 11, 12]) <= 1e-8
+    assert _largest(c, py, [NET, ACTUATOR, NEUTRAL, 7, 8, 13]) <= 1e-6
+    assert np.std(py[300:, 10]) > 1e-3  # the filter carries moving water [m/s]

@@ -85,13 +85,14 @@ def export_pilot(pilot: Pilot, out: str | os.PathLike, precision: str = "double"
     name = pilot.controller.name
     if name not in CONTROLLERS:
         raise ValueError(f"export-c: controller {name!r} has no C pilot; known: {sorted(CONTROLLERS)}")
-    if pilot.estimator.name != "ekf":
+    if pilot.estimator.name not in ("ekf", "ekf-bank"):
         raise ValueError(f"export-c: estimator {pilot.estimator.name!r} has no C version; "
-                         "the C pilot's is 'ekf'")
-    water = getattr(pilot.estimator.options, "water", "none")
-    if pilot.planner is not None and water != "none":
+                         "the C pilot's is 'ekf' or 'ekf-bank'")
+    waters = {f.options.water for f in _ekf.filters(pilot.estimator)}
+    if pilot.planner is not None and waters != {"none"}:
+        moving = sorted(waters - {"none"})[0]
         raise ValueError(f"export-c: the C hold planner forecasts still water; a pilot whose EKF carries the "
-                         f"water's motion (water = {water!r}) exports without the hold (hold=False, as the "
+                         f"water's motion (water = {moving!r}) exports without the hold (hold=False, as the "
                          "'moving-water' preset)")
     parts = [(_ekf, pilot.estimator), (CONTROLLERS[name], pilot.controller)]
     if pilot.planner is not None:
@@ -172,7 +173,7 @@ extern "C" {{
     "drifter {settings['version']} pilot {settings['name']} {settings['precision']}"
 
 typedef struct {{
-    drifter_ekf estimator;        /* the depth and actuator readings' filter */
+    drifter_bank estimator;       /* the depth and actuator readings' filters */
     drifter_controller controller;
 {planner}    int holding;                  /* the planner holds */
     int has_command;              /* a target has been issued */

@@ -1,8 +1,9 @@
-/* drifter_ekf: the extended Kalman filter of drifter.estimators.ekf.EKF (still water, or "ou"), see drifter_ekf.h.
+/* drifter_ekf: the extended Kalman filter of drifter.estimators.ekf.EKF (still water, "ou" or "waves"), see drifter_ekf.h.
  *
- * The model step's physics (the actuator's law, the forces, one RK4 sub-step) is generated from
- * the Python's definitions into drifter_ekf_model.c (drifter.embedded._ekf). The rest of the
- * numerics follow the Python line by line (drifter.estimators.base.GaussianEstimator,
+ * The model step's physics (the actuator's law, the forces, one RK4 sub-step, the water's own
+ * motion) is generated from the Python's definitions into drifter_ekf_model.c
+ * (drifter.embedded._ekf), one model per water of the pilot's filters. The rest of the numerics
+ * follow the Python line by line (drifter.estimators.base.GaussianEstimator,
  * drifter.estimators.ekf.EKF, drifter.physics): the same formulas in the same order, so that
  * in double precision the two differ by rounding alone. Python's max(a, b) and min(a, b)
  * are written out as comparisons (drifter_py_max, drifter_py_min of drifter_physics.h): they
@@ -13,14 +14,13 @@
 #include "drifter_ekf_model.h"
 #include "drifter_physics.h"
 
+#define N_ DRIFTER_EKF_NMAX
 #define D_ 0 /* state indices */
 #define V_ 1
 #define U_ 2
 #define B_ 3
-#define W_ 4 /* the water's velocity (DRIFTER_EKF_WATER_OU) */
-
-/* Which states the model step moves (their Jacobian rows differenced; the others' the identity's). */
-static const int moved_rows[DRIFTER_EKF_N] = DRIFTER_EKF_MOVED;
+#define W_ 4 /* the water's velocity ("ou", "waves") */
+#define Q_ 5 /* the waves' quadrature ("waves") */
 
 /* drifter.physics.air_force [N] at `depth` [m] of the air trapped at the surface (its k_dp V0). */
 static drifter_real air_force(drifter_real depth)
@@ -36,11 +36,11 @@ static drifter_real hull_force(drifter_real depth) { return DR(DRIFTER_EKF_HULL_
  * does not move). inc = the same as increments from x (what DRIFTER_EKF_INCREMENTS differences):
  * the sums of the RK4 steps' increments, the surface's floor setting them back to -x. The
  * actuator's move, each RK4 sub-step and the water's own motion are the generated functions of
- * drifter_ekf_model.c; this composes them as EKF._step does. */
-static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_real dt, int new_target,
-                 drifter_real end[DRIFTER_EKF_N], drifter_real inc[DRIFTER_EKF_N])
+ * drifter_ekf_model.c (the kind's model); this composes them as EKF._step does. */
+static void step(const drifter_ekf_kind *kind, const drifter_real x[N_], drifter_real u_c, drifter_real dt,
+                 int new_target, drifter_real end[N_], drifter_real inc[N_])
 {
-    drifter_real moved[3], inputs[6], sub[2], turned[DRIFTER_EKF_N];
+    drifter_real moved[3], inputs[6], sub[2], turned[N_];
     drifter_real d = x[D_], v = x[V_], h, t = DR(0.0), dd = DR(0.0), dv = DR(0.0);
     /* Python's 1e-9 keeps dt = 0.5 n from taking n + 1 sub-steps; float's rounding of dt needs
      * a wider margin (a few dozen of its epsilons), double keeps Python's. */
@@ -51,7 +51,7 @@ static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_
     inputs[0] = u_c;
     inputs[1] = new_target ? DR(1.0) : DR(0.0);
     inputs[2] = dt;
-    drifter_ekf_move(x, inputs, moved); /* the move [unit], the device's run [s], its rate */
+    drifter_ekf_move(kind->model, x, inputs, moved); /* the move [unit], the device's run [s], its rate */
     n = (int)DR_CEIL(dt / DR(DRIFTER_EKF_MAX_SUBSTEP) - slack);
     if (n < 1)
         n = 1;
@@ -63,7 +63,7 @@ static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_
         inputs[3] = h;
         inputs[4] = moved[2];
         inputs[5] = moved[1];
-        drifter_ekf_rk4(x, inputs, sub);
+        drifter_ekf_rk4(kind->model, x, inputs, sub);
         d += sub[0];
         v += sub[1];
         dd += sub[0];
@@ -76,8 +76,8 @@ static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_
         }
         t += h;
     }
-    drifter_ekf_turn(x, &dt, turned);
-    for (i = B_; i < DRIFTER_EKF_N; i++) {
+    drifter_ekf_turn(kind->model, x, &dt, turned);
+    for (i = B_; i < kind->n; i++) {
         end[i] = turned[i];
         inc[i] = turned[i] - x[i];
     }
@@ -92,20 +92,13 @@ static void step(const drifter_real x[DRIFTER_EKF_N], drifter_real u_c, drifter_
 /* GaussianEstimator._start: the prior, with the readings (NaN: missing) for depth and actuator. */
 static void start(drifter_ekf *e, drifter_real depth, drifter_real actuator)
 {
+    const drifter_ekf_kind *kind = e->kind;
     int i, j;
-    drifter_real var[DRIFTER_EKF_N];
-    e->x[D_] = DR(0.0);
-    e->x[V_] = DR(0.0);
-    e->x[U_] = DR(0.0);
-    e->x[B_] = DR(DRIFTER_EKF_NEUTRAL_OFFSET);
-    var[D_] = DR(DRIFTER_EKF_PRIOR_DEPTH_VAR);
-    var[V_] = DR(DRIFTER_EKF_VELOCITY_VAR);
-    var[U_] = DR(DRIFTER_EKF_PRIOR_ACTUATOR_VAR);
-    var[B_] = DR(DRIFTER_EKF_PRIOR_OFFSET_VAR);
-#if DRIFTER_EKF_WATER_OU
-    e->x[W_] = DR(0.0);
-    var[W_] = DR(DRIFTER_EKF_WATER_VAR);
-#endif
+    drifter_real var[N_];
+    for (i = 0; i < kind->n; i++) {
+        e->x[i] = kind->mean[i];
+        var[i] = kind->var[i];
+    }
     if (!DR_ISNAN(depth)) {
         e->x[D_] = depth;
         var[D_] = DR(DRIFTER_EKF_R_DEPTH);
@@ -114,47 +107,57 @@ static void start(drifter_ekf *e, drifter_real depth, drifter_real actuator)
         e->x[U_] = actuator;
         var[U_] = DR(DRIFTER_EKF_R_ACTUATOR);
     }
-    for (i = 0; i < DRIFTER_EKF_N; i++)
-        for (j = 0; j < DRIFTER_EKF_N; j++)
+    for (i = 0; i < kind->n; i++)
+        for (j = 0; j < kind->n; j++)
             e->P[i][j] = i == j ? var[i] : DR(0.0);
     e->log_likelihood = DR(0.0);
+}
+
+/* ekf._bound: the extra state i kept physical (the frequency within 4x its prior, the heave's push
+ * per metre <= 0: stable stratification). */
+static drifter_real bound(const drifter_ekf_kind *kind, int i, drifter_real value)
+{
+    if (i == kind->heave)
+        return drifter_py_min(value, DR(0.0));
+    if (i == kind->omega)
+        return drifter_py_min(drifter_py_max(value, kind->omega_low), kind->omega_high);
+    return value;
 }
 
 /* EKF._predict: mean and covariance over dt under u_c. Returns 0 when they are not finite (Python's
  * FloatingPointError), the filter then left as it was but for `held`. */
 static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
 {
-    static const drifter_real steps[DRIFTER_EKF_N] = DRIFTER_EKF_STEPS;
-    drifter_real nxt[DRIFTER_EKF_N], ninc[DRIFTER_EKF_N], F[DRIFTER_EKF_N][DRIFTER_EKF_N];
-    drifter_real FP[DRIFTER_EKF_N][DRIFTER_EKF_N];
-    drifter_real P[DRIFTER_EKF_N][DRIFTER_EKF_N], Q[DRIFTER_EKF_N][DRIFTER_EKF_N];
+    const drifter_ekf_kind *kind = e->kind;
+    const int n = kind->n;
+    drifter_real nxt[N_], ninc[N_], F[N_][N_], FP[N_][N_], P[N_][N_], Q[N_][N_];
     drifter_real net, accel_noise, qa, mean0, move;
     int new_target = u_c != e->held; /* NaN held (no interval yet): new */
     int floored, i, j, k, ok = 1;
     const drifter_real *x = e->x;
-    step(x, u_c, dt, new_target, nxt, ninc);
-    for (i = 0; i < DRIFTER_EKF_N; i++)
-        for (j = 0; j < DRIFTER_EKF_N; j++)
+    step(kind, x, u_c, dt, new_target, nxt, ninc);
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++)
             F[i][j] = i == j ? DR(1.0) : DR(0.0);
     floored = nxt[D_] == DR(0.0);
-    for (j = 0; j < DRIFTER_EKF_N; j++) {
-        drifter_real bumped[DRIFTER_EKF_N], moved[DRIFTER_EKF_N], minc[DRIFTER_EKF_N];
-        drifter_real h = steps[j], bump = h;
+    for (j = 0; j < n; j++) {
+        drifter_real bumped[N_], moved[N_], minc[N_];
+        drifter_real h = kind->steps[j], bump = h;
         int side;
         for (side = 0; side < 2; side++) {
             bump = side == 0 ? h : -h;
-            for (k = 0; k < DRIFTER_EKF_N; k++)
+            for (k = 0; k < n; k++)
                 bumped[k] = x[k];
             bumped[j] += bump;
-            step(bumped, u_c, dt, new_target, moved, minc);
+            step(kind, bumped, u_c, dt, new_target, moved, minc);
             /* A difference across the surface's floor is no derivative: bump the other way. */
             if ((moved[D_] == DR(0.0)) == floored)
                 break;
         }
         /* The rows of the states the model moves: depth, velocity, actuator, the water's velocity
-         * (the offset's stays the identity's). */
-        for (i = 0; i < DRIFTER_EKF_N; i++) {
-            if (!moved_rows[i])
+         * and quadrature (the offset's, the heave's and the frequency's stay the identity's). */
+        for (i = 0; i < n; i++) {
+            if (!kind->moved[i])
                 continue;
 #if DRIFTER_EKF_INCREMENTS
             drifter_real realised = bumped[j] - x[j];
@@ -164,6 +167,8 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
 #endif
         }
     }
+    for (i = W_; i < n; i++)
+        nxt[i] = bound(kind, i, nxt[i]);
     e->held = u_c;
     /* process_noise(dt, accel noise, actuator_drift, offset_drift), then the EKF's terms. */
     net = x[U_] - x[B_];
@@ -171,8 +176,8 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
                   DR(DRIFTER_EKF_MODEL_ERROR) * (DR(DRIFTER_EKF_K) * x[V_] * x[V_] + DR(DRIFTER_EKF_K_UF) * DR_FABS(net)) /
                       DR(DRIFTER_EKF_M);
     qa = accel_noise * accel_noise;
-    for (i = 0; i < DRIFTER_EKF_N; i++)
-        for (j = 0; j < DRIFTER_EKF_N; j++)
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++)
             Q[i][j] = DR(0.0);
     Q[0][0] = qa * DR_POW(dt, DR(3.0)) / DR(3.0);
     Q[0][1] = qa * DR_POW(dt, DR(2.0)) / DR(2.0);
@@ -183,10 +188,12 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
     Q[3][3] = DR(DRIFTER_EKF_OFFSET_DRIFT2) * dt +
               DR(DRIFTER_EKF_OFFSET_PER_METRE2)
                   * drifter_py_max(DR_FABS(x[V_]) - DR(DRIFTER_EKF_HOLD_SPEED), DR(0.0)) * dt;
-#if DRIFTER_EKF_WATER_OU
-    /* EKF._drift: the water's velocity, an Ornstein-Uhlenbeck process of its stationary variance. */
-    Q[W_][W_] = DR(DRIFTER_EKF_WATER_VAR) * -DR_EXPM1(DR(-2.0) * dt / DR(DRIFTER_EKF_WATER_CORRELATION));
-#endif
+    /* EKF._drift: "ou"'s water velocity an Ornstein-Uhlenbeck process of its stationary variance,
+     * the other extra states random walks. */
+    for (i = W_; i < n; i++)
+        Q[i][i] = kind->water == DRIFTER_EKF_OU && i == W_
+                      ? kind->water_var * -DR_EXPM1(DR(-2.0) * dt / DR(DRIFTER_EKF_WATER_CORRELATION))
+                      : kind->drift[i] * dt;
     mean0 = nxt[D_];
     if (mean0 <= DR(0.0)) {
         /* At the surface the model's floor hides whether the drifter is about to leave: keep the
@@ -194,30 +201,30 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
         Q[1][1] += DR(DRIFTER_EKF_VELOCITY_VAR) * dt;
     }
     /* P = F P F^T + Q, its upper triangle mirrored: symmetric by construction. */
-    for (i = 0; i < DRIFTER_EKF_N; i++)
-        for (j = 0; j < DRIFTER_EKF_N; j++) {
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++) {
             drifter_real sum = DR(0.0);
-            for (k = 0; k < DRIFTER_EKF_N; k++)
+            for (k = 0; k < n; k++)
                 sum += F[i][k] * e->P[k][j];
             FP[i][j] = sum;
         }
-    for (i = 0; i < DRIFTER_EKF_N; i++)
-        for (j = i; j < DRIFTER_EKF_N; j++) {
+    for (i = 0; i < n; i++)
+        for (j = i; j < n; j++) {
             drifter_real sum = DR(0.0);
-            for (k = 0; k < DRIFTER_EKF_N; k++)
+            for (k = 0; k < n; k++)
                 sum += FP[i][k] * F[j][k];
             P[i][j] = sum + Q[i][j];
             P[j][i] = P[i][j];
             ok = ok && DR_ISFINITE(P[i][j]);
         }
-    for (i = 0; i < DRIFTER_EKF_N; i++)
+    for (i = 0; i < n; i++)
         ok = ok && DR_ISFINITE(nxt[i]);
     if (!ok)
         return 0;
-    for (i = 0; i < DRIFTER_EKF_N; i++)
+    for (i = 0; i < n; i++)
         e->x[i] = nxt[i];
-    for (i = 0; i < DRIFTER_EKF_N; i++)
-        for (j = 0; j < DRIFTER_EKF_N; j++)
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++)
             e->P[i][j] = P[i][j];
     return 1;
 }
@@ -228,10 +235,11 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
  * symmetric and positive in float. */
 static void fuse(drifter_ekf *e, int channel, int index, drifter_real value)
 {
+    const int n = e->kind->n;
     const drifter_real r = channel == 0 ? DR(DRIFTER_EKF_R_DEPTH) : DR(DRIFTER_EKF_R_ACTUATOR);
     drifter_real s = e->P[index][index] + r;
     drifter_real innovation = value - e->x[index];
-    drifter_real gain[DRIFTER_EKF_N], M[DRIFTER_EKF_N][DRIFTER_EKF_N];
+    drifter_real gain[N_], M[N_][N_];
     int trusted_again, a, b;
     if (channel == 0) {
         /* The reading's predictive log density, a gated one at the gate's bound. */
@@ -249,15 +257,15 @@ static void fuse(drifter_ekf *e, int channel, int index, drifter_real value)
         s = e->P[index][index] + r;
     }
     e->streak[channel] = 0;
-    for (a = 0; a < DRIFTER_EKF_N; a++)
+    for (a = 0; a < n; a++)
         gain[a] = e->P[a][index] / s;
-    for (a = 0; a < DRIFTER_EKF_N; a++)
+    for (a = 0; a < n; a++)
         e->x[a] = e->x[a] + gain[a] * innovation;
-    for (a = 0; a < DRIFTER_EKF_N; a++)
-        for (b = 0; b < DRIFTER_EKF_N; b++)
+    for (a = 0; a < n; a++)
+        for (b = 0; b < n; b++)
             M[a][b] = e->P[a][b] - gain[a] * e->P[index][b];
-    for (a = 0; a < DRIFTER_EKF_N; a++)
-        for (b = a; b < DRIFTER_EKF_N; b++) {
+    for (a = 0; a < n; a++)
+        for (b = a; b < n; b++) {
             e->P[a][b] = M[a][b] - M[a][index] * gain[b] + r * gain[a] * gain[b];
             e->P[b][a] = e->P[a][b];
         }
@@ -270,12 +278,21 @@ static drifter_real neutral(const drifter_ekf *e, drifter_real depth)
     return e->x[B_] - force / DR(DRIFTER_EKF_K_UF);
 }
 
-void drifter_ekf_init(drifter_ekf *e)
+#if DRIFTER_EKF_NMAX > Q_ /* a filter with the waves */
+/* The waves' frequency [rad/s]: the state, or the prior's where it is none. */
+static drifter_real omega(const drifter_ekf *e)
+{
+    return e->kind->omega >= 0 ? e->x[e->kind->omega] : e->kind->omega0;
+}
+#endif
+
+void drifter_ekf_init(drifter_ekf *e, int kind)
 {
     int i, j;
-    for (i = 0; i < DRIFTER_EKF_N; i++) {
+    e->kind = &drifter_ekf_kinds[kind];
+    for (i = 0; i < N_; i++) {
         e->x[i] = DR(0.0);
-        for (j = 0; j < DRIFTER_EKF_N; j++)
+        for (j = 0; j < N_; j++)
             e->P[i][j] = DR(0.0);
     }
     e->t = DR(0.0);
@@ -295,7 +312,7 @@ void drifter_ekf_estimate(const drifter_ekf *e, drifter_real out[4])
     out[0] = e->x[D_];
     out[1] = e->x[V_];
     out[2] = e->x[U_];
-    drifter_ekf_shifted(e->x, &static_neutral, &out[3]); /* with the water's push */
+    drifter_ekf_shifted(e->kind->model, e->x, &static_neutral, &out[3]); /* with the water's push */
 }
 
 void drifter_ekf_update(drifter_ekf *e, drifter_real t, drifter_real depth, drifter_real actuator,
@@ -337,16 +354,57 @@ drifter_real drifter_ekf_neutral_point(const drifter_ekf *e, drifter_real depth)
     return neutral(e, depth);
 }
 
+/* EKF._std: the standard deviation of grad . x, grad = d(u - b - c eta)/dx (or without u), as
+ * Python's (grad @ P) @ grad; its zero terms are exact, so in still water it is the variance
+ * of u - b, (P[2][2] - P[3][2]) - (P[2][3] - P[3][3]). */
+static drifter_real std_of(const drifter_ekf *e, int actuator)
+{
+    const drifter_ekf_kind *kind = e->kind;
+    drifter_real grad[N_], var = DR(0.0);
+    int i, j;
+    for (i = 0; i < kind->n; i++)
+        grad[i] = DR(0.0);
+    grad[U_] = actuator ? DR(1.0) : DR(0.0);
+    grad[B_] = DR(-1.0);
+#if DRIFTER_EKF_NMAX > Q_ /* a filter with the waves */
+    if (kind->heave >= 0) { /* the push c eta, eta = -q / omega */
+        grad[kind->heave] = e->x[Q_] / omega(e);
+        grad[Q_] = e->x[kind->heave] / omega(e);
+    }
+#endif
+    for (j = 0; j < kind->n; j++) {
+        drifter_real row = DR(0.0);
+        for (i = 0; i < kind->n; i++)
+            row += grad[i] * e->P[i][j];
+        var += row * grad[j];
+    }
+    return DR_SQRT(drifter_py_max(var, DR(0.0)));
+}
+
 drifter_real drifter_ekf_net_std(const drifter_ekf *e)
 {
-    /* grad = d(u - b): Python's grad @ P @ grad, its zero terms dropped (they are exact). */
-    const drifter_real (*P)[DRIFTER_EKF_N] = e->P;
-    drifter_real var = (P[2][2] - P[3][2]) - (P[2][3] - P[3][3]);
-    return DR_SQRT(drifter_py_max(var, DR(0.0)));
+    return std_of(e, 1);
 }
 
 drifter_real drifter_ekf_neutral_std(const drifter_ekf *e)
 {
-    /* grad = d(-b): Python's grad @ P @ grad is P[3][3], its zero terms exact. */
-    return DR_SQRT(drifter_py_max(e->P[3][3], DR(0.0)));
+    return std_of(e, 0);
+}
+
+int drifter_ekf_waves(const drifter_ekf *e, drifter_real out[4])
+{
+    const drifter_ekf_kind *kind = e->kind;
+    if (kind->water == DRIFTER_EKF_OU)
+        return 0;
+    out[0] = out[1] = out[3] = DR(0.0);
+    out[2] = DR(1.0);
+#if DRIFTER_EKF_NMAX > Q_ /* a filter with the waves */
+    if (kind->water == DRIFTER_EKF_WAVES) {
+        out[0] = e->x[W_];
+        out[1] = e->x[Q_];
+        out[2] = omega(e);
+        out[3] = kind->heave >= 0 ? e->x[kind->heave] : DR(0.0);
+    }
+#endif
+    return 1;
 }

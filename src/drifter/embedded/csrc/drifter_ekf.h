@@ -1,10 +1,14 @@
 /* drifter_ekf: the pilot's estimator, the extended Kalman filter of drifter.estimators.ekf.EKF
- * in still water (option water = "none") or with the water's velocity as an Ornstein-Uhlenbeck
- * state ("ou"), without the air or mechanics states.
+ * in still water (option water = "none"), with the water's velocity as an Ornstein-Uhlenbeck
+ * state ("ou"), or with internal waves ("waves": an oscillator, with or without the isopycnals'
+ * heave and the waves' frequency as states), without the air or mechanics states.
  *
- * State [d, v, u, b] (with "ou" also w): depth [m], velocity [m/s, down], the actuator as the
- * flow sensor reads it [unit], the neutral offset at the surface [unit], the water's velocity
- * [m/s, down]. The mean moves by the drifter's model
+ * State [d, v, u, b, ...]: depth [m], velocity [m/s, down], the actuator as the flow sensor
+ * reads it [unit], the neutral offset at the surface [unit]; with "ou" the water's velocity w
+ * [m/s, down]; with "waves" w and its quadrature q [m/s], then the heave's push per metre
+ * [unit/m] and the waves' frequency [rad/s] where they are states. A filter's water model and
+ * prior are its kind (drifter_ekf_kind): the generated drifter_ekf_model.c holds one per filter
+ * of the pilot (a bank runs several, drifter_bank.h). The mean moves by the drifter's model
  * (quadratic drag, the actuator's law over the sample, the depth force of trapped air and a
  * compressible hull, the surface as a floor), integrated by RK4 in sub-steps of at most
  * DRIFTER_EKF_MAX_SUBSTEP s; the covariance by the finite-difference Jacobian of that step.
@@ -19,7 +23,7 @@
 
 #include "drifter_common.h"
 
-/* The number of filter states, DRIFTER_EKF_N, is drifter_config.h's: 4, or 5 with the water's velocity. */
+/* DRIFTER_EKF_NMAX, drifter_config.h's, is the most states of the pilot's filters (4 in still water). */
 
 /* The Jacobian's differences: Python's, of the step's end states over the bumps, in double
  * precision (DRIFTER_EKF_INCREMENTS 0); in single, of the step's increments over the bumps as
@@ -35,9 +39,32 @@
 #endif
 #endif
 
+/* Water models of a kind. */
+#define DRIFTER_EKF_STILL 0
+#define DRIFTER_EKF_OU 1
+#define DRIFTER_EKF_WAVES 2
+
+/* A filter's kind: its water model, its states and its prior (a constant of drifter_ekf_model.c). */
 typedef struct {
-    drifter_real x[DRIFTER_EKF_N];                 /* the mean [d, v, u, b(, w)] */
-    drifter_real P[DRIFTER_EKF_N][DRIFTER_EKF_N];  /* its covariance (symmetric) */
+    int model;   /* which generated model step (drifter_ekf_model.h's drifter_ekf_move etc.) */
+    int n;       /* filter states */
+    int water;   /* DRIFTER_EKF_STILL, _OU or _WAVES */
+    int heave;   /* index of the heave's push per metre [unit/m], or -1 */
+    int omega;   /* index of the waves' frequency [rad/s], or -1 (then omega0) */
+    drifter_real omega0;                      /* the prior frequency [rad/s] */
+    drifter_real omega_low, omega_high;       /* the frequency state's bounds [rad/s] */
+    drifter_real water_var;                   /* "ou": the water's stationary variance [m^2/s^2] */
+    drifter_real mean[DRIFTER_EKF_NMAX];      /* the prior */
+    drifter_real var[DRIFTER_EKF_NMAX];
+    drifter_real drift[DRIFTER_EKF_NMAX];     /* random walks of the extra states [unit^2/s] */
+    drifter_real steps[DRIFTER_EKF_NMAX];     /* the Jacobian's bumps */
+    int moved[DRIFTER_EKF_NMAX];              /* the states the model step moves */
+} drifter_ekf_kind;
+
+typedef struct {
+    const drifter_ekf_kind *kind;                        /* its water model and prior */
+    drifter_real x[DRIFTER_EKF_NMAX];                    /* the mean [d, v, u, b, ...] */
+    drifter_real P[DRIFTER_EKF_NMAX][DRIFTER_EKF_NMAX];  /* its covariance (symmetric) */
     drifter_real t;                                /* time of the last update [s] */
     drifter_real held;                             /* the target of the last interval; NaN before one */
     drifter_real log_likelihood;                   /* log density of the last depth reading (0: none) */
@@ -48,8 +75,12 @@ typedef struct {
     long refused;                                  /* updates refused: t or held not finite, t not increasing */
 } drifter_ekf;
 
-/* Forget everything: the next update starts from the prior (Python reset()). */
-void drifter_ekf_init(drifter_ekf *e);
+/* The kinds of the pilot's filters (drifter_ekf_model.c), DRIFTER_EKF_KINDS of them. */
+extern const drifter_ekf_kind drifter_ekf_kinds[DRIFTER_EKF_KINDS];
+
+/* Forget everything: the next update starts from the prior (Python reset()); `kind` indexes
+ * drifter_ekf_kinds. */
+void drifter_ekf_init(drifter_ekf *e, int kind);
 
 /* Fuse the readings at time t [s] (depth [m], actuator [unit]; NaN or infinite: missing) with
  * `held`, the target held over the interval that ended at t (at the first update: the actuator
@@ -65,9 +96,15 @@ void drifter_ekf_estimate(const drifter_ekf *e, drifter_real out[4]);
 /* The estimated static neutral point [unit] at `depth` [m]. */
 drifter_real drifter_ekf_neutral_point(const drifter_ekf *e, drifter_real depth);
 
-/* Standard deviation [unit] of the net actuator (actuator less neutral offset). */
+/* Standard deviation [unit] of the net actuator (actuator less neutral point and push). */
 drifter_real drifter_ekf_net_std(const drifter_ekf *e);
 /* EKF.neutral_std: the neutral point's standard deviation [unit] (the net's less the actuator's). */
 drifter_real drifter_ekf_neutral_std(const drifter_ekf *e);
+
+/* The water's forecast (EKF._water, EKF._push with water = "waves"): w(tau) = w cos(omega tau) +
+ * q sin(omega tau) [m/s], the push c eta = -c (q cos(omega tau) - w sin(omega tau)) / omega
+ * [unit]; out = [w, q, omega, c], c = 0 without the heave; still water [0, 0, 1, 0]. Returns 0
+ * for a filter whose water has another forecast ("ou"). */
+int drifter_ekf_waves(const drifter_ekf *e, drifter_real out[4]);
 
 #endif /* DRIFTER_EKF_H */

@@ -8,7 +8,7 @@ int drifter_host_failures(const drifter_pilot *p);
 size_t drifter_host_size(void) { return sizeof(drifter_pilot); }
 
 void drifter_host_estimate(const drifter_pilot *p, drifter_real out[4]) {
-    drifter_ekf_estimate(&p->estimator, out);
+    drifter_ekf_estimate(drifter_bank_lead(&p->estimator), out);
 }
 
 int drifter_host_failures(const drifter_pilot *p) { return drifter_controller_failures(&p->controller); }

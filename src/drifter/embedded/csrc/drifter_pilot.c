@@ -26,7 +26,7 @@ static drifter_real smallest_move(const drifter_pilot *p, drifter_real move, dri
 
 void drifter_pilot_init(drifter_pilot *p) {
     drifter_controller_init(&p->controller);
-    drifter_ekf_init(&p->estimator);
+    drifter_bank_init(&p->estimator);
 #if DRIFTER_PILOT_HOLD
     drifter_planner_init(&p->planner);
 #endif
@@ -59,10 +59,10 @@ static int pilot_hold(drifter_pilot *p, drifter_real t, drifter_real r, drifter_
     return holding;
 }
 
-/* The estimator's state (its estimate and net std) as the planner forecasts from it (still water). */
+/* The estimator's state (its estimate and net std) as the planner forecasts from it. */
 static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4], drifter_real net_std,
                            drifter_forecast *f) {
-    const drifter_ekf *e = &p->estimator;
+    const drifter_ekf *e = drifter_bank_lead(&p->estimator);
     drifter_real d = DR_FMAX(estimate[0], DR(0.0));
     drifter_real low = DR_FMAX(d - DR(0.5), DR(0.0));
     drifter_real high = d + DR(0.5);
@@ -98,11 +98,11 @@ drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real d
     } else {  /* before any command the actuator held its own reading (0 if missing) */
         held = DR_ISFINITE(actuator_unit) ? actuator_unit : DR(0.0);
     }
-    drifter_ekf_update(&p->estimator, t, depth_m, actuator_unit, held, p->x_hat);
-    drifter_ekf_estimate(&p->estimator, estimate);
+    drifter_bank_update(&p->estimator, t, depth_m, actuator_unit, held, p->x_hat);
+    drifter_ekf_estimate(drifter_bank_lead(&p->estimator), estimate);
     p->neutral = estimate[3];
 #if DRIFTER_PILOT_HOLD
-    net_std = drifter_ekf_net_std(&p->estimator);  /* once a sample: engage and forecast share it */
+    net_std = drifter_ekf_net_std(drifter_bank_lead(&p->estimator));  /* once a sample: engage and forecast share it */
     if (pilot_hold(p, t, r, net_std)) {
         drifter_forecast forecast;
         drifter_real target;

@@ -1,0 +1,60 @@
+/* drifter_bank: a bank of EKFs, the best-fitting one leading (drifter.estimators.bank.EKFBank), see
+ * drifter_bank.h. EKFBank._advance line by line: the weight of a sample is decided on the leader
+ * before the filters move, the forgetting factor is exp(-dt / memory), and the best filter is the
+ * first of the largest weight. */
+#include "drifter_bank.h"
+#include "drifter_physics.h"
+
+void drifter_bank_init(drifter_bank *b)
+{
+    int i;
+    for (i = 0; i < DRIFTER_EKF_KINDS; i++) {
+        drifter_ekf_init(&b->filters[i], i);
+        b->weights[i] = DR(0.0);
+    }
+    b->leader = 0;
+}
+
+const drifter_ekf *drifter_bank_lead(const drifter_bank *b)
+{
+    return &b->filters[b->leader];
+}
+
+void drifter_bank_update(drifter_bank *b, drifter_real t, drifter_real depth, drifter_real actuator,
+                         drifter_real held, drifter_real x_hat[3])
+{
+    drifter_real out[3], est[4];
+    int i;
+#if DRIFTER_BANK
+    const drifter_ekf *lead = &b->filters[b->leader];
+    /* Estimator.update's refusals are every filter's (the same t and held for all): a refused or
+     * first update weighs nothing. */
+    int advancing = lead->started && DR_ISFINITE(t) && DR_ISFINITE(held) && t - lead->t > DR(0.0);
+    drifter_real dt = t - lead->t;
+    drifter_real forget = advancing ? DR_EXP(-dt / DR(DRIFTER_BANK_MEMORY)) : DR(1.0);
+    int weighs = advancing && DR_FABS(lead->x[1]) < DR(DRIFTER_BANK_EVIDENCE_SPEED);
+    int best = 0;
+    /* EKFBank._advance gives its filters t as its own last time plus the step. */
+    drifter_real at = advancing ? lead->t + dt : t;
+#else
+    drifter_real at = t;
+#endif
+    for (i = 0; i < DRIFTER_EKF_KINDS; i++) {
+        drifter_ekf_update(&b->filters[i], at, depth, actuator, held, out);
+#if DRIFTER_BANK
+        if (weighs)
+            b->weights[i] = forget * b->weights[i] + b->filters[i].log_likelihood;
+#endif
+    }
+#if DRIFTER_BANK
+    for (i = 1; i < DRIFTER_EKF_KINDS; i++)
+        if (b->weights[i] > b->weights[best])
+            best = i;
+    if (b->weights[best] > b->weights[b->leader] + DR(DRIFTER_BANK_MARGIN))
+        b->leader = best;
+#endif
+    drifter_ekf_estimate(&b->filters[b->leader], est);
+    x_hat[0] = drifter_py_max(est[0], DR(0.0));
+    x_hat[1] = est[1];
+    x_hat[2] = est[2] - est[3];
+}
