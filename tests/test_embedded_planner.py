@@ -2,9 +2,11 @@
 
 The planner's calls (engage and step, their arguments and results) are recorded inside a noisy
 closed-loop run of the rate-mpc pilot whose plant's devices run longer than the pilot knows (so
-the planner plans often), then replayed in order into the C planner, whose state evolves from
-its own calls: its decisions must be the Python's, its targets and band equal to 1e-9 in double
-precision; single precision is held to what was measured.
+the planner plans often), in still water and in internal waves (the bank pilot, whose leading
+EKF forecasts the waves: its coefficients are drifter_forecast's), then replayed in order into
+the C planner, whose state evolves from its own calls: its decisions must be the Python's, its
+targets and band equal to 1e-9 in double precision; single precision is held to what was
+measured.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ import pytest
 from drifter import DrifterParams, simulate
 from drifter import planner as hold
 from drifter.embedded import _planner, build
-from drifter.pilot import make_pilot
+from drifter.estimators.ekf import HEAVE, OMEGA, WQ, W
+from drifter.pilot import PRESETS, make_pilot
 from drifter.planner import Forecast, HoldPlanner
 from drifter.sensors import Sensors
 
@@ -31,8 +34,12 @@ pytestmark = pytest.mark.skipif(build.compiler() is None,
 DOCUMENTED = {"pump_min_on": 0.2, "valve_min_on": 0.05}
 LONGER = {"pump_min_on": 0.4, "valve_min_on": 0.1}
 
-# The fields of drifter_forecast, as Forecast names them (its water and push are still water's).
-FIELDS = ("depth", "velocity", "actuator", "neutral", "slope", "neutral_std", "return_std")
+# The fields of drifter_forecast: Forecast's, then its water and push as the waves EKF's
+# coefficients (its full state's W, WQ, OMEGA and HEAVE: drifter_planner.h).
+FIELDS = ("depth", "velocity", "actuator", "neutral", "slope", "neutral_std", "return_std",
+          "water_w", "water_q", "omega", "heave")
+# Still water's coefficients: no velocity, quadrature or heave, at any frequency.
+STILL = (0.0, 0.0, 1.0, 0.0)
 
 
 def _fill(first: int) -> str:
@@ -94,14 +101,46 @@ class CPlanner:
         return bool(self.lib.shim_engage(self.memory, t, error, velocity, neutral_std, r))
 
     def step(self, t, r, state, command) -> float | None:
+        assert len(state) == len(FIELDS)  # a missing omega would be 0
         out = ctypes.c_double()
         x = (ctypes.c_double * len(FIELDS))(*state)
         moved = self.lib.shim_step(self.memory, t, r, x, command, ctypes.byref(out))
         return out.value if moved else None
 
 
-def _fields(state: Forecast) -> tuple[float, ...]:
-    return tuple(getattr(state, name) for name in FIELDS)
+def _waves(w: float, q: float, omega: float, heave: float):
+    """The waves EKF's forecast (``EKF._water``, ``EKF._push``) of these coefficients: Forecast's
+    ``water`` and ``push``."""
+    def water(taus):
+        c, s = np.cos(omega * taus), np.sin(omega * taus)
+        return w * c + q * s, omega * (q * c - w * s)
+
+    def push(taus):
+        c, s = np.cos(omega * taus), np.sin(omega * taus)
+        return -heave * (q * c - w * s) / omega
+
+    return water, push
+
+
+def _coefficients(estimator) -> tuple[float, float, float, float]:
+    """The water's coefficients of drifter_forecast of ``estimator`` (an EKF or a bank of them,
+    whose leader forecasts) as it is now: still water's for a filter of still water."""
+    lead = getattr(estimator, "lead", estimator)
+    if lead.options.water == "none":
+        return STILL
+    assert lead.options.water == "waves"
+    full = lead._full(lead.x)
+    return full[W], full[WQ], full[OMEGA], full[HEAVE] if lead.options.heave else 0.0
+
+
+def _fields(state: Forecast, water: tuple[float, float, float, float] = STILL) -> tuple[float, ...]:
+    """drifter_forecast's fields of ``state``, whose water's coefficients are ``water``; they
+    must reproduce its forecasts."""
+    taus = np.linspace(0.0, 900.0, 31)
+    expected, push = _waves(*water)
+    for got, want in zip((*state.water(taus), state.push(taus)), (*expected(taus), push(taus)), strict=True):
+        assert np.max(np.abs(np.asarray(got) - want)) <= 1e-12
+    return (*(getattr(state, name) for name in FIELDS[:-4]), *water)
 
 
 def _recorded(pilot) -> list[tuple]:
@@ -117,8 +156,9 @@ def _recorded(pilot) -> list[tuple]:
         return held
 
     def recording_step(t, r, state, command):
+        water = _coefficients(pilot.estimator)  # the water now, which state's forecasts read
         target = step(t, r, state, command)
-        calls.append(("step", (t, r, _fields(state), command), target, planner.band, planner.engaged,
+        calls.append(("step", (t, r, _fields(state, water), command), target, planner.band, planner.engaged,
                       planner._pending))
         return target
 
@@ -126,19 +166,33 @@ def _recorded(pilot) -> list[tuple]:
     return calls
 
 
+def _forecast(state: tuple[float, ...]) -> Forecast:
+    """The Forecast of drifter_forecast's fields ``state``."""
+    return Forecast(*state[:6], *_waves(*state[7:]), state[6])
+
+
 def _grid_steps(a: float, b: float, state: tuple[float, ...]) -> float:
-    """How many of the planner's settings (from the neutral point) apart targets ``a`` and
-    ``b`` [unit] are (inf: one of them is not a setting)."""
-    grid = dict(zip(FIELDS, state, strict=True))["neutral"] + hold._NET
+    """How many of the planner's settings (from the neutral point the push moves) apart targets
+    ``a`` and ``b`` [unit] are (inf: one of them is not a setting)."""
+    grid = hold._centre(_forecast(state)) + hold._NET
     i, j = (int(np.argmin(np.abs(grid - x))) for x in (a, b))
     on_grid = abs(grid[i] - a) <= 1e-4 and abs(grid[j] - b) <= 1e-4
     return abs(i - j) if on_grid else math.inf
 
 
+def _fine_steps(a: float, b: float, state: tuple[float, ...]) -> float:
+    """How many steps of the finer grid of a search in moving water (HoldPlanner._refine) about
+    target ``b`` [unit] apart ``a`` and ``b`` are."""
+    net = int(np.argmin(np.abs(hold._centre(_forecast(state)) + hold._NET - b)))
+    low, high = hold._NET[max(net - 1, 0)], hold._NET[min(net + 1, hold._NET.size - 1)]
+    return abs(a - b) / ((high - low) / (hold._FINE - 1))
+
+
 def _replay(c: CPlanner, calls: list[tuple]) -> dict[str, Any]:
     """Replay ``calls`` into ``c`` in order: the decisions that differ, the largest differences,
-    and the grid steps between the targets that differ by more than 2e-5 unit."""
-    out: dict[str, Any] = {"decisions": 0, "target": 0.0, "band": 0.0, "moves": 0, "apart": []}
+    and the grid steps (and the finer grid's) between the targets that differ by more than 2e-5
+    unit."""
+    out: dict[str, Any] = {"decisions": 0, "target": 0.0, "band": 0.0, "moves": 0, "apart": [], "fine": []}
     for kind, args, result, band, engaged, _ in calls:
         got = c.engage(*args) if kind == "engage" else c.step(*args)
         if kind == "step" and got is not None and result is not None:
@@ -146,6 +200,7 @@ def _replay(c: CPlanner, calls: list[tuple]) -> dict[str, Any]:
             out["moves"] += 1
             if abs(got - result) > 2e-5:
                 out["apart"].append(_grid_steps(got, result, args[2]))
+                out["fine"].append(_fine_steps(got, result, args[2]))
         elif (got is None) != (result is None) or (kind == "engage" and got != result):
             out["decisions"] += 1
         out["decisions"] += c.engaged != engaged
@@ -202,6 +257,58 @@ def _same_to_float_rounding(diff: dict[str, Any]) -> None:
     assert all(steps == 1 for steps in diff["apart"])
 
 
+def _moving(state: tuple[float, ...]) -> bool:
+    """Whether drifter_forecast's fields ``state`` carry moving water (HoldPlanner's _moving)."""
+    return hold._moving(_forecast(state))
+
+
+def _waves_dive(known: DrifterParams, truth: dict[str, float], duration: float):
+    """Record the bank pilot's planner calls in the internal-waves scenario (waves of 3 m and
+    10 min at the 10 m it dives to and holds, its EKFs' leader one of waves) over ``duration`` s."""
+    from drifter.missions.scenario import load_scenario
+
+    scenario = load_scenario("internal-waves")
+    pilot = make_pilot("rate-mpc", known, **PRESETS["bank"])
+    calls = _recorded(pilot)
+    plant = scenario.truth(known.replace(**truth))
+    simulate(pilot, 10.0, duration, params=plant, x0=[0.0, 0.0, plant.neutral_point(0.0)],
+             sensors=scenario.sensors, sea=scenario.sea)
+    pilot.planner.reset()
+    return pilot.planner, calls
+
+
+@pytest.fixture(scope="module")
+def waves_dive():
+    # The pilot knows the documented on-times, the plant's devices run longer.
+    return _waves_dive(DrifterParams(**DOCUMENTED), LONGER, 1800.0)
+
+
+def test_a_hold_in_internal_waves_replays_with_the_same_decisions_and_targets(waves_dive, tmp_path):
+    planner, calls = waves_dive
+    moving = [(target, band, pending) for kind, args, target, band, _, pending in calls
+              if kind == "step" and _moving(args[2])]
+    # Measured: 84 moves (18 pulses) over 1,555 samples of hold, each in moving water.
+    assert sum(target is not None for target, _, _ in moving) >= 40
+    assert sum(pending != 0.0 for *_, pending in moving) >= 5
+    assert {band for _, band, _ in moving} == {planner.moving_band} != {planner._still_band}
+    diff = _replay(CPlanner(planner, tmp_path), calls)
+    assert diff["decisions"] == 0
+    assert diff["target"] <= 1e-9  # measured: 0 (the recurrence's cosines have not decided a hold)
+    assert diff["band"] <= 1e-12
+
+
+def test_single_precision_holds_internal_waves_with_the_same_decisions(waves_dive, tmp_path):
+    planner, calls = waves_dive
+    diff = _replay(CPlanner(planner, tmp_path, "single"), calls)
+    # Measured: no decision differs, the band within 1.1e-9, the targets within 2e-5 but 3 of 84,
+    # near ties that float's forecasts break the other way: 0.65-1.5 mm of a unit, 3 % of a
+    # step of the finer grid (its settings then from a neighbouring setting's grid).
+    assert diff["decisions"] == 0
+    assert len(diff["fine"]) <= diff["moves"] / 10
+    assert all(steps <= 1.0 for steps in diff["fine"])
+    assert diff["band"] <= 1e-6
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("precision", ["double", "single"])
 def test_the_default_pilot_replays_with_the_same_decisions(precision, tmp_path):
@@ -226,10 +333,22 @@ def _none(taus):
     return np.zeros(len(taus))
 
 
+def _random_water(rng: np.random.Generator) -> tuple[float, float, float, float]:
+    """Random waves' coefficients (drifter_forecast's): a velocity of up to 4 cm/s at a random
+    phase, a period of 300-1200 s, a heave's push of 0 to -2 unit/m; still water one time in four."""
+    if rng.uniform() < 0.25:
+        return STILL
+    amplitude, phase = rng.uniform(0.0, 0.04), rng.uniform(0.0, 2.0 * math.pi)
+    omega = 2.0 * math.pi / rng.uniform(300.0, 1200.0)
+    return amplitude * math.cos(phase), amplitude * math.sin(phase), omega, rng.uniform(-2.0, 0.0)
+
+
 def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, dt: float = 1.0,
-                  **options) -> int:
-    """Drive a Python and a C planner with the same random states near ``r``: the decisions that differ."""
-    rng = np.random.default_rng(seed)
+                  waves: bool = False, **options) -> int:
+    """Drive a Python and a C planner with the same random states near ``r``: the decisions that
+    differ. ``waves``: in random waves (:func:`_random_water`; the other states drawn as in still
+    water)."""
+    rng, water_rng = np.random.default_rng(seed), np.random.default_rng([seed, 1])
     python = HoldPlanner(params, dt, **options)
     c = CPlanner(python, tmp_path)
     neutral, differ = rng.normal(0.0, 20.0), 0
@@ -244,9 +363,11 @@ def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, 
         command = actuator + rng.choice([0.0, 0.0, rng.normal(0.0, 1.0)])
         state = (max(r + error, 0.0), velocity, actuator, neutral, rng.choice([0.0, -0.5, 0.3]), std,
                  std * rng.uniform(0.0, 1.0))
+        water = _random_water(water_rng) if waves else STILL
+        forecasts = _waves(*water) if waves else (_still, _none)
         with np.errstate(all="ignore"):  # a valve that passes no oil forecasts 0/0
-            expected = python.step(t, r, Forecast(*state[:6], _still, _none, state[6]), command)
-        got = c.step(t, r, state, command)
+            expected = python.step(t, r, Forecast(*state[:6], *forecasts, state[6]), command)
+        got = c.step(t, r, (*state, *water), command)
         differ += (got is None) != (expected is None) or (got is not None and abs(got - expected) > 1e-9)
         differ += c.engaged != python.engaged or abs(c.band - python.band) > 1e-12
     return differ
@@ -266,8 +387,9 @@ def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, 
     (DrifterParams(**DOCUMENTED), 5.0, {"dt": 0.5, "horizon": 300.0}),
     pytest.param(DrifterParams(**DOCUMENTED), 5.0, {"dt": 0.1, "horizon": 30.0}, marks=pytest.mark.slow),
 ])
-def test_random_states_give_the_same_decisions(params, r, options, tmp_path):
-    assert _random_holds(params, tmp_path, 50, 3, r, **options) == 0
+@pytest.mark.parametrize("waves", [False, True], ids=["still", "waves"])
+def test_random_states_give_the_same_decisions(params, r, options, waves, tmp_path):
+    assert _random_holds(params, tmp_path, 50, 3, r, waves=waves, **options) == 0
 
 
 def test_equal_keys_keep_the_plans_order_as_a_stable_sort(monkeypatch, tmp_path):
@@ -295,8 +417,32 @@ def test_a_nan_in_the_forecast_moves_nothing_as_in_python(tmp_path):
         assert python.engage(1.0, 0.0, 0.0, 0.1, 10.0) and c.engage(1.0, 0.0, 0.0, 0.1, 10.0)
         with np.errstate(all="ignore"):
             assert python.step(2.0, 10.0, Forecast(*state[:6], _still, _none, state[6]), 3.0) is None
-        assert c.step(2.0, 10.0, state, 3.0) is None
+        assert c.step(2.0, 10.0, (*state, *STILL), 3.0) is None
         assert c.engaged == python.engaged
+
+
+def test_a_nan_in_a_forecast_of_waves_decides_as_in_python(tmp_path):
+    # In waves a plan moves the actuator from this state. A NaN in the water's coefficients is
+    # moving water (bool(nan) is true: the moving band) whose forecasts are NaN, as the others'.
+    params = DrifterParams(**DOCUMENTED)
+    c = CPlanner(HoldPlanner(params, 1.0), tmp_path)
+    decisions = []
+    for field in [None, *range(len(FIELDS))]:
+        python = HoldPlanner(params, 1.0)
+        c.lib.shim_init(c.memory)
+        state = [10.01, 0.001, 3.0, 2.0, 0.0, 0.3, 0.2, 0.01, 0.005, 2.0 * math.pi / 600.0, -1.0]
+        if field is not None:
+            state[field] = math.nan
+        assert python.engage(1.0, 0.0, 0.0, 0.1, 10.0) and c.engage(1.0, 0.0, 0.0, 0.1, 10.0)
+        with np.errstate(all="ignore"):
+            expected = python.step(2.0, 10.0, _forecast(state), 3.0)
+        got = c.step(2.0, 10.0, state, 3.0)
+        assert (got is None) == (expected is None)
+        assert got is None or abs(got - expected) <= 1e-9
+        assert c.engaged == python.engaged and c.band == python.band == python.moving_band
+        decisions.append(expected is not None)
+    # The state alone moves; a NaN return spread too (unused: no pulse is due); any other NaN does not.
+    assert decisions == [True] + [False] * 6 + [True] + [False] * 4
 
 
 def test_the_initial_band_is_the_pythons(tmp_path):
@@ -367,25 +513,15 @@ drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real d
 """
 
 
-@pytest.mark.slow
-def test_the_default_pilots_plans_cost_under_20_million_instructions_on_the_target(tmp_path):
-    # The planner's calls in the run drifter export-c --check-target measures (make_pilot("rate-mpc"),
-    # readings.record's 1,500 s dive to 10 m and hold), replayed on the STM32F405 in double
-    # precision. Measured: at most 18.0 M instructions a call (106 M before the cuts of the
-    # forecasts), the median 8.8 k; the outputs are the Python's.
-    from drifter.embedded import readings, target
+def _on_target(planner: HoldPlanner, calls: list[tuple], tmp_path) -> np.ndarray:
+    """Replay ``calls`` into ``planner``'s C on the emulated STM32F405 in double precision: each
+    step's instructions (its outputs must be the Python's)."""
+    from drifter.embedded import target
 
-    missing = target.missing_tools_message()
-    if missing:
-        pytest.skip(missing)
-    pilot = make_pilot("rate-mpc")
-    calls = _recorded(pilot)
-    readings.record(pilot, duration=1500.0, seed=0)
-    pilot.planner.reset()
     rows = [[0.0, *args, *[0.0] * (len(FIELDS) - 2)] if kind == "engage"
             else [1.0, args[0], args[1], *args[2], args[3]] for kind, args, *_ in calls]
     build.copy_sources(("drifter_common.h", *_planner.SOURCES), tmp_path)
-    build.write_config(tmp_path / "drifter_config.h", _planner.constants(pilot.planner))
+    build.write_config(tmp_path / "drifter_config.h", _planner.constants(planner))
     (tmp_path / "drifter_pilot.h").write_text(REPLAY_HEADER)
     (tmp_path / "drifter_pilot.c").write_text(REPLAY_SOURCE)
     table = [f"static const double replay_calls[{len(rows)}][{4 + len(FIELDS)}] = {{"]
@@ -398,4 +534,44 @@ def test_the_default_pilots_plans_cost_under_20_million_instructions_on_the_targ
         else:
             assert (result is None and math.isnan(got)) or abs(got - result) <= 1e-9
     steps = np.array([kind == "step" for kind, *_ in calls])
-    assert _moves(calls) >= 10 and report.instructions[steps].max() <= 20e6
+    return report.instructions[steps]
+
+
+def _target_tools() -> None:
+    from drifter.embedded import target
+
+    missing = target.missing_tools_message()
+    if missing:
+        pytest.skip(missing)
+
+
+@pytest.mark.slow
+def test_the_default_pilots_plans_cost_under_20_million_instructions_on_the_target(tmp_path):
+    # The planner's calls in the run drifter export-c --check-target measures (make_pilot("rate-mpc"),
+    # readings.record's 1,500 s dive to 10 m and hold), replayed on the STM32F405 in double
+    # precision. Measured: at most 18.0 M instructions a call (106 M before the cuts of the
+    # forecasts), the median 8.8 k; the outputs are the Python's.
+    from drifter.embedded import readings
+
+    _target_tools()
+    pilot = make_pilot("rate-mpc")
+    calls = _recorded(pilot)
+    readings.record(pilot, duration=1500.0, seed=0)
+    pilot.planner.reset()
+    instructions = _on_target(pilot.planner, calls, tmp_path)
+    assert _moves(calls) >= 10 and instructions.max() <= 20e6
+
+
+@pytest.mark.slow
+def test_a_hold_in_internal_waves_plans_on_the_target_as_in_python(tmp_path):
+    # The default drifter (an ideal device: up to ~1,000 plans a sample) under the bank pilot in
+    # the internal-waves scenario, 1,500 s: every forecast of its 1,325 samples of hold carries
+    # the waves, whose force changes at every sample (no constant force at rest). Measured: at
+    # most 35.7 M instructions a call (7 calls over 20 M), the median 22 k (the still water's
+    # 9.3 k and the waves' four trigonometric calls); the outputs are the Python's.
+    _target_tools()
+    planner, calls = _waves_dive(DrifterParams(), {}, 1500.0)
+    moves = [args for kind, args, target, *_ in calls if kind == "step" and target is not None]
+    assert sum(_moving(args[2]) for args in moves) >= 20
+    instructions = _on_target(planner, calls, tmp_path)
+    assert instructions.max() <= 40e6

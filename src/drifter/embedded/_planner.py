@@ -1,9 +1,14 @@
 """The C hold planner's configuration: the ``DRIFTER_PLANNER_*`` constants of a
 :class:`~drifter.planner.HoldPlanner`.
 
-The C (``csrc/drifter_planner.c``) is the planner in still water: the water's forecast
-velocity, its rate and its push are zero (the pilot's estimator is the still-water EKF, which
-this module cannot see; the pilot's configuration checks it). Every option of
+The C (``csrc/drifter_planner.c``) is the planner in still and in moving water: its forecast
+(``drifter_forecast``) carries the water's motion as the waves EKF forecasts it
+(:class:`~drifter.estimators.ekf.EKF` with ``water = "waves"`` and the ``heave``: the water's
+velocity and its quadrature, the waves' frequency and the push per metre of heave), and while
+that forecast moves the C plans as the Python does (the moving band, the settings about the
+neutral point the push moves, the finer search of ``HoldPlanner._refine``); still water is its
+forecast of zero. The pilot's C fills the forecast from its estimator, the still-water EKF,
+which this module cannot see (the pilot's configuration checks it). Every option of
 :class:`~drifter.planner.PlannerOptions` is ported, the starts budget included. The planner's
 constant arrays (the net settings, the kicks) are written as NumPy computes them, and the
 sizes of the C's working memory (the plans of one sample, the ring of start times, the holds
@@ -89,6 +94,8 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
         "HORIZON": float(o.horizon),
         "DEFAULT_BAND": o.band is None,
         "BAND": float(band),
+        # The effective band while the forecast carries moving water.
+        "MOVING_BAND": float(planner.moving_band),
         # The effective look-ahead (the device's default, or the option).
         "REPLAN": float(planner.replan),
         # The effective capture and release speeds (the device's defaults, or the options).
@@ -108,6 +115,8 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
         "NOMINAL": float(hold._NOMINAL),
         "TIE": float(hold._TIE),
         "TOP": int(hold._TOP),
+        # The settings of the finer grid of a search in moving water (HoldPlanner._refine).
+        "FINE": int(hold._FINE),
         # Single moves and, per kick, the returns: each at most one per net setting.
         "PLANS": len(net) * (1 + 2 * _kick_count(planner)),
         # The last moves a budget's rate is measured on, one more while a new one is counted.

@@ -73,6 +73,11 @@ static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4
     f->slope = (drifter_ekf_neutral_point(e, high) - drifter_ekf_neutral_point(e, low)) / (high - low);
     f->neutral_std = net_std;
     f->return_std = drifter_ekf_neutral_std(e);
+    /* Still water: no velocity, quadrature or heave (the frequency any positive number). */
+    f->water_w = DR(0.0);
+    f->water_q = DR(0.0);
+    f->omega = DR(1.0);
+    f->heave = DR(0.0);
 }
 #endif
 

@@ -1,12 +1,26 @@
-/* drifter: the hold planner (drifter.planner.HoldPlanner) in still water.
+/* drifter: the hold planner (drifter.planner.HoldPlanner), in still and in moving water.
  *
  * A port of the Python, formula for formula and in the same order of operations, so that in
- * double precision its holds, its scores and so its choices are the Python's. The Python
- * forecasts every plan at once (NumPy arrays); here each plan is forecast on its own, which
- * gives the same numbers: the plans' forecasts only meet in the loop's two early exits (every
- * plan lost: each plan here stops when it is lost, its hold no longer changing) and in its
- * "a device still runs" flag, whose skipped update leaves a resting actuator as it is unless
- * the valve passes no oil (then see plans_stop).
+ * double precision its holds, its scores and so its choices are the Python's.
+ *
+ * In moving water (drifter_forecast's waves) the water's velocity, its rate and its push at
+ * tau_j = h (j + 1/2) enter each sample j of a forecast as in HoldPlanner._errors, the band is
+ * the moving band, the settings are about the neutral point as the push moves it (_centre), and
+ * the best plan's setting is searched again on the finer grid of HoldPlanner._refine. The
+ * water's velocity w and quadrature q (w - i q = (W - i Q) exp(i omega tau), EKF._water) are
+ * carried along each forecast by the angle-addition recurrence, turned by omega h from one
+ * sample to the next from tau_0 = h / 2 (four trigonometric calls a sample, none in a forecast,
+ * no table of the horizon in memory), its rate is omega q and its push -heave q / omega a product
+ * by -heave / omega: the forecasts differ from NumPy's by rounding, about 1e-16 j relative at
+ * sample j, far below what decides a hold. Still water (no velocity, rate or push now) is
+ * forecast without them: a moving forecast's force changes at every sample, so the constant
+ * force of a resting actuator (below) is still water's alone.
+ *
+ * The Python forecasts every plan at once (NumPy arrays); here each plan is forecast on its
+ * own, which gives the same numbers: the plans' forecasts only meet in the loop's two early
+ * exits (every plan lost: each plan here stops when it is lost, its hold no longer changing)
+ * and in its "a device still runs" flag, whose skipped update leaves a resting actuator as it
+ * is unless the valve passes no oil (then see plans_stop).
  *
  * The work is cut where the result cannot change, as the STM32F405 has no double-precision
  * FPU (every double operation is a call into the soft-float library):
@@ -33,6 +47,11 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>
+
+#if DRIFTER_PLANNER_FINE < 2 || DRIFTER_PLANNER_FINE > DRIFTER_PLANNER_NET_N \
+    || 2 * DRIFTER_PLANNER_FINE > DRIFTER_PLANNER_TOP || 2 * DRIFTER_PLANNER_FINE > DRIFTER_PLANNER_PLANS
+#error "the finer grid's plans must fit the settings, the best plans and the plans"
+#endif
 
 static const drifter_real planner_net[DRIFTER_PLANNER_NET_N] = DRIFTER_PLANNER_NET;
 static const drifter_real planner_kicks[DRIFTER_PLANNER_KICKS_N] = DRIFTER_PLANNER_KICKS;
@@ -241,7 +260,38 @@ typedef struct {
     drifter_real valve;  /* the valve's rate at the depth [unit/s] */
     int rests;           /* a resting actuator's update leaves it as it is */
     int level;           /* the neutral point has no slope with depth */
+    int moving;          /* the forecast carries moving water (HoldPlanner's _moving) */
+    drifter_real centre; /* the settings' origin [unit]: the neutral point as the push moves it now */
+    /* In moving water: the water's velocity [m/s] and quadrature [m/s] at the first sample's
+     * tau_0 = h / 2; the cosine and sine of omega h, the turn from one sample's to the next; the
+     * push per unit of quadrature, -heave / omega [unit s/m]. */
+    drifter_real w0, q0, turn_c, turn_s, push_gain;
 } planner_sample;
+
+/* The water now (HoldPlanner's _moving and _centre, EKF._water and EKF._push at tau = 0):
+ * whether it moves and the settings' origin; in moving water the forecast's first sample. */
+static void sample_water(const drifter_forecast *s, planner_sample *c) {
+    const drifter_real h = DR(DRIFTER_PLANNER_DT);
+    drifter_real angle = s->omega * DR(0.0), cs = DR_COS(angle), sn = DR_SIN(angle);
+    drifter_real w = s->water_w * cs + s->water_q * sn;
+    drifter_real quadrature = s->water_q * cs - s->water_w * sn;
+    const drifter_real push = -s->heave * quadrature / s->omega;
+    c->moving = w != DR(0.0) || s->omega * quadrature != DR(0.0) || push != DR(0.0);  /* NaN: bool(nan) */
+    c->centre = s->neutral + push;
+    c->w0 = c->q0 = c->push_gain = DR(0.0);
+    c->turn_c = DR(1.0);
+    c->turn_s = DR(0.0);
+    if (c->moving) {
+        angle = s->omega * (h * DR(0.5));
+        cs = DR_COS(angle);
+        sn = DR_SIN(angle);
+        c->w0 = s->water_w * cs + s->water_q * sn;
+        c->q0 = s->water_q * cs - s->water_w * sn;
+        c->turn_c = DR_COS(s->omega * h);
+        c->turn_s = DR_SIN(s->omega * h);
+        c->push_gain = -s->heave / s->omega;
+    }
+}
 
 /* The limits of the sample's forecasts; `direct`: told from the depth itself (worth its set-up
  * where many plans are forecast). */
@@ -285,19 +335,51 @@ static drifter_real plan_second(const drifter_planner *p, int i) {
     return p->targets[p->target_of[i]];
 }
 
-/* The candidates (HoldPlanner._candidates): their number; the first *singles are single moves
- * (one start), the others pulses (two). */
-static int candidates(drifter_planner *p, const drifter_forecast *s, int *singles) {
+/* A pulse's plans of the first move `kick` [unit] (one of HoldPlanner._candidates' kicks): its
+ * returns to the `count` settings of p->targets, safe from where the kick has brought the
+ * actuator by the next sample and opposite to it; the kick's slot is *m, the plans' count *n. */
+static void pulses(drifter_planner *p, drifter_real kick, drifter_real here, drifter_real valve,
+                   drifter_real down, drifter_real up, int count, int *m, int *n) {
+    const drifter_real u1 = here + kick;
+    drifter_real sign, reach;
+    int i;
+    if (!(DR(DRIFTER_PLANNER_U_MIN) <= u1 && u1 <= DR(DRIFTER_PLANNER_U_MAX))) {
+        return;
+    }
+    sign = DR_COPYSIGN(DR(1.0), kick);
+    reach = here + sign * drifter_py_min(DR_FABS(kick), (sign == DR(-1.0) ? DR(DRIFTER_PLANNER_K_P) : valve)
+                                                            * DR(DRIFTER_PLANNER_DT));
+    p->kicks[*m] = u1;
+    for (i = 0; i < count; ++i) {
+        drifter_real move = p->targets[i] - reach;
+        /* n < PLANS always (constants() sizes it); the test keeps memory safe regardless. */
+        if (is_safe(move, down, up) && np_sign(move) == -sign && *n < DRIFTER_PLANNER_PLANS) {
+            p->target_of[*n] = (unsigned char)i;
+            p->kick_of[*n] = (signed char)*m;
+            ++*n;
+        }
+    }
+    ++*m;
+}
+
+/* The pulses' first moves of candidates(): the device's kicks, or one given, or none. */
+enum { PLANNER_KICKS, PLANNER_KICK, PLANNER_NO_KICK };
+
+/* The candidates (HoldPlanner._candidates) on the `count` settings `net` [unit] from `centre`
+ * (the neutral point as the push moves it): their number; the first *singles are single moves
+ * (one start), the others pulses (two), whose first moves are the device's kicks, `kick` alone
+ * (PLANNER_KICK) or none. */
+static int candidates(drifter_planner *p, const drifter_forecast *s, drifter_real centre,
+                      const drifter_real *net, int count, int kicks, drifter_real kick, int *singles) {
     const drifter_real depth = s->depth, here = s->actuator;
     const drifter_real down = safe_move(DR(-1.0), depth), up = safe_move(DR(1.0), depth);
     drifter_real kick_min, across, limit, least, valve;
     int i, k, side, m = 0, n = 0;
-    /* Settings around the neutral point (the water's push moves it by nothing in still water). */
-    for (i = 0; i < DRIFTER_PLANNER_NET_N; ++i) {
-        p->targets[i] = np_minimum(np_maximum(s->neutral + planner_net[i], DR(DRIFTER_PLANNER_U_MIN)),
+    for (i = 0; i < count; ++i) {
+        p->targets[i] = np_minimum(np_maximum(centre + net[i], DR(DRIFTER_PLANNER_U_MIN)),
                                    DR(DRIFTER_PLANNER_U_MAX));
     }
-    for (i = 0; i < DRIFTER_PLANNER_NET_N; ++i) {
+    for (i = 0; i < count; ++i) {
         drifter_real move = p->targets[i] - here;
         /* A pulse's second move is the return, opposite to the first. */
         if (is_safe(move, down, up) && (p->pending == DR(0.0) || np_sign(move) == p->pending)) {
@@ -307,7 +389,12 @@ static int candidates(drifter_planner *p, const drifter_forecast *s, int *single
         }
     }
     *singles = n;
-    if (p->pending != DR(0.0)) {
+    if (p->pending != DR(0.0) || kicks == PLANNER_NO_KICK) {
+        return n;
+    }
+    valve = valve_rate(drifter_py_max(depth, DR(0.0)));
+    if (kicks == PLANNER_KICK) {
+        pulses(p, kick, here, valve, down, up, count, &m, &n);
         return n;
     }
     kick_min = drifter_py_max(down, up);
@@ -321,35 +408,13 @@ static int candidates(drifter_planner *p, const drifter_forecast *s, int *single
     /* HoldPlanner._kick_floor: the kick that carries the drifter across the band in the horizon. */
     least = DR(2.0) * p->band
             / (DR(DRIFTER_PLANNER_HORIZON) * DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M) * DR(DRIFTER_PLANNER_DT));
-    valve = valve_rate(drifter_py_max(depth, DR(0.0)));
     /* The kicks down (pump) first, then up (valve), each side in increasing size. */
     for (side = 0; side < 2; ++side) {
         for (k = 0; k < DRIFTER_PLANNER_KICKS_N; ++k) {
-            drifter_real kick = kick_min * planner_kicks[k];
-            drifter_real u1, sign, reach;
-            if (!(kick <= limit && kick >= least)) {
-                continue;
+            const drifter_real size = kick_min * planner_kicks[k];
+            if (size <= limit && size >= least) {
+                pulses(p, side == 0 ? -size : size, here, valve, down, up, count, &m, &n);
             }
-            kick = side == 0 ? -kick : kick;
-            u1 = here + kick;
-            if (!(DR(DRIFTER_PLANNER_U_MIN) <= u1 && u1 <= DR(DRIFTER_PLANNER_U_MAX))) {
-                continue;
-            }
-            sign = DR_COPYSIGN(DR(1.0), kick);
-            reach = here + sign * drifter_py_min(DR_FABS(kick),
-                                                 (sign == DR(-1.0) ? DR(DRIFTER_PLANNER_K_P) : valve)
-                                                     * DR(DRIFTER_PLANNER_DT));
-            p->kicks[m] = u1;
-            for (i = 0; i < DRIFTER_PLANNER_NET_N; ++i) {
-                drifter_real move = p->targets[i] - reach;
-                /* n < PLANS always (constants() sizes it); the test keeps memory safe regardless. */
-                if (is_safe(move, down, up) && np_sign(move) == -sign && n < DRIFTER_PLANNER_PLANS) {
-                    p->target_of[n] = (unsigned char)i;
-                    p->kick_of[n] = (signed char)m;
-                    ++n;
-                }
-            }
-            ++m;
         }
     }
     return n;
@@ -400,29 +465,31 @@ static int plans_stop(const drifter_planner *p, const drifter_forecast *s, const
 
 /* A forecast between samples: the next sample j, depth [m], velocity [m/s], actuator [unit],
  * samples inside the band and since it was last inside, whether it has entered the band and
- * whether it has ended (lost, or holding enough). */
+ * whether it has ended (lost, or holding enough); in moving water the water's velocity [m/s]
+ * and quadrature [m/s] at the next sample. */
 typedef struct {
     int j;
     drifter_real d, v, u;
     int inside, outside, entered, ended;
+    drifter_real w, q;
 } planner_path;
 
-static void path_start(planner_path *f, const drifter_forecast *s) {
+static void path_start(planner_path *f, const drifter_forecast *s, const planner_sample *c) {
     f->j = 0;
     f->d = s->depth;
     f->v = s->velocity;
     f->u = s->actuator;
     f->inside = f->outside = f->entered = f->ended = 0;
+    f->w = c->w0;
+    f->q = c->q0;
 }
 
-/* One sample of a forecast under `force` [m/s^2] (HoldPlanner._errors and the hold of
+/* One sample of a forecast to the velocity v_new [m/s] (HoldPlanner._errors and the hold of
  * HoldPlanner._forecast): 1 where it ends, lost or holding `enough` samples. */
-static inline int advance(planner_path *f, const drifter_planner *p, const planner_sample *c, drifter_real r,
-                   drifter_real force, int enough) {
+static inline int advance_to(planner_path *f, const drifter_planner *p, const planner_sample *c, drifter_real r,
+                             drifter_real v_new, int enough) {
     const drifter_real h = DR(DRIFTER_PLANNER_DT);
-    const drifter_real drag = DR(DRIFTER_PLANNER_K) / DR(DRIFTER_PLANNER_M);
     const drifter_real v = f->v;
-    const drifter_real v_new = v + (force - drag * v * DR_FABS(v)) * h;
     drifter_real d = f->d + half(v + v_new) * h;
     planner_bits error;
     int within;
@@ -448,6 +515,78 @@ static inline int advance(planner_path *f, const drifter_planner *p, const plann
     return f->inside >= enough;
 }
 
+/* One sample of a forecast in still water under `force` [m/s^2], the actuator's. */
+static inline int advance(planner_path *f, const drifter_planner *p, const planner_sample *c, drifter_real r,
+                          drifter_real force, int enough) {
+    const drifter_real h = DR(DRIFTER_PLANNER_DT);
+    const drifter_real drag = DR(DRIFTER_PLANNER_K) / DR(DRIFTER_PLANNER_M);
+    const drifter_real v = f->v;
+    return advance_to(f, p, c, r, v + (force - drag * v * DR_FABS(v)) * h, enough);
+}
+
+/* One sample of a forecast in water of velocity w [m/s] and rate dw [m/s^2] (the drag is of the
+ * velocity relative to the water's) under `force` [m/s^2], the actuator's and the push's. */
+static inline int advance_moving(planner_path *f, const drifter_planner *p, const planner_sample *c,
+                                 drifter_real r, drifter_real force, drifter_real w, drifter_real dw, int enough) {
+    const drifter_real h = DR(DRIFTER_PLANNER_DT);
+    const drifter_real drag = DR(DRIFTER_PLANNER_K) / DR(DRIFTER_PLANNER_M);
+    const drifter_real rel = f->v - w;
+    return advance_to(f, p, c, r, f->v + (force - drag * rel * DR_FABS(rel) + dw) * h, enough);
+}
+
+/* One sample of a forecast in moving water (HoldPlanner._errors): `base` [unit] the mean actuator
+ * less the neutral point, (*w, *q) the water's velocity and quadrature [m/s] at this sample, turned
+ * to the next's. The velocity, its rate omega q and the push -heave q / omega are EKF._water's and
+ * EKF._push's; the turn by omega h is the angle-addition recurrence of their cosine and sine
+ * (w - i q is (W - i Q) exp(i omega tau)), and the push's quotient is a product by -heave / omega. */
+static inline int moving_sample(planner_path *f, const drifter_planner *p, const planner_sample *c,
+                                const drifter_forecast *s, drifter_real r, drifter_real base, drifter_real *w,
+                                drifter_real *q, int enough) {
+    const drifter_real g = DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M);
+    const drifter_real water = *w, quadrature = *q;
+    drifter_real net = base - c->push_gain * quadrature;
+    if (!c->level) {
+        net = net - s->slope * (f->d - s->depth);
+    }
+    *w = c->turn_c * water + c->turn_s * quadrature;
+    *q = c->turn_c * quadrature - c->turn_s * water;
+    return advance_moving(f, p, c, r, g * net, water, s->omega * quadrature, enough);
+}
+
+/* A plan's forecast in moving water (forecast_on): the actuator's force and the water's
+ * velocity, rate and push at every sample. */
+static void forecast_moving(planner_path *f, const drifter_planner *p, const planner_sample *c,
+                            const drifter_forecast *s, drifter_real r, drifter_real first, drifter_real second,
+                            drifter_real neutral0, int enough, int stop, int to) {
+    drifter_real u = f->u, mean = u, w = f->w, q = f->q;
+    int j = f->j;
+    for (; j < to; ++j) {
+        /* The devices run until the actuator rests on its second target. */
+        if (j >= stop || (c->rests && j > 0 && u == second)) {
+            break;
+        }
+        u = actuator_step(u, j == 0 ? first : second, c->valve, &mean);
+        if (moving_sample(f, p, c, s, r, mean - neutral0, &w, &q, enough)) {
+            f->ended = 1;
+            break;
+        }
+    }
+    if (!f->ended && j < to) {
+        /* At rest the mean actuator is the actuator. */
+        const drifter_real base = u - neutral0;
+        for (; j < to; ++j) {
+            if (moving_sample(f, p, c, s, r, base, &w, &q, enough)) {
+                f->ended = 1;
+                break;
+            }
+        }
+    }
+    f->j = j;
+    f->u = u;
+    f->w = w;
+    f->q = q;
+}
+
 /* A plan's forecast (HoldPlanner._forecast over _errors) on to sample `to`: `first` over the
  * first sample, `second` after it, the neutral point at `neutral0`, cut short once it holds
  * `enough` samples; the devices run until step `stop` (plans_stop). */
@@ -458,6 +597,10 @@ static void forecast_on(planner_path *f, const drifter_planner *p, const planner
     drifter_real u = f->u, mean = u, force;
     int j = f->j;
     if (f->ended) {
+        return;
+    }
+    if (c->moving) {
+        forecast_moving(f, p, c, s, r, first, second, neutral0, enough, stop, to);
         return;
     }
     /* Still water: the water's velocity, its rate and its push are zero. */
@@ -494,7 +637,7 @@ static void forecast_on(planner_path *f, const drifter_planner *p, const planner
 static int forecast(const drifter_planner *p, const planner_sample *c, const drifter_forecast *s, drifter_real r,
                     drifter_real first, drifter_real second, drifter_real shift, int enough, int stop) {
     planner_path f;
-    path_start(&f, s);
+    path_start(&f, s, c);
     forecast_on(&f, p, c, s, r, first, second, s->neutral + shift, enough, stop, DRIFTER_PLANNER_STEPS);
     return f.inside;
 }
@@ -525,21 +668,22 @@ static drifter_real plan_score(drifter_real worst, drifter_real nominal, drifter
     return (worst + DR(DRIFTER_PLANNER_NOMINAL) * nominal) / starts - tie;
 }
 
-/* HoldPlanner._plan: 1 and the best target in *target, *pulse whether it is a pulse's first
- * move; 0 to leave the actuator (whose hold is `staying` [s]) as it is. */
-static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s, drifter_real r, int fresh,
-                drifter_real staying, drifter_real *target, int *pulse) {
-    int singles, n, i, count = 0, k, best_k = -1, best_worst = 0, stop;
+/* The best plan of a search (HoldPlanner._best): its targets [unit], its starts, its score, and
+ * its worst-case and nominal holds [samples]. */
+typedef struct {
+    drifter_real first, second, starts, score;
+    int worst, nominal;
+} planner_best;
+
+/* HoldPlanner._best: the best of the n plans (the first `singles` single moves), every one
+ * forecast at the nominal neutral point, the `top` best of them by the nominal hold per start at
+ * `std` [unit] either side too; the plans' score is their worst hold per start. */
+static planner_best best_of(drifter_planner *p, const planner_sample *c, const drifter_forecast *s,
+                            drifter_real r, int n, int singles, int top, drifter_real std) {
+    int i, count = 0, k, best_k = -1, best_worst = 0, stop;
     drifter_real best_score = DR(0.0), starts;
-    /* The worst case's spread: a pulse's return ends on its target (the neutral point's alone). */
-    const drifter_real std = p->pending != DR(0.0) && DR_ISFINITE(s->return_std) ? s->return_std
-                                                                                 : s->neutral_std;
+    planner_best best;
     planner_path kick;
-    n = candidates(p, s, &singles);
-    if (n == 0) {
-        return 0;
-    }
-    sample_limits(p, r, 1, c);
     stop = plans_stop(p, s, c, NULL, n, DR(0.0));
     for (i = 0; i < n; ++i) {
         planner_path f;
@@ -550,7 +694,7 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
         }
         /* A kick's pulses share their first sample (the kick): it is forecast once. */
         if (i == singles || p->kick_of[i] != p->kick_of[i - 1]) {
-            path_start(&kick, s);
+            path_start(&kick, s, c);
             forecast_on(&kick, p, c, s, r, plan_first(p, i), DR(0.0), s->neutral + DR(0.0), PLANNER_NEVER, stop, 1);
         }
         f = kick;
@@ -558,13 +702,13 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
                     DRIFTER_PLANNER_STEPS);
         p->nominal[i] = f.inside;
     }
-    /* The best DRIFTER_PLANNER_TOP plans by the nominal hold per start, in sorted order. */
+    /* The best `top` plans by the nominal hold per start, in sorted order. */
     for (i = 0; i < n; ++i) {
         int pos;
-        if (count < DRIFTER_PLANNER_TOP) {
+        if (count < top) {
             pos = count++;
-        } else if (sorts_before(p, i, p->top[DRIFTER_PLANNER_TOP - 1], singles)) {
-            pos = DRIFTER_PLANNER_TOP - 1;
+        } else if (sorts_before(p, i, p->top[top - 1], singles)) {
+            pos = top - 1;
         } else {
             continue;
         }
@@ -610,16 +754,91 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
         }
     }
     i = p->top[best_k];
-    starts = i < singles ? DR(1.0) : DR(2.0);
-    if (fresh && p->nominal[i] < p->min_hold) {
+    best.first = plan_first(p, i);
+    best.second = plan_second(p, i);
+    best.starts = i < singles ? DR(1.0) : DR(2.0);
+    best.score = best_score;
+    best.worst = best_worst;
+    best.nominal = p->nominal[i];
+    return best;
+}
+
+/* HoldPlanner._net: the index of the grid's setting (from `centre`) nearest `target` [unit], the
+ * first of the least distance (np.argmin: the first NaN). */
+static int nearest(drifter_real centre, drifter_real target) {
+    drifter_real least = DR_FABS(centre + planner_net[0] - target);
+    int i, k = 0;
+    if (DR_ISNAN(least)) {
         return 0;
     }
-    if (p->pending == DR(0.0) && HELD(p, best_worst) / starts <= staying + DR(DRIFTER_PLANNER_GAIN)) {
+    for (i = 1; i < DRIFTER_PLANNER_NET_N; ++i) {
+        const drifter_real distance = DR_FABS(centre + planner_net[i] - target);
+        if (DR_ISNAN(distance)) {
+            return i;
+        }
+        if (distance < least) {
+            least = distance;
+            k = i;
+        }
+    }
+    return k;
+}
+
+/* HoldPlanner._refine: the plans searched again on the finer grid of DRIFTER_PLANNER_FINE settings
+ * (np.linspace) between the neighbours of the best's setting (a pulse's return), with its kick;
+ * *best becomes the best of them where that scores higher. */
+static void refine(drifter_planner *p, const planner_sample *c, const drifter_forecast *s, drifter_real r,
+                   drifter_real std, planner_best *best) {
+    const int net = nearest(c->centre, best->second);
+    const drifter_real low = planner_net[net > 0 ? net - 1 : 0];
+    const int last = DRIFTER_PLANNER_NET_N - 1;
+    const drifter_real high = planner_net[net < last ? net + 1 : last];
+    const drifter_real delta = high - low, step = delta / (drifter_real)(DRIFTER_PLANNER_FINE - 1);
+    const drifter_real kick = best->first - s->actuator;
+    drifter_real fine[DRIFTER_PLANNER_FINE];
+    int i, n, singles;
+    for (i = 0; i < DRIFTER_PLANNER_FINE - 1; ++i) {
+        /* NumPy's i * step + low, or (a step of 0) i / (num - 1) * delta + low. */
+        fine[i] = step != DR(0.0) ? (drifter_real)i * step + low
+                                  : (drifter_real)i / (drifter_real)(DRIFTER_PLANNER_FINE - 1) * delta + low;
+    }
+    fine[DRIFTER_PLANNER_FINE - 1] = high;
+    n = candidates(p, s, c->centre, fine, DRIFTER_PLANNER_FINE,
+                   best->starts > DR(1.0) ? PLANNER_KICK : PLANNER_NO_KICK, kick, &singles);
+    if (n > 0) {
+        const planner_best other = best_of(p, c, s, r, n, singles, 2 * DRIFTER_PLANNER_FINE, std);
+        if (other.score > best->score) {
+            *best = other;
+        }
+    }
+}
+
+/* HoldPlanner._plan: 1 and the best target in *target, *pulse whether it is a pulse's first
+ * move; 0 to leave the actuator (whose hold is `staying` [s]) as it is. */
+static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s, drifter_real r, int fresh,
+                drifter_real staying, drifter_real *target, int *pulse) {
+    /* The worst case's spread: a pulse's return ends on its target (the neutral point's alone). */
+    const drifter_real std = p->pending != DR(0.0) && DR_ISFINITE(s->return_std) ? s->return_std
+                                                                                 : s->neutral_std;
+    planner_best best;
+    int n, singles;
+    n = candidates(p, s, c->centre, planner_net, DRIFTER_PLANNER_NET_N, PLANNER_KICKS, DR(0.0), &singles);
+    if (n == 0) {
         return 0;
     }
-    *target = drifter_py_min(drifter_py_max(plan_first(p, i), DR(DRIFTER_PLANNER_U_MIN)),
-                             DR(DRIFTER_PLANNER_U_MAX));
-    *pulse = starts > DR(1.0);
+    sample_limits(p, r, 1, c);
+    best = best_of(p, c, s, r, n, singles, DRIFTER_PLANNER_TOP, std);
+    if (c->moving) {
+        refine(p, c, s, r, std, &best);
+    }
+    if (fresh && best.nominal < p->min_hold) {
+        return 0;
+    }
+    if (p->pending == DR(0.0) && HELD(p, best.worst) / best.starts <= staying + DR(DRIFTER_PLANNER_GAIN)) {
+        return 0;
+    }
+    *target = drifter_py_min(drifter_py_max(best.first, DR(DRIFTER_PLANNER_U_MIN)), DR(DRIFTER_PLANNER_U_MAX));
+    *pulse = best.starts > DR(1.0);
     return 1;
 }
 
@@ -678,6 +897,7 @@ void drifter_planner_init(drifter_planner *p) {
 #else
     p->band = DR(DRIFTER_PLANNER_BAND);
 #endif
+    p->still_band = p->band;
     p->engaged = 0;
     p->has_r = 0;
     p->r = DR_NAN;
@@ -735,6 +955,11 @@ int drifter_planner_step(drifter_planner *p, drifter_real t, drifter_real r, con
     planner_sample c;
     drifter_real staying = DR(0.0), best = DR(0.0);
     int pulse = 0;
+    sample_water(state, &c);
+#if !DRIFTER_PLANNER_BUDGET
+    /* The band of the water: a budget's adapted band is the band in every water. */
+    p->band = c.moving ? DR(DRIFTER_PLANNER_MOVING_BAND) : p->still_band;
+#endif
     adapt(p, t);
     p->fresh = 0;
     sample_of(p, state, r, &c);

@@ -1,23 +1,38 @@
-/* drifter: the hold planner (drifter.planner.HoldPlanner) in still water.
+/* drifter: the hold planner (drifter.planner.HoldPlanner), in still and in moving water.
  *
- * Moves planned against the forecast of the estimator's still-water model, so that a hold
- * costs few starts: every move a safe one, the actuator left as it is while it holds the
- * band, single moves and pulses forecast at the neutral point's estimate and one standard
- * deviation either side, the plan kept the one with the longest hold per start in the worst
- * of the three. With a starts budget (DRIFTER_PLANNER_BUDGET) the band adapts at each sample
- * to the rate of the hold's last DRIFTER_PLANNER_COUNT starts (within DRIFTER_PLANNER_WINDOW s)
- * and the time since the last of them.
+ * Moves planned against the forecast of the estimator's model, so that a hold costs few
+ * starts: every move a safe one, the actuator left as it is while it holds the band, single
+ * moves and pulses forecast at the neutral point's estimate and one standard deviation either
+ * side, the plan kept the one with the longest hold per start in the worst of the three. The
+ * forecast carries the water's motion as the waves EKF (water = "waves" with the heave)
+ * forecasts it: the water's velocity, its rate and the push of the isopycnals' heave, an
+ * oscillation at the waves' frequency; while that forecast moves, the band is
+ * DRIFTER_PLANNER_MOVING_BAND, the settings are about the neutral point as the push moves it,
+ * and the best plan's setting is searched again on a finer grid (HoldPlanner._refine). Still
+ * water is the forecast of zero (water_w = water_q = heave = 0). With a starts budget
+ * (DRIFTER_PLANNER_BUDGET) the band adapts at each sample to the rate of the hold's last
+ * DRIFTER_PLANNER_COUNT starts (within DRIFTER_PLANNER_WINDOW s) and the time since the last
+ * of them, in every water.
  *
  * All the working memory (the plans, the ring of start times) lives in drifter_planner,
  * sized by the macros of drifter_config.h: nothing is allocated and nothing large is on the
- * stack. */
+ * stack; the water's forecast along the horizon is computed as the forecast goes, not stored. */
 #ifndef DRIFTER_PLANNER_H
 #define DRIFTER_PLANNER_H
 
 #include "drifter_common.h"
 
-/* What the planner forecasts from: the estimator's state at one sample (still water: the
- * water's forecast velocity, its rate and its push are zero). */
+/* What the planner forecasts from: the estimator's state at one sample.
+ *
+ * The water's forecast is that of the waves EKF (drifter.estimators.ekf, water = "waves" with
+ * the heave; its full state's W, WQ, OMEGA and HEAVE), tau [s] ahead:
+ *     w(tau)     = water_w cos(omega tau) + water_q sin(omega tau)            [m/s, down]
+ *     dw(tau)    = omega (water_q cos(omega tau) - water_w sin(omega tau))    [m/s^2]
+ *     push(tau)  = -heave (water_q cos(omega tau) - water_w sin(omega tau)) / omega   [unit]
+ * (the push: the shift of the neutral point by the isopycnals' heave). Still water is
+ * water_w = water_q = heave = 0 with any omega > 0 (1, say): every forecast is zero, and the
+ * planner is the still-water one to the bit. The water moves when w(0), dw(0) or push(0) is
+ * not 0 (HoldPlanner's _moving). */
 typedef struct {
     drifter_real depth;       /* estimated depth [m], >= 0 */
     drifter_real velocity;    /* estimated velocity [m/s, positive down] */
@@ -26,6 +41,10 @@ typedef struct {
     drifter_real slope;       /* its change with depth [unit/m] */
     drifter_real neutral_std; /* std [unit] of the net actuator */
     drifter_real return_std;  /* std [unit] of the neutral point alone: a pulse's return's */
+    drifter_real water_w;     /* the water's velocity now [m/s, positive down] (the EKF's W) */
+    drifter_real water_q;     /* its quadrature now [m/s]: dw/dt / omega (the EKF's WQ) */
+    drifter_real omega;       /* the waves' angular frequency [rad/s], > 0 (the EKF's OMEGA) */
+    drifter_real heave;       /* the push per metre of the waves' heave [unit/m] (the EKF's HEAVE) */
 } drifter_forecast;
 
 /* A hold in samples (at most DRIFTER_PLANNER_STEPS) and a plan's index: the narrowest type that
@@ -37,7 +56,8 @@ typedef int drifter_planner_count;
 #endif
 
 typedef struct {
-    drifter_real band;   /* the current half-width [m] */
+    drifter_real band;   /* the current half-width [m] (the last sample's: the moving band in moving water) */
+    drifter_real still_band; /* the band in still water [m] (without a budget) */
     int engaged;         /* the planner holds */
     int has_r;           /* a setpoint has been seen */
     drifter_real r;      /* the setpoint of the current hold [m] */
