@@ -83,7 +83,8 @@ def test_unsupported_pilots_are_refused(tmp_path):
 
 
 def test_the_moving_water_pilot_exports_without_the_hold(tmp_path):
-    # Its EKF carries the water's velocity; the C planner forecasts still water, so the hold is refused.
+    # Its EKF carries the water's velocity as a random process, which the C planner does not forecast:
+    # the hold is refused.
     from drifter.pilot import PRESETS
 
     pilot = make_pilot("rate-mpc", **PRESETS["moving-water"])
@@ -95,6 +96,31 @@ def test_the_moving_water_pilot_exports_without_the_hold(tmp_path):
     assert np.max(np.abs(replay(embedded.load(directory), readings)[ok] - readings["target"][ok])) <= 1e-6
     with pytest.raises(ValueError, match="still water"):
         embedded.export_pilot(make_pilot("rate-mpc", estimator_options={"water": "ou"}), tmp_path / "held")
+
+
+def test_the_bank_pilot_equals_python_in_internal_waves(tmp_path):
+    # The bank preset (still water and the internal waves' four filters, the planner forecasting
+    # the leader's waves) on its own noisy readings in the internal-waves scenario: the hold's
+    # moves are planned against the moving water, and the C's targets are the Python's.
+    import dataclasses
+
+    from drifter.experiments.scenarios import ScenarioRun
+    from drifter.missions.scenario import load_scenario
+    from drifter.pilot import PRESETS
+    from drifter.runs import execute
+
+    pilot = make_pilot("rate-mpc", **PRESETS["bank"])
+    directory = embedded.export_pilot(pilot, tmp_path / "bank")
+    scenario = load_scenario("internal-waves")
+    spec = dataclasses.replace(ScenarioRun("internal-waves").run_spec(scenario), agent=pilot, duration=1500.0)
+    run = execute(spec).series
+    readings = {key: np.asarray(run[column], float) for key, column in
+                (("t", "t"), ("depth", "depth_reading"), ("actuator", "actuator_reading"),
+                 ("setpoint", "setpoint"), ("target", "u_c"))}
+    ok = np.isfinite(readings["target"])
+    moves = np.count_nonzero(np.diff(readings["target"][ok]) != 0.0)
+    assert moves >= 10 and pilot.estimator.leader != "none"  # the waves lead; the hold moves
+    assert np.max(np.abs(replay(embedded.load(directory), readings)[ok] - readings["target"][ok])) <= 1e-6
 
 
 def test_the_water_frame_pilot_equals_python_on_a_heaving_setpoint(tmp_path):

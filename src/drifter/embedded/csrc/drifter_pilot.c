@@ -66,6 +66,7 @@ static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4
     drifter_real d = DR_FMAX(estimate[0], DR(0.0));
     drifter_real low = DR_FMAX(d - DR(0.5), DR(0.0));
     drifter_real high = d + DR(0.5);
+    drifter_real waves[4];
     f->depth = d;
     f->velocity = estimate[1];
     f->actuator = estimate[2];
@@ -73,11 +74,12 @@ static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4
     f->slope = (drifter_ekf_neutral_point(e, high) - drifter_ekf_neutral_point(e, low)) / (high - low);
     f->neutral_std = net_std;
     f->return_std = drifter_ekf_neutral_std(e);
-    /* Still water: no velocity, quadrature or heave (the frequency any positive number). */
-    f->water_w = DR(0.0);
-    f->water_q = DR(0.0);
-    f->omega = DR(1.0);
-    f->heave = DR(0.0);
+    /* The leader's waves (still water: none; a filter of the "ou" water exports without the hold). */
+    drifter_ekf_waves(e, waves);
+    f->water_w = waves[0];
+    f->water_q = waves[1];
+    f->omega = waves[2];
+    f->heave = waves[3];
 }
 #endif
 
