@@ -1,6 +1,6 @@
 """The C estimator (``csrc/drifter_ekf.c``) against the Python EKF it ports, on recorded readings.
 
-The readings are recorded from closed-loop runs of ``make_pilot("rate-mpc")`` with noisy
+The readings are recorded from closed-loop runs of ``make_pilot("rate-mpc", estimator="ekf")`` with noisy
 sensors (what its EKF was given: time, depth, actuator, the held target); the C and a fresh
 Python EKF are fed the same sequence and their outputs compared sample by sample: ``x_hat``
 (what ``update`` returns), ``estimate()``, ``net_std()`` and ``neutral_point(10 m)``.
@@ -73,7 +73,7 @@ HOLD = 600.0  # [s] from which the 30 m dive holds
 
 def _record(setpoint, duration: float, seed: int, pilot=None, sea=None) -> np.ndarray:
     """The readings a rate-mpc pilot's EKF is given in a closed-loop run: rows (t, depth, actuator, held)."""
-    pilot = pilot or make_pilot("rate-mpc")
+    pilot = pilot or make_pilot("rate-mpc", estimator="ekf")
     rows = []
     update = pilot.estimator.update
 
@@ -101,7 +101,7 @@ def surfacing() -> np.ndarray:
 @pytest.fixture(scope="module")
 def python_dive(dive) -> tuple[np.ndarray, tuple[int, int]]:
     """The Python EKF of the pilot on the dive's readings: its outputs and (rejected, restarts)."""
-    return _run_py(make_pilot("rate-mpc").estimator, dive)
+    return _run_py(make_pilot("rate-mpc", estimator="ekf").estimator, dive)
 
 
 def _library(tmp_path, estimator, precision: str = "double", extra: dict | None = None) -> ctypes.CDLL:
@@ -154,7 +154,7 @@ def _assert_double_equal(c: np.ndarray, py: np.ndarray) -> None:
 
 
 def test_double_equals_python_over_a_dive_and_hold(tmp_path, dive, python_dive):
-    estimator = make_pilot("rate-mpc").estimator
+    estimator = make_pilot("rate-mpc", estimator="ekf").estimator
     c, c_counts = _run_c(_library(tmp_path, estimator), dive)
     py, py_counts = python_dive
     _assert_double_equal(c, py)
@@ -171,7 +171,7 @@ def test_double_equals_python_at_the_surface_and_through_gaps(tmp_path, surfacin
     rows[120, 1] = math.inf  # a reading that is not finite is missing
     rows[150, 1] += 3.0  # a spike: rejected
     rows[200:207, 1] += 2.0  # a jump: rejected five times, then trusted again
-    estimator = make_pilot("rate-mpc").estimator
+    estimator = make_pilot("rate-mpc", estimator="ekf").estimator
     c, c_counts = _run_c(_library(tmp_path, estimator), rows)
     py, py_counts = _run_py(estimator, rows)
     _assert_double_equal(c, py)
@@ -196,7 +196,7 @@ def test_increments_jacobian_is_pythons_in_double(tmp_path, dive, python_dive):
     # Single precision's Jacobian (differences of the step's increments) is Python's derivative:
     # built in double, the dive differs by 6.9e-11 m of depth and 3.9e-8 unit of the net
     # actuator at most (measured), the hold by 3e-13.
-    estimator = make_pilot("rate-mpc").estimator
+    estimator = make_pilot("rate-mpc", estimator="ekf").estimator
     c, c_counts = _run_c(_library(tmp_path, estimator, extra={"DRIFTER_EKF_INCREMENTS": 1}), dive)
     py, py_counts = python_dive
     assert _largest(c, py, [DEPTH, VELOCITY, 3, 4]) <= 1e-9
@@ -207,7 +207,7 @@ def test_increments_jacobian_is_pythons_in_double(tmp_path, dive, python_dive):
 
 
 def test_single_precision_stays_close(tmp_path, dive, python_dive):
-    estimator = make_pilot("rate-mpc").estimator
+    estimator = make_pilot("rate-mpc", estimator="ekf").estimator
     c, c_counts = _run_c(_library(tmp_path, estimator, "single"), dive)
     py, py_counts = python_dive
     assert c_counts == (*py_counts, 0)  # the same readings gated
@@ -223,7 +223,7 @@ def test_single_precision_stays_close(tmp_path, dive, python_dive):
 
 
 def test_restart_after_divergence_and_refused_updates(tmp_path, dive):
-    estimator = make_pilot("rate-mpc").estimator
+    estimator = make_pilot("rate-mpc", estimator="ekf").estimator
     lib = _library(tmp_path, estimator)
     rows = dive[:300].copy()
     rows[100:106, 2] = 1e300  # gated five times, then trusted: the covariance overflows, the filter restarts
@@ -285,7 +285,7 @@ def test_constants_refuse_another_estimator():
 
 
 def test_constants_are_the_estimators():
-    estimator = make_pilot("rate-mpc").estimator
+    estimator = make_pilot("rate-mpc", estimator="ekf").estimator
     values = _ekf.constants(estimator)
     assert all(name.startswith(("DRIFTER_EKF_", "DRIFTER_BANK")) for name in values)
     assert values["DRIFTER_EKF_KINDS"] == 1 and values["DRIFTER_EKF_NMAX"] == estimator.n == 4

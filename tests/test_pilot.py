@@ -9,6 +9,9 @@ import pytest
 
 from drifter import DrifterParams, make_controller, make_estimator, make_pilot, simulate
 from drifter.energy import actuator_energy, starts_per_hour
+from drifter.estimators.bank import BankOptions
+from drifter.estimators.ekf import EKFOptions
+from drifter.pilot import DEFAULT_ESTIMATOR, PRESETS, default_estimator
 from drifter.planner import HoldPlanner
 from drifter.sensors import Sensors
 
@@ -33,7 +36,19 @@ def test_make_pilot_checks_its_parts():
     pilot = make_pilot("rate-mpc", P)
     assert isinstance(pilot.planner, HoldPlanner)
     assert pilot.settings()["controller"]["adapt_mechanics"] is False  # rate-mpc's pilot default
-    assert pilot.settings()["estimator"]["name"] == "ekf"
+    assert pilot.settings()["estimator"]["name"] == DEFAULT_ESTIMATOR == "ekf-bank"
+
+
+def test_the_default_estimator_is_the_bank_but_where_the_water_is_named_or_still():
+    # The bank of EKFs, unless the options name the EKF's own water model or the pilot holds in
+    # the water's frame (where the water is still): then the EKF.
+    assert default_estimator() == default_estimator({"depth_latency": 2}) == "ekf-bank"
+    assert default_estimator({"water": "ou"}) == default_estimator({"heave": False}) == "ekf"
+    assert default_estimator(EKFOptions()) == "ekf" and default_estimator(BankOptions()) == "ekf-bank"
+    assert default_estimator(water_frame=True) == "ekf"
+    assert make_pilot("rate-mpc", P, estimator_options={"water": "ou"}).estimator.name == "ekf"
+    assert make_pilot("rate-mpc", P, pilot_options={"water_frame": True}).estimator.name == "ekf"
+    assert make_pilot("rate-mpc", P, **PRESETS["still"]).estimator.name == "ekf"
 
 
 def test_simulate_records_truth_readings_and_estimates():
@@ -47,7 +62,7 @@ def test_simulate_records_truth_readings_and_estimates():
     assert np.std(res.depth_reading[:n] - res.depth[:n]) == pytest.approx(0.01, rel=0.15)
     assert abs(res.est_neutral[n - 1] - 25.0) < 0.5
     assert res.meta["sensors"]["pressure"]["noise"] == 0.01
-    assert res.meta["pilot"]["estimator"]["name"] == "ekf"
+    assert res.meta["pilot"]["estimator"]["name"] == DEFAULT_ESTIMATOR
 
 
 def test_a_bare_controller_given_sensors_sees_raw_readings():

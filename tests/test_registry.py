@@ -100,7 +100,7 @@ def test_the_public_functions_are_the_registries():
     assert plant_names() == PLANTS.names() == ["exact", "sgn", "sigmoid"]
     assert fault_names() == FAULTS.names() and fault_names()[0] == "pump-dead"
     assert water_model_names() == ["internal_waves", "turbulence", "surface_waves", "upwelling"]
-    assert pilot_preset_names() == ["default", "moving-water", "waves", "bank"]
+    assert pilot_preset_names() == ["default", "moving-water", "waves", "bank", "still"]
     from drifter.experiments.scenarios import PILOTS
 
     assert PILOTS is PRESETS

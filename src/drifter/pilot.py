@@ -47,8 +47,9 @@ from drifter.params import DrifterParams
 from drifter.planner import Forecast, HoldPlanner, safe_move
 from drifter.registry import Registry
 
-__all__ = ["DEADBAND_RANGE", "PRESETS", "SETPOINT_JUMP", "Pilot", "PilotLike", "PilotOptions", "StopRun",
-           "make_pilot", "pilot_preset_names", "register_pilot_preset"]
+__all__ = ["DEADBAND_RANGE", "DEFAULT_ESTIMATOR", "PRESETS", "SETPOINT_JUMP", "Pilot", "PilotLike",
+           "PilotOptions", "StopRun", "default_estimator", "make_pilot", "pilot_preset_names",
+           "register_pilot_preset"]
 
 # Depth error [m] within which the pilot's deadband applies (a hold's, not a dive's): the
 # default of PilotOptions.deadband_range.
@@ -56,6 +57,10 @@ DEADBAND_RANGE = 0.5
 # A setpoint change [m] in one sample beyond which a water-frame setpoint has jumped (a new
 # target) rather than moved with the water (internal waves heave an isopycnal by cm/s).
 SETPOINT_JUMP = 0.1
+# The estimator of make_pilot when none is named (default_estimator): EKFs for still water and
+# internal waves, the one that fits the readings leading (drifter.estimators.bank).
+DEFAULT_ESTIMATOR = "ekf-bank"
+_EKF_WATER = ("water", "heave")  # the EKF's options that name its water model
 
 
 @dataclasses.dataclass(frozen=True)
@@ -327,14 +332,33 @@ def _estimator_options(options: OptionSet | Mapping[str, Any] | None, dt: float)
     return values
 
 
+def default_estimator(estimator_options: OptionSet | Mapping[str, Any] | None = None,
+                      water_frame: bool = False) -> str:
+    """The estimator :func:`make_pilot` takes when none is named: :data:`DEFAULT_ESTIMATOR`,
+    the bank of EKFs for still water and internal waves (a drifter does not know beforehand
+    whether its water moves); the EKF (``"ekf"``) where ``estimator_options`` name the EKF's
+    own water model (``water``, ``heave``: an :class:`~drifter.estimators.ekf.EKFOptions`
+    or a mapping with those keys) or the pilot holds in the water's frame, where the water is
+    still."""
+    from drifter.estimators.bank import BankOptions
+    from drifter.estimators.ekf import EKFOptions
+
+    if isinstance(estimator_options, OptionSet):
+        named = isinstance(estimator_options, EKFOptions) and not isinstance(estimator_options, BankOptions)
+    else:
+        named = any(key in (estimator_options or {}) for key in _EKF_WATER)
+    return "ekf" if named or water_frame else DEFAULT_ESTIMATOR
+
+
 def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = None,
-               estimator: str | Estimator = "ekf", hold: bool | dict[str, Any] = True,
+               estimator: str | Estimator | None = None, hold: bool | dict[str, Any] = True,
                follow: float | None = None, deadband: float | None = None,
                starts_per_hour: float | None = None,
                estimator_options: OptionSet | Mapping[str, Any] | None = None,
                pilot_options: PilotOptions | Mapping[str, Any] | None = None,
                **controller_options: Any) -> Pilot:
-    """The on-board loop of ``controller`` (a name or a controller) over ``estimator``.
+    """The on-board loop of ``controller`` (a name or a controller) over ``estimator`` (a name,
+    an estimator, or None: :func:`default_estimator`, the bank of EKFs).
 
     ``params`` is the drifter as the pilot knows it: the estimator's model (its
     ``neutral_offset`` the prior of the offset) and, with the neutral point at 0 (the
@@ -368,6 +392,8 @@ def make_pilot(controller: str | ControllerLike, params: DrifterParams | None = 
         if starts_per_hour is not None:
             planning["starts_per_hour"] = starts_per_hour
         planner = HoldPlanner(params, controller.dt, **planning)
+    if estimator is None:
+        estimator = default_estimator(estimator_options, options.water_frame)
     if isinstance(estimator, str):
         estimator = make_estimator(estimator, params, dt=controller.dt,
                                    **_estimator_options(estimator_options, controller.dt))
@@ -400,11 +426,13 @@ def pilot_preset_names() -> list[str]:
     return PRESETS.names()
 
 
-# The default pilot: make_pilot's defaults (an EKF for still water, the hold planner).
+# The default pilot: make_pilot's defaults (the bank of EKFs for still water and internal
+# waves, the hold planner).
 register_pilot_preset("default", {})
 # Moving water: the EKF carries the water's velocity as an Ornstein-Uhlenbeck state, the
 # controller holds (no planner), and no move under 1 unit is issued (one start per unit of push).
-register_pilot_preset("moving-water", {"estimator_options": {"water": "ou"}, "deadband": 1.0, "hold": False})
+register_pilot_preset("moving-water", {"estimator": "ekf", "estimator_options": {"water": "ou"},
+                                       "deadband": 1.0, "hold": False})
 # Internal waves: EKFs that carry the waves as an oscillator with the isopycnals' heave, from
 # four priors (little buoyancy; waves at three phases: drifter.estimators.bank), and the hold
 # planner plans its moves against the forecast push of the one that fits the readings, in a
@@ -413,5 +441,7 @@ register_pilot_preset("moving-water", {"estimator_options": {"water": "ou"}, "de
 register_pilot_preset("waves", {"estimator": "ekf-bank", "hold": {"band": 0.03},
                                 "estimator_options": {"models": INTERNAL_WAVES}})
 # Water of unknown motion: a bank of EKFs (still water, and the internal waves' four) under
-# the hold planner; the one whose forecasts fit the readings leads.
+# the hold planner; the one whose forecasts fit the readings leads (the default's estimator).
 register_pilot_preset("bank", {"estimator": "ekf-bank"})
+# Still water only: the EKF of still water under the hold planner (the default before the bank).
+register_pilot_preset("still", {"estimator": "ekf"})

@@ -68,7 +68,15 @@ class BankOptions(EKFOptions):
     memory : float
         Forgetting time [s] of a member's weight.
     margin : float
-        Weight [nats] by which a member must beat the leader to take the lead.
+        Weight [nats] by which a member must beat the leader to take the lead. In still water
+        a drifter's model errors (a neutral offset far from its prior, a reading late by a
+        sample, a coarse pressure quantum) let a waves member explain the arrival's misfit
+        better for a while, by up to about 100 nats; in internal waves of 3 m the waves
+        members' weight passes still water's by 100 nats within 5 minutes and by several
+        hundred after (``tests/test_bank.py``: 789 after 900 s). With a margin of 20 such
+        faults handed the lead to a waves member, whose wandering forecasts cost a still-water
+        hold 2-10 times its starts (an offset of -80 units: 228 an hour, 24 with the still
+        model leading).
     evidence_speed : float
         A sample weighs only while the leader's estimated speed is below this [m/s]: in a
         dive every member is still learning its drifter (its neutral point, the change of it
@@ -82,7 +90,7 @@ class BankOptions(EKFOptions):
 
     models: tuple[str, ...] = ("none", *INTERNAL_WAVES)
     memory: float = 300.0
-    margin: float = 20.0
+    margin: float = 100.0
     evidence_speed: float = 0.02
     max_rejections: int = 2
 

@@ -36,7 +36,7 @@ from drifter.estimators import make_estimator
 from drifter.metrics import STEADY_WINDOW, hold_metrics, overshoot, settling_time, timing_statistics
 from drifter.parallel import map_jobs
 from drifter.params import MECHANICS, DrifterParams, corners
-from drifter.pilot import make_pilot
+from drifter.pilot import DEFAULT_ESTIMATOR, make_pilot
 from drifter.progress import Progress
 from drifter.result import Result
 from drifter.runs import Agent, RunSpec, execute
@@ -80,6 +80,7 @@ class StudyRun:
     known : DrifterParams
         The drifter as the pilot knows it.
     estimator : str or None
+        The pilot's (the default pilot's by default, :data:`drifter.pilot.DEFAULT_ESTIMATOR`),
         ``"ekf"``, ``"kf"``, ``"raw"``; ``None``: the controller on the true state, no noise.
     hold : bool or dict
         The pilot's hold (:func:`drifter.make_pilot`).
@@ -98,7 +99,7 @@ class StudyRun:
     r: float
     truth: DrifterParams
     known: DrifterParams = field(default_factory=DrifterParams)
-    estimator: str | None = "ekf"
+    estimator: str | None = DEFAULT_ESTIMATOR
     hold: bool | dict = True
     estimator_options: dict = field(default_factory=dict)
     controller_options: dict = field(default_factory=dict)
@@ -316,7 +317,7 @@ def timing(steps: int = 600, controller: str = "rate-mpc") -> list[dict[str, Any
     """Median and p99 wall time [ms] of an estimator update and of a pilot step vs its controller's."""
     truth = DrifterParams(neutral_offset=30.0)
     rows = []
-    for est in ("ekf", "kf"):
+    for est in (DEFAULT_ESTIMATOR, "ekf", "kf"):
         pilot = make_pilot(controller, DrifterParams(), est, hold=False)
         inner, estimator = pilot.controller, pilot.estimator
         times = {"estimator": [], "controller": [], "pilot": []}

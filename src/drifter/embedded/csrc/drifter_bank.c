@@ -23,7 +23,7 @@ const drifter_ekf *drifter_bank_lead(const drifter_bank *b)
 void drifter_bank_update(drifter_bank *b, drifter_real t, drifter_real depth, drifter_real actuator,
                          drifter_real held, drifter_real x_hat[3])
 {
-    drifter_real out[3], est[4];
+    drifter_real est[4];
     int i;
 #if DRIFTER_BANK
     const drifter_ekf *lead = &b->filters[b->leader];
@@ -40,7 +40,7 @@ void drifter_bank_update(drifter_bank *b, drifter_real t, drifter_real depth, dr
     drifter_real at = t;
 #endif
     for (i = 0; i < DRIFTER_EKF_KINDS; i++) {
-        drifter_ekf_update(&b->filters[i], at, depth, actuator, held, out);
+        drifter_ekf_update(&b->filters[i], at, depth, actuator, held, NULL);
 #if DRIFTER_BANK
         if (weighs)
             b->weights[i] = forget * b->weights[i] + b->filters[i].log_likelihood;
@@ -53,8 +53,10 @@ void drifter_bank_update(drifter_bank *b, drifter_real t, drifter_real depth, dr
     if (b->weights[best] > b->weights[b->leader] + DR(DRIFTER_BANK_MARGIN))
         b->leader = best;
 #endif
-    drifter_ekf_estimate(&b->filters[b->leader], est);
-    x_hat[0] = drifter_py_max(est[0], DR(0.0));
-    x_hat[1] = est[1];
-    x_hat[2] = est[2] - est[3];
+    if (x_hat != NULL) {
+        drifter_ekf_estimate(&b->filters[b->leader], est);
+        x_hat[0] = drifter_py_max(est[0], DR(0.0));
+        x_hat[1] = est[1];
+        x_hat[2] = est[2] - est[3];
+    }
 }

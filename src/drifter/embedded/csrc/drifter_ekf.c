@@ -200,10 +200,16 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
          * velocity uncertain, so that leaving is taken for motion, not for a wrong offset. */
         Q[1][1] += DR(DRIFTER_EKF_VELOCITY_VAR) * dt;
     }
-    /* P = F P F^T + Q, its upper triangle mirrored: symmetric by construction. */
+    /* P = F P F^T + Q, its upper triangle mirrored: symmetric by construction. A row of F the
+     * model does not move is the identity's, whose products are the other factor's row exactly
+     * (the covariance is finite): they are copied, not summed. */
     for (i = 0; i < n; i++)
         for (j = 0; j < n; j++) {
             drifter_real sum = DR(0.0);
+            if (!kind->moved[i]) {
+                FP[i][j] = e->P[i][j];
+                continue;
+            }
             for (k = 0; k < n; k++)
                 sum += F[i][k] * e->P[k][j];
             FP[i][j] = sum;
@@ -211,8 +217,12 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
     for (i = 0; i < n; i++)
         for (j = i; j < n; j++) {
             drifter_real sum = DR(0.0);
-            for (k = 0; k < n; k++)
-                sum += FP[i][k] * F[j][k];
+            if (kind->moved[j]) {
+                for (k = 0; k < n; k++)
+                    sum += FP[i][k] * F[j][k];
+            } else {
+                sum = FP[i][j];
+            }
             P[i][j] = sum + Q[i][j];
             P[j][i] = P[i][j];
             ok = ok && DR_ISFINITE(P[i][j]);
@@ -230,9 +240,10 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
 }
 
 /* GaussianEstimator._fuse: the scalar update of state `index` by a reading of sensor `channel`
- * (0 depth, 1 actuator), with gating. The covariance in Joseph form, (I - K e^T) P (I - K e^T)^T
- * + r K K^T, upper triangle mirrored: Python's P - K P[index] in exact arithmetic, but it keeps P
- * symmetric and positive in float. */
+ * (0 depth, 1 actuator), with gating. The covariance in double precision as Python updates it,
+ * P - K P[index]; in single precision in Joseph form, (I - K e^T) P (I - K e^T)^T + r K K^T,
+ * upper triangle mirrored: the same in exact arithmetic, but it keeps P symmetric and positive
+ * in float. */
 static void fuse(drifter_ekf *e, int channel, int index, drifter_real value)
 {
     const int n = e->kind->n;
@@ -264,11 +275,17 @@ static void fuse(drifter_ekf *e, int channel, int index, drifter_real value)
     for (a = 0; a < n; a++)
         for (b = 0; b < n; b++)
             M[a][b] = e->P[a][b] - gain[a] * e->P[index][b];
+#ifdef DRIFTER_SINGLE
     for (a = 0; a < n; a++)
         for (b = a; b < n; b++) {
             e->P[a][b] = M[a][b] - M[a][index] * gain[b] + r * gain[a] * gain[b];
             e->P[b][a] = e->P[a][b];
         }
+#else
+    for (a = 0; a < n; a++)
+        for (b = 0; b < n; b++)
+            e->P[a][b] = M[a][b];
+#endif
 }
 
 /* EKF._neutral: the estimated neutral point [unit] at `depth` [m]. */
@@ -343,10 +360,12 @@ void drifter_ekf_update(drifter_ekf *e, drifter_real t, drifter_real depth, drif
         e->t = t;
         e->started = 1;
     }
-    drifter_ekf_estimate(e, est);
-    x_hat[0] = drifter_py_max(est[0], DR(0.0));
-    x_hat[1] = est[1];
-    x_hat[2] = est[2] - est[3];
+    if (x_hat != NULL) {
+        drifter_ekf_estimate(e, est);
+        x_hat[0] = drifter_py_max(est[0], DR(0.0));
+        x_hat[1] = est[1];
+        x_hat[2] = est[2] - est[3];
+    }
 }
 
 drifter_real drifter_ekf_neutral_point(const drifter_ekf *e, drifter_real depth)

@@ -13,13 +13,16 @@
  * compressible hull, the surface as a floor), integrated by RK4 in sub-steps of at most
  * DRIFTER_EKF_MAX_SUBSTEP s; the covariance by the finite-difference Jacobian of that step.
  * Each reading is fused by a scalar update after innovation gating, as in Python, with the
- * covariance updated in Joseph form and kept symmetric (robust in single precision).
+ * covariance updated as Python updates it (in single precision in Joseph form and kept
+ * symmetric, which is robust in float).
  *
  * Parameters and options are the DRIFTER_EKF_* macros of the generated drifter_config.h
  * (drifter.embedded._ekf.constants). The caller owns the struct; nothing else holds state.
  */
 #ifndef DRIFTER_EKF_H
 #define DRIFTER_EKF_H
+
+#include <stddef.h>
 
 #include "drifter_common.h"
 
@@ -84,7 +87,8 @@ void drifter_ekf_init(drifter_ekf *e, int kind);
 
 /* Fuse the readings at time t [s] (depth [m], actuator [unit]; NaN or infinite: missing) with
  * `held`, the target held over the interval that ended at t (at the first update: the actuator
- * reading); write x_hat = [depth >= 0, velocity, actuator less the neutral point]. Python raises
+ * reading); write x_hat = [depth >= 0, velocity, actuator less the neutral point] (none where
+ * x_hat is NULL). Python raises
  * on a t or held that is not finite, or a t not after the last; here such an update is refused
  * (counted in `refused`, the state unchanged) and x_hat is that of the state as it is. */
 void drifter_ekf_update(drifter_ekf *e, drifter_real t, drifter_real depth, drifter_real actuator,

@@ -105,8 +105,11 @@ drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real d
     } else {  /* before any command the actuator held its own reading (0 if missing) */
         held = DR_ISFINITE(actuator_unit) ? actuator_unit : DR(0.0);
     }
-    drifter_bank_update(&p->estimator, t, depth_m, actuator_unit, held, p->x_hat);
+    drifter_bank_update(&p->estimator, t, depth_m, actuator_unit, held, NULL);
     drifter_ekf_estimate(drifter_bank_lead(&p->estimator), estimate);
+    p->x_hat[0] = drifter_py_max(estimate[0], DR(0.0)); /* Estimator.x_hat */
+    p->x_hat[1] = estimate[1];
+    p->x_hat[2] = estimate[2] - estimate[3];
     p->neutral = estimate[3];
 #if DRIFTER_PILOT_HOLD
     net_std = drifter_ekf_net_std(drifter_bank_lead(&p->estimator));  /* once a sample: engage and forecast share it */
