@@ -26,8 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", choices=sorted(CONTROLLERS), default=None,
                    help="the pilot's controller (none given: only with --check-target)")
     p.add_argument("--pilot", choices=pilot_preset_names(), default="default",
-                   help="the pilot's preset (drifter.pilot.PRESETS); the C implements 'default' and "
-                        "'moving-water'")
+                   help="the pilot's preset (drifter.pilot.PRESETS); the C implements every one")
     p.add_argument("--precision", choices=("double", "single"), default="double",
                    help="drifter_real: double, or float")
     p.add_argument("--out", type=Path, default=None,

@@ -24,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "(none given: each scenario's own seeds)")
     p.add_argument("--tradeoff", action="store_true",
                    help="also the p95 error against starts per hour in the internal-wave and turbulence seas "
-                        "(the moving-water pilot's deadbands, the waves pilot's hold bands)")
+                        "(the moving-water pilot's deadbands, the default pilot's hold bands)")
     p.add_argument("--out", type=Path, default=None,
                    help="write the tables as JSON and CSV here (none given: printed only)")
     p.set_defaults(func=run)

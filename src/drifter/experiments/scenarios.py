@@ -16,15 +16,16 @@ setpoint over the samples at least ``settle`` s into their mission segment
   0.5 m (a mission's own 0 m segment does not count).
 
 Pilots (:data:`PILOTS`, the presets of :data:`drifter.pilot.PRESETS`): ``"default"`` is
-:func:`drifter.make_pilot`'s defaults (an EKF for still water, the hold planner);
-``"moving-water"`` carries the water's velocity in the EKF as an Ornstein-Uhlenbeck state
+:func:`drifter.make_pilot`'s defaults (the bank of EKFs, ``"bank"``: one for still water and
+four for internal waves, the best-fitting one leading, under the hold planner); ``"still"``
+its still-water EKF alone; ``"moving-water"`` carries the water's velocity in the EKF as an Ornstein-Uhlenbeck state
 (:class:`~drifter.estimators.ekf.EKFOptions` ``water = "ou"``), so the neutral point it
 reports carries the water's push, lets the controller hold (no planner: its still-water
 plans chase the push), and issues no move smaller than 1 unit (``deadband``): one start
 per unit of push followed. ``"waves"`` carries internal waves in EKFs (``water =
 "waves"`` with the isopycnals' heave, from four priors: the bank's ``"waves-drag"``,
 ``"waves-0"``, ``"waves-120"`` and ``"waves-240"``) and plans the hold's moves against the
-forecast push of the one that fits; ``"bank"`` adds the still-water EKF to them.
+forecast push of the one that fits, in a 3 cm band.
 
 Reference lines (field platforms, for the tables and plots): UW-APL's muFloat holds about
 +-0.2 m in calm and +-0.5 m in energetic water; ArduSub's depth-hold test demands +-0.3 m
@@ -176,9 +177,11 @@ def run_scenario(run: ScenarioRun) -> dict[str, Any]:
 
 def scenario_table(scenarios: Sequence[str], controllers: Sequence[str],
                    params: DrifterParams | None = None, seed: int | None = None,
-                   pilots: Sequence[str] = tuple(PILOTS),
+                   pilots: Sequence[str] | None = None,
                    progress: Progress | None = None) -> list[dict[str, Any]]:
-    """Every controller through every pilot in every scenario (rows in scenario order)."""
+    """Every controller through every pilot (None: every preset but ``"bank"``, the default's
+    estimator) in every scenario (rows in scenario order)."""
+    pilots = pilots if pilots is not None else [name for name in PILOTS.names() if name != "bank"]
     params = params or DrifterParams()
     runs = [ScenarioRun(s, c, params, seed, pilot) for s in scenarios for pilot in pilots
             for c in controllers]
@@ -211,13 +214,14 @@ def tradeoff(scenarios: Sequence[str] = ("internal-waves", "turbulence"), contro
              bands: Sequence[float] = (0.015, 0.03, 0.045, 0.06), params: DrifterParams | None = None,
              progress: Progress | None = None) -> list[dict[str, Any]]:
     """p95 error against starts per hour: over the moving-water pilot's ``deadband`` [unit]
-    (its controller holds) and over the waves pilot's hold ``band`` [m] (its planner holds).
+    (its controller holds) and over the default pilot's hold ``band`` [m] (its planner holds,
+    the band the same in still and moving water).
 
     Rows name the ``pilot`` and its ``deadband_unit`` or ``band_m`` (NaN for the other's).
     """
     params = params or DrifterParams()
     swept = [("moving-water", band, math.nan) for band in deadbands]
-    swept += [("waves", math.nan, band) for band in bands]
+    swept += [("default", math.nan, band) for band in bands]
     settings = [(s, *setting) for s in scenarios for setting in swept]
     runs = [ScenarioRun(s, controller, params, pilot=_swept(pilot, deadband, band))
             for s, pilot, deadband, band in settings]
