@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/bench_sea.py [--skip-24h]``. One process, one core:
 
-- the ``swarm-5h`` scenario (10 m for 5 h in two internal-wave modes, the default EKF
+- the ``swarm-5h`` scenario (10 m for 5 h in two internal-wave modes, the default
   pilot with rate-mpc, 1 cm depth noise): wall time, beside the same hold in still water
   and the share of the plant alone (the plant calls replayed), so the sea's cost is
   visible; goal: at most 30 s; and the same hold with the pilot as generated C

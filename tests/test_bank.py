@@ -105,6 +105,39 @@ def test_in_internal_waves_the_bank_holds_in_the_moving_band_with_fewer_starts()
     assert still["starts_per_h"] >= 1.5 * moving["starts_per_h"]
 
 
+def _far_offset_hold(margin: float) -> tuple[float, float, set[str]]:
+    """A 30 min hold at 10 m with real actuators (the plant's on-times 25 % longer than the
+    pilot's) and a neutral offset of -80 units the pilot's prior puts at 0: the hold's p95 [m]
+    over its last 20 min, its starts an hour, and the filters that led."""
+    from drifter.experiments.sensing import REAL_ACTUATOR, StudyRun, _plant_of, simulate_spec
+    from drifter.metrics import hold_metrics
+
+    known = DrifterParams().replace(**REAL_ACTUATOR)
+    spec = StudyRun("rate-mpc", 10.0, _plant_of(known, -80.0), known, estimator_options={"margin": margin})
+    res = simulate_spec(spec)
+    bank = make_estimator("ekf-bank", known, margin=margin)
+    leaders = set()
+    held = float(res.actuator_reading[0])
+    for i in range(len(res.t) - 1):
+        bank.update(res.t[i], res.depth_reading[i], res.actuator_reading[i], held)
+        leaders.add(bank.leader)
+        held = float(res.u_c[i])
+    hold = hold_metrics(res, res.t >= res.t[-1] - 1200.0, spec.truth)
+    return hold["p95_m"], hold["starts_per_h"], leaders
+
+
+@pytest.mark.slow
+def test_a_drifter_far_from_its_prior_is_held_by_the_still_filter():
+    # The arrival's learning of a far offset lets a waves filter explain the readings better for
+    # a while, by up to about 100 nats: with a margin of 20 it took the lead, and its wandering
+    # forecasts cost the hold (measured 45 mm at 228 starts an hour); the default margin keeps
+    # the still filter leading (19 mm at 24).
+    p95, starts, leaders = _far_offset_hold(BankOptions().margin)
+    assert leaders == {"none"} and p95 <= 0.025 and starts <= 40.0
+    p95, starts, leaders = _far_offset_hold(20.0)
+    assert leaders != {"none"} and starts > 100.0
+
+
 def test_bank_options_are_checked():
     assert BankOptions(models=["none", "ou"]).models == ("none", "ou")
     assert BankOptions().models == ("none", "waves-drag", "waves-0", "waves-120", "waves-240")

@@ -22,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--pilot", default="default", choices=pilot_preset_names(),
                    help="the pilot's configuration (a preset of drifter.pilot.PRESETS)")
     p.add_argument("--estimator", default=None, choices=estimator_names(),
-                   help="the pilot's estimator (none given: the preset's, by default the EKF)")
+                   help="the pilot's estimator (none given: the preset's, by default the bank of EKFs)")
     p.add_argument("--starts-per-hour", type=_budget, default=None, metavar="N",
                    help="the pilot's starts budget [1/h]: its hold's band adapts to it "
                         "(none given: the pilot's fixed band)")
