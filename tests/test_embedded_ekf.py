@@ -71,9 +71,8 @@ DEPTH, VELOCITY, NET, ACTUATOR, NEUTRAL, NET_STD, NEUTRAL_10 = 0, 1, 2, 5, 6, 7,
 HOLD = 600.0  # [s] from which the 30 m dive holds
 
 
-def _record(setpoint, duration: float, seed: int, pilot=None, sea=None) -> np.ndarray:
-    """The readings a rate-mpc pilot's EKF is given in a closed-loop run: rows (t, depth, actuator, held)."""
-    pilot = pilot or make_pilot("rate-mpc", estimator="ekf")
+def _recording(pilot) -> list[tuple[float, float, float, float]]:
+    """The rows (t, depth, actuator, held) ``pilot``'s estimator will be given, as they come."""
     rows = []
     update = pilot.estimator.update
 
@@ -82,6 +81,13 @@ def _record(setpoint, duration: float, seed: int, pilot=None, sea=None) -> np.nd
         return update(t, depth, actuator, held)
 
     pilot.estimator.update = recording
+    return rows
+
+
+def _record(setpoint, duration: float, seed: int, pilot=None, sea=None) -> np.ndarray:
+    """The readings a rate-mpc pilot's EKF is given in a closed-loop run: rows (t, depth, actuator, held)."""
+    pilot = pilot or make_pilot("rate-mpc", estimator="ekf")
+    rows = _recording(pilot)
     simulate(pilot, setpoint, duration, sensors=Sensors.default(seed=seed), sea=sea)
     return np.array(rows)
 
@@ -383,14 +389,7 @@ def waves_readings() -> np.ndarray:
 
     scenario = load_scenario("internal-waves")
     pilot = make_pilot("rate-mpc", **PRESETS["bank"])
-    rows = []
-    update = pilot.estimator.update
-
-    def recording(t, depth, actuator, held):
-        rows.append((t, depth, actuator, held))
-        return update(t, depth, actuator, held)
-
-    pilot.estimator.update = recording
+    rows = _recording(pilot)
     spec = dataclasses.replace(ScenarioRun("internal-waves").run_spec(scenario), agent=pilot, duration=1500.0)
     execute(spec)
     return np.array(rows)

@@ -220,11 +220,12 @@ def test_a_budget_hold_replays_with_the_same_decisions_and_targets(budget_dive, 
     assert diff["band"] <= 1e-12
 
 
-def test_single_precision_makes_the_same_decisions_to_float_rounding(budget_dive, tmp_path):
-    planner, calls = budget_dive
+@pytest.mark.parametrize("dive", ["budget_dive", "waves_dive"])
+def test_single_precision_makes_the_same_decisions_to_float_rounding(dive, request, tmp_path):
+    # Measured: no decision differs, the band within 3e-7 (budget) and 1.1e-9 (waves), the
+    # targets (tens of units) within 2e-5 but 1 of 67 and 10 of 81 (_same_to_float_rounding).
+    planner, calls = request.getfixturevalue(dive)
     diff = _replay(CPlanner(planner, tmp_path, "single"), calls)
-    # Measured: no decision differs, the band within 3e-7, the targets (tens of units) within
-    # 2e-5 but one of 67 (see _same_to_float_rounding).
     _same_to_float_rounding(diff)
     assert diff["band"] <= 1e-6
 
@@ -270,7 +271,7 @@ def test_a_hold_in_internal_waves_replays_with_the_same_decisions_and_targets(wa
     planner, calls = waves_dive
     moving = [(target, band, pending) for kind, args, target, band, _, pending in calls
               if kind == "step" and _moving(args[2])]
-    # Measured: 84 moves (18 pulses) over 1,555 samples of hold, each in moving water.
+    # Measured: 81 moves over the hold, each in moving water.
     assert sum(target is not None for target, _, _ in moving) >= 40
     assert sum(pending != 0.0 for *_, pending in moving) >= 5
     assert {band for _, band, _ in moving} == {planner.moving_band} != {planner._still_band}
@@ -278,15 +279,6 @@ def test_a_hold_in_internal_waves_replays_with_the_same_decisions_and_targets(wa
     assert diff["decisions"] == 0
     assert diff["target"] <= 1e-9  # measured: 0 (the recurrence's cosines have not decided a hold)
     assert diff["band"] <= 1e-12
-
-
-def test_single_precision_holds_internal_waves_with_the_same_decisions(waves_dive, tmp_path):
-    planner, calls = waves_dive
-    diff = _replay(CPlanner(planner, tmp_path, "single"), calls)
-    # Measured: no decision differs, the band within 1.1e-9, the targets within 2e-5 but 10 of
-    # 81, near ties that float's forecasts break the other way, by up to 0.11 unit.
-    _same_to_float_rounding(diff)
-    assert diff["band"] <= 1e-6
 
 
 @pytest.mark.slow

@@ -13,6 +13,7 @@ from drifter.safety.supervisor import Supervisor
 def register(subparsers: argparse._SubParsersAction) -> None:
     from drifter.controllers import controller_names
     from drifter.estimators import estimator_names
+    from drifter.pilot import DEFAULT_ESTIMATOR
 
     p = add_command(subparsers, "run", "drive a drifter over tcp:// or serial:// with the supervised pilot",
                     description="Drive a drifter over a link (docs/protocol.md) with the supervised pilot "
@@ -28,7 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, required=True, help="mission time [s] of the drifter's clock")
     p.add_argument("--log", type=Path, required=True, metavar="LOG.csv",
                    help="the log (its record beside it as LOG.toml)")
-    p.add_argument("--estimator", default="ekf", choices=estimator_names(), help="the pilot's estimator")
+    p.add_argument("--estimator", default=DEFAULT_ESTIMATOR, choices=estimator_names(),
+                   help="the pilot's estimator (the default pilot's: the bank of EKFs)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="controller option, e.g. R=0.5 (repeatable)")
     p.add_argument("--backend", choices=("python", "c"), default="python",
