@@ -1,7 +1,7 @@
 """Every fault against every supervised controller: when the supervisor saw it, how the dive ended.
 
 Scenario (:class:`Scenario`): the drifter (the paper's, with a 5 N drop weight) starts
-at rest at the surface and holds ``setpoint`` (10 m) through the EKF pilot with its
+at rest at the surface and holds ``setpoint`` (10 m) through the default pilot with its
 hold, on the default sensors (1 cm depth noise, 2 mm resolution, 0.5 unit flow noise),
 under the supervisor with its default limits but for the mission time (``mission_time``
 800 s: every dive ends with an ascent). Each preset fault of :mod:`drifter.safety.faults`
