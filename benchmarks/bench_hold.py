@@ -1,6 +1,6 @@
 """Holds with few starts: the relay hold (before) and the hold planner (after), side by side.
 
-Run: ``python benchmarks/bench_hold.py``. Both pilots are rate-mpc through the default
+Run: ``python benchmarks/bench_hold.py``. Both pilots are rate-mpc through the still-water
 EKF on ``Sensors.default``, holding 10 m for an hour after a dive from the surface, the
 neutral offset (30 units) unknown to them; real actuators (the pilot's params say a
 0.2 s pump and a 0.05 s valve, the plant's run 25 % longer) and the ideal one. Printed,

@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
                        "corner_ascents": CORNER_COLUMNS, "other_drifters": DRIFTER_COLUMNS}.get(name)
             print(f"## {name.replace('_', ' ')}\n\n" + markdown_table(rows, columns) + "\n")
     print(endurance_note())
-    print(f"EKF options: {sensing.estimator_settings()}")
+    print(f"the pilot's estimator: {sensing.estimator_settings()}")
     print(f"wall time {time.perf_counter() - t0:.0f} s")
     write_tables(args.out, tables, "sensing_")
     if args.out is not None and "hold_tradeoff" in tables:

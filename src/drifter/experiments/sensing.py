@@ -350,8 +350,8 @@ def timing(steps: int = 600, controller: str = "rate-mpc") -> list[dict[str, Any
 
 
 def estimator_settings() -> dict[str, Any]:
-    """The EKF's default options (printed with the study)."""
-    return make_estimator("ekf").settings()
+    """The default pilot's estimator's options (printed with the study)."""
+    return make_estimator(DEFAULT_ESTIMATOR).settings()
 
 
 def _judged(goal: str, values: Sequence[float], limit: float) -> dict[str, Any]:
