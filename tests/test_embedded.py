@@ -171,12 +171,9 @@ def test_the_c_pilot_runs_under_the_runtime_and_the_supervisor_as_in_simulate():
     assert np.max(np.abs(box["result"].series["depth"] - reference.series["depth"])) <= 1e-6
 
 
-# The goals: medians of 5 M, 2 M and 500 k instructions, the largest step 20 M. The rate-mpc
-# pilot's largest step in double, a hold's plan with the bank's five filters (1.9 M a step in
-# double), is measured at 20.007 M: that goal is missed by 0.04 %, and held here at 20.1 M.
 @pytest.mark.slow
 @pytest.mark.parametrize(("controller", "precision", "median", "largest"), [
-    ("rate-mpc", "double", 5e6, 20.1e6), ("mccmpc", "double", 2e6, 20e6), ("rate-mpc", "single", 5e5, 20e6)])
+    ("rate-mpc", "double", 5e6, 20e6), ("mccmpc", "double", 2e6, 20e6), ("rate-mpc", "single", 5e5, 20e6)])
 def test_the_pilot_on_the_stm32f405_meets_its_budgets(controller, precision, median, largest, tmp_path):
     from drifter.embedded import target
 

@@ -107,10 +107,15 @@ def _kind(member: ekf.EKF, model: int, nmax: int) -> str:
         return "{" + ", ".join(build.c_literal(float(v)) for v in padded) + "}"
 
     moved = [int(state in ekf._MOVED) for state in states] + [0] * (nmax - len(states))
+    # The states the actuator's move depends on (its Jacobian's structure): a bump of another
+    # leaves the move as it was.
+    jac = ekf.model_functions(member)["move"].sparsity_jac(0, 0)
+    moving = [int(jac.colind()[j + 1] > jac.colind()[j]) for j in range(member.n)] + [0] * (nmax - member.n)
     fields = [str(model), str(member.n), _WATERS[o.water], str(index(ekf.HEAVE)), str(index(ekf.OMEGA)),
               build.c_literal(omega), build.c_literal(0.25 * omega), build.c_literal(4.0 * omega),
               build.c_literal(o.water_std**2), array(list(mean)), array(list(var)), array(drift),
-              array([ekf._STEPS[state] for state in states]), "{" + ", ".join(map(str, moved)) + "}"]
+              array([ekf._STEPS[state] for state in states]), "{" + ", ".join(map(str, moved)) + "}",
+              "{" + ", ".join(map(str, moving)) + "}"]
     return "    {" + ", ".join(fields) + "}"
 
 
@@ -148,7 +153,7 @@ def generated(estimator: object) -> dict[str, str]:
         *(f"static {definition}" for _, definition in pieces), *definitions,
         "/* The pilot's filters: model, states, water, heave and frequency states, the prior frequency",
         " * and its bounds, the \"ou\" water's variance, the prior's mean and variances, random walks,",
-        " * bumps, moved. */",
+        " * bumps, the states the step moves and those the actuator's move depends on. */",
         f"const drifter_ekf_kind drifter_ekf_kinds[DRIFTER_EKF_KINDS] = {{\n{kinds}\n}};", ""])
     return {"drifter_ekf_model.h": header, "drifter_ekf_model.c": source}
 

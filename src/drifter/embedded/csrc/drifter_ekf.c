@@ -32,26 +32,33 @@ static drifter_real air_force(drifter_real depth)
 /* drifter.physics.hull_force [N] at `depth` [m] (its coefficient 1e3 k_dp^2 V_h gamma). */
 static drifter_real hull_force(drifter_real depth) { return DR(DRIFTER_EKF_HULL_COEF) * depth; }
 
-/* EKF._step: the model over dt from the state x under the target u_c; end = the state after it (b
- * does not move). inc = the same as increments from x (what DRIFTER_EKF_INCREMENTS differences):
- * the sums of the RK4 steps' increments, the surface's floor setting them back to -x. The
- * actuator's move, each RK4 sub-step and the water's own motion are the generated functions of
- * drifter_ekf_model.c (the kind's model); this composes them as EKF._step does. */
-static void step(const drifter_ekf_kind *kind, const drifter_real x[N_], drifter_real u_c, drifter_real dt,
-                 int new_target, drifter_real end[N_], drifter_real inc[N_])
+/* The actuator's move over dt from x under u_c: [move, run, rate] (the kind's generated move). */
+static void actuator(const drifter_ekf_kind *kind, const drifter_real x[N_], drifter_real u_c, drifter_real dt,
+                     int new_target, drifter_real moved[3])
 {
-    drifter_real moved[3], inputs[6], sub[2], turned[N_];
-    drifter_real d = x[D_], v = x[V_], h, t = DR(0.0), dd = DR(0.0), dv = DR(0.0);
-    /* Python's 1e-9 keeps dt = 0.5 n from taking n + 1 sub-steps; float's rounding of dt needs
-     * a wider margin (a few dozen of its epsilons), double keeps Python's. */
-    const drifter_real slack = DR(64.0) * DR_EPS > DR(1e-9) ? DR(64.0) * DR_EPS : DR(1e-9);
-    int n, i;
+    drifter_real inputs[3];
     /* A new target starts a device (it runs its minimum on-time); an old one not yet reached
      * is the same run going on. */
     inputs[0] = u_c;
     inputs[1] = new_target ? DR(1.0) : DR(0.0);
     inputs[2] = dt;
     drifter_ekf_move(kind->model, x, inputs, moved); /* the move [unit], the device's run [s], its rate */
+}
+
+/* EKF._step: the model over dt from the state x with the actuator's move `moved` (actuator()); end =
+ * the state after it (b does not move). inc = the same as increments from x (what
+ * DRIFTER_EKF_INCREMENTS differences): the sums of the RK4 steps' increments, the surface's floor
+ * setting them back to -x. Each RK4 sub-step and the water's own motion are the generated
+ * functions of drifter_ekf_model.c (the kind's model); this composes them as EKF._step does. */
+static void step(const drifter_ekf_kind *kind, const drifter_real x[N_], const drifter_real moved[3],
+                 drifter_real dt, drifter_real end[N_], drifter_real inc[N_])
+{
+    drifter_real inputs[6], sub[2], turned[N_];
+    drifter_real d = x[D_], v = x[V_], h, t = DR(0.0), dd = DR(0.0), dv = DR(0.0);
+    /* Python's 1e-9 keeps dt = 0.5 n from taking n + 1 sub-steps; float's rounding of dt needs
+     * a wider margin (a few dozen of its epsilons), double keeps Python's. */
+    const drifter_real slack = DR(64.0) * DR_EPS > DR(1e-9) ? DR(64.0) * DR_EPS : DR(1e-9);
+    int n, i;
     n = (int)DR_CEIL(dt / DR(DRIFTER_EKF_MAX_SUBSTEP) - slack);
     if (n < 1)
         n = 1;
@@ -130,18 +137,19 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
 {
     const drifter_ekf_kind *kind = e->kind;
     const int n = kind->n;
-    drifter_real nxt[N_], ninc[N_], F[N_][N_], FP[N_][N_], P[N_][N_], Q[N_][N_];
+    drifter_real nxt[N_], ninc[N_], F[N_][N_], FP[N_][N_], P[N_][N_], Q[N_][N_], nominal[3];
     drifter_real net, accel_noise, qa, mean0, move;
     int new_target = u_c != e->held; /* NaN held (no interval yet): new */
     int floored, i, j, k, ok = 1;
     const drifter_real *x = e->x;
-    step(kind, x, u_c, dt, new_target, nxt, ninc);
+    actuator(kind, x, u_c, dt, new_target, nominal);
+    step(kind, x, nominal, dt, nxt, ninc);
     for (i = 0; i < n; i++)
         for (j = 0; j < n; j++)
             F[i][j] = i == j ? DR(1.0) : DR(0.0);
     floored = nxt[D_] == DR(0.0);
     for (j = 0; j < n; j++) {
-        drifter_real bumped[N_], moved[N_], minc[N_];
+        drifter_real bumped[N_], moved[N_], minc[N_], move[3];
         drifter_real h = kind->steps[j], bump = h;
         int side;
         for (side = 0; side < 2; side++) {
@@ -149,7 +157,10 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
             for (k = 0; k < n; k++)
                 bumped[k] = x[k];
             bumped[j] += bump;
-            step(kind, bumped, u_c, dt, new_target, moved, minc);
+            /* A state the actuator's move does not depend on leaves it as it was. */
+            if (kind->moving[j])
+                actuator(kind, bumped, u_c, dt, new_target, move);
+            step(kind, bumped, kind->moving[j] ? move : nominal, dt, moved, minc);
             /* A difference across the surface's floor is no derivative: bump the other way. */
             if ((moved[D_] == DR(0.0)) == floored)
                 break;

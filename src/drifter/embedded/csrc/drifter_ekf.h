@@ -62,6 +62,7 @@ typedef struct {
     drifter_real drift[DRIFTER_EKF_NMAX];     /* random walks of the extra states [unit^2/s] */
     drifter_real steps[DRIFTER_EKF_NMAX];     /* the Jacobian's bumps */
     int moved[DRIFTER_EKF_NMAX];              /* the states the model step moves */
+    int moving[DRIFTER_EKF_NMAX];             /* the states the actuator's move depends on */
 } drifter_ekf_kind;
 
 typedef struct {
