@@ -318,9 +318,10 @@ void shim_bank(int n, const double *in, double *out)
         double *o = out + COLUMNS * k;
         const drifter_ekf *e;
         drifter_bank_update(&b, (drifter_real)r[0], (drifter_real)r[1], (drifter_real)r[2],
-                            (drifter_real)r[3], x_hat);
+                            (drifter_real)r[3]);
         e = drifter_bank_lead(&b);
         drifter_ekf_estimate(e, est);
+        drifter_ekf_x_hat(est, x_hat);
         for (i = 0; i < 3; i++)
             o[i] = x_hat[i];
         for (i = 0; i < 4; i++)

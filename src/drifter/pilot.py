@@ -41,7 +41,8 @@ import numpy as np
 
 from drifter.controllers.base import ControllerLike, make_controller
 from drifter.estimators import Estimator, make_estimator
-from drifter.estimators.bank import INTERNAL_WAVES
+from drifter.estimators.bank import INTERNAL_WAVES, BankOptions
+from drifter.estimators.ekf import EKFOptions
 from drifter.options import OptionSet
 from drifter.params import DrifterParams
 from drifter.planner import Forecast, HoldPlanner, safe_move
@@ -340,9 +341,6 @@ def default_estimator(estimator_options: OptionSet | Mapping[str, Any] | None = 
     own water model (``water``, ``heave``: an :class:`~drifter.estimators.ekf.EKFOptions`
     or a mapping with those keys) or the pilot holds in the water's frame, where the water is
     still."""
-    from drifter.estimators.bank import BankOptions
-    from drifter.estimators.ekf import EKFOptions
-
     if isinstance(estimator_options, OptionSet):
         named = isinstance(estimator_options, EKFOptions) and not isinstance(estimator_options, BankOptions)
     else:

@@ -15,7 +15,7 @@ COLUMNS = ["scenario", "controller", "pilot", "p95_m", "rmse_m", "max_abs_m", "s
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(subparsers, "scenarios",
-                    "every controller in every scenario through the EKF pilot: one table, goals, trade-offs")
+                    "every controller in every scenario through each pilot: one table, goals, trade-offs")
     p.add_argument("--scenarios", nargs="+", default=None, help="scenario names (none given: every one)")
     p.add_argument("--controllers", nargs="+", default=None,
                    help="controller names (none given: every one but rate-nlp)")

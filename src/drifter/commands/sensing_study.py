@@ -21,7 +21,7 @@ DRIFTER_COLUMNS = ["drifter", "r_m", "settling_5pct_s", "overshoot_pct", "rmse_m
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(subparsers, "sensing-study",
-                    "control on readings: EKF pilot, hold with few starts, real actuators, vs the goals",
+                    "control on readings: the pilot (EKFs, few starts), real actuators, vs the goals",
                     params=False)
     p.add_argument("--quick", action="store_true", help="the goal runs and the summary only")
     p.add_argument("--seeds", type=count, default=1, metavar="N",

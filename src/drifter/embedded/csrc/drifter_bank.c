@@ -3,7 +3,6 @@
  * before the filters move, the forgetting factor is exp(-dt / memory), and the best filter is the
  * first of the largest weight. */
 #include "drifter_bank.h"
-#include "drifter_physics.h"
 
 void drifter_bank_init(drifter_bank *b)
 {
@@ -21,9 +20,8 @@ const drifter_ekf *drifter_bank_lead(const drifter_bank *b)
 }
 
 void drifter_bank_update(drifter_bank *b, drifter_real t, drifter_real depth, drifter_real actuator,
-                         drifter_real held, drifter_real x_hat[3])
+                         drifter_real held)
 {
-    drifter_real est[4];
     int i;
 #if DRIFTER_BANK
     const drifter_ekf *lead = &b->filters[b->leader];
@@ -53,10 +51,4 @@ void drifter_bank_update(drifter_bank *b, drifter_real t, drifter_real depth, dr
     if (b->weights[best] > b->weights[b->leader] + DR(DRIFTER_BANK_MARGIN))
         b->leader = best;
 #endif
-    if (x_hat != NULL) {
-        drifter_ekf_estimate(&b->filters[b->leader], est);
-        x_hat[0] = drifter_py_max(est[0], DR(0.0));
-        x_hat[1] = est[1];
-        x_hat[2] = est[2] - est[3];
-    }
 }

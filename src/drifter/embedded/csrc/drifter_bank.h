@@ -23,10 +23,9 @@ typedef struct {
 void drifter_bank_init(drifter_bank *b);
 
 /* Fuse the readings at t [s] into every filter (drifter_ekf_update's arguments), weigh them and
- * choose the leader; x_hat = the leader's [depth >= 0, velocity, actuator less the neutral point]
- * (none where x_hat is NULL). */
+ * choose the leader (drifter_bank_lead: its estimate is the bank's). */
 void drifter_bank_update(drifter_bank *b, drifter_real t, drifter_real depth, drifter_real actuator,
-                         drifter_real held, drifter_real x_hat[3]);
+                         drifter_real held);
 
 /* The filter that leads. */
 const drifter_ekf *drifter_bank_lead(const drifter_bank *b);

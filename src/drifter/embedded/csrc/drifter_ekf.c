@@ -373,10 +373,15 @@ void drifter_ekf_update(drifter_ekf *e, drifter_real t, drifter_real depth, drif
     }
     if (x_hat != NULL) {
         drifter_ekf_estimate(e, est);
-        x_hat[0] = drifter_py_max(est[0], DR(0.0));
-        x_hat[1] = est[1];
-        x_hat[2] = est[2] - est[3];
+        drifter_ekf_x_hat(est, x_hat);
     }
+}
+
+void drifter_ekf_x_hat(const drifter_real estimate[4], drifter_real x_hat[3])
+{
+    x_hat[0] = drifter_py_max(estimate[0], DR(0.0));
+    x_hat[1] = estimate[1];
+    x_hat[2] = estimate[2] - estimate[3];
 }
 
 drifter_real drifter_ekf_neutral_point(const drifter_ekf *e, drifter_real depth)

@@ -98,6 +98,9 @@ void drifter_ekf_update(drifter_ekf *e, drifter_real t, drifter_real depth, drif
 /* (depth, velocity, actuator (absolute), neutral point at the estimated depth) (Python estimate()). */
 void drifter_ekf_estimate(const drifter_ekf *e, drifter_real out[4]);
 
+/* Estimator.x_hat of an estimate: [depth >= 0, velocity, actuator less the neutral point]. */
+void drifter_ekf_x_hat(const drifter_real estimate[4], drifter_real x_hat[3]);
+
 /* The estimated static neutral point [unit] at `depth` [m]. */
 drifter_real drifter_ekf_neutral_point(const drifter_ekf *e, drifter_real depth);
 

@@ -86,6 +86,7 @@ static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4
 drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real depth_m,
                                 drifter_real actuator_unit, drifter_real setpoint_m) {
     drifter_real r = setpoint_m;
+    const drifter_ekf *lead;
     drifter_real estimate[4];
     drifter_real held, u_rel, u_c;
 #if DRIFTER_PILOT_HOLD
@@ -105,14 +106,13 @@ drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real d
     } else {  /* before any command the actuator held its own reading (0 if missing) */
         held = DR_ISFINITE(actuator_unit) ? actuator_unit : DR(0.0);
     }
-    drifter_bank_update(&p->estimator, t, depth_m, actuator_unit, held, NULL);
-    drifter_ekf_estimate(drifter_bank_lead(&p->estimator), estimate);
-    p->x_hat[0] = drifter_py_max(estimate[0], DR(0.0)); /* Estimator.x_hat */
-    p->x_hat[1] = estimate[1];
-    p->x_hat[2] = estimate[2] - estimate[3];
+    drifter_bank_update(&p->estimator, t, depth_m, actuator_unit, held);
+    lead = drifter_bank_lead(&p->estimator);
+    drifter_ekf_estimate(lead, estimate);
+    drifter_ekf_x_hat(estimate, p->x_hat);
     p->neutral = estimate[3];
 #if DRIFTER_PILOT_HOLD
-    net_std = drifter_ekf_net_std(drifter_bank_lead(&p->estimator));  /* once a sample: engage and forecast share it */
+    net_std = drifter_ekf_net_std(lead);  /* once a sample: engage and forecast share it */
     if (pilot_hold(p, t, r, net_std)) {
         drifter_forecast forecast;
         drifter_real target;
