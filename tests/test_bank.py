@@ -140,7 +140,7 @@ def test_a_drifter_far_from_its_prior_is_held_by_the_still_filter():
 
 def test_bank_options_are_checked():
     assert BankOptions(models=["none", "ou"]).models == ("none", "ou")
-    assert BankOptions().models == ("none", "waves-drag", "waves-0", "waves-120", "waves-240")
+    assert BankOptions().models == ("none", "ou", "waves-drag", "waves-0", "waves-120", "waves-240")
     with pytest.raises(ValueError, match="models"):
         BankOptions(models=("none", "tides"))
     with pytest.raises(ValueError, match="models"):
@@ -164,3 +164,49 @@ def test_a_bank_member_trusts_the_depth_again_after_two_rejections(max_rejection
         bank.update(float(k), 10.3, 0.0, 0.0)
     assert (abs(bank.estimate()[0] - 10.3) < 0.1) == followed
     assert all(member.rejected == 2 if followed else member.rejected == 3 for member in bank.members.values())
+
+
+def _leaders(scenario: str, seed: int | None, **options) -> tuple[dict[str, float], set[str]]:
+    """The default pilot's hold metrics in ``scenario`` and the filters that led after its first 10 min."""
+    import dataclasses
+
+    from drifter.experiments.scenarios import ScenarioRun, run_scenario
+    from drifter.missions.scenario import load_scenario
+    from drifter.runs import execute
+
+    run = ScenarioRun(scenario, "rate-mpc", seed=seed, pilot={"estimator_options": options})
+    row = run_scenario(run)
+    pilot = make_pilot("rate-mpc", estimator_options=options)
+    bank, leaders, update = pilot.estimator, set(), pilot.estimator.update
+
+    def recording(t, *args):
+        out = update(t, *args)
+        if t >= 600.0:
+            leaders.add(bank.leader)
+        return out
+
+    bank.update = recording
+    execute(dataclasses.replace(run.run_spec(load_scenario(scenario)), agent=pilot))
+    return row, leaders
+
+
+@pytest.mark.slow
+def test_in_turbulence_the_random_water_leads_and_the_hold_keeps_its_goal_of_error():
+    # 2 cm/s turbulence of 120 s: the "ou" filter explains it by hundreds of nats more than the
+    # waves filters, and the planner holds in the random water's band. Measured 0.176 m at 229
+    # starts an hour on the scenario's seed (0.16-0.18 m at 210-233 over seeds 1-7), against
+    # 0.238 m at 2320 with the bank of still water and the waves alone.
+    row, leaders = _leaders("turbulence", None)
+    assert leaders == {"ou"}
+    assert row["p95_m"] <= 0.20 and row["starts_per_h"] <= 300.0
+
+
+@pytest.mark.slow
+def test_in_internal_waves_the_random_water_gives_way_to_the_waves_by_its_prior():
+    # The "ou" filter explains these internal waves about as well as the waves filters, and takes
+    # the lead where its prior is 0 (seed 9: 129 mm at 164 starts an hour; seeds 3 and 7 alike);
+    # with the default prior a waves filter leads (53 mm at 98).
+    row, leaders = _leaders("internal-waves", 9)
+    assert "ou" not in leaders and row["p95_m"] <= 0.06
+    row, leaders = _leaders("internal-waves", 9, random_prior=0.0)
+    assert "ou" in leaders and row["p95_m"] > 0.1

@@ -82,9 +82,8 @@ def test_unsupported_pilots_are_refused(tmp_path):
         embedded.export("rate-mpc", tmp_path, precision="half")
 
 
-def test_the_moving_water_pilot_exports_without_the_hold(tmp_path):
-    # Its EKF carries the water's velocity as a random process, which the C planner does not forecast:
-    # the hold is refused.
+def test_the_moving_water_pilot_equals_python(tmp_path):
+    # Its EKF carries the water's velocity as a random process, and it holds without the planner.
     from drifter.pilot import PRESETS
 
     pilot = make_pilot("rate-mpc", **PRESETS["moving-water"])
@@ -94,29 +93,46 @@ def test_the_moving_water_pilot_exports_without_the_hold(tmp_path):
     ok = np.isfinite(readings["target"])
     # Measured 1.2e-7 over a 300 s dive; the filter's sensitivity then takes it to 3e-5 by 600 s.
     assert np.max(np.abs(replay(embedded.load(directory), readings)[ok] - readings["target"][ok])) <= 1e-6
-    with pytest.raises(ValueError, match="still water"):
-        embedded.export_pilot(make_pilot("rate-mpc", estimator_options={"water": "ou"}), tmp_path / "held")
+
+
+def _scenario_readings(pilot, name, duration):
+    """The readings and targets of ``pilot`` over the first ``duration`` s of scenario ``name``."""
+    import dataclasses
+
+    from drifter.experiments.scenarios import ScenarioRun
+    from drifter.missions.scenario import load_scenario
+    from drifter.runs import execute
+
+    spec = ScenarioRun(name).run_spec(load_scenario(name))
+    spec = dataclasses.replace(spec, agent=pilot, duration=duration)
+    run = execute(spec).series
+    return {key: np.asarray(run[column], float) for key, column in
+            (("t", "t"), ("depth", "depth_reading"), ("actuator", "actuator_reading"),
+             ("setpoint", "setpoint"), ("target", "u_c"))}
+
+
+def test_the_default_pilot_equals_python_in_turbulence(tmp_path):
+    # The bank's random water ("ou") leads in turbulence, and the planner holds in its wide band
+    # against the water's forecast and the spread of its random part: the C's targets are the Python's.
+    pilot = make_pilot("rate-mpc")
+    directory = embedded.export_pilot(pilot, tmp_path / "default")
+    readings = _scenario_readings(pilot, "turbulence", 1200.0)
+    ok = np.isfinite(readings["target"])
+    moves = np.count_nonzero(np.diff(readings["target"][ok]) != 0.0)
+    assert pilot.estimator.leader == "ou" and pilot.planner.band == pilot.planner.options.random_band
+    assert moves >= 10
+    assert np.max(np.abs(replay(embedded.load(directory), readings)[ok] - readings["target"][ok])) <= 1e-6
 
 
 def test_the_bank_pilot_equals_python_in_internal_waves(tmp_path):
     # The bank preset (still water and the internal waves' four filters, the planner forecasting
     # the leader's waves) on its own noisy readings in the internal-waves scenario: the hold's
     # moves are planned against the moving water, and the C's targets are the Python's.
-    import dataclasses
-
-    from drifter.experiments.scenarios import ScenarioRun
-    from drifter.missions.scenario import load_scenario
     from drifter.pilot import PRESETS
-    from drifter.runs import execute
 
     pilot = make_pilot("rate-mpc", **PRESETS["bank"])
     directory = embedded.export_pilot(pilot, tmp_path / "bank")
-    scenario = load_scenario("internal-waves")
-    spec = dataclasses.replace(ScenarioRun("internal-waves").run_spec(scenario), agent=pilot, duration=1500.0)
-    run = execute(spec).series
-    readings = {key: np.asarray(run[column], float) for key, column in
-                (("t", "t"), ("depth", "depth_reading"), ("actuator", "actuator_reading"),
-                 ("setpoint", "setpoint"), ("target", "u_c"))}
+    readings = _scenario_readings(pilot, "internal-waves", 1500.0)
     ok = np.isfinite(readings["target"])
     moves = np.count_nonzero(np.diff(readings["target"][ok]) != 0.0)
     assert moves >= 10 and pilot.estimator.leader != "none"  # the waves lead; the hold moves

@@ -301,16 +301,17 @@ def test_constants_are_the_estimators():
 
 
 # The bank (csrc/drifter_bank.c) behind ctypes: the leader's outputs, which filter leads, and
-# the leader's waves (drifter_ekf_waves: w, q, omega, the heave's push per metre).
+# the leader's water (drifter_ekf_water: w, q, omega, the heave's push per metre, the decay's
+# correlation time, the random water's std).
 BANK_SHIM = r"""
 #include "drifter_bank.h"
 
-#define COLUMNS 14
+#define COLUMNS 16
 
 void shim_bank(int n, const double *in, double *out)
 {
     static drifter_bank b;
-    drifter_real x_hat[3], est[4], waves[4];
+    drifter_real x_hat[3], est[4], water[6];
     int k, i;
     drifter_bank_init(&b);
     for (k = 0; k < n; k++) {
@@ -329,10 +330,9 @@ void shim_bank(int n, const double *in, double *out)
         o[7] = drifter_ekf_net_std(e);
         o[8] = drifter_ekf_neutral_std(e);
         o[9] = b.leader;
-        if (!drifter_ekf_waves(e, waves))
-            waves[0] = waves[1] = waves[2] = waves[3] = NAN;
-        for (i = 0; i < 4; i++)
-            o[10 + i] = waves[i];
+        drifter_ekf_water(e, water);
+        for (i = 0; i < 6; i++)
+            o[10 + i] = water[i];
     }
 }
 """
@@ -340,20 +340,25 @@ LEADER = 9
 
 
 def _waves_of(filter_) -> list[float]:
-    """A filter's waves as drifter_ekf_waves gives them: w, q, omega, the heave's push per metre."""
+    """A filter's water as drifter_ekf_water gives it: w, q, omega, the heave's push per metre,
+    the decay's correlation time, the random water's std."""
     from drifter.estimators import ekf
 
-    if filter_.options.water != "waves":
-        return [0.0, 0.0, 1.0, 0.0]
     full = filter_._full(filter_.x)
-    return [full[ekf.W], full[ekf.WQ], full[ekf.OMEGA], full[ekf.HEAVE] if filter_.options.heave else 0.0]
+    water = filter_.options.water
+    if water == "ou":
+        return [full[ekf.W], 0.0, 1.0, 0.0, filter_.options.water_correlation, filter_.options.water_std]
+    if water != "waves":
+        return [0.0, 0.0, 1.0, 0.0, math.inf, 0.0]
+    return [full[ekf.W], full[ekf.WQ], full[ekf.OMEGA], full[ekf.HEAVE] if filter_.options.heave else 0.0,
+            math.inf, 0.0]
 
 
 def _bank_py(estimator, rows: np.ndarray) -> np.ndarray:
     """The Python estimator (a bank or one EKF) on ``rows``, as BANK_SHIM's columns."""
     names = list(getattr(estimator, "members", {"": estimator}))
     estimator.reset()
-    out = np.zeros((len(rows), 14))
+    out = np.zeros((len(rows), 16))
     for k, (t, depth, actuator, held) in enumerate(rows):
         out[k, :3] = estimator.update(t, depth, actuator, held)
         out[k, 3:7] = estimator.estimate()
@@ -373,7 +378,7 @@ def _bank_c(tmp_path, estimator, rows: np.ndarray) -> np.ndarray:
     (out / "shim.c").write_text(BANK_SHIM)
     lib = ctypes.CDLL(str(build.build_shared(out)))
     rows = np.ascontiguousarray(rows, dtype=float)
-    result = np.zeros((len(rows), 14))
+    result = np.zeros((len(rows), 16))
     lib.shim_bank(len(rows), rows.ctypes.data_as(ctypes.c_void_p), result.ctypes.data_as(ctypes.c_void_p))
     return result
 

@@ -35,11 +35,12 @@ DOCUMENTED = {"pump_min_on": 0.2, "valve_min_on": 0.05}
 LONGER = {"pump_min_on": 0.4, "valve_min_on": 0.1}
 
 # The fields of drifter_forecast: Forecast's, then its water and push as the waves EKF's
-# coefficients (its full state's W, WQ, OMEGA and HEAVE: drifter_planner.h).
+# coefficients (its full state's W, WQ, OMEGA and HEAVE: drifter_planner.h), the decay time of
+# the "ou" water's velocity (infinite: none) and the random water's std.
 FIELDS = ("depth", "velocity", "actuator", "neutral", "slope", "neutral_std", "return_std",
-          "water_w", "water_q", "omega", "heave")
-# Still water's coefficients: no velocity, quadrature or heave, at any frequency.
-STILL = (0.0, 0.0, 1.0, 0.0)
+          "water_w", "water_q", "omega", "heave", "correlation", "random_std")
+# Still water's coefficients: no velocity, quadrature or heave, at any frequency, nothing random.
+STILL = (0.0, 0.0, 1.0, 0.0, math.inf, 0.0)
 
 
 def _fill(first: int) -> str:
@@ -51,16 +52,18 @@ SHIM = r"""
 #include "drifter_planner.h"
 unsigned long shim_size(void) { return (unsigned long)sizeof(drifter_planner); }
 void shim_init(void *p) { drifter_planner_init((drifter_planner *)p); }
-int shim_engage(void *p, double t, double error, double velocity, double std, double r) {
+int shim_engage(void *p, double t, double error, double velocity, double std, double r,
+                double random_std) {
     return drifter_planner_engage((drifter_planner *)p, (drifter_real)t, (drifter_real)error,
-                                  (drifter_real)velocity, (drifter_real)std, (drifter_real)r);
+                                  (drifter_real)velocity, (drifter_real)std, (drifter_real)r,
+                                  (drifter_real)random_std);
 }
 int shim_step(void *p, double t, double r, const double *x, double command, double *target) {
     drifter_forecast f;
     drifter_real out = (drifter_real)0;
     int moved;
-""" + _fill(0) + r"""    moved = drifter_planner_step((drifter_planner *)p, (drifter_real)t, (drifter_real)r,
-                                 &f, (drifter_real)command, &out);
+""" + _fill(0) + r"""    moved = drifter_planner_step((drifter_planner *)p, (drifter_real)t,
+                                 (drifter_real)r, &f, (drifter_real)command, &out);
     *target = (double)out;
     return moved;
 }
@@ -79,7 +82,7 @@ class CPlanner:
         lib = ctypes.CDLL(str(build.build_shared(directory)))
         lib.shim_size.restype = ctypes.c_ulong
         lib.shim_init.argtypes = [ctypes.c_void_p]
-        lib.shim_engage.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 5
+        lib.shim_engage.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 6
         lib.shim_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                                   ctypes.POINTER(ctypes.c_double), ctypes.c_double,
                                   ctypes.POINTER(ctypes.c_double)]
@@ -97,8 +100,8 @@ class CPlanner:
     def engaged(self) -> bool:
         return bool(self.lib.shim_engaged(self.memory))
 
-    def engage(self, t, error, velocity, neutral_std, r) -> bool:
-        return bool(self.lib.shim_engage(self.memory, t, error, velocity, neutral_std, r))
+    def engage(self, t, error, velocity, neutral_std, r, random_std=0.0) -> bool:
+        return bool(self.lib.shim_engage(self.memory, t, error, velocity, neutral_std, r, random_std))
 
     def step(self, t, r, state, command) -> float | None:
         assert len(state) == len(FIELDS)  # a missing omega would be 0
@@ -108,9 +111,17 @@ class CPlanner:
         return out.value if moved else None
 
 
-def _waves(w: float, q: float, omega: float, heave: float):
+def _waves(w: float, q: float, omega: float, heave: float, correlation: float = math.inf,
+           random_std: float = 0.0):
     """The waves EKF's forecast (``EKF._water``, ``EKF._push``) of these coefficients: Forecast's
-    ``water`` and ``push``."""
+    ``water`` and ``push``; with a finite ``correlation``, the "ou" EKF's (no push)."""
+    if math.isfinite(correlation):
+        def decaying(taus):
+            decay = np.exp(-taus / correlation)
+            return w * decay, -w * decay / correlation
+
+        return decaying, lambda taus: np.zeros(len(taus))
+
     def water(taus):
         c, s = np.cos(omega * taus), np.sin(omega * taus)
         return w * c + q * s, omega * (q * c - w * s)
@@ -122,25 +133,28 @@ def _waves(w: float, q: float, omega: float, heave: float):
     return water, push
 
 
-def _coefficients(estimator) -> tuple[float, float, float, float]:
+def _coefficients(estimator) -> tuple[float, ...]:
     """The water's coefficients of drifter_forecast of ``estimator`` (an EKF or a bank of them,
     whose leader forecasts) as it is now: still water's for a filter of still water."""
     lead = getattr(estimator, "lead", estimator)
     if lead.options.water == "none":
         return STILL
-    assert lead.options.water == "waves"
     full = lead._full(lead.x)
-    return full[W], full[WQ], full[OMEGA], full[HEAVE] if lead.options.heave else 0.0
+    if lead.options.water == "ou":
+        return full[W], 0.0, 1.0, 0.0, lead.options.water_correlation, lead.options.water_std
+    assert lead.options.water == "waves"
+    return full[W], full[WQ], full[OMEGA], full[HEAVE] if lead.options.heave else 0.0, math.inf, 0.0
 
 
-def _fields(state: Forecast, water: tuple[float, float, float, float] = STILL) -> tuple[float, ...]:
+def _fields(state: Forecast, water: tuple[float, ...] = STILL) -> tuple[float, ...]:
     """drifter_forecast's fields of ``state``, whose water's coefficients are ``water``; they
     must reproduce its forecasts."""
     taus = np.linspace(0.0, 900.0, 31)
     expected, push = _waves(*water)
     for got, want in zip((*state.water(taus), state.push(taus)), (*expected(taus), push(taus)), strict=True):
         assert np.max(np.abs(np.asarray(got) - want)) <= 1e-12
-    return (*(getattr(state, name) for name in FIELDS[:-4]), *water)
+    assert (state.random_correlation, state.random_std) == water[4:] or state.random_std == water[5] == 0.0
+    return (*(getattr(state, name) for name in FIELDS[:7]), *water)
 
 
 def _recorded(pilot) -> list[tuple]:
@@ -149,10 +163,10 @@ def _recorded(pilot) -> list[tuple]:
     calls: list[tuple] = []
     engage, step = planner.engage, planner.step
 
-    def recording_engage(t, error, velocity, neutral_std, r):
-        held = engage(t, error, velocity, neutral_std, r)
-        calls.append(("engage", (t, error, velocity, neutral_std, r), held, planner.band, planner.engaged,
-                      0.0))
+    def recording_engage(t, error, velocity, neutral_std, r, random_std=0.0):
+        held = engage(t, error, velocity, neutral_std, r, random_std)
+        calls.append(("engage", (t, error, velocity, neutral_std, r, random_std), held, planner.band,
+                      planner.engaged, 0.0))
         return held
 
     def recording_step(t, r, state, command):
@@ -168,7 +182,8 @@ def _recorded(pilot) -> list[tuple]:
 
 def _forecast(state: tuple[float, ...]) -> Forecast:
     """The Forecast of drifter_forecast's fields ``state``."""
-    return Forecast(*state[:6], *_waves(*state[7:]), state[6])
+    return Forecast(*state[:6], *_waves(*state[7:]), state[6], random_std=state[12],
+                    random_correlation=state[11])
 
 
 def _replay(c: CPlanner, calls: list[tuple]) -> dict[str, Any]:
@@ -234,11 +249,12 @@ def _same_to_float_rounding(diff: dict[str, Any]) -> None:
     """Single precision: the same decisions, and the same targets to float rounding but for
     near ties that float's forecasts break the other way: between neighbouring settings, or,
     once the bank's waves lead, on the finer grid around the water's push (its settings then
-    from a push of float's rounding), in at most one move in six, by under 0.2 unit (measured
-    on the replays here: 1 of 67, 10 of 81 and 17 of 134 moves, by up to 0.16 unit)."""
+    from a push of float's rounding), in at most one move in six, by under 0.5 unit (measured
+    on the replays here: 1 of 67, 10 of 81 and 17 of 134 moves, by up to 0.16 unit in still water
+    and waves, and 0.45 unit where the random water's filter led a while)."""
     assert diff["decisions"] == 0
     assert len(diff["apart"]) <= diff["moves"] / 6
-    assert diff["target"] <= 0.2
+    assert diff["target"] <= 0.5
 
 
 def _moving(state: tuple[float, ...]) -> bool:
@@ -312,7 +328,8 @@ def _random_water(rng: np.random.Generator) -> tuple[float, float, float, float]
         return STILL
     amplitude, phase = rng.uniform(0.0, 0.04), rng.uniform(0.0, 2.0 * math.pi)
     omega = 2.0 * math.pi / rng.uniform(300.0, 1200.0)
-    return amplitude * math.cos(phase), amplitude * math.sin(phase), omega, rng.uniform(-2.0, 0.0)
+    heave = rng.uniform(-2.0, 0.0)
+    return amplitude * math.cos(phase), amplitude * math.sin(phase), omega, heave, math.inf, 0.0
 
 
 def _random_holds(params: DrifterParams, tmp_path, n: int, seed: int, r: float, dt: float = 1.0,
@@ -402,7 +419,8 @@ def test_a_nan_in_a_forecast_of_waves_decides_as_in_python(tmp_path):
     for field in [None, *range(len(FIELDS))]:
         python = HoldPlanner(params, 1.0)
         c.lib.shim_init(c.memory)
-        state = [10.01, 0.001, 3.0, 2.0, 0.0, 0.3, 0.2, 0.01, 0.005, 2.0 * math.pi / 600.0, -1.0]
+        state = [10.01, 0.001, 3.0, 2.0, 0.0, 0.3, 0.2, 0.01, 0.005, 2.0 * math.pi / 600.0, -1.0,
+                 math.inf, 0.0]
         if field is not None:
             state[field] = math.nan
         assert python.engage(1.0, 0.0, 0.0, 0.1, 10.0) and c.engage(1.0, 0.0, 0.0, 0.1, 10.0)
@@ -413,8 +431,9 @@ def test_a_nan_in_a_forecast_of_waves_decides_as_in_python(tmp_path):
         assert got is None or abs(got - expected) <= 1e-9
         assert c.engaged == python.engaged and c.band == python.band == python.moving_band
         decisions.append(expected is not None)
-    # The state alone moves; a NaN return spread too (unused: no pulse is due); any other NaN does not.
-    assert decisions == [True] + [False] * 6 + [True] + [False] * 4
+    # The state alone moves; a NaN return spread too (unused: no pulse is due), and a NaN decay time
+    # or random std (no random water: NaN is not above 0, nor finite); any other NaN does not.
+    assert decisions == [True] + [False] * 6 + [True] + [False] * 4 + [True, True]
 
 
 def test_the_initial_band_is_the_pythons(tmp_path):
@@ -450,8 +469,8 @@ def test_constants_size_the_plans_and_refuse_another_planner():
 
 
 # The planner alone on the emulated STM32F405: a pilot that replays recorded planner calls, one
-# a step (engage: {0, t, error, velocity, neutral_std, r}; step: {1, t, r, the forecast's seven
-# fields, command}), its output the target (NaN: none) or whether it holds.
+# a step (engage: {0, t, error, velocity, neutral_std, r, random_std}; step: {1, t, r, the
+# forecast's fields, command}), its output the target (NaN: none) or whether it holds.
 REPLAY_HEADER = """#ifndef DRIFTER_PILOT_H
 #define DRIFTER_PILOT_H
 #include "drifter_planner.h"
@@ -474,10 +493,12 @@ drifter_real drifter_pilot_step(drifter_pilot *p, drifter_real t, drifter_real d
     if (x[0] == 0.0) {
         return (drifter_real)drifter_planner_engage(&p->planner, (drifter_real)x[1],
                                                     (drifter_real)x[2], (drifter_real)x[3],
-                                                    (drifter_real)x[4], (drifter_real)x[5]);
+                                                    (drifter_real)x[4], (drifter_real)x[5],
+                                                    (drifter_real)x[6]);
     }
-""" + _fill(3) + r"""    if (drifter_planner_step(&p->planner, (drifter_real)x[1], (drifter_real)x[2], &f,
-                             (drifter_real)x[""" + str(3 + len(FIELDS)) + r"""], &target)) {
+""" + _fill(3) + r"""    if (drifter_planner_step(&p->planner, (drifter_real)x[1],
+                             (drifter_real)x[2], &f, (drifter_real)x[""" + str(3 + len(FIELDS)) + r"""],
+                             &target)) {
         return target;
     }
     return DR_NAN;
@@ -490,7 +511,7 @@ def _on_target(planner: HoldPlanner, calls: list[tuple], tmp_path) -> np.ndarray
     step's instructions (its outputs must be the Python's)."""
     from drifter.embedded import target
 
-    rows = [[0.0, *args, *[0.0] * (len(FIELDS) - 2)] if kind == "engage"
+    rows = [[0.0, *args, *[0.0] * (len(FIELDS) - 3)] if kind == "engage"
             else [1.0, args[0], args[1], *args[2], args[3]] for kind, args, *_ in calls]
     build.copy_sources(("drifter_common.h", *_planner.SOURCES), tmp_path)
     build.write_config(tmp_path / "drifter_config.h", _planner.constants(planner))

@@ -379,3 +379,33 @@ def test_the_waves_heave_of_the_isopycnals_keeps_the_water_velocity_in_phase():
         error[heave] = np.sqrt(np.mean((np.array(seen) - w)[900:] ** 2))
     assert error[True] <= 0.005  # m/s, of waves of 31 mm/s
     assert error[True] < 0.5 * error[False]
+
+
+def test_the_ou_filter_follows_turbulence_as_the_water_carries_the_drifter():
+    # The drag acts on the velocity relative to the water, which the water's acceleration does not
+    # change: the drifter takes the water's random increments with it, and the filter's noise on
+    # its velocity is the water's (EKF._carried). Measured in the turbulence scenario (2 cm/s,
+    # 120 s) through the moving-water pilot: the water's velocity to 6.3 mm/s RMS; with the
+    # noise on the water alone, to 19 mm/s (correlation 0.62 with the truth).
+    from drifter.experiments.scenarios import ScenarioRun
+    from drifter.missions.scenario import load_scenario
+    from drifter.pilot import PRESETS
+    from drifter.runs import execute
+
+    pilot = make_pilot("rate-mpc", **PRESETS["moving-water"])
+    estimated, update = [], pilot.estimator.update
+
+    def recording(*args):
+        out = update(*args)
+        estimated.append(float(pilot.estimator.water_forecast(np.zeros(1))[0][0]))
+        return out
+
+    pilot.estimator.update = recording
+    run = ScenarioRun("turbulence")
+    spec = dataclasses.replace(run.run_spec(load_scenario("turbulence")), agent=pilot, duration=1800.0)
+    series = execute(spec).series
+    t, truth = np.asarray(series["t"]), np.asarray(series["water_velocity"])
+    hold = t[: len(estimated)] >= 600.0
+    error = np.asarray(estimated)[hold] - truth[: len(estimated)][hold]
+    assert np.sqrt(np.mean(error**2)) <= 0.01
+    assert np.corrcoef(np.asarray(estimated)[hold], truth[: len(estimated)][hold])[0, 1] >= 0.9

@@ -18,6 +18,7 @@ from drifter.planner import (
     PlannerOptions,
     default_band,
     default_replan,
+    random_spread,
     safe_move,
 )
 from drifter.sensors import Sensors
@@ -361,3 +362,54 @@ def test_a_weakly_actuated_ideal_drifter_holds_still_water_with_few_starts(heavi
     hold = np.asarray(res.t) >= 600.0
     assert starts_per_hour(res, 600.0) <= 40.0
     assert np.percentile(np.abs(np.asarray(res.depth)[hold] - 10.0), 95) <= 0.02
+
+
+def test_the_random_waters_spread_grows_as_its_integral_known_at_both_ends():
+    # The depth an Ornstein-Uhlenbeck velocity (std s, correlation c) moves a drifter by beyond
+    # its forecast: s sqrt(2 tau^3 / (3 c)) while tau << c, the diffusion sqrt(2 s^2 c tau) for
+    # tau >> c; and a Monte Carlo of the process itself between.
+    std, corr = 0.02, 120.0
+    assert random_spread(std, corr, np.array([1.0]))[0] == pytest.approx(std * np.sqrt(2.0 / (3.0 * corr)),
+                                                                         rel=1e-2)
+    far = 1e6
+    assert random_spread(std, corr, np.array([far]))[0] == pytest.approx(np.sqrt(2.0 * std**2 * corr * far),
+                                                                         rel=1e-3)
+    rng = np.random.default_rng(0)
+    dt, n, runs = 0.5, 120, 4000
+    phi = np.exp(-dt / corr)
+    w = np.zeros(runs)  # the velocity's departure from its forecast, 0 now
+    x = np.zeros(runs)
+    for _ in range(n):
+        w_next = phi * w + std * np.sqrt(1.0 - phi**2) * rng.standard_normal(runs)
+        x += 0.5 * (w + w_next) * dt
+        w = w_next
+    assert np.std(x) == pytest.approx(random_spread(std, corr, np.array([n * dt]))[0], rel=0.05)
+    assert np.all(random_spread(0.0, corr, np.array([1.0, 100.0])) == 0.0)
+
+
+def _random_state(velocity: float = 0.0) -> Forecast:
+    """A drifter at rest at 10 m on its neutral point in random water of 3 cm/s, 120 s."""
+    def still(taus):
+        return np.zeros(len(taus)), np.zeros(len(taus))
+
+    return Forecast(10.0, velocity, 30.0, 30.0, 0.0, 0.2, still, lambda taus: np.zeros(len(taus)),
+                    random_std=0.03, random_correlation=120.0)
+
+
+def test_in_random_water_the_band_is_the_random_band_and_no_forecast_holds_past_its_spread():
+    p = DrifterParams()
+    planner = HoldPlanner(p, 1.0)
+    assert planner.engage(0.0, 0.0, 0.0, 0.2, 10.0, random_std=0.03)
+    assert planner.band == planner.options.random_band
+    planner.step(1.0, 10.0, _random_state(), 30.0)
+    # The forecast of the actuator left as it is, at rest on the neutral point, stays at the
+    # setpoint: it is inside only until the spread alone fills the band.
+    state = _random_state()
+    stay = np.array([30.0])
+    held = planner._forecast(state, stay, stay, 10.0, 600, np.zeros(1))[0]
+    filled = np.argmax(random_spread(0.03, 120.0, np.arange(1.0, 601.0)) > planner.band)
+    assert held == pytest.approx(filled, abs=1.0)
+    # The capture waits for a drifter slower than the water carries it, and a wider net std.
+    other = HoldPlanner(p, 1.0)
+    assert not other.engage(0.0, 0.0, 0.04, 0.2, 10.0)
+    assert other.engage(0.0, 0.0, 0.02 + other.capture_speed, 0.6, 10.0, random_std=0.03)

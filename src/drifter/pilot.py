@@ -260,7 +260,8 @@ class Pilot:
         hold that ends restarts the controller."""
         if self.planner is None or self._u_c is None:
             return False
-        holding = self.planner.engage(t, float(self.x_hat[0]) - r, float(self.x_hat[1]), net_std, r)
+        holding = self.planner.engage(t, float(self.x_hat[0]) - r, float(self.x_hat[1]), net_std, r,
+                                      self.estimator.random_water()[0])
         if self._holding and not holding:
             self._end_hold()
         self._holding = holding
@@ -281,7 +282,7 @@ class Pilot:
         low, high = max(d - 0.5, 0.0), d + 0.5
         slope = (est.neutral_point(high) - est.neutral_point(low)) / (high - low)
         return Forecast(d, v, u, est.neutral_point(d), slope, net_std, est.water_forecast,
-                        est.push_forecast, est.neutral_std())
+                        est.push_forecast, est.neutral_std(), *est.random_water())
 
     def _smallest(self, move: float, r: float) -> float:
         """The smallest move [unit] issued: a safe one (:func:`drifter.planner.safe_move`), and

@@ -34,6 +34,14 @@ with as few starts as the band allows:
   half again apart, fine near the neutral point where still water's pulses return; in
   moving water, whose push takes the setting units from it, the search is made again on a
   finer grid around the best plan's setting (:meth:`HoldPlanner._refine`).
+- **Random water** (turbulence: an estimator that carries a random part of the water's
+  velocity, :meth:`drifter.estimators.Estimator.random_water`): no forecast holds long, so
+  a forecast is inside the band only while its error and the std of the depth the water's
+  unforecast motion moves the drifter by (:func:`random_spread`) are, together; the band is
+  ``random_band``, the hold's first plan must hold at most a quarter of the time that std
+  alone takes to fill it, the capture and release speeds are raised by one and two stds of
+  the water's velocity (the water carries the drifter at about that speed), and the capture
+  waits for a net actuator known to ``RANDOM_STD_FACTOR`` times ``capture_std``.
 - **A budget the user sets.** With ``starts_per_hour`` set, the band adapts on line to
   the rate of the hold's last ``count`` starts and the time since the last of them (the
   starts of its first ``settle`` s, the arrival, not counted), a little at each sample,
@@ -62,9 +70,9 @@ import numpy as np
 from drifter.options import OptionSet
 from drifter.params import DrifterParams
 
-__all__ = ["BAND_RANGE", "CAPTURE_KICKS", "CYCLE", "MOVING_BAND", "RELEASE_KICKS", "REPLAN_RANGE",
-           "REPLAN_SHARE", "SPEEDS", "Forecast", "HoldPlanner", "PlannerOptions", "default_band",
-           "default_replan", "default_speeds", "safe_move"]
+__all__ = ["BAND_RANGE", "CAPTURE_KICKS", "CYCLE", "MOVING_BAND", "RANDOM_STD_FACTOR", "RELEASE_KICKS",
+           "REPLAN_RANGE", "REPLAN_SHARE", "SPEEDS", "Forecast", "HoldPlanner", "PlannerOptions",
+           "default_band", "default_replan", "default_speeds", "random_spread", "safe_move"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +97,12 @@ class PlannerOptions(OptionSet):
         setting all the time, a start for each move, and a wider band than still water's
         holds with fewer of them. Under a budget (``starts_per_hour``) the adapted band is
         the band in every water.
+    random_band : float
+        Half-width [m] of the band in random water (see the module docstring). A drifter
+        can only follow turbulence's random push as it is estimated, a move per unit or two of
+        it, and each sample's unforecast motion grows as ``tau^(3/2)``: a band of 25 cm held
+        2 cm/s turbulence of 120 s to a p95 of 0.15-0.18 m at 210-233 starts an hour, one of
+        10 cm did not hold at all (docs/sea.md).
     starts_per_hour : float or None
         Budget of starts per hour of hold; ``None``: the band stays ``band``.
     pulse_factor : float
@@ -113,7 +127,8 @@ class PlannerOptions(OptionSet):
         A forecast holds while outside the band for at most this long [s].
     capture, capture_std : float
         The hold begins within ``capture`` bands of the setpoint at a speed below
-        ``capture_speed``, once the net actuator is known to ``capture_std`` [unit].
+        ``capture_speed``, once the net actuator is known to ``capture_std`` [unit]
+        (``RANDOM_STD_FACTOR`` times that in random water).
     capture_speed : float or None
         [m/s]; ``None``: ``CAPTURE_KICKS`` times the smallest kick's velocity, at least
         5 mm/s (:func:`default_speeds`).
@@ -149,6 +164,7 @@ class PlannerOptions(OptionSet):
     band_min: float = 0.004
     band_max: float = 0.15
     moving_band: float | None = None
+    random_band: float = 0.25
     starts_per_hour: float | None = None
     pulse_factor: float = 1.5
     smallest_move: float = 0.05
@@ -170,7 +186,7 @@ class PlannerOptions(OptionSet):
     settle: float = 600.0
 
     def validate(self) -> None:
-        self.check_positive("band_min", "band_max", "pulse_factor", "horizon", "recover",
+        self.check_positive("band_min", "band_max", "random_band", "pulse_factor", "horizon", "recover",
                             "capture", "capture_std", "min_hold", "release", "release_min", "window")
         self.check_positive("smallest_move", "adapt_gain", "gain", "settle", allow_zero=True)
         if not (isinstance(self.count, int) and self.count >= _MEASURED):
@@ -216,6 +232,9 @@ class Forecast:
     push : callable
         ``push(taus) -> shift``: the forecast shift of the neutral point [unit] by the
         water's push (array).
+    random_std, random_correlation : float
+        Std [m/s] and correlation time [s] of the random part of the water's velocity, beyond
+        its forecast (:meth:`drifter.estimators.Estimator.random_water`); 0: none.
     """
 
     depth: float
@@ -227,6 +246,25 @@ class Forecast:
     water: Any
     push: Any
     return_std: float = math.nan
+    random_std: float = 0.0
+    random_correlation: float = math.inf
+
+
+def random_spread(std: float, correlation: float, taus: np.ndarray) -> np.ndarray:
+    """Std [m] of the depth that a random water velocity moves a drifter by, ``taus`` [s] ahead,
+    beyond its forecast.
+
+    The water's velocity an Ornstein-Uhlenbeck process of std ``std`` [m/s] and correlation
+    ``correlation`` [s], known now: its integral's variance is ``2 std^2 c^2 (x - 1 + e^-x -
+    (1 - e^-x)^2 / 2)``, ``x = tau / c``; ``std sqrt(2 tau^3 / (3 c))`` while ``tau << c``.
+    """
+    taus = np.asarray(taus, dtype=float)
+    if std <= 0.0:
+        return np.zeros_like(taus)
+    x = taus / correlation
+    decayed = -np.expm1(-x)
+    variance = 2.0 * correlation**2 * (x - decayed - 0.5 * decayed**2)
+    return std * np.sqrt(np.maximum(variance, 0.0))
 
 
 def _moving(state: Forecast) -> bool:
@@ -319,6 +357,10 @@ REPLAN_RANGE = (2.0, 10.0)
 CAPTURE_KICKS = 2.0
 RELEASE_KICKS = 4.0
 SPEEDS = (0.005, 0.01)
+# In random water the capture's gate on the net actuator's std is this many times wider: the
+# water's velocity and the neutral offset are told apart only over minutes there (a 2 cm/s
+# turbulence kept the std at 0.5-0.6 unit for minutes), and the band is ten times wider.
+RANDOM_STD_FACTOR = 2.0
 
 
 def default_band(params: DrifterParams, dt: float, pulse_factor: float = 1.5,
@@ -368,7 +410,8 @@ class HoldPlanner:
     Attributes
     ----------
     band : float
-        The current half-width [m] (the last sample's: ``moving_band`` while the water moved).
+        The current half-width [m] (the last sample's: ``moving_band`` while the water moved,
+        ``random_band`` in random water).
     moving_band : float
         The effective ``moving_band`` [m].
     replan : float
@@ -402,21 +445,30 @@ class HoldPlanner:
         self._since = math.nan  # when the hold began [s]
         self._pending = 0.0  # sign of a pulse's return due at the next sample (0: none)
         self._fresh = False  # a hold just began
+        self._spread: list[float] | None = None  # random water's spread at each sample ahead [m]
 
     def settings(self) -> dict[str, Any]:
         return self.options.to_dict()
 
-    def engage(self, t: float, error: float, velocity: float, neutral_std: float, r: float) -> bool:
-        """Whether the planner holds at this sample (it begins and ends holds here)."""
+    def engage(self, t: float, error: float, velocity: float, neutral_std: float, r: float,
+               random_std: float = 0.0) -> bool:
+        """Whether the planner holds at this sample (it begins and ends holds here);
+        ``random_std`` [m/s]: the std of the random water's velocity (none: 0)."""
         o = self.options
+        capture_speed, release_speed = self.capture_speed + random_std, self.release_speed + 2.0 * random_std
+        capture_std = o.capture_std
+        if random_std > 0.0:
+            capture_std *= RANDOM_STD_FACTOR
+            if o.starts_per_hour is None:
+                self.band = o.random_band
         if r != self._r:
             self._r, self.engaged, self._since = r, False, math.nan
             self._starts.clear()
         if self.engaged and (abs(error) > max(o.release * self.band, o.release_min)
-                             or abs(velocity) > self.release_speed):
+                             or abs(velocity) > release_speed):
             self.engaged = False
-        elif (not self.engaged and abs(error) <= o.capture * self.band and abs(velocity) <= self.capture_speed
-              and neutral_std <= o.capture_std):
+        elif (not self.engaged and abs(error) <= o.capture * self.band and abs(velocity) <= capture_speed
+              and neutral_std <= capture_std):
             self.engaged, self._pending, self._fresh = True, 0.0, True
             self._since = t if math.isnan(self._since) else self._since
         return self.engaged
@@ -429,13 +481,15 @@ class HoldPlanner:
         leaves the actuator as it is when no move is worth a start.
         """
         o = self.options
-        moving = _moving(state)
+        moving, random = _moving(state), state.random_std > 0.0
         if o.starts_per_hour is None:
-            self.band = self.moving_band if moving else self._still_band
+            self.band = o.random_band if random else self.moving_band if moving else self._still_band
         self._adapt(t)
         fresh, self._fresh = self._fresh, False
         steps = int(math.ceil(o.horizon / self.dt))
-        need = o.min_hold if fresh else self.replan
+        self._spread = (random_spread(state.random_std, state.random_correlation,
+                                      self.dt * np.arange(1, steps + 1)).tolist() if random else None)
+        need = self._min_hold() if fresh else self.replan
         staying = 0.0
         if not self._pending:
             # Cut short once it holds `need`; short of that, it is the whole hold.
@@ -470,7 +524,7 @@ class HoldPlanner:
         if moving:
             first, second, starts, best = self._refine(state, r, first, second, starts, best)
         k, _, worst, nominal = best
-        if fresh and nominal < o.min_hold:
+        if fresh and nominal < self._min_hold():
             return None, False
         if not self._pending and worst / starts[k] <= staying + o.gain:
             return None, False
@@ -563,6 +617,14 @@ class HoldPlanner:
         starts = np.where(np.arange(first.size) < singles.size, 1.0, 2.0)
         return first, second, starts
 
+    def _min_hold(self) -> float:
+        """The hold [s] a hold's first plan must reach: ``min_hold``, in random water at most
+        a quarter of the time the water's unforecast motion alone takes to fill the band."""
+        if self._spread is None:
+            return self.options.min_hold
+        filled = next((self.dt * (j + 1) for j, s in enumerate(self._spread) if s >= self.band), math.inf)
+        return min(self.options.min_hold, 0.25 * filled)
+
     def _kick_floor(self) -> float:
         """The smallest kick [unit] of a pulse: one whose velocity change, held a sample,
         carries the drifter across the band within the horizon. A smaller one barely changes
@@ -608,9 +670,10 @@ class HoldPlanner:
         far = max(o.release * band, o.release_min)
         inside, outside = xp.full(n, 0.0), xp.full(n, 0.0)
         entered, holding = xp.full(n, False), xp.full(n, True)
-        for e in self._errors(state, first, second, r, steps, shift, xp):
+        spread = self._spread
+        for j, e in enumerate(self._errors(state, first, second, r, steps, shift, xp)):
             error = xp.abs(e)
-            within = error <= band
+            within = error <= band if spread is None else error + spread[j] <= band
             entered |= within
             outside = xp.where(within, 0.0, outside + h)
             holding &= (error <= xp.where(entered, o.excursion * band, far)) & (outside <= o.recover)

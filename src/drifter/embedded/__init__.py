@@ -88,11 +88,6 @@ def export_pilot(pilot: Pilot, out: str | os.PathLike, precision: str = "double"
     if pilot.estimator.name not in ("ekf", "ekf-bank"):
         raise ValueError(f"export-c: estimator {pilot.estimator.name!r} has no C version; "
                          "the C pilot's is 'ekf' or 'ekf-bank'")
-    waters = {f.options.water for f in _ekf.filters(pilot.estimator)}
-    if pilot.planner is not None and "ou" in waters:
-        raise ValueError("export-c: the C hold planner forecasts still water and internal waves; a pilot "
-                         "whose EKF carries the water's velocity as a random process (water = 'ou') exports "
-                         "without the hold (hold=False, as the 'moving-water' preset)")
     parts = [(_ekf, pilot.estimator), (CONTROLLERS[name], pilot.controller)]
     if pilot.planner is not None:
         parts.append((_planner, pilot.planner))

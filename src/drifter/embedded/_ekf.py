@@ -113,7 +113,8 @@ def _kind(member: ekf.EKF, model: int, nmax: int) -> str:
     moving = [int(jac.colind()[j + 1] > jac.colind()[j]) for j in range(member.n)] + [0] * (nmax - member.n)
     fields = [str(model), str(member.n), _WATERS[o.water], str(index(ekf.HEAVE)), str(index(ekf.OMEGA)),
               build.c_literal(omega), build.c_literal(0.25 * omega), build.c_literal(4.0 * omega),
-              build.c_literal(o.water_std**2), array(list(mean)), array(list(var)), array(drift),
+              build.c_literal(o.water_std**2), build.c_literal(member.random_water()[0]),
+              array(list(mean)), array(list(var)), array(drift),
               array([ekf._STEPS[state] for state in states]), "{" + ", ".join(map(str, moved)) + "}",
               "{" + ", ".join(map(str, moving)) + "}"]
     return "    {" + ", ".join(fields) + "}"
@@ -190,7 +191,10 @@ def constants(estimator: object) -> dict[str, float | int | bool]:
         # A bank: its members weighed by their forgotten log-likelihoods (drifter.estimators.bank).
         "BANK": is_bank,
         "BANK_MEMORY": float(o.memory) if is_bank else 1.0,
+        # EKFBank._advance's forgetting over a sample time, as Python computes it.
+        "BANK_FORGET_DT": math.exp(-o.dt / o.memory) if is_bank else 1.0,
         "BANK_MARGIN": float(o.margin) if is_bank else 0.0,
+        "BANK_RANDOM_PRIOR": float(o.random_prior) if is_bank else 0.0,
         "BANK_EVIDENCE_SPEED": float(o.evidence_speed) if is_bank else 0.0,
         **shared[0],
     }
@@ -227,8 +231,10 @@ def _shared(member: ekf.EKF) -> dict[str, float | int | bool]:
         "GATE2": o.gate**2,
         "MAX_REJECTIONS": int(o.max_rejections),
         "TWO_PI": 2.0 * math.pi,
-        # The "ou" water's correlation time [s].
+        # The "ou" water's correlation time [s], and the share of its variance it renews over a
+        # sample time (EKF._drift's, as Python computes it: no expm1 a sample on the target).
         "WATER_CORRELATION": o.water_correlation,
+        "WATER_RENEWAL_DT": -math.expm1(-2.0 * o.dt / o.water_correlation),
         # The model's integration.
         "MAX_SUBSTEP": ekf._MAX_SUBSTEP,
     }

@@ -97,6 +97,9 @@ def constants(planner: object) -> dict[str, float | int | bool | tuple[float, ..
         "BAND": float(band),
         # The effective band while the forecast carries moving water.
         "MOVING_BAND": float(planner.moving_band),
+        # The band in random water, and the capture's wider gate on the net's std there.
+        "RANDOM_BAND": float(o.random_band),
+        "RANDOM_STD_FACTOR": float(hold.RANDOM_STD_FACTOR),
         # The effective look-ahead (the device's default, or the option).
         "REPLAN": float(planner.replan),
         # The effective capture and release speeds (the device's defaults, or the options).

@@ -56,7 +56,7 @@ READINGS = ("t", "depth", "actuator", "setpoint")
 CPU_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16")
 # Contraction into fused multiply-adds is off on both sides (it is already, under -std=c99):
 # the host and the target then round every operation alike.
-C_FLAGS = ("-O2", "-std=c99", "-ffp-contract=off")
+C_FLAGS = ("-O3", "-std=c99", "-ffp-contract=off")
 WARNINGS = ("-pedantic", "-Wall", "-Wextra")
 LINK_FLAGS = ("-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs", "-Wl,--gc-sections")
 STACK_SIZE = 32 * 1024

@@ -26,7 +26,9 @@ starts with the water at rest is blind to the drag's push at first (it is quadra
 water's velocity, so its gradient vanishes there) and finds the waves by their other
 pushes; ``"waves-0"``, ``"waves-120"`` and ``"waves-240"`` start from waves of 3 cm/s at
 three phases a third of a turn apart, each already seeing the drag, so that one of them
-starts near the true waves whatever their phase.
+starts near the true waves whatever their phase. ``"ou"`` carries turbulence, a random
+water velocity that the pilot cannot forecast but can hold against in a wider band; it
+leads only by ``random_prior`` nats more than it would otherwise need.
 """
 
 from __future__ import annotations
@@ -77,6 +79,13 @@ class BankOptions(EKFOptions):
         faults handed the lead to a waves member, whose wandering forecasts cost a still-water
         hold 2-10 times its starts (an offset of -80 units: 228 an hour, 24 with the still
         model leading).
+    random_prior : float
+        Weight [nats] that a member of random water (``"ou"``: turbulence) gives up when the
+        lead is decided. Its forecast helps a planner least (its water's push decays to
+        nothing, and its band is wide), and it explains internal waves nearly as well as a
+        waves member, by up to about 180 nats more where it took the lead first; in
+        turbulence it explains the readings by 400-500 nats more than the waves members after
+        10 minutes. So it leads only where no member that forecasts the water comes close.
     evidence_speed : float
         A sample weighs only while the leader's estimated speed is below this [m/s]: in a
         dive every member is still learning its drifter (its neutral point, the change of it
@@ -88,15 +97,17 @@ class BankOptions(EKFOptions):
         ignores the depth for five samples drifts off it, its forecasts with it.
     """
 
-    models: tuple[str, ...] = ("none", *INTERNAL_WAVES)
+    models: tuple[str, ...] = ("none", "ou", *INTERNAL_WAVES)
     memory: float = 300.0
     margin: float = 100.0
+    random_prior: float = 150.0
     evidence_speed: float = 0.02
     max_rejections: int = 2
 
     def validate(self) -> None:
         super().validate()
         self.check_positive("memory", "margin", "evidence_speed")
+        self.check_positive("random_prior", allow_zero=True)
         models = tuple(self.models)
         unknown = [m for m in models if m not in MEMBERS]
         if not models or unknown or len(set(models)) != len(models):
@@ -128,6 +139,8 @@ class EKFBank(Estimator):
         shared = {f.name: getattr(o, f.name) for f in dataclasses.fields(EKFOptions)
                   if f.name not in ("water", "heave")}
         self.members = {m: EKF(self.params, **{**shared, **MEMBERS[m]}) for m in o.models}
+        self._priors = {m: o.random_prior if member.random_water()[0] > 0.0 else 0.0
+                        for m, member in self.members.items()}
 
     def _reset(self) -> None:
         for member in self.members.values():
@@ -152,8 +165,9 @@ class EKFBank(Estimator):
             member.update(t, depth, actuator, u_c)
             if weighs:
                 self.weights[name] = forget * self.weights[name] + member.log_likelihood
-        best = max(self.weights, key=self.weights.get)
-        if self.weights[best] > self.weights[self.leader] + self.options.margin:
+        score = {name: weight - self._priors[name] for name, weight in self.weights.items()}
+        best = max(score, key=score.get)
+        if score[best] > score[self.leader] + self.options.margin:
             self.leader = best
 
     @property
@@ -189,6 +203,9 @@ class EKFBank(Estimator):
 
     def water_forecast(self, taus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.lead.water_forecast(taus)
+
+    def random_water(self) -> tuple[float, float]:
+        return self.lead.random_water()
 
     def settings(self) -> dict[str, Any]:
         return {**super().settings(), "models": list(self.options.models)}

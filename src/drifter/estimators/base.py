@@ -182,6 +182,11 @@ class Estimator(ABC):
         taus = np.asarray(taus, dtype=float)
         return np.zeros_like(taus), np.zeros_like(taus)
 
+    def random_water(self) -> tuple[float, float]:
+        """``(std [m/s], correlation [s])`` of the random part of the water's velocity that the
+        estimator carries (turbulence, beyond its forecast): ``(0, inf)``, none, here."""
+        return 0.0, math.inf
+
     @abstractmethod
     def _neutral(self, depth: float) -> float:
         """The estimated neutral point [unit] at ``depth`` [m]."""
@@ -227,8 +232,9 @@ class GaussianOptions(EstimatorOptions):
         stratified sea moves the neutral point with depth (a thermocline by tens of units
         over a few metres), so the offset learned at one depth is trusted less at
         another. Adds ``offset_per_metre^2 max(|v| - 0.01, 0) dt`` to its variance: the
-        first 1 cm/s (a hold's estimated velocity is that noisy) adds nothing, so a hold
-        keeps what it has learned.
+        first 1 cm/s (a hold's estimated velocity is that noisy), and in random water the
+        first 1 cm/s and one std of the water's velocity (:meth:`Estimator.random_water`),
+        add nothing, so a hold keeps what it has learned.
     offset_std : float
         Prior std of the neutral offset [unit] (tens of units on a fresh drifter).
     velocity_std : float
@@ -371,7 +377,9 @@ class GaussianEstimator(Estimator):
     def _offset_noise(self, v: float, dt: float) -> float:
         """Variance [unit^2] the neutral offset gains over ``dt`` [s] at velocity ``v`` [m/s]."""
         o = self.options
-        return o.offset_drift**2 * dt + o.offset_per_metre**2 * max(abs(v) - _HOLD_SPEED, 0.0) * dt
+        # Random water carries a holding drifter at about its std: that is no travel.
+        hold_speed = _HOLD_SPEED + self.random_water()[0]
+        return o.offset_drift**2 * dt + o.offset_per_metre**2 * max(abs(v) - hold_speed, 0.0) * dt
 
     def _accel_noise(self, v: float, net: float) -> float:
         """Acceleration noise [m/s^2/sqrt(Hz)] at velocity ``v`` and net actuator ``net``."""

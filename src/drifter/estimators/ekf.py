@@ -276,10 +276,13 @@ class EKF(GaussianEstimator):
         self._held = u_c
         Q = process_noise(dt, self._accel_noise(full[V], full[U] - full[B]), o.actuator_drift,
                           o.offset_drift, self.n)
-        Q[2, 2] += (o.move_error * (mean[2] - full[U])) ** 2
+        move = o.move_error * (mean[2] - full[U])
+        Q[2, 2] += move * move
         Q[3, 3] = self._offset_noise(full[V], dt)
         for i, state in enumerate(self._states[4:], start=4):
             Q[i, i] = self._drift(state, dt)
+        if o.water == "ou":
+            self._carried(Q, dt)
         if mean[0] <= 0.0:
             # At the surface the model's floor hides whether the drifter is about to leave:
             # keep the velocity uncertain, so that leaving is taken for motion, not for a
@@ -326,6 +329,21 @@ class EKF(GaussianEstimator):
         F = (after - mean[:, None]) / steps
         F[self._still] = np.eye(self.n)[self._still]
         return mean, F
+
+    def _carried(self, Q: np.ndarray, dt: float) -> None:
+        """The ``"ou"`` water's random acceleration carries the drifter with it: the drag acts
+        on the velocity relative to the water, which the water's acceleration does not change
+        (the sea's plant moves in the water's frame). So the velocity takes the water's random
+        increment over a step, and the depth half of it times ``dt``: their noise is the
+        water's, fully correlated (independent noise on the water alone left the filter
+        taking the drifter's motion for a wrong neutral point: a 2 cm/s error in 2 cm/s
+        turbulence, against 0.6 cm/s carried)."""
+        i = self._states.index(W)
+        g = np.zeros(self.n)
+        g[0], g[1], g[i] = 0.5 * dt, 1.0, 1.0
+        q = Q[i, i]
+        Q += q * np.outer(g, g)
+        Q[i, i] = q
 
     def _drift(self, state: int, dt: float) -> float:
         """Process noise variance of an extra state over ``dt`` [s]."""
@@ -394,6 +412,12 @@ class EKF(GaussianEstimator):
         if self.options.water in ("none", "push"):
             return super().water_forecast(taus)
         return self._water(self._full(self.x), np.ravel(np.asarray(taus, dtype=float)), np)
+
+    def random_water(self) -> tuple[float, float]:
+        """With ``water = "ou"``: ``(water_std, water_correlation)``."""
+        if self.options.water != "ou":
+            return super().random_water()
+        return self.options.water_std, self.options.water_correlation
 
     def estimate(self) -> tuple[float, float, float, float]:
         """``(depth, velocity, actuator, neutral point)``; in moving water the neutral point

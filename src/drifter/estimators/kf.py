@@ -45,7 +45,8 @@ def process_noise(dt: float, accel: float, actuator: float, offset: float, n: in
     """Covariance [n x n] of white acceleration (on d, v), actuator and offset noise over ``dt`` [s]."""
     Q = np.zeros((n, n))
     qa = accel * accel
-    Q[0, 0], Q[0, 1], Q[1, 1] = qa * dt**3 / 3.0, qa * dt**2 / 2.0, qa * dt
+    # Products, not powers: the C pilot's are the same to the bit, without a pow a sample.
+    Q[0, 0], Q[0, 1], Q[1, 1] = qa * (dt * dt * dt) / 3.0, qa * (dt * dt) / 2.0, qa * dt
     Q[1, 0] = Q[0, 1]
     Q[2, 2], Q[3, 3] = actuator * actuator * dt, offset * offset * dt
     return Q

@@ -44,6 +44,7 @@ from drifter.missions.scenario import Scenario, hold_mask, hold_metrics, load_sc
 from drifter.parallel import map_jobs
 from drifter.params import DrifterParams
 from drifter.pilot import PRESETS as PILOTS
+from drifter.planner import PlannerOptions
 from drifter.progress import Progress
 from drifter.result import Result
 from drifter.runs import Agent, RunSpec, execute
@@ -211,11 +212,11 @@ def best_per_scenario(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
 
 def tradeoff(scenarios: Sequence[str] = ("internal-waves", "turbulence"), controller: str = "rate-mpc",
              deadbands: Sequence[float] = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0),
-             bands: Sequence[float] = (0.015, 0.03, 0.045, 0.06), params: DrifterParams | None = None,
-             progress: Progress | None = None) -> list[dict[str, Any]]:
+             bands: Sequence[float] = (0.015, 0.03, 0.045, 0.06, 0.15, 0.25),
+             params: DrifterParams | None = None, progress: Progress | None = None) -> list[dict[str, Any]]:
     """p95 error against starts per hour: over the moving-water pilot's ``deadband`` [unit]
     (its controller holds) and over the default pilot's hold ``band`` [m] (its planner holds,
-    the band the same in still and moving water).
+    the band the same in still, moving and random water).
 
     Rows name the ``pilot`` and its ``deadband_unit`` or ``band_m`` (NaN for the other's).
     """
@@ -235,4 +236,5 @@ def _swept(pilot: str, deadband: float, band: float) -> dict[str, Any]:
     """The preset ``pilot`` with its ``deadband`` [unit] or hold ``band`` [m] (the one not NaN)."""
     if math.isnan(band):
         return {**PILOTS[pilot], "deadband": deadband}
-    return {**PILOTS[pilot], "hold": {"band": band}}
+    widest = max(band, PlannerOptions.band_max)
+    return {**PILOTS[pilot], "hold": {"band": band, "random_band": band, "band_max": widest}}

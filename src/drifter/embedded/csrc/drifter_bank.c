@@ -19,6 +19,14 @@ const drifter_ekf *drifter_bank_lead(const drifter_bank *b)
     return &b->filters[b->leader];
 }
 
+#if DRIFTER_BANK
+/* A filter's weight in the lead's decision [nats]: less random_prior for a random water's. */
+static drifter_real bank_score(const drifter_bank *b, int i)
+{
+    return b->weights[i] - (b->filters[i].kind->water_std > DR(0.0) ? DR(DRIFTER_BANK_RANDOM_PRIOR) : DR(0.0));
+}
+#endif
+
 void drifter_bank_update(drifter_bank *b, drifter_real t, drifter_real depth, drifter_real actuator,
                          drifter_real held)
 {
@@ -29,7 +37,8 @@ void drifter_bank_update(drifter_bank *b, drifter_real t, drifter_real depth, dr
      * first update weighs nothing. */
     int advancing = lead->started && DR_ISFINITE(t) && DR_ISFINITE(held) && t - lead->t > DR(0.0);
     drifter_real dt = t - lead->t;
-    drifter_real forget = advancing ? DR_EXP(-dt / DR(DRIFTER_BANK_MEMORY)) : DR(1.0);
+    drifter_real forget = !advancing ? DR(1.0) : dt == DR(DRIFTER_EKF_DT) ? DR(DRIFTER_BANK_FORGET_DT)
+                                                                       : DR_EXP(-dt / DR(DRIFTER_BANK_MEMORY));
     int weighs = advancing && DR_FABS(lead->x[1]) < DR(DRIFTER_BANK_EVIDENCE_SPEED);
     int best = 0;
     /* EKFBank._advance gives its filters t as its own last time plus the step. */
@@ -45,10 +54,11 @@ void drifter_bank_update(drifter_bank *b, drifter_real t, drifter_real depth, dr
 #endif
     }
 #if DRIFTER_BANK
+    /* The lead is decided on the weights less the random water's prior. */
     for (i = 1; i < DRIFTER_EKF_KINDS; i++)
-        if (b->weights[i] > b->weights[best])
+        if (bank_score(b, i) > bank_score(b, best))
             best = i;
-    if (b->weights[best] > b->weights[b->leader] + DR(DRIFTER_BANK_MARGIN))
+    if (bank_score(b, best) > bank_score(b, b->leader) + DR(DRIFTER_BANK_MARGIN))
         b->leader = best;
 #endif
 }

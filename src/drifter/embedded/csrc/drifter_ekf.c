@@ -190,21 +190,38 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
     for (i = 0; i < n; i++)
         for (j = 0; j < n; j++)
             Q[i][j] = DR(0.0);
-    Q[0][0] = qa * DR_POW(dt, DR(3.0)) / DR(3.0);
-    Q[0][1] = qa * DR_POW(dt, DR(2.0)) / DR(2.0);
+    Q[0][0] = qa * (dt * dt * dt) / DR(3.0);
+    Q[0][1] = qa * (dt * dt) / DR(2.0);
     Q[1][0] = Q[0][1];
     Q[1][1] = qa * dt;
     move = DR(DRIFTER_EKF_MOVE_ERROR) * (nxt[U_] - x[U_]);
-    Q[2][2] = DR(DRIFTER_EKF_ACTUATOR_DRIFT2) * dt + DR_POW(move, DR(2.0));
+    Q[2][2] = DR(DRIFTER_EKF_ACTUATOR_DRIFT2) * dt + move * move;
+    /* Random water carries a holding drifter at about its std: that is no travel. */
     Q[3][3] = DR(DRIFTER_EKF_OFFSET_DRIFT2) * dt +
               DR(DRIFTER_EKF_OFFSET_PER_METRE2)
-                  * drifter_py_max(DR_FABS(x[V_]) - DR(DRIFTER_EKF_HOLD_SPEED), DR(0.0)) * dt;
+                  * drifter_py_max(DR_FABS(x[V_]) - (DR(DRIFTER_EKF_HOLD_SPEED) + kind->water_std), DR(0.0)) * dt;
     /* EKF._drift: "ou"'s water velocity an Ornstein-Uhlenbeck process of its stationary variance,
      * the other extra states random walks. */
     for (i = W_; i < n; i++)
         Q[i][i] = kind->water == DRIFTER_EKF_OU && i == W_
-                      ? kind->water_var * -DR_EXPM1(DR(-2.0) * dt / DR(DRIFTER_EKF_WATER_CORRELATION))
+                      ? kind->water_var * (dt == DR(DRIFTER_EKF_DT) ? DR(DRIFTER_EKF_WATER_RENEWAL_DT)
+                                           : -DR_EXPM1(DR(-2.0) * dt / DR(DRIFTER_EKF_WATER_CORRELATION)))
                       : kind->drift[i] * dt;
+#if DRIFTER_EKF_NMAX > W_ /* a filter with the water */
+    if (kind->water == DRIFTER_EKF_OU) {
+        /* EKF._carried: the water's random acceleration carries the drifter, its velocity the
+         * water's increment and its depth half of it times dt (fully correlated noise). */
+        const drifter_real q = Q[W_][W_], g0 = DR(0.5) * dt;
+        Q[0][0] += q * (g0 * g0);
+        Q[0][1] += q * g0;
+        Q[1][0] += q * g0;
+        Q[0][W_] += q * g0;
+        Q[W_][0] += q * g0;
+        Q[1][1] += q;
+        Q[1][W_] += q;
+        Q[W_][1] += q;
+    }
+#endif
     mean0 = nxt[D_];
     if (mean0 <= DR(0.0)) {
         /* At the surface the model's floor hides whether the drifter is about to leave: keep the
@@ -426,13 +443,23 @@ drifter_real drifter_ekf_neutral_std(const drifter_ekf *e)
     return std_of(e, 0);
 }
 
-int drifter_ekf_waves(const drifter_ekf *e, drifter_real out[4])
+void drifter_ekf_water(const drifter_ekf *e, drifter_real out[6])
 {
+#if DRIFTER_EKF_NMAX > W_ /* a filter with the water */
     const drifter_ekf_kind *kind = e->kind;
-    if (kind->water == DRIFTER_EKF_OU)
-        return 0;
-    out[0] = out[1] = out[3] = DR(0.0);
+#else
+    (void)e;
+#endif
+    out[0] = out[1] = out[3] = out[5] = DR(0.0);
     out[2] = DR(1.0);
+    out[4] = DR_INF;
+#if DRIFTER_EKF_NMAX > W_ /* a filter with the water */
+    if (kind->water == DRIFTER_EKF_OU) {
+        out[0] = e->x[W_];
+        out[4] = DR(DRIFTER_EKF_WATER_CORRELATION);
+        out[5] = kind->water_std;
+    }
+#endif
 #if DRIFTER_EKF_NMAX > Q_ /* a filter with the waves */
     if (kind->water == DRIFTER_EKF_WAVES) {
         out[0] = e->x[W_];
@@ -441,5 +468,4 @@ int drifter_ekf_waves(const drifter_ekf *e, drifter_real out[4])
         out[3] = kind->heave >= 0 ? e->x[kind->heave] : DR(0.0);
     }
 #endif
-    return 1;
 }

@@ -57,6 +57,7 @@ typedef struct {
     drifter_real omega0;                      /* the prior frequency [rad/s] */
     drifter_real omega_low, omega_high;       /* the frequency state's bounds [rad/s] */
     drifter_real water_var;                   /* "ou": the water's stationary variance [m^2/s^2] */
+    drifter_real water_std;                   /* "ou": its std [m/s], the random water's (else 0) */
     drifter_real mean[DRIFTER_EKF_NMAX];      /* the prior */
     drifter_real var[DRIFTER_EKF_NMAX];
     drifter_real drift[DRIFTER_EKF_NMAX];     /* random walks of the extra states [unit^2/s] */
@@ -109,10 +110,12 @@ drifter_real drifter_ekf_net_std(const drifter_ekf *e);
 /* EKF.neutral_std: the neutral point's standard deviation [unit] (the net's less the actuator's). */
 drifter_real drifter_ekf_neutral_std(const drifter_ekf *e);
 
-/* The water's forecast (EKF._water, EKF._push with water = "waves"): w(tau) = w cos(omega tau) +
+/* The water's forecast (EKF._water, EKF._push): with water = "waves" w(tau) = w cos(omega tau) +
  * q sin(omega tau) [m/s], the push c eta = -c (q cos(omega tau) - w sin(omega tau)) / omega
- * [unit]; out = [w, q, omega, c], c = 0 without the heave; still water [0, 0, 1, 0]. Returns 0
- * for a filter whose water has another forecast ("ou"). */
-int drifter_ekf_waves(const drifter_ekf *e, drifter_real out[4]);
+ * [unit]; with "ou" w(tau) = w exp(-tau / correlation). out = [w, q, omega, c, correlation, std]:
+ * c = 0 without the heave, correlation the decay time of the water's velocity [s] (infinite:
+ * none) and std the random water's std [m/s] (EKF.random_water; 0: none); still water
+ * [0, 0, 1, 0, inf, 0], "ou" [w, 0, 1, 0, water_correlation, water_std]. */
+void drifter_ekf_water(const drifter_ekf *e, drifter_real out[6]);
 
 #endif /* DRIFTER_EKF_H */

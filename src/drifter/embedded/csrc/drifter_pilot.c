@@ -46,11 +46,13 @@ void drifter_pilot_init(drifter_pilot *p) {
 /* Whether the planner holds at this sample (net_std: the estimator's); a hold that ends
  * restarts the controller. */
 static int pilot_hold(drifter_pilot *p, drifter_real t, drifter_real r, drifter_real net_std) {
+    drifter_real water[6];  /* the leader's: its random water's std (engage's) */
     int holding;
     if (!p->has_command) {
         return 0;
     }
-    holding = drifter_planner_engage(&p->planner, t, p->x_hat[0] - r, p->x_hat[1], net_std, r);
+    drifter_ekf_water(drifter_bank_lead(&p->estimator), water);
+    holding = drifter_planner_engage(&p->planner, t, p->x_hat[0] - r, p->x_hat[1], net_std, r, water[5]);
     if (p->holding && !holding) {
         p->holding = 0;
         drifter_controller_restart(&p->controller);
@@ -66,7 +68,7 @@ static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4
     drifter_real d = DR_FMAX(estimate[0], DR(0.0));
     drifter_real low = DR_FMAX(d - DR(0.5), DR(0.0));
     drifter_real high = d + DR(0.5);
-    drifter_real waves[4];
+    drifter_real water[6];
     f->depth = d;
     f->velocity = estimate[1];
     f->actuator = estimate[2];
@@ -74,12 +76,14 @@ static void pilot_forecast(const drifter_pilot *p, const drifter_real estimate[4
     f->slope = (drifter_ekf_neutral_point(e, high) - drifter_ekf_neutral_point(e, low)) / (high - low);
     f->neutral_std = net_std;
     f->return_std = drifter_ekf_neutral_std(e);
-    /* The leader's waves (still water: none; a filter of the "ou" water exports without the hold). */
-    drifter_ekf_waves(e, waves);
-    f->water_w = waves[0];
-    f->water_q = waves[1];
-    f->omega = waves[2];
-    f->heave = waves[3];
+    /* The leader's water (still water: none). */
+    drifter_ekf_water(e, water);
+    f->water_w = water[0];
+    f->water_q = water[1];
+    f->omega = water[2];
+    f->heave = water[3];
+    f->correlation = water[4];
+    f->random_std = water[5];
 }
 #endif
 

@@ -266,6 +266,14 @@ typedef struct {
      * tau_0 = h / 2; the cosine and sine of omega h, the turn from one sample's to the next; the
      * push per unit of quadrature, -heave / omega [unit s/m]. */
     drifter_real w0, q0, turn_c, turn_s, push_gain;
+    /* "ou" water: its velocity [m/s] at tau_0 (w0), damped by exp(-h / correlation) from one
+     * sample's to the next's, its rate -w / correlation, no turn and no push. */
+    drifter_real damp;
+    /* Random water: the spread [m] of the forecast's depth at samples 0 .. spread_n - 1 ahead
+     * (random_spread; from sample spread_n on it exceeds the band: never inside); NULL: none.
+     * min_hold: the fewest samples a hold's first plan holds. */
+    const drifter_real *spread;
+    int spread_n, min_hold;
 } planner_sample;
 
 /* The water now (HoldPlanner's _moving and _centre, EKF._water and EKF._push at tau = 0):
@@ -281,7 +289,13 @@ static void sample_water(const drifter_forecast *s, planner_sample *c) {
     c->w0 = c->q0 = c->push_gain = DR(0.0);
     c->turn_c = DR(1.0);
     c->turn_s = DR(0.0);
-    if (c->moving) {
+    c->damp = DR(1.0);
+    c->spread = NULL;
+    c->spread_n = 0;
+    if (c->moving && DR_ISFINITE(s->correlation)) {  /* EKF._water of "ou": w exp(-tau / correlation) */
+        c->w0 = s->water_w * DR_EXP(-(h * DR(0.5)) / s->correlation);
+        c->damp = DR_EXP(-h / s->correlation);
+    } else if (c->moving) {
         angle = s->omega * (h * DR(0.5));
         cs = DR_COS(angle);
         sn = DR_SIN(angle);
@@ -484,15 +498,11 @@ static void path_start(planner_path *f, const drifter_forecast *s, const planner
     f->q = c->q0;
 }
 
-/* One sample of a forecast to the velocity v_new [m/s] (HoldPlanner._errors and the hold of
- * HoldPlanner._forecast): 1 where it ends, lost or holding `enough` samples. */
-static inline int advance_to(planner_path *f, const drifter_planner *p, const planner_sample *c, drifter_real r,
-                             drifter_real v_new, int enough) {
+/* A forecast's depth [m] one sample on, to the velocity v_new [m/s] (HoldPlanner._errors). */
+static inline drifter_real path_move(planner_path *f, drifter_real v_new) {
     const drifter_real h = DR(DRIFTER_PLANNER_DT);
     const drifter_real v = f->v;
     drifter_real d = f->d + half(v + v_new) * h;
-    planner_bits error;
-    int within;
     if (bits_of(d) < 0) {  /* d < 0, -0 or a NaN with its sign: the surface as NumPy has it */
         f->v = d < DR(0.0) ? DR(0.0) : v_new;
         d = np_maximum(d, DR(0.0));
@@ -500,8 +510,13 @@ static inline int advance_to(planner_path *f, const drifter_planner *p, const pl
         f->v = v_new;
     }
     f->d = d;
-    error = c->direct ? bits_of(d) : bits_of(DR_FABS(d - r));
-    within = c->low[0] <= error && error <= c->high[0];
+    return d;
+}
+
+/* The hold of HoldPlanner._forecast at a sample whose error's bits are `error` and that is
+ * `within` the band or not: 1 where the forecast ends, lost or holding `enough` samples. */
+static inline int path_count(planner_path *f, const drifter_planner *p, const planner_sample *c,
+                             planner_bits error, int within, int enough) {
     if (within) {
         f->entered = 1;
         f->outside = 0;
@@ -515,6 +530,23 @@ static inline int advance_to(planner_path *f, const drifter_planner *p, const pl
     return f->inside >= enough;
 }
 
+/* One sample of a forecast to the velocity v_new [m/s]: 1 where it ends. */
+static inline int advance_to(planner_path *f, const drifter_planner *p, const planner_sample *c, drifter_real r,
+                             drifter_real v_new, int enough) {
+    const drifter_real d = path_move(f, v_new);
+    const planner_bits error = c->direct ? bits_of(d) : bits_of(DR_FABS(d - r));
+    return path_count(f, p, c, error, c->low[0] <= error && error <= c->high[0], enough);
+}
+
+/* advance_to's sample j of a forecast in random water: inside while the error and the spread
+ * are (c->spread; from sample spread_n on the spread alone exceeds the band). */
+static inline int advance_random(planner_path *f, const drifter_planner *p, const planner_sample *c,
+                                 drifter_real r, drifter_real v_new, int enough, int j) {
+    const drifter_real d = path_move(f, v_new);
+    const planner_bits error = c->direct ? bits_of(d) : bits_of(DR_FABS(d - r));
+    return path_count(f, p, c, error, j < c->spread_n && DR_FABS(d - r) + c->spread[j] <= p->band, enough);
+}
+
 /* One sample of a forecast in still water under `force` [m/s^2], the actuator's. */
 static inline int advance(planner_path *f, const drifter_planner *p, const planner_sample *c, drifter_real r,
                           drifter_real force, int enough) {
@@ -524,40 +556,50 @@ static inline int advance(planner_path *f, const drifter_planner *p, const plann
     return advance_to(f, p, c, r, v + (force - drag * v * DR_FABS(v)) * h, enough);
 }
 
-/* One sample of a forecast in water of velocity w [m/s] and rate dw [m/s^2] (the drag is of the
- * velocity relative to the water's) under `force` [m/s^2], the actuator's and the push's. */
-static inline int advance_moving(planner_path *f, const drifter_planner *p, const planner_sample *c,
-                                 drifter_real r, drifter_real force, drifter_real w, drifter_real dw, int enough) {
+/* A forecast's velocity [m/s] one sample on in moving water (HoldPlanner._errors): `base` [unit]
+ * the mean actuator less the neutral point, (*w, *q) the water's velocity and quadrature [m/s]
+ * at this sample, turned to the next's. The drag is of the velocity relative to the water's.
+ * The velocity, its rate omega q and the push -heave q / omega are EKF._water's and EKF._push's;
+ * the turn by omega h is the angle-addition recurrence of their cosine and sine (w - i q is
+ * (W - i Q) exp(i omega tau)), and the push's quotient is a product by -heave / omega. The
+ * random ("ou") water's velocity decays instead, its rate -w / correlation, with no push. */
+static inline drifter_real moving_velocity(const planner_path *f, const planner_sample *c,
+                                           const drifter_forecast *s, drifter_real base, drifter_real *w,
+                                           drifter_real *q, const int random) {
     const drifter_real h = DR(DRIFTER_PLANNER_DT);
-    const drifter_real drag = DR(DRIFTER_PLANNER_K) / DR(DRIFTER_PLANNER_M);
-    const drifter_real rel = f->v - w;
-    return advance_to(f, p, c, r, f->v + (force - drag * rel * DR_FABS(rel) + dw) * h, enough);
-}
-
-/* One sample of a forecast in moving water (HoldPlanner._errors): `base` [unit] the mean actuator
- * less the neutral point, (*w, *q) the water's velocity and quadrature [m/s] at this sample, turned
- * to the next's. The velocity, its rate omega q and the push -heave q / omega are EKF._water's and
- * EKF._push's; the turn by omega h is the angle-addition recurrence of their cosine and sine
- * (w - i q is (W - i Q) exp(i omega tau)), and the push's quotient is a product by -heave / omega. */
-static inline int moving_sample(planner_path *f, const drifter_planner *p, const planner_sample *c,
-                                const drifter_forecast *s, drifter_real r, drifter_real base, drifter_real *w,
-                                drifter_real *q, int enough) {
     const drifter_real g = DR(DRIFTER_PLANNER_K_UF) / DR(DRIFTER_PLANNER_M);
-    const drifter_real water = *w, quadrature = *q;
-    drifter_real net = base - c->push_gain * quadrature;
+    const drifter_real drag = DR(DRIFTER_PLANNER_K) / DR(DRIFTER_PLANNER_M);
+    const drifter_real water = *w, quadrature = *q, rel = f->v - water;
+    drifter_real net = base - c->push_gain * quadrature, dw;
     if (!c->level) {
         net = net - s->slope * (f->d - s->depth);
     }
-    *w = c->turn_c * water + c->turn_s * quadrature;
-    *q = c->turn_c * quadrature - c->turn_s * water;
-    return advance_moving(f, p, c, r, g * net, water, s->omega * quadrature, enough);
+    if (random) {
+        *w = c->damp * water;
+        dw = -water / s->correlation;
+    } else {
+        *w = c->turn_c * water + c->turn_s * quadrature;
+        *q = c->turn_c * quadrature - c->turn_s * water;
+        dw = s->omega * quadrature;
+    }
+    return f->v + (g * net - drag * rel * DR_FABS(rel) + dw) * h;
+}
+
+/* One sample j of a forecast in moving water: 1 where it ends (random: in random water). */
+static inline int moving_sample(planner_path *f, const drifter_planner *p, const planner_sample *c,
+                                const drifter_forecast *s, drifter_real r, drifter_real base, drifter_real *w,
+                                drifter_real *q, int enough, int j, const int random) {
+    const drifter_real v_new = moving_velocity(f, c, s, base, w, q, random);
+    return random ? advance_random(f, p, c, r, v_new, enough, j) : advance_to(f, p, c, r, v_new, enough);
 }
 
 /* A plan's forecast in moving water (forecast_on): the actuator's force and the water's
- * velocity, rate and push at every sample. */
-static void forecast_moving(planner_path *f, const drifter_planner *p, const planner_sample *c,
-                            const drifter_forecast *s, drifter_real r, drifter_real first, drifter_real second,
-                            drifter_real neutral0, int enough, int stop, int to) {
+ * velocity, rate and push at every sample; `random` (a constant of each caller): in random
+ * water, inside while the error and the spread are. */
+static inline void moving_forecast(planner_path *f, const drifter_planner *p, const planner_sample *c,
+                                   const drifter_forecast *s, drifter_real r, drifter_real first,
+                                   drifter_real second, drifter_real neutral0, int enough, int stop, int to,
+                                   const int random) {
     drifter_real u = f->u, mean = u, w = f->w, q = f->q;
     int j = f->j;
     for (; j < to; ++j) {
@@ -566,7 +608,7 @@ static void forecast_moving(planner_path *f, const drifter_planner *p, const pla
             break;
         }
         u = actuator_step(u, j == 0 ? first : second, c->valve, &mean);
-        if (moving_sample(f, p, c, s, r, mean - neutral0, &w, &q, enough)) {
+        if (moving_sample(f, p, c, s, r, mean - neutral0, &w, &q, enough, j, random)) {
             f->ended = 1;
             break;
         }
@@ -575,7 +617,7 @@ static void forecast_moving(planner_path *f, const drifter_planner *p, const pla
         /* At rest the mean actuator is the actuator. */
         const drifter_real base = u - neutral0;
         for (; j < to; ++j) {
-            if (moving_sample(f, p, c, s, r, base, &w, &q, enough)) {
+            if (moving_sample(f, p, c, s, r, base, &w, &q, enough, j, random)) {
                 f->ended = 1;
                 break;
             }
@@ -585,6 +627,20 @@ static void forecast_moving(planner_path *f, const drifter_planner *p, const pla
     f->u = u;
     f->w = w;
     f->q = q;
+}
+
+/* moving_forecast in the waves' water, and in random water: one function each, so that neither
+ * tests the other's water at every sample. */
+static void forecast_waves(planner_path *f, const drifter_planner *p, const planner_sample *c,
+                           const drifter_forecast *s, drifter_real r, drifter_real first, drifter_real second,
+                           drifter_real neutral0, int enough, int stop, int to) {
+    moving_forecast(f, p, c, s, r, first, second, neutral0, enough, stop, to, 0);
+}
+
+static void forecast_random(planner_path *f, const drifter_planner *p, const planner_sample *c,
+                            const drifter_forecast *s, drifter_real r, drifter_real first, drifter_real second,
+                            drifter_real neutral0, int enough, int stop, int to) {
+    moving_forecast(f, p, c, s, r, first, second, neutral0, enough, stop, to, 1);
 }
 
 /* A plan's forecast (HoldPlanner._forecast over _errors) on to sample `to`: `first` over the
@@ -599,8 +655,12 @@ static void forecast_on(planner_path *f, const drifter_planner *p, const planner
     if (f->ended) {
         return;
     }
+    if (c->spread != NULL) {  /* random water, moving or still: its spread */
+        forecast_random(f, p, c, s, r, first, second, neutral0, enough, stop, to);
+        return;
+    }
     if (c->moving) {
-        forecast_moving(f, p, c, s, r, first, second, neutral0, enough, stop, to);
+        forecast_waves(f, p, c, s, r, first, second, neutral0, enough, stop, to);
         return;
     }
     /* Still water: the water's velocity, its rate and its push are zero. */
@@ -831,7 +891,7 @@ static int plan(drifter_planner *p, planner_sample *c, const drifter_forecast *s
     if (c->moving) {
         refine(p, c, s, r, std, &best);
     }
-    if (fresh && best.nominal < p->min_hold) {
+    if (fresh && best.nominal < c->min_hold) {
         return 0;
     }
     if (p->pending == DR(0.0) && HELD(p, best.worst) / best.starts <= staying + DR(DRIFTER_PLANNER_GAIN)) {
@@ -888,6 +948,31 @@ static void adapt(drifter_planner *p, drifter_real t) {
 #endif
 }
 
+/* random_spread at samples j = 0, 1, ... ahead (tau = dt (j + 1)) into spread, until it exceeds
+ * the band (c->spread_n samples), as HoldPlanner.step's; and HoldPlanner._min_hold: at most a
+ * quarter of the time the spread alone takes to fill the band. */
+static void random_spreads(const drifter_planner *p, const drifter_forecast *s, drifter_real *spread,
+                           planner_sample *c) {
+    const drifter_real corr = s->correlation, scale = DR(2.0) * (corr * corr);
+    drifter_real filled = DR_INF;
+    int j;
+    for (j = 0; j < DRIFTER_PLANNER_STEPS; ++j) {
+        const drifter_real x = DR(DRIFTER_PLANNER_DT) * (drifter_real)(j + 1) / corr;
+        const drifter_real decayed = -DR_EXPM1(-x);
+        const drifter_real variance = scale * (x - decayed - DR(0.5) * (decayed * decayed));
+        spread[j] = s->random_std * DR_SQRT(drifter_py_max(variance, DR(0.0)));
+        if (spread[j] >= p->band && !DR_ISFINITE(filled)) {
+            filled = DR(DRIFTER_PLANNER_DT) * (drifter_real)(j + 1);
+        }
+        if (spread[j] > p->band) {
+            break;
+        }
+    }
+    c->spread = spread;
+    c->spread_n = j;
+    c->min_hold = samples_for(p, drifter_py_min(DR(DRIFTER_PLANNER_MIN_HOLD), DR(0.25) * filled));
+}
+
 /* -- the API -------------------------------------------------------------------------------- */
 
 void drifter_planner_init(drifter_planner *p) {
@@ -923,7 +1008,18 @@ void drifter_planner_init(drifter_planner *p) {
 }
 
 int drifter_planner_engage(drifter_planner *p, drifter_real t, drifter_real error, drifter_real velocity,
-                           drifter_real neutral_std, drifter_real r) {
+                           drifter_real neutral_std, drifter_real r, drifter_real random_std) {
+    /* Random water carries the drifter at about its std, and tells its velocity from the
+     * neutral offset only over minutes. */
+    const drifter_real capture_speed = DR(DRIFTER_PLANNER_CAPTURE_SPEED) + random_std;
+    const drifter_real release_speed = DR(DRIFTER_PLANNER_RELEASE_SPEED) + DR(2.0) * random_std;
+    drifter_real capture_std = DR(DRIFTER_PLANNER_CAPTURE_STD);
+    if (random_std > DR(0.0)) {
+        capture_std *= DR(DRIFTER_PLANNER_RANDOM_STD_FACTOR);
+#if !DRIFTER_PLANNER_BUDGET
+        p->band = DR(DRIFTER_PLANNER_RANDOM_BAND);
+#endif
+    }
     if (!p->has_r || r != p->r) {
         p->has_r = 1;
         p->r = r;
@@ -933,11 +1029,11 @@ int drifter_planner_engage(drifter_planner *p, drifter_real t, drifter_real erro
     }
     if (p->engaged
         && (DR_FABS(error) > drifter_py_max(DR(DRIFTER_PLANNER_RELEASE) * p->band, DR(DRIFTER_PLANNER_RELEASE_MIN))
-            || DR_FABS(velocity) > DR(DRIFTER_PLANNER_RELEASE_SPEED))) {
+            || DR_FABS(velocity) > release_speed)) {
         p->engaged = 0;
     } else if (!p->engaged && DR_FABS(error) <= DR(DRIFTER_PLANNER_CAPTURE) * p->band
-               && DR_FABS(velocity) <= DR(DRIFTER_PLANNER_CAPTURE_SPEED)
-               && neutral_std <= DR(DRIFTER_PLANNER_CAPTURE_STD)) {
+               && DR_FABS(velocity) <= capture_speed
+               && neutral_std <= capture_std) {
         p->engaged = 1;
         p->pending = DR(0.0);
         p->fresh = 1;
@@ -950,19 +1046,25 @@ int drifter_planner_engage(drifter_planner *p, drifter_real t, drifter_real erro
 
 int drifter_planner_step(drifter_planner *p, drifter_real t, drifter_real r, const drifter_forecast *state,
                          drifter_real command, drifter_real *target) {
-    const int fresh = p->fresh;
-    const int need = fresh ? p->min_hold : p->replan;
+    const int fresh = p->fresh, random = state->random_std > DR(0.0);
+    int need;
     planner_sample c;
     drifter_real staying = DR(0.0), best = DR(0.0);
+    drifter_real spread[DRIFTER_PLANNER_STEPS];  /* random water's (on the stack: no static RAM) */
     int pulse = 0;
     sample_water(state, &c);
 #if !DRIFTER_PLANNER_BUDGET
     /* The band of the water: a budget's adapted band is the band in every water. */
-    p->band = c.moving ? DR(DRIFTER_PLANNER_MOVING_BAND) : p->still_band;
+    p->band = random ? DR(DRIFTER_PLANNER_RANDOM_BAND) : c.moving ? DR(DRIFTER_PLANNER_MOVING_BAND) : p->still_band;
 #endif
     adapt(p, t);
     p->fresh = 0;
     sample_of(p, state, r, &c);
+    c.min_hold = p->min_hold;
+    if (random) {
+        random_spreads(p, state, spread, &c);
+    }
+    need = fresh ? c.min_hold : p->replan;
     if (p->pending == DR(0.0)) {
         /* Cut short once it holds `need`; short of that, it is the whole hold. */
         const int held = forecast(p, &c, state, r, command, command, DR(0.0), need,

@@ -45,6 +45,11 @@ typedef struct {
     drifter_real water_q;     /* its quadrature now [m/s]: dw/dt / omega (the EKF's WQ) */
     drifter_real omega;       /* the waves' angular frequency [rad/s], > 0 (the EKF's OMEGA) */
     drifter_real heave;       /* the push per metre of the waves' heave [unit/m] (the EKF's HEAVE) */
+    /* "ou" water: its velocity forecast decays as exp(-tau / correlation) [s] (infinite: it does not),
+     * with no turn (water_q = heave = 0); random_std [m/s]: the std of its random part (0: none),
+     * whose spread the forecast's band allows for (Forecast.random_std, .random_correlation). */
+    drifter_real correlation;
+    drifter_real random_std;
 } drifter_forecast;
 
 /* A hold in samples (at most DRIFTER_PLANNER_STEPS) and a plan's index: the narrowest type that
@@ -89,9 +94,9 @@ typedef struct {
 /* reset(): the initial band, no hold. */
 void drifter_planner_init(drifter_planner *p);
 
-/* engage(t, error, velocity, neutral_std, r): whether the planner holds at this sample. */
+/* engage(t, error, velocity, neutral_std, r, random_std): whether the planner holds at this sample. */
 int drifter_planner_engage(drifter_planner *p, drifter_real t, drifter_real error, drifter_real velocity,
-                           drifter_real neutral_std, drifter_real r);
+                           drifter_real neutral_std, drifter_real r, drifter_real random_std);
 
 /* step(t, r, state, command): 1 and the new absolute actuator target [unit] in *target, or 0
  * to leave the actuator as it is (*target untouched). */
