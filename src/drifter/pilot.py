@@ -58,8 +58,8 @@ DEADBAND_RANGE = 0.5
 # A setpoint change [m] in one sample beyond which a water-frame setpoint has jumped (a new
 # target) rather than moved with the water (internal waves heave an isopycnal by cm/s).
 SETPOINT_JUMP = 0.1
-# The estimator of make_pilot when none is named (default_estimator): EKFs for still water and
-# internal waves, the one that fits the readings leading (drifter.estimators.bank).
+# The estimator of make_pilot when none is named (default_estimator): EKFs for still water,
+# turbulence and internal waves, the one that fits the readings leading (drifter.estimators.bank).
 DEFAULT_ESTIMATOR = "ekf-bank"
 _EKF_WATER = ("water", "heave")  # the EKF's options that name its water model
 
@@ -337,7 +337,7 @@ def _estimator_options(options: OptionSet | Mapping[str, Any] | None, dt: float)
 def default_estimator(estimator_options: OptionSet | Mapping[str, Any] | None = None,
                       water_frame: bool = False) -> str:
     """The estimator :func:`make_pilot` takes when none is named: :data:`DEFAULT_ESTIMATOR`,
-    the bank of EKFs for still water and internal waves (a drifter does not know beforehand
+    the bank of EKFs for still water, turbulence and internal waves (a drifter does not know beforehand
     whether its water moves); the EKF (``"ekf"``) where ``estimator_options`` name the EKF's
     own water model (``water``, ``heave``: an :class:`~drifter.estimators.ekf.EKFOptions`
     or a mapping with those keys) or the pilot holds in the water's frame, where the water is

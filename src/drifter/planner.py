@@ -425,6 +425,7 @@ class HoldPlanner:
     def __init__(self, params: DrifterParams, dt: float, **options: Any) -> None:
         self.params, self.dt = params, float(dt)
         self.options = PlannerOptions.from_mapping("hold", options)
+        self._spread_of: dict[tuple[float, float, int], list[float]] = {}  # by (std, correlation, steps)
         self.reset()
 
     def reset(self) -> None:
@@ -487,8 +488,7 @@ class HoldPlanner:
         self._adapt(t)
         fresh, self._fresh = self._fresh, False
         steps = int(math.ceil(o.horizon / self.dt))
-        self._spread = (random_spread(state.random_std, state.random_correlation,
-                                      self.dt * np.arange(1, steps + 1)).tolist() if random else None)
+        self._spread = self._spreads(state.random_std, state.random_correlation, steps) if random else None
         need = self._min_hold() if fresh else self.replan
         staying = 0.0
         if not self._pending:
@@ -616,6 +616,14 @@ class HoldPlanner:
         first, second = np.concatenate(firsts), np.concatenate(seconds)
         starts = np.where(np.arange(first.size) < singles.size, 1.0, 2.0)
         return first, second, starts
+
+    def _spreads(self, std: float, correlation: float, steps: int) -> list[float]:
+        """:func:`random_spread` at each of ``steps`` samples ahead: the same every sample of a
+        water, so computed once for it."""
+        key = (std, correlation, steps)
+        if key not in self._spread_of:
+            self._spread_of[key] = random_spread(std, correlation, self.dt * np.arange(1, steps + 1)).tolist()
+        return self._spread_of[key]
 
     def _min_hold(self) -> float:
         """The hold [s] a hold's first plan must reach: ``min_hold``, in random water at most

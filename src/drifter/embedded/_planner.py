@@ -7,9 +7,9 @@ The C (``csrc/drifter_planner.c``) is the planner in still and in moving water: 
 velocity and its quadrature, the waves' frequency and the push per metre of heave), and while
 that forecast moves the C plans as the Python does (the moving band, the settings about the
 neutral point the push moves, the finer search of ``HoldPlanner._refine``); still water is its
-forecast of zero. The pilot's C fills the forecast from its estimator's leading filter, which
-this module cannot see (the pilot's configuration refuses a filter whose forecast the C
-planner does not take, the "ou" water's). Every option of
+forecast of zero, and random ("ou") water a decaying forecast with the spread of its
+unforecast motion (``random_spread``), in ``random_band``. The pilot's C fills the forecast
+from its estimator's leading filter, which this module cannot see. Every option of
 :class:`~drifter.planner.PlannerOptions` is ported, the starts budget included. The planner's
 constant arrays (the net settings, the kicks) are written as NumPy computes them, and the
 sizes of the C's working memory (the plans of one sample, the ring of start times, the holds

@@ -16,12 +16,12 @@ setpoint over the samples at least ``settle`` s into their mission segment
   0.5 m (a mission's own 0 m segment does not count).
 
 Pilots (:data:`PILOTS`, the presets of :data:`drifter.pilot.PRESETS`): ``"default"`` is
-:func:`drifter.make_pilot`'s defaults (the bank of EKFs, ``"bank"``: one for still water and
-four for internal waves, the best-fitting one leading, under the hold planner); ``"still"``
+:func:`drifter.make_pilot`'s defaults (the bank of EKFs, ``"bank"``: one for still water, one
+for turbulence and four for internal waves, the best-fitting one leading, under the hold planner); ``"still"``
 its still-water EKF alone; ``"moving-water"`` carries the water's velocity in the EKF as an
 Ornstein-Uhlenbeck state (:class:`~drifter.estimators.ekf.EKFOptions` ``water = "ou"``), so
 the neutral point it reports carries the water's push, lets the controller hold (no
-planner: its still-water plans chase the push), and issues no move smaller than 1 unit
+planner), and issues no move smaller than 1 unit
 (``deadband``): one start per unit of push followed. ``"waves"`` carries internal waves in EKFs (``water =
 "waves"`` with the isopycnals' heave, from four priors: the bank's ``"waves-drag"``,
 ``"waves-0"``, ``"waves-120"`` and ``"waves-240"``) and plans the hold's moves against the
