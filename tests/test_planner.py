@@ -82,7 +82,7 @@ def test_a_hold_repeats_its_command_between_moves(real_hold):
 
 @pytest.mark.slow
 def test_a_starts_budget_is_kept_by_widening_the_band():
-    # The budget counts the starts from 600 s into the hold (PlannerOptions.settle) and the
+    # The budget counts the starts from 300 s into the hold (PlannerOptions.settle) and the
     # band adapts a little at each sample: measured over the second half of a 90 min hold.
     res, pilot = _hold(5400.0, starts_per_hour=12.0)
     assert starts_per_hour(res, 2700.0) <= 12.0 * 1.5
@@ -103,16 +103,17 @@ def test_a_hold_at_the_budgets_pace_keeps_its_band_and_a_quiet_one_narrows_it():
     planner = _budget_planner(budget, [interval * k for k in range(8)])
     # Half an interval after the last start the measured rate, 3600 (n - 1/2) / (t - first),
     # is the budget: the band stays.
-    planner._adapt(7.5 * interval)
+    planner._adapt(7.5 * interval, 0.03)
     assert planner.band == pytest.approx(0.03, rel=1e-12)
     # No start for another 10 intervals: the rate falls as time passes, and the band narrows
     # at each sample; over one interval by adapt_gain / n of the log of rate over budget.
     band, t = planner.band, 17.5 * interval
     rate = 3600.0 * 7.5 / t
-    planner._adapt(t)
-    assert np.log(planner.band / band) == pytest.approx(np.log(rate / budget) / 8 / interval, rel=1e-9)
+    planner._adapt(t, 0.03)
+    gain = planner.options.adapt_gain
+    assert np.log(planner.band / band) == pytest.approx(gain * np.log(rate / budget) / 8 / interval, rel=1e-9)
     for step in range(1, 600):
-        planner._adapt(t + step)
+        planner._adapt(t + step, 0.03)
     assert planner.band < band * 0.98
 
 
@@ -120,7 +121,7 @@ def test_a_burst_widens_the_band_until_its_rate_falls_under_the_budget_and_the_w
     planner = _budget_planner(40.0, [10.0 * k for k in range(10)])  # 360 an hour against 40
     bands = []
     for t in range(95, 3000):
-        planner._adapt(float(t))
+        planner._adapt(float(t), 0.03)
         bands.append(planner.band)
     # The rate 3600 * 9.5 / t falls to the budget at t = 855 s: the band's widest.
     assert 95 + int(np.argmax(bands)) == pytest.approx(855, abs=1)
@@ -300,7 +301,7 @@ def _still(taus):
     ({"band": 0.015}, 0.015, 0.015),                   # a band given is the band in all water
     ({"band": 0.015, "moving_band": 0.04}, 0.015, 0.04),
     ({"moving_band": 0.02}, None, 0.02),
-    ({"starts_per_hour": 60.0}, None, None),           # a budget's band is the band in every water
+    ({"starts_per_hour": 60.0}, None, MOVING_BAND),    # a budget scales each water's band
 ])
 def test_the_band_widens_while_the_forecast_carries_moving_water(options, still, moving):
     p = DrifterParams()

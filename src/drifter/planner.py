@@ -42,14 +42,15 @@ with as few starts as the band allows:
   alone takes to fill it, the capture and release speeds are raised by one and two stds of
   the water's velocity (the water carries the drifter at about that speed), and the capture
   waits for a net actuator known to ``RANDOM_STD_FACTOR`` times ``capture_std``.
-- **A budget the user sets.** With ``starts_per_hour`` set, the band adapts on line to
-  the rate of the hold's last ``count`` starts and the time since the last of them (the
-  starts of its first ``settle`` s, the arrival, not counted), a little at each sample,
-  within ``[band_min, band_max]``: a busy hold widens its band, a quiet one narrows it, as
-  tight as the budget allows. Without it (the default) the band is ``band``, by default
+- **A budget the user sets.** Without one (the default) the band is ``band``, by default
   :func:`default_band`: what the device's smallest kick needs for about 30 starts an hour,
   and while the forecast carries moving water ``MOVING_BAND`` (3 cm, ``moving_band``): its
-  push moves the setting all the time, and a wider band buys fewer starts there.
+  push moves the setting all the time, and a wider band buys fewer starts there. With
+  ``starts_per_hour`` set, a factor on the water's band adapts on line to the rate of the
+  hold's last ``count`` starts and the time since the last of them (the starts of its first
+  ``settle`` s, the arrival, not counted), a little at each sample, the band kept within
+  ``[band_min, band_max]``: a busy hold widens its band, a quiet one narrows it, as tight as
+  the budget allows.
 
 The pilot (:class:`drifter.pilot.Pilot`) hands over to the planner once a dive has
 arrived (within ``capture`` bands, slower than ``capture_speed``) and back to its
@@ -82,21 +83,22 @@ class PlannerOptions(OptionSet):
     Attributes
     ----------
     band : float or None
-        Half-width of the band [m] (the initial one under a budget); ``None``: the band
+        Half-width of the band [m] in still water (a budget scales it); ``None``: the band
         the device's smallest kick needs for about 30 starts an hour, ``CYCLE`` times the
         velocity kick of the smallest pulse (a pump pulse of the smallest safe move held
         for a sample, ``k_uF / m`` times that move times ``dt``), within ``BAND_RANGE``:
         25 mm for a drifter whose pump runs at least 0.2 s, the floor for an ideal one.
     band_min, band_max : float
-        Range of the adapted half-width [m].
+        Range of the adapted half-width [m] (a water whose own band is wider keeps it as its
+        upper end).
     moving_band : float or None
         Half-width [m] of the band while the estimator forecasts moving water (a water
         velocity, its rate or a push now: an EKF that carries the water's motion, or a bank
         of them whose leader does). ``None``: ``band`` where it is given, otherwise the
         default band or ``MOVING_BAND`` (3 cm), the larger. The push moves the actuator's
         setting all the time, a start for each move, and a wider band than still water's
-        holds with fewer of them. Under a budget (``starts_per_hour``) the adapted band is
-        the band in every water.
+        holds with fewer of them. Under a budget (``starts_per_hour``) the adapted factor
+        multiplies it as it does the other waters' bands.
     random_band : float
         Half-width [m] of the band in random water (see the module docstring). A drifter
         can only follow turbulence's random push as it is estimated, a move per unit or two of
@@ -180,10 +182,10 @@ class PlannerOptions(OptionSet):
     release: float = 4.0
     release_min: float = 0.1
     release_speed: float | None = None
-    adapt_gain: float = 1.0
+    adapt_gain: float = 2.0
     count: int = 10
     window: float = 1800.0
-    settle: float = 600.0
+    settle: float = 300.0
 
     def validate(self) -> None:
         self.check_positive("band_min", "band_max", "random_band", "pulse_factor", "horizon", "recover",
@@ -435,6 +437,7 @@ class HoldPlanner:
         self.moving_band = (o.moving_band if o.moving_band is not None
                             else o.band if o.band is not None else max(self.band, MOVING_BAND))
         self._still_band = self.band
+        self._scale = 1.0  # a budget's factor on the water's band
         self.replan = o.replan if o.replan is not None else default_replan(
             self.params, self.dt, self.band, o.pulse_factor, o.smallest_move)
         capture, release = default_speeds(self.params, self.dt, o.pulse_factor, o.smallest_move)
@@ -460,8 +463,7 @@ class HoldPlanner:
         capture_std = o.capture_std
         if random_std > 0.0:
             capture_std *= RANDOM_STD_FACTOR
-            if o.starts_per_hour is None:
-                self.band = o.random_band
+            self._set_band(o.random_band)
         if r != self._r:
             self._r, self.engaged, self._since = r, False, math.nan
             self._starts.clear()
@@ -483,9 +485,9 @@ class HoldPlanner:
         """
         o = self.options
         moving, random = _moving(state), state.random_std > 0.0
-        if o.starts_per_hour is None:
-            self.band = o.random_band if random else self.moving_band if moving else self._still_band
-        self._adapt(t)
+        base = o.random_band if random else self.moving_band if moving else self._still_band
+        self._adapt(t, base)
+        self._set_band(base)
         fresh, self._fresh = self._fresh, False
         steps = int(math.ceil(o.horizon / self.dt))
         self._spread = self._spreads(state.random_std, state.random_correlation, steps) if random else None
@@ -747,8 +749,15 @@ class HoldPlanner:
             if len(self._starts) > o.count:
                 self._starts.popleft()
 
-    def _adapt(self, t: float) -> None:
-        """Adapt the band to the budget at the hold's sample ``t`` (see the module docstring).
+    def _set_band(self, base: float) -> None:
+        """The band of a water whose own band is ``base`` [m], times a budget's factor: within
+        ``band_min`` and ``band_max``, or ``base`` where the water's own band is wider."""
+        o = self.options
+        self.band = min(max(base * self._scale, o.band_min), max(o.band_max, base))
+
+    def _adapt(self, t: float, base: float) -> None:
+        """Adapt the budget's factor on the water's band ``base`` [m] at the hold's sample ``t``
+        (see the module docstring).
 
         The rate is that of the hold's last ``n <= count`` starts (within ``window`` s)
         with the interval since the last of them, ``3600 (n - 1/2) / (t - first)``: it
@@ -768,4 +777,6 @@ class HoldPlanner:
         rate = 3600.0 * (n - 0.5) / max(t - self._starts[0], self.dt)
         pace = self.dt * o.starts_per_hour / 3600.0
         factor = (rate / o.starts_per_hour) ** (o.adapt_gain / n * pace)
-        self.band = min(max(self.band * factor, o.band_min), o.band_max)
+        self._scale *= factor
+        self._set_band(base)
+        self._scale = self.band / base  # no windup beyond the band's range

@@ -923,9 +923,16 @@ static void record(drifter_planner *p, drifter_real t) {
 #endif
 }
 
-/* HoldPlanner._adapt: adapt the band to the budget at the hold's sample t (the rate of the
- * ring's starts within the window and the time since the last of them). */
-static void adapt(drifter_planner *p, drifter_real t) {
+/* HoldPlanner._set_band: the band of a water whose own band is base [m], times a budget's
+ * factor: within BAND_MIN and BAND_MAX, or base where the water's own band is wider. */
+static void set_band(drifter_planner *p, drifter_real base) {
+    p->band = drifter_py_min(drifter_py_max(base * p->scale, DR(DRIFTER_PLANNER_BAND_MIN)),
+                             drifter_py_max(DR(DRIFTER_PLANNER_BAND_MAX), base));
+}
+
+/* HoldPlanner._adapt: adapt the budget's factor on the water's band base [m] at the hold's
+ * sample t (the rate of the ring's starts within the window and the time since the last of them). */
+static void adapt(drifter_planner *p, drifter_real t, drifter_real base) {
 #if DRIFTER_PLANNER_BUDGET
     drifter_real rate, pace, factor;
     while (p->ring_count > 0 && p->ring[p->ring_head] < t - DR(DRIFTER_PLANNER_WINDOW)) {
@@ -940,11 +947,13 @@ static void adapt(drifter_planner *p, drifter_real t) {
     pace = DR(DRIFTER_PLANNER_DT) * DR(DRIFTER_PLANNER_STARTS_PER_HOUR) / DR(3600.0);
     factor = DR_POW(rate / DR(DRIFTER_PLANNER_STARTS_PER_HOUR),
                     DR(DRIFTER_PLANNER_ADAPT_GAIN) / (drifter_real)p->ring_count * pace);
-    p->band = drifter_py_min(drifter_py_max(p->band * factor, DR(DRIFTER_PLANNER_BAND_MIN)),
-                             DR(DRIFTER_PLANNER_BAND_MAX));
+    p->scale *= factor;
+    set_band(p, base);
+    p->scale = p->band / base; /* no windup beyond the band's range */
 #else
     (void)p;
     (void)t;
+    (void)base;
 #endif
 }
 
@@ -983,6 +992,7 @@ void drifter_planner_init(drifter_planner *p) {
     p->band = DR(DRIFTER_PLANNER_BAND);
 #endif
     p->still_band = p->band;
+    p->scale = DR(1.0);
     p->engaged = 0;
     p->has_r = 0;
     p->r = DR_NAN;
@@ -1016,9 +1026,7 @@ int drifter_planner_engage(drifter_planner *p, drifter_real t, drifter_real erro
     drifter_real capture_std = DR(DRIFTER_PLANNER_CAPTURE_STD);
     if (random_std > DR(0.0)) {
         capture_std *= DR(DRIFTER_PLANNER_RANDOM_STD_FACTOR);
-#if !DRIFTER_PLANNER_BUDGET
-        p->band = DR(DRIFTER_PLANNER_RANDOM_BAND);
-#endif
+        set_band(p, DR(DRIFTER_PLANNER_RANDOM_BAND));
     }
     if (!p->has_r || r != p->r) {
         p->has_r = 1;
@@ -1049,15 +1057,14 @@ int drifter_planner_step(drifter_planner *p, drifter_real t, drifter_real r, con
     const int fresh = p->fresh, random = state->random_std > DR(0.0);
     int need;
     planner_sample c;
-    drifter_real staying = DR(0.0), best = DR(0.0);
+    drifter_real staying = DR(0.0), best = DR(0.0), base;
     drifter_real spread[DRIFTER_PLANNER_STEPS];  /* random water's (on the stack: no static RAM) */
     int pulse = 0;
     sample_water(state, &c);
-#if !DRIFTER_PLANNER_BUDGET
-    /* The band of the water: a budget's adapted band is the band in every water. */
-    p->band = random ? DR(DRIFTER_PLANNER_RANDOM_BAND) : c.moving ? DR(DRIFTER_PLANNER_MOVING_BAND) : p->still_band;
-#endif
-    adapt(p, t);
+    /* The band of the water, times a budget's factor. */
+    base = random ? DR(DRIFTER_PLANNER_RANDOM_BAND) : c.moving ? DR(DRIFTER_PLANNER_MOVING_BAND) : p->still_band;
+    adapt(p, t, base);
+    set_band(p, base);
     p->fresh = 0;
     sample_of(p, state, r, &c);
     c.min_hold = p->min_hold;

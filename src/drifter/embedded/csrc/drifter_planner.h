@@ -10,9 +10,9 @@
  * DRIFTER_PLANNER_MOVING_BAND, the settings are about the neutral point as the push moves it,
  * and the best plan's setting is searched again on a finer grid (HoldPlanner._refine). Still
  * water is the forecast of zero (water_w = water_q = heave = 0). With a starts budget
- * (DRIFTER_PLANNER_BUDGET) the band adapts at each sample to the rate of the hold's last
- * DRIFTER_PLANNER_COUNT starts (within DRIFTER_PLANNER_WINDOW s) and the time since the last
- * of them, in every water.
+ * (DRIFTER_PLANNER_BUDGET) a factor on the water's band adapts at each sample to the rate of
+ * the hold's last DRIFTER_PLANNER_COUNT starts (within DRIFTER_PLANNER_WINDOW s) and the time
+ * since the last of them.
  *
  * All the working memory (the plans, the ring of start times) lives in drifter_planner,
  * sized by the macros of drifter_config.h: nothing is allocated and nothing large is on the
@@ -62,7 +62,8 @@ typedef int drifter_planner_count;
 
 typedef struct {
     drifter_real band;   /* the current half-width [m] (the last sample's: the moving band in moving water) */
-    drifter_real still_band; /* the band in still water [m] (without a budget) */
+    drifter_real still_band; /* the band in still water [m] (a budget's factor aside) */
+    drifter_real scale;  /* a budget's factor on the water's band (1 without one) */
     int engaged;         /* the planner holds */
     int has_r;           /* a setpoint has been seen */
     drifter_real r;      /* the setpoint of the current hold [m] */
