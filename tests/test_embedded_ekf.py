@@ -198,6 +198,17 @@ def test_double_equals_python_with_air_hull_and_minimum_runs(tmp_path, dive):
     assert abs(py[-1, NEUTRAL_10] - py[-1, NEUTRAL]) > 1.0  # the neutral point moves with depth here
 
 
+def test_double_equals_python_with_finished_moves(tmp_path, dive):
+    # EKFOptions.finished_moves: a move that ends on its target adds no error, and the actuator
+    # is bumped away from a target just above it; the bank of the default pilot, minimum runs.
+    params = DrifterParams(pump_min_on=0.2, valve_min_on=0.05)
+    estimator = make_pilot("rate-mpc", params=params, estimator_options={"finished_moves": True}).estimator
+    c, c_counts = _run_c(_library(tmp_path, estimator), dive)
+    py, py_counts = _run_py(estimator, dive)
+    _assert_double_equal(c, py)
+    assert c_counts == (*py_counts, 0)
+
+
 def test_increments_jacobian_is_pythons_in_double(tmp_path, dive, python_dive):
     # Single precision's Jacobian (differences of the step's increments) is Python's derivative:
     # built in double, the dive differs by 6.9e-11 m of depth and 3.9e-8 unit of the net

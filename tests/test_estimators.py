@@ -213,6 +213,24 @@ def test_a_move_widens_the_net_actuator_not_the_neutral_point(name):
     assert est.neutral_std() == pytest.approx(math.sqrt(P_[3, 3]))
 
 
+@pytest.mark.parametrize(("move", "pump_min_on", "known"),
+                         [(-3.0, 0.0, True), (-7.9, 0.0, False), (-25.0, 0.0, False), (-3.0, 0.5, False)])
+def test_a_move_that_reaches_its_target_within_the_sample_leaves_the_actuator_known(move, pump_min_on, known):
+    # A device stops on its target: a pump move of 3 units (0.36 s of the 1 s sample at 8.23
+    # unit/s) ends exactly there. One of 7.9 (0.96 s) may not, its rate 10 % slow
+    # (move_error), nor one of 25 units, which runs on, nor a 3-unit one under a 0.5 s
+    # minimum run (4.1 units), which overshoots: their error is the actuator's.
+    est = make_estimator("ekf", P.replace(pump_min_on=pump_min_on), finished_moves=True)
+    for k in range(60):
+        est.update(float(k), 5.0, 0.0, 0.0)
+    net = est.net_std()
+    est.update(60.0, 5.0, math.nan, move)
+    if known:
+        assert est.net_std() < net + 0.005
+    else:
+        assert est.net_std() > net + 0.2
+
+
 def test_unknown_estimator_names_the_known_ones():
     with pytest.raises(ValueError, match="ekf, ekf-bank, kf, raw"):
         make_estimator("ukf")

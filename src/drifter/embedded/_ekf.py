@@ -214,6 +214,14 @@ def _shared(member: ekf.EKF) -> dict[str, float | int | bool]:
         "K": k,
         "K_UF": k_uF,
         "K_DP": k_dp,
+        "K_P": p.k_p,  # the devices' rates (EKF._finished)
+        "K_PQ": p.k_pq,
+        "DP0": p.dp0,
+        "FINISHED_MOVES": bool(o.finished_moves),
+        "VALVE_MIN_ON": member._mins[0],
+        "PUMP_MIN_ON": member._mins[1],
+        # EKF._finished's margin at the slowest rate (the valve's is least at the surface).
+        "FINISHED_LEAST": (1.0 - o.move_error) * min(p.k_p, p.valve_rate(0.0)),
         "P_ATM": P_ATM,
         "AIR_COEF": k_dp * air,  # air_force = k_dp V0 (1 - p_atm / (p_atm + k_dp d)), evaluated left first
         "HULL_COEF": 1e3 * k_dp * k_dp * hull * gamma,  # hull_force = (1e3 k_dp k_dp V_h gamma) d

@@ -224,7 +224,8 @@ class GaussianOptions(EstimatorOptions):
     move_error : float
         Relative error of a predicted actuator move (the device's flow rate varies; its
         minimum run is known only roughly): adds ``move_error |move|`` to the actuator's
-        std at each move, so the flow sensor corrects what the model cannot know.
+        std at each sample of a move, so the flow sensor corrects what the model cannot
+        know (the EKF's ``finished_moves``: none for a move that ends on its target).
     offset_drift : float
         Random walk of the neutral offset [unit/sqrt(s)] (fouling, slow leaks).
     offset_per_metre : float

@@ -123,6 +123,16 @@ class EKFOptions(GaussianOptions):
         Time [s] ahead at which the reported neutral point predicts the water's push: an
         actuator move acts on the depth through two integrations, so a lead lets the
         controller meet the push rather than follow it.
+    finished_moves : bool
+        A move that reaches its target within the sample with ``move_error``'s margin of its
+        device's rate (a new target's minimum run aside, which may overshoot it) ends exactly
+        there, since a device stops on its target: it adds no move error, and the filter then
+        knows its actuator. A pulse's return, forecast from the neutral point alone, is then
+        not blurred by the kick's size (a kick of a few units otherwise leaves the neutral
+        point several tenths of a unit uncertain). Not the default: the filter is then
+        confident of its devices' rates (a degraded pump misleads it), and still water's
+        filter misfits a narrow band's frequent kicks more, which hands a bank's lead to a
+        waves member.
     """
 
     estimate_air: bool = False
@@ -145,6 +155,7 @@ class EKFOptions(GaussianOptions):
     heave: bool = False
     heave_std: float = 1.0
     lead: float = 0.0
+    finished_moves: bool = False
 
     def validate(self) -> None:
         super().validate()
@@ -227,6 +238,9 @@ class EKF(GaussianEstimator):
         # The finite differences' bumps of the filter's states, and the state's copies they make.
         self._bumps = np.array([_STEPS[state] for state in self._states])
         self._bumped = np.hstack([np.zeros((self.n, 1)), np.diag(self._bumps)])
+        # The same with the actuator bumped down (for a move up that ends on its target).
+        self._bumps_down = self._bumps * np.where(np.arange(self.n) == 2, -1.0, 1.0)
+        self._bumped_down = np.hstack([np.zeros((self.n, 1)), np.diag(self._bumps_down)])
         # The states the model step leaves as they are (their Jacobian rows the identity's).
         self._still = np.array([state not in _MOVED for state in self._states])
 
@@ -270,14 +284,16 @@ class EKF(GaussianEstimator):
         o = self.options
         full = self._full(self.x)
         new = u_c != self._held
-        mean, F = self._transition(full, u_c, dt, new)
+        finished = o.finished_moves and self._finished(u_c - full[U], new, full[D], dt)
+        mean, F = self._transition(full, u_c, dt, new, finished)
         for i, state in enumerate(self._states[4:], start=4):
             mean[i] = _bound(state, mean[i], self._defaults[OMEGA])
         self._held = u_c
         Q = process_noise(dt, self._accel_noise(full[V], full[U] - full[B]), o.actuator_drift,
                           o.offset_drift, self.n)
-        move = o.move_error * (mean[2] - full[U])
-        Q[2, 2] += move * move
+        if not finished:
+            move = o.move_error * (mean[2] - full[U])
+            Q[2, 2] += move * move
         Q[3, 3] = self._offset_noise(full[V], dt)
         for i, state in enumerate(self._states[4:], start=4):
             Q[i, i] = self._drift(state, dt)
@@ -293,13 +309,24 @@ class EKF(GaussianEstimator):
             raise FloatingPointError(f"ekf: the covariance diverged at t = {self._t} s")
         self.x, self.P = mean, P
 
-    def _transition(self, full: list[float], u_c: float, dt: float,
-                    new: bool) -> tuple[np.ndarray, np.ndarray]:
+    def _finished(self, ahead: float, new: bool, depth: float, dt: float) -> bool:
+        """Whether the actuator's move to a target ``ahead`` [unit] of it ends on it within the
+        sample however its device's rate errs by ``move_error``: a device stops on its target,
+        so such a move is known exactly (its error is the forecast's only while it runs). A
+        new target's minimum run may overshoot it (``pump_min_on``, ``valve_min_on``). No move
+        (``ahead`` 0) ends where it is."""
+        p, (valve_min, pump_min) = self.params, self._mins
+        rate, least = (p.valve_rate(max(depth, 0.0)), valve_min) if ahead > 0.0 else (p.k_p, pump_min)
+        size = abs(ahead)
+        return size <= (1.0 - self.options.move_error) * rate * dt and not (new and size < least * rate)
+
+    def _transition(self, full: list[float], u_c: float, dt: float, new: bool,
+                    finished: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """The model step's mean and its finite-difference Jacobian (the filter's states): the
         step a CasADi function of the state (:func:`_step_function`) mapped over the state and
         its ``n`` bumped copies, one call for the ``n + 1`` steps. The rows of the states the
         model does not move (the offset, the air, the factors, the frequency, the heave's
-        push) are the identity's."""
+        push) are the identity's. ``finished``: the move ends on its target (:meth:`_finished`)."""
         n = _substeps(dt)
         if self._buffer is None or self._buffer[0] != n:
             function = _step_function(self, n)
@@ -311,8 +338,12 @@ class EKF(GaussianEstimator):
             buffer.set_res(0, memoryview(arrays[2].reshape(-1, order="F")))
             self._buffer = (n, buffer, call, arrays)  # the buffer kept alive: its call writes the arrays
         _, _, call, (x, inputs, moved) = self._buffer
-        steps = self._bumps
-        np.add(np.array([full[state] for state in self._states])[:, None], self._bumped, out=x)
+        # A move up that ends on its target: the actuator bumped down, away from it. A bump across
+        # the target is no derivative (the device would reverse), and a filter that knows its
+        # actuator holds it a hair from the target.
+        down = finished and u_c > full[U]
+        steps, bumped = (self._bumps_down, self._bumped_down) if down else (self._bumps, self._bumped)
+        np.add(np.array([full[state] for state in self._states])[:, None], bumped, out=x)
         inputs[:, :] = np.array([u_c, float(new), dt])[:, None]
         call()
         mean = moved[:, 0].copy()

@@ -131,6 +131,28 @@ static drifter_real bound(const drifter_ekf_kind *kind, int i, drifter_real valu
     return value;
 }
 
+/* EKF._finished: whether the actuator's move to a target `ahead` [unit] of it ends on it within
+ * the sample however its device's rate errs by MOVE_ERROR (a device stops on its target), a new
+ * target's minimum run aside (it may overshoot). */
+static int finished(drifter_real ahead, int new_target, drifter_real depth, drifter_real dt)
+{
+    const drifter_real size = DR_FABS(ahead);
+    drifter_real rate, least;
+    /* Within the slowest rate's margin (the pump's or the valve's at the surface) it is, whatever
+     * the depth: no square root for a hair of a move. */
+    if (!new_target && size <= DR(DRIFTER_EKF_FINISHED_LEAST) * dt)
+        return 1;
+    if (ahead > DR(0.0)) {
+        rate = drifter_valve_rate(drifter_py_max(depth, DR(0.0)), DR(DRIFTER_EKF_K_PQ), DR(DRIFTER_EKF_K_DP),
+                                  DR(DRIFTER_EKF_DP0));
+        least = DR(DRIFTER_EKF_VALVE_MIN_ON);
+    } else {
+        rate = DR(DRIFTER_EKF_K_P);
+        least = DR(DRIFTER_EKF_PUMP_MIN_ON);
+    }
+    return size <= (DR(1.0) - DR(DRIFTER_EKF_MOVE_ERROR)) * rate * dt && !(new_target && size < least * rate);
+}
+
 /* EKF._predict: mean and covariance over dt under u_c. Returns 0 when they are not finite (Python's
  * FloatingPointError), the filter then left as it was but for `held`. */
 static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
@@ -140,17 +162,20 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
     drifter_real nxt[N_], ninc[N_], F[N_][N_], FP[N_][N_], P[N_][N_], Q[N_][N_], nominal[3];
     drifter_real net, accel_noise, qa, mean0, move;
     int new_target = u_c != e->held; /* NaN held (no interval yet): new */
-    int floored, i, j, k, ok = 1;
+    int floored, down, i, j, k, ok = 1;
     const drifter_real *x = e->x;
+    const int done = DRIFTER_EKF_FINISHED_MOVES && finished(u_c - x[U_], new_target, x[D_], dt);
     actuator(kind, x, u_c, dt, new_target, nominal);
     step(kind, x, nominal, dt, nxt, ninc);
     for (i = 0; i < n; i++)
         for (j = 0; j < n; j++)
             F[i][j] = i == j ? DR(1.0) : DR(0.0);
     floored = nxt[D_] == DR(0.0);
+    /* A move up that ends on its target: the actuator bumped down, away from it (EKF._transition). */
+    down = done && u_c > x[U_];
     for (j = 0; j < n; j++) {
         drifter_real bumped[N_], moved[N_], minc[N_], move[3];
-        drifter_real h = kind->steps[j], bump = h;
+        drifter_real h = j == U_ && down ? -kind->steps[j] : kind->steps[j], bump = h;
         int side;
         for (side = 0; side < 2; side++) {
             bump = side == 0 ? h : -h;
@@ -194,8 +219,11 @@ static int predict(drifter_ekf *e, drifter_real dt, drifter_real u_c)
     Q[0][1] = qa * (dt * dt) / DR(2.0);
     Q[1][0] = Q[0][1];
     Q[1][1] = qa * dt;
-    move = DR(DRIFTER_EKF_MOVE_ERROR) * (nxt[U_] - x[U_]);
-    Q[2][2] = DR(DRIFTER_EKF_ACTUATOR_DRIFT2) * dt + move * move;
+    Q[2][2] = DR(DRIFTER_EKF_ACTUATOR_DRIFT2) * dt;
+    if (!done) {  /* a move that ends on its target adds no error */
+        move = DR(DRIFTER_EKF_MOVE_ERROR) * (nxt[U_] - x[U_]);
+        Q[2][2] += move * move;
+    }
     /* Random water carries a holding drifter at about its std: that is no travel. */
     Q[3][3] = DR(DRIFTER_EKF_OFFSET_DRIFT2) * dt +
               DR(DRIFTER_EKF_OFFSET_PER_METRE2)
