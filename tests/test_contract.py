@@ -154,3 +154,18 @@ def test_import_drifter_loads_neither_casadi_nor_scipy():
             "print(sorted(m for m in ('casadi', 'scipy', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("name", FAST)
+def test_a_reset_controller_repeats_its_run_to_the_bit(name):
+    # reset forgets everything, a solver's warm start too: the same states give the same
+    # targets however the controller was used before (a warm start from the last run's final
+    # solve moved mccmpc's and mpc's first targets by about 1e-12).
+    controller = make_controller(name, DrifterParams())
+    states = [np.array([0.1 * k, 0.05, 30.0 - 0.2 * k]) for k in range(40)]
+
+    def run() -> np.ndarray:
+        controller.reset()
+        return np.array([controller.step(float(k), x, 10.0) for k, x in enumerate(states)])
+
+    assert np.array_equal(run(), run())

@@ -222,3 +222,13 @@ def test_no_mutable_state_outside_the_pilot(rate_mpc_dir, tmp_path):
         symbols = subprocess.run([nm, str(obj)], capture_output=True, text=True).stdout.split("\n")
         mutable = [line for line in symbols if re.match(r"^\S*\s+[bBdDcC]\s", line)]
         assert not mutable, (source.name, mutable)
+
+
+@pytest.mark.slow
+def test_the_rounding_spread_of_an_unperturbed_loop_is_the_loop_itself(rate_mpc_dir):
+    # No perturbation: every draw is the closed loop itself, to the start (the loops are
+    # deterministic); a float's rounding of the readings parts them (docs/embedded.md).
+    from drifter.embedded.check import rounding_spread
+
+    (row,) = rounding_spread(rate_mpc_dir, seeds=(0,), jitter=0.0, draws=2)
+    assert row["low"] == row["high"] == row["python_starts"] > 0.0

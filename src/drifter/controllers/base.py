@@ -148,6 +148,7 @@ class Controller(ABC):
         self.solver_failures = 0
         self._warned = False
         self._reset()
+        self._drop_warm_start()  # a solver's warm start too: a run must not depend on the one before
 
     def _reset(self) -> None:  # noqa: B027 - a stateless controller need not override it
         """Subclass part of :meth:`reset`."""

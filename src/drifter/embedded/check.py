@@ -25,7 +25,7 @@ from drifter.metrics import steady_rmse
 from drifter.params import DrifterParams
 from drifter.pilot import Pilot, make_pilot
 
-__all__ = ["CheckReport", "ClosedLoop", "check", "closed_loop", "python_pilot"]
+__all__ = ["CheckReport", "ClosedLoop", "check", "closed_loop", "python_pilot", "rounding_spread"]
 
 # The closed-loop comparison: a dive to 10 m, its hold scored from 600 s on, for an hour.
 _DIVE, _ARRIVED, _HOLD = 10.0, 600.0, 3600.0
@@ -148,6 +148,46 @@ def closed_loop(directory: str | os.PathLike, seeds: tuple[int, ...] = (0, 1, 2,
             row[f"{name}_starts"] = starts_per_hour(run, since=_ARRIVED)
         rows.append(row)
     return ClosedLoop(rows)
+
+
+def rounding_spread(directory: str | os.PathLike, seeds: tuple[int, ...] = (0, 1, 2, 3), jitter: float = 1e-9,
+                    draws: int = 3) -> list[dict[str, float]]:
+    """How far :func:`closed_loop`'s Python loop parts on a perturbation of a rounding's size.
+
+    Each seed's loop is run again ``draws`` times with every depth reading perturbed by a
+    normal draw of std ``jitter`` [m] (a float's rounding of 10 m is about 5e-7 m, a double's
+    2e-15 m): the starts of an hour's hold are a count of a few dozen that a hair tips, and
+    the C pilot's loop is one more such draw.
+
+    Returns
+    -------
+    list of dict
+        Per seed: ``seed``, ``python_starts`` (unperturbed) and ``low``, ``high``: the least
+        and most starts per hour of the perturbed loops.
+    """
+    from drifter.sensors import Sensors
+    from drifter.simulate import simulate
+
+    def starts(seed: int, draw: int | None) -> float:
+        pilot = python_pilot(directory)
+        if draw is not None:
+            rng, step = np.random.default_rng(draw), pilot.step
+
+            def perturbed(t: float, depth: float, actuator: float, r: float) -> float:
+                if np.isfinite(depth):
+                    depth += jitter * rng.standard_normal()
+                return step(t, depth, actuator, r)
+
+            pilot.step = perturbed  # type: ignore[method-assign]
+        run = simulate(pilot, _DIVE, _ARRIVED + _HOLD, dt=pilot.dt, sensors=Sensors.default().with_seed(seed))
+        return starts_per_hour(run, since=_ARRIVED)
+
+    rows = []
+    for seed in seeds:
+        drawn = [starts(seed, draw) for draw in range(draws)]
+        rows.append({"seed": float(seed), "python_starts": starts(seed, None), "low": min(drawn),
+                     "high": max(drawn)})
+    return rows
 
 
 def check(directory: str | os.PathLike, duration: float | None = None, seed: int = 0,
