@@ -131,6 +131,19 @@ def test_a_burst_widens_the_band_until_its_rate_falls_under_the_budget_and_the_w
     assert bands[-1] == bands[1900 - 95]
 
 
+def test_a_budget_scales_the_band_of_every_water_alike():
+    # A budget adapts a factor on the water's own band: widened in still water, internal
+    # waves' 3 cm band is as many times wider, within band_max.
+    planner = _budget_planner(40.0, [10.0 * k for k in range(10)])  # 360 an hour against 40
+    for t in range(95, 400):
+        planner._adapt(float(t), 0.015)
+    planner._set_band(0.015)
+    factor = planner.band / 0.015
+    assert factor > 1.5
+    planner._set_band(MOVING_BAND)
+    assert planner.band == pytest.approx(min(factor * MOVING_BAND, planner.options.band_max), rel=1e-12)
+
+
 def test_the_forecast_of_a_held_actuator_is_the_fall_against_quadratic_drag():
     p = DrifterParams()
     planner = HoldPlanner(p, 1.0)
