@@ -487,7 +487,6 @@ class HoldPlanner:
         moving, random = _moving(state), state.random_std > 0.0
         base = o.random_band if random else self.moving_band if moving else self._still_band
         self._adapt(t, base)
-        self._set_band(base)
         fresh, self._fresh = self._fresh, False
         steps = int(math.ceil(o.horizon / self.dt))
         self._spread = self._spreads(state.random_std, state.random_correlation, steps) if random else None
@@ -750,14 +749,25 @@ class HoldPlanner:
                 self._starts.popleft()
 
     def _set_band(self, base: float) -> None:
-        """The band of a water whose own band is ``base`` [m], times a budget's factor: within
-        ``band_min`` and ``band_max``, or ``base`` where the water's own band is wider."""
+        """The band of a water whose own band is ``base`` [m], times a budget's factor."""
+        self.band = self._clamped(base * self._scale, base)
+
+    def _clamped(self, band: float, base: float) -> float:
+        """``band`` [m] within ``band_min`` and ``band_max``, or ``base`` where the water's own
+        band is wider."""
         o = self.options
-        self.band = min(max(base * self._scale, o.band_min), max(o.band_max, base))
+        return min(max(band, o.band_min), max(o.band_max, base))
 
     def _adapt(self, t: float, base: float) -> None:
-        """Adapt the budget's factor on the water's band ``base`` [m] at the hold's sample ``t``
-        (see the module docstring).
+        """The band at the hold's sample ``t`` of a water whose own band is ``base`` [m], a
+        budget's factor on it adapted first (:meth:`_adapted`)."""
+        if self.options.starts_per_hour is not None:
+            self._scale = self._adapted(t, base)
+        self._set_band(base)
+
+    def _adapted(self, t: float, base: float) -> float:
+        """The budget's factor on the water's band ``base`` [m] adapted at the hold's sample
+        ``t`` (see the module docstring).
 
         The rate is that of the hold's last ``n <= count`` starts (within ``window`` s)
         with the interval since the last of them, ``3600 (n - 1/2) / (t - first)``: it
@@ -767,16 +777,13 @@ class HoldPlanner:
         on the hold's first starts, at a pace of starts rather than seconds for any budget.
         """
         o = self.options
-        if o.starts_per_hour is None:
-            return
         while self._starts and self._starts[0] < t - o.window:
             self._starts.popleft()
         n = len(self._starts)
         if n < _MEASURED:
-            return
+            return self._scale
         rate = 3600.0 * (n - 0.5) / max(t - self._starts[0], self.dt)
         pace = self.dt * o.starts_per_hour / 3600.0
         factor = (rate / o.starts_per_hour) ** (o.adapt_gain / n * pace)
-        self._scale *= factor
-        self._set_band(base)
-        self._scale = self.band / base  # no windup beyond the band's range
+        # The factor of the clamped band: no windup beyond the band's range.
+        return self._clamped(base * (self._scale * factor), base) / base

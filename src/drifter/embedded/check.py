@@ -131,19 +131,23 @@ class ClosedLoop:
         return out
 
 
-def closed_loop(directory: str | os.PathLike, seeds: tuple[int, ...] = (0, 1, 2, 3)) -> ClosedLoop:
-    """Each seed's dive and hour-long hold through the C pilot of ``directory`` and through the
-    Python pilot it was generated from (:func:`python_pilot`), default sensors of that seed."""
+def _dive_and_hold(pilot: Any, seed: int) -> Any:
+    """The closed loop's run: a dive to ``_DIVE`` m and its hold, default sensors of ``seed``."""
     from drifter.sensors import Sensors
     from drifter.simulate import simulate
 
+    return simulate(pilot, _DIVE, _ARRIVED + _HOLD, dt=pilot.dt, sensors=Sensors.default().with_seed(seed))
+
+
+def closed_loop(directory: str | os.PathLike, seeds: tuple[int, ...] = (0, 1, 2, 3)) -> ClosedLoop:
+    """Each seed's dive and hour-long hold through the C pilot of ``directory`` and through the
+    Python pilot it was generated from (:func:`python_pilot`), default sensors of that seed."""
     pilots = {"python": python_pilot(directory), "c": load(directory)}
     rows = []
     for seed in seeds:
         row: dict[str, float] = {"seed": float(seed)}
         for name, pilot in pilots.items():
-            sensors = Sensors.default().with_seed(seed)
-            run = simulate(pilot, _DIVE, _ARRIVED + _HOLD, dt=pilot.dt, sensors=sensors)
+            run = _dive_and_hold(pilot, seed)
             row[f"{name}_rmse"] = steady_rmse(run.t, run.series["depth"], _DIVE, window=_HOLD)
             row[f"{name}_starts"] = starts_per_hour(run, since=_ARRIVED)
         rows.append(row)
@@ -165,9 +169,6 @@ def rounding_spread(directory: str | os.PathLike, seeds: tuple[int, ...] = (0, 1
         Per seed: ``seed``, ``python_starts`` (unperturbed) and ``low``, ``high``: the least
         and most starts per hour of the perturbed loops.
     """
-    from drifter.sensors import Sensors
-    from drifter.simulate import simulate
-
     def starts(seed: int, draw: int | None) -> float:
         pilot = python_pilot(directory)
         if draw is not None:
@@ -179,8 +180,7 @@ def rounding_spread(directory: str | os.PathLike, seeds: tuple[int, ...] = (0, 1
                 return step(t, depth, actuator, r)
 
             pilot.step = perturbed  # type: ignore[method-assign]
-        run = simulate(pilot, _DIVE, _ARRIVED + _HOLD, dt=pilot.dt, sensors=Sensors.default().with_seed(seed))
-        return starts_per_hour(run, since=_ARRIVED)
+        return starts_per_hour(_dive_and_hold(pilot, seed), since=_ARRIVED)
 
     rows = []
     for seed in seeds:

@@ -923,15 +923,21 @@ static void record(drifter_planner *p, drifter_real t) {
 #endif
 }
 
-/* HoldPlanner._set_band: the band of a water whose own band is base [m], times a budget's
- * factor: within BAND_MIN and BAND_MAX, or base where the water's own band is wider. */
-static void set_band(drifter_planner *p, drifter_real base) {
-    p->band = drifter_py_min(drifter_py_max(base * p->scale, DR(DRIFTER_PLANNER_BAND_MIN)),
-                             drifter_py_max(DR(DRIFTER_PLANNER_BAND_MAX), base));
+/* HoldPlanner._clamped: band [m] within BAND_MIN and BAND_MAX, or base where the water's own
+ * band is wider. */
+static drifter_real clamped(drifter_real band, drifter_real base) {
+    return drifter_py_min(drifter_py_max(band, DR(DRIFTER_PLANNER_BAND_MIN)),
+                          drifter_py_max(DR(DRIFTER_PLANNER_BAND_MAX), base));
 }
 
-/* HoldPlanner._adapt: adapt the budget's factor on the water's band base [m] at the hold's
- * sample t (the rate of the ring's starts within the window and the time since the last of them). */
+/* HoldPlanner._set_band: the band of a water whose own band is base [m], times a budget's factor. */
+static void set_band(drifter_planner *p, drifter_real base) {
+    p->band = clamped(base * p->scale, base);
+}
+
+/* HoldPlanner._adapt: the band at the hold's sample t of a water whose own band is base [m], a
+ * budget's factor on it adapted first (HoldPlanner._adapted: the rate of the ring's starts within
+ * the window and the time since the last of them). */
 static void adapt(drifter_planner *p, drifter_real t, drifter_real base) {
 #if DRIFTER_PLANNER_BUDGET
     drifter_real rate, pace, factor;
@@ -940,6 +946,7 @@ static void adapt(drifter_planner *p, drifter_real t, drifter_real base) {
         --p->ring_count;
     }
     if (p->ring_count < DRIFTER_PLANNER_MEASURED) {
+        set_band(p, base);
         return;
     }
     rate = DR(3600.0) * ((drifter_real)p->ring_count - DR(0.5))
@@ -947,14 +954,12 @@ static void adapt(drifter_planner *p, drifter_real t, drifter_real base) {
     pace = DR(DRIFTER_PLANNER_DT) * DR(DRIFTER_PLANNER_STARTS_PER_HOUR) / DR(3600.0);
     factor = DR_POW(rate / DR(DRIFTER_PLANNER_STARTS_PER_HOUR),
                     DR(DRIFTER_PLANNER_ADAPT_GAIN) / (drifter_real)p->ring_count * pace);
-    p->scale *= factor;
-    set_band(p, base);
-    p->scale = p->band / base; /* no windup beyond the band's range */
+    /* The factor of the clamped band: no windup beyond the band's range. */
+    p->scale = clamped(base * (p->scale * factor), base) / base;
 #else
-    (void)p;
     (void)t;
-    (void)base;
 #endif
+    set_band(p, base);
 }
 
 /* random_spread at samples j = 0, 1, ... ahead (tau = dt (j + 1)) into spread, until it exceeds
@@ -1064,7 +1069,6 @@ int drifter_planner_step(drifter_planner *p, drifter_real t, drifter_real r, con
     /* The band of the water, times a budget's factor. */
     base = random ? DR(DRIFTER_PLANNER_RANDOM_BAND) : c.moving ? DR(DRIFTER_PLANNER_MOVING_BAND) : p->still_band;
     adapt(p, t, base);
-    set_band(p, base);
     p->fresh = 0;
     sample_of(p, state, r, &c);
     c.min_hold = p->min_hold;
